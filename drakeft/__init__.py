@@ -1,0 +1,7 @@
+"""drakeft: finite-time adaptive identification and control of robot arms, as Drake systems.
+
+Implements Yang et al., "Adaptive Parameter Estimation and Control Design for Robot
+Manipulators With Finite-Time Convergence", IEEE TIE 2018.
+"""
+
+__version__ = "0.1.0"
