@@ -14,6 +14,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import (
+    BodyIndex,
     FixedOffsetFrame,
     PrismaticJoint,
     RevoluteJoint,
@@ -131,10 +132,21 @@ def serial_chain_joints(plant: MultibodyPlant, model_instance=None) -> list:
     """
     if not plant.is_finalized():
         raise ValueError("the MultibodyPlant must be finalized")
+    bodies = (
+        plant.GetBodyIndices(model_instance)
+        if model_instance is not None
+        else [BodyIndex(i) for i in range(1, plant.num_bodies())]
+    )
+    free = [plant.get_body(b).name() for b in bodies if plant.get_body(b).is_floating_base_body()]
+    if free:
+        raise ValueError(f"the model is not fixed-base: floating bodies {free}")
     joints = []
-    for index in plant.GetJointIndices(model_instance) if model_instance is not None else (
-        plant.GetJointIndices()
-    ):
+    indices = (
+        plant.GetJointIndices(model_instance)
+        if model_instance is not None
+        else plant.GetJointIndices()
+    )
+    for index in indices:
         joint = plant.get_joint(index)
         if isinstance(joint, WeldJoint):
             continue
@@ -144,14 +156,6 @@ def serial_chain_joints(plant: MultibodyPlant, model_instance=None) -> list:
                 "and prismatic joints (and welds) are supported"
             )
         joints.append(joint)
-    if model_instance is None:
-        free = [
-            plant.get_body(b).name()
-            for b in range(1, plant.num_bodies())
-            if plant.get_body(plant.get_body(b).index()).is_floating()
-        ]
-        if free:
-            raise ValueError(f"the model is not fixed-base: floating bodies {free}")
     if not joints:
         raise ValueError("the model has no revolute or prismatic joints")
     if plant.num_positions() != len(joints) and model_instance is None:
