@@ -1,0 +1,366 @@
+"""Discrete-time steps of the paper's normalized (sign-like) adaptation laws.
+
+Two laws of the paper have a unit-vector right-hand side:
+
+- the kinematic law (12), written with the sign that converges
+  (P = T - D theta_hat, theta_tilde = theta_hat - theta):
+
+      theta_hat_dot = Gamma P / ||P||,
+
+- the leakage term of the dynamic adaptation law (29), with the sign that pulls
+  Phi_hat toward Q B_c (derived from Appendix B; the printed sign pushes away):
+
+      Phi_hat_dot = -Gamma_d (S_r^T e_s + (Phi_hat - QB) / ||Phi_hat - QB||).
+
+Explicit Euler on such laws never settles: it chatters with a step of
+h Gamma. The implicit (backward-Euler) discretization of the set-valued law is
+chattering-free (Acary and Brogliato, 2010) and, for both laws, has a closed form
+or a scalar root; see each function. All functions are plain numpy, take a scalar
+positive gain and a positive time step h (s), and return a new array.
+
+Layer: numerics. Imports nothing from drakeft.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "kinematic_step_explicit",
+    "kinematic_step_implicit",
+    "leakage_step_explicit",
+    "leakage_step_implicit",
+    "gradient_step_implicit",
+    "symmetric_eigh",
+]
+
+
+def _check_gain_step(gain: float, time_step: float, gain_name: str = "gain") -> float:
+    gain = float(gain)
+    time_step = float(time_step)
+    if not (math.isfinite(gain) and gain > 0):
+        raise ValueError(f"{gain_name} must be finite and > 0, got {gain}")
+    if not (math.isfinite(time_step) and time_step > 0):
+        raise ValueError(f"time_step must be finite and > 0, got {time_step}")
+    return gain * time_step
+
+
+def _check_DT(theta, D, T):
+    theta = np.asarray(theta, dtype=float)
+    D = np.asarray(D, dtype=float)
+    T = np.asarray(T, dtype=float)
+    n = theta.shape[0] if theta.ndim == 1 else -1
+    if theta.ndim != 1 or D.shape != (n, n) or T.shape != (n,):
+        raise ValueError(
+            f"expected theta (h,), D (h, h), T (h,); got theta {theta.shape}, "
+            f"D {D.shape}, T {T.shape}"
+        )
+    return theta, D, T
+
+
+def kinematic_step_explicit(theta, D, T, gain: float, time_step: float) -> np.ndarray:
+    """One explicit-Euler step of eq. (12) with the converging sign.
+
+        P_k = T - D theta_k,
+        theta_{k+1} = theta_k + h Gamma P_k / ||P_k||   (theta_k if P_k = 0).
+
+    It moves exactly h Gamma per step while P != 0, so it chatters around the
+    solution with an amplitude of order h Gamma.
+
+    Args:
+        theta: current estimate theta_k (h,), m.
+        D: auxiliary matrix of eq. (10) (h, h), symmetric positive semi-definite.
+        T: auxiliary vector of eq. (10) (h,).
+        gain: Gamma (m/s), > 0.
+        time_step: h (s), > 0.
+    """
+    c = _check_gain_step(gain, time_step)
+    theta, D, T = _check_DT(theta, D, T)
+    P = T - D @ theta
+    norm = math.sqrt(float(P @ P))
+    if norm == 0.0 or not math.isfinite(norm):
+        return theta.copy()
+    return theta + (c / norm) * P
+
+
+@njit(cache=True)
+def _matvec(A, x):
+    """A @ x with loops (numba's BLAS-backed @ needs scipy)."""
+    m, n = A.shape
+    y = np.zeros(m)
+    for i in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += A[i, j] * x[j]
+        y[i] = acc
+    return y
+
+
+@njit(cache=True)
+def _matTvec(A, x):
+    """A.T @ x with loops."""
+    m, n = A.shape
+    y = np.zeros(n)
+    for j in range(m):
+        xj = x[j]
+        for i in range(n):
+            y[i] += A[j, i] * xj
+    return y
+
+
+@njit(cache=True)
+def symmetric_eigh(A):
+    """Eigen-decomposition of a small symmetric matrix by cyclic Jacobi rotations.
+
+    Returns (lam, V) with lam ascending and A = V diag(lam) V^T. Jacobi is
+    accurate to rounding relative to ||A|| and costs a few microseconds for 6x6,
+    without LAPACK (numba's np.linalg needs scipy, which drakeft does not use).
+    """
+    n = A.shape[0]
+    a = A.copy()
+    V = np.eye(n)
+    for _sweep in range(60):
+        off = 0.0
+        diag = 0.0
+        for i in range(n):
+            diag += a[i, i] * a[i, i]
+            for j in range(i + 1, n):
+                off += a[i, j] * a[i, j]
+        if off <= 1e-34 * diag or off == 0.0:
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = a[p, q]
+                if apq == 0.0:
+                    continue
+                tau = (a[q, q] - a[p, p]) / (2.0 * apq)
+                if tau >= 0.0:
+                    t = 1.0 / (tau + math.sqrt(1.0 + tau * tau))
+                else:
+                    t = -1.0 / (-tau + math.sqrt(1.0 + tau * tau))
+                cs = 1.0 / math.sqrt(1.0 + t * t)
+                sn = t * cs
+                for k in range(n):
+                    akp = a[k, p]
+                    akq = a[k, q]
+                    a[k, p] = cs * akp - sn * akq
+                    a[k, q] = sn * akp + cs * akq
+                for k in range(n):
+                    apk = a[p, k]
+                    aqk = a[q, k]
+                    a[p, k] = cs * apk - sn * aqk
+                    a[q, k] = sn * apk + cs * aqk
+                for k in range(n):
+                    vkp = V[k, p]
+                    vkq = V[k, q]
+                    V[k, p] = cs * vkp - sn * vkq
+                    V[k, q] = sn * vkp + cs * vkq
+    lam = np.empty(n)
+    for i in range(n):
+        lam[i] = a[i, i]
+    order = np.argsort(lam)
+    return lam[order], V[:, order]
+
+
+@njit(cache=True)
+def _kinematic_step_implicit(theta, D, T, c, lam, V):
+    """Kernel of kinematic_step_implicit; (lam, V) = eigh(D), c = h Gamma."""
+    n = theta.shape[0]
+    P = T - _matvec(D, theta)
+    p_norm2 = 0.0
+    for i in range(n):
+        if not math.isfinite(P[i]):
+            return theta.copy()
+        p_norm2 += P[i] * P[i]
+    if p_norm2 == 0.0:
+        return theta.copy()
+    lam = np.maximum(lam, 0.0)
+    lam_max = lam[n - 1]
+    p = _matTvec(V, P)
+    p2 = p * p
+    tol = max(lam_max, 1e-300) * 1e-13
+    p_null2 = 0.0
+    delta2 = 0.0
+    for i in range(n):
+        if lam[i] <= tol:
+            p_null2 += p2[i]
+        else:
+            delta2 += p2[i] / (lam[i] * lam[i])
+    if p_null2 <= 1e-28 * p_norm2 and lam_max > tol and delta2 <= c * c:
+        # z = 0 is reachable: theta_{k+1} = theta_k + D^+ P_k.
+        coef = np.zeros(n)
+        for i in range(n):
+            if lam[i] > tol:
+                coef[i] = p[i] / lam[i]
+        return theta + _matvec(V, coef)
+    # Moving step: solve sum p_i^2 / (s + c lam_i)^2 = 1 for s > 0 by Newton on
+    # psi(s) = g(s)^(-1/2) - 1 (increasing, concave) from a lower bound.
+    a = c * lam
+    s_max = math.sqrt(p_norm2)
+    s = max(math.sqrt(p_null2), s_max - c * lam_max, 0.0)
+    for _ in range(100):
+        g = 0.0
+        dg = 0.0
+        for i in range(n):
+            den = s + a[i]
+            if den > 0.0:
+                r = 1.0 / den
+                g += p2[i] * r * r
+                dg += p2[i] * r * r * r
+        if g <= 0.0:
+            break
+        sg = math.sqrt(g)
+        psi = 1.0 / sg - 1.0
+        dpsi = dg / (g * sg)
+        s_new = min(s - psi / dpsi, s_max)
+        if abs(s_new - s) <= 4e-16 * s_new:
+            s = s_new
+            break
+        s = s_new
+    coef = np.zeros(n)
+    for i in range(n):
+        den = s + a[i]
+        if den > 0.0:
+            coef[i] = c * p[i] / den
+    return theta + _matvec(V, coef)
+
+
+def kinematic_step_implicit(theta, D, T, gain: float, time_step: float) -> np.ndarray:
+    """One backward-Euler (implicit, chattering-free) step of eq. (12).
+
+    Solves for theta_{k+1} the inclusion
+
+        theta_{k+1} - theta_k in h Gamma Sgn(z),  z = T - D theta_{k+1},
+
+    where Sgn(z) = z/||z|| for z != 0 and the unit ball for z = 0. With
+    c = h Gamma, P_k = T - D theta_k and D = V diag(lambda) V^T, p = V^T P_k:
+
+    - if P_k is in range(D) and ||D^+ P_k|| <= c, then z = 0 is reachable and
+      theta_{k+1} = theta_k + D^+ P_k (= D^-1 T when D is invertible);
+    - otherwise theta_{k+1} = theta_k + c (s I + c D)^-1 P_k, where s = ||z|| > 0
+      is the unique root of the scalar secular equation
+      sum_i p_i^2 / (s + c lambda_i)^2 = 1 (so the step has norm exactly c).
+      It is found by Newton's method on psi(s) = g(s)^(-1/2) - 1, which is
+      increasing and concave (as in More-Sorensen), started at a lower bound,
+      so the iterates increase monotonically to the root.
+
+    If T = D theta (exact data), then theta_{k+1} - theta = s (s I + c D)^-1
+    (theta_k - theta): ||theta_tilde|| is non-increasing at every step.
+    A non-finite P_k leaves theta unchanged.
+
+    Args:
+        theta: current estimate theta_k (h,), m.
+        D: auxiliary matrix of eq. (10) (h, h), symmetric positive semi-definite.
+        T: auxiliary vector of eq. (10) (h,).
+        gain: Gamma (m/s), > 0.
+        time_step: h (s), > 0.
+
+    Returns:
+        theta_{k+1} (h,), m.
+    """
+    c = _check_gain_step(gain, time_step)
+    theta, D, T = _check_DT(theta, D, T)
+    D = np.ascontiguousarray(0.5 * (D + D.T))
+    lam, V = symmetric_eigh(D)
+    return _kinematic_step_implicit(theta, D, T, c, lam, V)
+
+
+def gradient_step_implicit(theta, R, y, gain: float, time_step: float) -> np.ndarray:
+    """One backward-Euler step of theta_dot = Gamma_g R^T (y - R theta).
+
+        theta_{k+1} = (I + h Gamma_g R^T R)^-1 (theta_k + h Gamma_g R^T y).
+
+    Unconditionally stable for any gain (the explicit step needs
+    h Gamma_g ||R||^2 < 2), so a gain sweep is not limited by the step size.
+
+    Args:
+        theta: theta_k (h,).
+        R: regressor (m, h), e.g. the filtered regressor R_f.
+        y: measurement (m,), e.g. the filtered velocity xdot_f.
+        gain: Gamma_g, > 0.
+        time_step: h (s), > 0.
+    """
+    c = _check_gain_step(gain, time_step)
+    theta = np.asarray(theta, dtype=float)
+    R = np.asarray(R, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if theta.ndim != 1 or R.shape != (y.shape[0], theta.shape[0]) or y.ndim != 1:
+        raise ValueError(
+            f"expected theta (h,), R (m, h), y (m,); got theta {theta.shape}, "
+            f"R {R.shape}, y {y.shape}"
+        )
+    A = np.eye(theta.shape[0]) + c * (R.T @ R)
+    return np.linalg.solve(A, theta + c * (R.T @ y))
+
+
+def _check_leakage(phi, drive, target):
+    phi = np.asarray(phi, dtype=float)
+    drive = np.asarray(drive, dtype=float)
+    target = np.asarray(target, dtype=float)
+    if phi.ndim != 1 or drive.shape != phi.shape or target.shape != phi.shape:
+        raise ValueError(
+            f"phi, drive and target must be equal-length vectors; got {phi.shape}, "
+            f"{drive.shape}, {target.shape}"
+        )
+    return phi, drive, target
+
+
+def leakage_step_explicit(
+    phi, drive, target, gain: float, time_step: float
+) -> np.ndarray:
+    """One explicit-Euler step of the leakage law (29), corrected sign.
+
+        Phi_{k+1} = Phi_k - h Gamma_d (drive + (Phi_k - QB)/||Phi_k - QB||),
+
+    with the normalized term taken as 0 when Phi_k = QB. It chatters around QB
+    with a step of h Gamma_d.
+
+    Args:
+        phi: Phi_hat_k (n,).
+        drive: the gradient term S_r^T e_s (n,) of (29).
+        target: Q B_c (n,), the point the leakage pulls toward.
+        gain: Gamma_d, > 0.
+        time_step: h (s), > 0.
+    """
+    c = _check_gain_step(gain, time_step, "gain (Gamma_d)")
+    phi, drive, target = _check_leakage(phi, drive, target)
+    e = phi - target
+    norm = math.sqrt(float(e @ e))
+    if norm > 0.0:
+        return phi - c * drive - (c / norm) * e
+    return phi - c * drive
+
+
+def leakage_step_implicit(
+    phi, drive, target, gain: float, time_step: float
+) -> np.ndarray:
+    """One backward-Euler (chattering-free) step of the leakage law (29).
+
+    Solves Phi_{k+1} = Phi_k - h Gamma_d (drive + Sgn(Phi_{k+1} - QB)) in closed
+    form (the gradient term is taken explicitly, the set-valued term implicitly):
+
+        y = Phi_k - h Gamma_d drive,
+        Phi_{k+1} = QB + max(0, 1 - h Gamma_d / ||y - QB||) (y - QB).
+
+    Once the gradient term vanishes, Phi_hat reaches QB exactly and stays there.
+
+    Args:
+        phi: Phi_hat_k (n,).
+        drive: the gradient term S_r^T e_s (n,) of (29).
+        target: Q B_c (n,).
+        gain: Gamma_d, > 0.
+        time_step: h (s), > 0.
+
+    Returns:
+        Phi_hat_{k+1} (n,).
+    """
+    c = _check_gain_step(gain, time_step, "gain (Gamma_d)")
+    phi, drive, target = _check_leakage(phi, drive, target)
+    e = phi - c * drive - target
+    norm = math.sqrt(float(e @ e))
+    if norm <= c:
+        return target.copy()
+    return target + (1.0 - c / norm) * e
