@@ -23,8 +23,12 @@ Layer: numerics. Imports only drakeft.models (for the Baxter values).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
+
+import math
 
 import numpy as np
+from numba import njit
 
 from drakeft import models
 
@@ -36,6 +40,73 @@ def _as_vector(name: str, value, n: int) -> np.ndarray:
     if not np.all(np.isfinite(v)):
         raise ValueError(f"{name} has non-finite entries: {v}")
     return v
+
+
+@njit(cache=True)
+def _dh_kernel(alpha, theta_offset, lengths, tool, unknown, known, q, qdot, velocity):
+    """One pass over the chain: W (3 x h), x0 (3,), and if velocity, R (3 x h), v0.
+
+    Scalar loops compiled by numba (the numpy version cost ~330 us per call).
+    Columns of the full length regressor: a_{i-1} -> R_{0,i-1} e_x,
+    d_i -> R_{0,i} e_z; their time derivatives are w_{i-1} x (.) and w_i x (.).
+    """
+    n = alpha.shape[0]
+    WL = np.zeros((3, 2 * n))
+    RL = np.zeros((3, 2 * n))
+    R = np.eye(3)
+    w = np.zeros(3)
+    for i in range(n):
+        # a_{i-1} column: x axis of frame i-1 (R before this row's rotation).
+        for r in range(3):
+            WL[r, i] = R[r, 0]
+        if velocity:
+            RL[0, i] = w[1] * R[2, 0] - w[2] * R[1, 0]
+            RL[1, i] = w[2] * R[0, 0] - w[0] * R[2, 0]
+            RL[2, i] = w[0] * R[1, 0] - w[1] * R[0, 0]
+        ca = math.cos(alpha[i])
+        sa = math.sin(alpha[i])
+        th = q[i] + theta_offset[i]
+        ct = math.cos(th)
+        st = math.sin(th)
+        # R <- R Rx(alpha) Rz(theta); Rx Rz = [[ct,-st,0],[ca st, ca ct,-sa],
+        # [sa st, sa ct, ca]].
+        for r in range(3):
+            r0 = R[r, 0]
+            r1 = R[r, 1]
+            r2 = R[r, 2]
+            R[r, 0] = r0 * ct + r1 * ca * st + r2 * sa * st
+            R[r, 1] = -r0 * st + r1 * ca * ct + r2 * sa * ct
+            R[r, 2] = -r1 * sa + r2 * ca
+        for r in range(3):
+            WL[r, n + i] = R[r, 2]
+        if velocity:
+            for r in range(3):
+                w[r] += qdot[i] * R[r, 2]
+            RL[0, n + i] = w[1] * R[2, 2] - w[2] * R[1, 2]
+            RL[1, n + i] = w[2] * R[0, 2] - w[0] * R[2, 2]
+            RL[2, n + i] = w[0] * R[1, 2] - w[1] * R[0, 2]
+    h = unknown.shape[0]
+    W = np.empty((3, h))
+    Rv = np.zeros((3, h))
+    for j in range(h):
+        for r in range(3):
+            W[r, j] = WL[r, unknown[j]]
+            Rv[r, j] = RL[r, unknown[j]]
+    pt = np.zeros(3)
+    for r in range(3):
+        pt[r] = R[r, 0] * tool[0] + R[r, 1] * tool[1] + R[r, 2] * tool[2]
+    x0 = pt.copy()
+    v0 = np.zeros(3)
+    if velocity:
+        v0[0] = w[1] * pt[2] - w[2] * pt[1]
+        v0[1] = w[2] * pt[0] - w[0] * pt[2]
+        v0[2] = w[0] * pt[1] - w[1] * pt[0]
+    for j in range(known.shape[0]):
+        k = known[j]
+        for r in range(3):
+            x0[r] += WL[r, k] * lengths[k]
+            v0[r] += RL[r, k] * lengths[k]
+    return W, x0, Rv, v0
 
 
 @dataclass(frozen=True)
@@ -115,6 +186,14 @@ class DHChain:
 
     # ---------------------------------------------------------------- numerics
     def _check_q(self, q, name="q") -> np.ndarray:
+        # Fast path for the per-step calls of the simulation blocks.
+        if (
+            type(q) is np.ndarray
+            and q.dtype == np.float64
+            and q.shape == (self.alpha.shape[0],)
+            and math.isfinite(q.sum())
+        ):
+            return q
         return _as_vector(name, q, self.num_joints)
 
     def _frames(self, q):
@@ -157,11 +236,36 @@ class DHChain:
     def position_regressor(self, q) -> tuple[np.ndarray, np.ndarray]:
         """(W, x0) with p_0E = W(q) theta + x0(q); W is 3 x h."""
         q = self._check_q(q)
-        W_L, R_0N = self._full_position_regressor(q)
-        known = np.ones(2 * self.num_joints, bool)
-        known[list(self.unknown)] = False
-        x0 = W_L[:, known] @ self.lengths[known] + R_0N @ self.tool
-        return W_L[:, list(self.unknown)], x0
+        W, x0, _, _ = self._kernel(q, q, False)
+        return W, x0
+
+    def _kernel(self, q, qdot, velocity: bool):
+        unknown, known, lengths = self._index_arrays
+        return _dh_kernel(
+            self.alpha,
+            self.theta_offset,
+            lengths,
+            self.tool,
+            unknown,
+            known,
+            q,
+            qdot,
+            velocity,
+        )
+
+    @cached_property
+    def _index_arrays(self):
+        unknown = np.array(self.unknown, dtype=np.int64)
+        known_mask = np.ones(2 * self.num_joints, bool)
+        known_mask[list(self.unknown)] = False
+        known = np.flatnonzero(known_mask).astype(np.int64)
+        return unknown, known, np.ascontiguousarray(self.lengths)
+
+    def regressors(self, q, qdot):
+        """(W, x0, R, v0) in one pass: p_0E = W theta + x0, pdot_0E = R theta + v0."""
+        q = self._check_q(q)
+        qdot = self._check_q(qdot, "qdot")
+        return self._kernel(q, qdot, True)
 
     def velocity_regressor(self, q, qdot) -> np.ndarray:
         """R(q, qdot) (3 x h) with pdot_0E = J(q, theta) qdot = R theta (eq. 3).
@@ -181,18 +285,8 @@ class DHChain:
     def _velocity_regressor_full(self, q, qdot):
         q = self._check_q(q)
         qdot = self._check_q(qdot, "qdot")
-        n = self.num_joints
-        col_a, col_d, R_0N = self._frames(q)
-        # Angular velocity of frame i: w_i = sum_{j<=i} qdot_j z_j, z_j = col_d[j].
-        w = np.cumsum(col_d * qdot[:, None], axis=0)
-        w_prev = np.vstack([np.zeros(3), w[:-1]])  # w_{i-1} for row i
-        dcol_a = np.cross(w_prev, col_a)
-        dcol_d = np.cross(w, col_d)
-        R_L = np.concatenate([dcol_a, dcol_d]).T
-        known = np.ones(2 * n, bool)
-        known[list(self.unknown)] = False
-        v0 = R_L[:, known] @ self.lengths[known] + np.cross(w[-1], R_0N @ self.tool)
-        return R_L[:, list(self.unknown)], v0
+        _, _, R, v0 = self._kernel(q, qdot, True)
+        return R, v0
 
     def jacobian(self, q, theta=None) -> np.ndarray:
         """Translational Jacobian J(q, theta) (3 x N) of p_0E, in DH frame 0."""
