@@ -22,10 +22,9 @@ Layer: numerics. Imports only drakeft.models (for the Baxter values).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
-
-import math
 
 import numpy as np
 from numba import njit
@@ -228,8 +227,10 @@ class DHChain:
     def position(self, q, theta=None) -> np.ndarray:
         """End-effector position p_0E in DH frame 0 (m), with unknowns theta."""
         W, x0 = self.position_regressor(q)
-        theta = self.theta if theta is None else _as_vector(
-            "theta", theta, self.num_parameters
+        theta = (
+            self.theta
+            if theta is None
+            else _as_vector("theta", theta, self.num_parameters)
         )
         return W @ theta + x0
 
