@@ -1,0 +1,1 @@
+"""Experiment builders: configuration dataclasses, diagram builders and runners."""
