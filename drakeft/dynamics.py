@@ -1,0 +1,957 @@
+"""Newton-Euler inertial regressors and their reduction to base parameters.
+
+Layer: numerics. Implements Section II-B and III-B.2 of the paper (eqs. 4-6, 13-16).
+
+Conventions (used everywhere in this module):
+
+- The chain has N moving bodies B_1..B_N, one per revolute or prismatic joint,
+  ordered base to tip as :func:`drakeft.models.serial_chain_joints` returns them.
+  Bodies welded to a moving body ride on it and are lumped into it (for Baxter,
+  ``left_hand`` is lumped into ``left_wrist``); bodies welded to the world are
+  ignored. q, v, vdot are the joint positions (rad or m), velocities (rad/s or
+  m/s) and accelerations (rad/s^2 or m/s^2) in that order.
+- Link i contributes the 10 inertial parameters
+
+      Phi_i = [m, m*cx, m*cy, m*cz, Ixx, Ixy, Ixz, Iyy, Iyz, Izz]
+
+  where m is the mass (kg), c = p_BoBcm_B is the centre of mass measured from the
+  body origin Bo and expressed in the body frame B (so m*c is in kg m), and the
+  inertia entries (kg m^2) are those of I_BBo_B, the rotational inertia about the
+  BODY ORIGIN Bo (not the COM) expressed in B. This is exactly the content of
+  Drake's ``RigidBody.CalcSpatialInertiaInBodyFrame`` (M_BBo_B), which is why
+  tau = S Phi matches ``MultibodyPlant.CalcInverseDynamics``. Phi stacks the
+  Phi_i of the links base to tip (10 N entries).
+- tau = S(q, v, vdot) Phi = M(q) vdot + C(q, v) v + g(q), with gravity included
+  (eq. 6). Joint friction, joint damping and rotor (reflected) inertia are not
+  part of this model.
+
+The recursion is written with spatial vectors in body coordinates (Featherstone's
+notation, angular part first) and compiled with numba. Its Slotine-Li form is the
+polarization of the Newton-Euler quadratic terms: with V_i = J_i v, V_r,i = J_i v_r,
+
+    A_r,i = X_i A_r,i-1 + s_i vdot_r,i + (V_r,i x s_i v_i + V_i x s_i v_r,i) / 2
+    f_i   = I_i A_r,i + (V_r,i x* I_i V_i + V_i x* I_i V_r,i) / 2
+    tau_i = s_i^T (f_i + sum of the outboard f_j carried to B_i)
+
+This gives C(q, v) v_r = sum_k Gamma_ijk(q) v_k v_r,j with the Christoffel symbols
+of M (the unique C that is bilinear-symmetric, C(q, x) y = C(q, y) x), so
+Mdot - 2C is skew-symmetric (Property 2). With v_r = v it is the ordinary
+Newton-Euler recursion.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import BodyIndex, PrismaticJoint, RevoluteJoint, WeldJoint
+from pydrake.systems.framework import Context
+
+from drakeft.models import serial_chain_joints
+
+#: Order and names of the 10 parameters of one link (see the module docstring).
+LINK_PARAMETER_LABELS = (
+    "m",
+    "m*cx",
+    "m*cy",
+    "m*cz",
+    "Ixx",
+    "Ixy",
+    "Ixz",
+    "Iyy",
+    "Iyz",
+    "Izz",
+)
+
+_REVOLUTE = 0
+_PRISMATIC = 1
+
+
+# --------------------------------------------------------------------------------
+# numba kernels
+# --------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _fill_link_regressor(Y, w, u, wr, ur, al, a):
+    """Y (6 x 10) with Y [m, h, I_o] = I A_r + (V_r x* I V + V x* I V_r) / 2.
+
+    (w, u) = V, (wr, ur) = V_r, (al, a) = A_r, all in body coordinates; rows 0-2
+    are the moment about Bo, rows 3-5 the force. With [x][y] = y x^T - (x.y) 1:
+      m:   N = 0,  F = a + (wr x u + w x ur) / 2
+      h:   N = -[a] + (wr u^T - u wr^T + w ur^T - ur w^T) / 2
+           F = [al] + (w wr^T + wr w^T) / 2 - (w.wr) 1
+      I_o: N = L(al) + ([wr] L(w) + [w] L(wr)) / 2,  I_o x = L(x) [xx xy xz yy yz zz]
+    """
+    for r in range(6):
+        for c in range(10):
+            Y[r, c] = 0.0
+    # m
+    Y[3, 0] = a[0] + 0.5 * (wr[1] * u[2] - wr[2] * u[1] + w[1] * ur[2] - w[2] * ur[1])
+    Y[4, 0] = a[1] + 0.5 * (wr[2] * u[0] - wr[0] * u[2] + w[2] * ur[0] - w[0] * ur[2])
+    Y[5, 0] = a[2] + 0.5 * (wr[0] * u[1] - wr[1] * u[0] + w[0] * ur[1] - w[1] * ur[0])
+    # h
+    wwr = w[0] * wr[0] + w[1] * wr[1] + w[2] * wr[2]
+    for r in range(3):
+        for c in range(3):
+            Y[r, 1 + c] = 0.5 * (
+                wr[r] * u[c] - u[r] * wr[c] + w[r] * ur[c] - ur[r] * w[c]
+            )
+            Y[3 + r, 1 + c] = 0.5 * (w[r] * wr[c] + wr[r] * w[c])
+        Y[3 + r, 1 + r] -= wwr
+    Y[0, 2] += a[2]
+    Y[0, 3] -= a[1]
+    Y[1, 1] -= a[2]
+    Y[1, 3] += a[0]
+    Y[2, 1] += a[1]
+    Y[2, 2] -= a[0]
+    Y[3, 2] -= al[2]
+    Y[3, 3] += al[1]
+    Y[4, 1] += al[2]
+    Y[4, 3] -= al[0]
+    Y[5, 1] -= al[1]
+    Y[5, 2] += al[0]
+    # I_o: L(x) rows [x0 x1 x2 0 0 0], [0 x0 0 x1 x2 0], [0 0 x0 0 x1 x2]
+    L = np.zeros((3, 6))
+    Lr = np.zeros((3, 6))
+    L[0, 0] = w[0]
+    L[0, 1] = w[1]
+    L[0, 2] = w[2]
+    L[1, 1] = w[0]
+    L[1, 3] = w[1]
+    L[1, 4] = w[2]
+    L[2, 2] = w[0]
+    L[2, 4] = w[1]
+    L[2, 5] = w[2]
+    Lr[0, 0] = wr[0]
+    Lr[0, 1] = wr[1]
+    Lr[0, 2] = wr[2]
+    Lr[1, 1] = wr[0]
+    Lr[1, 3] = wr[1]
+    Lr[1, 4] = wr[2]
+    Lr[2, 2] = wr[0]
+    Lr[2, 4] = wr[1]
+    Lr[2, 5] = wr[2]
+    for c in range(6):
+        Y[0, 4 + c] = 0.5 * (
+            wr[1] * L[2, c] - wr[2] * L[1, c] + w[1] * Lr[2, c] - w[2] * Lr[1, c]
+        )
+        Y[1, 4 + c] = 0.5 * (
+            wr[2] * L[0, c] - wr[0] * L[2, c] + w[2] * Lr[0, c] - w[0] * Lr[2, c]
+        )
+        Y[2, 4 + c] = 0.5 * (
+            wr[0] * L[1, c] - wr[1] * L[0, c] + w[0] * Lr[1, c] - w[1] * Lr[0, c]
+        )
+    Y[0, 4] += al[0]
+    Y[0, 5] += al[1]
+    Y[0, 6] += al[2]
+    Y[1, 5] += al[0]
+    Y[1, 7] += al[1]
+    Y[1, 8] += al[2]
+    Y[2, 6] += al[0]
+    Y[2, 8] += al[1]
+    Y[2, 9] += al[2]
+
+
+@njit(cache=True)
+def _motion_transform(E, r, x, out):
+    """out = X x for X = [E 0; -E [r] E]: (E w, E (u - r x w))."""
+    w0, w1, w2 = x[0], x[1], x[2]
+    t0 = x[3] - (r[1] * w2 - r[2] * w1)
+    t1 = x[4] - (r[2] * w0 - r[0] * w2)
+    t2 = x[5] - (r[0] * w1 - r[1] * w0)
+    for k in range(3):
+        out[k] = E[k, 0] * w0 + E[k, 1] * w1 + E[k, 2] * w2
+        out[3 + k] = E[k, 0] * t0 + E[k, 1] * t1 + E[k, 2] * t2
+
+
+@njit(cache=True)
+def _ne_regressor(q, v, vr, vdr, jtype, axis, R_PF, p_PF, R_MB, p_MB, a0, S):
+    """Slotine-Li regressor S (N x 10N); the identification one when vr = v.
+
+    Per joint i: X_P_B(q_i) = X_PF X_FM(q_i) X_MB with P the previous moving body
+    (or the world), axis[i] the joint axis in F (= in M), a0 the world's spatial
+    acceleration (0, -g) in world coordinates.
+    """
+    n = q.shape[0]
+    E = np.empty((n, 3, 3))
+    r = np.empty((n, 3))
+    s = np.empty((n, 6))
+    Ys = np.empty((n, 6, 10))
+    V = np.zeros(6)
+    Vr = np.zeros(6)
+    Ar = np.empty(6)
+    for k in range(6):
+        Ar[k] = a0[k]
+    tmp = np.empty(6)
+    R_FM = np.empty((3, 3))
+    R_PM = np.empty((3, 3))
+    R_PB = np.empty((3, 3))
+    for i in range(n):
+        x, y, z = axis[i, 0], axis[i, 1], axis[i, 2]
+        # X_FM(q)
+        if jtype[i] == _REVOLUTE:
+            c = np.cos(q[i])
+            sn = np.sin(q[i])
+            t = 1.0 - c
+            R_FM[0, 0] = c + x * x * t
+            R_FM[0, 1] = x * y * t - z * sn
+            R_FM[0, 2] = x * z * t + y * sn
+            R_FM[1, 0] = y * x * t + z * sn
+            R_FM[1, 1] = c + y * y * t
+            R_FM[1, 2] = y * z * t - x * sn
+            R_FM[2, 0] = z * x * t - y * sn
+            R_FM[2, 1] = z * y * t + x * sn
+            R_FM[2, 2] = c + z * z * t
+            pFM0 = 0.0
+            pFM1 = 0.0
+            pFM2 = 0.0
+        else:
+            for a_ in range(3):
+                for b_ in range(3):
+                    R_FM[a_, b_] = 1.0 if a_ == b_ else 0.0
+            pFM0 = x * q[i]
+            pFM1 = y * q[i]
+            pFM2 = z * q[i]
+        # R_PM = R_PF R_FM; R_PB = R_PM R_MB
+        for a_ in range(3):
+            for b_ in range(3):
+                R_PM[a_, b_] = (
+                    R_PF[i, a_, 0] * R_FM[0, b_]
+                    + R_PF[i, a_, 1] * R_FM[1, b_]
+                    + R_PF[i, a_, 2] * R_FM[2, b_]
+                )
+        for a_ in range(3):
+            for b_ in range(3):
+                R_PB[a_, b_] = (
+                    R_PM[a_, 0] * R_MB[i, 0, b_]
+                    + R_PM[a_, 1] * R_MB[i, 1, b_]
+                    + R_PM[a_, 2] * R_MB[i, 2, b_]
+                )
+        # p_PB = p_PF + R_PF p_FM + R_PM p_MB
+        for a_ in range(3):
+            r[i, a_] = (
+                p_PF[i, a_]
+                + R_PF[i, a_, 0] * pFM0
+                + R_PF[i, a_, 1] * pFM1
+                + R_PF[i, a_, 2] * pFM2
+                + R_PM[a_, 0] * p_MB[i, 0]
+                + R_PM[a_, 1] * p_MB[i, 1]
+                + R_PM[a_, 2] * p_MB[i, 2]
+            )
+            for b_ in range(3):
+                E[i, a_, b_] = R_PB[b_, a_]
+        # motion subspace in B: axis_B = R_BM axis; revolute: (axis_B, p_BM x axis_B)
+        ax0 = R_MB[i, 0, 0] * x + R_MB[i, 1, 0] * y + R_MB[i, 2, 0] * z
+        ax1 = R_MB[i, 0, 1] * x + R_MB[i, 1, 1] * y + R_MB[i, 2, 1] * z
+        ax2 = R_MB[i, 0, 2] * x + R_MB[i, 1, 2] * y + R_MB[i, 2, 2] * z
+        if jtype[i] == _REVOLUTE:
+            # p_BM_B = -R_BM p_MB
+            pb0 = -(
+                R_MB[i, 0, 0] * p_MB[i, 0]
+                + R_MB[i, 1, 0] * p_MB[i, 1]
+                + R_MB[i, 2, 0] * p_MB[i, 2]
+            )
+            pb1 = -(
+                R_MB[i, 0, 1] * p_MB[i, 0]
+                + R_MB[i, 1, 1] * p_MB[i, 1]
+                + R_MB[i, 2, 1] * p_MB[i, 2]
+            )
+            pb2 = -(
+                R_MB[i, 0, 2] * p_MB[i, 0]
+                + R_MB[i, 1, 2] * p_MB[i, 1]
+                + R_MB[i, 2, 2] * p_MB[i, 2]
+            )
+            s[i, 0] = ax0
+            s[i, 1] = ax1
+            s[i, 2] = ax2
+            s[i, 3] = pb1 * ax2 - pb2 * ax1
+            s[i, 4] = pb2 * ax0 - pb0 * ax2
+            s[i, 5] = pb0 * ax1 - pb1 * ax0
+        else:
+            s[i, 0] = 0.0
+            s[i, 1] = 0.0
+            s[i, 2] = 0.0
+            s[i, 3] = ax0
+            s[i, 4] = ax1
+            s[i, 5] = ax2
+        # velocities and the Slotine-Li acceleration
+        _motion_transform(E[i], r[i], V, tmp)
+        for k in range(6):
+            V[k] = tmp[k] + s[i, k] * v[i]
+        _motion_transform(E[i], r[i], Vr, tmp)
+        for k in range(6):
+            Vr[k] = tmp[k] + s[i, k] * vr[i]
+        _motion_transform(E[i], r[i], Ar, tmp)
+        # (Vr x s v_i + V x s vr_i) / 2, with (w, u) x (sw, su) = (w x sw, w x su + u x sw)
+        hv = 0.5 * v[i]
+        hr = 0.5 * vr[i]
+        for k in range(6):
+            Ar[k] = tmp[k] + s[i, k] * vdr[i]
+        for k in range(3):
+            k1 = (k + 1) % 3
+            k2 = (k + 2) % 3
+            # angular: w x s_w
+            Ar[k] += hv * (Vr[k1] * s[i, k2] - Vr[k2] * s[i, k1]) + hr * (
+                V[k1] * s[i, k2] - V[k2] * s[i, k1]
+            )
+            # linear: w x s_u + u x s_w
+            Ar[3 + k] += hv * (
+                Vr[k1] * s[i, 3 + k2]
+                - Vr[k2] * s[i, 3 + k1]
+                + Vr[3 + k1] * s[i, k2]
+                - Vr[3 + k2] * s[i, k1]
+            ) + hr * (
+                V[k1] * s[i, 3 + k2]
+                - V[k2] * s[i, 3 + k1]
+                + V[3 + k1] * s[i, k2]
+                - V[3 + k2] * s[i, k1]
+            )
+        _fill_link_regressor(Ys[i], V[0:3], V[3:6], Vr[0:3], Vr[3:6], Ar[0:3], Ar[3:6])
+    # S[i, block j] = (X_j<-i s_i)^T Y_j for j >= i, zero for j < i.
+    for i in range(n):
+        for c in range(10 * n):
+            S[i, c] = 0.0
+    d = np.empty(6)
+    for i in range(n):
+        for k in range(6):
+            d[k] = s[i, k]
+        for j in range(i, n):
+            if j > i:
+                _motion_transform(E[j], r[j], d, tmp)
+                for k in range(6):
+                    d[k] = tmp[k]
+            for c in range(10):
+                acc = 0.0
+                for k in range(6):
+                    acc += d[k] * Ys[j, k, c]
+                S[i, 10 * j + c] = acc
+
+
+@njit(cache=True)
+def _ne_regressor_batch(Q, V, VR, VDR, jtype, axis, R_PF, p_PF, R_MB, p_MB, a0, S):
+    for k in range(Q.shape[0]):
+        _ne_regressor(
+            Q[k], V[k], VR[k], VDR[k], jtype, axis, R_PF, p_PF, R_MB, p_MB, a0, S[k]
+        )
+
+
+# --------------------------------------------------------------------------------
+# InertialRegressor
+# --------------------------------------------------------------------------------
+
+
+def _as_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        x = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be a numeric array of shape {shape}") from err
+    if x.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {x.shape}")
+    if not np.isfinite(x).all():
+        raise ValueError(f"{name} must be finite, got {x}")
+    return np.ascontiguousarray(x)
+
+
+def _as_batch(name: str, value, n: int, k: int | None) -> np.ndarray:
+    try:
+        x = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be a numeric (K, {n}) array") from err
+    if x.ndim != 2 or x.shape[1] != n or (k is not None and x.shape[0] != k):
+        want = f"({'K' if k is None else k}, {n})"
+        raise ValueError(f"{name} must have shape {want}, got {x.shape}")
+    if not np.isfinite(x).all():
+        bad = np.argwhere(~np.isfinite(x))[0]
+        raise ValueError(
+            f"{name} must be finite; first non-finite entry at {tuple(bad)}"
+        )
+    return np.ascontiguousarray(x)
+
+
+def _moving_ancestor(plant: MultibodyPlant, body, moving_indices: set):
+    """The moving body (or the world) that `body` is welded to."""
+    world = plant.world_body().index()
+    while body.index() != world and body.index() not in moving_indices:
+        joints = [
+            plant.get_joint(j)
+            for j in plant.GetJointIndices()
+            if plant.get_joint(j).child_body().index() == body.index()
+        ]
+        if len(joints) != 1 or not isinstance(joints[0], WeldJoint):
+            return None  # moved by a joint outside the chain, or floating
+        body = joints[0].parent_body()
+    return body
+
+
+class InertialRegressor:
+    """Newton-Euler regressors of a fixed-base serial MultibodyPlant (eqs. 4-6).
+
+    tau = regressor(q, v, vdot) @ parameters(context) reproduces the plant's
+    inverse dynamics including gravity, and slotine_li(q, v, v_r, vdot_r) @ Phi
+    = M(q) vdot_r + C(q, v) v_r + g(q) with Mdot - 2C skew-symmetric. See the module
+    docstring for the parameter convention (inertia about each body origin, in the
+    body frame).
+
+    The kinematics (joint frames, axes, weld offsets) and gravity are read once,
+    from the plant's default context, at construction; the inertial parameters are
+    what the regressor is linear in and are read per context by ``parameters``.
+
+    Args:
+        plant: a finalized MultibodyPlant whose moving joints (of ``model_instance``,
+            or of the whole plant) form a fixed-base serial chain of revolute and
+            prismatic joints. Bodies welded to the chain's bodies are lumped in.
+        model_instance: restrict to this model instance's joints (optional). The
+            chain must then hang from the world through welds only.
+
+    Raises:
+        ValueError: unfinalized plant, non-serial chain, unsupported joints.
+    """
+
+    def __init__(self, plant: MultibodyPlant, model_instance=None):
+        if not isinstance(plant, MultibodyPlant):
+            raise ValueError(
+                f"InertialRegressor expects a MultibodyPlant, got {type(plant).__name__}"
+            )
+        joints = serial_chain_joints(plant, model_instance)
+        n = len(joints)
+        context = plant.CreateDefaultContext()
+        self._plant = plant
+        self._joints = tuple(joints)
+        moving = [j.child_body() for j in joints]
+        moving_idx = {b.index() for b in moving}
+        # Lump welded bodies into the moving body they hang from.
+        groups: list[list] = [[b] for b in moving]
+        position = {b.index(): i for i, b in enumerate(moving)}
+        for b in range(plant.num_bodies()):
+            body = plant.get_body(BodyIndex(b))
+            if body.index() in moving_idx or body.index() == plant.world_body().index():
+                continue
+            anc = _moving_ancestor(plant, body, moving_idx)
+            if anc is not None and anc.index() in position:
+                groups[position[anc.index()]].append(body)
+        self._groups = tuple(tuple(g) for g in groups)
+
+        jtype = np.empty(n, dtype=np.int64)
+        axis = np.empty((n, 3))
+        R_PF = np.empty((n, 3, 3))
+        p_PF = np.empty((n, 3))
+        R_MB = np.empty((n, 3, 3))
+        p_MB = np.empty((n, 3))
+        parent_frame = plant.world_frame()
+        for i, joint in enumerate(joints):
+            if isinstance(joint, RevoluteJoint):
+                jtype[i] = _REVOLUTE
+                axis[i] = joint.revolute_axis()
+            elif isinstance(joint, PrismaticJoint):
+                jtype[i] = _PRISMATIC
+                axis[i] = joint.translation_axis()
+            else:  # serial_chain_joints already rejects these
+                raise ValueError(f"unsupported joint '{joint.name()}'")
+            axis[i] /= np.linalg.norm(axis[i])
+            X_PF = plant.CalcRelativeTransform(
+                context, parent_frame, joint.frame_on_parent()
+            )
+            X_MB = plant.CalcRelativeTransform(
+                context, joint.frame_on_child(), joint.child_body().body_frame()
+            )
+            R_PF[i] = X_PF.rotation().matrix()
+            p_PF[i] = X_PF.translation()
+            R_MB[i] = X_MB.rotation().matrix()
+            p_MB[i] = X_MB.translation()
+            parent_frame = joint.child_body().body_frame()
+        g_W = np.asarray(plant.gravity_field().gravity_vector(), float)
+        a0 = np.concatenate([np.zeros(3), -g_W])
+        self._consts = (jtype, axis, R_PF, p_PF, R_MB, p_MB, a0)
+        self._n = n
+        self._lower = np.array([j.position_lower_limits()[0] for j in joints])
+        self._upper = np.array([j.position_upper_limits()[0] for j in joints])
+        self._position_indices = np.array([j.position_start() for j in joints])
+        self._velocity_indices = np.array([j.velocity_start() for j in joints])
+        self._link_names = tuple(b.name() for b in moving)
+        self._parameter_names = tuple(
+            f"{label}({name})"
+            for name in self._link_names
+            for label in LINK_PARAMETER_LABELS
+        )
+
+    # ---- description -----------------------------------------------------------
+
+    @property
+    def plant(self) -> MultibodyPlant:
+        return self._plant
+
+    @property
+    def num_joints(self) -> int:
+        """N, the number of moving joints (and of links)."""
+        return self._n
+
+    @property
+    def num_parameters(self) -> int:
+        """10 N."""
+        return 10 * self._n
+
+    @property
+    def joints(self) -> tuple:
+        """The chain's joints, base to tip."""
+        return self._joints
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name() for j in self._joints)
+
+    @property
+    def link_names(self) -> tuple[str, ...]:
+        """Names of the moving bodies B_1..B_N (welded bodies are lumped into them)."""
+        return self._link_names
+
+    @property
+    def lumped_body_names(self) -> tuple[tuple[str, ...], ...]:
+        """Per link, the names of all the bodies lumped into it (itself first)."""
+        return tuple(tuple(b.name() for b in g) for g in self._groups)
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """10 N names such as "m(left_wrist)", "m*cx(left_wrist)", "Ixx(left_wrist)"."""
+        return self._parameter_names
+
+    @property
+    def position_lower_limits(self) -> np.ndarray:
+        return self._lower.copy()
+
+    @property
+    def position_upper_limits(self) -> np.ndarray:
+        return self._upper.copy()
+
+    @property
+    def position_indices(self) -> np.ndarray:
+        """Index of each chain joint's position in the plant's q."""
+        return self._position_indices.copy()
+
+    @property
+    def velocity_indices(self) -> np.ndarray:
+        """Index of each chain joint's velocity in the plant's v."""
+        return self._velocity_indices.copy()
+
+    # ---- parameters ------------------------------------------------------------
+
+    def parameters(self, plant_context: Context) -> np.ndarray:
+        """The true Phi (10 N) of the plant in ``plant_context``.
+
+        Per link: [m (kg), m*c (kg m, 3), I_BBo_B (kg m^2: xx, xy, xz, yy, yz, zz)],
+        welded bodies included, about the moving body's origin and in its frame.
+        """
+        plant = self._plant
+        plant.ValidateContext(plant_context)
+        phi = np.empty(10 * self._n)
+        for i, group in enumerate(self._groups):
+            B = group[0]
+            m = 0.0
+            h = np.zeros(3)
+            I_o = np.zeros((3, 3))
+            for body in group:
+                M_bbo_b = body.CalcSpatialInertiaInBodyFrame(plant_context)
+                if body.index() != B.index():
+                    X_Bb = plant.CalcRelativeTransform(
+                        plant_context, B.body_frame(), body.body_frame()
+                    )
+                    M = M_bbo_b.ReExpress(X_Bb.rotation()).Shift(-X_Bb.translation())
+                else:
+                    M = M_bbo_b
+                mb = M.get_mass()
+                m += mb
+                h += mb * np.asarray(M.get_com())
+                I_o += M.CalcRotationalInertia().CopyToFullMatrix3()
+            phi[10 * i : 10 * i + 10] = [
+                m, h[0], h[1], h[2],
+                I_o[0, 0], I_o[0, 1], I_o[0, 2], I_o[1, 1], I_o[1, 2], I_o[2, 2],
+            ]  # fmt: skip
+        return phi
+
+    # ---- regressors ------------------------------------------------------------
+
+    def regressor(self, q, v, vdot) -> np.ndarray:
+        """S(q, v, vdot) (N x 10N) with S Phi = M vdot + C v + g (eq. 6), in N m or N.
+
+        Args:
+            q, v, vdot: joint positions, velocities, accelerations (N,).
+        """
+        n = self._n
+        q = _as_array("q", q, (n,))
+        v = _as_array("v", v, (n,))
+        vdot = _as_array("vdot", vdot, (n,))
+        return self.slotine_li_unchecked(q, v, v, vdot)
+
+    def slotine_li(self, q, v, v_r, vdot_r) -> np.ndarray:
+        """S_r (N x 10N) with S_r Phi = M(q) vdot_r + C(q, v) v_r + g(q).
+
+        C is the Christoffel-consistent factorization (Mdot - 2C skew-symmetric);
+        slotine_li(q, v, v, vdot) == regressor(q, v, vdot).
+
+        Args:
+            q, v: joint positions and velocities (N,).
+            v_r, vdot_r: reference velocity and acceleration (N,).
+        """
+        n = self._n
+        q = _as_array("q", q, (n,))
+        v = _as_array("v", v, (n,))
+        v_r = _as_array("v_r", v_r, (n,))
+        vdot_r = _as_array("vdot_r", vdot_r, (n,))
+        return self.slotine_li_unchecked(q, v, v_r, vdot_r)
+
+    def slotine_li_unchecked(self, q, v, v_r, vdot_r, out=None) -> np.ndarray:
+        """slotine_li without input checks: the hot path for the control loop.
+
+        The arguments MUST be contiguous float64 arrays of shape (N,) (no copy is
+        made, nothing is checked: wrong shapes read out of bounds). ``out`` is an
+        optional (N, 10N) float64 C-contiguous array to write into.
+        """
+        n = self._n
+        if out is None:
+            out = np.empty((n, 10 * n))
+        _ne_regressor(q, v, v_r, vdot_r, *self._consts, out)
+        return out
+
+    def regressor_batch(self, Q, V, Vdot) -> np.ndarray:
+        """regressor over K samples: (K, N) arrays in, (K, N, 10N) out."""
+        n = self._n
+        Q = _as_batch("Q", Q, n, None)
+        k = Q.shape[0]
+        V = _as_batch("V", V, n, k)
+        Vdot = _as_batch("Vdot", Vdot, n, k)
+        out = np.empty((k, n, 10 * n))
+        _ne_regressor_batch(Q, V, V, Vdot, *self._consts, out)
+        return out
+
+    def slotine_li_batch(self, Q, V, Vr, Vdotr) -> np.ndarray:
+        """slotine_li over K samples: (K, N) arrays in, (K, N, 10N) out."""
+        n = self._n
+        Q = _as_batch("Q", Q, n, None)
+        k = Q.shape[0]
+        V = _as_batch("V", V, n, k)
+        Vr = _as_batch("Vr", Vr, n, k)
+        Vdotr = _as_batch("Vdotr", Vdotr, n, k)
+        out = np.empty((k, n, 10 * n))
+        _ne_regressor_batch(Q, V, Vr, Vdotr, *self._consts, out)
+        return out
+
+    def sample_states(
+        self,
+        num_samples: int,
+        seed: int = 0,
+        velocity_scale=1.0,
+        acceleration_scale=1.0,
+    ):
+        """Random (Q, V, Vdot), each (K, N): q uniform within the joint limits
+        (revolute joints without finite limits in [-pi, pi], prismatic in [-1, 1] m),
+        v and vdot normal with the given standard deviations."""
+        if int(num_samples) < 1:
+            raise ValueError(f"num_samples must be >= 1, got {num_samples}")
+        rng = np.random.default_rng(seed)
+        lo = self._lower.copy()
+        hi = self._upper.copy()
+        default = np.where(self._consts[0] == _REVOLUTE, np.pi, 1.0)
+        lo = np.where(np.isfinite(lo), lo, -default)
+        hi = np.where(np.isfinite(hi), hi, default)
+        k, n = int(num_samples), self._n
+        Q = lo + (hi - lo) * rng.random((k, n))
+        V = velocity_scale * rng.standard_normal((k, n))
+        Vdot = acceleration_scale * rng.standard_normal((k, n))
+        return Q, V, Vdot
+
+
+# --------------------------------------------------------------------------------
+# Base parameters (SVD-MR, eqs. 13-16)
+# --------------------------------------------------------------------------------
+
+#: Default relative tolerances of BaseParameters (see its docstring).
+REGRESSOR_RTOL = 1e-8
+INFORMATION_RTOL = 1e-6
+
+UNIDENTIFIABLE = "unidentifiable"
+ALONE = "alone"
+COMBINED = "combined"
+
+
+class BaseParameters:
+    """The base (identifiable) parameters of a regressor: the SVD-MR of eqs. 13-16.
+
+    Every standard parameter k (a column W_k of the stacked regressor W) is
+
+    - unidentifiable: W_k = 0 (no data ever depends on it);
+    - identifiable alone: W_k is independent of all the other columns, i.e. e_k is
+      in the row space of W (its row of the null-space basis Y2 of eq. 14 is zero);
+    - identifiable in linear combination: the rest.
+
+    Among the "combined" parameters, a greedy pass in the standard order
+    (link 1 to N, [m, m*c, I] within a link) keeps a column if it is independent of
+    the columns kept before it, and marks it dependent otherwise. The dependent
+    columns are W_d = W_c beta for the kept combined columns W_c. Then
+
+        Phi_r = [Phi_a, Phi'_c],   Phi'_c = Phi_c + beta Phi_d,   S_r = [S_a, S_c]
+
+    so S_r Phi_r = S Phi for every (q, v, vdot) (Remark 4). The alone and combined
+    base parameters each appear in the standard order. The selection is a function
+    of the structure only, hence deterministic and the same for any exciting data.
+
+    Tolerances: columns are first scaled to unit norm (the decisions are then
+    independent of units). A column is zero if its norm is <= rtol * the largest
+    column norm; a column is dependent if the norm of its residual after projection
+    on the kept columns (a sine of an angle) is <= rtol; an entry of beta (in the
+    scaled coordinates) is structurally zero if its magnitude is <= rtol. The
+    count is checked against the numerical rank of the scaled W (singular values
+    > rtol * sigma_max). Defaults: rtol = 1e-8 for regressor data (round-off is
+    ~1e-14 and structural zeros of beta come out ~1e-11, while the weakest real
+    independent direction is ~0.2 and the smallest real beta entry ~7e-5 on Baxter),
+    and 1e-6 for an information matrix U = W^T W (whose square root carries
+    round-off of ~1e-8).
+
+    Construct with :meth:`from_regressor` or :meth:`from_information`.
+    """
+
+    def __init__(
+        self, W: np.ndarray, parameter_names=None, rtol: float = REGRESSOR_RTOL
+    ):
+        """Reduction from any matrix W (rows x P) whose columns depend on each other
+        as the regressor's do (e.g. stacked regressors)."""
+        W = np.asarray(W, dtype=float)
+        if W.ndim != 2 or W.shape[0] < 1 or W.shape[1] < 1:
+            raise ValueError(f"W must be a non-empty 2-D array, got shape {W.shape}")
+        if not np.isfinite(W).all():
+            raise ValueError("W must be finite")
+        if not (0.0 < rtol < 1.0):
+            raise ValueError(f"rtol must be in (0, 1), got {rtol}")
+        p = W.shape[1]
+        if parameter_names is None:
+            parameter_names = [f"phi[{k}]" for k in range(p)]
+        parameter_names = tuple(str(s) for s in parameter_names)
+        if len(parameter_names) != p:
+            raise ValueError(
+                f"parameter_names has {len(parameter_names)} names for {p} columns"
+            )
+        self._standard_names = parameter_names
+        self._rtol = float(rtol)
+
+        norms = np.linalg.norm(W, axis=0)
+        if norms.max() == 0.0:
+            raise ValueError("W is zero: nothing is identifiable")
+        nonzero = norms > rtol * norms.max()
+        Wn = np.zeros_like(W)
+        Wn[:, nonzero] = W[:, nonzero] / norms[nonzero]
+
+        # Greedy independent-column selection in the standard order (CGS2).
+        basis = np.zeros((W.shape[0], 0))
+        kept, dependent = [], []
+        for k in np.flatnonzero(nonzero):
+            w = Wn[:, k]
+            res = w - basis @ (basis.T @ w)
+            res = res - basis @ (basis.T @ res)
+            nr = np.linalg.norm(res)
+            if nr > rtol:
+                basis = np.column_stack([basis, res / nr])
+                kept.append(k)
+            else:
+                dependent.append(k)
+        kept = np.array(kept, dtype=int)
+        dependent = np.array(dependent, dtype=int)
+
+        sv = np.linalg.svd(Wn[:, nonzero], compute_uv=False)
+        rank = int(np.sum(sv > rtol * sv[0]))
+        if rank != kept.size:
+            raise ValueError(
+                f"inconsistent rank: {kept.size} independent columns but numerical "
+                f"rank {rank}; excite more (more samples) or change rtol={rtol}"
+            )
+        self._singular_values = sv
+
+        # beta in scaled coordinates: Wn_d = Wn_kept betan
+        if dependent.size:
+            betan, *_ = np.linalg.lstsq(Wn[:, kept], Wn[:, dependent], rcond=None)
+            resid = np.linalg.norm(Wn[:, kept] @ betan - Wn[:, dependent], axis=0)
+            if resid.max() > 1e3 * rtol:
+                raise ValueError(
+                    f"dependent columns are not combinations of the kept ones "
+                    f"(residual {resid.max():.3g}); change rtol={rtol}"
+                )
+        else:
+            betan = np.zeros((kept.size, 0))
+        significant = np.abs(betan) > rtol
+        in_combination = np.any(significant, axis=1)
+        alone = kept[~in_combination]
+        combined = kept[in_combination]
+        beta_all = betan / norms[kept][:, None] * norms[dependent][None, :]
+        order = np.concatenate(
+            [np.flatnonzero(~in_combination), np.flatnonzero(in_combination)]
+        )
+        # Full beta (rows in the order of Phi_r) for the maps; the significant
+        # entries only for the classification, the names and .beta.
+        self._beta_full = beta_all[order]
+        beta = np.where(significant, beta_all, 0.0)[in_combination]
+
+        classification = [UNIDENTIFIABLE] * p
+        for k in alone:
+            classification[k] = ALONE
+        for k in np.concatenate([combined, dependent]).astype(int):
+            classification[k] = COMBINED
+        self._classification = tuple(classification)
+        self._alone = alone
+        self._combined = combined
+        self._dependent = dependent
+        self._unidentifiable = np.flatnonzero(~nonzero)
+        self._beta = beta
+        self._columns = np.concatenate([alone, combined]).astype(np.intp)
+        self._names = tuple(
+            [parameter_names[k] for k in alone]
+            + [self._combination_name(r) for r in range(combined.size)]
+        )
+
+    def _combination_name(self, r: int) -> str:
+        name = self._standard_names[self._combined[r]]
+        for c in np.flatnonzero(self._beta[r]):
+            b = self._beta[r, c]
+            sign = "-" if b < 0 else "+"
+            coef = "" if abs(abs(b) - 1.0) < 1e-9 else f"{abs(b):.5g}*"
+            name += f" {sign} {coef}{self._standard_names[self._dependent[c]]}"
+        return name
+
+    @classmethod
+    def from_regressor(
+        cls,
+        regressor: InertialRegressor,
+        num_samples: int = 100,
+        seed: int = 0,
+        rtol: float = REGRESSOR_RTOL,
+    ) -> BaseParameters:
+        """From ``regressor`` stacked over random states.
+
+        q is uniform within the joint limits, v and vdot standard normal
+        (InertialRegressor.sample_states); num_samples * N rows.
+        """
+        if not isinstance(regressor, InertialRegressor):
+            raise ValueError("regressor must be an InertialRegressor")
+        Q, V, Vdot = regressor.sample_states(num_samples, seed)
+        S = regressor.regressor_batch(Q, V, Vdot)
+        W = S.reshape(-1, regressor.num_parameters)
+        return cls(W, regressor.parameter_names, rtol)
+
+    @classmethod
+    def from_information(
+        cls, U, parameter_names=None, rtol: float = INFORMATION_RTOL
+    ) -> BaseParameters:
+        """From an information matrix U = sum_k S_k^T S_k (eq. 13) accumulated
+        along a trajectory (10N x 10N, symmetric positive semidefinite)."""
+        U = np.asarray(U, dtype=float)
+        if U.ndim != 2 or U.shape[0] != U.shape[1]:
+            raise ValueError(f"U must be square, got shape {U.shape}")
+        if not np.isfinite(U).all():
+            raise ValueError("U must be finite")
+        U = 0.5 * (U + U.T)
+        d = np.diag(U)
+        if d.max() <= 0.0 or d.min() < 0.0:
+            raise ValueError("U must be positive semidefinite and non-zero")
+        # Scale to unit diagonal first so that small columns keep their accuracy,
+        # then W = sqrt(Lambda) V^T D has W^T W = U.
+        scale = np.sqrt(d)
+        live = scale > rtol * scale.max()
+        inv = np.where(live, 1.0 / np.where(live, scale, 1.0), 0.0)
+        lam, vec = np.linalg.eigh(inv[:, None] * U * inv[None, :])
+        if lam[0] < -1e3 * np.finfo(float).eps * lam[-1]:
+            raise ValueError(
+                f"U must be positive semidefinite (eigenvalue {lam[0]:.3g} of the "
+                "unit-diagonal scaling)"
+            )
+        W = (np.sqrt(np.clip(lam, 0.0, None))[:, None] * vec.T) * scale[None, :]
+        return cls(W, parameter_names, rtol)
+
+    # ---- description -----------------------------------------------------------
+
+    @property
+    def num_standard(self) -> int:
+        return len(self._standard_names)
+
+    @property
+    def num_base(self) -> int:
+        """Number of base parameters, = rank of the stacked regressor."""
+        return self._columns.size
+
+    @property
+    def num_alone(self) -> int:
+        return self._alone.size
+
+    @property
+    def num_combined(self) -> int:
+        """Number of base parameters that are linear combinations."""
+        return self._combined.size
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Names of Phi_r, e.g. "m*cx(link3) + 0.36442*m(link4)"."""
+        return self._names
+
+    @property
+    def standard_names(self) -> tuple[str, ...]:
+        return self._standard_names
+
+    @property
+    def classification(self) -> tuple[str, ...]:
+        """Per standard parameter: "unidentifiable", "alone" or "combined"."""
+        return self._classification
+
+    @property
+    def column_indices(self) -> np.ndarray:
+        """Standard-parameter index of each column of S_r (alone, then combined)."""
+        return self._columns.copy()
+
+    @property
+    def alone_indices(self) -> np.ndarray:
+        return self._alone.copy()
+
+    @property
+    def combined_indices(self) -> np.ndarray:
+        """Standard indices of the combined base parameters' leading terms."""
+        return self._combined.copy()
+
+    @property
+    def dependent_indices(self) -> np.ndarray:
+        """Standard indices regrouped into the combined base parameters."""
+        return self._dependent.copy()
+
+    @property
+    def unidentifiable_indices(self) -> np.ndarray:
+        return self._unidentifiable.copy()
+
+    @property
+    def beta(self) -> np.ndarray:
+        """(num_combined x num_dependent): Phi'_c = Phi_c + beta Phi_d.
+
+        Entries at or below the tolerance are shown as 0 here and in the names;
+        ``project`` keeps them (they are real when a model's joint frames are
+        nearly but not exactly orthogonal, as with the URDF's 1.57079632679), so
+        that Remark 4 holds to round-off."""
+        return self._beta.copy()
+
+    @property
+    def singular_values(self) -> np.ndarray:
+        """Singular values of the column-scaled nonzero columns of W."""
+        return self._singular_values.copy()
+
+    # ---- maps ------------------------------------------------------------------
+
+    def reduce(self, S) -> np.ndarray:
+        """S_r: the base columns of S (..., 10N) -> (..., num_base). No checks
+        beyond the last dimension; cheap (one gather)."""
+        S = np.asarray(S)
+        if S.shape[-1] != self.num_standard:
+            raise ValueError(
+                f"S must have {self.num_standard} columns, got shape {S.shape}"
+            )
+        return S[..., self._columns]
+
+    def project(self, Phi) -> np.ndarray:
+        """Phi_r = [Phi_a, Phi_c + beta Phi_d] from standard parameters (..., 10N)."""
+        Phi = np.asarray(Phi, dtype=float)
+        if Phi.shape[-1] != self.num_standard:
+            raise ValueError(
+                f"Phi must have {self.num_standard} entries, got shape {Phi.shape}"
+            )
+        return Phi[..., self._columns] + Phi[..., self._dependent] @ self._beta_full.T
