@@ -283,7 +283,8 @@ def _ne_regressor(q, v, vr, vdr, jtype, axis, R_PF, p_PF, R_MB, p_MB, a0, S):
         for k in range(6):
             Vr[k] = tmp[k] + s[i, k] * vr[i]
         _motion_transform(E[i], r[i], Ar, tmp)
-        # (Vr x s v_i + V x s vr_i) / 2, with (w, u) x (sw, su) = (w x sw, w x su + u x sw)
+        # (Vr x s v_i + V x s vr_i) / 2, where the motion cross product is
+        # (w, u) x (sw, su) = (w x sw, w x su + u x sw)
         hv = 0.5 * v[i]
         hr = 0.5 * vr[i]
         for k in range(6):
@@ -362,10 +363,8 @@ def _as_batch(name: str, value, n: int, k: int | None) -> np.ndarray:
         want = f"({'K' if k is None else k}, {n})"
         raise ValueError(f"{name} must have shape {want}, got {x.shape}")
     if not np.isfinite(x).all():
-        bad = np.argwhere(~np.isfinite(x))[0]
-        raise ValueError(
-            f"{name} must be finite; first non-finite entry at {tuple(bad)}"
-        )
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(x))[0])
+        raise ValueError(f"{name} must be finite; first non-finite entry at {bad}")
     return np.ascontiguousarray(x)
 
 
@@ -411,7 +410,8 @@ class InertialRegressor:
     def __init__(self, plant: MultibodyPlant, model_instance=None):
         if not isinstance(plant, MultibodyPlant):
             raise ValueError(
-                f"InertialRegressor expects a MultibodyPlant, got {type(plant).__name__}"
+                "InertialRegressor expects a MultibodyPlant, got "
+                f"{type(plant).__name__}"
             )
         joints = serial_chain_joints(plant, model_instance)
         n = len(joints)
