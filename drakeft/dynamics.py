@@ -69,10 +69,49 @@ _PRISMATIC = 1
 
 # --------------------------------------------------------------------------------
 # numba kernels
+#
+# Everything the recursion needs about joint i is packed in row i of one constant
+# array C (see _C_* offsets), gravity in row N; scratch space is an array W of
+# N + 1 rows. Few arguments keep numba's per-call dispatch cost low, and the
+# kernel allocates nothing.
 # --------------------------------------------------------------------------------
 
+# row i of C: joint type, axis in F (= in M), X_PF, X_MB, motion subspace s_i in B
+_C_TYPE = 0
+_C_AXIS = 1  # 3
+_C_RPF = 4  # 9, row-major
+_C_PPF = 13  # 3
+_C_RMB = 16  # 9, row-major
+_C_PMB = 25  # 3
+_C_S = 28  # 6: (angular, linear) in body coordinates
+_C_WIDTH = 34
+# row N of C: the world's spatial acceleration (0, -g) in world coordinates
+# row i of W: E_i = R_BP (9, row-major), r_i = p_PB_P (3); the link regressors
+# Y_i (6 x 10) go in a separate (N, 6, 10) array YW.
+_W_E = 0
+_W_R = 9
+# row N of W: vectors
+_W_V = 0
+_W_VR = 6
+_W_AR = 12
+_W_TMP = 18
+_W_D = 24
+_W_RFM = 30
+_W_RPM = 39
+_W_WIDTH = 48
 
-@njit(cache=True)
+_OK = 0
+
+
+@njit(cache=True, inline="always")
+def _add_cross(Y, col, row0, scale, a0, a1, a2, b0, b1, b2):
+    """Y[row0:row0+3, col] += scale * (a x b)."""
+    Y[row0, col] += scale * (a1 * b2 - a2 * b1)
+    Y[row0 + 1, col] += scale * (a2 * b0 - a0 * b2)
+    Y[row0 + 2, col] += scale * (a0 * b1 - a1 * b0)
+
+
+@njit(cache=True, inline="always")
 def _fill_link_regressor(Y, w, u, wr, ur, al, a):
     """Y (6 x 10) with Y [m, h, I_o] = I A_r + (V_r x* I V + V x* I V_r) / 2.
 
@@ -87,9 +126,11 @@ def _fill_link_regressor(Y, w, u, wr, ur, al, a):
         for c in range(10):
             Y[r, c] = 0.0
     # m
-    Y[3, 0] = a[0] + 0.5 * (wr[1] * u[2] - wr[2] * u[1] + w[1] * ur[2] - w[2] * ur[1])
-    Y[4, 0] = a[1] + 0.5 * (wr[2] * u[0] - wr[0] * u[2] + w[2] * ur[0] - w[0] * ur[2])
-    Y[5, 0] = a[2] + 0.5 * (wr[0] * u[1] - wr[1] * u[0] + w[0] * ur[1] - w[1] * ur[0])
+    Y[3, 0] = a[0]
+    Y[4, 0] = a[1]
+    Y[5, 0] = a[2]
+    _add_cross(Y, 0, 3, 0.5, wr[0], wr[1], wr[2], u[0], u[1], u[2])
+    _add_cross(Y, 0, 3, 0.5, w[0], w[1], w[2], ur[0], ur[1], ur[2])
     # h
     wwr = w[0] * wr[0] + w[1] * wr[1] + w[2] * wr[2]
     for r in range(3):
@@ -111,261 +152,226 @@ def _fill_link_regressor(Y, w, u, wr, ur, al, a):
     Y[4, 3] -= al[0]
     Y[5, 1] -= al[1]
     Y[5, 2] += al[0]
-    # I_o: L(x) rows [x0 x1 x2 0 0 0], [0 x0 0 x1 x2 0], [0 0 x0 0 x1 x2]
-    L = np.zeros((3, 6))
-    Lr = np.zeros((3, 6))
-    L[0, 0] = w[0]
-    L[0, 1] = w[1]
-    L[0, 2] = w[2]
-    L[1, 1] = w[0]
-    L[1, 3] = w[1]
-    L[1, 4] = w[2]
-    L[2, 2] = w[0]
-    L[2, 4] = w[1]
-    L[2, 5] = w[2]
-    Lr[0, 0] = wr[0]
-    Lr[0, 1] = wr[1]
-    Lr[0, 2] = wr[2]
-    Lr[1, 1] = wr[0]
-    Lr[1, 3] = wr[1]
-    Lr[1, 4] = wr[2]
-    Lr[2, 2] = wr[0]
-    Lr[2, 4] = wr[1]
-    Lr[2, 5] = wr[2]
-    for c in range(6):
-        Y[0, 4 + c] = 0.5 * (
-            wr[1] * L[2, c] - wr[2] * L[1, c] + w[1] * Lr[2, c] - w[2] * Lr[1, c]
-        )
-        Y[1, 4 + c] = 0.5 * (
-            wr[2] * L[0, c] - wr[0] * L[2, c] + w[2] * Lr[0, c] - w[0] * Lr[2, c]
-        )
-        Y[2, 4 + c] = 0.5 * (
-            wr[0] * L[1, c] - wr[1] * L[0, c] + w[0] * Lr[1, c] - w[1] * Lr[0, c]
-        )
-    Y[0, 4] += al[0]
-    Y[0, 5] += al[1]
-    Y[0, 6] += al[2]
-    Y[1, 5] += al[0]
-    Y[1, 7] += al[1]
-    Y[1, 8] += al[2]
-    Y[2, 6] += al[0]
-    Y[2, 8] += al[1]
-    Y[2, 9] += al[2]
+    # I_o. Columns of L(x): xx (x0,0,0), xy (x1,x0,0), xz (x2,0,x0), yy (0,x1,0),
+    # yz (0,x2,x1), zz (0,0,x2).
+    Y[0, 4] = al[0]
+    Y[0, 5] = al[1]
+    Y[1, 5] = al[0]
+    Y[0, 6] = al[2]
+    Y[2, 6] = al[0]
+    Y[1, 7] = al[1]
+    Y[1, 8] = al[2]
+    Y[2, 8] = al[1]
+    Y[2, 9] = al[2]
+    _add_cross(Y, 4, 0, 0.5, wr[0], wr[1], wr[2], w[0], 0.0, 0.0)
+    _add_cross(Y, 4, 0, 0.5, w[0], w[1], w[2], wr[0], 0.0, 0.0)
+    _add_cross(Y, 5, 0, 0.5, wr[0], wr[1], wr[2], w[1], w[0], 0.0)
+    _add_cross(Y, 5, 0, 0.5, w[0], w[1], w[2], wr[1], wr[0], 0.0)
+    _add_cross(Y, 6, 0, 0.5, wr[0], wr[1], wr[2], w[2], 0.0, w[0])
+    _add_cross(Y, 6, 0, 0.5, w[0], w[1], w[2], wr[2], 0.0, wr[0])
+    _add_cross(Y, 7, 0, 0.5, wr[0], wr[1], wr[2], 0.0, w[1], 0.0)
+    _add_cross(Y, 7, 0, 0.5, w[0], w[1], w[2], 0.0, wr[1], 0.0)
+    _add_cross(Y, 8, 0, 0.5, wr[0], wr[1], wr[2], 0.0, w[2], w[1])
+    _add_cross(Y, 8, 0, 0.5, w[0], w[1], w[2], 0.0, wr[2], wr[1])
+    _add_cross(Y, 9, 0, 0.5, wr[0], wr[1], wr[2], 0.0, 0.0, w[2])
+    _add_cross(Y, 9, 0, 0.5, w[0], w[1], w[2], 0.0, 0.0, wr[2])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _motion_transform(E, r, x, out):
-    """out = X x for X = [E 0; -E [r] E]: (E w, E (u - r x w))."""
+    """out = X x for X = [E 0; -E [r] E]: (E w, E (u - r x w)); E row-major (9)."""
     w0, w1, w2 = x[0], x[1], x[2]
     t0 = x[3] - (r[1] * w2 - r[2] * w1)
     t1 = x[4] - (r[2] * w0 - r[0] * w2)
     t2 = x[5] - (r[0] * w1 - r[1] * w0)
     for k in range(3):
-        out[k] = E[k, 0] * w0 + E[k, 1] * w1 + E[k, 2] * w2
-        out[3 + k] = E[k, 0] * t0 + E[k, 1] * t1 + E[k, 2] * t2
+        e0, e1, e2 = E[3 * k], E[3 * k + 1], E[3 * k + 2]
+        out[k] = e0 * w0 + e1 * w1 + e2 * w2
+        out[3 + k] = e0 * t0 + e1 * t1 + e2 * t2
+
+
+@njit(cache=True, inline="always")
+def _all_finite(x):
+    for k in range(x.shape[0]):
+        if not np.isfinite(x[k]):
+            return False
+    return True
 
 
 @njit(cache=True)
-def _ne_regressor(q, v, vr, vdr, jtype, axis, R_PF, p_PF, R_MB, p_MB, a0, S):
+def _ne_core(q, v, vr, vdr, C, S, W, YW):
     """Slotine-Li regressor S (N x 10N); the identification one when vr = v.
 
-    Per joint i: X_P_B(q_i) = X_PF X_FM(q_i) X_MB with P the previous moving body
-    (or the world), axis[i] the joint axis in F (= in M), a0 the world's spatial
-    acceleration (0, -g) in world coordinates.
+    Per joint i: X_PB(q_i) = X_PF X_FM(q_i) X_MB, P the previous moving body or the
+    world. Returns 0, or k + 1 if argument k (q, v, vr, vdr) is not finite (then S
+    is not meaningful).
     """
     n = q.shape[0]
-    E = np.empty((n, 3, 3))
-    r = np.empty((n, 3))
-    s = np.empty((n, 6))
-    Ys = np.empty((n, 6, 10))
-    V = np.zeros(6)
-    Vr = np.zeros(6)
-    Ar = np.empty(6)
+    if not _all_finite(q):
+        return 1
+    if not _all_finite(v):
+        return 2
+    if not _all_finite(vr):
+        return 3
+    if not _all_finite(vdr):
+        return 4
+    vec = W[n]
+    V = vec[_W_V : _W_V + 6]
+    Vr = vec[_W_VR : _W_VR + 6]
+    Ar = vec[_W_AR : _W_AR + 6]
+    tmp = vec[_W_TMP : _W_TMP + 6]
+    d = vec[_W_D : _W_D + 6]
+    R_FM = vec[_W_RFM : _W_RFM + 9]
+    R_PM = vec[_W_RPM : _W_RPM + 9]
     for k in range(6):
-        Ar[k] = a0[k]
-    tmp = np.empty(6)
-    R_FM = np.empty((3, 3))
-    R_PM = np.empty((3, 3))
-    R_PB = np.empty((3, 3))
+        V[k] = 0.0
+        Vr[k] = 0.0
+        Ar[k] = C[n, k]
     for i in range(n):
-        x, y, z = axis[i, 0], axis[i, 1], axis[i, 2]
+        c = C[i]
+        w = W[i]
+        x, y, z = c[_C_AXIS], c[_C_AXIS + 1], c[_C_AXIS + 2]
         # X_FM(q)
-        if jtype[i] == _REVOLUTE:
-            c = np.cos(q[i])
-            sn = np.sin(q[i])
-            t = 1.0 - c
-            R_FM[0, 0] = c + x * x * t
-            R_FM[0, 1] = x * y * t - z * sn
-            R_FM[0, 2] = x * z * t + y * sn
-            R_FM[1, 0] = y * x * t + z * sn
-            R_FM[1, 1] = c + y * y * t
-            R_FM[1, 2] = y * z * t - x * sn
-            R_FM[2, 0] = z * x * t - y * sn
-            R_FM[2, 1] = z * y * t + x * sn
-            R_FM[2, 2] = c + z * z * t
-            pFM0 = 0.0
-            pFM1 = 0.0
-            pFM2 = 0.0
-        else:
-            for a_ in range(3):
-                for b_ in range(3):
-                    R_FM[a_, b_] = 1.0 if a_ == b_ else 0.0
-            pFM0 = x * q[i]
-            pFM1 = y * q[i]
-            pFM2 = z * q[i]
-        # R_PM = R_PF R_FM; R_PB = R_PM R_MB
+        if c[_C_TYPE] == 0.0:  # revolute, Rodrigues
+            cq = np.cos(q[i])
+            sq = np.sin(q[i])
+            t = 1.0 - cq
+            R_FM[0] = cq + x * x * t
+            R_FM[1] = x * y * t - z * sq
+            R_FM[2] = x * z * t + y * sq
+            R_FM[3] = y * x * t + z * sq
+            R_FM[4] = cq + y * y * t
+            R_FM[5] = y * z * t - x * sq
+            R_FM[6] = z * x * t - y * sq
+            R_FM[7] = z * y * t + x * sq
+            R_FM[8] = cq + z * z * t
+            p0 = 0.0
+            p1 = 0.0
+            p2 = 0.0
+        else:  # prismatic
+            for k in range(9):
+                R_FM[k] = 0.0
+            R_FM[0] = 1.0
+            R_FM[4] = 1.0
+            R_FM[8] = 1.0
+            p0 = x * q[i]
+            p1 = y * q[i]
+            p2 = z * q[i]
+        # R_PM = R_PF R_FM
         for a_ in range(3):
+            f0 = c[_C_RPF + 3 * a_]
+            f1 = c[_C_RPF + 3 * a_ + 1]
+            f2 = c[_C_RPF + 3 * a_ + 2]
             for b_ in range(3):
-                R_PM[a_, b_] = (
-                    R_PF[i, a_, 0] * R_FM[0, b_]
-                    + R_PF[i, a_, 1] * R_FM[1, b_]
-                    + R_PF[i, a_, 2] * R_FM[2, b_]
+                R_PM[3 * a_ + b_] = (
+                    f0 * R_FM[b_] + f1 * R_FM[3 + b_] + f2 * R_FM[6 + b_]
                 )
+        # E = R_BP = (R_PM R_MB)^T, r = p_PB = p_PF + R_PF p_FM + R_PM p_MB
+        pm0, pm1, pm2 = c[_C_PMB], c[_C_PMB + 1], c[_C_PMB + 2]
         for a_ in range(3):
+            m0 = R_PM[3 * a_]
+            m1 = R_PM[3 * a_ + 1]
+            m2 = R_PM[3 * a_ + 2]
             for b_ in range(3):
-                R_PB[a_, b_] = (
-                    R_PM[a_, 0] * R_MB[i, 0, b_]
-                    + R_PM[a_, 1] * R_MB[i, 1, b_]
-                    + R_PM[a_, 2] * R_MB[i, 2, b_]
+                w[_W_E + 3 * b_ + a_] = (
+                    m0 * c[_C_RMB + b_]
+                    + m1 * c[_C_RMB + 3 + b_]
+                    + m2 * c[_C_RMB + 6 + b_]
                 )
-        # p_PB = p_PF + R_PF p_FM + R_PM p_MB
-        for a_ in range(3):
-            r[i, a_] = (
-                p_PF[i, a_]
-                + R_PF[i, a_, 0] * pFM0
-                + R_PF[i, a_, 1] * pFM1
-                + R_PF[i, a_, 2] * pFM2
-                + R_PM[a_, 0] * p_MB[i, 0]
-                + R_PM[a_, 1] * p_MB[i, 1]
-                + R_PM[a_, 2] * p_MB[i, 2]
+            w[_W_R + a_] = (
+                c[_C_PPF + a_]
+                + c[_C_RPF + 3 * a_] * p0
+                + c[_C_RPF + 3 * a_ + 1] * p1
+                + c[_C_RPF + 3 * a_ + 2] * p2
+                + m0 * pm0
+                + m1 * pm1
+                + m2 * pm2
             )
-            for b_ in range(3):
-                E[i, a_, b_] = R_PB[b_, a_]
-        # motion subspace in B: axis_B = R_BM axis; revolute: (axis_B, p_BM x axis_B)
-        ax0 = R_MB[i, 0, 0] * x + R_MB[i, 1, 0] * y + R_MB[i, 2, 0] * z
-        ax1 = R_MB[i, 0, 1] * x + R_MB[i, 1, 1] * y + R_MB[i, 2, 1] * z
-        ax2 = R_MB[i, 0, 2] * x + R_MB[i, 1, 2] * y + R_MB[i, 2, 2] * z
-        if jtype[i] == _REVOLUTE:
-            # p_BM_B = -R_BM p_MB
-            pb0 = -(
-                R_MB[i, 0, 0] * p_MB[i, 0]
-                + R_MB[i, 1, 0] * p_MB[i, 1]
-                + R_MB[i, 2, 0] * p_MB[i, 2]
-            )
-            pb1 = -(
-                R_MB[i, 0, 1] * p_MB[i, 0]
-                + R_MB[i, 1, 1] * p_MB[i, 1]
-                + R_MB[i, 2, 1] * p_MB[i, 2]
-            )
-            pb2 = -(
-                R_MB[i, 0, 2] * p_MB[i, 0]
-                + R_MB[i, 1, 2] * p_MB[i, 1]
-                + R_MB[i, 2, 2] * p_MB[i, 2]
-            )
-            s[i, 0] = ax0
-            s[i, 1] = ax1
-            s[i, 2] = ax2
-            s[i, 3] = pb1 * ax2 - pb2 * ax1
-            s[i, 4] = pb2 * ax0 - pb0 * ax2
-            s[i, 5] = pb0 * ax1 - pb1 * ax0
-        else:
-            s[i, 0] = 0.0
-            s[i, 1] = 0.0
-            s[i, 2] = 0.0
-            s[i, 3] = ax0
-            s[i, 4] = ax1
-            s[i, 5] = ax2
-        # velocities and the Slotine-Li acceleration
-        _motion_transform(E[i], r[i], V, tmp)
+        E = w[_W_E : _W_E + 9]
+        r = w[_W_R : _W_R + 3]
+        s = c[_C_S : _C_S + 6]
+        # velocities, and A_r = X A_r + s vdot_r + (V_r x s v_i + V x s v_r,i) / 2
+        _motion_transform(E, r, V, tmp)
         for k in range(6):
-            V[k] = tmp[k] + s[i, k] * v[i]
-        _motion_transform(E[i], r[i], Vr, tmp)
+            V[k] = tmp[k] + s[k] * v[i]
+        _motion_transform(E, r, Vr, tmp)
         for k in range(6):
-            Vr[k] = tmp[k] + s[i, k] * vr[i]
-        _motion_transform(E[i], r[i], Ar, tmp)
-        # (Vr x s v_i + V x s vr_i) / 2, where the motion cross product is
-        # (w, u) x (sw, su) = (w x sw, w x su + u x sw)
+            Vr[k] = tmp[k] + s[k] * vr[i]
+        _motion_transform(E, r, Ar, tmp)
+        for k in range(6):
+            Ar[k] = tmp[k] + s[k] * vdr[i]
+        # motion cross product (w, u) x (sw, su) = (w x sw, w x su + u x sw)
         hv = 0.5 * v[i]
         hr = 0.5 * vr[i]
-        for k in range(6):
-            Ar[k] = tmp[k] + s[i, k] * vdr[i]
         for k in range(3):
             k1 = (k + 1) % 3
             k2 = (k + 2) % 3
-            # angular: w x s_w
-            Ar[k] += hv * (Vr[k1] * s[i, k2] - Vr[k2] * s[i, k1]) + hr * (
-                V[k1] * s[i, k2] - V[k2] * s[i, k1]
+            Ar[k] += hv * (Vr[k1] * s[k2] - Vr[k2] * s[k1]) + hr * (
+                V[k1] * s[k2] - V[k2] * s[k1]
             )
-            # linear: w x s_u + u x s_w
             Ar[3 + k] += hv * (
-                Vr[k1] * s[i, 3 + k2]
-                - Vr[k2] * s[i, 3 + k1]
-                + Vr[3 + k1] * s[i, k2]
-                - Vr[3 + k2] * s[i, k1]
+                Vr[k1] * s[3 + k2]
+                - Vr[k2] * s[3 + k1]
+                + Vr[3 + k1] * s[k2]
+                - Vr[3 + k2] * s[k1]
             ) + hr * (
-                V[k1] * s[i, 3 + k2]
-                - V[k2] * s[i, 3 + k1]
-                + V[3 + k1] * s[i, k2]
-                - V[3 + k2] * s[i, k1]
+                V[k1] * s[3 + k2]
+                - V[k2] * s[3 + k1]
+                + V[3 + k1] * s[k2]
+                - V[3 + k2] * s[k1]
             )
-        _fill_link_regressor(Ys[i], V[0:3], V[3:6], Vr[0:3], Vr[3:6], Ar[0:3], Ar[3:6])
+        _fill_link_regressor(
+            YW[i],
+            V[0:3],
+            V[3:6],
+            Vr[0:3],
+            Vr[3:6],
+            Ar[0:3],
+            Ar[3:6],
+        )
     # S[i, block j] = (X_j<-i s_i)^T Y_j for j >= i, zero for j < i.
     for i in range(n):
-        for c in range(10 * n):
-            S[i, c] = 0.0
-    d = np.empty(6)
-    for i in range(n):
+        for col in range(10 * i):
+            S[i, col] = 0.0
         for k in range(6):
-            d[k] = s[i, k]
+            d[k] = C[i, _C_S + k]
         for j in range(i, n):
             if j > i:
-                _motion_transform(E[j], r[j], d, tmp)
+                _motion_transform(W[j, _W_E : _W_E + 9], W[j, _W_R : _W_R + 3], d, tmp)
                 for k in range(6):
                     d[k] = tmp[k]
-            for c in range(10):
-                acc = 0.0
-                for k in range(6):
-                    acc += d[k] * Ys[j, k, c]
-                S[i, 10 * j + c] = acc
+            # Y_j is zero in rows 0-2 of column 0 and rows 3-5 of columns 4-9.
+            Y = YW[j]
+            d0, d1, d2, d3, d4, d5 = d[0], d[1], d[2], d[3], d[4], d[5]
+            b = 10 * j
+            S[i, b] = d3 * Y[3, 0] + d4 * Y[4, 0] + d5 * Y[5, 0]
+            for col in range(1, 4):
+                S[i, b + col] = (
+                    d0 * Y[0, col]
+                    + d1 * Y[1, col]
+                    + d2 * Y[2, col]
+                    + d3 * Y[3, col]
+                    + d4 * Y[4, col]
+                    + d5 * Y[5, col]
+                )
+            for col in range(4, 10):
+                S[i, b + col] = d0 * Y[0, col] + d1 * Y[1, col] + d2 * Y[2, col]
+    return _OK
 
 
 @njit(cache=True)
-def _ne_regressor_batch(Q, V, VR, VDR, jtype, axis, R_PF, p_PF, R_MB, p_MB, a0, S):
+def _ne_batch(Q, V, VR, VDR, C, S, W, YW):
+    """_ne_core over the rows of Q, V, VR, VDR; returns (code, sample index)."""
     for k in range(Q.shape[0]):
-        _ne_regressor(
-            Q[k], V[k], VR[k], VDR[k], jtype, axis, R_PF, p_PF, R_MB, p_MB, a0, S[k]
-        )
+        code = _ne_core(Q[k], V[k], VR[k], VDR[k], C, S[k], W, YW)
+        if code != _OK:
+            return code, k
+    return _OK, -1
 
 
 # --------------------------------------------------------------------------------
 # InertialRegressor
 # --------------------------------------------------------------------------------
-
-
-def _as_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
-    try:
-        x = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{name} must be a numeric array of shape {shape}") from err
-    if x.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got {x.shape}")
-    if not np.isfinite(x).all():
-        raise ValueError(f"{name} must be finite, got {x}")
-    return np.ascontiguousarray(x)
-
-
-def _as_batch(name: str, value, n: int, k: int | None) -> np.ndarray:
-    try:
-        x = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{name} must be a numeric (K, {n}) array") from err
-    if x.ndim != 2 or x.shape[1] != n or (k is not None and x.shape[0] != k):
-        want = f"({'K' if k is None else k}, {n})"
-        raise ValueError(f"{name} must have shape {want}, got {x.shape}")
-    if not np.isfinite(x).all():
-        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(x))[0])
-        raise ValueError(f"{name} must be finite; first non-finite entry at {bad}")
-    return np.ascontiguousarray(x)
 
 
 def _moving_ancestor(plant: MultibodyPlant, body, moving_indices: set):
@@ -461,8 +467,30 @@ class InertialRegressor:
             p_MB[i] = X_MB.translation()
             parent_frame = joint.child_body().body_frame()
         g_W = np.asarray(plant.gravity_field().gravity_vector(), float)
-        a0 = np.concatenate([np.zeros(3), -g_W])
-        self._consts = (jtype, axis, R_PF, p_PF, R_MB, p_MB, a0)
+        # Motion subspace s_i in B: revolute (axis_B, p_BM x axis_B), prismatic
+        # (0, axis_B), with axis_B = R_BM axis and p_BM = -R_BM p_MB.
+        s = np.zeros((n, 6))
+        for i in range(n):
+            axis_B = R_MB[i].T @ axis[i]
+            if jtype[i] == _REVOLUTE:
+                s[i, :3] = axis_B
+                s[i, 3:] = np.cross(-R_MB[i].T @ p_MB[i], axis_B)
+            else:
+                s[i, 3:] = axis_B
+        C = np.zeros((n + 1, _C_WIDTH))
+        C[:n, _C_TYPE] = jtype
+        C[:n, _C_AXIS : _C_AXIS + 3] = axis
+        C[:n, _C_RPF : _C_RPF + 9] = R_PF.reshape(n, 9)
+        C[:n, _C_PPF : _C_PPF + 3] = p_PF
+        C[:n, _C_RMB : _C_RMB + 9] = R_MB.reshape(n, 9)
+        C[:n, _C_PMB : _C_PMB + 3] = p_MB
+        C[:n, _C_S : _C_S + 6] = s
+        C[n, 3:6] = -g_W  # the world's spatial acceleration (0, -g)
+        C.setflags(write=False)
+        self._C = C
+        self._work = np.zeros((n + 1, _W_WIDTH))
+        self._ywork = np.zeros((n, 6, 10))
+        self._is_revolute = jtype == _REVOLUTE
         self._n = n
         self._lower = np.array([j.position_lower_limits()[0] for j in joints])
         self._upper = np.array([j.position_upper_limits()[0] for j in joints])
@@ -575,65 +603,117 @@ class InertialRegressor:
 
         Args:
             q, v, vdot: joint positions, velocities, accelerations (N,).
+
+        Raises:
+            ValueError: wrong shape or non-finite values, naming the argument.
         """
-        n = self._n
-        q = _as_array("q", q, (n,))
-        v = _as_array("v", v, (n,))
-        vdot = _as_array("vdot", vdot, (n,))
-        return self.slotine_li_unchecked(q, v, v, vdot)
+        q = self._vector("q", q)
+        v = self._vector("v", v)
+        vdot = self._vector("vdot", vdot)
+        out = np.empty((self._n, 10 * self._n))
+        self._run(("q", "v", "v", "vdot"), q, v, v, vdot, out)
+        return out
 
     def slotine_li(self, q, v, v_r, vdot_r) -> np.ndarray:
         """S_r (N x 10N) with S_r Phi = M(q) vdot_r + C(q, v) v_r + g(q).
 
-        C is the Christoffel-consistent factorization (Mdot - 2C skew-symmetric);
+        C is the Christoffel-symbol factorization (so Mdot - 2C is skew-symmetric);
         slotine_li(q, v, v, vdot) == regressor(q, v, vdot).
 
         Args:
             q, v: joint positions and velocities (N,).
             v_r, vdot_r: reference velocity and acceleration (N,).
+
+        Raises:
+            ValueError: wrong shape or non-finite values, naming the argument.
         """
-        n = self._n
-        q = _as_array("q", q, (n,))
-        v = _as_array("v", v, (n,))
-        v_r = _as_array("v_r", v_r, (n,))
-        vdot_r = _as_array("vdot_r", vdot_r, (n,))
-        return self.slotine_li_unchecked(q, v, v_r, vdot_r)
+        q = self._vector("q", q)
+        v = self._vector("v", v)
+        v_r = self._vector("v_r", v_r)
+        vdot_r = self._vector("vdot_r", vdot_r)
+        out = np.empty((self._n, 10 * self._n))
+        self._run(("q", "v", "v_r", "vdot_r"), q, v, v_r, vdot_r, out)
+        return out
 
     def slotine_li_unchecked(self, q, v, v_r, vdot_r, out=None) -> np.ndarray:
-        """slotine_li without input checks: the hot path for the control loop.
+        """slotine_li without the shape and type checks: the control loop's path.
 
-        The arguments MUST be contiguous float64 arrays of shape (N,) (no copy is
-        made, nothing is checked: wrong shapes read out of bounds). ``out`` is an
-        optional (N, 10N) float64 C-contiguous array to write into.
+        The arguments MUST be C-contiguous float64 arrays of shape (N,), and ``out``
+        (optional) a C-contiguous float64 (N, 10N) array to write into; nothing of
+        that is checked (a wrong shape reads or writes out of bounds). Non-finite
+        values are still rejected (the check is inside the compiled kernel).
         """
-        n = self._n
         if out is None:
-            out = np.empty((n, 10 * n))
-        _ne_regressor(q, v, v_r, vdot_r, *self._consts, out)
+            out = np.empty((self._n, 10 * self._n))
+        self._run(("q", "v", "v_r", "vdot_r"), q, v, v_r, vdot_r, out)
         return out
 
     def regressor_batch(self, Q, V, Vdot) -> np.ndarray:
         """regressor over K samples: (K, N) arrays in, (K, N, 10N) out."""
-        n = self._n
-        Q = _as_batch("Q", Q, n, None)
+        Q = self._batch("Q", Q, None)
         k = Q.shape[0]
-        V = _as_batch("V", V, n, k)
-        Vdot = _as_batch("Vdot", Vdot, n, k)
-        out = np.empty((k, n, 10 * n))
-        _ne_regressor_batch(Q, V, V, Vdot, *self._consts, out)
+        V = self._batch("V", V, k)
+        Vdot = self._batch("Vdot", Vdot, k)
+        out = np.empty((k, self._n, 10 * self._n))
+        self._run_batch(("Q", "V", "V", "Vdot"), Q, V, V, Vdot, out)
         return out
 
     def slotine_li_batch(self, Q, V, Vr, Vdotr) -> np.ndarray:
         """slotine_li over K samples: (K, N) arrays in, (K, N, 10N) out."""
-        n = self._n
-        Q = _as_batch("Q", Q, n, None)
+        Q = self._batch("Q", Q, None)
         k = Q.shape[0]
-        V = _as_batch("V", V, n, k)
-        Vr = _as_batch("Vr", Vr, n, k)
-        Vdotr = _as_batch("Vdotr", Vdotr, n, k)
-        out = np.empty((k, n, 10 * n))
-        _ne_regressor_batch(Q, V, Vr, Vdotr, *self._consts, out)
+        V = self._batch("V", V, k)
+        Vr = self._batch("Vr", Vr, k)
+        Vdotr = self._batch("Vdotr", Vdotr, k)
+        out = np.empty((k, self._n, 10 * self._n))
+        self._run_batch(("Q", "V", "Vr", "Vdotr"), Q, V, Vr, Vdotr, out)
         return out
+
+    # ---- internals -------------------------------------------------------------
+
+    def _vector(self, name: str, x) -> np.ndarray:
+        if (
+            type(x) is np.ndarray
+            and x.dtype == np.float64
+            and x.shape == (self._n,)
+            and x.flags.c_contiguous
+        ):
+            return x
+        try:
+            x = np.asarray(x, dtype=float)
+        except (TypeError, ValueError) as err:
+            raise ValueError(
+                f"{name} must be a numeric array of shape ({self._n},)"
+            ) from err
+        if x.shape != (self._n,):
+            raise ValueError(f"{name} must have shape ({self._n},), got {x.shape}")
+        return np.ascontiguousarray(x)
+
+    def _batch(self, name: str, x, k: int | None) -> np.ndarray:
+        n = self._n
+        try:
+            x = np.asarray(x, dtype=float)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{name} must be a numeric (K, {n}) array") from err
+        if x.ndim != 2 or x.shape[1] != n or (k is not None and x.shape[0] != k):
+            want = f"({'K' if k is None else k}, {n})"
+            raise ValueError(f"{name} must have shape {want}, got {x.shape}")
+        return np.ascontiguousarray(x)
+
+    def _run(self, names, q, v, v_r, vdot_r, out) -> None:
+        code = _ne_core(q, v, v_r, vdot_r, self._C, out, self._work, self._ywork)
+        if code != _OK:
+            x = (q, v, v_r, vdot_r)[code - 1]
+            raise ValueError(f"{names[code - 1]} must be finite, got {x}")
+
+    def _run_batch(self, names, Q, V, Vr, Vdotr, out) -> None:
+        code, k = _ne_batch(Q, V, Vr, Vdotr, self._C, out, self._work, self._ywork)
+        if code != _OK:
+            x = (Q, V, Vr, Vdotr)[code - 1][k]
+            bad = (k, int(np.flatnonzero(~np.isfinite(x))[0]))
+            raise ValueError(
+                f"{names[code - 1]} must be finite; first non-finite entry at {bad}"
+            )
 
     def sample_states(
         self,
@@ -650,7 +730,7 @@ class InertialRegressor:
         rng = np.random.default_rng(seed)
         lo = self._lower.copy()
         hi = self._upper.copy()
-        default = np.where(self._consts[0] == _REVOLUTE, np.pi, 1.0)
+        default = np.where(self._is_revolute, np.pi, 1.0)
         lo = np.where(np.isfinite(lo), lo, -default)
         hi = np.where(np.isfinite(hi), hi, default)
         k, n = int(num_samples), self._n
@@ -800,6 +880,7 @@ class BaseParameters:
         self._unidentifiable = np.flatnonzero(~nonzero)
         self._beta = beta
         self._columns = np.concatenate([alone, combined]).astype(np.intp)
+        self._columns_total = p
         self._names = tuple(
             [parameter_names[k] for k in alone]
             + [self._combination_name(r) for r in range(combined.size)]
@@ -940,12 +1021,13 @@ class BaseParameters:
     def reduce(self, S) -> np.ndarray:
         """S_r: the base columns of S (..., 10N) -> (..., num_base). No checks
         beyond the last dimension; cheap (one gather)."""
-        S = np.asarray(S)
-        if S.shape[-1] != self.num_standard:
+        if type(S) is not np.ndarray:
+            S = np.asarray(S, dtype=float)
+        if S.ndim < 1 or S.shape[-1] != self._columns_total:
             raise ValueError(
-                f"S must have {self.num_standard} columns, got shape {S.shape}"
+                f"S must have {self._columns_total} columns, got shape {S.shape}"
             )
-        return S[..., self._columns]
+        return S.take(self._columns, axis=-1)
 
     def project(self, Phi) -> np.ndarray:
         """Phi_r = [Phi_a, Phi_c + beta Phi_d] from standard parameters (..., 10N)."""
