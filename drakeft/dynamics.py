@@ -490,6 +490,7 @@ class InertialRegressor:
         self._C = C
         self._work = np.zeros((n + 1, _W_WIDTH))
         self._ywork = np.zeros((n, 6, 10))
+        self._shape = (n,)
         self._is_revolute = jtype == _REVOLUTE
         self._n = n
         self._lower = np.array([j.position_lower_limits()[0] for j in joints])
@@ -672,22 +673,15 @@ class InertialRegressor:
     # ---- internals -------------------------------------------------------------
 
     def _vector(self, name: str, x) -> np.ndarray:
-        if (
-            type(x) is np.ndarray
-            and x.dtype == np.float64
-            and x.shape == (self._n,)
-            and x.flags.c_contiguous
-        ):
-            return x
         try:
-            x = np.asarray(x, dtype=float)
+            x = np.ascontiguousarray(x, dtype=float)  # no copy if already so
         except (TypeError, ValueError) as err:
             raise ValueError(
                 f"{name} must be a numeric array of shape ({self._n},)"
             ) from err
-        if x.shape != (self._n,):
+        if x.shape != self._shape:
             raise ValueError(f"{name} must have shape ({self._n},), got {x.shape}")
-        return np.ascontiguousarray(x)
+        return x
 
     def _batch(self, name: str, x, k: int | None) -> np.ndarray:
         n = self._n
