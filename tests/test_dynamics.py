@@ -27,6 +27,7 @@ from pydrake.multibody.tree import (
 from drakeft import models
 from drakeft.dynamics import ALONE, COMBINED, UNIDENTIFIABLE, BaseParameters
 from drakeft.dynamics import InertialRegressor as DUT
+from drakeft.kinematics import BAXTER_DH
 
 NUM_SAMPLES = 100
 CHAIN_CASES = [  # (num_joints, seed): 1 to 8 joints, mixed revolute/prismatic
@@ -355,6 +356,27 @@ def test_baxter_has_43_base_parameters(baxter, baxter_base):
     link1 = base.classification[:10]
     assert link1.count(UNIDENTIFIABLE) == 9
     _check_remark_4(plant, dut, base, seed=7)
+
+
+def test_baxter_in_dh_frames_splits_22_plus_21():
+    """The paper's split (22 alone + 21 combinations) belongs to DH link frames.
+
+    The base structure depends on the kinematics and the choice of link frames
+    only, so generic inertias do: the same arm with modified-DH body frames gives
+    the paper's 22 + 21, while the URDF's frames give another split of the same 43.
+    """
+    rng = np.random.default_rng(3)
+    plant = MultibodyPlant(0.0)
+    inertias = []
+    for _ in range(7):
+        x = rng.uniform(0.01, 0.05, 3)
+        R = _random_rotation(rng).matrix()
+        inertias.append(R @ np.diag(x.sum() - x) @ R.T)
+    models.add_dh_chain(plant, BAXTER_DH, rng.uniform(1, 5, 7),
+                        rng.uniform(-0.1, 0.1, (7, 3)), inertias)  # fmt: skip
+    plant.Finalize()
+    dut = BaseParameters.from_regressor(DUT(plant), num_samples=100, seed=0)
+    assert (dut.num_base, dut.num_alone, dut.num_combined) == (43, 22, 21)
 
 
 def test_base_selection_is_deterministic(baxter, baxter_base):
