@@ -17,11 +17,11 @@ Diagram (DESIGN.md):
 Layer: builders. Imports systems and numerics.
 """
 
-from __future__ import annotations
-
 import dataclasses
 import math
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -54,11 +54,14 @@ from drakeft.systems.trajectories import (
 
 __all__ = [
     "ESTIMATORS",
+    "IntegratorConfig",
     "KinematicExperimentConfig",
     "TrajectoryConfig",
+    "gradient_gain_sweep",
     "load_kinematic_config",
     "make_kinematic_diagram",
     "run_kinematic_experiment",
+    "run_kinematic_experiments",
     "theorem1_bound",
     "write_kinematic_figures",
 ]
@@ -91,6 +94,36 @@ class TrajectoryConfig:
             list(i) for i in PAPER_INTERVAL_EXCITATION["moving_intervals"]
         ]
     )
+
+
+@dataclass
+class IntegratorConfig:
+    """The Simulator's integrator (fields of pydrake's SimulatorConfig).
+
+    With the discrete plant the only continuous state is the controller's PID
+    integral (ki = 0 by default), so a fixed 1 ms explicit Euler step is exact
+    enough and cheapest; with plant_time_step = 0 use e.g. runge_kutta3 with
+    error control.
+    """
+
+    #: Drake integration scheme name.
+    integration_scheme: str = "explicit_euler"
+    #: Largest (or fixed) step (s).
+    max_step_size: float = 1e-3
+    #: Target accuracy with error control.
+    accuracy: float = 1e-6
+    #: Error-controlled steps.
+    use_error_control: bool = False
+
+    def to_simulator_config(self) -> SimulatorConfig:
+        return SimulatorConfig(
+            integration_scheme=self.integration_scheme,
+            max_step_size=self.max_step_size,
+            accuracy=self.accuracy,
+            use_error_control=self.use_error_control,
+            target_realtime_rate=0.0,
+            publish_every_time_step=False,
+        )
 
 
 @dataclass
@@ -132,7 +165,7 @@ class KinematicExperimentConfig:
     ki: list[float] = field(default_factory=lambda: [0.0] * 7)
     #: Time step of the simulated MultibodyPlant (s). 1 ms: a discrete plant
     #: stepped at the control rate, like the robot's servo loop; 0: a
-    #: continuous plant integrated with ``simulator`` (about 5x slower).
+    #: continuous plant integrated with ``integrator`` (about 5x slower).
     plant_time_step: float = 1e-3
     #: Knot spacing (s) of the spline that feeds the reference to a C++
     #: TrajectorySource (q_d error ~1e-13 rad at 10 ms); 0: evaluate the exact
@@ -142,20 +175,8 @@ class KinematicExperimentConfig:
     log_period: float = 0.01
     #: The reference trajectory.
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
-    #: Integrator of the continuous states. With the discrete plant the only
-    #: continuous state is the controller's PID integral (ki = 0 by default), so
-    #: a fixed 1 ms explicit Euler step is exact enough and cheapest; with
-    #: plant_time_step = 0 use e.g. runge_kutta3 with error control.
-    simulator: SimulatorConfig = field(
-        default_factory=lambda: SimulatorConfig(
-            integration_scheme="explicit_euler",
-            max_step_size=1e-3,
-            accuracy=1e-6,
-            use_error_control=False,
-            target_realtime_rate=0.0,
-            publish_every_time_step=False,
-        )
-    )
+    #: Integrator of the continuous states (see IntegratorConfig).
+    integrator: IntegratorConfig = field(default_factory=lambda: IntegratorConfig())
 
     def validate(self) -> None:
         """Raises ValueError naming the offending value."""
@@ -410,13 +431,13 @@ def run_kinematic_experiment(
     Metrics (all from the simulation): final_abs_error (m), time_to_1mm (s or
     None), theorem1_bound (s or None; FT only), wall_time_s, sim_time_s, plus
     diagnostics: max_error_growth (largest rise of ||theta_tilde|| above its
-    running minimum, m), max_residual (max ||T - D theta|| on the decimated log),
-    rejected_count.
+    running minimum, m), max_abs_error_after_30s (m, None for shorter runs),
+    max_residual (max ||T - D theta|| on the decimated log), rejected_count.
     """
     wall_start = time.perf_counter()
     diagram, handles = make_kinematic_diagram(config, chain)
     simulator = Simulator(diagram)
-    ApplySimulatorConfig(config.simulator, simulator)
+    ApplySimulatorConfig(config.integrator.to_simulator_config(), simulator)
     context = simulator.get_mutable_context()
     diagram.SetRandomContext(context, RandomGenerator(int(config.noise_seed)))
     plant = handles["plant"]
@@ -449,6 +470,10 @@ def run_kinematic_experiment(
     T = information[:, h * h :]
     true_residual = np.linalg.norm(T - D @ theta_true, axis=1)
     growth = float(np.max(err_norm - np.minimum.accumulate(err_norm)))
+    after_30 = t_est >= 30.0 - 1e-9
+    max_abs_error_after_30s = (
+        float(np.abs(err[after_30]).max()) if np.any(after_30) else None
+    )
     bound = None
     if config.estimator == "ft":
         bound, t_e, sigma = theorem1_bound(
@@ -484,11 +509,69 @@ def run_kinematic_experiment(
         theorem1_T_e=t_e,
         theorem1_sigma=sigma,
         max_error_growth=growth,
+        max_abs_error_after_30s=max_abs_error_after_30s,
         max_residual=float(true_residual.max()),
         rejected_count=int(rejected[-1, 0]),
         sim_time_s=float(t_est[-1]),
         wall_time_s=time.perf_counter() - wall_start,
         simulate_wall_time_s=sim_time,
+    )
+
+
+def _run_one(config: KinematicExperimentConfig) -> dict:
+    return run_kinematic_experiment(config)
+
+
+def run_kinematic_experiments(
+    configs: dict[str, KinematicExperimentConfig], jobs: int = 1
+) -> dict[str, dict]:
+    """Runs several configs, in ``jobs`` worker processes if jobs > 1.
+
+    Each result's wall_time_s is measured in its own process.
+    """
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    for config in configs.values():
+        config.validate()
+    if jobs == 1 or len(configs) == 1:
+        return {name: run_kinematic_experiment(c) for name, c in configs.items()}
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        futures = {name: pool.submit(_run_one, c) for name, c in configs.items()}
+        return {name: f.result() for name, f in futures.items()}
+
+
+def gradient_gain_sweep(
+    config: KinematicExperimentConfig, gains, jobs: int = 1
+) -> dict:
+    """Runs the gradient baseline for each gain; returns the table and the best.
+
+    Best = smallest final ||theta_hat - theta|| (ties: the smaller gain).
+    """
+    configs = {
+        f"{g:g}": dataclasses.replace(config, estimator="gradient", gradient_gain=g)
+        for g in gains
+    }
+    results = run_kinematic_experiments(configs, jobs)
+    rows = []
+    for g, (name, r) in zip(gains, results.items(), strict=True):
+        e = np.linalg.norm(r["logs"]["theta_hat"] - r["theta_true"], axis=1)
+        rows.append(
+            dict(
+                gradient_gain=float(g),
+                final_error_norm=float(e[-1]),
+                final_max_abs_error=float(r["final_abs_error"].max()),
+                time_to_1mm=r["time_to_1mm"],
+                wall_time_s=r["wall_time_s"],
+                name=name,
+            )
+        )
+    best = min(rows, key=lambda row: (row["final_error_norm"], row["gradient_gain"]))
+    return dict(
+        duration=config.duration,
+        criterion="smallest final ||theta_hat - theta||",
+        rows=rows,
+        best_gain=best["gradient_gain"],
     )
 
 
