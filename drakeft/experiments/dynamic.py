@@ -1,0 +1,610 @@
+"""The dynamic estimation and adaptive control experiment (Sections III-B, IV, V-B).
+
+``DynamicExperimentConfig`` holds every setting, with the paper's setup as the
+defaults; diagrams/dynamic_estimation.yaml holds the same values.
+``make_dynamic_diagram(config)`` wires
+
+    FourierTrajectorySource --desired_state, desired_acceleration--> controller
+    controller --actuation--> Saturation (effort limits) --> plant (continuous)
+    plant state -----------------------------------------------> controller
+    plant state, generalized_acceleration, saturated torque --> estimator
+    estimator --Q B_c (or [U_c; B_c] for "na2015")-----------> controller
+
+and ``run_dynamic_experiment(config)`` simulates it and returns logs and metrics.
+
+Simulation: the plant is a continuous MultibodyPlant; every controller and the
+estimator update periodically at ``time_step`` and hold their outputs (ZOH).
+Between updates the plant is integrated by fixed-step explicit RK2 with step
+``time_step`` (one step per control period: the torque is constant over it and
+the arm has no stiff element, so a higher order buys nothing the estimator can
+see; the estimator samples exact (q, v, vdot, tau) of the simulated arm
+whatever the integrator's truncation error).
+
+Layer: builders. This module imports numerics and systems.
+"""
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import (
+    ApplySimulatorConfig,
+    Simulator,
+    SimulatorConfig,
+)
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, Multiplexer, Saturation
+
+from drakeft.dynamics import BaseParameters, InertialRegressor
+from drakeft.excitation import FourierExcitation
+from drakeft.models import add_baxter
+from drakeft.systems.controllers import (
+    AdaptiveFiniteTimeController,
+    Na2015Controller,
+    PidBaseline,
+    SlotineLiController,
+)
+from drakeft.systems.dynamic_estimator import DynamicFiniteTimeEstimator
+from drakeft.systems.excitation import FourierTrajectorySource
+
+__all__ = [
+    "CONTROLLERS",
+    "DynamicExperimentConfig",
+    "DynamicExperimentResult",
+    "load_dynamic_config",
+    "make_dynamic_diagram",
+    "run_dynamic_experiment",
+    "damping_step_ratio",
+    "repo_root",
+]
+
+#: The controllers the experiment can run (DynamicExperimentConfig.controller).
+CONTROLLERS = ("ft", "slotine_li", "na2015", "pid", "ft_full")
+
+
+def repo_root() -> Path:
+    """The source tree holding diagrams/ and models/."""
+    return Path(__file__).resolve().parents[2]
+
+
+@dataclasses.dataclass
+class DynamicExperimentConfig:
+    """Settings of the dynamic experiment. Defaults are the paper's setup (V-B).
+
+    Attributes:
+        controller: "ft" (eqs. 27, 29 on the base parameters), "slotine_li"
+            (gradient law), "na2015" (estimation-error law after [26]), "pid",
+            or "ft_full" (eqs. 27, 29 on all 70 parameters: no model reduction).
+        duration: simulated time (s). Paper: 30 s.
+        time_step: control period h (s): 2 kHz. The paper's "1 kHz" is not
+            stable with its gains: the gradient term of (29) with Gamma_d = 20
+            closes a loop through the wrist (M_77 ~ 5.7e-4 kg m^2) whose sampled
+            spectral radius over the trajectory is ~10.6 at 1 ms and 1.0 at
+            0.5 ms (`closed_loop_spectral_radius`); the 1 kHz run diverges.
+            h lambda_max(M^-1 K1) is 1.74 at q = 0 for 1 ms, 0.87 for 0.5 ms.
+        estimator_time_step: period of the estimator's accumulation and solve
+            (s), a multiple of time_step. Paper: 1 kHz.
+        K2: robust-term gains of (27) (N m). Paper: diag[26, 19, 3, 5, 0.4, 0.75,
+            0.03].
+        adaptation_gain: Gamma_d of (29). Paper: 20.
+        forgetting: delta of (13), (17) (1/s). Paper: 2.
+        initial_information: eta of Q0 = eta I (units of U_c). Not given in the
+            paper; 1.
+        lambda_: lambda of (25) (1/s). Not given in the paper; 5 (as in the
+            reference of NOTES.md).
+        robust_term: "boundary_layer" (chattering-free, default), "sign" (the
+            literal -K2 e_s/||e_s||) or "none".
+        boundary_layer: epsilon of the boundary layer (rad/s). Inside the layer
+            tau_r is a damping K2/epsilon; it is sized from the control period:
+            the sampled closed loop (damping K1 + K2/epsilon, gradient Gamma_d)
+            is stable along the trajectory for epsilon >= 0.2 rad/s at
+            h = 0.5 ms (`closed_loop_spectral_radius`); 0.5 rad/s keeps a margin.
+        leakage: "implicit" (backward Euler, chattering-free) or "explicit"
+            discretization of the leakage of (29).
+        slotine_li_gain: Gamma of the Slotine-Li baseline (the same as Gamma_d).
+        na2015_gain: Gamma of the after-[26] baseline (the same as Gamma_d).
+        na2015_error_gain: kappa of the after-[26] baseline (1/(units of U_c)).
+        pid_kp: PID proportional gains (N m/rad).
+        pid_ki: PID integral gains (N m/(rad s)).
+        pid_kd: PID derivative gains (N m s/rad).
+        saturate: clip the commanded torque at the model's effort limits.
+        excitation_file: YAML of the Fourier excitation (FourierExcitationConfig),
+            relative to the source tree unless absolute.
+        log_period: sampling period of the state/parameter logs (s); the torque
+            is logged at every control step.
+        base_samples: random states used to compute the base parameters.
+        base_seed: seed of those states.
+    """
+
+    controller: str = "ft"
+    duration: float = 30.0
+    time_step: float = 5e-4
+    estimator_time_step: float = 1e-3
+    K1: list[float] = dataclasses.field(
+        default_factory=lambda: [320.0, 185.0, 40.0, 42.0, 5.0, 10.0, 0.38]
+    )
+    K2: list[float] = dataclasses.field(
+        default_factory=lambda: [26.0, 19.0, 3.0, 5.0, 0.4, 0.75, 0.03]
+    )
+    adaptation_gain: float = 20.0
+    forgetting: float = 2.0
+    initial_information: float = 1.0
+    lambda_: float = 5.0
+    robust_term: str = "boundary_layer"
+    boundary_layer: float = 0.5
+    leakage: str = "implicit"
+    slotine_li_gain: float = 20.0
+    na2015_gain: float = 20.0
+    na2015_error_gain: float = 1.0
+    pid_kp: list[float] = dataclasses.field(
+        default_factory=lambda: [1600.0, 925.0, 200.0, 210.0, 25.0, 50.0, 1.9]
+    )
+    pid_ki: list[float] = dataclasses.field(
+        default_factory=lambda: [1600.0, 925.0, 200.0, 210.0, 25.0, 50.0, 1.9]
+    )
+    pid_kd: list[float] = dataclasses.field(
+        default_factory=lambda: [320.0, 185.0, 40.0, 42.0, 5.0, 10.0, 0.38]
+    )
+    saturate: bool = True
+    excitation_file: str = "diagrams/dynamic_excitation.yaml"
+    log_period: float = 0.01
+    base_samples: int = 100
+    base_seed: int = 0
+
+
+def load_dynamic_config(filename=None, **overrides) -> DynamicExperimentConfig:
+    """Loads a DynamicExperimentConfig from YAML (defaults if None), then applies
+    keyword overrides (field names)."""
+    if filename is None:
+        config = DynamicExperimentConfig()
+    else:
+        config = yaml_load_typed(schema=DynamicExperimentConfig, filename=str(filename))
+    return dataclasses.replace(config, **overrides) if overrides else config
+
+
+def _validate(config: DynamicExperimentConfig) -> None:
+    if config.controller not in CONTROLLERS:
+        raise ValueError(
+            f"controller must be one of {CONTROLLERS}, got {config.controller!r}"
+        )
+    for name in ("duration", "time_step", "estimator_time_step", "log_period"):
+        v = getattr(config, name)
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+    ratio = config.estimator_time_step / config.time_step
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ValueError(
+            f"estimator_time_step {config.estimator_time_step} must be a multiple of "
+            f"time_step {config.time_step}"
+        )
+
+
+def excitation_path(config: DynamicExperimentConfig) -> Path:
+    p = Path(config.excitation_file)
+    return p if p.is_absolute() else repo_root() / p
+
+
+def damping_step_ratio(plant: MultibodyPlant, gains, positions, time_step: float):
+    """h lambda_max(M(q)^-1 diag(gains)) at each row of ``positions`` (K, N).
+
+    For a sampled damping -K qdot with zero-order hold this is the per-step
+    contraction factor's distance from 1; the explicit loop is stable only below 2.
+    """
+    context = plant.CreateDefaultContext()
+    k_half = np.sqrt(np.asarray(gains, dtype=float))
+    out = np.empty(len(positions))
+    for i, q in enumerate(np.atleast_2d(positions)):
+        plant.SetPositions(context, q)
+        Minv = np.linalg.inv(plant.CalcMassMatrix(context))
+        A = k_half[:, None] * Minv * k_half[None, :]
+        out[i] = time_step * np.linalg.eigvalsh(0.5 * (A + A.T))[-1]
+    return out
+
+
+@dataclasses.dataclass
+class _Model:
+    plant: MultibodyPlant
+    regressor: InertialRegressor
+    base: BaseParameters
+    phi: np.ndarray  # true standard parameters (10N)
+    phi_r: np.ndarray  # true base parameters
+
+
+_MODEL_CACHE: dict = {}
+
+
+def _model(config: DynamicExperimentConfig) -> _Model:
+    """The numerics plant, regressor and base parameters (cached per seed)."""
+    key = (config.base_samples, config.base_seed)
+    if key not in _MODEL_CACHE:
+        plant = MultibodyPlant(0.0)
+        add_baxter(plant)
+        plant.Finalize()
+        regressor = InertialRegressor(plant)
+        base = BaseParameters.from_regressor(
+            regressor, num_samples=config.base_samples, seed=config.base_seed
+        )
+        phi = regressor.parameters(plant.CreateDefaultContext())
+        _MODEL_CACHE[key] = _Model(plant, regressor, base, phi, base.project(phi))
+    return _MODEL_CACHE[key]
+
+
+def make_dynamic_diagram(config: DynamicExperimentConfig):
+    """Builds the experiment's diagram.
+
+    Returns:
+        (diagram, parts) where parts is a dict with the subsystems ("plant",
+        "source", "controller", "estimator" or None, "saturation" or None), the
+        loggers ("state_log", "desired_log", "actuation_log", "applied_log",
+        "parameter_log" or None, "estimate_log" or None, "excitation_log" or
+        None), and the numerics ("regressor", "base", "phi", "phi_r",
+        "excitation").
+    """
+    _validate(config)
+    model = _model(config)
+    regressor, base = model.regressor, model.base
+    h = config.time_step
+    excitation = FourierExcitation.load(excitation_path(config))
+
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", MultibodyPlant(0.0))
+    add_baxter(builder)
+    plant.Finalize()
+    n = plant.num_actuated_dofs()
+    if excitation.num_joints != n:
+        raise ValueError(
+            f"excitation has {excitation.num_joints} joints, the plant {n} actuators"
+        )
+
+    source = builder.AddNamedSystem("excitation", FourierTrajectorySource(excitation))
+    kind = config.controller
+    gains = dict(K1=config.K1, lambda_=config.lambda_, time_step=h)
+    if kind in ("ft", "ft_full"):
+        controller = AdaptiveFiniteTimeController(
+            regressor,
+            base if kind == "ft" else None,
+            K2=config.K2,
+            adaptation_gain=config.adaptation_gain,
+            robust=config.robust_term,
+            boundary_layer=config.boundary_layer,
+            leakage=config.leakage,
+            **gains,
+        )
+    elif kind == "slotine_li":
+        controller = SlotineLiController(
+            regressor, base, adaptation_gain=config.slotine_li_gain, **gains
+        )
+    elif kind == "na2015":
+        controller = Na2015Controller(
+            regressor,
+            base,
+            adaptation_gain=config.na2015_gain,
+            error_gain=config.na2015_error_gain,
+            **gains,
+        )
+    else:
+        controller = PidBaseline(
+            kp=config.pid_kp, ki=config.pid_ki, kd=config.pid_kd, time_step=h
+        )
+    controller = builder.AddNamedSystem("controller", controller)
+
+    effort = np.array(
+        [
+            plant.get_joint_actuator(i).effort_limit()
+            for i in plant.GetJointActuatorIndices()
+        ]
+    )
+    if config.saturate:
+        saturation = builder.AddNamedSystem("saturation", Saturation(-effort, effort))
+        builder.Connect(
+            controller.get_output_port_actuation(), saturation.get_input_port()
+        )
+        applied = saturation.get_output_port()
+    else:
+        saturation = None
+        applied = controller.get_output_port_actuation()
+    builder.Connect(applied, plant.get_actuation_input_port())
+    builder.Connect(
+        plant.get_state_output_port(), controller.get_input_port_estimated_state()
+    )
+    builder.Connect(
+        source.get_output_port_desired_state(),
+        controller.get_input_port_desired_state(),
+    )
+    builder.Connect(
+        source.get_output_port_desired_acceleration(),
+        controller.get_input_port_desired_acceleration(),
+    )
+
+    estimator = None
+    if kind in ("ft", "ft_full", "na2015"):
+        estimator = builder.AddNamedSystem(
+            "estimator",
+            DynamicFiniteTimeEstimator(
+                regressor,
+                base if kind != "ft_full" else None,
+                forgetting=config.forgetting,
+                initial_information=config.initial_information,
+                time_step=config.estimator_time_step,
+            ),
+        )
+        builder.Connect(
+            plant.get_state_output_port(), estimator.get_input_port_estimated_state()
+        )
+        builder.Connect(
+            plant.get_generalized_acceleration_output_port(),
+            estimator.get_input_port_generalized_acceleration(),
+        )
+        builder.Connect(applied, estimator.get_input_port_actuation())
+        if kind == "na2015":
+            p = estimator.num_parameters
+            mux = builder.AddNamedSystem("information_mux", Multiplexer([p * p, p]))
+            builder.Connect(
+                estimator.get_output_port_information_matrix(), mux.get_input_port(0)
+            )
+            builder.Connect(
+                estimator.get_output_port_information_vector(), mux.get_input_port(1)
+            )
+            builder.Connect(
+                mux.get_output_port(), controller.get_input_port_estimator()
+            )
+        else:
+            builder.Connect(
+                estimator.get_output_port_estimated_parameters(),
+                controller.get_input_port_estimator(),
+            )
+
+    lp = config.log_period
+    parts = dict(
+        plant=plant,
+        source=source,
+        controller=controller,
+        estimator=estimator,
+        saturation=saturation,
+        regressor=regressor,
+        base=base,
+        phi=model.phi,
+        phi_r=model.phi_r,
+        excitation=excitation,
+        effort_limits=effort,
+        numerics_plant=model.plant,
+    )
+    parts["state_log"] = LogVectorOutput(plant.get_state_output_port(), builder, lp)
+    parts["desired_log"] = LogVectorOutput(
+        source.get_output_port_desired_state(), builder, lp
+    )
+    parts["actuation_log"] = LogVectorOutput(
+        controller.get_output_port_actuation(), builder, h
+    )
+    parts["parameter_log"] = (
+        LogVectorOutput(controller.get_output_port_estimated_parameters(), builder, lp)
+        if controller.num_parameters
+        else None
+    )
+    if estimator is not None:
+        parts["estimate_log"] = LogVectorOutput(
+            estimator.get_output_port_estimated_parameters(), builder, lp
+        )
+        parts["excitation_log"] = LogVectorOutput(
+            estimator.get_output_port_excitation(), builder, lp
+        )
+    else:
+        parts["estimate_log"] = parts["excitation_log"] = None
+    diagram = builder.Build()
+    diagram.set_name(f"dynamic_{kind}")
+    return diagram, parts
+
+
+@dataclasses.dataclass
+class DynamicExperimentResult:
+    """Logs (numpy arrays) and metrics of one run.
+
+    Attributes:
+        config: the configuration run.
+        t: log times (s), (K,).
+        q, v: joint positions and velocities (K, N).
+        q_d, v_d: desired positions and velocities (K, N).
+        t_tau: actuation log times (s), (M,).
+        tau: commanded torque (M, N) (before saturation).
+        phi_hat: the controller's estimate in base-parameter coordinates (K, P),
+            or None (PID). For "ft_full" it is the projection of the 70-parameter
+            estimate on the base parameters.
+        qb: the estimator's Q B_c in base coordinates (K, P), or None.
+        excitation: lambda_min(U_c) (K,), or None.
+        phi_r: true base parameters (P,).
+        base_names: names of the base parameters.
+        metrics: dict (see `compute_metrics`).
+    """
+
+    config: DynamicExperimentConfig
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    q_d: np.ndarray
+    v_d: np.ndarray
+    t_tau: np.ndarray
+    tau: np.ndarray
+    phi_hat: np.ndarray | None
+    qb: np.ndarray | None
+    excitation: np.ndarray | None
+    phi_r: np.ndarray
+    base_names: tuple
+    metrics: dict
+
+
+def _settling_time(t, rel, threshold):
+    """First log time after which rel stays <= threshold; None if never."""
+    above = np.flatnonzero(~(rel <= threshold))
+    if above.size == 0:
+        return float(t[0])
+    if above[-1] == len(rel) - 1:
+        return None
+    return float(t[above[-1] + 1])
+
+
+def compute_metrics(result: DynamicExperimentResult, effort, tracking_start=5.0):
+    """Tracking, parameter, chattering and saturation metrics of a run.
+
+    - tracking_rmse: per joint sqrt(mean (q - q_d)^2) over t >= tracking_start (rad);
+      tracking_rmse_overall: the same over all joints.
+    - final_param_error: |Phi_hat_r - Phi_r| per base parameter at the end (None
+      for PID); final_rel_error ||.||/||Phi_r||; num_outside_tolerance: entries
+      outside max(1% |Phi_r|, 1e-4).
+    - time_to_rel_error_5pct / 1pct: first time after which ||Phi_hat_r - Phi_r||
+      / ||Phi_r|| stays below 5% / 1% (None if it does not).
+    - torque_tv_per_s: sum over steps and joints of |tau_k+1 - tau_k|, divided by
+      the duration (N m/s), of the commanded torque.
+    - saturation_clips: control steps where a joint's command exceeded its effort
+      limit (per joint and total).
+    """
+    t, cfg = result.t, result.config
+    mask = t >= tracking_start - 1e-9
+    err = result.q - result.q_d
+    rmse = (
+        np.sqrt(np.mean(err[mask] ** 2, axis=0))
+        if mask.any()
+        else np.full(err.shape[1], np.nan)
+    )
+    m = dict(
+        tracking_rmse=rmse.tolist(),
+        tracking_rmse_overall=float(np.sqrt(np.mean(err[mask] ** 2)))
+        if mask.any()
+        else None,
+        max_abs_tracking_error=np.abs(err[mask]).max(axis=0).tolist()
+        if mask.any()
+        else None,
+    )
+    phi_r = result.phi_r
+    norm_r = float(np.linalg.norm(phi_r))
+    if result.phi_hat is not None:
+        final = np.abs(result.phi_hat[-1] - phi_r)
+        rel = np.linalg.norm(result.phi_hat - phi_r, axis=1) / norm_r
+        tol = np.maximum(0.01 * np.abs(phi_r), 1e-4)
+        m.update(
+            final_param_error=final.tolist(),
+            final_rel_error=float(rel[-1]),
+            num_outside_tolerance=int(np.sum(final > tol)),
+            time_to_rel_error_5pct=_settling_time(t, rel, 0.05),
+            time_to_rel_error_1pct=_settling_time(t, rel, 0.01),
+        )
+    else:
+        m.update(
+            final_param_error=None,
+            final_rel_error=None,
+            num_outside_tolerance=None,
+            time_to_rel_error_5pct=None,
+            time_to_rel_error_1pct=None,
+        )
+    if result.qb is not None:
+        m["final_qb_rel_error"] = float(np.linalg.norm(result.qb[-1] - phi_r) / norm_r)
+    tau = result.tau
+    m["torque_tv_per_s"] = float(np.abs(np.diff(tau, axis=0)).sum() / cfg.duration)
+    m["torque_tv_per_s_per_joint"] = (
+        np.abs(np.diff(tau, axis=0)).sum(axis=0) / cfg.duration
+    ).tolist()
+    clips = (np.abs(tau) > effort[None, :]).sum(axis=0)
+    m["saturation_clips"] = int(clips.sum())
+    m["saturation_clips_per_joint"] = clips.astype(int).tolist()
+    m["saturation_enabled"] = bool(cfg.saturate)
+    m["max_abs_torque"] = np.abs(tau).max(axis=0).tolist()
+    return m
+
+
+def run_dynamic_experiment(
+    config: DynamicExperimentConfig, monitor=None
+) -> DynamicExperimentResult:
+    """Builds and simulates the experiment; returns logs and metrics.
+
+    Args:
+        config: the settings.
+        monitor: optional callable(simulator) that attaches a progress monitor
+            (e.g. ``drakeft.progress.ProgressMonitor(...).attach``).
+    """
+    t_build = time.perf_counter()
+    diagram, parts = make_dynamic_diagram(config)
+    build_time = time.perf_counter() - t_build
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(
+        SimulatorConfig(
+            integration_scheme="runge_kutta2",
+            max_step_size=config.time_step,
+            use_error_control=False,
+            target_realtime_rate=0.0,
+            publish_every_time_step=False,
+        ),
+        simulator,
+    )
+    if monitor is not None:
+        monitor(simulator)
+    simulator.Initialize()
+    t0 = time.perf_counter()
+    simulator.AdvanceTo(config.duration)
+    wall = time.perf_counter() - t0
+    context = simulator.get_context()
+
+    n = parts["plant"].num_positions()
+    base = parts["base"]
+
+    def log(name):
+        logger = parts[name]
+        if logger is None:
+            return None, None
+        data = logger.FindLog(context)
+        return data.sample_times(), data.data().T
+
+    t, x = log("state_log")
+    _, xd = log("desired_log")
+    t_tau, tau = log("actuation_log")
+    _, phi_hat = log("parameter_log")
+    _, qb = log("estimate_log")
+    _, exc = log("excitation_log")
+    if config.controller == "ft_full":
+        phi_hat = base.project(phi_hat)
+        qb = base.project(qb)
+    k = min(len(t), len(xd))
+    result = DynamicExperimentResult(
+        config=config,
+        t=t[:k],
+        q=x[:k, :n],
+        v=x[:k, n:],
+        q_d=xd[:k, :n],
+        v_d=xd[:k, n:],
+        t_tau=t_tau,
+        tau=tau,
+        phi_hat=None if phi_hat is None else phi_hat[:k],
+        qb=None if qb is None else qb[:k],
+        excitation=None if exc is None else exc[:k, 0],
+        phi_r=parts["phi_r"],
+        base_names=tuple(base.names),
+        metrics={},
+    )
+    metrics = compute_metrics(result, parts["effort_limits"])
+    timing = {
+        "wall_time_s": wall,
+        "build_time_s": build_time,
+        "realtime_factor": config.duration / wall,
+    }
+    ctrl, est = parts["controller"], parts["estimator"]
+    timing["controller_update_s"] = ctrl.timing["update"]
+    timing["controller_regressor_s"] = ctrl.timing["regressor"]
+    timing["controller_updates"] = ctrl.timing["calls"]
+    if est is not None:
+        timing["estimator_update_s"] = est.timing["update"]
+        timing["estimator_regressor_s"] = est.timing["regressor"]
+        status = est.get_output_port_status().Eval(est.GetMyContextFromRoot(context))
+        metrics["estimator_holds"] = int(status[0])
+    else:
+        timing["estimator_update_s"] = timing["estimator_regressor_s"] = 0.0
+    timing["drake_overhead_s"] = (
+        wall - timing["controller_update_s"] - timing["estimator_update_s"]
+    )
+    timing["regressor_s"] = (
+        timing["controller_regressor_s"] + timing["estimator_regressor_s"]
+    )
+    metrics.update(timing)
+    result.metrics = metrics
+    return result

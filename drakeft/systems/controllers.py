@@ -1,0 +1,640 @@
+"""Discrete-time joint controllers of Section IV (eqs. 25-29) and their baselines.
+
+Every controller here has the same ports, so a baseline is swapped without
+rewiring:
+
+- inputs ``estimated_state`` [q; qdot] (rad, rad/s), ``desired_state``
+  [q_d; qdot_d] (rad, rad/s), ``desired_acceleration`` qddot_d (rad/s^2) and
+  ``estimator`` (Q B_c of DynamicFiniteTimeEstimator; unused by some);
+- outputs ``actuation`` tau (N m) and ``estimated_parameters`` Phi_hat.
+
+Each runs a periodic discrete update at ``time_step`` (the control period). It
+holds tau in discrete state and outputs it (zero-order hold), so it has no
+direct feedthrough and the loop plant -> estimator -> controller -> plant is not
+algebraic. At the update at t_k the adaptive controllers first advance the
+estimate Phi_hat_k -> Phi_hat_k+1 with the inputs at t_k, then compute tau_k
+with Phi_hat_k+1 (a semi-implicit, symplectic-Euler-like ordering). Using
+Phi_hat_k instead makes the sampled adaptation loop (gradient term through the
+arm's inertia) forward Euler, which is unstable at a far lower gain.
+
+Error signals (25) with the sign of qdot_r corrected (NOTES.md): the paper's
+qdot_r = qdot_d + lambda e_q contradicts e_s = edot_q + lambda e_q; here
+
+    e_q = q - q_d,  qdot_r = qdot_d - lambda e_q,  qddot_r = qddot_d - lambda edot_q,
+    e_s = qdot - qdot_r = edot_q + lambda e_q.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numba
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+__all__ = [
+    "AdaptiveFiniteTimeController",
+    "SlotineLiController",
+    "Na2015Controller",
+    "PidBaseline",
+    "robust_term",
+]
+
+ROBUST_TERMS = ("sign", "boundary_layer", "none")
+LEAKAGE_STEPS = ("implicit", "explicit")
+
+
+def _positive_vector(name: str, value, n: int, allow_zero: bool = False) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(
+            f"{name} must have {n} entries, got shape {arr.shape}: {value}"
+        )
+    ok = arr >= 0 if allow_zero else arr > 0
+    if not np.all(np.isfinite(arr)) or not np.all(ok):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be finite and {bound}, got {arr.tolist()}")
+    return arr
+
+
+def _positive_scalar(name: str, value, allow_zero: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    return v
+
+
+_ROBUST_CODE = {"none": 0, "sign": 1, "boundary_layer": 2}
+
+
+@numba.njit(cache=True)
+def _errors(q, v, q_d, v_d, qdd_d, lam, v_r, vdot_r, e_s):  # pragma: no cover
+    for i in range(q.shape[0]):
+        e_q = q[i] - q_d[i]
+        v_r[i] = v_d[i] - lam * e_q
+        vdot_r[i] = qdd_d[i] - lam * (v[i] - v_d[i])
+        e_s[i] = v[i] - v_r[i]
+
+
+@numba.njit(cache=True)
+def _torque(K1, e_s, S, phi, K2, code, eps, out):  # pragma: no cover
+    """out = -K1 e_s + S phi + tau_r (robust term by code, see robust_term)."""
+    n, p = S.shape
+    norm = 0.0
+    for i in range(n):
+        norm += e_s[i] * e_s[i]
+    norm = math.sqrt(norm)
+    if code == 1:
+        scale = 1.0 / norm if norm > 0.0 else 0.0
+    elif code == 2:
+        scale = 1.0 / max(norm, eps)
+    else:
+        scale = 0.0
+    for i in range(n):
+        s = 0.0
+        for j in range(p):
+            s += S[i, j] * phi[j]
+        out[i] = -K1[i] * e_s[i] + s - K2[i] * e_s[i] * scale
+
+
+@numba.njit(cache=True)
+def _leakage_step(phi, S, e_s, qb, c, implicit, out):  # pragma: no cover
+    """Numba port of drakeft.laws.leakage_step_{implicit,explicit} with the drive
+    S^T e_s formed in place (c = h Gamma_d); tests check it against laws."""
+    n, p = S.shape
+    norm2 = 0.0
+    for j in range(p):
+        d = 0.0
+        for i in range(n):
+            d += S[i, j] * e_s[i]
+        if implicit:
+            out[j] = phi[j] - c * d - qb[j]  # y - QB
+        else:
+            out[j] = phi[j] - c * d
+            norm2 += (phi[j] - qb[j]) ** 2
+        if implicit:
+            norm2 += out[j] * out[j]
+    norm = math.sqrt(norm2)
+    if implicit:
+        scale = 1.0 - c / norm if norm > c else 0.0
+        for j in range(p):
+            out[j] = qb[j] + scale * out[j]
+    elif norm > 0.0:
+        for j in range(p):
+            out[j] -= (c / norm) * (phi[j] - qb[j])
+
+
+def _leakage_implicit(phi, S, e_s, qb, c):
+    out = np.empty(phi.shape[0])
+    _leakage_step(phi, S, e_s, qb, c, True, out)
+    return out
+
+
+def _leakage_explicit(phi, S, e_s, qb, c):
+    out = np.empty(phi.shape[0])
+    _leakage_step(phi, S, e_s, qb, c, False, out)
+    return out
+
+
+#: The discretizations of (29) by name (module-level so tests can swap one).
+LEAKAGE = {"implicit": _leakage_implicit, "explicit": _leakage_explicit}
+
+
+def robust_term(e_s, K2, form: str, boundary_layer: float = 0.0) -> np.ndarray:
+    """The robust term tau_r of eq. (27) (N m).
+
+    - ``"sign"``: the literal tau_r = -K2 e_s/||e_s|| (0 at e_s = 0).
+    - ``"boundary_layer"``: tau_r = -K2 e_s / max(||e_s||, epsilon), equal to the
+      literal term outside the layer ||e_s|| <= epsilon and linear (a damping of
+      K2/epsilon) inside it, so a sampled loop does not chatter. epsilon is
+      ``boundary_layer`` (rad/s); see drakeft.experiments.dynamic for how it is
+      sized from the control period.
+    - ``"none"``: tau_r = 0.
+    """
+    if form == "none":
+        return np.zeros_like(e_s)
+    norm = math.sqrt(float(e_s @ e_s))
+    if form == "sign":
+        return -K2 * e_s / norm if norm > 0.0 else np.zeros_like(e_s)
+    if form == "boundary_layer":
+        return -K2 * e_s / max(norm, boundary_layer)
+    raise ValueError(f"robust term must be one of {ROBUST_TERMS}, got {form!r}")
+
+
+class _DiscreteJointController(LeafSystem):
+    """Ports, state and the periodic update shared by all controllers here."""
+
+    def __init__(
+        self,
+        num_joints: int,
+        num_parameters: int,
+        time_step: float,
+        initial_parameters=None,
+        num_extra_state: int = 0,
+    ):
+        super().__init__()
+        self._n = int(num_joints)
+        self._p = int(num_parameters)
+        self._h = _positive_scalar("time_step", time_step)
+        n, p = self._n, self._p
+        if initial_parameters is None:
+            phi0 = np.zeros(p)
+        else:
+            phi0 = np.asarray(initial_parameters, dtype=float)
+            if phi0.shape != (p,) or not np.all(np.isfinite(phi0)):
+                raise ValueError(
+                    f"initial_parameters must be {p} finite numbers, got shape "
+                    f"{phi0.shape}"
+                )
+        self.timing = {"regressor": 0.0, "update": 0.0, "calls": 0}
+        self._estimated_state = self.DeclareVectorInputPort(
+            "estimated_state", BasicVector(2 * n)
+        )
+        self._desired_state = self.DeclareVectorInputPort(
+            "desired_state", BasicVector(2 * n)
+        )
+        self._desired_acceleration = self.DeclareVectorInputPort(
+            "desired_acceleration", BasicVector(n)
+        )
+        self._estimator = self.DeclareVectorInputPort(
+            "estimator", BasicVector(self._estimator_size())
+        )
+        self._tau_index = self.DeclareDiscreteState(n)
+        self._phi_index = self.DeclareDiscreteState(phi0)
+        self._extra_index = (
+            self.DeclareDiscreteState(num_extra_state) if num_extra_state else None
+        )
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=self._h, offset_sec=0.0, update=self._update
+        )
+        self._actuation = self.DeclareStateOutputPort("actuation", self._tau_index)
+        self._estimated_parameters = self.DeclareStateOutputPort(
+            "estimated_parameters", self._phi_index
+        )
+
+    def _estimator_size(self) -> int:
+        return self._p
+
+    @property
+    def num_parameters(self) -> int:
+        return self._p
+
+    @property
+    def time_step(self) -> float:
+        return self._h
+
+    def get_input_port_estimated_state(self):
+        return self._estimated_state
+
+    def get_input_port_desired_state(self):
+        return self._desired_state
+
+    def get_input_port_desired_acceleration(self):
+        return self._desired_acceleration
+
+    def get_input_port_estimator(self):
+        return self._estimator
+
+    def get_output_port_actuation(self):
+        return self._actuation
+
+    def get_output_port_estimated_parameters(self):
+        return self._estimated_parameters
+
+    def _update(self, context, discrete_state):
+        t0 = time.perf_counter()
+        n = self._n
+        x = self._estimated_state.Eval(context)
+        xd = self._desired_state.Eval(context)
+        qdd_d = self._desired_acceleration.Eval(context)
+        phi = context.get_discrete_state(self._phi_index).get_value()
+        extra = (
+            context.get_discrete_state(self._extra_index).get_value()
+            if self._extra_index is not None
+            else None
+        )
+        tau, phi_next, extra_next = self._step(
+            context, x[:n], x[n:], xd[:n], xd[n:], qdd_d, phi, extra
+        )
+        discrete_state.get_mutable_vector(self._tau_index).SetFromVector(tau)
+        discrete_state.get_mutable_vector(self._phi_index).SetFromVector(phi_next)
+        if self._extra_index is not None:
+            discrete_state.get_mutable_vector(self._extra_index).SetFromVector(
+                extra_next
+            )
+        self.timing["update"] += time.perf_counter() - t0
+        self.timing["calls"] += 1
+
+    def _step(self, context, q, v, q_d, v_d, qdd_d, phi, extra):
+        raise NotImplementedError
+
+
+class _RegressorController(_DiscreteJointController):
+    """tau = -K1 e_s + S_r(qddot_r, qdot_r, qdot, q) Phi_hat + tau_r (eq. 27)."""
+
+    def __init__(
+        self,
+        regressor,
+        base_parameters,
+        *,
+        K1,
+        K2,
+        lambda_,
+        time_step,
+        robust: str,
+        boundary_layer: float,
+        initial_parameters=None,
+        num_extra_state: int = 0,
+    ):
+        n = int(regressor.num_joints)
+        p = int(base_parameters.num_base) if base_parameters is not None else 10 * n
+        self._regressor = regressor
+        self._base = base_parameters
+        self._columns = (
+            np.asarray(base_parameters.column_indices, dtype=np.intp)
+            if base_parameters is not None
+            else None
+        )
+        self._S_full = np.empty((n, 10 * n))
+        self._K1 = _positive_vector("K1", K1, n)
+        self._K2 = _positive_vector("K2", K2, n, allow_zero=True)
+        self._lambda = _positive_scalar("lambda", lambda_)
+        if robust not in ROBUST_TERMS:
+            raise ValueError(
+                f"robust term must be one of {ROBUST_TERMS}, got {robust!r}"
+            )
+        self._robust = robust
+        self._boundary_layer = (
+            _positive_scalar("boundary_layer", boundary_layer)
+            if robust == "boundary_layer"
+            else float(boundary_layer)
+        )
+        super().__init__(n, p, time_step, initial_parameters, num_extra_state)
+
+    def errors(self, q, v, q_d, v_d, qdd_d):
+        """Returns (e_q, qdot_r, qddot_r, e_s) of eq. (25), corrected sign."""
+        n = self._n
+        v_r, vdot_r, e_s = np.empty(n), np.empty(n), np.empty(n)
+        _errors(
+            *(np.ascontiguousarray(x, dtype=float) for x in (q, v, q_d, v_d, qdd_d)),
+            self._lambda,
+            v_r,
+            vdot_r,
+            e_s,
+        )
+        return np.asarray(q) - np.asarray(q_d), v_r, vdot_r, e_s
+
+    def slotine_li_regressor(self, q, v, v_r, vdot_r) -> np.ndarray:
+        """S_r(qddot_r, qdot_r, qdot, q) (N x P) in this controller's parameters."""
+        t1 = time.perf_counter()
+        S = self._regressor.slotine_li_unchecked(
+            np.ascontiguousarray(q, dtype=float),
+            np.ascontiguousarray(v, dtype=float),
+            np.ascontiguousarray(v_r, dtype=float),
+            np.ascontiguousarray(vdot_r, dtype=float),
+            self._S_full,
+        )
+        self.timing["regressor"] += time.perf_counter() - t1
+        if self._columns is not None:
+            return np.ascontiguousarray(S[:, self._columns])
+        return S.copy()
+
+    def _step(self, context, q, v, q_d, v_d, qdd_d, phi, extra):
+        _, v_r, vdot_r, e_s = self.errors(q, v, q_d, v_d, qdd_d)
+        S_r = self.slotine_li_regressor(q, v, v_r, vdot_r)
+        phi_next, extra_next = self._law(context, S_r, e_s, phi, extra)
+        tau = np.empty(self._n)
+        _torque(
+            self._K1,
+            e_s,
+            S_r,
+            np.ascontiguousarray(phi_next),
+            self._K2,
+            _ROBUST_CODE[self._robust],
+            self._boundary_layer,
+            tau,
+        )
+        return tau, phi_next, extra_next
+
+    def _law(self, context, S_r, e_s, phi, extra):
+        raise NotImplementedError
+
+
+class AdaptiveFiniteTimeController(_RegressorController):
+    r"""The adaptive finite-time controller (27) with the FT adaptation law (29).
+
+        tau = -K1 e_s + S_r(qddot_r, qdot_r, qdot, q) Phi_hat_r + tau_r,   (27)
+        tau_r = -K2 e_s / ||e_s||  (or its boundary-layer form),
+        Phi_hat_r_dot = -Gamma_d (S_r^T e_s + (Phi_hat_r - QB)/||Phi_hat_r - QB||),
+                                                                           (29)
+
+    with the leakage sign that pulls Phi_hat_r toward Q B_c (Appendix B: the
+    printed sign pushes it away). The law is discretized with
+    drakeft.laws.leakage_step_implicit (backward Euler on the set-valued
+    leakage: chattering-free; Phi_hat reaches Q B_c exactly once the gradient
+    term vanishes) or, for comparison, drakeft.laws.leakage_step_explicit
+    (both run as a numba port, tested equal to drakeft.laws).
+
+    With ``base_parameters=None`` it runs on the full 10 N inertial parameters
+    (the ablation without model reduction).
+
+    .. pydrake_system::
+
+        name: AdaptiveFiniteTimeController
+        input_ports:
+        - estimated_state
+        - desired_state
+        - desired_acceleration
+        - estimator
+        output_ports:
+        - actuation
+        - estimated_parameters
+
+    Args:
+        regressor: drakeft.dynamics.InertialRegressor (``slotine_li``).
+        base_parameters: drakeft.dynamics.BaseParameters, or None (full model).
+        K1: damping gains (N m s/rad), N positive numbers (or one).
+        K2: robust-term gains (N m), N numbers >= 0.
+        adaptation_gain: Gamma_d (parameter units per second), > 0.
+        lambda_: lambda of (25) (1/s), > 0.
+        time_step: control period h (s), > 0.
+        robust: "boundary_layer" (default), "sign" (literal) or "none".
+        boundary_layer: epsilon (rad/s) of the boundary-layer robust term.
+        leakage: "implicit" (default) or "explicit" discretization of (29).
+        initial_parameters: Phi_hat_r(0); zeros by default (Section V-B).
+    """
+
+    def __init__(
+        self,
+        regressor,
+        base_parameters=None,
+        *,
+        K1,
+        K2,
+        adaptation_gain: float,
+        lambda_: float,
+        time_step: float = 1e-3,
+        robust: str = "boundary_layer",
+        boundary_layer: float = 1.0,
+        leakage: str = "implicit",
+        initial_parameters=None,
+    ):
+        self._gamma = _positive_scalar("adaptation_gain (Gamma_d)", adaptation_gain)
+        if leakage not in LEAKAGE_STEPS:
+            raise ValueError(f"leakage must be one of {LEAKAGE_STEPS}, got {leakage!r}")
+        self._leakage = leakage
+        super().__init__(
+            regressor,
+            base_parameters,
+            K1=K1,
+            K2=K2,
+            lambda_=lambda_,
+            time_step=time_step,
+            robust=robust,
+            boundary_layer=boundary_layer,
+            initial_parameters=initial_parameters,
+        )
+
+    def _law(self, context, S_r, e_s, phi, extra):
+        qb = self._estimator.Eval(context)
+        step = LEAKAGE[self._leakage]
+        return step(phi, S_r, e_s, qb, self._h * self._gamma), None
+
+
+class SlotineLiController(_RegressorController):
+    r"""The classical Slotine-Li adaptive controller (the gradient-law baseline).
+
+        tau = -K1 e_s + S_r(qddot_r, qdot_r, qdot, q) Phi_hat_r + tau_r,
+        Phi_hat_r_dot = -Gamma S_r^T e_s,
+
+    discretized by explicit Euler. The ``estimator`` input is present for port
+    compatibility and unused.
+
+    .. pydrake_system::
+
+        name: SlotineLiController
+        input_ports:
+        - estimated_state
+        - desired_state
+        - desired_acceleration
+        - estimator
+        output_ports:
+        - actuation
+        - estimated_parameters
+
+    Args:
+        regressor, base_parameters: as for AdaptiveFiniteTimeController.
+        K1: damping gains (N m s/rad), > 0.
+        K2: robust-term gains (N m), >= 0 (used only if ``robust`` != "none").
+        adaptation_gain: Gamma (parameter units per second), > 0.
+        lambda_: (1/s), > 0.
+        time_step: h (s), > 0.
+        robust, boundary_layer: the robust term; "none" (classical) by default.
+        initial_parameters: Phi_hat_r(0); zeros by default.
+    """
+
+    def __init__(
+        self,
+        regressor,
+        base_parameters=None,
+        *,
+        K1,
+        K2=0.0,
+        adaptation_gain: float,
+        lambda_: float,
+        time_step: float = 1e-3,
+        robust: str = "none",
+        boundary_layer: float = 1.0,
+        initial_parameters=None,
+    ):
+        self._gamma = _positive_scalar("adaptation_gain (Gamma)", adaptation_gain)
+        super().__init__(
+            regressor,
+            base_parameters,
+            K1=K1,
+            K2=K2,
+            lambda_=lambda_,
+            time_step=time_step,
+            robust=robust,
+            boundary_layer=boundary_layer,
+            initial_parameters=initial_parameters,
+        )
+
+    def _law(self, context, S_r, e_s, phi, extra):
+        return phi - (self._h * self._gamma) * (S_r.T @ e_s), None
+
+
+class Na2015Controller(_RegressorController):
+    r"""An estimation-error-driven adaptive law after [26] (Na et al. 2015).
+
+    The exponential-convergence form of [26], written with this package's
+    regressor and the U_c, B_c of eq. (13) in place of [26]'s filtered
+    Lagrangian regressor (so it is "after [26]", not a reimplementation):
+
+        tau = -K1 e_s + S_r Phi_hat_r + tau_r,
+        Phi_hat_r_dot = -Gamma (S_r^T e_s + kappa (U_c Phi_hat_r - B_c)).
+
+    U_c Phi_hat - B_c = -U_c Phi_tilde is the estimation error of (13); it is
+    not normalized, so directions with small eigenvalues of U_c converge
+    slowly. The stiff term kappa U_c is discretized by backward Euler:
+
+        (I + h Gamma kappa U_c) Phi_k+1 = Phi_k - h Gamma S_r^T e_s + h Gamma kappa B_c.
+
+    Unlike the other controllers, its ``estimator`` input is [vec(U_c); B_c]
+    (the estimator's ``information_matrix`` and ``information_vector`` outputs
+    stacked), of size P (P + 1).
+
+    .. pydrake_system::
+
+        name: Na2015Controller
+        input_ports:
+        - estimated_state
+        - desired_state
+        - desired_acceleration
+        - estimator
+        output_ports:
+        - actuation
+        - estimated_parameters
+
+    Args:
+        regressor, base_parameters: as for AdaptiveFiniteTimeController.
+        K1, K2, lambda_, time_step, robust, boundary_layer: as for
+            AdaptiveFiniteTimeController ("none" robust term by default).
+        adaptation_gain: Gamma, > 0.
+        error_gain: kappa (1/(units of U_c) per second / Gamma), > 0.
+        initial_parameters: Phi_hat_r(0); zeros by default.
+    """
+
+    def __init__(
+        self,
+        regressor,
+        base_parameters=None,
+        *,
+        K1,
+        K2=0.0,
+        adaptation_gain: float,
+        error_gain: float,
+        lambda_: float,
+        time_step: float = 1e-3,
+        robust: str = "none",
+        boundary_layer: float = 1.0,
+        initial_parameters=None,
+    ):
+        self._gamma = _positive_scalar("adaptation_gain (Gamma)", adaptation_gain)
+        self._kappa = _positive_scalar("error_gain (kappa)", error_gain)
+        super().__init__(
+            regressor,
+            base_parameters,
+            K1=K1,
+            K2=K2,
+            lambda_=lambda_,
+            time_step=time_step,
+            robust=robust,
+            boundary_layer=boundary_layer,
+            initial_parameters=initial_parameters,
+        )
+        self._eye = np.eye(self._p)
+
+    def _estimator_size(self) -> int:
+        return self._p * (self._p + 1)
+
+    def _law(self, context, S_r, e_s, phi, extra):
+        p = self._p
+        info = self._estimator.Eval(context)
+        U = info[: p * p].reshape(p, p)
+        B = info[p * p :]
+        c = self._h * self._gamma
+        rhs = phi - c * (S_r.T @ e_s) + (c * self._kappa) * B
+        return np.linalg.solve(self._eye + (c * self._kappa) * U, rhs), None
+
+
+class PidBaseline(_DiscreteJointController):
+    r"""A discrete PID joint controller (the paper's PID baseline).
+
+        tau = -Kp e_q - Ki int e_q dt - Kd edot_q,   e_q = q - q_d,
+
+    with the integral accumulated by the rectangle rule at the control period.
+    It has no model; its ``estimated_parameters`` output is empty and its
+    ``estimator`` input (size 0) is unused.
+
+    .. pydrake_system::
+
+        name: PidBaseline
+        input_ports:
+        - estimated_state
+        - desired_state
+        - desired_acceleration
+        - estimator
+        output_ports:
+        - actuation
+        - estimated_parameters
+
+    Args:
+        kp: proportional gains (N m/rad), > 0.
+        ki: integral gains (N m/(rad s)), >= 0.
+        kd: derivative gains (N m s/rad), > 0.
+        time_step: h (s), > 0.
+    """
+
+    def __init__(self, *, kp, ki, kd, time_step: float = 1e-3):
+        kp = np.atleast_1d(np.asarray(kp, dtype=float))
+        n = kp.shape[0]
+        self._kp = _positive_vector("kp", kp, n)
+        self._ki = _positive_vector("ki", ki, n, allow_zero=True)
+        self._kd = _positive_vector("kd", kd, n)
+        super().__init__(n, 0, time_step, None, num_extra_state=n)
+
+    def _estimator_size(self) -> int:
+        return 0
+
+    def _step(self, context, q, v, q_d, v_d, qdd_d, phi, integral):
+        e_q = q - q_d
+        tau = -self._kp * e_q - self._ki * integral - self._kd * (v - v_d)
+        return tau, phi, integral + self._h * e_q

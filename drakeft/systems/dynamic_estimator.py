@@ -1,0 +1,335 @@
+"""The finite-time dynamic-parameter estimator of Section III-B (eqs. 13, 17-23)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numba
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+__all__ = ["DynamicFiniteTimeEstimator", "information_step"]
+
+
+@numba.njit(cache=True)
+def _information_step(U, B, S, tau, decay, h, shift, L, out):  # pragma: no cover
+    """In place: U <- decay U + h S^T S, B <- decay B + h S^T tau; then
+    out = (U + shift I)^-1 B by Cholesky (L is workspace). Returns
+    (min diag L / max diag L)^2, or -1 if U + shift I is not positive definite."""
+    n, p = S.shape
+    for i in range(p):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += S[k, i] * S[k, j]
+            v = decay * U[i, j] + h * s
+            U[i, j] = v
+            U[j, i] = v
+        s = 0.0
+        for k in range(n):
+            s += S[k, i] * tau[k]
+        B[i] = decay * B[i] + h * s
+    return _cholesky_solve(U, B, shift, L, out)
+
+
+@numba.njit(cache=True)
+def _cholesky_solve(U, B, shift, L, out):  # pragma: no cover
+    p = U.shape[0]
+    dmin = np.inf
+    dmax = 0.0
+    for j in range(p):
+        s = U[j, j] + shift
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not (s > 0.0):
+            return -1.0
+        d = np.sqrt(s)
+        L[j, j] = d
+        dmin = min(dmin, d)
+        dmax = max(dmax, d)
+        for i in range(j + 1, p):
+            s = U[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / d
+    for i in range(p):
+        s = B[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(p - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, p):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+    return (dmin / dmax) ** 2
+
+
+def information_step(U, B, S, tau, decay: float, h: float, shift: float):
+    """One step of (13) and the solve of (18)-(19), as plain numpy (for tests).
+
+    Returns (U_new, B_new, x, rcond) with U_new = decay U + h S^T S,
+    B_new = decay B + h S^T tau and x = (U_new + shift I)^-1 B_new (NaN and
+    rcond = -1 if U_new + shift I is not positive definite).
+    """
+    U = np.array(U, dtype=float, order="C", copy=True)
+    B = np.array(B, dtype=float, copy=True)
+    S = np.ascontiguousarray(S, dtype=float)
+    tau = np.ascontiguousarray(tau, dtype=float)
+    L = np.zeros_like(U)
+    x = np.zeros_like(B)
+    rcond = _information_step(U, B, S, tau, float(decay), float(h), float(shift), L, x)
+    if rcond < 0:
+        x[:] = np.nan
+    return U, B, x, rcond
+
+
+class DynamicFiniteTimeEstimator(LeafSystem):
+    r"""Accumulates the filtered information of eq. (13) and outputs Q B_c (eq. 23).
+
+    At every period h (the control period) it samples the regressor
+    S_k = S_r(q_k, qdot_k, qddot_k) (the base regressor, or the full one when no
+    base parameters are given) and the applied torque tau_k, and updates
+
+        U_c,k+1 = e^{-delta h} U_c,k + h S_k^T S_k,       (13)
+        B_c,k+1 = e^{-delta h} B_c,k + h S_k^T tau_k,
+
+    the rectangle-rule discretization of U_c = int e^{-delta (t - r)} S_r^T S_r dr
+    and B_c = int e^{-delta (t - r)} S_r^T tau dr. With exact data
+    B_c = U_c Phi_r at every step (the discretization keeps the identity).
+    Q is never integrated from the Riccati equation (17); its closed form (18)-(19)
+    is used instead: the information matrix
+
+        P_k = e^{-delta t_k} Q0 + U_c,k,   Q0 = eta I,
+
+    is factored by Cholesky and Q B_c = P^{-1} B_c is obtained by two
+    triangular solves. By (22)-(23), Q B_c = (I - F) Phi_r -> Phi_r as
+    e^{-delta t} eta / lambda_min(U_c) -> 0.
+
+    When P is not numerically positive definite (the Cholesky factorization
+    fails, its diagonal ratio squared falls below ``min_reciprocal_condition``,
+    or an input is not finite) the estimate is held at its last value and the
+    hold is counted in the ``status`` output; it never becomes NaN or Inf.
+
+    Data: the block must see the torque the plant actually receives (after
+    saturation) and the acceleration that torque produces. In simulation that
+    is the plant's ``generalized_acceleration`` output, which is exact. A real
+    arm has no acceleration sensor: it would need the filtered form of (13)
+    (both S and tau passed through the same stable filter) or a numerically
+    differentiated, filtered velocity.
+
+    .. pydrake_system::
+
+        name: DynamicFiniteTimeEstimator
+        input_ports:
+        - estimated_state
+        - generalized_acceleration
+        - actuation
+        output_ports:
+        - estimated_parameters
+        - excitation
+        - information_matrix
+        - information_vector
+        - status
+
+    - ``estimated_state``: [q; qdot] (rad, rad/s).
+    - ``generalized_acceleration``: qddot (rad/s^2) produced by ``actuation``.
+    - ``actuation``: applied joint torque tau (N m).
+    - ``estimated_parameters``: Q B_c (the parameter units of the regressor).
+    - ``excitation``: lambda_min(U_c) (computed on demand, from state).
+    - ``information_matrix``: U_c, flattened row-major (P x P).
+    - ``information_vector``: B_c.
+    - ``status``: [number of held updates, e^{-delta t}].
+
+    Args:
+        regressor: an object with ``regressor(q, v, vdot) -> S (N x 10N)`` and
+            ``num_joints`` (drakeft.dynamics.InertialRegressor).
+        base_parameters: a drakeft.dynamics.BaseParameters (its ``reduce`` and
+            ``num_base`` are used), or None to estimate the full parameter vector.
+        forgetting: delta (1/s), > 0.
+        initial_information: eta of Q0 = eta I (same units as U_c), > 0.
+        time_step: h (s), > 0, the update period.
+        min_reciprocal_condition: hold threshold on (min diag L / max diag L)^2.
+    """
+
+    def __init__(
+        self,
+        regressor,
+        base_parameters=None,
+        *,
+        forgetting: float = 2.0,
+        initial_information: float = 1.0,
+        time_step: float = 1e-3,
+        min_reciprocal_condition: float = 1e-15,
+    ):
+        super().__init__()
+        for name, value in (
+            ("forgetting", forgetting),
+            ("initial_information", initial_information),
+            ("time_step", time_step),
+            ("min_reciprocal_condition", min_reciprocal_condition),
+        ):
+            if not (
+                isinstance(value, int | float) and math.isfinite(value) and value > 0
+            ):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        self._regressor = regressor
+        self._base = base_parameters
+        n = int(regressor.num_joints)
+        p = int(base_parameters.num_base) if base_parameters is not None else 10 * n
+        self._n, self._p = n, p
+        self._h = float(time_step)
+        self._decay_step = math.exp(-float(forgetting) * self._h)
+        self._eta = float(initial_information)
+        self._rcond_min = float(min_reciprocal_condition)
+        self._columns = (
+            np.asarray(base_parameters.column_indices, dtype=np.intp)
+            if base_parameters is not None
+            else None
+        )
+        self._S_full = np.empty((n, 10 * n))
+        self._zero_regressor = np.zeros((n, p))
+        self._L = np.zeros((p, p))
+        self._x = np.zeros(p)
+        self.timing = {"regressor": 0.0, "update": 0.0, "calls": 0}
+
+        self._state = self.DeclareVectorInputPort("estimated_state", BasicVector(2 * n))
+        self._acceleration = self.DeclareVectorInputPort(
+            "generalized_acceleration", BasicVector(n)
+        )
+        self._actuation = self.DeclareVectorInputPort("actuation", BasicVector(n))
+
+        # One group [vec(U_c); B_c; held updates; e^{-delta t}] (one read and one
+        # write per update), and Q B_c in its own group for a state output port.
+        self._info_index = self.DeclareDiscreteState(
+            np.concatenate([np.zeros(p * p + p), [0.0, 1.0]])
+        )
+        self._QB_index = self.DeclareDiscreteState(p)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=self._h, offset_sec=0.0, update=self._update
+        )
+        self._estimate = self.DeclareStateOutputPort(
+            "estimated_parameters", self._QB_index
+        )
+        self._excitation = self.DeclareVectorOutputPort(
+            "excitation",
+            BasicVector(1),
+            self._calc_excitation,
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+        xd = {self.xd_ticket()}
+        self._information_matrix = self.DeclareVectorOutputPort(
+            "information_matrix",
+            BasicVector(p * p),
+            lambda c, o: o.SetFromVector(self._info(c)[: p * p]),
+            prerequisites_of_calc=xd,
+        )
+        self._information_vector = self.DeclareVectorOutputPort(
+            "information_vector",
+            BasicVector(p),
+            lambda c, o: o.SetFromVector(self._info(c)[p * p : p * p + p]),
+            prerequisites_of_calc=xd,
+        )
+        self._status = self.DeclareVectorOutputPort(
+            "status",
+            BasicVector(2),
+            lambda c, o: o.SetFromVector(self._info(c)[p * p + p :]),
+            prerequisites_of_calc=xd,
+        )
+
+    @property
+    def num_parameters(self) -> int:
+        return self._p
+
+    def get_input_port_estimated_state(self):
+        return self._state
+
+    def get_input_port_generalized_acceleration(self):
+        return self._acceleration
+
+    def get_input_port_actuation(self):
+        return self._actuation
+
+    def get_output_port_estimated_parameters(self):
+        return self._estimate
+
+    def get_output_port_excitation(self):
+        return self._excitation
+
+    def get_output_port_information_matrix(self):
+        return self._information_matrix
+
+    def get_output_port_information_vector(self):
+        return self._information_vector
+
+    def get_output_port_status(self):
+        return self._status
+
+    def regressor_matrix(self, q, v, vdot) -> np.ndarray:
+        """S_r(q, v, vdot) as used by this block (base or full)."""
+        S = self._regressor.regressor(q, v, vdot)
+        return self._base.reduce(S) if self._base is not None else S
+
+    def _update(self, context, discrete_state):
+        t0 = time.perf_counter()
+        n, p = self._n, self._p
+        x = self._state.Eval(context)
+        vdot = self._acceleration.Eval(context)
+        tau = self._actuation.Eval(context)
+        info = self._info(context).copy()
+        U = info[: p * p].reshape(p, p)
+        B = info[p * p : p * p + p]
+        held, decay = info[p * p + p :]
+        decay_new = decay * self._decay_step
+        finite = (
+            np.isfinite(x).all() and np.isfinite(vdot).all() and np.isfinite(tau).all()
+        )
+        if finite:
+            t1 = time.perf_counter()
+            S = self._regressor_matrix_unchecked(x[:n], x[n:], vdot)
+            self.timing["regressor"] += time.perf_counter() - t1
+            tau = np.ascontiguousarray(tau, dtype=float)
+        else:
+            S = self._zero_regressor
+            tau = np.zeros(n)
+            held += 1.0
+        rcond = _information_step(
+            U,
+            B,
+            S,
+            tau,
+            self._decay_step,
+            self._h,
+            decay_new * self._eta,
+            self._L,
+            self._x,
+        )
+        if rcond >= self._rcond_min and np.isfinite(self._x).all():
+            discrete_state.get_mutable_vector(self._QB_index).SetFromVector(self._x)
+        else:
+            held += 1.0  # keep the previous Q B_c
+        info[p * p + p :] = (held, decay_new)
+        discrete_state.get_mutable_vector(self._info_index).SetFromVector(info)
+        self.timing["update"] += time.perf_counter() - t0
+        self.timing["calls"] += 1
+
+    def _regressor_matrix_unchecked(self, q, v, vdot):
+        q = np.ascontiguousarray(q, dtype=float)
+        v = np.ascontiguousarray(v, dtype=float)
+        vdot = np.ascontiguousarray(vdot, dtype=float)
+        S = self._regressor.slotine_li_unchecked(q, v, v, vdot, self._S_full)
+        if self._columns is not None:
+            return np.ascontiguousarray(S[:, self._columns])
+        return S
+
+    def _info(self, context):
+        return context.get_discrete_state(self._info_index).get_value()
+
+    def _calc_excitation(self, context, output):
+        p = self._p
+        U = self._info(context)[: p * p].reshape(p, p)
+        if not np.all(np.isfinite(U)):
+            output.SetFromVector([0.0])
+            return
+        output.SetFromVector([float(np.linalg.eigvalsh(0.5 * (U + U.T))[0])])
