@@ -643,6 +643,10 @@ class InertialRegressor:
         (optional) a C-contiguous float64 (N, 10N) array to write into; nothing of
         that is checked (a wrong shape reads or writes out of bounds). Non-finite
         values are still rejected (the check is inside the compiled kernel).
+
+        Every call reuses this object's scratch arrays. The kernel holds the GIL,
+        so calls from several Python threads are safe, but do not call it from a
+        numba-parallel or GIL-free context.
         """
         if out is None:
             out = np.empty((self._n, 10 * self._n))
