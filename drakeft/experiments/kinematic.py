@@ -148,9 +148,10 @@ class KinematicExperimentConfig:
     )
     #: Discretization of eq. (12): "implicit" (chattering-free) or "explicit".
     discretization: str = "implicit"
-    #: Gamma_g of the gradient baseline (s); the best of the sweep reported by
-    #: diagrams/kinematic_estimation.py (final ||theta_tilde|| at 40 s).
-    gradient_gain: float = 3000.0
+    #: Gamma_g of the gradient baseline (s): the best (smallest final
+    #: ||theta_tilde|| at 40 s) of the sweep 10, 30, ..., 1e5 run by
+    #: ``diagrams/kinematic_estimation.py --gradient-sweep``.
+    gradient_gain: float = 1000.0
     #: sigma of the measurement noise d = sigma w, w of power 1 dBW; 0 = off.
     noise_sigma: float = 0.0
     #: Seed of the diagram's random context (noise source).
