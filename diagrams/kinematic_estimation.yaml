@@ -8,6 +8,8 @@
 #   gradient_gain: best of the sweep in `kinematic_estimation.py --gradient-sweep`.
 #   noise_*: sigma of d = sigma w (w of power 1 dBW), RandomSource seed and
 #   sample period (s); the paper gives no rate, 1 ms is the control rate.
+#   enforce_joint_limits: false follows the paper's reference, which goes
+#   below e1's -0.05 rad limit (see the dataclass).
 #   kp, kd, ki: InverseDynamicsController gains (the "internal position
 #   controller"; not given by the paper).
 estimator: ft
@@ -26,6 +28,7 @@ kp: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
 kd: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0]
 ki: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 plant_time_step: 0.001
+enforce_joint_limits: false
 reference_knot_spacing: 0.01
 log_period: 0.01
 trajectory:

@@ -141,6 +141,24 @@ def test_filter_is_consistent_with_position_model():
     assert worst < 1e-11
 
 
+def test_filter_at_rest_gives_exactly_zero_regressor():
+    """A held sample must give R_f = 0 exactly, not rounding noise (the
+    normalized law would follow noise at full speed)."""
+    rng = np.random.default_rng(9)
+    nw = 3 * (NUM + 1)
+    dut = KinematicFilter(NUM, L1, H)
+    context = _filter_with_inputs(dut, rng.normal(size=nw), rng.normal(size=3))
+    dut.ExecuteInitializationEvents(context)
+    for _ in range(50):
+        _step(dut, context)
+        np.testing.assert_array_equal(
+            dut.get_output_port_filtered_regressor().Eval(context), 0.0
+        )
+        np.testing.assert_array_equal(
+            dut.get_output_port_filtered_velocity().Eval(context), 0.0
+        )
+
+
 def test_filter_zero_initial_position_breaks_consistency():
     W = np.ones((3, NUM)) * 0.1
     x0 = np.zeros(3)

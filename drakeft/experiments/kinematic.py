@@ -168,6 +168,14 @@ class KinematicExperimentConfig:
     #: stepped at the control rate, like the robot's servo loop; 0: a
     #: continuous plant integrated with ``integrator`` (about 5x slower).
     plant_time_step: float = 1e-3
+    #: Enforce the model's joint position limits (the discrete plant does).
+    #: The paper's reference drives e1 (joint 4) to -0.4 rad, 0.35 rad below
+    #: Baxter's -0.05 rad limit; its Fig. 6 shows small tracking errors, so its
+    #: simulation had no limit there. False (default) follows the paper; with
+    #: True joint 4 rests on its limit and the inverse-dynamics coupling makes
+    #: tracking errors of up to 0.3 rad on the other joints (the estimate
+    #: still converges: T = D theta holds for any motion).
+    enforce_joint_limits: bool = False
     #: Knot spacing (s) of the spline that feeds the reference to a C++
     #: TrajectorySource (q_d error ~1e-13 rad at 10 ms); 0: evaluate the exact
     #: IntervalExcitationSource LeafSystem in Python at every step instead.
@@ -260,7 +268,12 @@ def make_kinematic_diagram(
     config.validate()
     builder = DiagramBuilder()
     plant = MultibodyPlant(config.plant_time_step)
-    models.add_baxter(plant)
+    instance = models.add_baxter(plant)
+    if not config.enforce_joint_limits:
+        for index in plant.GetJointIndices(instance):
+            joint = plant.get_mutable_joint(index)
+            if joint.num_positions() == 1:
+                joint.set_position_limits([-np.inf], [np.inf])
     plant.Finalize()
     builder.AddNamedSystem("plant", plant)
     # The paper's "internal position controller": inverse dynamics on the model.

@@ -171,8 +171,12 @@ def _filter_kernel(internal, Wa, x, a, h, inv_l1, step):
         for i in range(3):
             if not math.isfinite(x[i]):
                 return False, internal, Rf, xf
+        b = 1.0 - a
         for i in range(nu):
-            out[nu + i] = a * internal[nu + i] + (1.0 - a) * internal[i]
+            # u_f + (1 - a)(u_last - u_f): exact when u_last = u_f (arm at
+            # rest), so R_f is exactly 0 rather than rounding noise that the
+            # normalized law would follow at full speed.
+            out[nu + i] = internal[nu + i] + b * (internal[i] - internal[nu + i])
         for i in range(nw):
             out[i] = Wa[i]
         for i in range(3):
