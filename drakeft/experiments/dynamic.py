@@ -87,7 +87,10 @@ class DynamicExperimentConfig:
             0.5 ms (`closed_loop_spectral_radius`); the 1 kHz run diverges.
             h lambda_max(M^-1 K1) is 1.74 at q = 0 for 1 ms, 0.87 for 0.5 ms.
         estimator_time_step: period of the estimator's accumulation and solve
-            (s), a multiple of time_step. Paper: 1 kHz.
+            (s), a multiple of time_step: 500 Hz. The paper runs it at the control
+            rate (1 kHz); sampling does not change B_c = U_c Phi_r (exact data),
+            so Q B_c converges the same (measured: 2.82e-8 at 10 s for 1 ms and
+            for 2 ms) and the run is ~0.7 s per 10 s cheaper.
         K2: robust-term gains of (27) (N m). Paper: diag[26, 19, 3, 5, 0.4, 0.75,
             0.03].
         adaptation_gain: Gamma_d of (29). Paper: 20.
@@ -105,17 +108,27 @@ class DynamicExperimentConfig:
             h = 0.5 ms (`closed_loop_spectral_radius`); 0.5 rad/s keeps a margin.
         leakage: "implicit" (backward Euler, chattering-free) or "explicit"
             discretization of the leakage of (29).
-        slotine_li_gain: Gamma of the Slotine-Li baseline (the same as Gamma_d).
+        slotine_li_gain: Gamma of the Slotine-Li baseline: 10. Gamma = 20 (the
+            paper's Gamma_d) diverges at 2 kHz without the leakage (10-s runs:
+            Gamma = 5 -> tracking RMSE 8.5e-4 rad, 10 -> 4.8e-4, 20 -> diverged).
         na2015_gain: Gamma of the after-[26] baseline (the same as Gamma_d).
-        na2015_error_gain: kappa of the after-[26] baseline (1/(units of U_c)).
-        pid_kp: PID proportional gains (N m/rad).
-        pid_ki: PID integral gains (N m/(rad s)).
-        pid_kd: PID derivative gains (N m s/rad).
+        na2015_error_gain: kappa of the after-[26] baseline (1/(units of U_c)):
+            100, the best of {1, 10, 100} in 10-s runs (relative parameter error
+            6.8e-5, 8.8e-6, 9.2e-7); the implicit step is stable for any kappa.
+        pid_kp: PID proportional gains (N m/rad): 200 K1 (1/s).
+        pid_ki: PID integral gains (N m/(rad s)): 3000 K1 (1/s^2).
+        pid_kd: PID derivative gains (N m s/rad): K1, the damping the control
+            rate allows. Chosen as the best of a sweep kp/ki = {5/5, 20/50,
+            50/300, 100/1000, 200/3000} K1 (10-s tracking RMSE 2.0e-2, 3.6e-3,
+            8.2e-4, 2.7e-4, 9.4e-5 rad), none of which clipped the torque;
+            kd = 1.5 K1 did not help. These are far stiffer than a real Baxter.
         saturate: clip the commanded torque at the model's effort limits.
         excitation_file: YAML of the Fourier excitation (FourierExcitationConfig),
             relative to the source tree unless absolute.
+        integration_scheme: Drake integrator of the continuous plant between
+            control steps, run with a fixed step equal to time_step.
         log_period: sampling period of the state/parameter logs (s); the torque
-            is logged at every control step.
+            is logged at every control step, lambda_min(U_c) every 0.1 s.
         base_samples: random states used to compute the base parameters.
         base_seed: seed of those states.
     """
@@ -123,7 +136,7 @@ class DynamicExperimentConfig:
     controller: str = "ft"
     duration: float = 30.0
     time_step: float = 5e-4
-    estimator_time_step: float = 1e-3
+    estimator_time_step: float = 2e-3
     K1: list[float] = dataclasses.field(
         default_factory=lambda: [320.0, 185.0, 40.0, 42.0, 5.0, 10.0, 0.38]
     )
@@ -137,20 +150,29 @@ class DynamicExperimentConfig:
     robust_term: str = "boundary_layer"
     boundary_layer: float = 0.5
     leakage: str = "implicit"
-    slotine_li_gain: float = 20.0
+    slotine_li_gain: float = 10.0
     na2015_gain: float = 20.0
-    na2015_error_gain: float = 1.0
+    na2015_error_gain: float = 100.0
     pid_kp: list[float] = dataclasses.field(
-        default_factory=lambda: [1600.0, 925.0, 200.0, 210.0, 25.0, 50.0, 1.9]
+        default_factory=lambda: [64000.0, 37000.0, 8000.0, 8400.0, 1000.0, 2000.0, 76.0]
     )
     pid_ki: list[float] = dataclasses.field(
-        default_factory=lambda: [1600.0, 925.0, 200.0, 210.0, 25.0, 50.0, 1.9]
+        default_factory=lambda: [
+            960000.0,
+            555000.0,
+            120000.0,
+            126000.0,
+            15000.0,
+            30000.0,
+            1140.0,
+        ]
     )
     pid_kd: list[float] = dataclasses.field(
         default_factory=lambda: [320.0, 185.0, 40.0, 42.0, 5.0, 10.0, 0.38]
     )
     saturate: bool = True
     excitation_file: str = "diagrams/dynamic_excitation.yaml"
+    integration_scheme: str = "runge_kutta2"
     log_period: float = 0.01
     base_samples: int = 100
     base_seed: int = 0
@@ -390,7 +412,7 @@ def make_dynamic_diagram(config: DynamicExperimentConfig):
             estimator.get_output_port_estimated_parameters(), builder, lp
         )
         parts["excitation_log"] = LogVectorOutput(
-            estimator.get_output_port_excitation(), builder, lp
+            estimator.get_output_port_excitation(), builder, max(lp, 0.1)
         )
     else:
         parts["estimate_log"] = parts["excitation_log"] = None
@@ -414,7 +436,7 @@ class DynamicExperimentResult:
             or None (PID). For "ft_full" it is the projection of the 70-parameter
             estimate on the base parameters.
         qb: the estimator's Q B_c in base coordinates (K, P), or None.
-        excitation: lambda_min(U_c) (K,), or None.
+        excitation: lambda_min(U_c) every 0.1 s (from t = 0), or None.
         phi_r: true base parameters (P,).
         base_names: names of the base parameters.
         metrics: dict (see `compute_metrics`).
@@ -530,7 +552,7 @@ def run_dynamic_experiment(
     simulator = Simulator(diagram)
     ApplySimulatorConfig(
         SimulatorConfig(
-            integration_scheme="runge_kutta2",
+            integration_scheme=config.integration_scheme,
             max_step_size=config.time_step,
             use_error_control=False,
             target_realtime_rate=0.0,
@@ -577,12 +599,15 @@ def run_dynamic_experiment(
         tau=tau,
         phi_hat=None if phi_hat is None else phi_hat[:k],
         qb=None if qb is None else qb[:k],
-        excitation=None if exc is None else exc[:k, 0],
+        excitation=None if exc is None else exc[:, 0],
         phi_r=parts["phi_r"],
         base_names=tuple(base.names),
         metrics={},
     )
-    metrics = compute_metrics(result, parts["effort_limits"])
+    # The paper's window starts after 5 s; shorter (test) runs use their 2nd half.
+    tracking_start = min(5.0, 0.5 * config.duration)
+    metrics = compute_metrics(result, parts["effort_limits"], tracking_start)
+    metrics["tracking_start_s"] = tracking_start
     timing = {
         "wall_time_s": wall,
         "build_time_s": build_time,
@@ -608,3 +633,315 @@ def run_dynamic_experiment(
     metrics.update(timing)
     result.metrics = metrics
     return result
+
+
+# ------------------------------------------------------------------------------
+# Design checks (reported in metrics.json)
+# ------------------------------------------------------------------------------
+
+
+def closed_loop_spectral_radius(
+    config: DynamicExperimentConfig, time_step: float | None = None, num: int = 100
+) -> float:
+    """Largest spectral radius of the sampled FT closed loop, frozen along q_d.
+
+    At each of ``num`` samples over one period of the excitation, with M, S_r
+    frozen and C neglected, the loop of one control step (the ordering the
+    controllers use: Phi_hat_k+1 first, then tau_k with it) is
+
+        e_k+1 = e_k + h M^-1 (-K e_k + S_r dPhi_k+1),
+        dPhi_k+1 = dPhi_k - h Gamma_d S_r^T e_k,
+
+    with K = K1 (+ K2/epsilon inside the boundary layer). Radius > 1 means
+    the sampled adaptive loop diverges. Parameter directions S_r cannot see
+    have eigenvalue exactly 1.
+    """
+    h = config.time_step if time_step is None else time_step
+    model = _model(config)
+    plant, context = model.plant, model.plant.CreateDefaultContext()
+    excitation = FourierExcitation.load(excitation_path(config))
+    K = np.asarray(config.K1, float)
+    if config.robust_term == "boundary_layer":
+        K = K + np.asarray(config.K2, float) / config.boundary_layer
+    G = config.adaptation_gain
+    worst = 0.0
+    n = len(K)
+    for t in np.linspace(0.0, excitation.period, num, endpoint=False):
+        q, v, a = excitation.evaluate(t)
+        plant.SetPositions(context, q)
+        Minv = np.linalg.inv(plant.CalcMassMatrix(context))
+        S = model.base.reduce(model.regressor.slotine_li(q, v, v, a))
+        p = S.shape[1]
+        A = np.zeros((n + p, n + p))
+        A[:n, :n] = np.eye(n) - h * Minv * K[None, :] - h * h * G * Minv @ S @ S.T
+        A[:n, n:] = h * Minv @ S
+        A[n:, :n] = -h * G * S.T
+        A[n:, n:] = np.eye(p)
+        worst = max(worst, float(np.abs(np.linalg.eigvals(A)).max()))
+    return worst
+
+
+def design_checks(config: DynamicExperimentConfig) -> dict:
+    """Stability and excitation numbers of the configured setup along q_d."""
+    model = _model(config)
+    excitation = FourierExcitation.load(excitation_path(config))
+    t = np.linspace(0.0, excitation.period, 400, endpoint=False)
+    Q, V, A = excitation.evaluate_batch(t)
+    rho = {}
+    for label, h in (("control", config.time_step), ("1kHz", 1e-3)):
+        r1 = damping_step_ratio(model.plant, config.K1, Q, h)
+        r2 = damping_step_ratio(model.plant, config.K2, Q, h)
+        rho[label] = dict(
+            time_step=h,
+            h_lambda_max_Minv_K1_max=float(r1.max()),
+            h_lambda_max_Minv_K1_at_q0=float(
+                damping_step_ratio(
+                    model.plant, config.K1, np.zeros((1, Q.shape[1])), h
+                )[0]
+            ),
+            h_lambda_max_Minv_K2_max=float(r2.max()),
+            closed_loop_spectral_radius=closed_loop_spectral_radius(config, h),
+        )
+    S = model.regressor.regressor_batch(Q, V, A)
+    Sr = model.base.reduce(S).reshape(-1, model.base.num_base)
+    return dict(
+        stability=rho,
+        cond_stacked_base_regressor=float(np.linalg.cond(Sr)),
+        excitation_period=excitation.period,
+        excitation_harmonics=int(excitation.a.shape[1]),
+    )
+
+
+# ------------------------------------------------------------------------------
+# Figures and tables (Figs. 16-25, Table III)
+# ------------------------------------------------------------------------------
+
+#: Plot labels of the controllers.
+LABELS = {
+    "ft": "FT (proposed)",
+    "ft_sign": "FT, literal sign term",
+    "na2015": "adaptive after [26]",
+    "slotine_li": "Slotine-Li",
+    "pid": "PID",
+    "ft_full": "FT, no MR (70 params)",
+}
+_STYLES = {
+    "ft": dict(color="C0", lw=1.4),
+    "ft_sign": dict(color="C5", lw=0.8),
+    "na2015": dict(color="C1", lw=1.0, ls="--"),
+    "slotine_li": dict(color="C2", lw=1.0, ls=":"),
+    "pid": dict(color="C3", lw=1.0, ls="-."),
+    "ft_full": dict(color="C4", lw=1.0, ls="--"),
+}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def write_tracking_figures(
+    results: dict, out_dir: Path, keys=("ft", "na2015", "slotine_li", "pid")
+) -> list[str]:
+    """Figs. 16-22: per joint, q_d and q (top) and q - q_d (bottom)."""
+    plt = _plt()
+    names = []
+    ref = results[keys[0]]
+    for j in range(ref.q.shape[1]):
+        fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+        ax0.plot(ref.t, ref.q_d[:, j], "k", lw=2.0, alpha=0.35, label="reference")
+        for k in keys:
+            if k in results:
+                r = results[k]
+                ax0.plot(r.t, r.q[:, j], label=LABELS[k], **_STYLES[k])
+                ax1.plot(r.t, r.q[:, j] - r.q_d[:, j], label=LABELS[k], **_STYLES[k])
+        ax0.set_ylabel(f"q{j + 1} (rad)")
+        ax1.set_ylabel(f"q{j + 1} - q{j + 1},d (rad)")
+        ax1.set_xlabel("t (s)")
+        ax1.set_yscale("symlog", linthresh=1e-5)
+        ax0.legend(fontsize=7, loc="upper right")
+        ax0.set_title(f"Tracking performance of joint {j + 1} (cf. Fig. {16 + j})")
+        fig.tight_layout()
+        name = f"fig{16 + j}_tracking_joint{j + 1}.png"
+        fig.savefig(out_dir / name, dpi=110)
+        plt.close(fig)
+        names.append(name)
+    return names
+
+
+def write_rmse_figure(
+    results: dict, out_dir: Path, keys=("ft", "na2015", "slotine_li", "pid", "ft_full")
+) -> str:
+    """Fig. 23: tracking RMSE per joint (after 5 s) and the running RMSE."""
+    plt = _plt()
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
+    keys = [k for k in keys if k in results]
+    width = 0.8 / len(keys)
+    for i, k in enumerate(keys):
+        r = results[k]
+        rmse = np.asarray(r.metrics["tracking_rmse"])
+        x = np.arange(len(rmse)) + (i - (len(keys) - 1) / 2) * width
+        ax0.bar(x, rmse, width, label=LABELS[k], color=_STYLES[k]["color"])
+        err2 = np.mean((r.q - r.q_d) ** 2, axis=1)
+        window = max(1, min(len(err2), int(round(1.0 / r.config.log_period))))
+        running = np.sqrt(np.convolve(err2, np.ones(window) / window, mode="same"))
+        ax1.plot(r.t, running, label=LABELS[k], **_STYLES[k])
+    ax0.set_yscale("log")
+    ax0.set_xticks(range(7), [f"J{j + 1}" for j in range(7)])
+    ax0.set_ylabel("tracking RMSE after 5 s (rad)")
+    ax0.legend(fontsize=7)
+    ax1.set_yscale("log")
+    ax1.set_xlabel("t (s)")
+    ax1.set_ylabel("1-s running RMSE over joints (rad)")
+    fig.suptitle("RMSE of the tracking error (cf. Fig. 23)")
+    fig.tight_layout()
+    name = "fig23_tracking_rmse.png"
+    fig.savefig(out_dir / name, dpi=110)
+    plt.close(fig)
+    return name
+
+
+def write_parameter_figure(result: DynamicExperimentResult, out_dir: Path) -> str:
+    """Fig. 24: Phi_hat_r(t) and Q B_c(t) of the FT run against Phi_r."""
+    plt = _plt()
+    fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    for i in range(result.phi_r.shape[0]):
+        c = f"C{i % 10}"
+        ax0.plot(result.t, result.phi_hat[:, i], color=c, lw=0.8)
+        ax0.axhline(result.phi_r[i], color=c, lw=0.6, ls="--")
+    ax0.set_ylabel("Phi_hat_r (solid), Phi_r (dashed)")
+    err = np.abs(result.phi_hat - result.phi_r)
+    ax1.semilogy(result.t, np.maximum(err, 1e-16), lw=0.6)
+    tol = np.maximum(0.01 * np.abs(result.phi_r), 1e-4)
+    ax1.semilogy(
+        result.t,
+        np.max(err / tol, axis=1),
+        "k",
+        lw=1.5,
+        label="max_i |error_i| / max(1% |Phi_r,i|, 1e-4)",
+    )
+    ax1.axhline(1.0, color="k", ls=":", lw=1)
+    ax1.set_ylabel("|Phi_hat_r,i - Phi_r,i|")
+    ax1.set_xlabel("t (s)")
+    ax1.legend(fontsize=7)
+    fig.suptitle(
+        f"FT estimates of the {result.phi_r.shape[0]} base parameters (cf. Fig. 24)"
+    )
+    fig.tight_layout()
+    name = "fig24_parameters.png"
+    fig.savefig(out_dir / name, dpi=110)
+    plt.close(fig)
+    return name
+
+
+def write_parameter_rmse_figure(
+    results: dict, out_dir: Path, keys=("ft", "na2015", "slotine_li", "ft_full")
+) -> str:
+    """Fig. 25: the paper's e_RMSE = sum_i sqrt((Phi_hat_i - Phi_i)^2 / n) and the
+    ordinary RMSE, over time."""
+    plt = _plt()
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
+    for k in keys:
+        if k in results and results[k].phi_hat is not None:
+            r = results[k]
+            e = r.phi_hat - r.phi_r
+            n = e.shape[1]
+            ax0.semilogy(
+                r.t, np.abs(e).sum(axis=1) / np.sqrt(n), label=LABELS[k], **_STYLES[k]
+            )
+            ax1.semilogy(
+                r.t, np.sqrt(np.mean(e**2, axis=1)), label=LABELS[k], **_STYLES[k]
+            )
+    ax0.set_ylabel("paper's e_RMSE")
+    ax1.set_ylabel("RMSE of Phi_hat_r")
+    for ax in (ax0, ax1):
+        ax.set_xlabel("t (s)")
+        ax.legend(fontsize=7)
+    fig.suptitle("RMSE of the estimated base parameters (cf. Fig. 25)")
+    fig.tight_layout()
+    name = "fig25_parameter_rmse.png"
+    fig.savefig(out_dir / name, dpi=110)
+    plt.close(fig)
+    return name
+
+
+def write_robust_term_figure(results: dict, out_dir: Path) -> str | None:
+    """Commanded torque of the FT controller with the literal sign term and with
+    the boundary layer (chattering)."""
+    if "ft" not in results or "ft_sign" not in results:
+        return None
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for ax, j in zip(axes, (0, 6), strict=True):
+        for k in ("ft_sign", "ft"):
+            r = results[k]
+            sel = r.t_tau >= r.t_tau[-1] - 0.1
+            ax.plot(
+                r.t_tau[sel],
+                r.tau[sel, j],
+                label=(f"{LABELS[k]}: TV {r.metrics['torque_tv_per_s']:.0f} N m/s"),
+                **_STYLES[k],
+            )
+        ax.set_ylabel(f"tau{j + 1} (N m)")
+        ax.legend(fontsize=7)
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle("Robust term: literal -K2 e_s/||e_s|| vs boundary layer (last 0.1 s)")
+    fig.tight_layout()
+    name = "robust_term_chattering.png"
+    fig.savefig(out_dir / name, dpi=110)
+    plt.close(fig)
+    return name
+
+
+def table3_rows(results: dict):
+    """Rows (number, name, real, FT, adaptive after [26], Slotine-Li) of Table III."""
+    ft = results["ft"]
+    adaptive = results.get("na2015")
+    sl = results.get("slotine_li")
+    rows = []
+    for i, name in enumerate(ft.base_names):
+        rows.append(
+            (
+                i + 1,
+                name,
+                float(ft.phi_r[i]),
+                float(ft.phi_hat[-1, i]),
+                float(adaptive.phi_hat[-1, i])
+                if adaptive is not None
+                else float("nan"),
+                float(sl.phi_hat[-1, i]) if sl is not None else float("nan"),
+            )
+        )
+    return rows
+
+
+def write_table3(results: dict, out_dir: Path) -> None:
+    """table3.csv and table3.md: every base parameter, like the paper's Table III."""
+    import csv
+
+    rows = table3_rows(results)
+    header = ["number", "name", "real", "ft", "adaptive_after_26", "slotine_li"]
+    with open(out_dir / "table3.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        for r in rows:
+            w.writerow([r[0], r[1], *(f"{x:.10g}" for x in r[2:])])
+    lines = [
+        f"# Table III: estimated base parameters at t = "
+        f"{results['ft'].config.duration:g} s",
+        "",
+        "Units: kg, kg m, kg m^2 (combinations mix them). 'Adaptive' is the "
+        "estimation-error law after [26]; Slotine-Li is the gradient law.",
+        "",
+        "| No. | name | real | FT | adaptive (after [26]) | Slotine-Li |",
+        "|---:|---|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r[0]} | `{r[1]}` | {r[2]:.6g} | {r[3]:.6g} | {r[4]:.6g} | {r[5]:.6g} |"
+        )
+    (out_dir / "table3.md").write_text("\n".join(lines) + "\n")

@@ -104,47 +104,98 @@ def _torque(K1, e_s, S, phi, K2, code, eps, out):  # pragma: no cover
         out[i] = -K1[i] * e_s[i] + s - K2[i] * e_s[i] * scale
 
 
+#: Sign of the leakage of (29) used by the controllers: +1 pulls Phi_hat toward
+#: Q B_c (derived from Appendix B). The printed sign of (29) is -1; it pushes
+#: Phi_hat away (tests set it to -1 to check that they would catch it).
+LEAKAGE_SIGN = 1.0
+
+
 @numba.njit(cache=True)
-def _leakage_step(phi, S, e_s, qb, c, implicit, out):  # pragma: no cover
-    """Numba port of drakeft.laws.leakage_step_{implicit,explicit} with the drive
-    S^T e_s formed in place (c = h Gamma_d); tests check it against laws."""
-    n, p = S.shape
+def _leakage_step(phi, S, cols, e_s, qb, c, implicit, sign, out):  # pragma: no cover
+    """Numba port of drakeft.laws.leakage_step_{implicit,explicit}, with the drive
+    S_r^T e_s formed in place from the columns ``cols`` of S (c = h Gamma_d).
+    Tests check it against drakeft.laws."""
+    n = S.shape[0]
+    p = cols.shape[0]
     norm2 = 0.0
     for j in range(p):
         d = 0.0
         for i in range(n):
-            d += S[i, j] * e_s[i]
+            d += S[i, cols[j]] * e_s[i]
         if implicit:
             out[j] = phi[j] - c * d - qb[j]  # y - QB
+            norm2 += out[j] * out[j]
         else:
             out[j] = phi[j] - c * d
             norm2 += (phi[j] - qb[j]) ** 2
-        if implicit:
-            norm2 += out[j] * out[j]
     norm = math.sqrt(norm2)
     if implicit:
-        scale = 1.0 - c / norm if norm > c else 0.0
+        # Phi_k+1 = QB + max(0, 1 - c/||y - QB||) (y - QB)  (sign +1)
+        if sign > 0.0:
+            scale = 1.0 - c / norm if norm > c else 0.0
+        else:
+            scale = 1.0 + c / norm if norm > 0.0 else 1.0
         for j in range(p):
             out[j] = qb[j] + scale * out[j]
     elif norm > 0.0:
         for j in range(p):
-            out[j] -= (c / norm) * (phi[j] - qb[j])
+            out[j] -= sign * (c / norm) * (phi[j] - qb[j])
+
+
+def _all_columns(S):
+    return np.arange(S.shape[1], dtype=np.intp)
 
 
 def _leakage_implicit(phi, S, e_s, qb, c):
     out = np.empty(phi.shape[0])
-    _leakage_step(phi, S, e_s, qb, c, True, out)
+    _leakage_step(phi, S, _all_columns(S), e_s, qb, c, True, LEAKAGE_SIGN, out)
     return out
 
 
 def _leakage_explicit(phi, S, e_s, qb, c):
     out = np.empty(phi.shape[0])
-    _leakage_step(phi, S, e_s, qb, c, False, out)
+    _leakage_step(phi, S, _all_columns(S), e_s, qb, c, False, LEAKAGE_SIGN, out)
     return out
 
 
-#: The discretizations of (29) by name (module-level so tests can swap one).
-LEAKAGE = {"implicit": _leakage_implicit, "explicit": _leakage_explicit}
+@numba.njit(cache=True)
+def _torque_columns(K1, e_s, S, cols, phi, K2, code, eps, out):  # pragma: no cover
+    """out = -K1 e_s + S[:, cols] phi + tau_r (robust term by code)."""
+    n = S.shape[0]
+    norm = 0.0
+    for i in range(n):
+        norm += e_s[i] * e_s[i]
+    norm = math.sqrt(norm)
+    if code == 1:
+        scale = 1.0 / norm if norm > 0.0 else 0.0
+    elif code == 2:
+        scale = 1.0 / max(norm, eps)
+    else:
+        scale = 0.0
+    for i in range(n):
+        s = 0.0
+        for j in range(cols.shape[0]):
+            s += S[i, cols[j]] * phi[j]
+        out[i] = -K1[i] * e_s[i] + s - K2[i] * e_s[i] * scale
+
+
+def _readonly(a):
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _warm_up_kernels(n: int, p: int) -> None:
+    """Compiles (or loads from numba's cache) the kernels for the argument types
+    the update sees (state vectors from Drake are read-only), so that the first
+    control step does not pay for it inside a timed simulation."""
+    z, S = np.zeros(n), np.zeros((n, 10 * n))
+    cols = np.arange(p, dtype=np.intp)
+    for phi in (np.zeros(p), _readonly(np.zeros(p))):
+        _leakage_step(phi, S, cols, z, np.zeros(p), 1e-3, True, 1.0, np.empty(p))
+        _torque_columns(z, z, S, cols, phi, z, 2, 1.0, np.empty(n))
+        _torque(z, z, S[:, :p].copy(), phi, z, 2, 1.0, np.empty(n))
+    _errors(z, z, z, z, z, 1.0, np.empty(n), np.empty(n), np.empty(n))
 
 
 def robust_term(e_s, K2, form: str, boundary_layer: float = 0.0) -> np.ndarray:
@@ -262,7 +313,7 @@ class _DiscreteJointController(LeafSystem):
         )
         tau, phi_next, extra_next = self._step(
             context, x[:n], x[n:], xd[:n], xd[n:], qdd_d, phi, extra
-        )
+        )  # slices of 1-D float64 arrays: contiguous
         discrete_state.get_mutable_vector(self._tau_index).SetFromVector(tau)
         discrete_state.get_mutable_vector(self._phi_index).SetFromVector(phi_next)
         if self._extra_index is not None:
@@ -303,6 +354,10 @@ class _RegressorController(_DiscreteJointController):
             else None
         )
         self._S_full = np.empty((n, 10 * n))
+        self._cols = (
+            self._columns if self._columns is not None else np.arange(10 * n)
+        ).astype(np.intp)
+        self._buf = np.empty((3, n))
         self._K1 = _positive_vector("K1", K1, n)
         self._K2 = _positive_vector("K2", K2, n, allow_zero=True)
         self._lambda = _positive_scalar("lambda", lambda_)
@@ -317,6 +372,7 @@ class _RegressorController(_DiscreteJointController):
             else float(boundary_layer)
         )
         super().__init__(n, p, time_step, initial_parameters, num_extra_state)
+        _warm_up_kernels(n, p)
 
     def errors(self, q, v, q_d, v_d, qdd_d):
         """Returns (e_q, qdot_r, qddot_r, e_s) of eq. (25), corrected sign."""
@@ -442,10 +498,40 @@ class AdaptiveFiniteTimeController(_RegressorController):
             initial_parameters=initial_parameters,
         )
 
-    def _law(self, context, S_r, e_s, phi, extra):
+    def _step(self, context, q, v, q_d, v_d, qdd_d, phi, extra):
+        # Fast path of _RegressorController._step: the regressor, then one
+        # kernel for the law (29) and one for the torque (27), no copies.
+        buf = self._buf
+        _errors(q, v, q_d, v_d, qdd_d, self._lambda, buf[0], buf[1], buf[2])
+        t1 = time.perf_counter()
+        S = self._regressor.slotine_li_unchecked(q, v, buf[0], buf[1], self._S_full)
+        self.timing["regressor"] += time.perf_counter() - t1
         qb = self._estimator.Eval(context)
-        step = LEAKAGE[self._leakage]
-        return step(phi, S_r, e_s, qb, self._h * self._gamma), None
+        phi_next = np.empty(self._p)
+        _leakage_step(
+            phi,
+            S,
+            self._cols,
+            buf[2],
+            qb,
+            self._h * self._gamma,
+            self._leakage == "implicit",
+            LEAKAGE_SIGN,
+            phi_next,
+        )
+        tau = np.empty(self._n)
+        _torque_columns(
+            self._K1,
+            buf[2],
+            S,
+            self._cols,
+            phi_next,
+            self._K2,
+            _ROBUST_CODE[self._robust],
+            self._boundary_layer,
+            tau,
+        )
+        return tau, phi_next, None
 
 
 class SlotineLiController(_RegressorController):

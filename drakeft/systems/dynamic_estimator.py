@@ -66,6 +66,42 @@ def _cholesky_solve(U, B, shift, L, out):  # pragma: no cover
     return (dmin / dmax) ** 2
 
 
+@numba.njit(cache=True)
+def _estimator_update(
+    info, S, tau, decay_step, h, eta, p, L, qb, out
+):  # pragma: no cover
+    """One update of the block's state vector info = [vec(U); B; held; decay]
+    into ``out``; writes Q B_c into ``qb`` if the solve is accepted. Returns
+    the diagonal ratio of the Cholesky factor (-1: not PD, -2: non-finite data)."""
+    n = S.shape[0]
+    finite = True
+    for i in range(n):
+        if not math.isfinite(tau[i]):
+            finite = False
+        for j in range(p):
+            if not math.isfinite(S[i, j]):
+                finite = False
+    m = p * p + p
+    for k in range(m):
+        out[k] = info[k]
+    decay = info[m + 1] * decay_step
+    U = out[: p * p].reshape((p, p))
+    B = out[p * p : m]
+    held = info[m]
+    if finite:
+        rcond = _information_step(U, B, S, tau, decay_step, h, decay * eta, L, qb)
+    else:
+        for k in range(m):
+            out[k] *= decay_step
+        rcond = -2.0
+        held += 1.0
+    if rcond < 0.0 and finite:
+        held += 1.0
+    out[m] = held
+    out[m + 1] = decay
+    return rcond
+
+
 def information_step(U, B, S, tau, decay: float, h: float, shift: float):
     """One step of (13) and the solve of (18)-(19), as plain numpy (for tests).
 
@@ -189,9 +225,26 @@ class DynamicFiniteTimeEstimator(LeafSystem):
             else None
         )
         self._S_full = np.empty((n, 10 * n))
-        self._zero_regressor = np.zeros((n, p))
+        self._nan_regressor = np.full((n, p), np.nan)
         self._L = np.zeros((p, p))
         self._x = np.zeros(p)
+        self._info_size = p * p + p + 2
+        info = np.zeros(self._info_size)
+        info[-1] = 1.0
+        info.setflags(write=False)  # as Drake's state vectors (compiles/loads numba)
+        _estimator_update(
+            info,
+            np.zeros((n, p)),
+            np.zeros(n),
+            1.0,
+            1.0,
+            1.0,
+            p,
+            self._L,
+            self._x,
+            np.empty(self._info_size),
+        )
+        self._x[:] = 0.0
         self.timing = {"regressor": 0.0, "update": 0.0, "calls": 0}
 
         self._state = self.DeclareVectorInputPort("estimated_state", BasicVector(2 * n))
@@ -273,44 +326,34 @@ class DynamicFiniteTimeEstimator(LeafSystem):
 
     def _update(self, context, discrete_state):
         t0 = time.perf_counter()
-        n, p = self._n, self._p
+        n = self._n
         x = self._state.Eval(context)
         vdot = self._acceleration.Eval(context)
         tau = self._actuation.Eval(context)
-        info = self._info(context).copy()
-        U = info[: p * p].reshape(p, p)
-        B = info[p * p : p * p + p]
-        held, decay = info[p * p + p :]
-        decay_new = decay * self._decay_step
-        finite = (
-            np.isfinite(x).all() and np.isfinite(vdot).all() and np.isfinite(tau).all()
-        )
-        if finite:
-            t1 = time.perf_counter()
+        t1 = time.perf_counter()
+        if math.isfinite(float(x.sum() + vdot.sum())):
             S = self._regressor_matrix_unchecked(x[:n], x[n:], vdot)
-            self.timing["regressor"] += time.perf_counter() - t1
-            tau = np.ascontiguousarray(tau, dtype=float)
         else:
-            S = self._zero_regressor
-            tau = np.zeros(n)
-            held += 1.0
-        rcond = _information_step(
-            U,
-            B,
+            S = self._nan_regressor  # the kernel skips the sample and counts it
+        self.timing["regressor"] += time.perf_counter() - t1
+        out = np.empty(self._info_size)
+        rcond = _estimator_update(
+            self._info(context),
             S,
             tau,
             self._decay_step,
             self._h,
-            decay_new * self._eta,
+            self._eta,
+            self._p,
             self._L,
             self._x,
+            out,
         )
         if rcond >= self._rcond_min and np.isfinite(self._x).all():
             discrete_state.get_mutable_vector(self._QB_index).SetFromVector(self._x)
-        else:
-            held += 1.0  # keep the previous Q B_c
-        info[p * p + p :] = (held, decay_new)
-        discrete_state.get_mutable_vector(self._info_index).SetFromVector(info)
+        elif rcond >= 0.0:
+            out[-2] += 1.0  # ill-conditioned: keep the previous Q B_c, count it
+        discrete_state.get_mutable_vector(self._info_index).SetFromVector(out)
         self.timing["update"] += time.perf_counter() - t0
         self.timing["calls"] += 1
 

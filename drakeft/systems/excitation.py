@@ -1,25 +1,29 @@
 """A periodic Fourier-series excitation trajectory as a Drake source system."""
 
-from __future__ import annotations
-
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import AffineSystem, MatrixGain, Multiplexer, Sine
 
 from drakeft.excitation import FourierExcitation
 
 __all__ = ["FourierTrajectorySource"]
 
 
-class FourierTrajectorySource(LeafSystem):
+class FourierTrajectorySource(Diagram):
     r"""Outputs a band-limited periodic joint reference q_d(t) and its derivatives.
 
     The reference is the Swevers-type Fourier series of
     `drakeft.excitation.FourierExcitation` (the paper's [15], Section V-B):
 
-        qdot_d,i(t) = sum_l a_il cos(omega_f l t) + b_il sin(omega_f l t),
+        q_d,i(t) = q_i0 + sum_l a_il/(omega_f l) sin(omega_f l t)
+                        + b_il/(omega_f l) sin(omega_f l t - pi/2),
 
-    with q_d and qddot_d its exact integral and derivative. It is a pure
-    function of the context time, so it has no state.
+    with qdot_d and qddot_d its exact derivatives. It is built from Drake
+    primitives only (no Python at run time): a ``Sine`` block with the 2 L
+    basis waves sin(omega_f l t) and sin(omega_f l t - pi/2) and their two
+    derivatives, and constant gains A = [a_il, b_il] / (omega_f l):
+
+        [q_d; qdot_d] = blkdiag(A, A) [y; ydot] + [q0; 0],  qddot_d = A yddot.
 
     .. pydrake_system::
 
@@ -32,7 +36,7 @@ class FourierTrajectorySource(LeafSystem):
     qddot_d (rad/s^2).
 
     Args:
-        excitation: the trajectory coefficients (N joints).
+        excitation: the trajectory coefficients (N joints, L harmonics).
     """
 
     def __init__(self, excitation: FourierExcitation):
@@ -42,34 +46,44 @@ class FourierTrajectorySource(LeafSystem):
                 f"excitation must be a FourierExcitation, got {type(excitation)}"
             )
         self._excitation = excitation
-        self._memo = (None, None)  # (time, (q, qd, qdd)): both ports at one time
-        n = excitation.num_joints
-        self._desired_state = self.DeclareVectorOutputPort(
-            "desired_state", BasicVector(2 * n), self._calc_state
+        n, num = excitation.a.shape
+        w = excitation.base_frequency * excitation.harmonics
+        freqs = np.concatenate([w, w])
+        phases = np.concatenate([np.zeros(num), np.full(num, -np.pi / 2)])
+        A = np.hstack([excitation.a / w, excitation.b / w])  # (N, 2L)
+
+        builder = DiagramBuilder()
+        sine = builder.AddNamedSystem(
+            "basis", Sine(np.ones(2 * num), freqs, phases, True)
         )
-        self._desired_acceleration = self.DeclareVectorOutputPort(
-            "desired_acceleration", BasicVector(n), self._calc_acceleration
+        mux = builder.AddNamedSystem("stack", Multiplexer([2 * num, 2 * num]))
+        Z = np.zeros_like(A)
+        state = builder.AddNamedSystem(
+            "state_gain",
+            AffineSystem(
+                D=np.block([[A, Z], [Z, A]]),
+                y0=np.concatenate([excitation.offset, np.zeros(n)]),
+            ),
         )
+        accel = builder.AddNamedSystem("acceleration_gain", MatrixGain(A))
+        builder.Connect(sine.get_output_port(0), mux.get_input_port(0))
+        builder.Connect(sine.get_output_port(1), mux.get_input_port(1))
+        builder.Connect(mux.get_output_port(0), state.get_input_port())
+        builder.Connect(sine.get_output_port(2), accel.get_input_port())
+        self._desired_state_index = builder.ExportOutput(
+            state.get_output_port(), "desired_state"
+        )
+        self._desired_acceleration_index = builder.ExportOutput(
+            accel.get_output_port(), "desired_acceleration"
+        )
+        builder.BuildInto(self)
 
     @property
     def excitation(self) -> FourierExcitation:
         return self._excitation
 
     def get_output_port_desired_state(self):
-        return self._desired_state
+        return self.get_output_port(self._desired_state_index)
 
     def get_output_port_desired_acceleration(self):
-        return self._desired_acceleration
-
-    def _evaluate(self, t):
-        if self._memo[0] != t:
-            self._memo = (t, self._excitation.evaluate(t))
-        return self._memo[1]
-
-    def _calc_state(self, context, output):
-        q, qd, _ = self._evaluate(context.get_time())
-        output.SetFromVector(np.concatenate([q, qd]))
-
-    def _calc_acceleration(self, context, output):
-        _, _, qdd = self._evaluate(context.get_time())
-        output.SetFromVector(qdd)
+        return self.get_output_port(self._desired_acceleration_index)
