@@ -34,7 +34,7 @@ DEFAULT_CONFIG = HERE / "kinematic_estimation.yaml"
 #: Noise intensities of Figs. 8-13.
 SIGMAS = (0.005, 0.01, 0.02)
 #: Gains of the gradient-baseline sweep (s).
-SWEEP_GAINS = (10, 30, 100, 300, 1000, 3000, 10000, 30000, 100000)
+SWEEP_GAINS = (10, 30, 100, 300, 1e3, 3e3, 1e4, 3e4, 1e5, 3e5, 1e6, 3e6, 1e7)
 #: Keys of each run entry in metrics.json (issue 4).
 RUN_KEYS = (
     "final_abs_error",
@@ -50,6 +50,7 @@ DIAGNOSTIC_KEYS = (
     "rejected_count",
     "theorem1_T_e",
     "theorem1_sigma",
+    "speed_limit_time_s",
     "simulate_wall_time_s",
 )
 

@@ -20,7 +20,7 @@ forgetting: 0.015
 filter_time_constant: 0.01
 initial_estimate: [0.05, 0.05, 0.05, 0.2, 0.19, 0.1]
 discretization: implicit
-gradient_gain: 1000.0
+gradient_gain: 300000.0
 noise_sigma: 0.0
 noise_seed: 0
 noise_sample_period: 0.001

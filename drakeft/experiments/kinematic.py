@@ -149,9 +149,10 @@ class KinematicExperimentConfig:
     #: Discretization of eq. (12): "implicit" (chattering-free) or "explicit".
     discretization: str = "implicit"
     #: Gamma_g of the gradient baseline (s): the best (smallest final
-    #: ||theta_tilde|| at 40 s) of the sweep 10, 30, ..., 1e5 run by
-    #: ``diagrams/kinematic_estimation.py --gradient-sweep``.
-    gradient_gain: float = 1000.0
+    #: ||theta_tilde|| at 40 s) of the sweep 10, 30, ..., 1e7 run by
+    #: ``diagrams/kinematic_estimation.py --gradient-sweep`` (the backward-Euler
+    #: step is stable at any gain; explicit Euler would diverge at this one).
+    gradient_gain: float = 300000.0
     #: sigma of the measurement noise d = sigma w, w of power 1 dBW; 0 = off.
     noise_sigma: float = 0.0
     #: Seed of the diagram's random context (noise source).
@@ -521,6 +522,10 @@ def run_kinematic_experiment(
         time_to_1mm=float(t_est[below[0]]) if below.size else None,
         theorem1_bound=bound,
         theorem1_T_e=t_e,
+        # The FT law moves theta_hat at most Gamma per second: a lower bound.
+        speed_limit_time_s=(
+            float(err_norm[0] / config.gain) if config.estimator == "ft" else None
+        ),
         theorem1_sigma=sigma,
         max_error_growth=growth,
         max_abs_error_after_30s=max_abs_error_after_30s,
