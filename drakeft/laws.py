@@ -364,3 +364,42 @@ def leakage_step_implicit(
     if norm <= c:
         return target.copy()
     return target + (1.0 - c / norm) * e
+
+
+@njit(cache=True)
+def _gradient_step_implicit(theta, R, y, c):
+    """Kernel of gradient_step_implicit via the m x m form (m = rows of R):
+    theta_{k+1} = theta_k + c R^T (I + c R R^T)^-1 (y - R theta_k)."""
+    m, n = R.shape
+    r = y - _matvec(R, theta)
+    M = np.zeros((m, m))
+    for i in range(m):
+        M[i, i] = 1.0
+        for j in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += R[i, k] * R[j, k]
+            M[i, j] += c * acc
+    # Cholesky solve of the SPD m x m system M u = r.
+    L = np.zeros((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            acc = M[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            if i == j:
+                L[i, i] = math.sqrt(acc)
+            else:
+                L[i, j] = acc / L[j, j]
+    u = np.zeros(m)
+    for i in range(m):
+        acc = r[i]
+        for k in range(i):
+            acc -= L[i, k] * u[k]
+        u[i] = acc / L[i, i]
+    for i in range(m - 1, -1, -1):
+        acc = u[i]
+        for k in range(i + 1, m):
+            acc -= L[k, i] * u[k]
+        u[i] = acc / L[i, i]
+    return theta + c * _matTvec(R, u)
