@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.common.yaml import yaml_load_typed
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -51,6 +51,7 @@ from drakeft.systems.trajectories import (
     IntervalExcitationSource,
     interval_excitation_trajectory,
 )
+from drakeft.visualization import add_meshcat_visualizer
 
 __all__ = [
     "ESTIMATORS",
@@ -253,9 +254,12 @@ def load_kinematic_config(
 
 
 def make_kinematic_diagram(
-    config: KinematicExperimentConfig, chain: DHChain = BAXTER_DH
+    config: KinematicExperimentConfig, chain: DHChain = BAXTER_DH, meshcat=None
 ) -> tuple[Diagram, dict]:
     """Builds the kinematic-estimation diagram of ``config``.
+
+    With a ``meshcat`` (pydrake.geometry.Meshcat), the plant is registered with a
+    SceneGraph and a MeshcatVisualizer shows the arm.
 
     Returns:
         (diagram, handles): handles holds the subsystems ("plant", "controller",
@@ -268,7 +272,12 @@ def make_kinematic_diagram(
     """
     config.validate()
     builder = DiagramBuilder()
-    plant = MultibodyPlant(config.plant_time_step)
+    if meshcat is None:
+        plant = builder.AddNamedSystem("plant", MultibodyPlant(config.plant_time_step))
+    else:
+        plant, scene_graph = AddMultibodyPlantSceneGraph(
+            builder, time_step=config.plant_time_step
+        )
     instance = models.add_baxter(plant)
     if not config.enforce_joint_limits:
         for index in plant.GetJointIndices(instance):
@@ -276,7 +285,8 @@ def make_kinematic_diagram(
             if joint.num_positions() == 1:
                 joint.set_position_limits([-np.inf], [np.inf])
     plant.Finalize()
-    builder.AddNamedSystem("plant", plant)
+    if meshcat is not None:
+        add_meshcat_visualizer(builder, scene_graph, meshcat)
     # The paper's "internal position controller": inverse dynamics on the model.
     controller_plant = models.make_baxter_plant()
     traj = config.trajectory
@@ -439,7 +449,10 @@ def theorem1_bound(
 
 
 def run_kinematic_experiment(
-    config: KinematicExperimentConfig, chain: DHChain = BAXTER_DH
+    config: KinematicExperimentConfig,
+    chain: DHChain = BAXTER_DH,
+    monitor=None,
+    meshcat=None,
 ) -> dict:
     """Simulates ``config`` and returns logged arrays (key "logs") and metrics.
 
@@ -450,9 +463,11 @@ def run_kinematic_experiment(
     max_residual (max ||T - D theta|| on the decimated log), rejected_count.
     """
     wall_start = time.perf_counter()
-    diagram, handles = make_kinematic_diagram(config, chain)
+    diagram, handles = make_kinematic_diagram(config, chain, meshcat=meshcat)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(config.integrator.to_simulator_config(), simulator)
+    if monitor is not None:
+        monitor(simulator)
     context = simulator.get_mutable_context()
     diagram.SetRandomContext(context, RandomGenerator(int(config.noise_seed)))
     plant = handles["plant"]

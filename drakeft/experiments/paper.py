@@ -1,0 +1,404 @@
+"""The paper's two figure groups, as functions the diagram scripts and the CLI share.
+
+- :func:`reproduce_kinematic`: Figs. 4-13, five runs of the kinematic-estimation
+  diagram (FT, gradient, FT with noise sigma in {0.005, 0.01, 0.02}).
+- :func:`reproduce_dynamic`: Figs. 16-25 and Table III, the dynamic-estimation
+  diagram with the FT controller and its baselines.
+
+Each writes its figures, logs (``logs.npz``), ``config.yaml`` and ``metrics.json``
+into a folder it is given. Callers that want all-or-nothing output wrap it in
+:func:`drakeft.io.atomic_output_dir`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+import sys
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_dump_typed
+
+from drakeft.experiments.dynamic import (
+    LABELS,
+    DynamicExperimentConfig,
+    design_checks,
+    run_dynamic_experiment,
+    write_parameter_figure,
+    write_parameter_rmse_figure,
+    write_rmse_figure,
+    write_robust_term_figure,
+    write_table3,
+    write_tracking_figures,
+)
+from drakeft.experiments.kinematic import (
+    KinematicExperimentConfig,
+    gradient_gain_sweep,
+    run_kinematic_experiment,
+    write_kinematic_figures,
+)
+from drakeft.io import write_json
+from drakeft.progress import ProgressMonitor
+
+# ---------------------------------------------------------------------- kinematic
+
+#: Noise intensities of Figs. 8-13.
+SIGMAS = (0.005, 0.01, 0.02)
+#: Gains of the gradient-baseline sweep (s).
+SWEEP_GAINS = (10, 30, 100, 300, 1e3, 3e3, 1e4, 3e4, 1e5, 3e5, 1e6, 3e6, 1e7)
+#: Keys of each run entry in metrics.json (issue 4).
+KINEMATIC_RUN_KEYS = (
+    "final_abs_error",
+    "time_to_1mm",
+    "theorem1_bound",
+    "wall_time_s",
+    "sim_time_s",
+)
+KINEMATIC_DIAGNOSTIC_KEYS = (
+    "max_abs_error_after_30s",
+    "max_error_growth",
+    "max_residual",
+    "rejected_count",
+    "theorem1_T_e",
+    "theorem1_sigma",
+    "speed_limit_time_s",
+    "simulate_wall_time_s",
+)
+
+
+def kinematic_run_configs(
+    config: KinematicExperimentConfig,
+) -> dict[str, KinematicExperimentConfig]:
+    """The five runs of the figure group, derived from one config."""
+    runs = {
+        "ft": dataclasses.replace(config, estimator="ft", noise_sigma=0.0),
+        "gradient": dataclasses.replace(config, estimator="gradient", noise_sigma=0.0),
+    }
+    for sigma in SIGMAS:
+        runs[f"ft_sigma_{sigma:g}"] = dataclasses.replace(
+            config, estimator="ft", noise_sigma=sigma
+        )
+    return runs
+
+
+def kinematic_metrics(results: dict[str, dict], total_wall: float) -> dict:
+    """metrics.json of the kinematic group (issue 4 layout plus diagnostics)."""
+    first = next(iter(results.values()))
+    runs, diagnostics = {}, {}
+    for name, r in results.items():
+        runs[name] = {k: r[k] for k in KINEMATIC_RUN_KEYS}
+        c = r["config"]
+        diagnostics[name] = {k: r[k] for k in KINEMATIC_DIAGNOSTIC_KEYS} | dict(
+            estimator=c.estimator,
+            gain=c.gain if c.estimator == "ft" else c.gradient_gain,
+            noise_sigma=c.noise_sigma,
+            noise_seed=c.noise_seed,
+            noise_sample_period=c.noise_sample_period,
+            final_error_norm=float(np.linalg.norm(r["final_abs_error"])),
+        )
+    return dict(
+        parameter_names=first["parameter_names"],
+        theta_true=first["theta_true"],
+        runs=runs,
+        diagnostics=diagnostics,
+        notes=dict(
+            theorem1_bound=(
+                "||theta_tilde(0)|| / (Gamma sigma) + T_e, minimized over T_e on "
+                "the log grid with sigma = min_{t >= T_e} lambda_min(D(t)); FT runs "
+                "only (null for the gradient baseline)"
+            ),
+            time_to_1mm="first time ||theta_hat - theta|| < 1e-3 m (1 ms resolution)",
+            noise="d = sigma w, w white Gaussian of variance 10^0.1 (1 dBW), "
+            "drawn every noise_sample_period s by a Drake RandomSource seeded "
+            "with noise_seed",
+        ),
+        total_wall_time_s=total_wall,
+    )
+
+
+_shared_progress = None
+
+
+def _init_worker(progress):
+    global _shared_progress
+    _shared_progress = progress
+
+
+def _run_kinematic_worker(index: int, config: KinematicExperimentConfig) -> dict:
+    def attach(simulator):
+        calls = [0]
+
+        def monitor(context):
+            calls[0] += 1
+            if calls[0] % 200 == 0:
+                _shared_progress[index] = context.get_time()
+
+        simulator.set_monitor(monitor)
+
+    result = run_kinematic_experiment(
+        config, monitor=attach if _shared_progress is not None else None
+    )
+    if _shared_progress is not None:
+        _shared_progress[index] = config.duration
+    return result
+
+
+def _draw_group_progress(label, progress, total, stop, stream):
+    start = time.perf_counter()
+    monitor = ProgressMonitor(label, total, stream=stream, force=True)
+    monitor._start_wall = start
+    while not stop.wait(0.25):
+        done = float(sum(progress[:]))
+        stream.write("\r" + monitor.line(done, time.perf_counter() - start) + "\x1b[K")
+        stream.flush()
+    stream.write("\n")
+    stream.flush()
+
+
+def run_kinematic_group(
+    configs: dict[str, KinematicExperimentConfig],
+    jobs: int = 2,
+    progress: bool | None = None,
+    meshcat=None,
+) -> dict[str, dict]:
+    """Runs the configs (in ``jobs`` processes); a live progress line on a tty.
+
+    With a meshcat, the runs go in this process, one after the other, so the arm
+    can be shown.
+    """
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    for config in configs.values():
+        config.validate()
+    stream = sys.stderr
+    show = stream.isatty() if progress is None else progress
+    if jobs == 1 or len(configs) == 1 or meshcat is not None:
+        results = {}
+        for name, config in configs.items():
+            monitor = ProgressMonitor(f"kinematic {name}", config.duration, force=show)
+            results[name] = run_kinematic_experiment(
+                config, monitor=monitor.attach if show else None, meshcat=meshcat
+            )
+            monitor.finish()
+        return results
+    context = multiprocessing.get_context("spawn")
+    shared = context.Array("d", len(configs), lock=False) if show else None
+    stop = threading.Event()
+    drawer = None
+    if show:
+        total = sum(c.duration for c in configs.values())
+        label = f"kinematic ({len(configs)} runs, {jobs} processes)"
+        drawer = threading.Thread(
+            target=_draw_group_progress, args=(label, shared, total, stop, stream)
+        )
+        drawer.start()
+    try:
+        with ProcessPoolExecutor(
+            max_workers=jobs,
+            mp_context=context,
+            initializer=_init_worker,
+            initargs=(shared,),
+        ) as pool:
+            futures = {
+                name: pool.submit(_run_kinematic_worker, i, c)
+                for i, (name, c) in enumerate(configs.items())
+            }
+            return {name: f.result() for name, f in futures.items()}
+    finally:
+        stop.set()
+        if drawer is not None:
+            drawer.join()
+
+
+def _save_logs(path: Path, logs_by_run: dict[str, dict[str, np.ndarray]]) -> None:
+    arrays = {}
+    for run, logs in logs_by_run.items():
+        for key, value in logs.items():
+            if value is not None:
+                arrays[f"{run}/{key}"] = np.asarray(value)
+    np.savez_compressed(path, **arrays)
+
+
+def reproduce_kinematic(
+    config: KinematicExperimentConfig,
+    out_dir: str | Path,
+    jobs: int = 2,
+    gradient_sweep: bool = False,
+    progress: bool | None = None,
+    meshcat=None,
+) -> dict:
+    """Runs Figs. 4-13 and writes figures, logs.npz, config.yaml, metrics.json."""
+    start = time.perf_counter()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sweep = None
+    if gradient_sweep:
+        sweep = gradient_gain_sweep(config, SWEEP_GAINS, jobs)
+        write_json(out_dir / "gradient_sweep.json", sweep)
+    results = run_kinematic_group(
+        kinematic_run_configs(config), jobs, progress=progress, meshcat=meshcat
+    )
+    figures = write_kinematic_figures(results, out_dir)
+    (out_dir / "config.yaml").write_text(yaml_dump_typed(config))
+    _save_logs(out_dir / "logs.npz", {k: r["logs"] for k, r in results.items()})
+    metrics = kinematic_metrics(results, time.perf_counter() - start)
+    metrics["figures"] = [Path(f).name for f in figures]
+    if sweep is not None:
+        metrics["gradient_sweep"] = sweep
+    write_json(out_dir / "metrics.json", metrics)
+    return metrics
+
+
+# ------------------------------------------------------------------------ dynamic
+
+#: Runs of the dynamic group: name -> overrides of the loaded config. "ft_sign"
+#: is the FT controller with the literal sign robust term (chattering comparison).
+DYNAMIC_RUNS = {
+    "ft": {},
+    "slotine_li": {"controller": "slotine_li"},
+    "na2015": {"controller": "na2015"},
+    "pid": {"controller": "pid"},
+    "ft_full": {"controller": "ft_full"},
+    "ft_sign": {"robust_term": "sign"},
+}
+#: Metrics copied per controller into metrics.json.
+DYNAMIC_KEYS = (
+    "tracking_rmse",
+    "tracking_rmse_overall",
+    "tracking_start_s",
+    "max_abs_tracking_error",
+    "final_param_error",
+    "final_rel_error",
+    "num_outside_tolerance",
+    "time_to_rel_error_5pct",
+    "time_to_rel_error_1pct",
+    "final_qb_rel_error",
+    "wall_time_s",
+    "realtime_factor",
+    "torque_tv_per_s",
+    "torque_tv_per_s_per_joint",
+    "saturation_clips",
+    "saturation_clips_per_joint",
+    "max_abs_torque",
+    "estimator_holds",
+    "controller_update_s",
+    "controller_regressor_s",
+    "estimator_update_s",
+    "estimator_regressor_s",
+    "drake_overhead_s",
+    "regressor_s",
+)
+
+
+def _dynamic_logs(result) -> dict[str, np.ndarray]:
+    return dict(
+        t=result.t,
+        q=result.q,
+        v=result.v,
+        q_desired=result.q_d,
+        v_desired=result.v_d,
+        t_tau=result.t_tau,
+        tau=result.tau,
+        phi_hat=result.phi_hat,
+        qb=result.qb,
+        excitation=result.excitation,
+        phi_r=result.phi_r,
+    )
+
+
+def reproduce_dynamic(
+    config: DynamicExperimentConfig,
+    out_dir: str | Path,
+    runs: list[str] | None = None,
+    progress: bool | None = None,
+    meshcat=None,
+) -> dict:
+    """Runs Figs. 16-25 / Table III; writes figures, tables, logs, metrics.json.
+
+    Args:
+        runs: subset of DYNAMIC_RUNS ("ft" is always run first).
+        meshcat: shows the FT run live (and records it, for a static replay).
+    """
+    start = time.perf_counter()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names = ["ft"] + [k for k in (runs or list(DYNAMIC_RUNS)) if k != "ft"]
+    unknown = [k for k in names if k not in DYNAMIC_RUNS]
+    if unknown:
+        raise ValueError(f"unknown runs {unknown}; choose from {list(DYNAMIC_RUNS)}")
+    show = sys.stderr.isatty() if progress is None else progress
+    results = {}
+    for name in names:
+        cfg = dataclasses.replace(config, **DYNAMIC_RUNS[name])
+        monitor = ProgressMonitor(f"dynamic {name}", cfg.duration, force=show)
+        # A monitor is a Python call after every step: attach it only when it
+        # prints, so that timed runs do not pay for it.
+        results[name] = run_dynamic_experiment(
+            cfg,
+            monitor=monitor.attach if show else None,
+            meshcat=meshcat if name == "ft" else None,
+        )
+        monitor.finish()
+
+    ft = results["ft"]
+    metrics = {
+        "num_base": int(ft.phi_r.shape[0]),
+        "base_names": list(ft.base_names),
+        "phi_r": ft.phi_r.tolist(),
+        "duration_s": config.duration,
+        "realtime_factor": ft.metrics["realtime_factor"],
+        "ft_timing_breakdown_s": {
+            "wall": ft.metrics["wall_time_s"],
+            "regressor (controller + estimator)": ft.metrics["regressor_s"],
+            "controller update excl. regressor": ft.metrics["controller_update_s"]
+            - ft.metrics["controller_regressor_s"],
+            "estimator update excl. regressor": ft.metrics["estimator_update_s"]
+            - ft.metrics["estimator_regressor_s"],
+            "drake (integrator, plant, loggers, event dispatch)": ft.metrics[
+                "drake_overhead_s"
+            ],
+        },
+        "acceptance": {
+            "ft_all_base_within_tolerance": ft.metrics["num_outside_tolerance"] == 0,
+            "ft_tracking_below_slotine_li_and_pid": all(
+                ft.metrics["tracking_rmse_overall"]
+                < results[k].metrics["tracking_rmse_overall"]
+                for k in ("slotine_li", "pid")
+                if k in results
+            ),
+            "ft_realtime_factor_at_least_3": ft.metrics["realtime_factor"] >= 3.0,
+        },
+        "config": dataclasses.asdict(config),
+        "labels": {k: LABELS[k] for k in names},
+        "controllers": {
+            k: {key: r.metrics.get(key) for key in DYNAMIC_KEYS}
+            for k, r in results.items()
+        },
+    }
+    metrics["design_checks"] = design_checks(config)
+    per_joint = {}
+    for k in ("slotine_li", "pid", "na2015"):
+        if k in results:
+            a = np.asarray(ft.metrics["tracking_rmse"])
+            b = np.asarray(results[k].metrics["tracking_rmse"])
+            per_joint[k] = [int(j + 1) for j in np.flatnonzero(a >= b)]
+    metrics["joints_where_ft_tracking_not_lower"] = per_joint
+
+    figures = write_tracking_figures(results, out_dir)
+    figures.append(write_rmse_figure(results, out_dir))
+    figures.append(write_parameter_figure(ft, out_dir))
+    figures.append(write_parameter_rmse_figure(results, out_dir))
+    robust = write_robust_term_figure(results, out_dir)
+    if robust:
+        figures.append(robust)
+    write_table3(results, out_dir)
+    (out_dir / "config.yaml").write_text(yaml_dump_typed(config))
+    _save_logs(out_dir / "logs.npz", {k: _dynamic_logs(r) for k, r in results.items()})
+    metrics["figures"] = [Path(f).name for f in figures]
+    metrics["script_wall_time_s"] = time.perf_counter() - start
+    write_json(out_dir / "metrics.json", metrics)
+    return metrics
