@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.analysis import (
     ApplySimulatorConfig,
     Simulator,
@@ -50,6 +50,7 @@ from drakeft.systems.controllers import (
 )
 from drakeft.systems.dynamic_estimator import DynamicFiniteTimeEstimator
 from drakeft.systems.excitation import FourierTrajectorySource
+from drakeft.visualization import add_meshcat_visualizer
 
 __all__ = [
     "CONTROLLERS",
@@ -255,7 +256,7 @@ def _model(config: DynamicExperimentConfig) -> _Model:
     return _MODEL_CACHE[key]
 
 
-def make_dynamic_diagram(config: DynamicExperimentConfig):
+def make_dynamic_diagram(config: DynamicExperimentConfig, meshcat=None):
     """Builds the experiment's diagram.
 
     Returns:
@@ -273,9 +274,15 @@ def make_dynamic_diagram(config: DynamicExperimentConfig):
     excitation = FourierExcitation.load(excitation_path(config))
 
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", MultibodyPlant(0.0))
-    add_baxter(builder)
-    plant.Finalize()
+    if meshcat is None:
+        plant = builder.AddNamedSystem("plant", MultibodyPlant(0.0))
+        add_baxter(builder)
+        plant.Finalize()
+    else:
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+        add_baxter(plant)
+        plant.Finalize()
+        add_meshcat_visualizer(builder, scene_graph, meshcat)
     n = plant.num_actuated_dofs()
     if excitation.num_joints != n:
         raise ValueError(
@@ -537,7 +544,7 @@ def compute_metrics(result: DynamicExperimentResult, effort, tracking_start=5.0)
 
 
 def run_dynamic_experiment(
-    config: DynamicExperimentConfig, monitor=None
+    config: DynamicExperimentConfig, monitor=None, meshcat=None
 ) -> DynamicExperimentResult:
     """Builds and simulates the experiment; returns logs and metrics.
 
@@ -545,9 +552,10 @@ def run_dynamic_experiment(
         config: the settings.
         monitor: optional callable(simulator) that attaches a progress monitor
             (e.g. ``drakeft.progress.ProgressMonitor(...).attach``).
+        meshcat: optional pydrake.geometry.Meshcat that shows the arm.
     """
     t_build = time.perf_counter()
-    diagram, parts = make_dynamic_diagram(config)
+    diagram, parts = make_dynamic_diagram(config, meshcat=meshcat)
     build_time = time.perf_counter() - t_build
     simulator = Simulator(diagram)
     ApplySimulatorConfig(
