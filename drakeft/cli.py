@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
+from pydrake.common.yaml import yaml_dump_typed
 
 
 def _print_model() -> int:
@@ -66,14 +69,152 @@ def _print_model() -> int:
     return 0
 
 
+#: Simulated seconds per run with --quick (kinematic, dynamic).
+QUICK_DURATIONS = {"kinematic": 6.0, "dynamic": 3.0}
+
+
+class _Meshcat:
+    """Starts Meshcat on localhost when asked; saves a static replay on exit."""
+
+    def __init__(self, live: bool, html: Path | None):
+        self.meshcat = None
+        self.html = html
+        if live or html is not None:
+            from pydrake.geometry import StartMeshcat
+
+            self.meshcat = StartMeshcat()
+            if live:
+                print(f"Meshcat: {self.meshcat.web_url()}", file=sys.stderr)
+            if html is not None:
+                self.meshcat.StartRecording()
+
+    def finish(self) -> None:
+        if self.meshcat is not None and self.html is not None:
+            from drakeft.visualization import save_static_html
+
+            save_static_html(self.meshcat, self.html)
+            print(f"wrote {self.html}", file=sys.stderr)
+
+
+def _reproduce(args) -> int:
+    from drakeft.configs import load_paper_config
+    from drakeft.experiments.paper import reproduce_dynamic, reproduce_kinematic
+    from drakeft.io import atomic_output_dir, write_json
+    from drakeft.report import write_report
+
+    start = time.perf_counter()
+    quick = args.quick
+    kin = load_paper_config(
+        "kinematic", **({"duration": QUICK_DURATIONS["kinematic"]} if quick else {})
+    )
+    dyn = load_paper_config(
+        "dynamic", **({"duration": QUICK_DURATIONS["dynamic"]} if quick else {})
+    )
+    view = _Meshcat(args.meshcat, args.html)
+    with atomic_output_dir(args.out) as tmp:
+        kinematic = reproduce_kinematic(
+            kin, tmp / "kinematic", jobs=args.jobs, meshcat=None
+        )
+        dynamic = reproduce_dynamic(dyn, tmp / "dynamic", meshcat=view.meshcat)
+        wall = time.perf_counter() - start
+        write_report(tmp, kinematic, dynamic, wall, quick)
+        write_json(
+            tmp / "summary.json",
+            dict(
+                quick=quick,
+                wall_time_s=wall,
+                kinematic_wall_time_s=kinematic["total_wall_time_s"],
+                dynamic_wall_time_s=dynamic["script_wall_time_s"],
+                dynamic_ft_realtime_factor=dynamic["realtime_factor"],
+            ),
+        )
+    view.finish()
+    print(
+        f"drakeft reproduce: wrote {args.out}/report.md in "
+        f"{time.perf_counter() - start:.1f} s",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _run(args) -> int:
+    from drakeft.configs import load_config
+    from drakeft.experiments.dynamic import run_dynamic_experiment
+    from drakeft.experiments.kinematic import run_kinematic_experiment
+    from drakeft.experiments.paper import _dynamic_logs, _save_logs
+    from drakeft.io import atomic_output_dir, write_json
+    from drakeft.progress import ProgressMonitor
+
+    overrides = {} if args.duration is None else {"duration": args.duration}
+    name, config = load_config(args.config, **overrides)
+    view = _Meshcat(args.meshcat, args.html)
+    monitor = ProgressMonitor(f"{name} {args.config.name}", config.duration)
+    attach = monitor.attach if monitor.enabled else None
+    with atomic_output_dir(args.out) as tmp:
+        (tmp / "config.yaml").write_text(yaml_dump_typed(config))
+        if name == "kinematic":
+            result = run_kinematic_experiment(config, monitor=attach, meshcat=view.meshcat)
+            monitor.finish()
+            from drakeft.experiments.paper import kinematic_metrics
+
+            metrics = kinematic_metrics({"run": result}, result["wall_time_s"])
+            _save_logs(tmp / "logs.npz", {"run": result["logs"]})
+        else:
+            result = run_dynamic_experiment(config, monitor=attach, meshcat=view.meshcat)
+            monitor.finish()
+            metrics = dict(result.metrics)
+            metrics["base_names"] = list(result.base_names)
+            metrics["phi_r"] = result.phi_r
+            _save_logs(tmp / "logs.npz", {"run": _dynamic_logs(result)})
+        metrics["experiment"] = name
+        metrics["config_file"] = str(args.config)
+        write_json(tmp / "metrics.json", metrics)
+    view.finish()
+    print(f"drakeft run: wrote {args.out}", file=sys.stderr)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="drakeft", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("model", help="print a summary of the Baxter model")
+    rep = sub.add_parser("reproduce", help="run every experiment of the paper")
+    rep.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    rep.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"short durations {QUICK_DURATIONS} s, for a look in under a minute",
+    )
+    rep.add_argument("--jobs", type=int, default=2, help="processes for kinematic runs")
+    run = sub.add_parser("run", help="run one experiment from a YAML config")
+    run.add_argument("config", type=Path, help="YAML file (see drakeft.configs)")
+    run.add_argument("--out", type=Path, default=None, help="output folder")
+    run.add_argument("--duration", type=float, default=None, help="simulated seconds")
+    for p in (rep, run):
+        p.add_argument("--meshcat", action="store_true", help="show the arm live")
+        p.add_argument(
+            "--html",
+            type=Path,
+            default=None,
+            help="save a self-contained Meshcat replay (of the FT run for reproduce)",
+        )
     args = parser.parse_args(argv)
-    if args.command == "model":
-        return _print_model()
-    return 2
+    from drakeft.configs import ConfigError
+
+    try:
+        if args.command == "model":
+            return _print_model()
+        if args.command == "reproduce":
+            return _reproduce(args)
+        if args.out is None:
+            args.out = Path("results") / args.config.stem
+        return _run(args)
+    except ConfigError as e:
+        print(f"drakeft: bad config: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\ndrakeft: interrupted; no results were written", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

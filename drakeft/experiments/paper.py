@@ -26,6 +26,7 @@ from pydrake.common.yaml import yaml_dump_typed
 from drakeft.experiments.dynamic import (
     LABELS,
     DynamicExperimentConfig,
+    _model,
     design_checks,
     run_dynamic_experiment,
     write_parameter_figure,
@@ -100,6 +101,14 @@ def kinematic_metrics(results: dict[str, dict], total_wall: float) -> dict:
             noise_sample_period=c.noise_sample_period,
             final_error_norm=float(np.linalg.norm(r["final_abs_error"])),
         )
+        logs = r["logs"]
+        peak = int(np.argmax(logs["excitation"]))
+        diagnostics[name]["lambda_min_peak"] = float(logs["excitation"][peak])
+        diagnostics[name]["lambda_min_peak_time_s"] = float(logs["t"][peak])
+        if "disturbance" in logs:
+            diagnostics[name]["max_abs_disturbance"] = float(
+                np.abs(logs["disturbance"]).max()
+            )
     return dict(
         parameter_names=first["parameter_names"],
         theta_true=first["theta_true"],
@@ -345,8 +354,11 @@ def reproduce_dynamic(
         monitor.finish()
 
     ft = results["ft"]
+    base = _model(config).base
     metrics = {
         "num_base": int(ft.phi_r.shape[0]),
+        "num_alone": int(base.num_alone),
+        "num_combined": int(base.num_combined),
         "base_names": list(ft.base_names),
         "phi_r": ft.phi_r.tolist(),
         "duration_s": config.duration,

@@ -1,0 +1,205 @@
+"""Typed experiment configs: the YAML files under diagrams/ and the user's own.
+
+A config file is a YAML mapping loaded with ``pydrake.common.yaml.yaml_load_typed``
+into one of the experiment dataclasses (every field has a documented default):
+
+- ``kinematic``: :class:`drakeft.experiments.kinematic.KinematicExperimentConfig`
+  (diagrams/kinematic_estimation.yaml holds the paper's Section V-A setup);
+- ``dynamic``: :class:`drakeft.experiments.dynamic.DynamicExperimentConfig`
+  (diagrams/dynamic_estimation.yaml holds the paper's Section V-B setup).
+
+Which one a file is: its optional top-level key ``experiment: kinematic`` (or
+``dynamic``), else the fields it sets (``estimator`` and ``noise_sigma`` only
+exist in the kinematic one, ``controller`` and ``K1`` only in the dynamic one).
+Fields left out take the dataclass default.
+
+Errors are :class:`ConfigError` (a ValueError) with one line naming the file, the
+field and what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from pathlib import Path
+
+from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
+
+from drakeft.experiments.dynamic import DynamicExperimentConfig
+from drakeft.experiments.dynamic import _validate as _validate_dynamic
+from drakeft.experiments.kinematic import KinematicExperimentConfig
+
+#: Experiment name -> config schema.
+EXPERIMENTS: dict[str, type] = {
+    "kinematic": KinematicExperimentConfig,
+    "dynamic": DynamicExperimentConfig,
+}
+
+_DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
+#: The paper's experiments, as shipped under diagrams/.
+PAPER_CONFIGS: dict[str, Path] = {
+    "kinematic": _DIAGRAMS / "kinematic_estimation.yaml",
+    "dynamic": _DIAGRAMS / "dynamic_estimation.yaml",
+}
+
+
+class ConfigError(ValueError):
+    """A bad config: ``str(error)`` is one line, file: field: what was expected."""
+
+    def __init__(self, filename, field: str | None, message: str):
+        self.filename = str(filename)
+        self.field = field
+        where = f"{self.filename}: {field}" if field else self.filename
+        super().__init__(f"{where}: {message}")
+
+
+def _type_name(tp) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _check(value, tp, path: str, filename) -> None:
+    """Checks a raw YAML value against a dataclass field type, recursively."""
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(filename, path, f"expected a mapping, got {value!r}")
+        hints = typing.get_type_hints(tp)
+        for key, sub in value.items():
+            if key not in hints:
+                known = ", ".join(hints)
+                raise ConfigError(
+                    filename, f"{path}.{key}" if path else key,
+                    f"unknown key (known keys: {known})",
+                )
+            _check(sub, hints[key], f"{path}.{key}" if path else key, filename)
+        return
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                _check(value, arg, path, filename)
+                return
+            except ConfigError as e:
+                errors.append(e)
+        raise errors[0]
+    if origin is list:
+        (item,) = typing.get_args(tp) or (typing.Any,)
+        if not isinstance(value, list):
+            raise ConfigError(
+                filename, path, f"expected a list of {_type_name(item)}, got {value!r}"
+            )
+        for i, sub in enumerate(value):
+            _check(sub, item, f"{path}[{i}]", filename)
+        return
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(filename, path, f"expected a number, got {value!r}")
+        return
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(filename, path, f"expected an integer, got {value!r}")
+        return
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(filename, path, f"expected true or false, got {value!r}")
+        return
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(filename, path, f"expected a string, got {value!r}")
+        return
+
+
+def _validate(config) -> None:
+    if isinstance(config, KinematicExperimentConfig):
+        config.validate()
+    else:
+        _validate_dynamic(config)
+
+
+def detect_experiment(raw: dict, filename) -> str:
+    """The experiment a raw YAML mapping configures (see the module docstring)."""
+    if "experiment" in raw:
+        name = raw["experiment"]
+        if name not in EXPERIMENTS:
+            raise ConfigError(
+                filename, "experiment", f"expected one of {list(EXPERIMENTS)}, got {name!r}"
+            )
+        return name
+    fields = {k: {f.name for f in dataclasses.fields(s)} for k, s in EXPERIMENTS.items()}
+    only = {
+        k: v - set().union(*(w for j, w in fields.items() if j != k))
+        for k, v in fields.items()
+    }
+    hits = [k for k in EXPERIMENTS if only[k] & set(raw)]
+    if len(hits) == 1:
+        return hits[0]
+    raise ConfigError(
+        filename,
+        "experiment",
+        "cannot tell which experiment this is; add 'experiment: kinematic' or "
+        "'experiment: dynamic'",
+    )
+
+
+def load_config(filename: str | Path, experiment: str | None = None, **overrides):
+    """Loads, type-checks and validates a config file.
+
+    Args:
+        filename: the YAML file.
+        experiment: "kinematic" or "dynamic"; detected from the file if None.
+        overrides: field values applied after loading (e.g. duration=2.0).
+
+    Returns:
+        (experiment name, config dataclass instance).
+
+    Raises:
+        ConfigError: missing file, bad YAML, unknown key, wrong type, or a value
+            the experiment rejects (e.g. a negative gain).
+    """
+    path = Path(filename)
+    if not path.is_file():
+        raise ConfigError(path, None, "no such config file")
+    try:
+        raw = yaml_load(filename=str(path))
+    except Exception as e:  # noqa: BLE001 - yaml errors come in many types
+        raise ConfigError(path, None, f"not valid YAML ({str(e).splitlines()[0]})") from e
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise ConfigError(path, None, f"expected a mapping of fields, got {raw!r}")
+    name = experiment or detect_experiment(raw, path)
+    schema = EXPERIMENTS[name]
+    raw = {k: v for k, v in raw.items() if k != "experiment"}
+    _check(raw, schema, "", path)
+    try:
+        config = yaml_load_typed(schema=schema, data=yaml_dump(raw), defaults=schema())
+    except Exception as e:  # noqa: BLE001 - anything left is a type problem
+        raise ConfigError(path, None, str(e).splitlines()[0]) from e
+    if overrides:
+        config = dataclasses.replace(config, **overrides)
+    try:
+        _validate(config)
+    except ValueError as e:
+        message = str(e)
+        field = message.split(" ", 1)[0]
+        known = {f.name for f in dataclasses.fields(schema)}
+        if field in known:
+            raise ConfigError(path, field, message.split(" ", 1)[1]) from e
+        raise ConfigError(path, None, message) from e
+    return name, config
+
+
+def load_paper_config(experiment: str, **overrides):
+    """The paper's config for an experiment: diagrams/<...>.yaml if present (it is
+    in a source checkout), else the dataclass defaults, which equal it."""
+    path = PAPER_CONFIGS[experiment]
+    if path.is_file():
+        return load_config(path, experiment, **overrides)[1]
+    config = EXPERIMENTS[experiment]()
+    return dataclasses.replace(config, **overrides) if overrides else config
