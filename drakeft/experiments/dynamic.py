@@ -198,6 +198,43 @@ def _validate(config: DynamicExperimentConfig) -> None:
         v = getattr(config, name)
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+    for name in (
+        "adaptation_gain",
+        "forgetting",
+        "initial_information",
+        "lambda_",
+        "boundary_layer",
+        "slotine_li_gain",
+        "na2015_gain",
+        "na2015_error_gain",
+    ):
+        v = getattr(config, name)
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+    n = len(config.K1)
+    for name, allow_zero in (
+        ("K1", False),
+        ("K2", True),
+        ("pid_kp", False),
+        ("pid_ki", True),
+        ("pid_kd", True),
+    ):
+        v = np.asarray(getattr(config, name), float)
+        if v.shape != (n,):
+            raise ValueError(f"{name} must have {n} entries, got {v.size}")
+        if not np.all(np.isfinite(v)) or np.any(v < 0) or (
+            not allow_zero and np.any(v == 0)
+        ):
+            bound = ">= 0" if allow_zero else "> 0"
+            raise ValueError(f"{name} must be finite and {bound}, got {list(v)}")
+    for name, options in (
+        ("robust_term", ("boundary_layer", "sign", "none")),
+        ("leakage", ("implicit", "explicit")),
+    ):
+        if getattr(config, name) not in options:
+            raise ValueError(
+                f"{name} must be one of {options}, got {getattr(config, name)!r}"
+            )
     ratio = config.estimator_time_step / config.time_step
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise ValueError(
