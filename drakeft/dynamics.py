@@ -359,6 +359,11 @@ def _ne_core(q, v, vr, vdr, C, S, W, YW):
     return _OK
 
 
+#: The compiled Slotine-Li / identification regressor, for numba callers (see
+#: InertialRegressor.kernel_arguments).
+slotine_li_kernel = _ne_core
+
+
 @njit(cache=True)
 def _ne_batch(Q, V, VR, VDR, C, S, W, YW):
     """_ne_core over the rows of Q, V, VR, VDR; returns (code, sample index)."""
@@ -652,6 +657,21 @@ class InertialRegressor:
             out = np.empty((self._n, 10 * self._n))
         self._run(("q", "v", "v_r", "vdot_r"), q, v, v_r, vdot_r, out)
         return out
+
+    def kernel_arguments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(C, W, YW): the constant chain data and the scratch arrays of
+        :func:`slotine_li_kernel`, for numba kernels that call it in their own
+        compiled loop (the controllers' one-kernel control step).
+
+        ``slotine_li_kernel(q, v, v_r, vdot_r, C, S, W, YW)`` writes S_r (N x 10N)
+        into the C-contiguous float64 array S and returns 0, or k + 1 if argument
+        k is not finite; nothing else is checked (see slotine_li_unchecked). W and
+        YW are this object's shared scratch space.
+
+        numba's on-disk cache does not see edits to the kernel from a caller's
+        module: after changing it, delete the callers' ``__pycache__/*.nbi``.
+        """
+        return self._C, self._work, self._ywork
 
     def regressor_batch(self, Q, V, Vdot) -> np.ndarray:
         """regressor over K samples: (K, N) arrays in, (K, N, 10N) out."""

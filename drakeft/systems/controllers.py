@@ -33,6 +33,8 @@ import numba
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from drakeft.dynamics import slotine_li_kernel
+
 __all__ = [
     "AdaptiveFiniteTimeController",
     "SlotineLiController",
@@ -179,6 +181,51 @@ def _torque_columns(K1, e_s, S, cols, phi, K2, code, eps, out):  # pragma: no co
         out[i] = -K1[i] * e_s[i] + s - K2[i] * e_s[i] * scale
 
 
+# Layout of AdaptiveFiniteTimeController's constant gain vector (N = joints).
+_G_K1 = 0  # K1 at [0, N)
+# K2 at [N, 2N), then the scalars below at 2N + offset
+_G_LAMBDA, _G_C, _G_EPS, _G_ROBUST, _G_IMPLICIT = range(5)
+
+
+@numba.njit(cache=True)
+def _ft_control_step(
+    x, xd, qdd_d, qb, gains, cols, sign, C, W, YW, S, phi, tau
+):  # pragma: no cover
+    """One control step of AdaptiveFiniteTimeController, in place.
+
+    On entry phi is Phi_hat_k; on exit phi is Phi_hat_k+1 and tau is tau_k:
+
+        e_q = q - q_d, qdot_r = qdot_d - lambda e_q, qddot_r = qddot_d - lambda edot_q,
+        e_s = qdot - qdot_r                                            (25)
+        S_r = S_r(qddot_r, qdot_r, qdot, q)[:, cols]                   (27)
+        Phi_hat_k+1 = leakage step of (29) toward Q B_c (c = h Gamma_d)
+        tau_k = -K1 e_s + S_r Phi_hat_k+1 + tau_r                      (27)
+
+    x = [q; qdot], xd = [q_d; qdot_d], qb = Q B_c; gains holds K1, K2 and
+    (lambda, h Gamma_d, epsilon, robust code, implicit) (see _G_*); C, W, YW are
+    InertialRegressor.kernel_arguments() and S an (N, 10N) workspace. Returns 0,
+    or slotine_li_kernel's code (argument k + 1 not finite: nothing written).
+    """
+    n = tau.shape[0]
+    q, v = x[:n], x[n:]
+    K1, K2 = gains[:n], gains[n : 2 * n]
+    g = gains[2 * n :]
+    v_r, vdot_r, e_s = np.empty(n), np.empty(n), np.empty(n)
+    _errors(q, v, xd[:n], xd[n:], qdd_d, g[_G_LAMBDA], v_r, vdot_r, e_s)  # (25)
+    code = slotine_li_kernel(q, v, v_r, vdot_r, C, S, W, YW)
+    if code != 0:
+        return code
+    phi_next = np.empty(phi.shape[0])
+    _leakage_step(
+        phi, S, cols, e_s, qb, g[_G_C], g[_G_IMPLICIT] > 0.0, sign, phi_next
+    )  # (29)
+    phi[:] = phi_next
+    _torque_columns(
+        K1, e_s, S, cols, phi, K2, int(g[_G_ROBUST]), g[_G_EPS], tau
+    )  # (27)
+    return 0
+
+
 def _readonly(a):
     a = np.array(a, dtype=float)
     a.setflags(write=False)
@@ -305,21 +352,20 @@ class _DiscreteJointController(LeafSystem):
         x = self._estimated_state.Eval(context)
         xd = self._desired_state.Eval(context)
         qdd_d = self._desired_acceleration.Eval(context)
-        phi = context.get_discrete_state(self._phi_index).get_value()
+        # discrete_state holds the current values on entry (Drake copies them).
+        phi = discrete_state.get_mutable_value(self._phi_index)
         extra = (
-            context.get_discrete_state(self._extra_index).get_value()
+            discrete_state.get_mutable_value(self._extra_index)
             if self._extra_index is not None
             else None
         )
         tau, phi_next, extra_next = self._step(
             context, x[:n], x[n:], xd[:n], xd[n:], qdd_d, phi, extra
         )  # slices of 1-D float64 arrays: contiguous
-        discrete_state.get_mutable_vector(self._tau_index).SetFromVector(tau)
-        discrete_state.get_mutable_vector(self._phi_index).SetFromVector(phi_next)
-        if self._extra_index is not None:
-            discrete_state.get_mutable_vector(self._extra_index).SetFromVector(
-                extra_next
-            )
+        discrete_state.get_mutable_value(self._tau_index)[:] = tau
+        phi[:] = phi_next
+        if extra is not None:
+            extra[:] = extra_next
         self.timing["update"] += time.perf_counter() - t0
         self.timing["calls"] += 1
 
@@ -497,41 +543,82 @@ class AdaptiveFiniteTimeController(_RegressorController):
             boundary_layer=boundary_layer,
             initial_parameters=initial_parameters,
         )
-
-    def _step(self, context, q, v, q_d, v_d, qdd_d, phi, extra):
-        # Fast path of _RegressorController._step: the regressor, then one
-        # kernel for the law (29) and one for the torque (27), no copies.
-        buf = self._buf
-        _errors(q, v, q_d, v_d, qdd_d, self._lambda, buf[0], buf[1], buf[2])
-        t1 = time.perf_counter()
-        S = self._regressor.slotine_li_unchecked(q, v, buf[0], buf[1], self._S_full)
-        self.timing["regressor"] += time.perf_counter() - t1
-        qb = self._estimator.Eval(context)
-        phi_next = np.empty(self._p)
-        _leakage_step(
-            phi,
-            S,
-            self._cols,
-            buf[2],
-            qb,
-            self._h * self._gamma,
-            self._leakage == "implicit",
-            LEAKAGE_SIGN,
-            phi_next,
+        n = self._n
+        self._gains = np.concatenate(
+            [
+                self._K1,
+                self._K2,
+                [
+                    self._lambda,
+                    self._h * self._gamma,
+                    self._boundary_layer,
+                    _ROBUST_CODE[self._robust],
+                    1.0 if leakage == "implicit" else 0.0,
+                ],
+            ]
         )
-        tau = np.empty(self._n)
-        _torque_columns(
-            self._K1,
-            buf[2],
+        C, W, YW = regressor.kernel_arguments()
+        self._kernel_data = (self._cols, C, W, YW, self._S_full)
+        # Compile (or load from numba's cache) for the argument types of _update.
+        cols, C, W, YW, S = self._kernel_data
+        z = np.zeros(2 * n)
+        phi, tau = np.zeros(self._p), np.empty(n)
+        _ft_control_step(
+            z,
+            z,
+            z[:n].copy(),
+            phi,
+            self._gains,
+            cols,
+            1.0,
+            C,
+            W,
+            YW,
             S,
-            self._cols,
-            phi_next,
-            self._K2,
-            _ROBUST_CODE[self._robust],
-            self._boundary_layer,
+            phi.copy(),
             tau,
         )
-        return tau, phi_next, None
+
+    def _update(self, context, discrete_state):
+        # The whole step in one kernel (_ft_control_step: eqs. 25, 27, 29), on
+        # the discrete state in place: Drake initializes discrete_state to the
+        # current values, so it holds Phi_hat_k on entry. Each input is read once.
+        t0 = time.perf_counter()
+        cols, C, W, YW, S = self._kernel_data
+        code = _ft_control_step(
+            self._estimated_state.Eval(context),
+            self._desired_state.Eval(context),
+            self._desired_acceleration.Eval(context),
+            self._estimator.Eval(context),
+            self._gains,
+            cols,
+            LEAKAGE_SIGN,
+            C,
+            W,
+            YW,
+            S,
+            discrete_state.get_mutable_value(self._phi_index),
+            discrete_state.get_mutable_value(self._tau_index),
+        )
+        if code != 0:
+            self._raise_not_finite(code, context)
+        timing = self.timing
+        timing["update"] += time.perf_counter() - t0
+        timing["calls"] += 1
+
+    def _raise_not_finite(self, code, context):
+        n = self._n
+        x = self._estimated_state.Eval(context)
+        v_r, vdot_r = self.errors(
+            x[:n],
+            x[n:],
+            *np.split(self._desired_state.Eval(context), 2),
+            self._desired_acceleration.Eval(context),
+        )[1:3]
+        name, value = (("q", x[:n]), ("v", x[n:]), ("v_r", v_r), ("vdot_r", vdot_r))[
+            code - 1
+        ]
+        raise ValueError(f"{name} must be finite, got {value}")
 
 
 class SlotineLiController(_RegressorController):

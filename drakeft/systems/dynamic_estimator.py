@@ -9,6 +9,8 @@ import numba
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from drakeft.dynamics import slotine_li_kernel
+
 __all__ = ["DynamicFiniteTimeEstimator", "information_step"]
 
 
@@ -102,6 +104,42 @@ def _estimator_update(
     return rcond
 
 
+@numba.njit(cache=True)
+def _estimator_sample(
+    x, vdot, tau, consts, cols, C, W, YW, S_full, S, L, solution, info, qb
+):  # pragma: no cover
+    """One update of DynamicFiniteTimeEstimator in place on its state: the
+    regressor S_k = S(q_k, qdot_k, qddot_k)[:, cols] (eq. 6), the step of (13)
+    and the solve of (18)-(19) (_estimator_update), and the hold logic.
+
+    x = [q; qdot]; consts = (e^{-delta h}, h, eta, min_reciprocal_condition);
+    C, W, YW are InertialRegressor.kernel_arguments(), S_full (N, 10N), S (N, P),
+    L (P, P) and ``solution`` (P,) workspaces. info is the state group [vec(U_c);
+    B_c; held; e^{-delta t}], qb the Q B_c group: written only if the solve is
+    accepted (otherwise the previous Q B_c is held and counted). Returns the
+    diagonal ratio of the Cholesky factor (-1: not PD, -2: non-finite data).
+    """
+    n = tau.shape[0]
+    p = cols.shape[0]
+    if slotine_li_kernel(x[:n], x[n:], x[n:], vdot, C, S_full, W, YW) == 0:
+        for i in range(n):
+            for j in range(p):
+                S[i, j] = S_full[i, cols[j]]
+    else:
+        S[:, :] = np.nan  # _estimator_update skips the sample and counts it
+    rcond = _estimator_update(
+        info, S, tau, consts[0], consts[1], consts[2], p, L, solution, info
+    )
+    finite = True
+    for j in range(p):
+        finite = finite and math.isfinite(solution[j])
+    if rcond >= consts[3] and finite:
+        qb[:] = solution
+    elif rcond >= 0.0:
+        info[p * p + p] += 1.0  # ill-conditioned: keep the previous Q B_c, count it
+    return rcond
+
+
 def information_step(U, B, S, tau, decay: float, h: float, shift: float):
     """One step of (13) and the solve of (18)-(19), as plain numpy (for tests).
 
@@ -179,8 +217,8 @@ class DynamicFiniteTimeEstimator(LeafSystem):
     - ``status``: [number of held updates, e^{-delta t}].
 
     Args:
-        regressor: an object with ``regressor(q, v, vdot) -> S (N x 10N)`` and
-            ``num_joints`` (drakeft.dynamics.InertialRegressor).
+        regressor: a drakeft.dynamics.InertialRegressor (its compiled kernel is
+            called inside the update, see ``kernel_arguments``).
         base_parameters: a drakeft.dynamics.BaseParameters (its ``reduce`` and
             ``num_base`` are used), or None to estimate the full parameter vector.
         forgetting: delta (1/s), > 0.
@@ -224,27 +262,28 @@ class DynamicFiniteTimeEstimator(LeafSystem):
             if base_parameters is not None
             else None
         )
-        self._S_full = np.empty((n, 10 * n))
-        self._nan_regressor = np.full((n, p), np.nan)
-        self._L = np.zeros((p, p))
-        self._x = np.zeros(p)
+        cols = self._columns if self._columns is not None else np.arange(10 * n)
+        C, W, YW = regressor.kernel_arguments()
+        consts = [self._decay_step, self._h, self._eta, self._rcond_min]
+        self._kernel_data = (
+            np.asarray(consts),
+            np.ascontiguousarray(cols, dtype=np.intp),
+            C,
+            W,
+            YW,
+            np.empty((n, 10 * n)),  # S(q, v, vdot), all 10 N columns
+            np.empty((n, p)),  # its columns ``cols``
+            np.zeros((p, p)),  # Cholesky factor
+            np.zeros(p),  # (U_c + e^{-delta t} eta I)^-1 B_c
+        )
         self._info_size = p * p + p + 2
         info = np.zeros(self._info_size)
         info[-1] = 1.0
-        info.setflags(write=False)  # as Drake's state vectors (compiles/loads numba)
-        _estimator_update(
-            info,
-            np.zeros((n, p)),
-            np.zeros(n),
-            1.0,
-            1.0,
-            1.0,
-            p,
-            self._L,
-            self._x,
-            np.empty(self._info_size),
+        z = np.zeros(2 * n)  # compile (or load from numba's cache) for these types
+        _estimator_sample(
+            z, z[:n].copy(), z[:n].copy(), *self._kernel_data, info, np.zeros(p)
         )
-        self._x[:] = 0.0
+        # "regressor" is not timed apart: it runs inside the update's kernel.
         self.timing = {"regressor": 0.0, "update": 0.0, "calls": 0}
 
         self._state = self.DeclareVectorInputPort("estimated_state", BasicVector(2 * n))
@@ -325,46 +364,20 @@ class DynamicFiniteTimeEstimator(LeafSystem):
         return self._base.reduce(S) if self._base is not None else S
 
     def _update(self, context, discrete_state):
+        # One kernel (_estimator_sample) on the state groups in place: Drake
+        # initializes discrete_state to the current values. Each input is read once.
         t0 = time.perf_counter()
-        n = self._n
-        x = self._state.Eval(context)
-        vdot = self._acceleration.Eval(context)
-        tau = self._actuation.Eval(context)
-        t1 = time.perf_counter()
-        if math.isfinite(float(x.sum() + vdot.sum())):
-            S = self._regressor_matrix_unchecked(x[:n], x[n:], vdot)
-        else:
-            S = self._nan_regressor  # the kernel skips the sample and counts it
-        self.timing["regressor"] += time.perf_counter() - t1
-        out = np.empty(self._info_size)
-        rcond = _estimator_update(
-            self._info(context),
-            S,
-            tau,
-            self._decay_step,
-            self._h,
-            self._eta,
-            self._p,
-            self._L,
-            self._x,
-            out,
+        _estimator_sample(
+            self._state.Eval(context),
+            self._acceleration.Eval(context),
+            self._actuation.Eval(context),
+            *self._kernel_data,
+            discrete_state.get_mutable_value(self._info_index),
+            discrete_state.get_mutable_value(self._QB_index),
         )
-        if rcond >= self._rcond_min and np.isfinite(self._x).all():
-            discrete_state.get_mutable_vector(self._QB_index).SetFromVector(self._x)
-        elif rcond >= 0.0:
-            out[-2] += 1.0  # ill-conditioned: keep the previous Q B_c, count it
-        discrete_state.get_mutable_vector(self._info_index).SetFromVector(out)
-        self.timing["update"] += time.perf_counter() - t0
-        self.timing["calls"] += 1
-
-    def _regressor_matrix_unchecked(self, q, v, vdot):
-        q = np.ascontiguousarray(q, dtype=float)
-        v = np.ascontiguousarray(v, dtype=float)
-        vdot = np.ascontiguousarray(vdot, dtype=float)
-        S = self._regressor.slotine_li_unchecked(q, v, v, vdot, self._S_full)
-        if self._columns is not None:
-            return np.ascontiguousarray(S[:, self._columns])
-        return S
+        timing = self.timing
+        timing["update"] += time.perf_counter() - t0
+        timing["calls"] += 1
 
     def _info(self, context):
         return context.get_discrete_state(self._info_index).get_value()
