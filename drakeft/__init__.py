@@ -1,4 +1,6 @@
-"""drakeft: finite-time adaptive identification and control of robot arms, as Drake systems.
+"""drakeft: finite-time adaptive identification and control of robot arms.
+
+The blocks are Drake systems.
 
 Implements Yang et al., "Adaptive Parameter Estimation and Control Design for Robot
 Manipulators With Finite-Time Convergence", IEEE TIE 2018.

@@ -1,8 +1,8 @@
 """The ``drakeft`` command: reproduce the paper, run one experiment, describe the model.
 
-    drakeft reproduce [--out DIR] [--quick] [--meshcat] [--html FILE]
-    drakeft run CONFIG.yaml [--out DIR] [--duration S] [--meshcat] [--html FILE]
-    drakeft model
+drakeft reproduce [--out DIR] [--quick] [--meshcat] [--html FILE]
+drakeft run CONFIG.yaml [--out DIR] [--duration S] [--meshcat] [--html FILE]
+drakeft model
 """
 
 from __future__ import annotations
@@ -23,7 +23,10 @@ def _print_model() -> int:
     plant = models.make_baxter_plant()
     context = plant.CreateDefaultContext()
     print("Baxter left arm  (models/baxter_left_arm.urdf)")
-    print(f"  {'joint':<8} {'lower':>8} {'upper':>8} {'vel':>6} {'effort':>7}  rad, rad/s, N m")
+    print(
+        f"  {'joint':<8} {'lower':>8} {'upper':>8} {'vel':>6} {'effort':>7}"
+        "  rad, rad/s, N m"
+    )
     for k, name in enumerate(models.BAXTER_JOINTS):
         j = plant.GetJointByName(name)
         act = plant.get_joint_actuator(plant.GetJointActuatorIndices()[k])
@@ -49,12 +52,22 @@ def _print_model() -> int:
     print(f"  FK at q = 0: p_0E = {np.array2string(c.position(q), precision=6)} m")
     print("\nLinks (mass kg, COM in body frame m)")
     total = 0.0
-    for name in ["left_upper_shoulder", "left_lower_shoulder", "left_upper_elbow",
-                 "left_lower_elbow", "left_upper_forearm", "left_lower_forearm",
-                 "left_wrist", "left_hand"]:
+    for name in [
+        "left_upper_shoulder",
+        "left_lower_shoulder",
+        "left_upper_elbow",
+        "left_lower_elbow",
+        "left_upper_forearm",
+        "left_lower_forearm",
+        "left_wrist",
+        "left_hand",
+    ]:
         M = plant.GetBodyByName(name).CalcSpatialInertiaInBodyFrame(context)
         total += M.get_mass()
-        print(f"  {name:<20} {M.get_mass():8.5f}  {np.array2string(M.get_com(), precision=5)}")
+        print(
+            f"  {name:<20} {M.get_mass():8.5f}  "
+            f"{np.array2string(M.get_com(), precision=5)}"
+        )
     print(f"  total moving mass {total:.5f} kg")
     try:
         from drakeft.dynamics import BaseParameters, InertialRegressor
@@ -63,7 +76,8 @@ def _print_model() -> int:
     regressor = InertialRegressor(plant)
     base = BaseParameters.from_regressor(regressor)
     print(
-        f"\nInertial parameters: {regressor.num_parameters} standard -> {base.num_base} "
+        f"\nInertial parameters: {regressor.num_parameters} standard -> "
+        f"{base.num_base} "
         f"base ({base.num_alone} alone + {base.num_combined} combinations)"
     )
     return 0
@@ -153,14 +167,18 @@ def _run(args) -> int:
     with atomic_output_dir(args.out) as tmp:
         (tmp / "config.yaml").write_text(yaml_dump_typed(config))
         if name == "kinematic":
-            result = run_kinematic_experiment(config, monitor=attach, meshcat=view.meshcat)
+            result = run_kinematic_experiment(
+                config, monitor=attach, meshcat=view.meshcat
+            )
             monitor.finish()
             from drakeft.experiments.paper import kinematic_metrics
 
             metrics = kinematic_metrics({"run": result}, result["wall_time_s"])
             _save_logs(tmp / "logs.npz", {"run": result["logs"]})
         else:
-            result = run_dynamic_experiment(config, monitor=attach, meshcat=view.meshcat)
+            result = run_dynamic_experiment(
+                config, monitor=attach, meshcat=view.meshcat
+            )
             monitor.finish()
             metrics = dict(result.metrics)
             metrics["base_names"] = list(result.base_names)
@@ -175,7 +193,9 @@ def _run(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="drakeft", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="drakeft", description=__doc__.splitlines()[0]
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("model", help="print a summary of the Baxter model")
     rep = sub.add_parser("reproduce", help="run every experiment of the paper")

@@ -69,7 +69,8 @@ def _check(value, tp, path: str, filename) -> None:
             if key not in hints:
                 known = ", ".join(hints)
                 raise ConfigError(
-                    filename, f"{path}.{key}" if path else key,
+                    filename,
+                    f"{path}.{key}" if path else key,
                     f"unknown key (known keys: {known})",
                 )
             _check(sub, hints[key], f"{path}.{key}" if path else key, filename)
@@ -128,10 +129,14 @@ def detect_experiment(raw: dict, filename) -> str:
         name = raw["experiment"]
         if name not in EXPERIMENTS:
             raise ConfigError(
-                filename, "experiment", f"expected one of {list(EXPERIMENTS)}, got {name!r}"
+                filename,
+                "experiment",
+                f"expected one of {list(EXPERIMENTS)}, got {name!r}",
             )
         return name
-    fields = {k: {f.name for f in dataclasses.fields(s)} for k, s in EXPERIMENTS.items()}
+    fields = {
+        k: {f.name for f in dataclasses.fields(s)} for k, s in EXPERIMENTS.items()
+    }
     only = {
         k: v - set().union(*(w for j, w in fields.items() if j != k))
         for k, v in fields.items()
@@ -168,7 +173,9 @@ def load_config(filename: str | Path, experiment: str | None = None, **overrides
     try:
         raw = yaml_load(filename=str(path))
     except Exception as e:  # noqa: BLE001 - yaml errors come in many types
-        raise ConfigError(path, None, f"not valid YAML ({str(e).splitlines()[0]})") from e
+        raise ConfigError(
+            path, None, f"not valid YAML ({str(e).splitlines()[0]})"
+        ) from e
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):

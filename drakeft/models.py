@@ -137,7 +137,11 @@ def serial_chain_joints(plant: MultibodyPlant, model_instance=None) -> list:
         if model_instance is not None
         else [BodyIndex(i) for i in range(1, plant.num_bodies())]
     )
-    free = [plant.get_body(b).name() for b in bodies if plant.get_body(b).is_floating_base_body()]
+    free = [
+        plant.get_body(b).name()
+        for b in bodies
+        if plant.get_body(b).is_floating_base_body()
+    ]
     if free:
         raise ValueError(f"the model is not fixed-base: floating bodies {free}")
     joints = []
@@ -209,8 +213,14 @@ def _inboard_joint(plant, body):
     raise ValueError(f"body '{body.name()}' has no inboard joint")
 
 
-def add_dh_chain(plant: MultibodyPlant, chain, masses=None, coms=None, inertias=None,
-                 name: str = "dh_chain"):
+def add_dh_chain(
+    plant: MultibodyPlant,
+    chain,
+    masses=None,
+    coms=None,
+    inertias=None,
+    name: str = "dh_chain",
+):
     """Adds a revolute chain described by a modified-DH (Craig) table to a plant.
 
     Body i is DH frame i. Joint i rotates body i about its z axis, with zero angle
@@ -235,20 +245,27 @@ def add_dh_chain(plant: MultibodyPlant, chain, masses=None, coms=None, inertias=
         m = 1.0 if masses is None else float(masses[i])
         c = np.zeros(3) if coms is None else np.asarray(coms[i], float)
         I_com = 0.01 * np.eye(3) if inertias is None else np.asarray(inertias[i], float)
-        I = RotationalInertia(I_com[0, 0], I_com[1, 1], I_com[2, 2], I_com[0, 1],
-                              I_com[0, 2], I_com[1, 2])
+        I = RotationalInertia(
+            I_com[0, 0], I_com[1, 1], I_com[2, 2], I_com[0, 1], I_com[0, 2], I_com[1, 2]
+        )
         M_BBo = SpatialInertia.MakeFromCentralInertia(m, c, I)
         body = plant.AddRigidBody(f"{name}_link{i + 1}", instance, M_BBo)
         X_PF = RigidTransform(
             RotationMatrix.MakeXRotation(chain.alpha[i]), [chain.a[i], 0.0, 0.0]
-        ) @ RigidTransform(RotationMatrix.MakeZRotation(chain.theta_offset[i]),
-                           [0.0, 0.0, chain.d[i]])
-        F = plant.AddFrame(FixedOffsetFrame(f"{name}_joint{i + 1}_parent", parent_frame,
-                                            X_PF))
-        plant.AddJoint(RevoluteJoint(f"{name}_joint{i + 1}", F, body.body_frame(),
-                                     [0.0, 0.0, 1.0]))
+        ) @ RigidTransform(
+            RotationMatrix.MakeZRotation(chain.theta_offset[i]), [0.0, 0.0, chain.d[i]]
+        )
+        F = plant.AddFrame(
+            FixedOffsetFrame(f"{name}_joint{i + 1}_parent", parent_frame, X_PF)
+        )
+        plant.AddJoint(
+            RevoluteJoint(f"{name}_joint{i + 1}", F, body.body_frame(), [0.0, 0.0, 1.0])
+        )
         parent_frame = body.body_frame()
         bodies.append(body)
-    plant.AddFrame(FixedOffsetFrame("end_effector", parent_frame,
-                                    RigidTransform(np.asarray(chain.tool, float))))
+    plant.AddFrame(
+        FixedOffsetFrame(
+            "end_effector", parent_frame, RigidTransform(np.asarray(chain.tool, float))
+        )
+    )
     return instance

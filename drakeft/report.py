@@ -13,17 +13,49 @@ import numpy as np
 
 #: The paper's Table III, columns Real and Proposed (FT), rows 1..43.
 PAPER_TABLE_III = (
-    (0.0689, 0.1322), (-0.2773, -0.6104), (-4.1237, -4.0514), (1.5528, 1.5552),
-    (0.6692, 0.9955), (1.5244, 1.5274), (-0.0253, 0.0211), (0.1696, 0.1666),
-    (0.4057, 0.3986), (0.0168, 0.0600), (-0.0241, -0.0670), (0.0087, 0.0334),
-    (0.0027, -0.0051), (0.0332, 0.0839), (-0.4721, -0.4638), (-1.8565, -1.8240),
-    (-0.0162, -0.0153), (0.7035, 0.6918), (0.1869, 0.1836), (0.6905, 0.6790),
-    (-0.0246, 0.0217), (0.0087, 0.0085), (0.0208, 0.0205), (0.0118, 0.0110),
-    (0.0021, 0.0032), (0.0284, 0.0283), (-0.0011, -0.0015), (0.0033, 0.0032),
-    (0.0093, 0.0091), (0.0071, 0.0069), (0.0007, 0.0013), (0.0168, 0.0166),
-    (0.0006, -0.0007), (0.0112, 0.0110), (0.0054, 0.0055), (0.0039, 0.0031),
-    (-0.0002, -0.0008), (0.0028, 0.0027), (0.0005, 0.0005), (0.0009, 0.0009),
-    (0.0005, 0.0007), (0.0001, 0.0001), (0.0002, 0.0002),
+    (0.0689, 0.1322),
+    (-0.2773, -0.6104),
+    (-4.1237, -4.0514),
+    (1.5528, 1.5552),
+    (0.6692, 0.9955),
+    (1.5244, 1.5274),
+    (-0.0253, 0.0211),
+    (0.1696, 0.1666),
+    (0.4057, 0.3986),
+    (0.0168, 0.0600),
+    (-0.0241, -0.0670),
+    (0.0087, 0.0334),
+    (0.0027, -0.0051),
+    (0.0332, 0.0839),
+    (-0.4721, -0.4638),
+    (-1.8565, -1.8240),
+    (-0.0162, -0.0153),
+    (0.7035, 0.6918),
+    (0.1869, 0.1836),
+    (0.6905, 0.6790),
+    (-0.0246, 0.0217),
+    (0.0087, 0.0085),
+    (0.0208, 0.0205),
+    (0.0118, 0.0110),
+    (0.0021, 0.0032),
+    (0.0284, 0.0283),
+    (-0.0011, -0.0015),
+    (0.0033, 0.0032),
+    (0.0093, 0.0091),
+    (0.0071, 0.0069),
+    (0.0007, 0.0013),
+    (0.0168, 0.0166),
+    (0.0006, -0.0007),
+    (0.0112, 0.0110),
+    (0.0054, 0.0055),
+    (0.0039, 0.0031),
+    (-0.0002, -0.0008),
+    (0.0028, 0.0027),
+    (0.0005, 0.0005),
+    (0.0009, 0.0009),
+    (0.0005, 0.0007),
+    (0.0001, 0.0001),
+    (0.0002, 0.0002),
 )
 
 
@@ -31,6 +63,10 @@ def _fmt(x, spec=".3g", unit=""):
     if x is None:
         return "never"
     return f"{x:{spec}}{unit}"
+
+
+def _dash(x, spec):
+    return "-" if x is None else f"{x:{spec}}"
 
 
 def _tol_violations(real, est):
@@ -57,12 +93,14 @@ def kinematic_section(m: dict, folder: str) -> list[str]:
         "| The FT law is faster and more accurate than the gradient law (Fig. 5). | "
         f"gradient (Γ_g = {diag['gradient']['gain']:g}, best of a sweep): largest "
         f"final error {_fmt(max(grad['final_abs_error']), '.2e', ' m')}, below 1 mm "
-        f"at {_fmt(grad['time_to_1mm'], '.2f', ' s')}; FT: {_fmt(ft_err, '.2e', ' m')}. |",
+        f"at {_fmt(grad['time_to_1mm'], '.2f', ' s')}; "
+        f"FT: {_fmt(ft_err, '.2e', ' m')}. |",
         "| t_a ≤ ‖θ̃(0)‖ λmax(Γ⁻¹)/σ + T_e (Theorem 1). | bound "
         f"{_fmt(ft['theorem1_bound'], '.3g', ' s')} (σ = min λmin(D) after T_e = "
         f"{_fmt(diag['ft']['theorem1_T_e'], '.1f', ' s')}) against a measured "
         f"{_fmt(ft['time_to_1mm'], '.2f', ' s')} to 1 mm; the law moves at most Γ "
-        f"per second, so no run can beat {_fmt(diag['ft']['speed_limit_time_s'], '.1f', ' s')}. |",
+        "per second, so no run can beat "
+        f"{_fmt(diag['ft']['speed_limit_time_s'], '.1f', ' s')}. |",
     ]
     if "lambda_min_peak_time_s" in diag["ft"]:
         lines.append(
@@ -80,13 +118,14 @@ def kinematic_section(m: dict, folder: str) -> list[str]:
         lines.append(
             f"| σ = {sigma}: added disturbance about ±{paper_dev} cm; estimates "
             "still converge with satisfactory accuracy (Figs. 8-13). | largest "
-            f"disturbance {_fmt(dev * 100 if dev is not None else None, '.1f', ' cm')}; "
+            f"disturbance {_fmt(None if dev is None else 100 * dev, '.1f', ' cm')}; "
             f"largest final error {_fmt(max(r['final_abs_error']), '.2e', ' m')} "
             f"(‖θ̃‖ = {_fmt(d['final_error_norm'], '.2e', ' m')}). |"
         )
     lines += [
         "",
-        "| run | " + " | ".join(f"{n} error (m)" for n in names)
+        "| run | "
+        + " | ".join(f"{n} error (m)" for n in names)
         + " | t to 1 mm (s) | wall (s) |",
         "|---|" + "---:|" * (len(names) + 2),
     ]
@@ -101,7 +140,9 @@ def kinematic_section(m: dict, folder: str) -> list[str]:
         f"Five runs of {runs['ft']['sim_time_s']:.1f} s simulated each; the group "
         f"took {m['total_wall_time_s']:.1f} s of wall time. Realtime factor per run "
         "(simulated / wall): "
-        + ", ".join(f"{k} {r['sim_time_s'] / r['wall_time_s']:.2f}x" for k, r in runs.items())
+        + ", ".join(
+            f"{k} {r['sim_time_s'] / r['wall_time_s']:.2f}x" for k, r in runs.items()
+        )
         + ".",
         "",
     ]
@@ -116,7 +157,9 @@ def dynamic_section(m: dict, folder: str) -> list[str]:
     ft = c["ft"]
     real = np.asarray(m["phi_r"])
     paper = np.asarray(PAPER_TABLE_III)
-    paper_rel = np.abs(paper[:, 1] - paper[:, 0]) / np.maximum(np.abs(paper[:, 0]), 1e-12)
+    paper_rel = np.abs(paper[:, 1] - paper[:, 0]) / np.maximum(
+        np.abs(paper[:, 0]), 1e-12
+    )
     paper_out = _tol_violations(paper[:, 0], paper[:, 1])
     ft_abs = np.asarray(ft["final_param_error"])
     ft_out = _tol_violations(real, real + ft_abs)
@@ -125,7 +168,8 @@ def dynamic_section(m: dict, folder: str) -> list[str]:
         return c[k]["tracking_rmse_overall"] if k in c else None
 
     lines = [
-        "## Dynamic estimation and adaptive control (Section V-B, Figs. 16-25, Table III)",
+        "## Dynamic estimation and adaptive control "
+        "(Section V-B, Figs. 16-25, Table III)",
         "",
         "| claim of the paper | measured in this run |",
         "|---|---|",
@@ -133,7 +177,8 @@ def dynamic_section(m: dict, folder: str) -> list[str]:
         f"combinations). | {m['num_base']} base parameters"
         + (
             f" ({m['num_alone']} alone + {m['num_combined']} combinations in the "
-            "URDF link frames; the split depends on the link frames, the count does not)"
+            "URDF link frames; the split depends on the link frames, the count "
+            "does not)"
             if "num_alone" in m
             else ""
         )
@@ -171,7 +216,8 @@ def dynamic_section(m: dict, folder: str) -> list[str]:
     if notes:
         lines.append(
             "| (per joint) | joints where FT's RMSE is not the lowest: "
-            + "; ".join(notes) + ". |"
+            + "; ".join(notes)
+            + ". |"
         )
     lines += [
         "",
@@ -183,8 +229,8 @@ def dynamic_section(m: dict, folder: str) -> list[str]:
     for k, r in c.items():
         lines.append(
             f"| {k} | {_fmt(r['tracking_rmse_overall'], '.2e')} | "
-            f"{_fmt(r['final_rel_error'], '.2e') if r['final_rel_error'] is not None else '-'} | "
-            f"{r['num_outside_tolerance'] if r['num_outside_tolerance'] is not None else '-'} | "
+            f"{_dash(r['final_rel_error'], '.2e')} | "
+            f"{_dash(r['num_outside_tolerance'], 'd')} | "
             f"{_fmt(r['time_to_rel_error_5pct'], '.2f')} | "
             f"{_fmt(r['time_to_rel_error_1pct'], '.2f')} | "
             f"{_fmt(r['torque_tv_per_s'], '.3g')} | {r['saturation_clips']} | "
@@ -222,8 +268,12 @@ def write_report(
         "numbers and figures come from the simulations of this run.",
         "",
         f"Total wall time: {wall_time_s:.1f} s"
-        + (" (`--quick`: shortened durations, so convergence claims are not "
-           "expected to hold)." if quick else "."),
+        + (
+            " (`--quick`: shortened durations, so convergence claims are not "
+            "expected to hold)."
+            if quick
+            else "."
+        ),
         "",
     ]
     if kinematic is not None:

@@ -14,9 +14,13 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
 
 
-def add_meshcat_visualizer(builder, scene_graph, meshcat: Meshcat, publish_period=1 / 30):
+def add_meshcat_visualizer(
+    builder, scene_graph, meshcat: Meshcat, publish_period=1 / 30
+):
     """Adds an illustration-role MeshcatVisualizer (the arm's simple shapes)."""
-    params = MeshcatVisualizerParams(role=Role.kIllustration, publish_period=publish_period)
+    params = MeshcatVisualizerParams(
+        role=Role.kIllustration, publish_period=publish_period
+    )
     return MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
 
 
@@ -40,7 +44,9 @@ def find_chromium() -> str | None:
     return None
 
 
-def screenshot_html(html: str | Path, png: str | Path, size=(800, 600), timeout=90) -> Path:
+def screenshot_html(
+    html: str | Path, png: str | Path, size=(800, 600), timeout=90
+) -> Path:
     """Renders an HTML file in headless Chromium (software WebGL) into a PNG."""
     exe = find_chromium()
     if exe is None:

@@ -24,7 +24,15 @@ HERE = Path(__file__).resolve().parent
 FACTS = HERE / "baxter_left_arm_facts.json"
 OUT = HERE / "baxter_left_arm.urdf"
 
-ARM_JOINTS = ["left_s0", "left_s1", "left_e0", "left_e1", "left_w0", "left_w1", "left_w2"]
+ARM_JOINTS = [
+    "left_s0",
+    "left_s1",
+    "left_e0",
+    "left_e1",
+    "left_w0",
+    "left_w1",
+    "left_w2",
+]
 
 
 def _fmt(v):
@@ -106,8 +114,10 @@ def main():
     for k, jname in enumerate(ARM_JOINTS):
         j = joints[jname]
         child = links[j["child"]]
-        nxt = joints[ARM_JOINTS[k + 1]]["origin_xyz"] if k + 1 < len(ARM_JOINTS) else (
-            joints["left_hand"]["origin_xyz"]
+        nxt = (
+            joints[ARM_JOINTS[k + 1]]["origin_xyz"]
+            if k + 1 < len(ARM_JOINTS)
+            else (joints["left_hand"]["origin_xyz"])
         )
         lim = j["limit"]
         parts.append(

@@ -99,7 +99,10 @@ def test_config_round_trip(tmp_path):
 
 BAD = {
     "unknown key": ("estimator: ft\nbogus: 1\n", "bogus: unknown key"),
-    "wrong type": ("estimator: ft\ngain: fast\n", "gain: expected a number, got 'fast'"),
+    "wrong type": (
+        "estimator: ft\ngain: fast\n",
+        "gain: expected a number, got 'fast'",
+    ),
     "negative gain": ("estimator: ft\ngain: -0.5\n", "gain: must be finite and > 0"),
     "nested wrong type": (
         "estimator: ft\ntrajectory:\n  amplitude: [0.1, x]\n",
@@ -125,7 +128,15 @@ def test_bad_config_one_line_no_traceback(tmp_path, case):
     assert expected in message, message
     # The command prints that one line and exits non-zero, with no traceback.
     proc = subprocess.run(
-        [sys.executable, "-m", "drakeft.cli", "run", str(path), "--out", str(tmp_path / "o")],
+        [
+            sys.executable,
+            "-m",
+            "drakeft.cli",
+            "run",
+            str(path),
+            "--out",
+            str(tmp_path / "o"),
+        ],
         capture_output=True,
         text=True,
         timeout=120,
@@ -191,15 +202,28 @@ def test_progress_line_shows_time_rate_and_eta():
     assert not quiet.enabled  # StringIO is not a terminal
 
 
-@pytest.mark.skipif(find_chromium() is None, reason="Debian's chromium is not installed")
+@pytest.mark.skipif(
+    find_chromium() is None, reason="Debian's chromium is not installed"
+)
 def test_meshcat_html_replay_renders_in_headless_chromium(tmp_path):
     html = tmp_path / "replay.html"
     path = tmp_path / "k.yaml"
     path.write_text("experiment: kinematic\n")
-    assert cli.main(
-        ["run", str(path), "--out", str(tmp_path / "o"), "--duration", "0.3",
-         "--html", str(html)]
-    ) == 0
+    assert (
+        cli.main(
+            [
+                "run",
+                str(path),
+                "--out",
+                str(tmp_path / "o"),
+                "--duration",
+                "0.3",
+                "--html",
+                str(html),
+            ]
+        )
+        == 0
+    )
     assert html.stat().st_size > 100_000
     assert "<script" in html.read_text()[:5000].lower()
     png = screenshot_html(html, tmp_path / "shot.png")

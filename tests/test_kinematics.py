@@ -29,7 +29,9 @@ def _check_identities(dut, plant, frame_0, frame_E, qs, qdots):
         W, x0 = dut.position_regressor(q)
         R = dut.velocity_regressor(q, qdot)
         worst["position"] = max(worst["position"], np.abs(dut.position(q) - p_0E).max())
-        worst["regressor"] = max(worst["regressor"], np.abs(W @ dut.theta + x0 - p_0E).max())
+        worst["regressor"] = max(
+            worst["regressor"], np.abs(W @ dut.theta + x0 - p_0E).max()
+        )
         v_dut = R @ dut.theta + dut.velocity_offset(q, qdot)
         worst["velocity"] = max(worst["velocity"], np.abs(v_dut - v).max())
         worst["jacobian"] = max(worst["jacobian"], np.abs(dut.jacobian(q) - J).max())
@@ -131,17 +133,38 @@ def test_velocity_regressor_is_time_derivative_of_position_regressor():
 
 def test_bad_input():
     with pytest.raises(ValueError, match="inconsistent lengths"):
-        DHChain(alpha=np.zeros(3), a=np.zeros(2), d=np.zeros(3), theta_offset=np.zeros(3),
-                unknown=())
+        DHChain(
+            alpha=np.zeros(3),
+            a=np.zeros(2),
+            d=np.zeros(3),
+            theta_offset=np.zeros(3),
+            unknown=(),
+        )
     with pytest.raises(ValueError, match="outside"):
-        DHChain(alpha=np.zeros(2), a=np.zeros(2), d=np.zeros(2), theta_offset=np.zeros(2),
-                unknown=(4,))
+        DHChain(
+            alpha=np.zeros(2),
+            a=np.zeros(2),
+            d=np.zeros(2),
+            theta_offset=np.zeros(2),
+            unknown=(4,),
+        )
     with pytest.raises(ValueError, match="repeated"):
-        DHChain(alpha=np.zeros(2), a=np.zeros(2), d=np.zeros(2), theta_offset=np.zeros(2),
-                unknown=(1, 1))
+        DHChain(
+            alpha=np.zeros(2),
+            a=np.zeros(2),
+            d=np.zeros(2),
+            theta_offset=np.zeros(2),
+            unknown=(1, 1),
+        )
     with pytest.raises(ValueError, match="tool"):
-        DHChain(alpha=np.zeros(2), a=np.zeros(2), d=np.zeros(2), theta_offset=np.zeros(2),
-                unknown=(), tool=np.zeros(2))
+        DHChain(
+            alpha=np.zeros(2),
+            a=np.zeros(2),
+            d=np.zeros(2),
+            theta_offset=np.zeros(2),
+            unknown=(),
+            tool=np.zeros(2),
+        )
     with pytest.raises(ValueError, match="q must have shape"):
         BAXTER_DH.position(np.zeros(6))
     with pytest.raises(ValueError, match="q has non-finite"):

@@ -5,7 +5,12 @@ import json
 import numpy as np
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import BallRpyJoint, BodyIndex, RevoluteJoint, SpatialInertia
+from pydrake.multibody.tree import (
+    BallRpyJoint,
+    BodyIndex,
+    RevoluteJoint,
+    SpatialInertia,
+)
 from pydrake.systems.framework import DiagramBuilder
 
 from drakeft import models
@@ -19,7 +24,9 @@ def dut():
 
 
 def test_facts_copy_matches_shared():
-    shared = models.models_dir().parent.parent / "shared/baxter/baxter_left_arm_facts.json"
+    shared = (
+        models.models_dir().parent.parent / "shared/baxter/baxter_left_arm_facts.json"
+    )
     if not shared.is_file():
         pytest.skip("../shared is not beside this checkout")
     assert json.loads(shared.read_text()) == FACTS

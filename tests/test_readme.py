@@ -11,6 +11,8 @@ def test_readme_library_example_runs(capsys):
     section = text[text.index("## Library API") :]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     assert "DURATION = 40.0" in code
-    exec(compile(code.replace("DURATION = 40.0", "DURATION = 0.5"), "README", "exec"), {})
+    exec(
+        compile(code.replace("DURATION = 40.0", "DURATION = 0.5"), "README", "exec"), {}
+    )
     out = capsys.readouterr().out
     assert "theta_hat - theta (m):" in out
