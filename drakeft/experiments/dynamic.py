@@ -60,6 +60,7 @@ __all__ = [
     "make_dynamic_diagram",
     "run_dynamic_experiment",
     "damping_step_ratio",
+    "regressor_call_time",
     "repo_root",
 ]
 
@@ -222,8 +223,10 @@ def _validate(config: DynamicExperimentConfig) -> None:
         v = np.asarray(getattr(config, name), float)
         if v.shape != (n,):
             raise ValueError(f"{name} must have {n} entries, got {v.size}")
-        if not np.all(np.isfinite(v)) or np.any(v < 0) or (
-            not allow_zero and np.any(v == 0)
+        if (
+            not np.all(np.isfinite(v))
+            or np.any(v < 0)
+            or (not allow_zero and np.any(v == 0))
         ):
             bound = ">= 0" if allow_zero else "> 0"
             raise ValueError(f"{name} must be finite and {bound}, got {list(v)}")
@@ -580,6 +583,21 @@ def compute_metrics(result: DynamicExperimentResult, effort, tracking_start=5.0)
     return m
 
 
+def regressor_call_time(regressor: InertialRegressor, q, v, num: int = 200) -> float:
+    """Time (s) of one call of the compiled regressor inside a kernel: the median
+    over 5 rounds of the per-sample time of ``regressor_batch`` on ``num`` rows of
+    the (K, N) arrays q, v (vdot = 0), without Python's per-call overhead."""
+    k = min(num, len(q))
+    Q = np.ascontiguousarray(q[:k])
+    V = np.ascontiguousarray(v[:k])
+    rounds = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        regressor.regressor_batch(Q, V, np.zeros_like(V))
+        rounds.append((time.perf_counter() - t0) / k)
+    return float(np.median(rounds))
+
+
 def run_dynamic_experiment(
     config: DynamicExperimentConfig, monitor=None, meshcat=None
 ) -> DynamicExperimentResult:
@@ -659,16 +677,27 @@ def run_dynamic_experiment(
         "realtime_factor": config.duration / wall,
     }
     ctrl, est = parts["controller"], parts["estimator"]
+    per_call = regressor_call_time(parts["regressor"], result.q, result.v)
+    timing["regressor_call_s"] = per_call
+
+    def regressor_time(system):
+        # None: the regressor runs inside the update's kernel and is not timed
+        # apart; it is then estimated as calls x the kernel's per-call time.
+        t = system.timing["regressor"]
+        return system.timing["calls"] * per_call if t is None else t
+
     timing["controller_update_s"] = ctrl.timing["update"]
-    timing["controller_regressor_s"] = ctrl.timing["regressor"]
+    timing["controller_regressor_s"] = regressor_time(ctrl)
     timing["controller_updates"] = ctrl.timing["calls"]
     if est is not None:
         timing["estimator_update_s"] = est.timing["update"]
-        timing["estimator_regressor_s"] = est.timing["regressor"]
+        timing["estimator_regressor_s"] = regressor_time(est)
+        timing["estimator_updates"] = est.timing["calls"]
         status = est.get_output_port_status().Eval(est.GetMyContextFromRoot(context))
         metrics["estimator_holds"] = int(status[0])
     else:
         timing["estimator_update_s"] = timing["estimator_regressor_s"] = 0.0
+        timing["estimator_updates"] = 0
     timing["drake_overhead_s"] = (
         wall - timing["controller_update_s"] - timing["estimator_update_s"]
     )

@@ -559,6 +559,7 @@ class AdaptiveFiniteTimeController(_RegressorController):
         )
         C, W, YW = regressor.kernel_arguments()
         self._kernel_data = (self._cols, C, W, YW, self._S_full)
+        self.timing["regressor"] = None  # inside the kernel, not timed apart
         # Compile (or load from numba's cache) for the argument types of _update.
         cols, C, W, YW, S = self._kernel_data
         z = np.zeros(2 * n)

@@ -283,8 +283,8 @@ class DynamicFiniteTimeEstimator(LeafSystem):
         _estimator_sample(
             z, z[:n].copy(), z[:n].copy(), *self._kernel_data, info, np.zeros(p)
         )
-        # "regressor" is not timed apart: it runs inside the update's kernel.
-        self.timing = {"regressor": 0.0, "update": 0.0, "calls": 0}
+        # "regressor": None, it runs inside the update's kernel (not timed apart).
+        self.timing = {"regressor": None, "update": 0.0, "calls": 0}
 
         self._state = self.DeclareVectorInputPort("estimated_state", BasicVector(2 * n))
         self._acceleration = self.DeclareVectorInputPort(
