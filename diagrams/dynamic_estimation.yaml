@@ -7,7 +7,7 @@
 controller: ft
 duration: 30.0
 time_step: 0.0005
-estimator_time_step: 0.002
+estimator_time_step: 0.004
 K1: [320.0, 185.0, 40.0, 42.0, 5.0, 10.0, 0.38]
 K2: [26.0, 19.0, 3.0, 5.0, 0.4, 0.75, 0.03]
 adaptation_gain: 20.0

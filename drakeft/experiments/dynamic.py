@@ -89,10 +89,13 @@ class DynamicExperimentConfig:
             0.5 ms (`closed_loop_spectral_radius`); the 1 kHz run diverges.
             h lambda_max(M^-1 K1) is 1.74 at q = 0 for 1 ms, 0.87 for 0.5 ms.
         estimator_time_step: period of the estimator's accumulation and solve
-            (s), a multiple of time_step: 500 Hz. The paper runs it at the control
+            (s), a multiple of time_step: 250 Hz. The paper runs it at the control
             rate (1 kHz); sampling does not change B_c = U_c Phi_r (exact data),
             so Q B_c converges the same (measured: 2.82e-8 at 10 s for 1 ms and
-            for 2 ms) and the run is ~0.7 s per 10 s cheaper.
+            for 2 ms; 30-s FT run at 500 Hz / 250 Hz: final relative parameter
+            error 1.0e-13 / 1.7e-13, tracking RMSE 9.38e-6 / 9.31e-6 rad, all 43
+            base parameters within tolerance) and each halving of the rate saves
+            half of the estimator's cost (30-s run: 3.87x -> 4.15x realtime).
         K2: robust-term gains of (27) (N m). Paper: diag[26, 19, 3, 5, 0.4, 0.75,
             0.03].
         adaptation_gain: Gamma_d of (29). Paper: 20.
@@ -138,7 +141,7 @@ class DynamicExperimentConfig:
     controller: str = "ft"
     duration: float = 30.0
     time_step: float = 5e-4
-    estimator_time_step: float = 2e-3
+    estimator_time_step: float = 4e-3
     K1: list[float] = dataclasses.field(
         default_factory=lambda: [320.0, 185.0, 40.0, 42.0, 5.0, 10.0, 0.38]
     )
