@@ -267,7 +267,12 @@ def robust_term(e_s, K2, form: str, boundary_layer: float = 0.0) -> np.ndarray:
 
 
 class _DiscreteJointController(LeafSystem):
-    """Ports, state and the periodic update shared by all controllers here."""
+    """Ports, state and the periodic update shared by all controllers here.
+
+    ``timing`` accumulates the wall time (s) of the updates ("update", "calls")
+    and of the regressor calls within them ("regressor"; None where the
+    regressor runs inside the update's compiled kernel and is not timed apart).
+    """
 
     def __init__(
         self,
@@ -482,7 +487,9 @@ class AdaptiveFiniteTimeController(_RegressorController):
     drakeft.laws.leakage_step_implicit (backward Euler on the set-valued
     leakage: chattering-free; Phi_hat reaches Q B_c exactly once the gradient
     term vanishes) or, for comparison, drakeft.laws.leakage_step_explicit
-    (both run as a numba port, tested equal to drakeft.laws).
+    (both run as a numba port, tested equal to drakeft.laws). The whole update
+    (25), S_r, (29), (27) is one compiled kernel, ``_ft_control_step``, that
+    writes Phi_hat and tau into the discrete state in place.
 
     With ``base_parameters=None`` it runs on the full 10 N inertial parameters
     (the ablation without model reduction).
