@@ -84,7 +84,7 @@ def _print_model() -> int:
 
 
 #: Simulated seconds per run with --quick (kinematic, dynamic).
-QUICK_DURATIONS = {"kinematic": 6.0, "dynamic": 3.0}
+QUICK_DURATIONS = {"kinematic": 4.0, "dynamic": 2.0}
 
 
 class _Meshcat:
