@@ -54,7 +54,10 @@ class ProgressMonitor:
         elapsed = sim_time - self._start_sim
         rate = elapsed / wall if wall > 0 else float("inf")
         remaining = max(self.duration - sim_time, 0.0)
-        eta = remaining / rate if rate > 0 else float("inf")
+        if not (0 < rate < float("inf")):
+            head = f"{self.label}: {sim_time:6.2f} / {self.duration:.2f} s sim"
+            return head + ", starting"
+        eta = remaining / rate
         return (
             f"{self.label}: {sim_time:6.2f} / {self.duration:.2f} s sim, "
             f"{rate:5.2f}x realtime, ETA {eta:5.1f} s"
