@@ -198,6 +198,7 @@ def test_progress_line_shows_time_rate_and_eta():
     dut._start_wall = 0.0
     text = dut.line(4.0, 2.0)
     assert text == "run:   4.00 / 10.00 s sim,  2.00x realtime, ETA   3.0 s"
+    assert dut.line(0.0, 0.0) == "run:   0.00 / 10.00 s sim, starting"
     quiet = ProgressMonitor("run", 10.0, stream=io.StringIO())
     assert not quiet.enabled  # StringIO is not a terminal
 
