@@ -155,7 +155,7 @@ def _run(args) -> int:
     from drakeft.configs import load_config
     from drakeft.experiments.dynamic import run_dynamic_experiment
     from drakeft.experiments.kinematic import run_kinematic_experiment
-    from drakeft.experiments.paper import _dynamic_logs, _save_logs
+    from drakeft.experiments.paper import dynamic_logs, save_logs
     from drakeft.io import atomic_output_dir, write_json
     from drakeft.progress import ProgressMonitor
 
@@ -174,7 +174,7 @@ def _run(args) -> int:
             from drakeft.experiments.paper import kinematic_metrics
 
             metrics = kinematic_metrics({"run": result}, result["wall_time_s"])
-            _save_logs(tmp / "logs.npz", {"run": result["logs"]})
+            save_logs(tmp / "logs.npz", {"run": result["logs"]})
         else:
             result = run_dynamic_experiment(
                 config, monitor=attach, meshcat=view.meshcat
@@ -183,7 +183,7 @@ def _run(args) -> int:
             metrics = dict(result.metrics)
             metrics["base_names"] = list(result.base_names)
             metrics["phi_r"] = result.phi_r
-            _save_logs(tmp / "logs.npz", {"run": _dynamic_logs(result)})
+            save_logs(tmp / "logs.npz", {"run": dynamic_logs(result)})
         metrics["experiment"] = name
         metrics["config_file"] = str(args.config)
         write_json(tmp / "metrics.json", metrics)

@@ -20,6 +20,8 @@ Layer: builders. Imports systems and numerics.
 import dataclasses
 import math
 import multiprocessing
+import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -36,6 +38,7 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 
 from drakeft import models
 from drakeft.kinematics import BAXTER_DH, DHChain
+from drakeft.progress import ProgressMonitor
 from drakeft.systems.kinematic import (
     FiniteTimeKinematicEstimator,
     GradientKinematicEstimator,
@@ -552,27 +555,101 @@ def run_kinematic_experiment(
     )
 
 
-def _run_one(config: KinematicExperimentConfig) -> dict:
-    return run_kinematic_experiment(config)
+_shared_progress = None
+
+
+def _init_worker(progress) -> None:
+    global _shared_progress
+    _shared_progress = progress
+
+
+def _run_worker(index: int, config: KinematicExperimentConfig) -> dict:
+    """One run in a worker process; reports its simulated time if asked."""
+
+    def attach(simulator):
+        calls = [0]
+
+        def monitor(context):
+            calls[0] += 1
+            if calls[0] % 200 == 0:
+                _shared_progress[index] = context.get_time()
+
+        simulator.set_monitor(monitor)
+
+    result = run_kinematic_experiment(
+        config, monitor=attach if _shared_progress is not None else None
+    )
+    if _shared_progress is not None:
+        _shared_progress[index] = config.duration
+    return result
+
+
+def _draw_group_progress(label, progress, total, stop, stream) -> None:
+    start = time.perf_counter()
+    line = ProgressMonitor(label, total, stream=stream, force=True).line
+    while not stop.wait(0.25):
+        done = float(sum(progress[:]))
+        stream.write("\r" + line(done, time.perf_counter() - start) + "\x1b[K")
+        stream.flush()
+    stream.write("\n")
+    stream.flush()
 
 
 def run_kinematic_experiments(
-    configs: dict[str, KinematicExperimentConfig], jobs: int = 1
+    configs: dict[str, KinematicExperimentConfig],
+    jobs: int = 1,
+    progress: bool = False,
+    meshcat=None,
 ) -> dict[str, dict]:
     """Runs several configs, in ``jobs`` worker processes if jobs > 1.
 
-    Each result's wall_time_s is measured in its own process.
+    Each result's wall_time_s is measured in its own process. With ``progress``
+    a live line (simulated time of all runs, realtime factor, ETA) goes to
+    stderr; the workers report through shared memory. With a ``meshcat`` the
+    runs go in this process, one after the other, so the arm can be shown.
     """
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     for config in configs.values():
         config.validate()
-    if jobs == 1 or len(configs) == 1:
-        return {name: run_kinematic_experiment(c) for name, c in configs.items()}
+    if jobs == 1 or len(configs) == 1 or meshcat is not None:
+        results = {}
+        for name, config in configs.items():
+            monitor = ProgressMonitor(
+                f"kinematic {name}", config.duration, force=progress
+            )
+            results[name] = run_kinematic_experiment(
+                config, monitor=monitor.attach if progress else None, meshcat=meshcat
+            )
+            monitor.finish()
+        return results
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        futures = {name: pool.submit(_run_one, c) for name, c in configs.items()}
-        return {name: f.result() for name, f in futures.items()}
+    shared = context.Array("d", len(configs), lock=False) if progress else None
+    stop = threading.Event()
+    drawer = None
+    if progress:
+        total = sum(c.duration for c in configs.values())
+        label = f"kinematic ({len(configs)} runs, {jobs} processes)"
+        drawer = threading.Thread(
+            target=_draw_group_progress, args=(label, shared, total, stop, sys.stderr)
+        )
+        drawer.start()
+    try:
+        with ProcessPoolExecutor(
+            max_workers=jobs,
+            mp_context=context,
+            initializer=_init_worker,
+            initargs=(shared,),
+        ) as pool:
+            futures = {
+                name: pool.submit(_run_worker, i, c)
+                for i, (name, c) in enumerate(configs.items())
+            }
+            return {name: f.result() for name, f in futures.items()}
+    finally:
+        stop.set()
+        if drawer is not None:
+            drawer.join()
 
 
 def gradient_gain_sweep(

@@ -13,11 +13,8 @@ into a folder it is given. Callers that want all-or-nothing output wrap it in
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
 import sys
-import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +36,7 @@ from drakeft.experiments.dynamic import (
 from drakeft.experiments.kinematic import (
     KinematicExperimentConfig,
     gradient_gain_sweep,
-    run_kinematic_experiment,
+    run_kinematic_experiments,
     write_kinematic_figures,
 )
 from drakeft.io import write_json
@@ -129,101 +126,7 @@ def kinematic_metrics(results: dict[str, dict], total_wall: float) -> dict:
     )
 
 
-_shared_progress = None
-
-
-def _init_worker(progress):
-    global _shared_progress
-    _shared_progress = progress
-
-
-def _run_kinematic_worker(index: int, config: KinematicExperimentConfig) -> dict:
-    def attach(simulator):
-        calls = [0]
-
-        def monitor(context):
-            calls[0] += 1
-            if calls[0] % 200 == 0:
-                _shared_progress[index] = context.get_time()
-
-        simulator.set_monitor(monitor)
-
-    result = run_kinematic_experiment(
-        config, monitor=attach if _shared_progress is not None else None
-    )
-    if _shared_progress is not None:
-        _shared_progress[index] = config.duration
-    return result
-
-
-def _draw_group_progress(label, progress, total, stop, stream):
-    start = time.perf_counter()
-    monitor = ProgressMonitor(label, total, stream=stream, force=True)
-    monitor._start_wall = start
-    while not stop.wait(0.25):
-        done = float(sum(progress[:]))
-        stream.write("\r" + monitor.line(done, time.perf_counter() - start) + "\x1b[K")
-        stream.flush()
-    stream.write("\n")
-    stream.flush()
-
-
-def run_kinematic_group(
-    configs: dict[str, KinematicExperimentConfig],
-    jobs: int = 2,
-    progress: bool | None = None,
-    meshcat=None,
-) -> dict[str, dict]:
-    """Runs the configs (in ``jobs`` processes); a live progress line on a tty.
-
-    With a meshcat, the runs go in this process, one after the other, so the arm
-    can be shown.
-    """
-    if jobs < 1:
-        raise ValueError(f"jobs must be >= 1, got {jobs}")
-    for config in configs.values():
-        config.validate()
-    stream = sys.stderr
-    show = stream.isatty() if progress is None else progress
-    if jobs == 1 or len(configs) == 1 or meshcat is not None:
-        results = {}
-        for name, config in configs.items():
-            monitor = ProgressMonitor(f"kinematic {name}", config.duration, force=show)
-            results[name] = run_kinematic_experiment(
-                config, monitor=monitor.attach if show else None, meshcat=meshcat
-            )
-            monitor.finish()
-        return results
-    context = multiprocessing.get_context("spawn")
-    shared = context.Array("d", len(configs), lock=False) if show else None
-    stop = threading.Event()
-    drawer = None
-    if show:
-        total = sum(c.duration for c in configs.values())
-        label = f"kinematic ({len(configs)} runs, {jobs} processes)"
-        drawer = threading.Thread(
-            target=_draw_group_progress, args=(label, shared, total, stop, stream)
-        )
-        drawer.start()
-    try:
-        with ProcessPoolExecutor(
-            max_workers=jobs,
-            mp_context=context,
-            initializer=_init_worker,
-            initargs=(shared,),
-        ) as pool:
-            futures = {
-                name: pool.submit(_run_kinematic_worker, i, c)
-                for i, (name, c) in enumerate(configs.items())
-            }
-            return {name: f.result() for name, f in futures.items()}
-    finally:
-        stop.set()
-        if drawer is not None:
-            drawer.join()
-
-
-def _save_logs(path: Path, logs_by_run: dict[str, dict[str, np.ndarray]]) -> None:
+def save_logs(path: Path, logs_by_run: dict[str, dict[str, np.ndarray]]) -> None:
     arrays = {}
     for run, logs in logs_by_run.items():
         for key, value in logs.items():
@@ -248,12 +151,13 @@ def reproduce_kinematic(
     if gradient_sweep:
         sweep = gradient_gain_sweep(config, SWEEP_GAINS, jobs)
         write_json(out_dir / "gradient_sweep.json", sweep)
-    results = run_kinematic_group(
-        kinematic_run_configs(config), jobs, progress=progress, meshcat=meshcat
+    show = sys.stderr.isatty() if progress is None else progress
+    results = run_kinematic_experiments(
+        kinematic_run_configs(config), jobs, progress=show, meshcat=meshcat
     )
     figures = write_kinematic_figures(results, out_dir)
     (out_dir / "config.yaml").write_text(yaml_dump_typed(config))
-    _save_logs(out_dir / "logs.npz", {k: r["logs"] for k, r in results.items()})
+    save_logs(out_dir / "logs.npz", {k: r["logs"] for k, r in results.items()})
     metrics = kinematic_metrics(results, time.perf_counter() - start)
     metrics["figures"] = [Path(f).name for f in figures]
     if sweep is not None:
@@ -303,7 +207,7 @@ DYNAMIC_KEYS = (
 )
 
 
-def _dynamic_logs(result) -> dict[str, np.ndarray]:
+def dynamic_logs(result) -> dict[str, np.ndarray]:
     return dict(
         t=result.t,
         q=result.q,
@@ -409,7 +313,7 @@ def reproduce_dynamic(
         figures.append(robust)
     write_table3(results, out_dir)
     (out_dir / "config.yaml").write_text(yaml_dump_typed(config))
-    _save_logs(out_dir / "logs.npz", {k: _dynamic_logs(r) for k, r in results.items()})
+    save_logs(out_dir / "logs.npz", {k: dynamic_logs(r) for k, r in results.items()})
     metrics["figures"] = [Path(f).name for f in figures]
     metrics["script_wall_time_s"] = time.perf_counter() - start
     write_json(out_dir / "metrics.json", metrics)
