@@ -11,30 +11,37 @@
 #   enforce_joint_limits: false follows the paper's reference, which goes
 #   below e1's -0.05 rad limit (see the dataclass).
 #   kp, kd, ki: InverseDynamicsController gains (the "internal position
-#   controller"; not given by the paper).
+#   controller"; not given by the paper); empty: 100, 20, 0 on every joint.
+#   Arm-dependent fields left empty take the robot's values; for Baxter the
+#   paper's: initial_estimate = [0.05, 0.05, 0.05, 0.2, 0.19, 0.1] and the
+#   trajectory amplitude [0.1, 0.1, 0.3, 0.3, 0.5, 0.5, 0.5], phase [0.0, 0.4,
+#   0.1, 0.3, 0.6, 0.8, 0.5], offset [0.2, 0.15, -0.1, -0.1, 0.0, 0.0, 0.0]
+#   (drakeft.systems.trajectories.PAPER_INTERVAL_EXCITATION).
+robot:
+  name: baxter
 estimator: ft
 duration: 40.0
 time_step: 0.001
 gain: 0.025
 forgetting: 0.015
 filter_time_constant: 0.01
-initial_estimate: [0.05, 0.05, 0.05, 0.2, 0.19, 0.1]
+initial_estimate: []
 discretization: implicit
 gradient_gain: 300000.0
 noise_sigma: 0.0
 noise_seed: 0
 noise_sample_period: 0.001
-kp: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
-kd: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0]
-ki: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+kp: []
+kd: []
+ki: []
 plant_time_step: 0.001
 enforce_joint_limits: false
 reference_knot_spacing: 0.01
 log_period: 0.01
 trajectory:
-  amplitude: [0.1, 0.1, 0.3, 0.3, 0.5, 0.5, 0.5]
-  phase: [0.0, 0.4, 0.1, 0.3, 0.6, 0.8, 0.5]
-  offset: [0.2, 0.15, -0.1, -0.1, 0.0, 0.0, 0.0]
+  amplitude: []
+  phase: []
+  offset: []
   frequency: 0.3
   moving_intervals:
   - [0.0, 12.0]

@@ -9,9 +9,16 @@ into one of the experiment dataclasses (every field has a documented default):
   (diagrams/dynamic_estimation.yaml holds the paper's Section V-B setup).
 
 Which one a file is: its optional top-level key ``experiment: kinematic`` (or
-``dynamic``), else the fields it sets (``estimator`` and ``noise_sigma`` only
-exist in the kinematic one, ``controller`` and ``K1`` only in the dynamic one).
+``dynamic``), else the fields it sets (``noise_sigma`` and ``gain`` only exist in
+the kinematic one, ``controller`` and ``K1`` only in the dynamic one).
 Fields left out take the dataclass default.
+
+Both take ``robot:`` as a registered name (``robot: panda``) or a mapping with
+the fields of RobotConfig. The dynamic ``controller:`` and ``estimator:`` are
+tagged unions (``controller: !Pid {kp: [...]}``); the first layout's strings
+(``controller: pid``) and flat gain fields (``pid_kp``, ``slotine_li_gain``,
+``forgetting``, ...) are rewritten into them before typed loading
+(:func:`normalize_dynamic`); see drakeft.experiments.dynamic.config.
 
 Errors are :class:`ConfigError` (a ValueError) with one line naming the file, the
 field and what was expected.
@@ -26,9 +33,9 @@ from pathlib import Path
 
 from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 
-from drakeft.experiments.dynamic import DynamicExperimentConfig
-from drakeft.experiments.dynamic import _validate as _validate_dynamic
-from drakeft.experiments.kinematic import KinematicExperimentConfig
+from drakeft.experiments.dynamic import config as _dynamic
+from drakeft.experiments.dynamic.config import DynamicExperimentConfig
+from drakeft.experiments.kinematic.config import KinematicExperimentConfig
 
 #: Experiment name -> config schema.
 EXPERIMENTS: dict[str, type] = {
@@ -79,6 +86,22 @@ def _check(value, tp, path: str, filename) -> None:
         args = typing.get_args(tp)
         if value is None and type(None) in args:
             return
+        classes = [a for a in args if dataclasses.is_dataclass(a)]
+        if classes and isinstance(value, dict):
+            # A tagged union (pydrake yaml: "!Name" tag; untagged = the first).
+            tag = value.get("_tag")
+            if tag is None:
+                chosen = classes[0]
+            else:
+                by_name = {f"!{c.__name__}": c for c in classes}
+                if tag not in by_name:
+                    names = ", ".join(by_name)
+                    raise ConfigError(
+                        filename, path, f"unknown tag {tag} (known tags: {names})"
+                    )
+                chosen = by_name[tag]
+            _check({k: v for k, v in value.items() if k != "_tag"}, chosen, path, filename)
+            return
         errors = []
         for arg in args:
             if arg is type(None):
@@ -97,6 +120,14 @@ def _check(value, tp, path: str, filename) -> None:
             )
         for i, sub in enumerate(value):
             _check(sub, item, f"{path}[{i}]", filename)
+        return
+    if origin is dict:
+        key_type, item = typing.get_args(tp) or (str, typing.Any)
+        if not isinstance(value, dict):
+            raise ConfigError(filename, path, f"expected a mapping, got {value!r}")
+        for key, sub in value.items():
+            _check(key, key_type, f"{path}", filename)
+            _check(sub, item, f"{path}.{key}", filename)
         return
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -120,7 +151,86 @@ def _validate(config) -> None:
     if isinstance(config, KinematicExperimentConfig):
         config.validate()
     else:
-        _validate_dynamic(config)
+        _dynamic.validate(config)
+
+
+def _robot_shorthand(raw: dict) -> dict:
+    """``robot: NAME`` -> ``robot: {name: NAME}``."""
+    if isinstance(raw.get("robot"), str):
+        raw = dict(raw, robot={"name": raw["robot"]})
+    return raw
+
+
+def normalize_dynamic(raw: dict, filename) -> dict:
+    """Rewrites the first layout's dynamic YAML into the tagged form.
+
+    - ``controller: ft|ft_full|slotine_li|na2015|pid`` -> the tagged config
+      (``ft_full`` also sets ``model_reduction: false``; ``slotine_li`` and
+      ``pid`` mean no estimator unless ``estimator`` is given);
+    - ``estimator: ft|none`` -> ``!DynamicFiniteTime {}`` or null;
+    - flat gain fields (drakeft.experiments.dynamic.config.FLAT_FIELDS) go
+      into the config they belong to; those of another controller than the
+      chosen one are ignored, as they were. With a tagged controller or
+      estimator they are an error that says where to write them.
+    """
+    raw = _robot_shorthand(raw)
+    flat = {k: raw[k] for k in _dynamic.FLAT_FIELDS if k in raw}
+    raw = {k: v for k, v in raw.items() if k not in _dynamic.FLAT_FIELDS}
+    controller = raw.get("controller", "ft")
+    estimator_given = "estimator" in raw
+    estimator = raw.get("estimator", "ft")
+    if isinstance(estimator, str):
+        if estimator not in _dynamic.ESTIMATOR_SHORTHANDS:
+            raise ConfigError(
+                filename,
+                "estimator",
+                f"expected one of {list(_dynamic.ESTIMATOR_SHORTHANDS)} or a tagged "
+                f"estimator (estimator: !DynamicFiniteTime {{...}}), got {estimator!r}",
+            )
+        cls = _dynamic.ESTIMATOR_SHORTHANDS[estimator]
+        estimator = {"_tag": f"!{cls.__name__}"}
+    elif flat and any(v[0] == "estimator" for k, v in _dynamic.FLAT_FIELDS.items() if k in flat):
+        key = next(k for k in flat if _dynamic.FLAT_FIELDS[k][0] == "estimator")
+        raise ConfigError(
+            filename,
+            key,
+            f"with a tagged estimator, write it inside: estimator: "
+            f"{{{_dynamic.FLAT_FIELDS[key][1]}: ...}}",
+        )
+    if isinstance(controller, str):
+        if controller not in _dynamic.CONTROLLER_SHORTHANDS:
+            raise ConfigError(
+                filename,
+                "controller",
+                f"expected one of {list(_dynamic.CONTROLLERS)} or a tagged "
+                f"controller (controller: !Pid {{...}}), got {controller!r}",
+            )
+        cls, default_estimator, reduction = _dynamic.CONTROLLER_SHORTHANDS[controller]
+        controller = {"_tag": f"!{cls.__name__}"}
+        if not reduction:
+            raw["model_reduction"] = False
+        if default_estimator is None and not estimator_given:
+            estimator = {"_tag": "!NoEstimator"}
+        for key, (target, name) in _dynamic.FLAT_FIELDS.items():
+            if key not in flat:
+                continue
+            if target == f"controller:{cls.__name__}":
+                controller[name] = flat[key]
+            elif target == "estimator" and estimator.get("_tag") == "!DynamicFiniteTime":
+                estimator[name] = flat[key]
+    elif flat:
+        key = next(iter(flat))
+        target, name = _dynamic.FLAT_FIELDS[key]
+        where = "estimator" if target == "estimator" else f"controller: !{target.split(':')[1]}"
+        raise ConfigError(
+            filename,
+            key,
+            f"a field of the first layout; with a tagged controller write it "
+            f"inside {where} {{{name}: ...}}",
+        )
+    raw["controller"] = controller
+    raw["estimator"] = estimator
+    return raw
 
 
 def detect_experiment(raw: dict, filename) -> str:
@@ -137,6 +247,7 @@ def detect_experiment(raw: dict, filename) -> str:
     fields = {
         k: {f.name for f in dataclasses.fields(s)} for k, s in EXPERIMENTS.items()
     }
+    fields["dynamic"] |= set(_dynamic.FLAT_FIELDS)
     only = {
         k: v - set().union(*(w for j, w in fields.items() if j != k))
         for k, v in fields.items()
@@ -183,6 +294,7 @@ def load_config(filename: str | Path, experiment: str | None = None, **overrides
     name = experiment or detect_experiment(raw, path)
     schema = EXPERIMENTS[name]
     raw = {k: v for k, v in raw.items() if k != "experiment"}
+    raw = normalize_dynamic(raw, path) if name == "dynamic" else _robot_shorthand(raw)
     _check(raw, schema, "", path)
     try:
         config = yaml_load_typed(schema=schema, data=yaml_dump(raw), defaults=schema())
@@ -196,7 +308,7 @@ def load_config(filename: str | Path, experiment: str | None = None, **overrides
         message = str(e)
         field = message.split(" ", 1)[0]
         known = {f.name for f in dataclasses.fields(schema)}
-        if field in known:
+        if field.split(".")[0] in known and " " in message:
             raise ConfigError(path, field, message.split(" ", 1)[1]) from e
         raise ConfigError(path, None, message) from e
     return name, config

@@ -21,10 +21,15 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
 from drakeft.experiments.dynamic import (
-    LABELS,
+    AdaptiveFiniteTime,
     DynamicExperimentConfig,
-    _model,
+    Na2015,
+    NoEstimator,
+    Pid,
+    SlotineLi,
     design_checks,
+    labels,
+    robot_of,
     run_dynamic_experiment,
     write_parameter_figure,
     write_parameter_rmse_figure,
@@ -168,15 +173,19 @@ def reproduce_kinematic(
 
 # ------------------------------------------------------------------------ dynamic
 
-#: Runs of the dynamic group: name -> overrides of the loaded config. "ft_sign"
-#: is the FT controller with the literal sign robust term (chattering comparison).
+#: Runs of the dynamic group: name -> the run's config from the group's (FT)
+#: config. The baselines run with their config's defaults; "ft_full" is the FT
+#: run without model reduction, "ft_sign" the FT controller with the literal
+#: sign robust term (chattering comparison).
 DYNAMIC_RUNS = {
-    "ft": {},
-    "slotine_li": {"controller": "slotine_li"},
-    "na2015": {"controller": "na2015"},
-    "pid": {"controller": "pid"},
-    "ft_full": {"controller": "ft_full"},
-    "ft_sign": {"robust_term": "sign"},
+    "ft": lambda c: c,
+    "slotine_li": lambda c: dataclasses.replace(c, controller=SlotineLi(), estimator=NoEstimator()),
+    "na2015": lambda c: dataclasses.replace(c, controller=Na2015()),
+    "pid": lambda c: dataclasses.replace(c, controller=Pid(), estimator=NoEstimator()),
+    "ft_full": lambda c: dataclasses.replace(c, model_reduction=False),
+    "ft_sign": lambda c: dataclasses.replace(
+        c, controller=dataclasses.replace(c.controller, robust_term="sign")
+    ),
 }
 #: Metrics copied per controller into metrics.json.
 DYNAMIC_KEYS = (
@@ -243,10 +252,16 @@ def reproduce_dynamic(
     unknown = [k for k in names if k not in DYNAMIC_RUNS]
     if unknown:
         raise ValueError(f"unknown runs {unknown}; choose from {list(DYNAMIC_RUNS)}")
+    if not isinstance(config.controller, AdaptiveFiniteTime) or not (
+        config.model_reduction
+    ):
+        raise ValueError(
+            "reproduce_dynamic runs the group from an FT config (controller: ft)"
+        )
     show = sys.stderr.isatty() if progress is None else progress
     results = {}
     for name in names:
-        cfg = dataclasses.replace(config, **DYNAMIC_RUNS[name])
+        cfg = DYNAMIC_RUNS[name](config)
         monitor = ProgressMonitor(f"dynamic {name}", cfg.duration, force=show)
         # A monitor is a Python call after every step: attach it only when it
         # prints, so that timed runs do not pay for it.
@@ -258,8 +273,11 @@ def reproduce_dynamic(
         monitor.finish()
 
     ft = results["ft"]
-    base = _model(config).base
+    robot = robot_of(config)
+    base = robot.base
     metrics = {
+        "robot": ft.metrics["robot"],
+        "num_joints": int(robot.num_joints),
         "num_base": int(ft.phi_r.shape[0]),
         "num_alone": int(base.num_alone),
         "num_combined": int(base.num_combined),
@@ -289,7 +307,7 @@ def reproduce_dynamic(
             "ft_realtime_factor_at_least_3": ft.metrics["realtime_factor"] >= 3.0,
         },
         "config": dataclasses.asdict(config),
-        "labels": {k: LABELS[k] for k in names},
+        "labels": {k: labels(base.num_standard)[k] for k in names},
         "controllers": {
             k: {key: r.metrics.get(key) for key in DYNAMIC_KEYS}
             for k, r in results.items()

@@ -1,0 +1,116 @@
+"""The dynamic estimation and adaptive control experiment (Sections III-B, IV, V-B).
+
+- :mod:`.config`: the settings (``DynamicExperimentConfig``, the tagged
+  controller and estimator configs); diagrams/dynamic_estimation.yaml holds
+  the paper's setup;
+- :mod:`.build`: ``make_dynamic_diagram(config)`` -> (diagram, DynamicParts);
+- :mod:`.run`: ``run_dynamic_experiment(config)`` -> DynamicExperimentResult;
+- :mod:`.metrics`: metrics from the logs; :mod:`.checks`: design checks
+  (sampled stability, excitation);
+- :mod:`.figures`: Figs. 16-25 and Table III (the only matplotlib importer).
+
+The names of the first layout's ``drakeft.experiments.dynamic`` module are
+re-exported here.
+"""
+
+from pathlib import Path
+
+from drakeft.experiments.dynamic.config import (
+    CONTROLLERS,
+    PAPER_K1,
+    PAPER_K2,
+    AdaptiveFiniteTime,
+    DynamicExperimentConfig,
+    DynamicFiniteTime,
+    Na2015,
+    NoEstimator,
+    Pid,
+    SlotineLi,
+    controller_kind,
+    excitation_path,
+    repo_root,
+    validate,
+)
+from drakeft.experiments.dynamic.build import (  # noqa: I001 - after config
+    DynamicParts,
+    Gains,
+    make_dynamic_diagram,
+    resolve_gains,
+    robot_of,
+)
+from drakeft.experiments.dynamic.checks import (
+    closed_loop_spectral_radius,
+    damping_step_ratio,
+    design_checks,
+)
+from drakeft.experiments.dynamic.figures import (
+    LABELS,
+    labels,
+    table3_rows,
+    write_parameter_figure,
+    write_parameter_rmse_figure,
+    write_rmse_figure,
+    write_robust_term_figure,
+    write_table3,
+    write_tracking_figures,
+)
+from drakeft.experiments.dynamic.metrics import compute_metrics, regressor_call_time
+from drakeft.experiments.dynamic.run import (
+    DynamicExperimentResult,
+    run_dynamic_experiment,
+)
+
+__all__ = [
+    "CONTROLLERS",
+    "LABELS",
+    "PAPER_K1",
+    "PAPER_K2",
+    "AdaptiveFiniteTime",
+    "DynamicExperimentConfig",
+    "DynamicExperimentResult",
+    "DynamicFiniteTime",
+    "DynamicParts",
+    "Gains",
+    "Na2015",
+    "NoEstimator",
+    "Pid",
+    "SlotineLi",
+    "closed_loop_spectral_radius",
+    "compute_metrics",
+    "controller_kind",
+    "damping_step_ratio",
+    "design_checks",
+    "excitation_path",
+    "labels",
+    "load_dynamic_config",
+    "make_dynamic_diagram",
+    "regressor_call_time",
+    "repo_root",
+    "resolve_gains",
+    "robot_of",
+    "run_dynamic_experiment",
+    "table3_rows",
+    "validate",
+    "write_parameter_figure",
+    "write_parameter_rmse_figure",
+    "write_rmse_figure",
+    "write_robust_term_figure",
+    "write_table3",
+    "write_tracking_figures",
+]
+
+
+def load_dynamic_config(
+    filename: str | Path | None = None, **overrides
+) -> DynamicExperimentConfig:
+    """Loads a DynamicExperimentConfig from YAML (defaults if None) through the one
+    experiment loader (``drakeft.configs.load_config``), then applies keyword
+    overrides (field names; ``controller="pid"`` shorthands work)."""
+    import dataclasses
+
+    if filename is None:
+        config = DynamicExperimentConfig()
+        return dataclasses.replace(config, **overrides) if overrides else config
+    from drakeft.configs import load_config
+
+    return load_config(filename, "dynamic", **overrides)[1]

@@ -1,0 +1,282 @@
+"""``make_dynamic_diagram(config)``: the dynamic experiment's Drake diagram.
+
+    FourierTrajectorySource --desired_state, desired_acceleration--> controller
+    controller --actuation--> Saturation (effort limits) --> plant (continuous)
+    plant state -----------------------------------------------> controller
+    plant state, generalized_acceleration, saturated torque --> estimator
+    estimator --parameter target Q B_c (or information)-------> controller
+
+The controller and the estimator are chosen by their config dataclasses through
+``drakeft.experiments.registry``. Every block reads the robot's joint slice of
+the plant through the robot's model-instance ports
+(``get_state_output_port(instance)``, ...), so the plant may hold other models.
+
+Layer: builders.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, Saturation
+
+from drakeft.excitation import FourierExcitation
+from drakeft.experiments.dynamic.config import (
+    PAPER_K1,
+    PAPER_K2,
+    DynamicExperimentConfig,
+    NoEstimator,
+    Pid,
+    controller_kind,
+    excitation_path,
+    validate,
+)
+from drakeft.experiments.registry import (
+    DynamicBlockContext,
+    add_controller,
+    add_estimator,
+)
+from drakeft.experiments.robot import ExperimentRobot, experiment_robot
+from drakeft.systems.excitation import FourierTrajectorySource
+from drakeft.visualization import add_meshcat_visualizer
+
+__all__ = [
+    "DynamicParts",
+    "Gains",
+    "make_dynamic_diagram",
+    "resolve_gains",
+    "robot_of",
+]
+
+
+@dataclasses.dataclass(frozen=True)
+class Gains:
+    """The gains a run uses, resolved for its robot (N entries each).
+
+    Attributes:
+        K1: damping (N m s/rad); K2: robust term (N m); kp, ki, kd: PID.
+        source: "config", "paper" (Baxter) or "rule" (drakeft.stability).
+    """
+
+    K1: np.ndarray
+    K2: np.ndarray
+    kp: np.ndarray
+    ki: np.ndarray
+    kd: np.ndarray
+    source: str
+
+
+def robot_of(config: DynamicExperimentConfig) -> ExperimentRobot:
+    """The run's robot: RobotModel plus base parameters of (base_samples, base_seed)."""
+    return experiment_robot(config.robot, config.base_samples, config.base_seed)
+
+
+def _default_gains(robot: ExperimentRobot, config) -> tuple[np.ndarray, np.ndarray, str]:
+    if robot.model.name == "baxter" and not robot.model.config.urdf:
+        return np.array(PAPER_K1), np.array(PAPER_K2), "paper"
+    from drakeft import stability
+
+    K1, K2 = stability.default_gains(robot.model, time_step=config.time_step)
+    return np.asarray(K1, float), np.asarray(K2, float), "rule"
+
+
+def resolve_gains(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Gains:
+    """K1, K2 and the PID gains of ``config`` for ``robot``.
+
+    Empty fields take the robot's defaults: the paper's K1, K2 for Baxter, else
+    ``drakeft.stability.default_gains`` (the documented rule on the model);
+    PID kp = 200 K1 (1/s), ki = 3000 K1 (1/s^2), kd = K1.
+    """
+    n = robot.num_joints
+    validate(config, n)
+    source = "config"
+    K1 = np.asarray(config.K1, float)
+    c = config.controller
+    K2 = np.asarray(getattr(c, "K2", []), float)
+    if K1.size == 0 or K2.size == 0:
+        d1, d2, source = _default_gains(robot, config)
+        K1 = d1 if K1.size == 0 else K1
+        K2 = d2 if K2.size == 0 else K2
+    if K1.shape != (n,) or K2.shape != (n,):
+        raise ValueError(f"K1 and K2 must have {n} entries for robot {robot.model.name}")
+    pid = c if isinstance(c, Pid) else Pid()
+    kp = np.asarray(pid.kp, float) if pid.kp else 200.0 * K1
+    ki = np.asarray(pid.ki, float) if pid.ki else 3000.0 * K1
+    kd = np.asarray(pid.kd, float) if pid.kd else K1.copy()
+    return Gains(K1, K2, kp, ki, kd, source)
+
+
+@dataclasses.dataclass
+class DynamicParts:
+    """The subsystems, loggers and numerics of a built dynamic diagram.
+
+    ``parts["name"]`` also works (the first layout returned a dict).
+    """
+
+    plant: MultibodyPlant
+    instance: object
+    source: FourierTrajectorySource
+    controller: object
+    estimator: object | None
+    saturation: Saturation | None
+    robot: ExperimentRobot
+    regressor: object
+    base: object
+    phi: np.ndarray
+    phi_r: np.ndarray
+    excitation: FourierExcitation
+    effort_limits: np.ndarray
+    numerics_plant: MultibodyPlant
+    gains: Gains
+    state_log: object
+    desired_log: object
+    actuation_log: object
+    parameter_log: object | None
+    estimate_log: object | None
+    excitation_log: object | None
+    status_port: object | None
+
+    def __getitem__(self, key: str):
+        return getattr(self, key)
+
+
+def make_dynamic_diagram(
+    config: DynamicExperimentConfig, meshcat=None
+) -> tuple[Diagram, DynamicParts]:
+    """Builds the experiment's diagram; returns (diagram, parts).
+
+    Args:
+        config: the settings (validated here against the robot).
+        meshcat: optional pydrake.geometry.Meshcat; the plant is then
+            registered with a SceneGraph and shown.
+    """
+    robot = robot_of(config)
+    gains = resolve_gains(config, robot)
+    model = robot.model
+    regressor = model.regressor
+    base = robot.base if config.model_reduction else None
+    h = config.time_step
+    excitation = FourierExcitation.load(excitation_path(config))
+    n = robot.num_joints
+    if excitation.num_joints != n:
+        raise ValueError(
+            f"excitation_file {config.excitation_file} has {excitation.num_joints} "
+            f"joints, robot {model.name} has {n}; write one with "
+            f"`drakeft design-excitation --robot {model.name} --out FILE.yaml`"
+        )
+
+    builder = DiagramBuilder()
+    if meshcat is None:
+        plant = builder.AddNamedSystem("plant", MultibodyPlant(0.0))
+        instance = model.add_to(plant)
+        plant.Finalize()
+    else:
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+        instance = model.add_to(plant)
+        plant.Finalize()
+        add_meshcat_visualizer(builder, scene_graph, meshcat)
+    state = plant.get_state_output_port(instance)
+    acceleration = plant.get_generalized_acceleration_output_port(instance)
+
+    source = builder.AddNamedSystem("excitation", FourierTrajectorySource(excitation))
+    context = DynamicBlockContext(
+        regressor=regressor,
+        base=base,
+        K1=gains.K1,
+        K2=gains.K2,
+        pid_gains=(gains.kp, gains.ki, gains.kd),
+        lambda_=config.lambda_,
+        time_step=h,
+    )
+    controller, entry = add_controller(builder, config.controller, context)
+
+    effort = np.asarray(model.effort_limit, float)
+    if config.saturate:
+        saturation = builder.AddNamedSystem("saturation", Saturation(-effort, effort))
+        builder.Connect(
+            controller.get_output_port_actuation(), saturation.get_input_port()
+        )
+        applied = saturation.get_output_port()
+    else:
+        saturation = None
+        applied = controller.get_output_port_actuation()
+    builder.Connect(applied, plant.get_actuation_input_port(instance))
+    builder.Connect(state, controller.get_input_port_estimated_state())
+    builder.Connect(
+        source.get_output_port_desired_state(),
+        controller.get_input_port_desired_state(),
+    )
+    builder.Connect(
+        source.get_output_port_desired_acceleration(),
+        controller.get_input_port_desired_acceleration(),
+    )
+
+    estimator = None
+    est = None
+    if not isinstance(config.estimator, NoEstimator):
+        est = add_estimator(
+            builder,
+            config.estimator,
+            context,
+            dict(state=state, acceleration=acceleration, applied=applied),
+        )
+        estimator = est.system
+    if entry.reads == "parameter_target":
+        builder.Connect(
+            est.estimated_parameters, controller.get_input_port_estimator()
+        )
+    elif entry.reads == "information":
+        if est.information is None:
+            raise ValueError(
+                f"controller {controller_kind(config)} needs an estimator with an "
+                f"information matrix; {type(config.estimator).__name__} has none"
+            )
+        builder.Connect(est.information(builder), controller.get_input_port_estimator())
+
+    lp = config.log_period
+    diagram_parts = dict(
+        plant=plant,
+        instance=instance,
+        source=source,
+        controller=controller,
+        estimator=estimator,
+        saturation=saturation,
+        robot=robot,
+        regressor=regressor,
+        base=robot.base,
+        phi=robot.phi,
+        phi_r=robot.phi_r,
+        excitation=excitation,
+        effort_limits=effort,
+        numerics_plant=model.plant,
+        gains=gains,
+        state_log=LogVectorOutput(state, builder, lp),
+        desired_log=LogVectorOutput(source.get_output_port_desired_state(), builder, lp),
+        actuation_log=LogVectorOutput(
+            controller.get_output_port_actuation(), builder, h
+        ),
+        parameter_log=(
+            LogVectorOutput(
+                controller.get_output_port_estimated_parameters(), builder, lp
+            )
+            if controller.num_parameters
+            else None
+        ),
+        estimate_log=None,
+        excitation_log=None,
+        status_port=None,
+    )
+    if est is not None:
+        diagram_parts["estimate_log"] = LogVectorOutput(
+            est.estimated_parameters, builder, lp
+        )
+        diagram_parts["excitation_log"] = LogVectorOutput(
+            est.excitation, builder, max(lp, 0.1)
+        )
+        diagram_parts["status_port"] = est.status
+    diagram = builder.Build()
+    diagram.set_name(f"dynamic_{controller_kind(config)}")
+    return diagram, DynamicParts(**diagram_parts)

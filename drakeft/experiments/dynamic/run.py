@@ -1,0 +1,201 @@
+"""``run_dynamic_experiment(config)``: builds, simulates and measures one run.
+
+Simulation: the plant is a continuous MultibodyPlant; every controller and the
+estimator update periodically at their ``time_step`` and hold their outputs
+(ZOH). Between updates the plant is integrated by fixed-step explicit RK2 with
+step ``time_step`` (one step per control period: the torque is constant over it
+and the arm has no stiff element, so a higher order buys nothing the estimator
+can see; the estimator samples exact (q, v, vdot, tau) of the simulated arm
+whatever the integrator's truncation error). The arm starts on the reference.
+
+Layer: builders.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+
+from drakeft.experiments.dynamic.build import make_dynamic_diagram
+from drakeft.experiments.dynamic.config import DynamicExperimentConfig
+from drakeft.experiments.dynamic.metrics import compute_metrics, regressor_call_time
+from drakeft.experiments.robot import robot_label
+
+__all__ = ["DynamicExperimentResult", "run_dynamic_experiment"]
+
+
+@dataclasses.dataclass
+class DynamicExperimentResult:
+    """Logs (numpy arrays) and metrics of one run.
+
+    Attributes:
+        config: the configuration run.
+        t: log times (s), (K,).
+        q, v: joint positions and velocities (K, N).
+        q_d, v_d: desired positions and velocities (K, N).
+        t_tau: actuation log times (s), (M,).
+        tau: commanded torque (M, N) (before saturation).
+        phi_hat: the controller's estimate in base-parameter coordinates (K, P),
+            or None (PID). Without model reduction it is the projection of the
+            10 N-parameter estimate on the base parameters.
+        qb: the estimator's Q B_c in base coordinates (K, P), or None.
+        excitation: lambda_min(U_c) every 0.1 s (from t = 0), or None.
+        phi_r: true base parameters (P,).
+        base_names: names of the base parameters.
+        metrics: dict (see `compute_metrics`).
+    """
+
+    config: DynamicExperimentConfig
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    q_d: np.ndarray
+    v_d: np.ndarray
+    t_tau: np.ndarray
+    tau: np.ndarray
+    phi_hat: np.ndarray | None
+    qb: np.ndarray | None
+    excitation: np.ndarray | None
+    phi_r: np.ndarray
+    base_names: tuple
+    metrics: dict
+
+
+
+def run_dynamic_experiment(
+    config: DynamicExperimentConfig, monitor=None, meshcat=None
+) -> DynamicExperimentResult:
+    """Builds and simulates the experiment; returns logs and metrics.
+
+    Args:
+        config: the settings.
+        monitor: optional callable(simulator) that attaches a progress monitor
+            (e.g. ``drakeft.progress.ProgressMonitor(...).attach``).
+        meshcat: optional pydrake.geometry.Meshcat that shows the arm.
+    """
+    t_build = time.perf_counter()
+    diagram, parts = make_dynamic_diagram(config, meshcat=meshcat)
+    build_time = time.perf_counter() - t_build
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(
+        SimulatorConfig(
+            integration_scheme=config.integration_scheme,
+            max_step_size=config.time_step,
+            use_error_control=False,
+            target_realtime_rate=0.0,
+            publish_every_time_step=False,
+        ),
+        simulator,
+    )
+    if monitor is not None:
+        monitor(simulator)
+    # The arm starts on the reference: q(0) = q_d(0), qdot(0) = qdot_d(0).
+    # Entries below 1e-12 (rad, rad/s) are rounding of a reference designed to
+    # start at rest at 0 (the Fourier sum leaves ~1e-16): they start at exactly 0,
+    # as the first layout's plant did.
+    q0, v0, _ = parts.excitation.evaluate(0.0)
+    q0 = np.where(np.abs(q0) < 1e-12, 0.0, q0)
+    v0 = np.where(np.abs(v0) < 1e-12, 0.0, v0)
+    plant = parts.plant
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    plant.SetPositions(plant_context, parts.instance, q0)
+    plant.SetVelocities(plant_context, parts.instance, v0)
+    simulator.Initialize()
+    t0 = time.perf_counter()
+    simulator.AdvanceTo(config.duration)
+    wall = time.perf_counter() - t0
+    context = simulator.get_context()
+
+    n = parts.robot.num_joints
+    base = parts.base
+
+    def log(name):
+        logger = getattr(parts, name)
+        if logger is None:
+            return None, None
+        data = logger.FindLog(context)
+        return data.sample_times(), data.data().T
+
+    t, x = log("state_log")
+    _, xd = log("desired_log")
+    t_tau, tau = log("actuation_log")
+    _, phi_hat = log("parameter_log")
+    _, qb = log("estimate_log")
+    _, exc = log("excitation_log")
+    if not config.model_reduction:
+        phi_hat = base.project(phi_hat)
+        qb = base.project(qb)
+    k = min(len(t), len(xd))
+    result = DynamicExperimentResult(
+        config=config,
+        t=t[:k],
+        q=x[:k, :n],
+        v=x[:k, n:],
+        q_d=xd[:k, :n],
+        v_d=xd[:k, n:],
+        t_tau=t_tau,
+        tau=tau,
+        phi_hat=None if phi_hat is None else phi_hat[:k],
+        qb=None if qb is None else qb[:k],
+        excitation=None if exc is None else exc[:, 0],
+        phi_r=parts.phi_r,
+        base_names=tuple(base.names),
+        metrics={},
+    )
+    # The paper's window starts after 5 s; shorter (test) runs use their 2nd half.
+    tracking_start = min(5.0, 0.5 * config.duration)
+    metrics = compute_metrics(result, parts.effort_limits, tracking_start)
+    metrics["tracking_start_s"] = tracking_start
+    metrics["robot"] = robot_label(config.robot)
+    metrics["num_joints"] = n
+    metrics["num_base"] = int(base.num_base)
+    metrics["gains_source"] = parts.gains.source
+    timing = {
+        "wall_time_s": wall,
+        "build_time_s": build_time,
+        "realtime_factor": config.duration / wall,
+    }
+    ctrl, est = parts.controller, parts.estimator
+    per_call = regressor_call_time(parts.regressor, result.q, result.v)
+    timing["regressor_call_s"] = per_call
+
+    def regressor_time(system):
+        # None: the regressor runs inside the update's kernel and is not timed
+        # apart; it is then estimated as calls x the kernel's per-call time.
+        t = system.timing["regressor"]
+        return system.timing["calls"] * per_call if t is None else t
+
+    if not hasattr(est, "timing"):  # a block without self-timing
+        est_timing = None
+    else:
+        est_timing = est
+
+    timing["controller_update_s"] = ctrl.timing["update"]
+    timing["controller_regressor_s"] = regressor_time(ctrl)
+    timing["controller_updates"] = ctrl.timing["calls"]
+    if est is not None:
+        status = parts.status_port.Eval(
+            parts.status_port.get_system().GetMyContextFromRoot(context)
+        )
+        metrics["estimator_holds"] = int(status[0])
+    if est_timing is not None:
+        timing["estimator_update_s"] = est.timing["update"]
+        timing["estimator_regressor_s"] = regressor_time(est)
+        timing["estimator_updates"] = est.timing["calls"]
+    else:
+        timing["estimator_update_s"] = timing["estimator_regressor_s"] = 0.0
+        timing["estimator_updates"] = 0
+    timing["drake_overhead_s"] = (
+        wall - timing["controller_update_s"] - timing["estimator_update_s"]
+    )
+    timing["regressor_s"] = (
+        timing["controller_regressor_s"] + timing["estimator_regressor_s"]
+    )
+    metrics.update(timing)
+    result.metrics = metrics
+    return result
+
+

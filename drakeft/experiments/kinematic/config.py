@@ -1,0 +1,271 @@
+"""Settings of the kinematic estimation experiment (Section V-A), as dataclasses.
+
+diagrams/kinematic_estimation.yaml holds the paper's setup; every field equals
+the dataclass default. Load files with ``drakeft.configs.load_config`` (or
+:func:`load_kinematic_config`).
+
+Layer: builders (plain dataclasses).
+"""
+
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pydrake.systems.analysis import SimulatorConfig
+
+from drakeft.experiments.robot import RobotConfig, load_robot
+from drakeft.systems.trajectories import PAPER_INTERVAL_EXCITATION
+
+__all__ = [
+    "ESTIMATORS",
+    "PAPER_INITIAL_ESTIMATE",
+    "IntegratorConfig",
+    "KinematicExperimentConfig",
+    "TrajectoryConfig",
+    "load_kinematic_config",
+]
+
+#: Names accepted by KinematicExperimentConfig.estimator (the built-ins).
+ESTIMATORS = ("ft", "gradient")
+#: theta_hat(0) = [a1, a3, a5, d3, d5, d7] (m) of Section V-A.
+PAPER_INITIAL_ESTIMATE = (0.05, 0.05, 0.05, 0.2, 0.19, 0.1)
+
+
+@dataclass
+class TrajectoryConfig:
+    """The interval-excitation reference q_di = a_i cos(omega s(t) + b_i pi) + c_i.
+
+    amplitude, phase and offset left empty are the robot's: the paper's
+    (Section V-A) for Baxter; on another arm a_i = 0.3 rad (at most a quarter
+    of the joint's range), b_i = i/N, c_i = the ready pose.
+    """
+
+    #: a_i (rad); Section V-A.
+    amplitude: list[float] = field(default_factory=list)
+    #: b_i (units of pi); Section V-A.
+    phase: list[float] = field(default_factory=list)
+    #: c_i (rad); Section V-A.
+    offset: list[float] = field(default_factory=list)
+    #: omega (rad/s); 0.3 in the paper.
+    frequency: float = PAPER_INTERVAL_EXCITATION["frequency"]
+    #: (start, end) (s) of the moving intervals; the paper moves 0-12 s and 18-24 s.
+    moving_intervals: list[list[float]] = field(
+        default_factory=lambda: [
+            list(i) for i in PAPER_INTERVAL_EXCITATION["moving_intervals"]
+        ]
+    )
+
+
+@dataclass
+class IntegratorConfig:
+    """The Simulator's integrator (fields of pydrake's SimulatorConfig).
+
+    With the discrete plant the only continuous state is the controller's PID
+    integral (ki = 0 by default), so a fixed 1 ms explicit Euler step is exact
+    enough and cheapest; with plant_time_step = 0 use e.g. runge_kutta3 with
+    error control.
+    """
+
+    #: Drake integration scheme name.
+    integration_scheme: str = "explicit_euler"
+    #: Largest (or fixed) step (s).
+    max_step_size: float = 1e-3
+    #: Target accuracy with error control.
+    accuracy: float = 1e-6
+    #: Error-controlled steps.
+    use_error_control: bool = False
+
+    def to_simulator_config(self) -> SimulatorConfig:
+        return SimulatorConfig(
+            integration_scheme=self.integration_scheme,
+            max_step_size=self.max_step_size,
+            accuracy=self.accuracy,
+            use_error_control=self.use_error_control,
+            target_realtime_rate=0.0,
+            publish_every_time_step=False,
+        )
+
+
+@dataclass
+class KinematicExperimentConfig:
+    """Every setting of the kinematic estimation run. Defaults: the paper's setup.
+
+    Fields that depend on the arm (kp, kd, ki, initial_estimate, the
+    trajectory's amplitude, phase, offset) left empty take the robot's values:
+    the paper's for Baxter (``PAPER_*``), else the rules on each field.
+    """
+
+    #: The arm: a registered name or a mapping with the fields of RobotConfig.
+    #: Baxter's parameters are the paper's DH lengths (BAXTER_DH); another arm's
+    #: are the identifiable combinations of its joint-frame translations
+    #: (drakeft.kinematics.JointFrameChain).
+    robot: RobotConfig = field(default_factory=lambda: RobotConfig(name="baxter"))
+    #: Which estimator: a registered name (drakeft.experiments.registry):
+    #: "ft" (eq. 12) or "gradient" (the Fig. 5 baseline).
+    estimator: str = "ft"
+    #: Simulated time (s); 40 s in the paper's figures.
+    duration: float = 40.0
+    #: Period of the filter and estimator updates (s); 1 kHz control rate.
+    time_step: float = 1e-3
+    #: Gamma of eq. (12) (m/s); 0.025 in the paper.
+    gain: float = 0.025
+    #: vartheta, forgetting factor of eq. (10) (1/s); 0.015 in the paper.
+    forgetting: float = 0.015
+    #: l1, time constant of the filters of eq. (9) (s); 0.01 in the paper.
+    filter_time_constant: float = 0.01
+    #: theta_hat(0) (m); empty: the paper's [a1, a3, a5, d3, d5, d7] = [0.05,
+    #: 0.05, 0.05, 0.2, 0.19, 0.1] for Baxter (Section V-A), the true values
+    #: plus 0.05 m on every entry on another arm (at most 0.05 sqrt(H) m off,
+    #: within reach of Gamma t).
+    initial_estimate: list[float] = field(default_factory=list)
+    #: Discretization of eq. (12): "implicit" (chattering-free) or "explicit".
+    discretization: str = "implicit"
+    #: Gamma_g of the gradient baseline (s): the best (smallest final
+    #: ||theta_tilde|| at 40 s) of the sweep 10, 30, ..., 1e7 run by
+    #: ``diagrams/kinematic_estimation.py --gradient-sweep`` (the backward-Euler
+    #: step is stable at any gain; explicit Euler would diverge at this one).
+    gradient_gain: float = 300000.0
+    #: sigma of the measurement noise d = sigma w, w of power 1 dBW; 0 = off.
+    noise_sigma: float = 0.0
+    #: Seed of the diagram's random context (noise source).
+    noise_seed: int = 0
+    #: Seconds between noise samples (held in between).
+    noise_sample_period: float = 1e-3
+    #: Position gains of the InverseDynamicsController (1/s^2), per joint;
+    #: empty: 100 on every joint.
+    kp: list[float] = field(default_factory=list)
+    #: Velocity gains of the InverseDynamicsController (1/s), per joint;
+    #: empty: 20 on every joint.
+    kd: list[float] = field(default_factory=list)
+    #: Integral gains of the InverseDynamicsController (1/s^3), per joint;
+    #: empty: 0 on every joint.
+    ki: list[float] = field(default_factory=list)
+    #: Time step of the simulated MultibodyPlant (s). 1 ms: a discrete plant
+    #: stepped at the control rate, like the robot's servo loop; 0: a
+    #: continuous plant integrated with ``integrator`` (about 5x slower).
+    plant_time_step: float = 1e-3
+    #: Enforce the model's joint position limits (the discrete plant does).
+    #: The paper's reference drives e1 (joint 4) to -0.4 rad, 0.35 rad below
+    #: Baxter's -0.05 rad limit; its Fig. 6 shows small tracking errors, so its
+    #: simulation had no limit there. False (default) follows the paper; with
+    #: True joint 4 rests on its limit and the inverse-dynamics coupling makes
+    #: tracking errors of up to 0.3 rad on the other joints (the estimate
+    #: still converges: T = D theta holds for any motion).
+    enforce_joint_limits: bool = False
+    #: Knot spacing (s) of the spline that feeds the reference to a C++
+    #: TrajectorySource (q_d error ~1e-13 rad at 10 ms); 0: evaluate the exact
+    #: IntervalExcitationSource LeafSystem in Python at every step instead.
+    reference_knot_spacing: float = 0.01
+    #: Period of the decimated logs used for figures (s).
+    log_period: float = 0.01
+    #: The reference trajectory.
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    #: Integrator of the continuous states (see IntegratorConfig).
+    integrator: IntegratorConfig = field(default_factory=lambda: IntegratorConfig())
+
+    def __post_init__(self):
+        if isinstance(self.robot, str):
+            self.robot = RobotConfig(name=self.robot)
+        elif isinstance(self.robot, dict):
+            self.robot = RobotConfig(**self.robot)
+
+    def validate(
+        self, num_joints: int | None = None, num_parameters: int | None = None
+    ) -> None:
+        """Raises ValueError naming the offending value (sizes against the robot's
+        num_joints and the chain's num_parameters when given)."""
+        from drakeft.experiments.registry import kinematic_estimators
+
+        if self.estimator not in kinematic_estimators():
+            raise ValueError(
+                f"estimator must be one of {kinematic_estimators()}, got "
+                f"{self.estimator!r}"
+            )
+        for name in (
+            "duration",
+            "time_step",
+            "gain",
+            "forgetting",
+            "filter_time_constant",
+            "gradient_gain",
+            "noise_sample_period",
+            "log_period",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {value}")
+        if not (
+            math.isfinite(self.reference_knot_spacing)
+            and self.reference_knot_spacing >= 0
+        ):
+            raise ValueError(
+                "reference_knot_spacing must be finite and >= 0, got "
+                f"{self.reference_knot_spacing}"
+            )
+        if not (math.isfinite(self.plant_time_step) and self.plant_time_step >= 0):
+            raise ValueError(
+                f"plant_time_step must be finite and >= 0, got {self.plant_time_step}"
+            )
+        if not (math.isfinite(self.noise_sigma) and self.noise_sigma >= 0):
+            raise ValueError(
+                f"noise_sigma must be finite and >= 0, got {self.noise_sigma}"
+            )
+        if num_joints is None:
+            num_joints = load_robot(self.robot).num_joints
+        self.validate_sizes(num_joints, num_parameters)
+        if any(k <= 0 for k in self.kp) or any(k <= 0 for k in self.kd):
+            raise ValueError(f"kp and kd must be > 0, got kp={self.kp}, kd={self.kd}")
+        if any(k < 0 for k in self.ki):
+            raise ValueError(f"ki must be >= 0, got {self.ki}")
+
+    def validate_sizes(
+        self, num_joints: int | None = None, num_parameters: int | None = None
+    ) -> None:
+        """Gain and trajectory vectors that are set must have num_joints entries
+        (without it: as many as each other); initial_estimate num_parameters."""
+        vectors = {
+            "kp": self.kp,
+            "kd": self.kd,
+            "ki": self.ki,
+            "trajectory.amplitude": self.trajectory.amplitude,
+            "trajectory.phase": self.trajectory.phase,
+            "trajectory.offset": self.trajectory.offset,
+        }
+        n = num_joints
+        for name, value in vectors.items():
+            if not value:
+                continue
+            if n is None:
+                n = len(value)
+            if len(value) != n:
+                raise ValueError(f"{name} must have {n} entries, got {len(value)}")
+        h = num_parameters
+        if h is not None and self.initial_estimate and len(self.initial_estimate) != h:
+            raise ValueError(
+                f"initial_estimate must have {h} entries, got {len(self.initial_estimate)}"
+            )
+
+
+
+
+def load_kinematic_config(
+    filename: str | Path | None = None, overrides: dict | None = None
+) -> KinematicExperimentConfig:
+    """Loads a KinematicExperimentConfig from YAML through the one experiment
+    loader (``drakeft.configs.load_config``), then applies field overrides."""
+    if filename is not None:
+        from drakeft.configs import load_config
+
+        try:
+            return load_config(filename, "kinematic", **(overrides or {}))[1]
+        except ValueError as e:  # a ConfigError: keep the plain message
+            raise ValueError(str(e)) from e
+    config = KinematicExperimentConfig()
+    if overrides:
+        config = dataclasses.replace(config, **overrides)
+    config.validate()
+    return config
+
+

@@ -1,0 +1,287 @@
+"""One registry of the blocks an experiment config can choose.
+
+Every controller and estimator config dataclass (a tagged-union alternative of
+``controller:`` / ``estimator:``) is registered here with the function that
+builds its block. The builders call :func:`add_controller` and
+:func:`add_estimator`, never an if/elif chain on names; a new controller or
+estimator is one config dataclass (in the experiment's ``config``) plus one
+``register_*`` call.
+
+Dynamic experiment:
+
+- an estimator adder returns :class:`EstimatorPorts`: its system and the output
+  ports a controller may read (``parameter_target`` = Q B_c, size P;
+  ``information`` = [vec U_c; B_c], size P^2 + P, built on demand);
+- a controller entry says which of them it reads (``reads``), and the builder
+  connects it: no controller-specific wiring.
+
+Kinematic experiment: estimators are registered by name (``estimator: ft``)
+with an adder that reads the experiment config.
+
+Layer: builders.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
+from pydrake.systems.primitives import Multiplexer
+
+__all__ = [
+    "ControllerEntry",
+    "DynamicBlockContext",
+    "EstimatorPorts",
+    "add_controller",
+    "add_estimator",
+    "add_kinematic_estimator",
+    "controller_entry",
+    "kinematic_estimators",
+    "register_controller",
+    "register_estimator",
+    "register_kinematic_estimator",
+]
+
+
+@dataclasses.dataclass
+class DynamicBlockContext:
+    """What the dynamic adders read besides their own config.
+
+    Attributes:
+        regressor: the robot's InertialRegressor (numerics plant).
+        base: BaseParameters, or None to work on all 10 N standard parameters.
+        K1, K2: resolved damping and robust gains (N), see resolve_gains.
+        pid_gains: (kp, ki, kd) resolved PID gains.
+        lambda_: lambda of (25) (1/s).
+        time_step: control period (s).
+    """
+
+    regressor: Any
+    base: Any
+    K1: Any
+    K2: Any
+    pid_gains: tuple
+    lambda_: float
+    time_step: float
+
+
+@dataclasses.dataclass
+class EstimatorPorts:
+    """An estimator block and the outputs a controller can read.
+
+    Attributes:
+        system: the estimator (a LeafSystem).
+        estimated_parameters: Q B_c (P), the parameter target of eq. (29).
+        excitation: lambda_min of the information (1).
+        status: first entry: the number of rejected (held) samples.
+        information: a function(builder) -> OutputPort of [vec U_c; B_c], or
+            None if the estimator has no information matrix.
+    """
+
+    system: LeafSystem
+    estimated_parameters: OutputPort
+    excitation: OutputPort
+    status: OutputPort
+    information: Callable[[DiagramBuilder], OutputPort] | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerEntry:
+    """A registered controller: make(config, context) -> LeafSystem; ``reads``
+    is "parameter_target", "information" or None (no estimator input)."""
+
+    make: Callable[[Any, DynamicBlockContext], LeafSystem]
+    reads: str | None
+
+
+_CONTROLLERS: dict[type, ControllerEntry] = {}
+_ESTIMATORS: dict[type, Callable] = {}
+_KINEMATIC_ESTIMATORS: dict[str, Callable] = {}
+
+
+def register_controller(config_type: type, make, reads: str | None) -> None:
+    """Registers the block of a controller config dataclass."""
+    if reads not in ("parameter_target", "information", None):
+        raise ValueError(f"reads must be parameter_target, information or None, got {reads!r}")
+    _CONTROLLERS[config_type] = ControllerEntry(make, reads)
+
+
+def register_estimator(config_type: type, add) -> None:
+    """Registers add(builder, config, context, ports) -> EstimatorPorts, where
+    ``ports`` holds the plant's "state", "acceleration" and the "applied" torque."""
+    _ESTIMATORS[config_type] = add
+
+
+def register_kinematic_estimator(name: str, make) -> None:
+    """Registers make(config, num_parameters) -> LeafSystem for ``estimator: name``
+    of the kinematic experiment (ports filtered_regressor, filtered_velocity)."""
+    _KINEMATIC_ESTIMATORS[name] = make
+
+
+def controller_entry(config) -> ControllerEntry:
+    try:
+        return _CONTROLLERS[type(config)]
+    except KeyError:
+        known = [t.__name__ for t in _CONTROLLERS]
+        raise ValueError(
+            f"controller {type(config).__name__} is not registered; known: {known}"
+        ) from None
+
+
+def add_controller(builder: DiagramBuilder, config, context: DynamicBlockContext):
+    """Adds the controller of ``config`` (named "controller"); returns (system, entry)."""
+    entry = controller_entry(config)
+    system = builder.AddNamedSystem("controller", entry.make(config, context))
+    return system, entry
+
+
+def add_estimator(
+    builder: DiagramBuilder, config, context: DynamicBlockContext, ports: dict
+) -> EstimatorPorts:
+    """Adds the estimator chain of ``config`` fed by the plant ``ports``."""
+    try:
+        add = _ESTIMATORS[type(config)]
+    except KeyError:
+        known = [t.__name__ for t in _ESTIMATORS]
+        raise ValueError(
+            f"estimator {type(config).__name__} is not registered; known: {known}"
+        ) from None
+    return add(builder, config, context, ports)
+
+
+def kinematic_estimators() -> tuple[str, ...]:
+    return tuple(_KINEMATIC_ESTIMATORS)
+
+
+def add_kinematic_estimator(builder: DiagramBuilder, config, num_parameters: int):
+    """Adds the kinematic estimator named by ``config.estimator`` ("estimator")."""
+    try:
+        make = _KINEMATIC_ESTIMATORS[config.estimator]
+    except KeyError:
+        raise ValueError(
+            f"estimator must be one of {kinematic_estimators()}, got {config.estimator!r}"
+        ) from None
+    return builder.AddNamedSystem("estimator", make(config, num_parameters))
+
+
+# ------------------------------------------------------------ the built-ins
+
+
+def _register_builtins() -> None:
+    from drakeft.experiments.dynamic import config as dyn
+    from drakeft.systems.controllers import (
+        AdaptiveFiniteTimeController,
+        Na2015Controller,
+        PidBaseline,
+        SlotineLiController,
+    )
+    from drakeft.systems.dynamic_estimator import DynamicFiniteTimeEstimator
+    from drakeft.systems.kinematic import (
+        FiniteTimeKinematicEstimator,
+        GradientKinematicEstimator,
+    )
+
+    def feedback(ctx):
+        return dict(K1=ctx.K1, lambda_=ctx.lambda_, time_step=ctx.time_step)
+
+    register_controller(
+        dyn.AdaptiveFiniteTime,
+        lambda c, ctx: AdaptiveFiniteTimeController(
+            ctx.regressor,
+            ctx.base,
+            K2=ctx.K2,
+            adaptation_gain=c.adaptation_gain,
+            robust=c.robust_term,
+            boundary_layer=c.boundary_layer,
+            leakage=c.leakage,
+            **feedback(ctx),
+        ),
+        reads="parameter_target",
+    )
+    register_controller(
+        dyn.SlotineLi,
+        lambda c, ctx: SlotineLiController(
+            ctx.regressor, ctx.base, adaptation_gain=c.adaptation_gain, **feedback(ctx)
+        ),
+        reads=None,
+    )
+    register_controller(
+        dyn.Na2015,
+        lambda c, ctx: Na2015Controller(
+            ctx.regressor,
+            ctx.base,
+            adaptation_gain=c.adaptation_gain,
+            error_gain=c.error_gain,
+            **feedback(ctx),
+        ),
+        reads="information",
+    )
+    register_controller(
+        dyn.Pid,
+        lambda c, ctx: PidBaseline(
+            kp=ctx.pid_gains[0],
+            ki=ctx.pid_gains[1],
+            kd=ctx.pid_gains[2],
+            time_step=ctx.time_step,
+        ),
+        reads=None,
+    )
+
+    def add_dynamic_ft(builder, c, ctx, ports) -> EstimatorPorts:
+        # The fused fast path: regressor, accumulation and solve in one kernel
+        # (measured: the split chain pays a Python port evaluation per block).
+        est = builder.AddNamedSystem(
+            "estimator",
+            DynamicFiniteTimeEstimator(
+                ctx.regressor,
+                ctx.base,
+                forgetting=c.forgetting,
+                initial_information=c.initial_information,
+                time_step=c.time_step,
+            ),
+        )
+        builder.Connect(ports["state"], est.get_input_port_estimated_state())
+        builder.Connect(
+            ports["acceleration"], est.get_input_port_generalized_acceleration()
+        )
+        builder.Connect(ports["applied"], est.get_input_port_actuation())
+
+        def information(b):
+            p = est.num_parameters
+            mux = b.AddNamedSystem("information_mux", Multiplexer([p * p, p]))
+            b.Connect(est.get_output_port_information_matrix(), mux.get_input_port(0))
+            b.Connect(est.get_output_port_information_vector(), mux.get_input_port(1))
+            return mux.get_output_port()
+
+        return EstimatorPorts(
+            system=est,
+            estimated_parameters=est.get_output_port_estimated_parameters(),
+            excitation=est.get_output_port_excitation(),
+            status=est.get_output_port_status(),
+            information=information,
+        )
+
+    register_estimator(dyn.DynamicFiniteTime, add_dynamic_ft)
+
+    register_kinematic_estimator(
+        "ft",
+        lambda c, h: FiniteTimeKinematicEstimator(
+            h,
+            c.gain,
+            c.forgetting,
+            c.initial_estimate,
+            c.time_step,
+            c.discretization,
+        ),
+    )
+    register_kinematic_estimator(
+        "gradient",
+        lambda c, h: GradientKinematicEstimator(
+            h, c.gradient_gain, c.forgetting, c.initial_estimate, c.time_step
+        ),
+    )
+
+
+_register_builtins()
