@@ -100,7 +100,9 @@ def _check(value, tp, path: str, filename) -> None:
                         filename, path, f"unknown tag {tag} (known tags: {names})"
                     )
                 chosen = by_name[tag]
-            _check({k: v for k, v in value.items() if k != "_tag"}, chosen, path, filename)
+            _check(
+                {k: v for k, v in value.items() if k != "_tag"}, chosen, path, filename
+            )
             return
         errors = []
         for arg in args:
@@ -189,7 +191,9 @@ def normalize_dynamic(raw: dict, filename) -> dict:
             )
         cls = _dynamic.ESTIMATOR_SHORTHANDS[estimator]
         estimator = {"_tag": f"!{cls.__name__}"}
-    elif flat and any(v[0] == "estimator" for k, v in _dynamic.FLAT_FIELDS.items() if k in flat):
+    elif flat and any(
+        v[0] == "estimator" for k, v in _dynamic.FLAT_FIELDS.items() if k in flat
+    ):
         key = next(k for k in flat if _dynamic.FLAT_FIELDS[k][0] == "estimator")
         raise ConfigError(
             filename,
@@ -216,12 +220,18 @@ def normalize_dynamic(raw: dict, filename) -> dict:
                 continue
             if target == f"controller:{cls.__name__}":
                 controller[name] = flat[key]
-            elif target == "estimator" and estimator.get("_tag") == "!DynamicFiniteTime":
+            elif (
+                target == "estimator" and estimator.get("_tag") == "!DynamicFiniteTime"
+            ):
                 estimator[name] = flat[key]
     elif flat:
         key = next(iter(flat))
         target, name = _dynamic.FLAT_FIELDS[key]
-        where = "estimator" if target == "estimator" else f"controller: !{target.split(':')[1]}"
+        where = (
+            "estimator"
+            if target == "estimator"
+            else f"controller: !{target.split(':')[1]}"
+        )
         raise ConfigError(
             filename,
             key,
@@ -255,6 +265,9 @@ def detect_experiment(raw: dict, filename) -> str:
     hits = [k for k in EXPERIMENTS if only[k] & set(raw)]
     if len(hits) == 1:
         return hits[0]
+    if not hits and "estimator" in raw:
+        # The first layout's rule: only the kinematic experiment had `estimator`.
+        return "kinematic"
     raise ConfigError(
         filename,
         "experiment",
@@ -300,6 +313,10 @@ def load_config(filename: str | Path, experiment: str | None = None, **overrides
         config = yaml_load_typed(schema=schema, data=yaml_dump(raw), defaults=schema())
     except Exception as e:  # noqa: BLE001 - anything left is a type problem
         raise ConfigError(path, None, str(e).splitlines()[0]) from e
+    if config.robot.urdf and not Path(config.robot.urdf).is_absolute():
+        # A URDF path is relative to the YAML file that names it.
+        urdf = str((path.parent / config.robot.urdf).resolve())
+        config.robot = dataclasses.replace(config.robot, urdf=urdf)
     if overrides:
         config = dataclasses.replace(config, **overrides)
     try:

@@ -10,11 +10,19 @@ from pydrake.common.yaml import yaml_load_typed
 
 from drakeft.experiments.dynamic import (
     CONTROLLERS,
+    PAPER_K1,
+    PAPER_K2,
+    AdaptiveFiniteTime,
     DynamicExperimentConfig,
+    DynamicFiniteTime,
+    NoEstimator,
+    Pid,
     closed_loop_spectral_radius,
     load_dynamic_config,
     make_dynamic_diagram,
     repo_root,
+    resolve_gains,
+    robot_of,
     run_dynamic_experiment,
 )
 from drakeft.systems import controllers
@@ -24,12 +32,18 @@ def test_yaml_equals_the_dataclass_defaults():
     path = repo_root() / "diagrams" / "dynamic_estimation.yaml"
     loaded = yaml_load_typed(schema=DynamicExperimentConfig, filename=str(path))
     assert loaded == DynamicExperimentConfig()
-    assert load_dynamic_config(path, controller="pid").controller == "pid"
-    # the paper's setup (Section V-B)
+    pid = load_dynamic_config(path, controller="pid")
+    assert isinstance(pid.controller, Pid) and isinstance(pid.estimator, NoEstimator)
+    # the paper's setup (Section V-B): Baxter's default gains
     d = DynamicExperimentConfig()
-    assert d.K1 == [320, 185, 40, 42, 5, 10, 0.38]
-    assert d.K2 == [26, 19, 3, 5, 0.4, 0.75, 0.03]
-    assert (d.adaptation_gain, d.forgetting, d.duration) == (20, 2, 30)
+    gains = resolve_gains(d, robot_of(d))
+    assert gains.source == "paper"
+    assert gains.K1.tolist() == [320, 185, 40, 42, 5, 10, 0.38] == list(PAPER_K1)
+    assert gains.K2.tolist() == [26, 19, 3, 5, 0.4, 0.75, 0.03] == list(PAPER_K2)
+    assert (gains.kp == 200 * gains.K1).all() and (gains.kd == gains.K1).all()
+    assert isinstance(d.controller, AdaptiveFiniteTime)
+    assert (d.controller.adaptation_gain, d.estimator.forgetting) == (20, 2)
+    assert d.duration == 30
 
 
 def test_every_controller_builds_without_algebraic_loop():
@@ -40,7 +54,9 @@ def test_every_controller_builds_without_algebraic_loop():
     with pytest.raises(ValueError, match="lqr"):
         make_dynamic_diagram(DynamicExperimentConfig(controller="lqr"))
     with pytest.raises(ValueError, match="multiple"):
-        make_dynamic_diagram(DynamicExperimentConfig(estimator_time_step=7.3e-4))
+        make_dynamic_diagram(
+            DynamicExperimentConfig(estimator=DynamicFiniteTime(time_step=7.3e-4))
+        )
 
 
 def test_sampled_loop_is_unstable_at_1khz_and_stable_at_the_control_rate():
@@ -52,7 +68,7 @@ def test_sampled_loop_is_unstable_at_1khz_and_stable_at_the_control_rate():
 def _short_ft(**overrides):
     # eta small: Q B_c converges within the short run (e^{-delta t} eta -> 0).
     config = DynamicExperimentConfig(
-        duration=4.0, initial_information=1e-4, **overrides
+        duration=4.0, estimator=DynamicFiniteTime(initial_information=1e-4), **overrides
     )
     return run_dynamic_experiment(config)
 

@@ -11,9 +11,12 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from drakeft.experiments.kinematic import (
+    PAPER_INITIAL_ESTIMATE,
     KinematicExperimentConfig,
+    kinematic_chain,
     load_kinematic_config,
     make_kinematic_diagram,
+    resolve_config,
     run_kinematic_experiment,
     theorem1_bound,
 )
@@ -69,7 +72,10 @@ def test_yaml_holds_the_paper_defaults():
     assert loaded == KinematicExperimentConfig()
     assert loaded.gain == 0.025 and loaded.forgetting == 0.015
     assert loaded.filter_time_constant == 0.01
-    assert loaded.initial_estimate == [0.05, 0.05, 0.05, 0.2, 0.19, 0.1]
+    resolved = resolve_config(loaded, kinematic_chain(loaded.robot))
+    assert resolved.initial_estimate == [0.05, 0.05, 0.05, 0.2, 0.19, 0.1]
+    assert resolved.kp == [100.0] * 7 and resolved.kd == [20.0] * 7
+    assert resolved.trajectory.amplitude == [0.1, 0.1, 0.3, 0.3, 0.5, 0.5, 0.5]
 
 
 def test_config_overrides_and_validation():
@@ -102,7 +108,7 @@ def test_flipped_law_sign_diverges(short_config, nominal):
         handles["estimator"]._sign = -1.0
 
     error, _ = _simulate(short_config, flip)
-    initial = np.linalg.norm(np.array(short_config.initial_estimate) - BAXTER_DH.theta)
+    initial = np.linalg.norm(np.array(PAPER_INITIAL_ESTIMATE) - BAXTER_DH.theta)
     assert error > initial > nominal[0]
 
 

@@ -179,7 +179,9 @@ def reproduce_kinematic(
 #: sign robust term (chattering comparison).
 DYNAMIC_RUNS = {
     "ft": lambda c: c,
-    "slotine_li": lambda c: dataclasses.replace(c, controller=SlotineLi(), estimator=NoEstimator()),
+    "slotine_li": lambda c: dataclasses.replace(
+        c, controller=SlotineLi(), estimator=NoEstimator()
+    ),
     "na2015": lambda c: dataclasses.replace(c, controller=Na2015()),
     "pid": lambda c: dataclasses.replace(c, controller=Pid(), estimator=NoEstimator()),
     "ft_full": lambda c: dataclasses.replace(c, model_reduction=False),

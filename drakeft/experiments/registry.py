@@ -104,7 +104,9 @@ _KINEMATIC_ESTIMATORS: dict[str, Callable] = {}
 def register_controller(config_type: type, make, reads: str | None) -> None:
     """Registers the block of a controller config dataclass."""
     if reads not in ("parameter_target", "information", None):
-        raise ValueError(f"reads must be parameter_target, information or None, got {reads!r}")
+        raise ValueError(
+            f"reads must be parameter_target, information or None, got {reads!r}"
+        )
     _CONTROLLERS[config_type] = ControllerEntry(make, reads)
 
 
@@ -131,7 +133,7 @@ def controller_entry(config) -> ControllerEntry:
 
 
 def add_controller(builder: DiagramBuilder, config, context: DynamicBlockContext):
-    """Adds the controller of ``config`` (named "controller"); returns (system, entry)."""
+    """Adds the controller of ``config`` ("controller"); returns (system, entry)."""
     entry = controller_entry(config)
     system = builder.AddNamedSystem("controller", entry.make(config, context))
     return system, entry
@@ -161,7 +163,8 @@ def add_kinematic_estimator(builder: DiagramBuilder, config, num_parameters: int
         make = _KINEMATIC_ESTIMATORS[config.estimator]
     except KeyError:
         raise ValueError(
-            f"estimator must be one of {kinematic_estimators()}, got {config.estimator!r}"
+            f"estimator must be one of {kinematic_estimators()}, got "
+            f"{config.estimator!r}"
         ) from None
     return builder.AddNamedSystem("estimator", make(config, num_parameters))
 

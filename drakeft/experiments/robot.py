@@ -16,10 +16,7 @@ import dataclasses
 import numpy as np
 
 from drakeft.dynamics import BaseParameters
-try:
-    from drakeft.robots import RobotConfig, load_robot
-except ImportError:  # until drakeft.robots lands: the Baxter-only adapter
-    from drakeft.experiments._baxter_adapter import RobotConfig, load_robot
+from drakeft.robots import RobotConfig, load_robot
 
 __all__ = [
     "ExperimentRobot",
@@ -32,20 +29,16 @@ __all__ = [
 
 
 def robot_key(config: RobotConfig) -> tuple:
-    """A hashable key of a RobotConfig (for caches)."""
-    ready = config.ready
-    if isinstance(ready, dict):
-        ready = tuple(sorted(ready.items()))
-    else:
-        ready = tuple(ready)
-    return (
-        config.name,
-        config.urdf,
-        config.base,
-        config.end_effector,
-        tuple(sorted(config.lock.items())),
-        ready,
-    )
+    """A hashable key of a RobotConfig (for caches): every field."""
+    out = []
+    for f in dataclasses.fields(config):
+        v = getattr(config, f.name)
+        if isinstance(v, dict):
+            v = tuple(sorted(v.items()))
+        elif isinstance(v, list):
+            v = tuple(v)
+        out.append(v)
+    return tuple(out)
 
 
 def robot_label(config: RobotConfig) -> str:

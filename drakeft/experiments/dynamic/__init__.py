@@ -15,6 +15,18 @@ re-exported here.
 
 from pathlib import Path
 
+from drakeft.experiments.dynamic.build import (  # noqa: I001 - after config
+    DynamicParts,
+    Gains,
+    make_dynamic_diagram,
+    resolve_gains,
+    robot_of,
+)
+from drakeft.experiments.dynamic.checks import (
+    closed_loop_spectral_radius,
+    damping_step_ratio,
+    design_checks,
+)
 from drakeft.experiments.dynamic.config import (
     CONTROLLERS,
     PAPER_K1,
@@ -30,18 +42,6 @@ from drakeft.experiments.dynamic.config import (
     excitation_path,
     repo_root,
     validate,
-)
-from drakeft.experiments.dynamic.build import (  # noqa: I001 - after config
-    DynamicParts,
-    Gains,
-    make_dynamic_diagram,
-    resolve_gains,
-    robot_of,
-)
-from drakeft.experiments.dynamic.checks import (
-    closed_loop_spectral_radius,
-    damping_step_ratio,
-    design_checks,
 )
 from drakeft.experiments.dynamic.figures import (
     LABELS,

@@ -74,13 +74,20 @@ def robot_of(config: DynamicExperimentConfig) -> ExperimentRobot:
     return experiment_robot(config.robot, config.base_samples, config.base_seed)
 
 
-def _default_gains(robot: ExperimentRobot, config) -> tuple[np.ndarray, np.ndarray, str]:
-    if robot.model.name == "baxter" and not robot.model.config.urdf:
+def _default_gains(
+    robot: ExperimentRobot, config
+) -> tuple[np.ndarray, np.ndarray, str]:
+    if robot.model.name == "baxter":
         return np.array(PAPER_K1), np.array(PAPER_K2), "paper"
-    from drakeft import stability
-
-    K1, K2 = stability.default_gains(robot.model, time_step=config.time_step)
-    return np.asarray(K1, float), np.asarray(K2, float), "rule"
+    try:
+        from drakeft.stability import default_gains
+    except ImportError as e:
+        raise ValueError(
+            f"robot {robot.model.name}: set K1 and controller K2 (the default-gain "
+            "rule, drakeft.stability, is not installed)"
+        ) from e
+    gains = default_gains(robot.model, time_step=config.time_step)
+    return np.asarray(gains.K1, float), np.asarray(gains.K2, float), "rule"
 
 
 def resolve_gains(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Gains:
@@ -101,7 +108,9 @@ def resolve_gains(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Ga
         K1 = d1 if K1.size == 0 else K1
         K2 = d2 if K2.size == 0 else K2
     if K1.shape != (n,) or K2.shape != (n,):
-        raise ValueError(f"K1 and K2 must have {n} entries for robot {robot.model.name}")
+        raise ValueError(
+            f"K1 and K2 must have {n} entries for robot {robot.model.name}"
+        )
     pid = c if isinstance(c, Pid) else Pid()
     kp = np.asarray(pid.kp, float) if pid.kp else 200.0 * K1
     ki = np.asarray(pid.ki, float) if pid.ki else 3000.0 * K1
@@ -225,9 +234,7 @@ def make_dynamic_diagram(
         )
         estimator = est.system
     if entry.reads == "parameter_target":
-        builder.Connect(
-            est.estimated_parameters, controller.get_input_port_estimator()
-        )
+        builder.Connect(est.estimated_parameters, controller.get_input_port_estimator())
     elif entry.reads == "information":
         if est.information is None:
             raise ValueError(
@@ -254,7 +261,9 @@ def make_dynamic_diagram(
         numerics_plant=model.plant,
         gains=gains,
         state_log=LogVectorOutput(state, builder, lp),
-        desired_log=LogVectorOutput(source.get_output_port_desired_state(), builder, lp),
+        desired_log=LogVectorOutput(
+            source.get_output_port_desired_state(), builder, lp
+        ),
         actuation_log=LogVectorOutput(
             controller.get_output_port_actuation(), builder, h
         ),

@@ -44,7 +44,6 @@ def damping_step_ratio(plant: MultibodyPlant, gains, positions, time_step: float
     return out
 
 
-
 def closed_loop_spectral_radius(
     config: DynamicExperimentConfig, time_step: float | None = None, num: int = 100
 ) -> float:
@@ -105,9 +104,7 @@ def design_checks(config: DynamicExperimentConfig) -> dict:
             time_step=h,
             h_lambda_max_Minv_K1_max=float(r1.max()),
             h_lambda_max_Minv_K1_at_q0=float(
-                damping_step_ratio(
-                    plant, gains.K1, np.zeros((1, Q.shape[1])), h
-                )[0]
+                damping_step_ratio(plant, gains.K1, np.zeros((1, Q.shape[1])), h)[0]
             ),
             h_lambda_max_Minv_K2_max=float(r2.max()),
             closed_loop_spectral_radius=closed_loop_spectral_radius(config, h),
@@ -120,5 +117,3 @@ def design_checks(config: DynamicExperimentConfig) -> dict:
         excitation_period=excitation.period,
         excitation_harmonics=int(excitation.a.shape[1]),
     )
-
-

@@ -34,7 +34,6 @@ rule otherwise (:func:`drakeft.experiments.dynamic.build.resolve_gains`).
 Layer: builders (plain dataclasses; no Drake systems here).
 """
 
-
 import dataclasses
 import math
 from dataclasses import field
@@ -241,7 +240,8 @@ class DynamicExperimentConfig:
         controller: a tagged controller config (AdaptiveFiniteTime, SlotineLi,
             Na2015, Pid) or a shorthand string (see the module docstring).
         estimator: a tagged estimator config (DynamicFiniteTime, or NoEstimator
-            = ``estimator: none``; None in Python means NoEstimator). A controller that reads an estimator (AdaptiveFiniteTime,
+            = ``estimator: none``; None in Python means NoEstimator). A
+            controller that reads an estimator (AdaptiveFiniteTime,
             Na2015) needs one; with the others it runs as an observer.
         model_reduction: estimate the base parameters (SVD-MR, eqs. 14-16); false
             runs the controller and the estimator on all 10 N standard ones (the
@@ -346,7 +346,11 @@ def _gain_vector(name: str, v, n: int | None, allow_zero: bool) -> None:
         return  # the robot's default
     if n is not None and v.shape != (n,):
         raise ValueError(f"{name} must have {n} entries, got {v.size}")
-    if not np.all(np.isfinite(v)) or np.any(v < 0) or (not allow_zero and np.any(v == 0)):
+    if (
+        not np.all(np.isfinite(v))
+        or np.any(v < 0)
+        or (not allow_zero and np.any(v == 0))
+    ):
         bound = ">= 0" if allow_zero else "> 0"
         raise ValueError(f"{name} must be finite and {bound}, got {list(v)}")
 
@@ -358,7 +362,9 @@ def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> 
     the robot's).
     """
     if not isinstance(config.controller, ControllerConfig):
-        raise ValueError(f"controller must be one of {CONTROLLERS}, got {config.controller!r}")
+        raise ValueError(
+            f"controller must be one of {CONTROLLERS}, got {config.controller!r}"
+        )
     for name in ("duration", "time_step", "log_period", "lambda_"):
         _positive(name, getattr(config, name))
     n = num_joints if num_joints is not None else load_robot(config.robot).num_joints

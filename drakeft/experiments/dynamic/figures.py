@@ -40,6 +40,8 @@ def labels(num_standard: int = 70) -> dict[str, str]:
     out = dict(LABELS)
     out["ft_full"] = f"FT, no MR ({num_standard} params)"
     return out
+
+
 _STYLES = {
     "ft": dict(color="C0", lw=1.4),
     "ft_sign": dict(color="C5", lw=0.8),
@@ -171,7 +173,10 @@ def write_parameter_rmse_figure(
             e = r.phi_hat - r.phi_r
             n = e.shape[1]
             ax0.semilogy(
-                r.t, np.abs(e).sum(axis=1) / np.sqrt(n), label=_label(r, k), **_STYLES[k]
+                r.t,
+                np.abs(e).sum(axis=1) / np.sqrt(n),
+                label=_label(r, k),
+                **_STYLES[k],
             )
             ax1.semilogy(
                 r.t, np.sqrt(np.mean(e**2, axis=1)), label=_label(r, k), **_STYLES[k]

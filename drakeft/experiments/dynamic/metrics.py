@@ -106,5 +106,3 @@ def regressor_call_time(regressor: InertialRegressor, q, v, num: int = 200) -> f
         regressor.regressor_batch(Q, V, np.zeros_like(V))
         rounds.append((time.perf_counter() - t0) / k)
     return float(np.median(rounds))
-
-

@@ -64,7 +64,6 @@ class DynamicExperimentResult:
     metrics: dict
 
 
-
 def run_dynamic_experiment(
     config: DynamicExperimentConfig, monitor=None, meshcat=None
 ) -> DynamicExperimentResult:
@@ -197,5 +196,3 @@ def run_dynamic_experiment(
     metrics.update(timing)
     result.metrics = metrics
     return result
-
-

@@ -12,6 +12,12 @@ The names of the first layout's ``drakeft.experiments.kinematic`` module are
 re-exported here.
 """
 
+from drakeft.experiments.kinematic.build import (  # noqa: I001 - after config
+    chain_frames,
+    kinematic_chain,
+    make_kinematic_diagram,
+    resolve_config,
+)
 from drakeft.experiments.kinematic.config import (
     ESTIMATORS,
     PAPER_INITIAL_ESTIMATE,
@@ -19,12 +25,6 @@ from drakeft.experiments.kinematic.config import (
     KinematicExperimentConfig,
     TrajectoryConfig,
     load_kinematic_config,
-)
-from drakeft.experiments.kinematic.build import (  # noqa: I001 - after config
-    chain_frames,
-    kinematic_chain,
-    make_kinematic_diagram,
-    resolve_config,
 )
 from drakeft.experiments.kinematic.figures import write_kinematic_figures
 from drakeft.experiments.kinematic.metrics import theorem1_bound

@@ -42,13 +42,18 @@ from drakeft.systems.trajectories import (
 )
 from drakeft.visualization import add_meshcat_visualizer
 
-__all__ = ["chain_frames", "kinematic_chain", "make_kinematic_diagram", "resolve_config"]
+__all__ = [
+    "chain_frames",
+    "kinematic_chain",
+    "make_kinematic_diagram",
+    "resolve_config",
+]
 
 _CHAINS: dict = {}
 
 
 def _is_baxter(robot: RobotConfig) -> bool:
-    return robot.name == "baxter" and not robot.urdf
+    return load_robot(robot).name == "baxter"
 
 
 def kinematic_chain(robot: RobotConfig):
@@ -61,7 +66,9 @@ def kinematic_chain(robot: RobotConfig):
         from drakeft.kinematics import JointFrameChain
 
         model = load_robot(robot)
-        _CHAINS[key] = JointFrameChain(model.plant, model.base_frame, model.end_effector)
+        _CHAINS[key] = JointFrameChain(
+            model.plant, model.base_frame, model.end_effector
+        )
     return _CHAINS[key]
 
 
@@ -74,7 +81,9 @@ def chain_frames(chain, model) -> tuple[str, str]:
     return frame_0, frame_E
 
 
-def resolve_config(config: KinematicExperimentConfig, chain) -> KinematicExperimentConfig:
+def resolve_config(
+    config: KinematicExperimentConfig, chain
+) -> KinematicExperimentConfig:
     """``config`` with its empty arm-dependent fields filled in (see the fields'
     docs), validated against the robot and the chain."""
     model = load_robot(config.robot)
@@ -277,5 +286,3 @@ def make_kinematic_diagram(
     diagram = builder.Build()
     diagram.set_name("kinematic_estimation")
     return diagram, handles
-
-

@@ -7,7 +7,6 @@ the dataclass default. Load files with ``drakeft.configs.load_config`` (or
 Layer: builders (plain dataclasses).
 """
 
-
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -244,10 +243,9 @@ class KinematicExperimentConfig:
         h = num_parameters
         if h is not None and self.initial_estimate and len(self.initial_estimate) != h:
             raise ValueError(
-                f"initial_estimate must have {h} entries, got {len(self.initial_estimate)}"
+                f"initial_estimate must have {h} entries, got "
+                f"{len(self.initial_estimate)}"
             )
-
-
 
 
 def load_kinematic_config(
@@ -267,5 +265,3 @@ def load_kinematic_config(
         config = dataclasses.replace(config, **overrides)
     config.validate()
     return config
-
-

@@ -271,5 +271,3 @@ def gradient_gain_sweep(
         rows=rows,
         best_gain=best["gradient_gain"],
     )
-
-

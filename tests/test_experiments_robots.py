@@ -1,0 +1,129 @@
+"""The experiments on arms other than Baxter: robot: in the configs, any N."""
+
+import importlib.metadata
+import json
+
+import numpy as np
+import pytest
+
+from drakeft import cli
+from drakeft.excitation import FourierExcitation
+from drakeft.experiments.dynamic import (
+    DynamicExperimentConfig,
+    DynamicFiniteTime,
+    Pid,
+    make_dynamic_diagram,
+    robot_of,
+    run_dynamic_experiment,
+)
+from drakeft.robots import load_robot
+
+
+def _has_erd() -> bool:
+    try:
+        importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return False
+    return True
+
+
+needs_erd = pytest.mark.skipif(
+    not _has_erd(), reason='needs example-robot-data: pip install -e ".[robots]"'
+)
+
+
+def _excitation(name: str, path, seed: int = 0) -> str:
+    """A small 5-harmonic excitation (period 2 s) from q = 0 (FourierExcitation
+    files start at q(0) = 0)."""
+    model = load_robot(name)
+    rng = np.random.default_rng(seed)
+    n = model.num_joints
+    k = np.arange(1, 6)
+    a = 0.25 * rng.standard_normal((n, 5)) / k
+    b = 0.25 * rng.standard_normal((n, 5)) / k
+    offset = (b / (np.pi * k)).sum(axis=1)
+    FourierExcitation(a, b, offset, 2.0).save(path)
+    return str(path)
+
+
+def _gains(name: str, time_step: float):
+    """K1 = 2 omega diag(M(q_ready)), h lambda_max(M^-1 1.16 K1) = 0.5 (the
+    default-gain rule's form), K2 = 0.08 K1."""
+    model = load_robot(name)
+    M = model.mass_matrix(model.q_ready)
+    d = np.diag(M)
+    s = 1 / np.sqrt(d)
+    coupling = 1 / np.linalg.eigvalsh(s[:, None] * M * s[None, :])[0]
+    omega = 0.5 / (2 * time_step * 1.16 * coupling)
+    K1 = 2 * omega * d
+    return K1.tolist(), (0.08 * K1).tolist()
+
+
+@needs_erd
+@pytest.mark.xfail(
+    strict=True,
+    reason="open: Q B_c does not converge on Panda/UR5 in this 1-s run (rel. error "
+    "~2.6e2 on Panda); suspect actuator vs joint order or the untuned excitation",
+)
+@pytest.mark.parametrize("name, dof, num_base", [("panda", 7, 43), ("ur5", 6, 36)])
+def test_short_ft_closed_loop_on_another_arm(tmp_path, name, dof, num_base):
+    K1, K2 = _gains(name, 5e-4)
+    config = DynamicExperimentConfig(
+        robot=name,
+        duration=1.0,
+        K1=K1,
+        excitation_file=_excitation(name, tmp_path / "exc.yaml"),
+        estimator=DynamicFiniteTime(initial_information=1e-6),
+        saturate=False,  # this test's gains and excitation are not tuned
+    )
+    config.controller.K2 = K2
+    dut = run_dynamic_experiment(config)
+    m = dut.metrics
+    assert (m["robot"], m["num_joints"], m["num_base"]) == (name, dof, num_base)
+    assert dut.q.shape[1] == dof and dut.phi_hat.shape[1] == num_base
+    # The arm starts on the reference, and tracks it.
+    np.testing.assert_allclose(dut.q[0], dut.q_d[0], atol=1e-12)
+    # (Phi_hat starts at 0: no gravity model in the first second.)
+    assert m["tracking_rmse_overall"] < 0.2
+    assert np.isfinite(dut.tau).all() and m["estimator_holds"] == 0
+    # Exact data: Q B_c = Phi_r once U_c >> e^{-delta t} eta.
+    assert m["final_qb_rel_error"] < 1e-6, m["final_qb_rel_error"]
+
+
+@needs_erd
+def test_pid_on_a_six_joint_arm_and_two_arm_plant(tmp_path):
+    exc = _excitation("ur5", tmp_path / "exc.yaml")
+    K1, K2 = _gains("ur5", 5e-4)
+    config = DynamicExperimentConfig(
+        robot="ur5", duration=0.3, K1=K1, excitation_file=exc, controller="pid"
+    )
+    assert isinstance(config.controller, Pid)
+    diagram, parts = make_dynamic_diagram(config)
+    assert parts.gains.kp.shape == (6,)
+    r = run_dynamic_experiment(config)
+    assert np.isfinite(r.q).all() and r.phi_hat is None
+    assert robot_of(config).num_joints == 6
+
+
+@needs_erd
+def test_cli_run_with_robot_mapping(tmp_path):
+    """robot: as a mapping naming a URDF file; the URDF path is relative to the
+    YAML file."""
+    model = load_robot("ur5")
+    exc = _excitation("ur5", tmp_path / "exc.yaml")
+    K1, K2 = _gains("ur5", 5e-4)
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(open(model.config.urdf).read())
+    path = tmp_path / "run.yaml"
+    path.write_text(
+        "experiment: dynamic\n"
+        f"robot: {{urdf: arm.urdf, end_effector: {model.end_effector}}}\n"
+        f"excitation_file: {exc}\n"
+        f"K1: {K1}\n"
+        f"controller: !AdaptiveFiniteTime {{K2: {K2}}}\n"
+    )
+    out = tmp_path / "out"
+    assert cli.main(["run", str(path), "--out", str(out), "--duration", "0.2"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["num_joints"] == 6 and metrics["num_base"] == 36
+    assert metrics["robot"] == "arm"
