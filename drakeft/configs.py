@@ -157,9 +157,13 @@ def _validate(config) -> None:
 
 
 def _robot_shorthand(raw: dict) -> dict:
-    """``robot: NAME`` -> ``robot: {name: NAME}``."""
-    if isinstance(raw.get("robot"), str):
-        raw = dict(raw, robot={"name": raw["robot"]})
+    """``robot: NAME`` -> ``robot: {name: NAME}``; a mapping without ``name``
+    gets ``name: ""`` (else it would merge into the default robot, baxter)."""
+    robot = raw.get("robot")
+    if isinstance(robot, str):
+        raw = dict(raw, robot={"name": robot})
+    elif isinstance(robot, dict) and "name" not in robot:
+        raw = dict(raw, robot={"name": "", **robot})
     return raw
 
 

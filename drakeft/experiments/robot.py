@@ -42,8 +42,9 @@ def robot_key(config: RobotConfig) -> tuple:
 
 
 def robot_label(config: RobotConfig) -> str:
-    """The name written into metrics.json: the registered name, else the URDF."""
-    return config.name or config.urdf
+    """The name written into metrics.json: the registered name, else the
+    RobotModel's label (the URDF file's stem)."""
+    return config.name or load_robot(config).name
 
 
 @dataclasses.dataclass(frozen=True)

@@ -102,11 +102,14 @@ def resolve_gains(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Ga
     source = "config"
     K1 = np.asarray(config.K1, float)
     c = config.controller
-    K2 = np.asarray(getattr(c, "K2", []), float)
-    if K1.size == 0 or K2.size == 0:
+    uses_K2 = hasattr(c, "K2")
+    K2 = np.asarray(c.K2 if uses_K2 else [], float)
+    if K1.size == 0 or (uses_K2 and K2.size == 0):
         d1, d2, source = _default_gains(robot, config)
         K1 = d1 if K1.size == 0 else K1
         K2 = d2 if K2.size == 0 else K2
+    elif K2.size == 0:
+        K2 = np.zeros(n)  # not used by this controller
     if K1.shape != (n,) or K2.shape != (n,):
         raise ValueError(
             f"K1 and K2 must have {n} entries for robot {robot.model.name}"
