@@ -1,8 +1,9 @@
 # The dynamic estimation and control experiment of the paper (Section V-B):
 # drakeft.experiments.dynamic.DynamicExperimentConfig. The paper's values are
 # K1 = diag[320, 185, 40, 42, 5, 10, 0.38], K2 = diag[26, 19, 3, 5, 0.4, 0.75,
-# 0.03] (left empty here: the robot's defaults, which for Baxter are these,
-# drakeft.experiments.dynamic.PAPER_K1 / PAPER_K2), adaptation_gain (Gamma_d),
+# 0.03] and Gamma_d = 20 (left out here: the robot's defaults, which for
+# Baxter are these, drakeft.experiments.dynamic.PAPER_K1, PAPER_K2,
+# PAPER_ADAPTATION_GAIN; other arms: drakeft.stability.default_gains),
 # forgetting (delta), Phi_hat_r(0) = 0, q(0) = qdot(0) = 0 (the excitation
 # starts at rest at 0) and the 30 s duration; every other value is documented
 # on its field (control rate 2 kHz: the paper's 1 kHz is unstable with its
@@ -13,7 +14,6 @@ robot:
   name: baxter
 controller: !AdaptiveFiniteTime
   K2: []
-  adaptation_gain: 20.0
   robust_term: boundary_layer
   boundary_layer: 0.5
   leakage: implicit

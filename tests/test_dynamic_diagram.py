@@ -42,7 +42,7 @@ def test_yaml_equals_the_dataclass_defaults():
     assert gains.K2.tolist() == [26, 19, 3, 5, 0.4, 0.75, 0.03] == list(PAPER_K2)
     assert (gains.kp == 200 * gains.K1).all() and (gains.kd == gains.K1).all()
     assert isinstance(d.controller, AdaptiveFiniteTime)
-    assert (d.controller.adaptation_gain, d.estimator.forgetting) == (20, 2)
+    assert (gains.adaptation_gain, d.estimator.forgetting) == (20, 2)
     assert d.duration == 30
 
 

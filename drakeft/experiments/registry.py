@@ -53,6 +53,7 @@ class DynamicBlockContext:
         regressor: the robot's InertialRegressor (numerics plant).
         base: BaseParameters, or None to work on all 10 N standard parameters.
         K1, K2: resolved damping and robust gains (N), see resolve_gains.
+        adaptation_gain: resolved Gamma_d of the FT controller.
         pid_gains: (kp, ki, kd) resolved PID gains.
         lambda_: lambda of (25) (1/s).
         time_step: control period (s).
@@ -62,6 +63,7 @@ class DynamicBlockContext:
     base: Any
     K1: Any
     K2: Any
+    adaptation_gain: float
     pid_gains: tuple
     lambda_: float
     time_step: float
@@ -195,7 +197,7 @@ def _register_builtins() -> None:
             ctx.regressor,
             ctx.base,
             K2=ctx.K2,
-            adaptation_gain=c.adaptation_gain,
+            adaptation_gain=ctx.adaptation_gain,
             robust=c.robust_term,
             boundary_layer=c.boundary_layer,
             leakage=c.leakage,

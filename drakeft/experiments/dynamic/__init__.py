@@ -29,6 +29,7 @@ from drakeft.experiments.dynamic.checks import (
 )
 from drakeft.experiments.dynamic.config import (
     CONTROLLERS,
+    PAPER_ADAPTATION_GAIN,
     PAPER_K1,
     PAPER_K2,
     AdaptiveFiniteTime,
@@ -63,6 +64,7 @@ from drakeft.experiments.dynamic.run import (
 __all__ = [
     "CONTROLLERS",
     "LABELS",
+    "PAPER_ADAPTATION_GAIN",
     "PAPER_K1",
     "PAPER_K2",
     "AdaptiveFiniteTime",

@@ -25,8 +25,10 @@ from pydrake.systems.primitives import LogVectorOutput, Saturation
 
 from drakeft.excitation import FourierExcitation
 from drakeft.experiments.dynamic.config import (
+    PAPER_ADAPTATION_GAIN,
     PAPER_K1,
     PAPER_K2,
+    AdaptiveFiniteTime,
     DynamicExperimentConfig,
     NoEstimator,
     Pid,
@@ -39,9 +41,13 @@ from drakeft.experiments.registry import (
     add_controller,
     add_estimator,
 )
-from drakeft.experiments.robot import ExperimentRobot, experiment_robot
+from drakeft.experiments.robot import ExperimentRobot, experiment_robot, robot_key
 from drakeft.systems.excitation import FourierTrajectorySource
 from drakeft.visualization import add_meshcat_visualizer
+
+#: Reference samples (one period) along which the default-gain rule checks the
+#: sampled loop.
+RULE_SAMPLES = 100
 
 __all__ = [
     "DynamicParts",
@@ -58,7 +64,9 @@ class Gains:
 
     Attributes:
         K1: damping (N m s/rad); K2: robust term (N m); kp, ki, kd: PID.
-        source: "config", "paper" (Baxter) or "rule" (drakeft.stability).
+        adaptation_gain: Gamma_d of the FT controller.
+        source: "config", "paper" (Baxter) or "rule" (drakeft.stability) for
+            the defaults taken; note: the rule's note.
     """
 
     K1: np.ndarray
@@ -66,7 +74,9 @@ class Gains:
     kp: np.ndarray
     ki: np.ndarray
     kd: np.ndarray
+    adaptation_gain: float
     source: str
+    note: str = ""
 
 
 def robot_of(config: DynamicExperimentConfig) -> ExperimentRobot:
@@ -74,41 +84,67 @@ def robot_of(config: DynamicExperimentConfig) -> ExperimentRobot:
     return experiment_robot(config.robot, config.base_samples, config.base_seed)
 
 
-def _default_gains(
-    robot: ExperimentRobot, config
-) -> tuple[np.ndarray, np.ndarray, str]:
+_RULE_CACHE: dict = {}
+
+
+def _default_gains(robot: ExperimentRobot, config) -> tuple:
+    """(K1, K2, Gamma_d, source, note): the paper's for Baxter, else the rule."""
     if robot.model.name == "baxter":
-        return np.array(PAPER_K1), np.array(PAPER_K2), "paper"
+        return (
+            np.array(PAPER_K1),
+            np.array(PAPER_K2),
+            PAPER_ADAPTATION_GAIN,
+            "paper",
+            "the paper's gains (Section V-B)",
+        )
     try:
         from drakeft.stability import default_gains
     except ImportError as e:
         raise ValueError(
-            f"robot {robot.model.name}: set K1 and controller K2 (the default-gain "
-            "rule, drakeft.stability, is not installed)"
+            f"robot {robot.model.name}: set K1, controller K2 and adaptation_gain "
+            "(the default-gain rule, drakeft.stability, is not installed)"
         ) from e
-    gains = default_gains(robot.model, time_step=config.time_step)
-    return np.asarray(gains.K1, float), np.asarray(gains.K2, float), "rule"
+    path = excitation_path(config)
+    key = (robot_key(robot.model.config), config.time_step, str(path))
+    if key not in _RULE_CACHE:
+        excitation = FourierExcitation.load(path)
+        t = np.linspace(0.0, excitation.period, RULE_SAMPLES, endpoint=False)
+        gains = default_gains(
+            robot.model, config.time_step, trajectory=excitation.evaluate_batch(t)
+        )
+        _RULE_CACHE[key] = (
+            np.asarray(gains.K1, float),
+            np.asarray(gains.K2, float),
+            float(gains.adaptation_gain),
+            "rule",
+            gains.note,
+        )
+    K1, K2, gamma, source, note = _RULE_CACHE[key]
+    return K1.copy(), K2.copy(), gamma, source, note
 
 
 def resolve_gains(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Gains:
-    """K1, K2 and the PID gains of ``config`` for ``robot``.
+    """K1, K2, Gamma_d and the PID gains of ``config`` for ``robot``.
 
-    Empty fields take the robot's defaults: the paper's K1, K2 for Baxter, else
-    ``drakeft.stability.default_gains`` (the documented rule on the model);
-    PID kp = 200 K1 (1/s), ki = 3000 K1 (1/s^2), kd = K1.
+    Empty fields (None for Gamma_d) take the robot's defaults: the paper's for
+    Baxter, else ``drakeft.stability.default_gains`` along the reference
+    (``RULE_SAMPLES`` samples of one period); PID kp = 200 K1 (1/s),
+    ki = 3000 K1 (1/s^2), kd = K1.
     """
     n = robot.num_joints
     validate(config, n)
-    source = "config"
     K1 = np.asarray(config.K1, float)
     c = config.controller
-    uses_K2 = hasattr(c, "K2")
-    K2 = np.asarray(c.K2 if uses_K2 else [], float)
-    if K1.size == 0 or (uses_K2 and K2.size == 0):
-        d1, d2, source = _default_gains(robot, config)
+    is_ft = isinstance(c, AdaptiveFiniteTime)
+    K2 = np.asarray(c.K2 if is_ft else [], float)
+    gamma = c.adaptation_gain if is_ft else None
+    source, note = "config", ""
+    if K1.size == 0 or (is_ft and (K2.size == 0 or gamma is None)):
+        d1, d2, dg, source, note = _default_gains(robot, config)
         K1 = d1 if K1.size == 0 else K1
         K2 = d2 if K2.size == 0 else K2
-    elif K2.size == 0:
+        gamma = dg if gamma is None else gamma
+    if K2.size == 0:
         K2 = np.zeros(n)  # not used by this controller
     if K1.shape != (n,) or K2.shape != (n,):
         raise ValueError(
@@ -118,7 +154,9 @@ def resolve_gains(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Ga
     kp = np.asarray(pid.kp, float) if pid.kp else 200.0 * K1
     ki = np.asarray(pid.ki, float) if pid.ki else 3000.0 * K1
     kd = np.asarray(pid.kd, float) if pid.kd else K1.copy()
-    return Gains(K1, K2, kp, ki, kd, source)
+    return Gains(
+        K1, K2, kp, ki, kd, float(gamma or PAPER_ADAPTATION_GAIN), source, note
+    )
 
 
 @dataclasses.dataclass
@@ -199,6 +237,7 @@ def make_dynamic_diagram(
         base=base,
         K1=gains.K1,
         K2=gains.K2,
+        adaptation_gain=gains.adaptation_gain,
         pid_gains=(gains.kp, gains.ki, gains.kd),
         lambda_=config.lambda_,
         time_step=h,

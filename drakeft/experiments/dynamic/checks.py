@@ -70,7 +70,7 @@ def closed_loop_spectral_radius(
     K = gains.K1.copy()
     if ft.robust_term == "boundary_layer":
         K = K + gains.K2 / ft.boundary_layer
-    G = ft.adaptation_gain
+    G = gains.adaptation_gain
     worst = 0.0
     n = len(K)
     for t in np.linspace(0.0, excitation.period, num, endpoint=False):

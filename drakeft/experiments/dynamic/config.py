@@ -50,6 +50,7 @@ __all__ = [
     "FLAT_FIELDS",
     "PAPER_K1",
     "PAPER_K2",
+    "PAPER_ADAPTATION_GAIN",
     "AdaptiveFiniteTime",
     "DynamicExperimentConfig",
     "DynamicFiniteTime",
@@ -62,9 +63,11 @@ __all__ = [
     "validate",
 ]
 
-#: The paper's K1 and K2 (Section V-B; N m s/rad and N m): Baxter's defaults.
+#: The paper's K1, K2 and Gamma_d (Section V-B; N m s/rad, N m, 1): Baxter's
+#: defaults.
 PAPER_K1 = (320.0, 185.0, 40.0, 42.0, 5.0, 10.0, 0.38)
 PAPER_K2 = (26.0, 19.0, 3.0, 5.0, 0.4, 0.75, 0.03)
+PAPER_ADAPTATION_GAIN = 20.0
 
 
 def repo_root() -> Path:
@@ -82,7 +85,9 @@ class AdaptiveFiniteTime:
     Attributes:
         K2: robust-term gains of (27) (N m), one per joint; empty: the robot's
             (Baxter: the paper's diag[26, 19, 3, 5, 0.4, 0.75, 0.03]).
-        adaptation_gain: Gamma_d of (29). Paper: 20.
+        adaptation_gain: Gamma_d of (29); None (left out): the robot's
+            (Baxter: the paper's 20; other arms: the default-gain rule, which
+            keeps the sampled loop's spectral radius at 1 along the reference).
         robust_term: "boundary_layer" (chattering-free, default), "sign" (the
             literal -K2 e_s/||e_s||) or "none".
         boundary_layer: epsilon of the boundary layer (rad/s). Inside the layer
@@ -95,7 +100,7 @@ class AdaptiveFiniteTime:
     """
 
     K2: list[float] = field(default_factory=list)
-    adaptation_gain: float = 20.0
+    adaptation_gain: float | None = None
     robust_term: str = "boundary_layer"
     boundary_layer: float = 0.5
     leakage: str = "implicit"
@@ -371,7 +376,8 @@ def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> 
     _gain_vector("K1", config.K1, n, allow_zero=False)
     c = config.controller
     if isinstance(c, AdaptiveFiniteTime):
-        _positive("controller.adaptation_gain", c.adaptation_gain)
+        if c.adaptation_gain is not None:
+            _positive("controller.adaptation_gain", c.adaptation_gain)
         _positive("controller.boundary_layer", c.boundary_layer)
         _gain_vector("controller.K2", c.K2, n, allow_zero=True)
         for name, options in (

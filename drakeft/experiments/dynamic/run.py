@@ -151,7 +151,13 @@ def run_dynamic_experiment(
     metrics["robot"] = robot_label(config.robot)
     metrics["num_joints"] = n
     metrics["num_base"] = int(base.num_base)
-    metrics["gains_source"] = parts.gains.source
+    metrics["gains"] = dict(
+        source=parts.gains.source,
+        note=parts.gains.note,
+        K1=parts.gains.K1.tolist(),
+        K2=parts.gains.K2.tolist(),
+        adaptation_gain=parts.gains.adaptation_gain,
+    )
     timing = {
         "wall_time_s": wall,
         "build_time_s": build_time,
