@@ -759,6 +759,598 @@ class InertialRegressor:
 
 
 # --------------------------------------------------------------------------------
+# Joint terms (friction, armature) and the momentum form
+# --------------------------------------------------------------------------------
+
+#: Complex-step size of the momentum kernel (a power of two: the division is exact).
+COMPLEX_STEP = 2.0**-66
+
+# Flags of the joint terms in the kernels' ``jm`` array.
+_JM_VISCOUS = 0
+_JM_COULOMB = 1
+_JM_OFFSET = 2
+_JM_ARMATURE = 3
+_JM_VS = 4  # smoothing velocity of the Coulomb term (0: sign)
+
+
+@njit(cache=True, inline="always")
+def _coulomb_shape(v, vs):
+    """tanh(v / vs) for vs > 0, sign(v) for vs = 0."""
+    if vs > 0.0:
+        return np.tanh(v / vs)
+    if v > 0.0:
+        return 1.0
+    if v < 0.0:
+        return -1.0
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def _joint_columns(v, a, jm, Y, fsign, asign):
+    """Columns 10N.. of Y: per enabled term a diagonal N-block, in the order
+    viscous (fsign v), Coulomb (fsign phi(v)), offset (fsign), armature (asign a)."""
+    n = v.shape[0]
+    b = 10 * n
+    for i in range(n):
+        for c in range(b, Y.shape[1]):
+            Y[i, c] = 0.0
+    if jm[_JM_VISCOUS] != 0.0:
+        for i in range(n):
+            Y[i, b + i] = fsign * v[i]
+        b += n
+    if jm[_JM_COULOMB] != 0.0:
+        for i in range(n):
+            Y[i, b + i] = fsign * _coulomb_shape(v[i], jm[_JM_VS])
+        b += n
+    if jm[_JM_OFFSET] != 0.0:
+        for i in range(n):
+            Y[i, b + i] = fsign
+        b += n
+    if jm[_JM_ARMATURE] != 0.0:
+        for i in range(n):
+            Y[i, b + i] = asign * a[i]
+
+
+@njit(cache=True)
+def _acceleration_core(q, v, vdot, C, W, YW, jm, Y):
+    """Y (N x P) with Y Phi = (M + I_a) vdot + C v + g + f(v): the inertial columns
+    from _ne_core (which writes only columns < 10N), then the joint terms.
+    Returns _ne_core's code."""
+    code = _ne_core(q, v, v, vdot, C, Y, W, YW)
+    if code != _OK:
+        return code
+    _joint_columns(v, vdot, jm, Y, 1.0, 1.0)
+    return _OK
+
+
+@njit(cache=True)
+def _momentum_core(q, v, C, C0, W, YW, Wc, YWc, Sc, qc, zc, vc, zr, jm, Yp, Yc):
+    """Y_p, Y_c (N x P) with Y_p Phi = (M + I_a) v and Y_c Phi = C^T v - g - f(v).
+
+    One real call of the identification kernel gives C v + g; one complex-step
+    call with gravity off, _ne_core(q + i eps v, 0, 0, v) = M(q + i eps v) v,
+    gives M v (real part, to O(eps^2)) and Mdot v = sum_k (dM/dq_k v_k) v
+    (imaginary part / eps, exact to rounding: no difference is taken). With
+    Mdot = C + C^T (C the Christoffel factorization): C^T v - g = Mdot v - (C v + g).
+    zr is a real zero (N,) scratch; qc, zc, vc complex (N,), Wc, YWc, Sc the
+    complex scratch of the kernel. Returns 0, 1 (q not finite) or 2 (v not
+    finite)."""
+    n = q.shape[0]
+    code = _ne_core(q, v, v, zr, C, Yc, W, YW)
+    if code != _OK:
+        return code
+    eps = COMPLEX_STEP
+    for i in range(n):
+        qc[i] = complex(q[i], eps * v[i])
+        zc[i] = 0.0
+        vc[i] = v[i]
+    _ne_core(qc, zc, zc, vc, C0, Sc, Wc, YWc)
+    inv = 1.0 / eps
+    for i in range(n):
+        for c in range(10 * n):
+            Yp[i, c] = Sc[i, c].real
+            Yc[i, c] = Sc[i, c].imag * inv - Yc[i, c]
+    _joint_columns(v, v, jm, Yc, -1.0, 0.0)
+    _joint_columns(v, v, jm, Yp, 0.0, 1.0)
+    return _OK
+
+
+@njit(cache=True)
+def _momentum_filter_step(
+    state, q, v, tau, consts, cols, C, C0, W, YW, Wc, YWc, Sc, qc, zc, vc, zr, jm,
+    Yp, Yc,
+):  # fmt: skip
+    """MomentumFilter.step in place on state = [started, rejected, vec(S_f),
+    tau_f, vec(E)]; consts = (a, (1 - a)/h, h/2). Returns 0, or 1/2 (q/v not
+    finite), 3 (tau not finite): then the sample is skipped (see MomentumFilter)."""
+    n = q.shape[0]
+    p = cols.shape[0]
+    a = consts[0]
+    c = consts[1]
+    hh = consts[2]
+    o_s = 2
+    o_t = 2 + n * p
+    o_e = o_t + n
+    code = _momentum_core(q, v, C, C0, W, YW, Wc, YWc, Sc, qc, zc, vc, zr, jm, Yp, Yc)
+    if code == _OK and not _all_finite(tau):
+        code = 3
+    if code != _OK:
+        state[1] += 1.0
+        for k in range(o_s, o_e):
+            state[k] *= a  # both sides skip the interval: S_f Phi - tau_f keeps
+        state[0] = 0.0  # re-anchor E at the next good sample
+        return code
+    if state[0] == 0.0:
+        for i in range(n):
+            for j in range(p):
+                state[o_e + i * p + j] = Yp[i, cols[j]] + hh * Yc[i, cols[j]]
+        state[0] = 1.0
+        return _OK
+    for i in range(n):
+        for j in range(p):
+            k = i * p + j
+            yp = Yp[i, cols[j]]
+            yc = Yc[i, cols[j]]
+            state[o_s + k] = a * state[o_s + k] + c * (yp - hh * yc - state[o_e + k])
+            state[o_e + k] = yp + hh * yc
+        state[o_t + i] = a * state[o_t + i] + (1.0 - a) * tau[i]
+    return _OK
+
+
+#: The compiled acceleration-form kernel with joint terms, for numba callers:
+#: ``acceleration_kernel(q, v, vdot, C, W, YW, jm, Y)`` (DynamicRegressor.
+#: acceleration_arguments gives C, W, YW, jm); returns 0 or k + 1 as _ne_core.
+acceleration_kernel = _acceleration_core
+
+
+class JointModel:
+    """Which joint terms the model appends to the inertial regressor.
+
+    Per joint i the torque gains (sign convention: the parameters of a passive,
+    dissipative joint are >= 0)
+
+        tau_i += f_v,i v_i + f_c,i phi(v_i) + f_o,i + I_a,i vdot_i,
+
+    phi(v) = tanh(v / coulomb_velocity) (the plant's smooth Coulomb term of
+    drakeft.systems.friction.CoulombFriction), or sign(v) for coulomb_velocity = 0.
+    I_a is the reflected rotor inertia (kg m^2) that Drake adds to the diagonal of
+    the mass matrix (rotor_inertia * gear_ratio^2). Columns come in blocks of N,
+    in the order viscous, Coulomb, offset, armature, after the 10 N inertial ones.
+
+    Args:
+        viscous, coulomb, offset, armature: include the term.
+        coulomb_velocity: v_s (rad/s or m/s), >= 0.
+    """
+
+    def __init__(
+        self,
+        *,
+        viscous: bool = False,
+        coulomb: bool = False,
+        offset: bool = False,
+        armature: bool = False,
+        coulomb_velocity: float = 0.0,
+    ):
+        vs = float(coulomb_velocity)
+        if not (np.isfinite(vs) and vs >= 0.0):
+            raise ValueError(f"coulomb_velocity must be finite and >= 0, got {vs!r}")
+        self.viscous = bool(viscous)
+        self.coulomb = bool(coulomb)
+        self.offset = bool(offset)
+        self.armature = bool(armature)
+        self.coulomb_velocity = vs
+
+    @property
+    def terms(self) -> tuple[str, ...]:
+        """Enabled terms among ("viscous", "coulomb", "offset", "armature")."""
+        return tuple(
+            t for t in ("viscous", "coulomb", "offset", "armature") if getattr(self, t)
+        )
+
+    def flags(self) -> np.ndarray:
+        return np.array(
+            [self.viscous, self.coulomb, self.offset, self.armature, 0.0], float
+        ) + np.array([0, 0, 0, 0, self.coulomb_velocity])
+
+    def __repr__(self) -> str:
+        return (
+            f"JointModel(terms={self.terms}, coulomb_velocity={self.coulomb_velocity})"
+        )
+
+
+#: Parameter-name prefixes of the joint terms.
+JOINT_PARAMETER_LABELS = {
+    "viscous": "fv",
+    "coulomb": "fc",
+    "offset": "fo",
+    "armature": "Ia",
+}
+
+
+class DynamicRegressor:
+    r"""The inertial regressor with joint terms, in acceleration and momentum form.
+
+    Phi = [Phi_inertial (10 N, see the module docstring); the joint terms of
+    ``joint_model`` (blocks of N)]. Two forms, linear in the same Phi:
+
+    - acceleration form (eq. 6 plus the joint terms):
+      Y(q, v, vdot) Phi = (M + I_a) vdot + C v + g + f(v) = tau;
+    - momentum form: with p = (M(q) + I_a) v the generalized momentum,
+
+          dp/dt = tau + C^T v - g - f(v),
+          Y_p(q, v) Phi = p,   Y_c(q, v) Phi = C^T v - g - f(v),
+
+      since M vdot + C v = d/dt(M v) - (Mdot - C) v and Mdot = C + C^T for the
+      Christoffel C (Property 2). No acceleration appears.
+
+    Both forms come from the one Newton-Euler kernel (``slotine_li_kernel``):
+    Y = _ne_core(q, v, v, vdot); Y_p = _ne_core(q, 0, 0, v) with gravity off;
+    Y_c = Mdot-regressor - _ne_core(q, v, v, 0), where the Mdot-regressor
+    d/dt[Y_p(q(t), v)] at fixed v is the imaginary part of the SAME kernel run on
+    complex q + i eps v (complex-step differentiation, eps = 2^-66: exact to
+    rounding, no cancellation). C^T v is thus Mdot v - C v, the identity
+    Mdot = C + C^T, without a second recursion.
+
+    Args:
+        regressor: an InertialRegressor (its kinematics and scratch are reused).
+        joint_model: the joint terms (default: none).
+    """
+
+    def __init__(
+        self, regressor: InertialRegressor, joint_model: JointModel | None = None
+    ):
+        if not isinstance(regressor, InertialRegressor):
+            raise ValueError(
+                "regressor must be an InertialRegressor, got "
+                f"{type(regressor).__name__}"
+            )
+        jm = joint_model if joint_model is not None else JointModel()
+        if not isinstance(jm, JointModel):
+            raise ValueError(
+                f"joint_model must be a JointModel, got {type(jm).__name__}"
+            )
+        self._inertial = regressor
+        self._joint_model = jm
+        n = regressor.num_joints
+        self._n = n
+        self._p = 10 * n + n * len(jm.terms)
+        self._jm = jm.flags()
+        self._jm.setflags(write=False)
+        C, W, YW = regressor.kernel_arguments()
+        C0 = C.copy()
+        C0.setflags(write=True)
+        C0[n, :] = 0.0
+        C0.setflags(write=False)
+        self._C, self._C0, self._W, self._YW = C, C0, W, YW
+        self._Wc = np.zeros(W.shape, dtype=complex)
+        self._YWc = np.zeros(YW.shape, dtype=complex)
+        self._Sc = np.zeros((n, 10 * n), dtype=complex)
+        self._qc = np.zeros(n, dtype=complex)
+        self._zc = np.zeros(n, dtype=complex)
+        self._vc = np.zeros(n, dtype=complex)
+        self._zr = np.zeros(n)
+        names = list(regressor.parameter_names)
+        for t in jm.terms:
+            names += [
+                f"{JOINT_PARAMETER_LABELS[t]}({j})" for j in regressor.joint_names
+            ]
+        self._names = tuple(names)
+
+    # ---- description -----------------------------------------------------------
+
+    @property
+    def inertial(self) -> InertialRegressor:
+        return self._inertial
+
+    @property
+    def joint_model(self) -> JointModel:
+        return self._joint_model
+
+    @property
+    def plant(self) -> MultibodyPlant:
+        return self._inertial.plant
+
+    @property
+    def num_joints(self) -> int:
+        return self._n
+
+    @property
+    def num_parameters(self) -> int:
+        """10 N + N per enabled joint term."""
+        return self._p
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """The inertial names, then e.g. "fv(left_s0)", "fc(..)", "fo(..)", "Ia(..)"."""
+        return self._names
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self._inertial.joint_names
+
+    def term_indices(self, term: str) -> np.ndarray:
+        """Indices in Phi of a joint term's N-block."""
+        terms = self._joint_model.terms
+        if term not in terms:
+            raise ValueError(f"term {term!r} is not in the model {terms}")
+        b = 10 * self._n + self._n * terms.index(term)
+        return np.arange(b, b + self._n)
+
+    # ---- parameters ------------------------------------------------------------
+
+    def parameters(
+        self, plant_context: Context, coulomb=None, offset=None
+    ) -> np.ndarray:
+        """The true Phi of the plant in ``plant_context``.
+
+        Inertial part as InertialRegressor.parameters; viscous = the joints'
+        damping (N m s/rad); armature = the actuators' reflected inertia
+        rotor_inertia * gear_ratio^2 (kg m^2; 0 for an unactuated joint). The
+        Coulomb and offset terms are not plant properties: pass them (N,)
+        (default 0); they act through drakeft.systems.friction.CoulombFriction.
+        """
+        plant = self.plant
+        n = self._n
+        values = {}
+        joints = self._inertial.joints
+        values["viscous"] = np.array([j.GetDamping(plant_context) for j in joints])
+        armature = np.zeros(n)
+        for a in plant.GetJointActuatorIndices():
+            act = plant.get_joint_actuator(a)
+            for i, j in enumerate(joints):
+                if act.joint().index() == j.index():
+                    armature[i] = act.calc_reflected_inertia(plant_context)
+        values["armature"] = armature
+        for name, x in (("coulomb", coulomb), ("offset", offset)):
+            x = np.zeros(n) if x is None else np.asarray(x, dtype=float)
+            if x.shape != (n,) or not np.all(np.isfinite(x)):
+                raise ValueError(f"{name} must be a finite ({n},) array, got {x!r}")
+            values[name] = x
+        parts = [self._inertial.parameters(plant_context)]
+        parts += [values[t] for t in self._joint_model.terms]
+        return np.concatenate(parts)
+
+    # ---- regressors ------------------------------------------------------------
+
+    def regressor(self, q, v, vdot) -> np.ndarray:
+        """Y(q, v, vdot) (N x P): Y Phi = (M + I_a) vdot + C v + g + f(v) (N m, N)."""
+        r = self._inertial
+        q, v, vdot = r._vector("q", q), r._vector("v", v), r._vector("vdot", vdot)
+        out = np.empty((self._n, self._p))
+        self._check(
+            _acceleration_core(q, v, vdot, self._C, self._W, self._YW, self._jm, out),
+            ("q", "v", "v", "vdot"),
+            (q, v, v, vdot),
+        )
+        return out
+
+    def momentum(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        """(Y_p, Y_c), each N x P: Y_p Phi = (M + I_a) v (generalized momentum,
+        N m s), Y_c Phi = C^T v - g - f(v) (N m), so d/dt(Y_p Phi) = tau + Y_c Phi."""
+        r = self._inertial
+        q, v = r._vector("q", q), r._vector("v", v)
+        Yp = np.empty((self._n, self._p))
+        Yc = np.empty((self._n, self._p))
+        self._check(self._momentum_into(q, v, Yp, Yc), ("q", "v"), (q, v))
+        return Yp, Yc
+
+    def kernel_arguments(self) -> tuple:
+        """(C, C0, W, YW, Wc, YWc, Sc, qc, zc, vc, zr, jm): the constant data and
+        shared scratch of the compiled momentum kernel (see MomentumFilter)."""
+        return (
+            self._C, self._C0, self._W, self._YW, self._Wc, self._YWc, self._Sc,
+            self._qc, self._zc, self._vc, self._zr, self._jm,
+        )  # fmt: skip
+
+    def acceleration_arguments(self) -> tuple:
+        """(C, W, YW, jm) of the compiled acceleration-form kernel."""
+        return self._C, self._W, self._YW, self._jm
+
+    def _momentum_into(self, q, v, Yp, Yc) -> int:
+        return _momentum_core(q, v, *self.kernel_arguments(), Yp, Yc)
+
+    @staticmethod
+    def _check(code, names, values) -> None:
+        if code != _OK:
+            raise ValueError(
+                f"{names[code - 1]} must be finite, got {values[code - 1]}"
+            )
+
+    def regressor_batch(self, Q, V, Vdot) -> np.ndarray:
+        """regressor over K samples: (K, N) arrays in, (K, N, P) out."""
+        r = self._inertial
+        Q = r._batch("Q", Q, None)
+        k = Q.shape[0]
+        V = r._batch("V", V, k)
+        Vdot = r._batch("Vdot", Vdot, k)
+        out = np.empty((k, self._n, self._p))
+        args = self.acceleration_arguments()
+        for i in range(k):
+            code = _acceleration_core(Q[i], V[i], Vdot[i], *args, out[i])
+            self._check(code, ("Q", "V", "V", "Vdot"), (Q[i], V[i], V[i], Vdot[i]))
+        return out
+
+    def momentum_batch(self, Q, V) -> tuple[np.ndarray, np.ndarray]:
+        """momentum over K samples: (K, N) arrays in, two (K, N, P) out."""
+        r = self._inertial
+        Q = r._batch("Q", Q, None)
+        V = r._batch("V", V, Q.shape[0])
+        Yp = np.empty((Q.shape[0], self._n, self._p))
+        Yc = np.empty_like(Yp)
+        for i in range(Q.shape[0]):
+            self._check(
+                self._momentum_into(Q[i], V[i], Yp[i], Yc[i]), ("Q", "V"), (Q[i], V[i])
+            )
+        return Yp, Yc
+
+    def sample_states(
+        self,
+        num_samples: int,
+        seed: int = 0,
+        velocity_scale=1.0,
+        acceleration_scale=1.0,
+    ):
+        """As InertialRegressor.sample_states."""
+        return self._inertial.sample_states(
+            num_samples, seed, velocity_scale, acceleration_scale
+        )
+
+
+class MomentumFilter:
+    r"""The momentum form filtered by 1/(l s + 1), discretized for ZOH torque.
+
+    Continuous form. Filter dp/dt = tau + Y_c Phi (p = Y_p Phi) through
+    1/(l s + 1): with x_f the filtered x, s/(l s + 1) p = (p - p_f)/l, so
+
+        tau_f = S_f Phi,   S_f = (Y_p - Y_p,f)/l - Y_c,f,
+
+    exact from t_0 when p_f(t_0) = p(t_0) and tau_f(t_0) = Y_c,f(t_0) = 0. No
+    acceleration appears anywhere.
+
+    Discretization (samples t_k = t_0 + k h; the torque tau_k-1 is held over
+    [t_k-1, t_k), as the plant's zero-order-hold actuation). Over one period the
+    momentum balance is exact:
+
+        p_k - p_k-1 = h tau_k-1 + int_{t_k-1}^{t_k} Y_c Phi dt.
+
+    With a = exp(-h/l), c = (1 - a)/h, and the trapezoidal rule on the integral,
+
+        tau_f,k = a tau_f,k-1 + (1 - a) tau_k-1                (exact ZOH filter)
+        S_f,k   = a S_f,k-1 + c [(Y_p,k - Y_p,k-1) - h/2 (Y_c,k + Y_c,k-1)],
+
+    S_f,0 = 0, tau_f,0 = 0. tau_f is the continuous filter's output at t_k for the
+    held torque; S_f is the same filter (pole a, gain c per unit momentum change)
+    applied to the momentum increment (the discrete counterpart of
+    (Y_p - Y_p,f)/l - Y_c,f). The residual e_k = S_f,k Phi - tau_f,k obeys
+    e_k = a e_k-1 + c d_k, with d_k = int Y_c Phi - trapezoid = -h^3/12 (Y_c
+    Phi)'' + O(h^4), so
+
+        |tau_f - S_f Phi| -> h^2/12 |d^2/dt^2 (C^T v - g - f(v))| + O(h^3),
+
+    second order in h and independent of l (measured in tests/test_dynamics.py).
+
+    A sample with a non-finite q, v or tau is skipped: both S_f and tau_f only
+    decay by a over the missing interval (the residual recursion is unchanged),
+    the next good sample re-anchors Y_p,k-1 and Y_c,k-1, and the skip is counted.
+
+    State (``state_size``): [started, rejected, vec(S_f) (N x P row-major), tau_f
+    (N), vec(Y_p + h/2 Y_c at the previous sample)].
+
+    Args:
+        regressor: a DynamicRegressor (or an InertialRegressor: no joint terms).
+        base_parameters: a BaseParameters of that regressor's Phi to filter the
+            base columns only (S_f in base coordinates), or None.
+        time_constant: l (s), >= 2 time_step.
+        time_step: h (s), > 0: the sampling (control) period.
+    """
+
+    def __init__(
+        self, regressor, base_parameters=None, *, time_constant: float, time_step: float
+    ):
+        if isinstance(regressor, InertialRegressor):
+            regressor = DynamicRegressor(regressor)
+        if not isinstance(regressor, DynamicRegressor):
+            raise ValueError(
+                "regressor must be a DynamicRegressor or InertialRegressor, got "
+                f"{type(regressor).__name__}"
+            )
+        h = float(time_step)
+        if not (np.isfinite(h) and h > 0):
+            raise ValueError(f"time_step must be finite and > 0, got {time_step!r}")
+        tc = float(time_constant)
+        if not (np.isfinite(tc) and tc >= 2.0 * h):
+            raise ValueError(
+                f"time_constant must be >= 2 time_steps ({2 * h:g} s), got "
+                f"{time_constant!r}"
+            )
+        self._model = regressor
+        self._base = base_parameters
+        n = regressor.num_joints
+        if base_parameters is not None:
+            if base_parameters.num_standard != regressor.num_parameters:
+                raise ValueError(
+                    f"base_parameters has {base_parameters.num_standard} standard "
+                    f"parameters, the regressor {regressor.num_parameters}"
+                )
+            cols = np.asarray(base_parameters.column_indices, dtype=np.intp)
+        else:
+            cols = np.arange(regressor.num_parameters, dtype=np.intp)
+        self._cols = np.ascontiguousarray(cols)
+        p = cols.size
+        self.num_outputs = n
+        self.num_parameters = p
+        self.time_constant = tc
+        self.time_step = h
+        a = np.exp(-h / tc)
+        self._consts = np.array([a, (1.0 - a) / h, 0.5 * h])
+        self.state_size = 2 + 2 * n * p + n
+        self._Yp = np.empty((n, regressor.num_parameters))
+        self._Yc = np.empty((n, regressor.num_parameters))
+        self._args = regressor.kernel_arguments()
+
+    @property
+    def regressor_model(self) -> DynamicRegressor:
+        return self._model
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(self.state_size)
+
+    def step(
+        self, state: np.ndarray, q: np.ndarray, v: np.ndarray, tau_previous: np.ndarray
+    ) -> int:
+        """One sample (q_k, v_k) and the torque held since the previous sample, in
+        place on ``state`` (C-contiguous float64 arrays; shapes not checked). The
+        torque of the first sample is not used. Returns 0, or a nonzero code
+        when the sample was skipped (1: q, 2: v, 3: tau not finite)."""
+        return _momentum_filter_step(
+            state,
+            q,
+            v,
+            tau_previous,
+            self._consts,
+            self._cols,
+            *self._args,
+            self._Yp,
+            self._Yc,
+        )
+
+    def regressor(self, state: np.ndarray) -> np.ndarray:
+        """S_f (N x P), a view of ``state``."""
+        n, p = self.num_outputs, self.num_parameters
+        return state[2 : 2 + n * p].reshape(n, p)
+
+    def torque(self, state: np.ndarray) -> np.ndarray:
+        """tau_f (N,), a view of ``state``."""
+        o = 2 + self.num_outputs * self.num_parameters
+        return state[o : o + self.num_outputs]
+
+    def rejected(self, state: np.ndarray) -> int:
+        return int(state[1])
+
+    def run(self, Q, V, Tau) -> tuple[np.ndarray, np.ndarray]:
+        """Filter K samples from the initial state: Q, V (K, N) and Tau (K, N) with
+        Tau[k] held over [t_k, t_k+1) (Tau[-1] unused). Returns S_f (K, N, P) and
+        tau_f (K, N) at every sample."""
+        r = self._model.inertial
+        Q = r._batch("Q", Q, None)
+        k = Q.shape[0]
+        V = r._batch("V", V, k)
+        Tau = r._batch("Tau", Tau, k)
+        state = self.initial_state()
+        Sf = np.empty((k, self.num_outputs, self.num_parameters))
+        tf = np.empty((k, self.num_outputs))
+        prev = np.zeros(self.num_outputs)
+        for i in range(k):
+            code = self.step(state, Q[i], V[i], prev)
+            if code != 0:
+                raise ValueError(f"sample {i} is not finite (code {code})")
+            Sf[i] = self.regressor(state)
+            tf[i] = self.torque(state)
+            prev = Tau[i]
+        return Sf, tf
+
+
+# --------------------------------------------------------------------------------
 # Base parameters (SVD-MR, eqs. 13-16)
 # --------------------------------------------------------------------------------
 
@@ -926,8 +1518,11 @@ class BaseParameters:
         q is uniform within the joint limits, v and vdot standard normal
         (InertialRegressor.sample_states); num_samples * N rows.
         """
-        if not isinstance(regressor, InertialRegressor):
-            raise ValueError("regressor must be an InertialRegressor")
+        if not isinstance(regressor, InertialRegressor | DynamicRegressor):
+            raise ValueError(
+                "regressor must be an InertialRegressor or DynamicRegressor, got "
+                f"{type(regressor).__name__}"
+            )
         Q, V, Vdot = regressor.sample_states(num_samples, seed)
         S = regressor.regressor_batch(Q, V, Vdot)
         W = S.reshape(-1, regressor.num_parameters)

@@ -1,4 +1,10 @@
-"""The finite-time dynamic-parameter estimator of Section III-B (eqs. 13, 17-23)."""
+"""The finite-time dynamic-parameter estimator of Section III-B (eqs. 13, 17-23).
+
+The fused fast path of the paper reproduction: the acceleration-form regressor and
+the update of drakeft.online.FiniteTimeEstimator (the same kernels) in one compiled
+call. The generic pieces are drakeft.systems.regressors.AccelerationRegressor and
+drakeft.systems.estimators.EstimatorSystem.
+"""
 
 from __future__ import annotations
 
@@ -10,98 +16,9 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drakeft.dynamics import slotine_li_kernel
+from drakeft.online.estimators import _estimator_update, information_step
 
 __all__ = ["DynamicFiniteTimeEstimator", "information_step"]
-
-
-@numba.njit(cache=True)
-def _information_step(U, B, S, tau, decay, h, shift, L, out):  # pragma: no cover
-    """In place: U <- decay U + h S^T S, B <- decay B + h S^T tau; then
-    out = (U + shift I)^-1 B by Cholesky (L is workspace). Returns
-    (min diag L / max diag L)^2, or -1 if U + shift I is not positive definite."""
-    n, p = S.shape
-    for i in range(p):
-        for j in range(i + 1):
-            s = 0.0
-            for k in range(n):
-                s += S[k, i] * S[k, j]
-            v = decay * U[i, j] + h * s
-            U[i, j] = v
-            U[j, i] = v
-        s = 0.0
-        for k in range(n):
-            s += S[k, i] * tau[k]
-        B[i] = decay * B[i] + h * s
-    return _cholesky_solve(U, B, shift, L, out)
-
-
-@numba.njit(cache=True)
-def _cholesky_solve(U, B, shift, L, out):  # pragma: no cover
-    p = U.shape[0]
-    dmin = np.inf
-    dmax = 0.0
-    for j in range(p):
-        s = U[j, j] + shift
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not (s > 0.0):
-            return -1.0
-        d = np.sqrt(s)
-        L[j, j] = d
-        dmin = min(dmin, d)
-        dmax = max(dmax, d)
-        for i in range(j + 1, p):
-            s = U[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / d
-    for i in range(p):
-        s = B[i]
-        for k in range(i):
-            s -= L[i, k] * out[k]
-        out[i] = s / L[i, i]
-    for i in range(p - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, p):
-            s -= L[k, i] * out[k]
-        out[i] = s / L[i, i]
-    return (dmin / dmax) ** 2
-
-
-@numba.njit(cache=True)
-def _estimator_update(
-    info, S, tau, decay_step, h, eta, p, L, qb, out
-):  # pragma: no cover
-    """One update of the block's state vector info = [vec(U); B; held; decay]
-    into ``out``; writes Q B_c into ``qb`` if the solve is accepted. Returns
-    the diagonal ratio of the Cholesky factor (-1: not PD, -2: non-finite data)."""
-    n = S.shape[0]
-    finite = True
-    for i in range(n):
-        if not math.isfinite(tau[i]):
-            finite = False
-        for j in range(p):
-            if not math.isfinite(S[i, j]):
-                finite = False
-    m = p * p + p
-    for k in range(m):
-        out[k] = info[k]
-    decay = info[m + 1] * decay_step
-    U = out[: p * p].reshape((p, p))
-    B = out[p * p : m]
-    held = info[m]
-    if finite:
-        rcond = _information_step(U, B, S, tau, decay_step, h, decay * eta, L, qb)
-    else:
-        for k in range(m):
-            out[k] *= decay_step
-        rcond = -2.0
-        held += 1.0
-    if rcond < 0.0 and finite:
-        held += 1.0
-    out[m] = held
-    out[m + 1] = decay
-    return rcond
 
 
 @numba.njit(cache=True)
@@ -138,25 +55,6 @@ def _estimator_sample(
     elif rcond >= 0.0:
         info[p * p + p] += 1.0  # ill-conditioned: keep the previous Q B_c, count it
     return rcond
-
-
-def information_step(U, B, S, tau, decay: float, h: float, shift: float):
-    """One step of (13) and the solve of (18)-(19), as plain numpy (for tests).
-
-    Returns (U_new, B_new, x, rcond) with U_new = decay U + h S^T S,
-    B_new = decay B + h S^T tau and x = (U_new + shift I)^-1 B_new (NaN and
-    rcond = -1 if U_new + shift I is not positive definite).
-    """
-    U = np.array(U, dtype=float, order="C", copy=True)
-    B = np.array(B, dtype=float, copy=True)
-    S = np.ascontiguousarray(S, dtype=float)
-    tau = np.ascontiguousarray(tau, dtype=float)
-    L = np.zeros_like(U)
-    x = np.zeros_like(B)
-    rcond = _information_step(U, B, S, tau, float(decay), float(h), float(shift), L, x)
-    if rcond < 0:
-        x[:] = np.nan
-    return U, B, x, rcond
 
 
 class DynamicFiniteTimeEstimator(LeafSystem):
