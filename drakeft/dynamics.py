@@ -860,17 +860,18 @@ def _momentum_filter_step(
     state, q, v, tau, consts, cols, C, C0, W, YW, Wc, YWc, Sc, qc, zc, vc, zr, jm,
     Yp, Yc,
 ):  # fmt: skip
-    """MomentumFilter.step in place on state = [started, rejected, vec(S_f),
-    tau_f, vec(E)]; consts = (a, (1 - a)/h, h/2). Returns 0, or 1/2 (q/v not
+    """MomentumFilter.step in place on state = [samples, rejected, vec(S_f), tau_f,
+    vec(E), vec(F)]; consts = (a, (1 - a)/h, h). Returns 0, or 1/2 (q/v not
     finite), 3 (tau not finite): then the sample is skipped (see MomentumFilter)."""
     n = q.shape[0]
     p = cols.shape[0]
     a = consts[0]
     c = consts[1]
-    hh = consts[2]
+    h = consts[2]
     o_s = 2
     o_t = 2 + n * p
     o_e = o_t + n
+    o_f = o_e + n * p
     code = _momentum_core(q, v, C, C0, W, YW, Wc, YWc, Sc, qc, zc, vc, zr, jm, Yp, Yc)
     if code == _OK and not _all_finite(tau):
         code = 3
@@ -878,22 +879,30 @@ def _momentum_filter_step(
         state[1] += 1.0
         for k in range(o_s, o_e):
             state[k] *= a  # both sides skip the interval: S_f Phi - tau_f keeps
-        state[0] = 0.0  # re-anchor E at the next good sample
+        state[0] = 0.0  # re-anchor at the next good sample
         return code
-    if state[0] == 0.0:
+    if state[0] == 0.0:  # anchor: E for a trapezoidal first interval
         for i in range(n):
             for j in range(p):
-                state[o_e + i * p + j] = Yp[i, cols[j]] + hh * Yc[i, cols[j]]
+                k = i * p + j
+                yc = Yc[i, cols[j]]
+                state[o_e + k] = Yp[i, cols[j]] + 0.5 * h * yc
+                state[o_f + k] = yc
         state[0] = 1.0
         return _OK
+    # D_k = Y_p,k - w Y_c,k: trapezoid (w = h/2) on the first interval after an
+    # anchor, Adams-Moulton 3 (w = 5h/12) after.
+    w = 0.5 * h if state[0] == 1.0 else 5.0 * h / 12.0
     for i in range(n):
         for j in range(p):
             k = i * p + j
             yp = Yp[i, cols[j]]
             yc = Yc[i, cols[j]]
-            state[o_s + k] = a * state[o_s + k] + c * (yp - hh * yc - state[o_e + k])
-            state[o_e + k] = yp + hh * yc
+            state[o_s + k] = a * state[o_s + k] + c * (yp - w * yc - state[o_e + k])
+            state[o_e + k] = yp + (2.0 * h / 3.0) * yc - (h / 12.0) * state[o_f + k]
+            state[o_f + k] = yc
         state[o_t + i] = a * state[o_t + i] + (1.0 - a) * tau[i]
+    state[0] = 2.0
     return _OK
 
 
@@ -1213,28 +1222,34 @@ class MomentumFilter:
 
         p_k - p_k-1 = h tau_k-1 + int_{t_k-1}^{t_k} Y_c Phi dt.
 
-    With a = exp(-h/l), c = (1 - a)/h, and the trapezoidal rule on the integral,
+    With a = exp(-h/l), c = (1 - a)/h and the third-order Adams-Moulton rule
+    int ~ h/12 (5 Y_c,k + 8 Y_c,k-1 - Y_c,k-2) on the integral,
 
         tau_f,k = a tau_f,k-1 + (1 - a) tau_k-1                (exact ZOH filter)
-        S_f,k   = a S_f,k-1 + c [(Y_p,k - Y_p,k-1) - h/2 (Y_c,k + Y_c,k-1)],
+        S_f,k   = a S_f,k-1 + c [(Y_p,k - Y_p,k-1)
+                                 - h/12 (5 Y_c,k + 8 Y_c,k-1 - Y_c,k-2)],
 
-    S_f,0 = 0, tau_f,0 = 0. tau_f is the continuous filter's output at t_k for the
-    held torque; S_f is the same filter (pole a, gain c per unit momentum change)
-    applied to the momentum increment (the discrete counterpart of
-    (Y_p - Y_p,f)/l - Y_c,f). The residual e_k = S_f,k Phi - tau_f,k obeys
-    e_k = a e_k-1 + c d_k, with d_k = int Y_c Phi - trapezoid = -h^3/12 (Y_c
-    Phi)'' + O(h^4), so
+    S_f,0 = 0, tau_f,0 = 0 and the trapezoidal rule h/2 (Y_c,1 + Y_c,0) on the
+    first interval. tau_f is the continuous filter's output at t_k for the held
+    torque; S_f is the same filter (pole a, gain c per unit momentum change)
+    applied to the momentum increment: the discrete counterpart of
+    (Y_p - Y_p,f)/l - Y_c,f. The residual e_k = S_f,k Phi - tau_f,k obeys
+    e_k = a e_k-1 + c d_k with d_k = int Y_c Phi - rule = -h^4/24 d^3/dt^3 (Y_c Phi)
+    + O(h^5) (and one h^3/12 term from the first interval, which decays as a^k), so
 
-        |tau_f - S_f Phi| -> h^2/12 |d^2/dt^2 (C^T v - g - f(v))| + O(h^3),
+        |tau_f - S_f Phi| -> h^3/24 |d^3/dt^3 (C^T v - g - f(v))| + O(h^4),
 
-    second order in h and independent of l (measured in tests/test_dynamics.py).
+    third order in h and independent of l (measured in tests/test_dynamics.py:
+    a smooth Coulomb term, tanh(v/0.05), makes the third derivative large at
+    velocity reversals; the trapezoidal rule left 3e-6 there at 1 kHz).
 
     A sample with a non-finite q, v or tau is skipped: both S_f and tau_f only
     decay by a over the missing interval (the residual recursion is unchanged),
-    the next good sample re-anchors Y_p,k-1 and Y_c,k-1, and the skip is counted.
+    the next good sample re-anchors (trapezoid again), and the skip is counted.
 
-    State (``state_size``): [started, rejected, vec(S_f) (N x P row-major), tau_f
-    (N), vec(Y_p + h/2 Y_c at the previous sample)].
+    State (``state_size``): [samples (0 before the anchor, 1 after it, 2 later),
+    rejected, vec(S_f) (N x P row-major), tau_f (N), vec(E), vec(F)] with
+    E = Y_p + 2h/3 Y_c - h/12 Y_c,prev and F = Y_c at the previous sample.
 
     Args:
         regressor: a DynamicRegressor (or an InertialRegressor: no joint terms).
@@ -1282,8 +1297,8 @@ class MomentumFilter:
         self.time_constant = tc
         self.time_step = h
         a = np.exp(-h / tc)
-        self._consts = np.array([a, (1.0 - a) / h, 0.5 * h])
-        self.state_size = 2 + 2 * n * p + n
+        self._consts = np.array([a, (1.0 - a) / h, h])
+        self.state_size = 2 + 3 * n * p + n
         self._Yp = np.empty((n, regressor.num_parameters))
         self._Yc = np.empty((n, regressor.num_parameters))
         self._args = regressor.kernel_arguments()

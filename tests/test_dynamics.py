@@ -519,3 +519,364 @@ def test_bad_plants():
     plant.Finalize()
     with pytest.raises(ValueError, match="not fixed-base"):
         DUT(plant)
+
+
+# ---- joint terms and the momentum form (issue 11) ---------------------------------
+
+from drakeft.dynamics import (  # noqa: E402
+    DynamicRegressor,
+    JointModel,
+    MomentumFilter,
+)
+from drakeft.excitation import FourierExcitation  # noqa: E402
+from drakeft.experiments.dynamic import repo_root  # noqa: E402
+from drakeft.systems.friction import set_joint_terms  # noqa: E402
+
+ALL_TERMS = JointModel(
+    viscous=True, coulomb=True, offset=True, armature=True, coulomb_velocity=0.05
+)
+
+
+def make_chain_with_joint_terms(num_joints, seed):
+    """make_random_chain with an actuator per joint, random damping, rotor
+    inertia and gear ratio (so the plant's mass matrix has reflected inertia)."""
+    plant, instance = make_random_chain(num_joints, seed, finalize=False)
+    rng = np.random.default_rng(seed + 500)
+    names = [f"joint{i + 1}" for i in range(num_joints)]
+    for name in names:
+        plant.AddJointActuator(f"act_{name}", plant.GetJointByName(name, instance))
+    set_joint_terms(
+        plant,
+        names,
+        viscous=rng.uniform(0.1, 2.0, num_joints),
+        armature=rng.uniform(0.01, 0.5, num_joints),
+        gear_ratio=rng.uniform(1.0, 100.0, num_joints),
+    )
+    plant.Finalize()
+    return plant
+
+
+@pytest.fixture(scope="module", params=CHAIN_CASES, ids=lambda c: f"n{c[0]}")
+def chain_with_terms(request):
+    plant = make_chain_with_joint_terms(*request.param)
+    return plant, DynamicRegressor(DUT(plant), ALL_TERMS)
+
+
+def _terms_phi(plant, dut, seed):
+    rng = np.random.default_rng(seed)
+    n = dut.num_joints
+    fc, fo = rng.uniform(0.1, 1.0, n), rng.uniform(-0.5, 0.5, n)
+    return dut.parameters(plant.CreateDefaultContext(), coulomb=fc, offset=fo), fc, fo
+
+
+def _check_momentum(plant, dut, seed):
+    """Y_p Phi = (M + I_a) v from CalcMassMatrix (reflected inertia included);
+    Y_c Phi = C^T v - g - f(v) with C the AutoDiffXd Christoffel oracle, and
+    = Mdot v - (C v + g) - f(v) with CalcBiasTerm for C v (two oracles)."""
+    oracle = ChristoffelOracle(plant)
+    context = plant.CreateDefaultContext()
+    phi, fc, fo = _terms_phi(plant, dut, seed)
+    fv = dut.parameters(context)[dut.term_indices("viscous")]
+    vs = dut.joint_model.coulomb_velocity
+    Q, V, _, _, _ = _samples(dut, seed)
+    worst = np.zeros(3)
+    for q, v in zip(Q, V, strict=True):
+        Yp, Yc = dut.momentum(q, v)
+        plant.SetPositions(context, q)
+        plant.SetVelocities(context, v)
+        p = plant.CalcMassMatrix(context) @ v
+        _, C, Mdot, g = oracle(q, v)
+        f = fv * v + fc * np.tanh(v / vs) + fo
+        expected = C.T @ v - g - f
+        bias = Mdot @ v - plant.CalcBiasTerm(context) - g - f
+        worst = np.maximum(
+            worst,
+            [
+                _relative(Yp @ phi - p, p),
+                _relative(Yc @ phi - expected, expected),
+                _relative(Yc @ phi - bias, bias),
+            ],
+        )
+    assert np.all(worst < 1e-9), worst
+    return worst
+
+
+def test_baxter_momentum_form(baxter):
+    plant, regressor = baxter
+    dut = DynamicRegressor(regressor, ALL_TERMS)
+    _check_momentum(plant, dut, seed=21)
+    # without joint terms the momentum is M v exactly (one complex-step call)
+    dut = DynamicRegressor(regressor)
+    phi = dut.parameters(plant.CreateDefaultContext())
+    context = plant.CreateDefaultContext()
+    Q, V, _, _, _ = _samples(dut, 22)
+    for q, v in zip(Q[:10], V[:10], strict=True):
+        plant.SetPositions(context, q)
+        np.testing.assert_allclose(
+            dut.momentum(q, v)[0] @ phi,
+            plant.CalcMassMatrix(context) @ v,
+            rtol=0,
+            atol=1e-13,
+        )
+
+
+def test_random_chain_momentum_form(chain_with_terms):
+    _check_momentum(*chain_with_terms, seed=23)
+
+
+def test_random_chain_acceleration_form_with_joint_terms(chain_with_terms):
+    """Y Phi = CalcInverseDynamics (with the damping force element and the
+    reflected inertia) + gravity + Coulomb + offset."""
+    plant, dut = chain_with_terms
+    context = plant.CreateDefaultContext()
+    phi, fc, fo = _terms_phi(plant, dut, 24)
+    vs = dut.joint_model.coulomb_velocity
+    Q, V, A, _, _ = _samples(dut, 24)
+    Y = dut.regressor_batch(Q, V, A)
+    worst = 0.0
+    for q, v, a, y in zip(Q, V, A, Y, strict=True):
+        plant.SetPositions(context, q)
+        plant.SetVelocities(context, v)
+        forces = MultibodyForces(plant)
+        plant.CalcForceElementsContribution(context, forces)  # gravity, damping
+        tau = plant.CalcInverseDynamics(context, a, forces)
+        tau += fc * np.tanh(v / vs) + fo
+        np.testing.assert_array_equal(y, dut.regressor(q, v, a))
+        worst = max(worst, _relative(y @ phi - tau, tau))
+    assert worst < 1e-9
+
+
+def test_joint_parameters_come_from_the_plant():
+    plant = make_chain_with_joint_terms(3, 31)
+    dut = DynamicRegressor(DUT(plant), ALL_TERMS)
+    context = plant.CreateDefaultContext()
+    phi = dut.parameters(context, coulomb=[1.0, 2.0, 3.0])
+    for i, joint in enumerate(dut.inertial.joints):
+        act = plant.get_joint_actuator(plant.GetJointActuatorIndices()[i])
+        assert act.joint().index() == joint.index()
+        assert phi[dut.term_indices("viscous")[i]] == joint.default_damping()
+        np.testing.assert_allclose(
+            phi[dut.term_indices("armature")[i]],
+            act.default_rotor_inertia() * act.default_gear_ratio() ** 2,
+            rtol=1e-14,
+        )
+    np.testing.assert_array_equal(phi[dut.term_indices("coulomb")], [1, 2, 3])
+    np.testing.assert_array_equal(phi[dut.term_indices("offset")], 0)
+    assert dut.parameter_names[-1] == "Ia(joint3)"
+    assert dut.parameter_names[30] == "fv(joint1)"
+
+
+def test_baxter_base_counts_with_joint_terms(baxter):
+    """43 inertial + 7 viscous + 7 Coulomb = 57; + armature: 62, not 64: the
+    reflected inertias of s0 and s1 only ever multiply qddot_1 and qddot_2 in
+    their own rows, exactly as the links' inertias about those axes do, so they
+    join the combined base parameters of Izz(left_upper_shoulder) and
+    Izz(left_lower_shoulder)."""
+    _, regressor = baxter
+    counts = {}
+    for key, jm in {
+        "inertial": JointModel(),
+        "friction": JointModel(viscous=True, coulomb=True, coulomb_velocity=0.05),
+        "armature": JointModel(armature=True),
+        "friction+armature": JointModel(
+            viscous=True, coulomb=True, armature=True, coulomb_velocity=0.05
+        ),
+        "all": ALL_TERMS,
+    }.items():
+        dut = DynamicRegressor(regressor, jm)
+        base = BaseParameters.from_regressor(dut)
+        counts[key] = base.num_base
+        if jm.armature:
+            ia = dut.term_indices("armature")
+            cls = [base.classification[k] for k in ia]
+            assert cls == [COMBINED] * 2 + [ALONE] * 5
+            assert base.names[-2].endswith("+ Ia(left_s0)") or any(
+                n.endswith("+ Ia(left_s0)") for n in base.names
+            )
+    assert counts == {
+        "inertial": 43,
+        "friction": 57,
+        "armature": 48,
+        "friction+armature": 62,
+        "all": 69,
+    }
+
+
+def test_unexcited_joint_terms_are_unidentifiable_not_nan(baxter):
+    """On data where joint w2 never moves its friction and armature columns are
+    zero: unidentifiable. Where e1 never reverses, sign-Coulomb equals the
+    offset column: neither is identifiable alone, only fc + fo is (one combined
+    base parameter). No NaN anywhere."""
+    plant, regressor = baxter
+    jm = JointModel(viscous=True, coulomb=True, offset=True, armature=True)
+    dut = DynamicRegressor(regressor, jm)
+    Q, V, A = dut.sample_states(200, seed=5)
+    V[:, 6] = 0.0
+    A[:, 6] = 0.0
+    V[:, 3] = np.abs(V[:, 3]) + 0.1  # e1 never reverses
+    W = dut.regressor_batch(Q, V, A).reshape(-1, dut.num_parameters)
+    base = BaseParameters(W, dut.parameter_names)
+    names = dut.parameter_names
+    k = {t: dut.term_indices(t) for t in jm.terms}
+    for t in ("viscous", "coulomb", "armature"):
+        assert base.classification[k[t][6]] == UNIDENTIFIABLE, names[k[t][6]]
+    assert base.classification[k["coulomb"][3]] == COMBINED
+    assert base.classification[k["offset"][3]] == COMBINED
+    assert "fc(left_e1) + fo(left_e1)" in base.names
+    phi_r = base.project(dut.parameters(plant.CreateDefaultContext()))
+    assert np.all(np.isfinite(phi_r)) and np.all(np.isfinite(base.reduce(W)))
+
+
+# ---- the filtered momentum form --------------------------------------------------
+
+
+def _exact_samples(plant, dut, phi_terms, h, duration):
+    """(Q, V, Tau) at t_k = k h on the paper's excitation, with Tau[k] the mean
+    torque over [t_k, t_k+1) (5-point Gauss-Legendre of the plant's inverse
+    dynamics): the exact impulse a zero-order-hold torque would deliver."""
+    excitation = FourierExcitation.load(
+        repo_root() / "diagrams" / "dynamic_excitation.yaml"
+    )
+    context = plant.CreateDefaultContext()
+    fc, fo, vs = phi_terms
+    nodes, weights = np.polynomial.legendre.leggauss(5)
+
+    def tau(t):
+        q, v, a = excitation.evaluate(t)
+        plant.SetPositions(context, q)
+        plant.SetVelocities(context, v)
+        forces = MultibodyForces(plant)
+        plant.CalcForceElementsContribution(context, forces)
+        return plant.CalcInverseDynamics(context, a, forces) + fc * np.tanh(v / vs) + fo
+
+    t = np.arange(round(duration / h) + 1) * h
+    Q = np.array([excitation.evaluate(s)[0] for s in t])
+    V = np.array([excitation.evaluate(s)[1] for s in t])
+    Tau = np.array(
+        [
+            sum(
+                w * tau(s + 0.5 * h * (1 + x))
+                for x, w in zip(nodes, weights, strict=True)
+            )
+            / 2
+            for s in t
+        ]
+    )
+    return Q, V, Tau
+
+
+@pytest.fixture(scope="module")
+def baxter_with_terms():
+    plant = MultibodyPlant(0.0)
+    models.add_baxter(plant)
+    names = [
+        plant.get_joint_actuator(a).joint().name()
+        for a in plant.GetJointActuatorIndices()
+    ]
+    set_joint_terms(
+        plant,
+        names,
+        viscous=np.linspace(0.05, 1.0, 7),
+        armature=np.linspace(0.05, 0.005, 7),
+    )
+    plant.Finalize()
+    dut = DynamicRegressor(DUT(plant), ALL_TERMS)
+    fc, fo = np.linspace(0.5, 0.05, 7), np.linspace(-0.2, 0.2, 7)
+    phi = dut.parameters(plant.CreateDefaultContext(), coulomb=fc, offset=fo)
+    return plant, dut, phi, (fc, fo, ALL_TERMS.coulomb_velocity)
+
+
+def test_filtered_residual_is_third_order(baxter_with_terms):
+    """|tau_f - S_f Phi| / max |tau_f| on exact trajectories with every joint
+    term, at 1, 2 and 4 kHz: <= 1e-6 at 1 kHz, and each halving of h divides it
+    by ~8 (the Adams-Moulton 3 rule of MomentumFilter)."""
+    plant, dut, phi, terms = baxter_with_terms
+    base = BaseParameters.from_regressor(dut)
+    phi_r = base.project(phi)
+    residual = []
+    for h in (1e-3, 5e-4, 2.5e-4):
+        Q, V, Tau = _exact_samples(plant, dut, terms, h, 3.0)
+        f = MomentumFilter(dut, base, time_constant=0.02, time_step=h)
+        Sf, tf = f.run(Q, V, Tau)
+        residual.append(np.abs(tf - Sf @ phi_r).max() / np.abs(tf).max())
+    order = np.log2(np.array(residual[:-1]) / residual[1:])
+    assert residual[0] <= 1e-6, residual
+    assert np.all((order > 2.7) & (order < 3.3)), (residual, order)
+
+
+def test_filtered_step_matches_the_recursion(baxter_with_terms):
+    """MomentumFilter.step against the documented recursion written out in
+    numpy from DynamicRegressor.momentum; the first sample only anchors."""
+    plant, dut, phi, terms = baxter_with_terms
+    h, tc = 1e-3, 0.01
+    a = np.exp(-h / tc)
+    Q, V, Tau = _exact_samples(plant, dut, terms, h, 0.05)
+    Tau = Tau + np.random.default_rng(0).standard_normal(Tau.shape)  # any torque
+    dut_f = MomentumFilter(dut, time_constant=tc, time_step=h)
+    Sf, tf = dut_f.run(Q, V, Tau)
+    S = np.zeros((7, dut.num_parameters))
+    t = np.zeros(7)
+    Yp0, Yc0 = dut.momentum(Q[0], V[0])
+    Ycm = None
+    np.testing.assert_array_equal(Sf[0], 0)
+    for k in range(1, len(Q)):
+        Yp, Yc = dut.momentum(Q[k], V[k])
+        if k == 1:  # trapezoid
+            integral = h / 2 * (Yc + Yc0)
+        else:  # Adams-Moulton 3
+            integral = h / 12 * (5 * Yc + 8 * Yc0 - Ycm)
+        S = a * S + (1 - a) / h * ((Yp - Yp0) - integral)
+        t = a * t + (1 - a) * Tau[k - 1]
+        Yp0, Yc0, Ycm = Yp, Yc, Yc0
+        np.testing.assert_allclose(Sf[k], S, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(tf[k], t, rtol=1e-14, atol=1e-14)
+
+
+def test_filtered_bad_sample_is_skipped_consistently(baxter_with_terms):
+    """A NaN sample is counted; S_f Phi - tau_f keeps its bound afterwards."""
+    plant, dut, phi, terms = baxter_with_terms
+    h = 1e-3
+    Q, V, Tau = _exact_samples(plant, dut, terms, h, 1.0)
+    f = MomentumFilter(dut, time_constant=0.02, time_step=h)
+    state = f.initial_state()
+    prev = np.zeros(7)
+    worst = 0.0
+    for k in range(len(Q)):
+        q = Q[k].copy()
+        if k == 400:
+            q[2] = np.nan
+        code = f.step(state, q, V[k], prev)
+        assert code == (1 if k == 400 else 0)
+        prev = Tau[k]
+        assert np.all(np.isfinite(state))
+        worst = max(worst, np.abs(f.torque(state) - f.regressor(state) @ phi).max())
+    assert f.rejected(state) == 1
+    assert worst < 1e-4
+
+
+def test_joint_model_and_filter_bad_input(baxter):
+    _, regressor = baxter
+    with pytest.raises(ValueError, match="coulomb_velocity"):
+        JointModel(coulomb=True, coulomb_velocity=-1.0)
+    with pytest.raises(ValueError, match="InertialRegressor"):
+        DynamicRegressor("x")
+    dut = DynamicRegressor(regressor, ALL_TERMS)
+    with pytest.raises(ValueError, match="not in the model"):
+        DynamicRegressor(regressor).term_indices("viscous")
+    with pytest.raises(ValueError, match="time_constant must be >= 2 time_steps"):
+        MomentumFilter(dut, time_constant=1.5e-3, time_step=1e-3)
+    with pytest.raises(ValueError, match="time_step"):
+        MomentumFilter(dut, time_constant=1.0, time_step=0.0)
+    with pytest.raises(ValueError, match="standard parameters"):
+        MomentumFilter(
+            dut,
+            BaseParameters.from_regressor(regressor),
+            time_constant=0.1,
+            time_step=1e-3,
+        )
+    with pytest.raises(ValueError, match="v must be finite"):
+        dut.momentum(np.zeros(7), np.full(7, np.inf))
+    with pytest.raises(ValueError, match="shape"):
+        dut.regressor(np.zeros(6), np.zeros(7), np.zeros(7))
+    with pytest.raises(ValueError, match="coulomb must be"):
+        dut.parameters(regressor.plant.CreateDefaultContext(), coulomb=[1.0])
