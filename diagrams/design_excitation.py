@@ -9,11 +9,18 @@ YAML (diagrams/dynamic_excitation.yaml by default), which the dynamic
 experiment loads. The search is seeded and deterministic.
 
     python diagrams/design_excitation.py [--out diagrams/dynamic_excitation.yaml]
+
+With ``--robot NAME`` it designs for any robot instead (around its ready pose,
+with the stability constraints of drakeft.excitation.design_excitation), as
+``drakeft design-excitation --robot NAME --out FILE.yaml`` does; the default
+(no --robot) is the paper's Baxter design above, which reproduces the shipped
+diagrams/dynamic_excitation.yaml coefficient for coefficient.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -57,7 +64,22 @@ def main(argv=None) -> None:
         help="samples per period for cond(S_r stacked)",
     )
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--robot", default=None, help="design for this robot (drakeft.robots)"
+    )
+    parser.add_argument("--time-step", type=float, default=5e-4, help="with --robot")
     args = parser.parse_args(argv)
+    if args.robot is not None:
+        from drakeft import cli
+
+        out = args.out if "--out" in (argv or sys.argv) else Path(f"{args.robot}.yaml")
+        return cli.main(
+            ["design-excitation", "--robot", args.robot, "--out", str(out)]
+            + ["--time-step", str(args.time_step), "--period", str(args.period)]
+            + ["--harmonics", str(args.harmonics), "--random", str(args.random)]
+            + ["--refine", str(args.refine), "--samples", str(args.samples)]
+            + ["--seed", str(args.seed)]
+        )
 
     plant = make_baxter_plant()
     regressor = InertialRegressor(plant)
@@ -122,4 +144,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

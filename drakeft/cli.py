@@ -2,7 +2,8 @@
 
 drakeft reproduce [--out DIR] [--quick] [--meshcat] [--html FILE]
 drakeft run CONFIG.yaml [--out DIR] [--duration S] [--meshcat] [--html FILE]
-drakeft model
+drakeft model [--robot NAME|FILE.yaml|FILE.urdf]
+drakeft design-excitation --robot NAME|FILE.yaml --out FILE.yaml [--time-step S] ...
 """
 
 from __future__ import annotations
@@ -16,7 +17,17 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
 
-def _print_model() -> int:
+def _print_model(robot: str | None = None) -> int:
+    """Prints the Baxter summary (with the paper's DH table), or that of ``robot``
+    (a registered name, a RobotConfig YAML or a URDF file)."""
+    if robot is not None:
+        from drakeft.robots import RobotError
+
+        try:
+            return _print_robot(robot)
+        except RobotError as e:
+            print(f"drakeft: bad robot: {e}", file=sys.stderr)
+            return 2
     from drakeft import models
     from drakeft.kinematics import BAXTER_DH, PAPER_TABLE_II_THETA
 
@@ -80,6 +91,99 @@ def _print_model() -> int:
         f"{base.num_base} "
         f"base ({base.num_alone} alone + {base.num_combined} combinations)"
     )
+    return 0
+
+
+def _print_robot(spec: str) -> int:
+    from drakeft.robots import ROBOTS, load_robot
+
+    model = load_robot(spec)
+    entry = ROBOTS.get(spec)
+    print(f"{model.name}: {entry.description if entry else model.config.urdf}")
+    print(f"  urdf {model.config.urdf}")
+    print(
+        f"  base {model.base_frame} (welded to the world), end effector "
+        f"{model.end_effector}, {model.num_joints} joints"
+    )
+    width = max(len(n) for n in model.joint_names)
+    print(
+        f"  {'joint':<{width}} {'type':<9} {'lower':>8} {'upper':>8} {'vel':>6} "
+        f"{'effort':>7} {'ready':>8}  rad, rad/s, N m (m, m/s, N if prismatic)"
+    )
+    for k, joint in enumerate(model.regressor.joints):
+        print(
+            f"  {joint.name():<{width}} {joint.type_name():<9} "
+            f"{model.position_lower[k]:8.4f} {model.position_upper[k]:8.4f} "
+            f"{model.velocity_limit[k]:6.3g} {model.effort_limit[k]:7.1f} "
+            f"{model.q_ready[k]:8.4f}"
+        )
+    print("\nLinks (mass kg, COM in body frame m; welded bodies lumped in)")
+    width = max(len(n) for n in model.link_names)
+    total = 0.0
+    for k, (name, lumped) in enumerate(
+        zip(model.link_names, model.regressor.lumped_body_names, strict=True)
+    ):
+        m = model.phi[10 * k]
+        com = model.phi[10 * k + 1 : 10 * k + 4] / m if m > 0 else np.zeros(3)
+        total += m
+        extra = f"  (+ {', '.join(lumped[1:])})" if len(lumped) > 1 else ""
+        print(f"  {name:<{width}} {m:9.5f}  {np.array2string(com, precision=5)}{extra}")
+    print(f"  total moving mass {total:.5f} kg")
+    base = model.base
+    print(
+        f"\nInertial parameters: {model.regressor.num_parameters} standard -> "
+        f"{base.num_base} base ({base.num_alone} alone + {base.num_combined} "
+        f"combinations); {base.unidentifiable_indices.size} unidentifiable, "
+        f"{base.dependent_indices.size} regrouped"
+    )
+    if model.notes:
+        print("\nNotes (how the plant departs from the URDF):")
+        for note in model.notes:
+            print(f"  - {note}")
+    return 0
+
+
+def _design_excitation(args) -> int:
+    """Designs a Fourier excitation for any robot (drakeft.excitation) and writes
+    it, with its condition number and closed-loop spectral radius, as YAML."""
+    from drakeft.excitation import design_excitation
+    from drakeft.robots import RobotError, load_robot
+
+    try:
+        model = load_robot(args.robot)
+        design = design_excitation(
+            model,
+            time_step=args.time_step,
+            period=args.period,
+            num_harmonics=args.harmonics,
+            num_random=args.random,
+            num_refine=args.refine,
+            num_samples=args.samples,
+            seed=args.seed,
+        )
+    except (RobotError, ValueError, RuntimeError) as e:
+        print(f"drakeft: design-excitation: {e}", file=sys.stderr)
+        return 2
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_name(f".{args.out.name}.partial")
+    design.save(tmp)
+    tmp.replace(args.out)
+    d = design
+    print(
+        f"{model.name}: cond(S_r stacked) = {d.cond_fine:.4g} (2000 samples), "
+        f"closed-loop spectral radius {d.closed_loop_spectral_radius:.6g} at h = "
+        f"{d.time_step:g} s (default gains, Gamma_d = "
+        f"{d.gains.adaptation_gain:.4g}), max h lambda_max(M^-1 K) = "
+        f"{d.max_damping_step_ratio:.3g}, min axis distance "
+        f"{d.min_axis_distance:.3g}; {d.evaluations} candidates in "
+        f"{d.wall_time:.1f} s",
+        file=sys.stderr,
+    )
+    np.set_printoptions(precision=3, suppress=True)
+    print(f"  q range  {d.q_min}\n           {d.q_max}", file=sys.stderr)
+    print(f"  max |qdot|/limit {d.velocity_fraction}", file=sys.stderr)
+    print(f"  max |tau|/limit  {d.effort_fraction}", file=sys.stderr)
+    print(f"drakeft design-excitation: wrote {args.out}", file=sys.stderr)
     return 0
 
 
@@ -197,7 +301,31 @@ def main(argv: list[str] | None = None) -> int:
         prog="drakeft", description=__doc__.splitlines()[0]
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("model", help="print a summary of the Baxter model")
+    mod = sub.add_parser("model", help="print a summary of a robot model")
+    mod.add_argument(
+        "--robot",
+        default=None,
+        help="a registered name (baxter, panda, ur3, ur5, ur10, kinova, xarm7), a "
+        "RobotConfig YAML or a URDF file (default: the paper's Baxter summary)",
+    )
+    des = sub.add_parser(
+        "design-excitation",
+        help="design a Fourier excitation trajectory for a robot",
+        description=(
+            "Searches a Fourier excitation around the robot's ready pose that "
+            "minimizes cond(S_r stacked) within position, velocity and torque "
+            "margins, keeping the sampled control loop stable; writes it as YAML."
+        ),
+    )
+    des.add_argument("--robot", required=True, help="name, RobotConfig YAML or URDF")
+    des.add_argument("--out", type=Path, required=True, help="YAML file to write")
+    des.add_argument("--time-step", type=float, default=5e-4, help="control h (s)")
+    des.add_argument("--period", type=float, default=5.0, help="T_f (s)")
+    des.add_argument("--harmonics", type=int, default=5)
+    des.add_argument("--random", type=int, default=200, help="random candidates")
+    des.add_argument("--refine", type=int, default=600, help="refinement steps")
+    des.add_argument("--samples", type=int, default=200, help="samples per period")
+    des.add_argument("--seed", type=int, default=0)
     rep = sub.add_parser("reproduce", help="run every experiment of the paper")
     rep.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     rep.add_argument(
@@ -223,7 +351,9 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         if args.command == "model":
-            return _print_model()
+            return _print_model(args.robot)
+        if args.command == "design-excitation":
+            return _design_excitation(args)
         if args.command == "reproduce":
             return _reproduce(args)
         if args.out is None:

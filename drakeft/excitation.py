@@ -8,14 +8,18 @@ and L harmonics:
     qdot_i(t)  = sum_l a_il cos(omega_f l t) + b_il sin(omega_f l t),
     qddot_i(t) = sum_l omega_f l (-a_il sin(omega_f l t) + b_il cos(omega_f l t)).
 
-The coefficients are constrained so that q(0) = qdot(0) = qddot(0) = 0, the
-initial state of the paper's experiment (Section V-B):
+The coefficients are constrained so that the arm starts at rest at a given
+pose q(0) = q_start (the ready pose; 0 for the paper's experiment, Section V-B),
+qdot(0) = qddot(0) = 0:
 
-    sum_l a_il = 0,   sum_l l b_il = 0,   q_i0 = sum_l b_il/(omega_f l).
+    sum_l a_il = 0,   sum_l l b_il = 0,   q_i0 = q_start,i + sum_l b_il/(omega_f l).
 
-With these constraints q(t) is linear in (a, b), so a per-joint scale keeps the
-trajectory inside position and velocity limits. `search_excitation` picks
-coefficients that make the stacked base regressor well conditioned.
+With these constraints q(t) - q_start is linear in (a, b), so a per-joint scale
+keeps the trajectory inside position and velocity limits. `search_excitation`
+picks coefficients that make the stacked base regressor well conditioned, and
+`design_excitation` does so for any arm (a RobotModel) with position, velocity
+and torque margins, and with the sampled control loop kept away from the poses
+that destabilize it.
 
 Layer: numerics. Imports nothing from drakeft's systems. (No ``from __future__
 import annotations`` here: pydrake's YAML loader reads the dataclass field types.)
@@ -23,6 +27,7 @@ import annotations`` here: pydrake's YAML loader reads the dataclass field types
 
 import dataclasses
 import math
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -30,11 +35,15 @@ import numba
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
+from drakeft import stability
+
 __all__ = [
     "FourierExcitationConfig",
     "FourierExcitation",
     "constrain_coefficients",
     "search_excitation",
+    "design_excitation",
+    "ExcitationDesign",
 ]
 
 
@@ -46,11 +55,21 @@ class FourierExcitationConfig:
         period: trajectory period T_f = 2 pi / omega_f (s).
         a: cosine coefficients of qdot, one row per joint, L per row (rad/s).
         b: sine coefficients of qdot, one row per joint, L per row (rad/s).
-        offset: q_i0 (rad), one per joint. It is implied by b when q(0) = 0;
-            `FourierExcitation` checks that it matches.
+        offset: q_i0 (rad), one per joint. It is implied by b and
+            initial_position; `FourierExcitation.from_config` checks that it
+            matches.
         cond_stacked_base_regressor: cond(S_r stacked over one period) reported by
             the search that produced the coefficients (informative only).
         note: free text: how the coefficients were produced.
+        initial_position: q(0) (rad), one per joint; [] = zeros (the paper's).
+        robot: the robot the trajectory was designed for ("" = not recorded).
+        time_step: the control period the design checked (s); 0 = not recorded.
+        closed_loop_spectral_radius: of the sampled FT loop with the default
+            gains (drakeft.stability.default_gains) along the trajectory; 0 =
+            not computed.
+        max_damping_step_ratio: max over the trajectory of h lambda_max(M^-1 K)
+            for those gains' loop damping K (< 2 for the explicit loop); 0 =
+            not computed.
     """
 
     period: float = 10.0
@@ -59,6 +78,11 @@ class FourierExcitationConfig:
     offset: list[float] = dataclasses.field(default_factory=list)
     cond_stacked_base_regressor: float = float("nan")
     note: str = ""
+    initial_position: list[float] = dataclasses.field(default_factory=list)
+    robot: str = ""
+    time_step: float = 0.0
+    closed_loop_spectral_radius: float = 0.0
+    max_damping_step_ratio: float = 0.0
 
 
 @numba.njit(cache=True)
@@ -80,11 +104,12 @@ def _evaluate(a, b, offset, w, t, out):  # pragma: no cover
         out[2, i] = qdd
 
 
-def constrain_coefficients(a, b, base_frequency: float):
-    """Projects free coefficients onto q(0) = qdot(0) = qddot(0) = 0.
+def constrain_coefficients(a, b, base_frequency: float, initial_position=None):
+    """Projects free coefficients onto q(0) = q_start, qdot(0) = qddot(0) = 0.
 
     The first harmonic absorbs the constraints: a_i1 = -sum_{l>1} a_il and
-    b_i1 = -sum_{l>1} l b_il. Returns (a, b, offset).
+    b_i1 = -sum_{l>1} l b_il. Returns (a, b, offset); q_start (rad) defaults
+    to 0.
     """
     a = np.array(a, dtype=float, copy=True)
     b = np.array(b, dtype=float, copy=True)
@@ -96,7 +121,16 @@ def constrain_coefficients(a, b, base_frequency: float):
     a[:, 0] = -a[:, 1:].sum(axis=1)
     b[:, 0] = -(harmonics[1:] * b[:, 1:]).sum(axis=1)
     offset = (b / (base_frequency * harmonics)).sum(axis=1)
+    if initial_position is not None:
+        offset = offset + _start(initial_position, a.shape[0])
     return a, b, offset
+
+
+def _start(initial_position, n: int) -> np.ndarray:
+    q0 = np.asarray(initial_position, dtype=float)
+    if q0.shape != (n,) or not np.all(np.isfinite(q0)):
+        raise ValueError(f"initial_position must be {n} finite values, got {q0}")
+    return q0
 
 
 class FourierExcitation:
@@ -136,10 +170,15 @@ class FourierExcitation:
     @classmethod
     def from_config(cls, config: FourierExcitationConfig) -> "FourierExcitation":
         dut = cls(config.a, config.b, config.offset, config.period)
+        n = dut.num_joints
+        q0 = _start(config.initial_position, n) if config.initial_position else None
         implied = (dut.b / (dut.base_frequency * dut.harmonics)).sum(axis=1)
+        if q0 is not None:
+            implied = implied + q0
         if not np.allclose(implied, dut.offset, rtol=0, atol=1e-9):
+            start = "0" if q0 is None else f"initial_position {q0}"
             raise ValueError(
-                f"offset {dut.offset} does not match q(0) = 0 (implied {implied})"
+                f"offset {dut.offset} does not match q(0) = {start} (implied {implied})"
             )
         return dut
 
@@ -159,7 +198,12 @@ class FourierExcitation:
         )
 
     def save(self, path: str | Path, **kwargs) -> None:
-        Path(path).write_text(yaml_dump_typed(self.to_config(**kwargs)))
+        """Writes the coefficients and ``kwargs`` (FourierExcitationConfig fields)
+        as YAML; fields left at their defaults are not written."""
+        text = yaml_dump_typed(
+            self.to_config(**kwargs), defaults=FourierExcitationConfig()
+        )
+        Path(path).write_text(text)
 
     def evaluate(self, t: float):
         """Returns (q_d, qdot_d, qddot_d) at time t (s): rad, rad/s, rad/s^2."""
@@ -216,13 +260,18 @@ def search_excitation(
     seed: int = 0,
     num_check: int = 2000,
     callback: Callable[[int, float], None] | None = None,
+    initial_position=None,
+    shrink: Callable[[FourierExcitation], FourierExcitation | None] | None = None,
 ) -> tuple[FourierExcitation, float]:
     """Random search, then stochastic hill climbing, for coefficients minimizing cost.
 
-    Every candidate satisfies q(0) = qdot(0) = qddot(0) = 0 and is scaled per
-    joint so that q stays within [position_lower, position_upper] and |qdot|
-    within velocity_limit (pass limits already shrunk by the desired margins;
-    position_lower < 0 < position_upper is required).
+    Every candidate satisfies q(0) = q_start (``initial_position``, default 0),
+    qdot(0) = qddot(0) = 0 and is scaled per joint so that q stays within
+    [position_lower, position_upper] and |qdot| within velocity_limit (pass
+    limits already shrunk by the desired margins; position_lower < q_start <
+    position_upper is required). ``shrink`` (optional) maps each scaled
+    candidate to a feasible one (e.g. scaled down until other constraints hold)
+    or None to reject it.
 
     Args:
         cost: maps a candidate trajectory to a number to minimize (e.g.
@@ -236,17 +285,26 @@ def search_excitation(
         step: relative perturbation size of the refinement.
         seed: random seed.
         num_check: samples per period used to check the limits.
+        callback: called with (evaluations, best cost so far).
+        initial_position: q_start (N,) rad; None = zeros.
+        shrink: see above.
 
     Returns:
         (best trajectory, its cost).
     """
-    lower = np.asarray(position_lower, dtype=float)
-    upper = np.asarray(position_upper, dtype=float)
+    q0 = (
+        np.zeros(num_joints)
+        if initial_position is None
+        else _start(initial_position, num_joints)
+    )
+    # Limits relative to q_start: the scaling works on q - q_start.
+    lower = np.asarray(position_lower, dtype=float) - q0
+    upper = np.asarray(position_upper, dtype=float) - q0
     vel = np.asarray(velocity_limit, dtype=float)
     if np.any(lower >= 0) or np.any(upper <= 0) or np.any(vel <= 0):
         raise ValueError(
-            f"need position_lower < 0 < position_upper and velocity_limit > 0, got "
-            f"{lower}, {upper}, {vel}"
+            "need position_lower < q_start < position_upper and velocity_limit > 0, "
+            f"got {lower + q0}, {q0}, {upper + q0}, {vel}"
         )
     rng = np.random.default_rng(seed)
     w_f = 2.0 * math.pi / period
@@ -257,7 +315,8 @@ def search_excitation(
         a, b, offset = _scale_into_limits(
             a, b, offset, period, lower, upper, vel, num_check
         )
-        return FourierExcitation(a, b, offset, period)
+        traj = FourierExcitation(a, b, offset + q0, period)
+        return traj if shrink is None else shrink(traj)
 
     def sample():
         # Spectrum decaying with the harmonic number keeps accelerations moderate.
@@ -274,7 +333,7 @@ def search_excitation(
     for _ in range(num_random):
         free = sample()
         traj = make(*free)
-        c = cost(traj)
+        c = np.inf if traj is None else cost(traj)
         evaluations += 1
         if c < best_cost:
             best, best_cost, best_free = traj, c, free
@@ -290,10 +349,281 @@ def search_excitation(
             fb + step * mag * rng.normal(size=fb.shape),
         )
         traj = make(*free)
-        c = cost(traj)
+        c = np.inf if traj is None else cost(traj)
         evaluations += 1
         if c < best_cost:
             best, best_cost, best_free = traj, c, free
         if callback:
             callback(evaluations, best_cost)
     return best, float(best_cost)
+
+
+# ------------------------------------------------------------------------------
+# Excitation design for any arm
+# ------------------------------------------------------------------------------
+
+#: Defaults of design_excitation (the margins of diagrams/design_excitation.py).
+POSITION_MARGIN = 0.1
+VELOCITY_FRACTION = 0.8
+EFFORT_FRACTION = 0.7
+MAX_DAMPING_STEP_RATIO = 1.2
+#: Joints without limits (or with ranges wider than this around the ready
+#: pose) move within ready +- this (rad or m).
+HALF_RANGE_CAP = math.pi
+
+
+def stacked_condition_number(W: np.ndarray) -> float:
+    """cond(W) = sqrt(lambda_max / lambda_min) of W^T W: the 2-norm condition
+    number of a tall W (rows >> columns) for a fraction of an SVD's cost;
+    accurate while cond(W) << 1e8 (inf if W^T W is singular)."""
+    lam = np.linalg.eigvalsh(W.T @ W)
+    if lam[0] <= 0:
+        return math.inf
+    return float(math.sqrt(lam[-1] / lam[0]))
+
+
+@dataclasses.dataclass
+class ExcitationDesign:
+    """The result of :func:`design_excitation`.
+
+    Attributes:
+        trajectory: the designed FourierExcitation (q(0) = the ready pose).
+        cond: cond(S_r stacked) over one period at the design's samples.
+        cond_fine: the same at 2000 samples per period (the number reported).
+        gains: drakeft.stability.default_gains along the trajectory.
+        closed_loop_spectral_radius: of the sampled FT loop with those gains.
+        max_damping_step_ratio: max h lambda_max(M^-1 K), K = K1 + K2/epsilon.
+        effort_fraction: max |tau_ID| / effort limit per joint (2000 samples).
+        velocity_fraction: max |qdot| / velocity limit per joint.
+        q_min, q_max: range of q over the period (rad or m).
+        aligned_samples: samples (of 400) where two joint axes line up (pairs
+            aligned at q_ready not counted).
+        min_axis_distance: the smallest axis distance over those samples.
+        evaluations: candidates evaluated; wall_time: seconds.
+        note: the settings, for the YAML.
+    """
+
+    trajectory: FourierExcitation
+    cond: float
+    cond_fine: float
+    gains: object
+    closed_loop_spectral_radius: float
+    max_damping_step_ratio: float
+    effort_fraction: np.ndarray
+    velocity_fraction: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+    aligned_samples: int
+    min_axis_distance: float
+    evaluations: int
+    wall_time: float
+    time_step: float
+    robot: str
+    note: str
+
+    def save(self, path: str | Path) -> None:
+        """Writes the trajectory and the design's numbers as YAML."""
+        self.trajectory.save(
+            path,
+            cond_stacked_base_regressor=self.cond_fine,
+            note=self.note,
+            initial_position=self.trajectory.evaluate(0.0)[0].tolist(),
+            robot=self.robot,
+            time_step=self.time_step,
+            closed_loop_spectral_radius=self.closed_loop_spectral_radius,
+            max_damping_step_ratio=self.max_damping_step_ratio,
+        )
+
+
+def design_excitation(
+    model,
+    *,
+    time_step: float = 5e-4,
+    period: float = 5.0,
+    num_harmonics: int = 5,
+    num_random: int = 200,
+    num_refine: int = 600,
+    num_samples: int = 200,
+    seed: int = 0,
+    position_margin: float = POSITION_MARGIN,
+    velocity_fraction: float = VELOCITY_FRACTION,
+    effort_fraction: float = EFFORT_FRACTION,
+    max_damping_step_ratio: float = MAX_DAMPING_STEP_RATIO,
+    alignment_tolerance: float | None = None,
+    alignment_stride: int = 4,
+    callback: Callable[[int, float], None] | None = None,
+) -> ExcitationDesign:
+    """A Fourier excitation for any arm: minimum cond(S_r stacked) around q_ready.
+
+    The trajectory starts at rest at ``model.q_ready`` and, at every one of
+    ``num_samples`` samples per period,
+
+    - keeps q within each range shrunk by min(position_margin, a quarter of the
+      distance from q_ready to that limit) (unbounded joints, and ranges wider
+      than pi around q_ready: q_ready +- pi);
+    - keeps |qdot| <= velocity_fraction x the velocity limit;
+    - keeps the inverse-dynamics torque |M qddot + C qdot + g| <=
+      effort_fraction x the effort limit;
+    - keeps the sampled loop's damping step ratio h lambda_max(M(q)^-1 K) <=
+      max_damping_step_ratio (half the explicit limit of 2) for the loop damping
+      K = K1 + K2/epsilon of the default gains (drakeft.stability.default_gains)
+      at ``time_step``. Near-singular poses (aligned axes, such as Panda's
+      joints 1 and 3 at q2 = 0) make M^-1 K large in the coupled direction, so
+      this keeps the trajectory away from them;
+    - keeps every pair of joint axes apart: ``model.axis_distances`` above
+      ``alignment_tolerance`` (default: drakeft.robots.ALIGNMENT_TOLERANCE, about
+      11 degrees) at every ``alignment_stride``-th sample, except for pairs
+      already aligned at q_ready.
+
+    Each random or refined candidate is scaled per joint to fill the position and
+    velocity ranges, then scaled down as a whole (bisection) until the torque and
+    damping constraints hold; it is rejected if they fail at 5 % of that size.
+    The search (`search_excitation`) is seeded and deterministic.
+
+    Args:
+        model: a drakeft.robots.RobotModel.
+        time_step: control period h (s) the stability constraint is checked for.
+        period, num_harmonics: T_f (s) and L of the Fourier series.
+        num_random, num_refine: candidates of the random and refinement stages.
+        num_samples: samples per period of the cost and the constraints.
+        seed: seed of the search.
+
+    Returns:
+        ExcitationDesign (``.save(path)`` writes the YAML).
+    """
+    t_start = time.perf_counter()
+    if alignment_tolerance is None:
+        from drakeft.robots import ALIGNMENT_TOLERANCE as alignment_tolerance
+    n = model.num_joints
+    regressor, base, phi = model.regressor, model.base, model.phi
+    q0 = np.asarray(model.q_ready, dtype=float)
+    lower = np.maximum(model.position_lower, q0 - HALF_RANGE_CAP)
+    upper = np.minimum(model.position_upper, q0 + HALF_RANGE_CAP)
+    lo = lower + np.minimum(position_margin, 0.25 * (q0 - lower))
+    hi = upper - np.minimum(position_margin, 0.25 * (upper - q0))
+    if np.any(lo >= q0) or np.any(hi <= q0):
+        bad = int(np.flatnonzero((lo >= q0) | (hi <= q0))[0])
+        raise ValueError(
+            f"q_ready {model.joint_names[bad]} = {q0[bad]} is on its limit "
+            f"[{model.position_lower[bad]}, {model.position_upper[bad]}]"
+        )
+    vel = velocity_fraction * np.where(
+        np.isfinite(model.velocity_limit), model.velocity_limit, 2.0
+    )
+    effort = effort_fraction * np.asarray(model.effort_limit, dtype=float)
+    gains = stability.default_gains(model, time_step)
+    K = stability.loop_damping(gains)
+    t = np.linspace(0.0, period, num_samples, endpoint=False)
+
+    # Axis pairs already aligned at q_ready (Baxter's e0, w0, w2 at the paper's
+    # q = 0) are exempt from the alignment constraint.
+    watched = model.axis_distances(q0)[0] > alignment_tolerance
+
+    def feasible(Q, V, A) -> bool:
+        tau = regressor.regressor_batch(Q, V, A) @ phi
+        if np.any(np.abs(tau) > effort):
+            return False
+        M = stability.mass_matrices(regressor, phi, Q)
+        ratio = stability.damping_step_ratio_batch(M, K, time_step)
+        if ratio.max() > max_damping_step_ratio:
+            return False
+        D = model.axis_distances(Q[::alignment_stride])[:, watched]
+        return bool(D.size == 0 or D.min() > alignment_tolerance)
+
+    def scaled(traj: FourierExcitation, alpha: float) -> FourierExcitation:
+        return FourierExcitation(
+            alpha * traj.a, alpha * traj.b, q0 + alpha * (traj.offset - q0), period
+        )
+
+    def shrink(traj: FourierExcitation):
+        Q, V, A = traj.evaluate_batch(t)
+        if feasible(Q, V, A):
+            return traj
+
+        def ok(alpha):
+            return feasible(q0 + alpha * (Q - q0), alpha * V, alpha * A)
+
+        lo_a, hi_a = 0.05, 1.0
+        if not ok(lo_a):
+            return None
+        for _ in range(6):
+            mid = 0.5 * (lo_a + hi_a)
+            if ok(mid):
+                lo_a = mid
+            else:
+                hi_a = mid
+        return scaled(traj, lo_a)
+
+    def cond(traj: FourierExcitation, num: int) -> float:
+        times = np.linspace(0.0, period, num, endpoint=False)
+        S = regressor.regressor_batch(*traj.evaluate_batch(times))
+        W = base.reduce(S).reshape(-1, base.num_base)
+        return stacked_condition_number(W)
+
+    evaluations = 0
+
+    def counting(e, c):
+        nonlocal evaluations
+        evaluations = e
+        if callback:
+            callback(e, c)
+
+    best, best_cost = search_excitation(
+        lambda traj: cond(traj, num_samples),
+        num_joints=n,
+        num_harmonics=num_harmonics,
+        period=period,
+        position_lower=lo,
+        position_upper=hi,
+        velocity_limit=vel,
+        num_random=num_random,
+        num_refine=num_refine,
+        seed=seed,
+        initial_position=q0,
+        shrink=shrink,
+        callback=counting,
+    )
+    fine = np.linspace(0.0, period, 2000, endpoint=False)
+    Q, V, A = best.evaluate_batch(fine)
+    tau = regressor.regressor_batch(Q, V, A) @ phi
+    M = stability.mass_matrices(regressor, phi, Q)
+    ratio = stability.damping_step_ratio_batch(M, K, time_step)
+    check = np.linspace(0.0, period, 400, endpoint=False)
+    Qc, Vc, Ac = best.evaluate_batch(check)
+    gains = stability.default_gains(model, time_step, (Qc[::2], Vc[::2], Ac[::2]))
+    rho = stability.closed_loop_spectral_radius(
+        model, regressor, base, gains, time_step, Qc, Vc, Ac
+    )
+    Dc = model.axis_distances(Qc)[:, watched]
+    aligned = int(np.sum(np.any(Dc <= alignment_tolerance, axis=1))) if Dc.size else 0
+    min_axis_distance = float(Dc.min()) if Dc.size else math.inf
+    note = (
+        f"drakeft design-excitation --robot {model.name} --time-step {time_step:g} "
+        f"--period {period:g} --harmonics {num_harmonics} --random {num_random} "
+        f"--refine {num_refine} --samples {num_samples} --seed {seed}; around "
+        f"q_ready; limits: position margin min({position_margin:g} rad, 1/4 of "
+        f"the distance to the limit), {velocity_fraction:.0%} of velocity limits, "
+        f"|tau_ID| <= {effort_fraction:.0%} of effort limits, h lambda_max(M^-1 "
+        f"(K1 + K2/eps)) <= {max_damping_step_ratio:g} with the default gains, "
+        f"joint axes > {alignment_tolerance:g} apart (min {min_axis_distance:.3g}); "
+        f"{gains.note}"
+    )
+    return ExcitationDesign(
+        trajectory=best,
+        cond=best_cost,
+        cond_fine=cond(best, 2000),
+        gains=gains,
+        closed_loop_spectral_radius=float(rho),
+        max_damping_step_ratio=float(ratio.max()),
+        effort_fraction=np.abs(tau).max(axis=0) / np.asarray(model.effort_limit),
+        velocity_fraction=np.abs(V).max(axis=0) / model.velocity_limit,
+        q_min=Q.min(axis=0),
+        q_max=Q.max(axis=0),
+        aligned_samples=aligned,
+        min_axis_distance=min_axis_distance,
+        evaluations=evaluations,
+        wall_time=time.perf_counter() - t_start,
+        time_step=float(time_step),
+        robot=model.name,
+        note=note,
+    )

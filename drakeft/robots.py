@@ -398,6 +398,11 @@ def load_robot(spec, base_dir: str | Path | None = None) -> "RobotModel":
 # ------------------------------------------------------------------------------
 
 _MOVING = ("revolute", "continuous", "prismatic")
+#: axis_distances: length scale (m) and the distance below which two joint axes
+#: count as aligned: about 11 degrees (or 0.2 m of offset), since the coupling of
+#: Panda's and xArm7's joints 1 and 3 stays high up to q2 ~ 0.2 rad.
+AXIS_LENGTH_SCALE = 1.0
+ALIGNMENT_TOLERANCE = 0.2
 #: Mesh formats Drake can use as collision geometry (it takes their convex hull).
 _HULLS = (".obj", ".vtk", ".gltf", ".glb")
 
@@ -954,6 +959,15 @@ class RobotModel:
             )
         return self._base_cache[key]
 
+    def default_gains(self, time_step: float, trajectory=None):
+        """drakeft.stability.default_gains(self, time_step, trajectory): the FT
+        gains of the documented rule (K1 = 2 omega_b diag(M(q_ready)), K2 = 0.08
+        K1, epsilon = 0.5 rad/s, Gamma_d from closed_loop_spectral_radius along
+        the trajectory samples (Q, V, A) if given)."""
+        from drakeft.stability import default_gains
+
+        return default_gains(self, time_step, trajectory)
+
     # ---- poses ----------------------------------------------------------------------
 
     def mass_matrix(self, q) -> np.ndarray:
@@ -974,42 +988,75 @@ class RobotModel:
             )
         return q
 
-    def axis_alignments(self, q, tol: float = 0.05, length: float = 0.1) -> list:
-        """Pairs of revolute joints whose axes (lines in space) nearly coincide at q.
+    def axis_distances(self, Q, length: float = AXIS_LENGTH_SCALE) -> np.ndarray:
+        """Distances of the revolute joints' axis lines, pairwise, at each row of Q.
 
-        The distance of two axis lines is sqrt(sin^2 angle + (d/length)^2), d the
-        distance between the lines (m); pairs at or below ``tol`` are returned as
-        (joint_i, joint_j, distance), e.g. Panda's joints 1 and 3 at q2 = 0. Such a
-        pose makes M(q) nearly singular relative to its diagonal.
+        The distance of two axis lines is sqrt(sin^2 angle + (d/length)^2), with
+        d the larger distance of one axis' origin (its joint frame's origin) from
+        the other line (m): 0 only for collinear axes (parallel offset axes have
+        d = the offset), e.g. Panda's joints 1 and 3 at q2 = 0.
+
+        Args:
+            Q: (K, N) or (N,) joint positions.
+            length: the length scale (m) of d.
+
+        Returns:
+            (K, number of pairs) in the order of ``axis_pairs``.
         """
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
         context = self._context
-        self.plant.SetPositions(context, self._check_q(q))
-        lines = []
-        for j in self.regressor.joints:
-            if j.type_name() != "revolute":
-                lines.append(None)
-                continue
-            X_WF = j.frame_on_parent().CalcPoseInWorld(context)
-            axis = X_WF.rotation() @ np.asarray(j.revolute_axis())
-            lines.append((X_WF.translation(), axis / np.linalg.norm(axis)))
+        rev = self._revolute
+        P = np.empty((len(Q), len(rev), 3))
+        U = np.empty((len(Q), len(rev), 3))
+        for k, q in enumerate(Q):
+            self.plant.SetPositions(context, self._check_q(q))
+            for m, (body, X_BF, axis_F) in enumerate(rev):
+                X_WB = self.plant.EvalBodyPoseInWorld(context, body)
+                P[k, m] = X_WB @ X_BF.translation()
+                U[k, m] = X_WB.rotation() @ (X_BF.rotation() @ axis_F)
+        i, j = self._pair_index
+        u1, u2 = U[:, i], U[:, j]
+        s = np.minimum(np.linalg.norm(np.cross(u1, u2), axis=-1), 1.0)
+        r = P[:, j] - P[:, i]
+        d1 = np.linalg.norm(r - np.sum(r * u1, -1)[..., None] * u1, axis=-1)
+        d2 = np.linalg.norm(r - np.sum(r * u2, -1)[..., None] * u2, axis=-1)
+        return np.hypot(s, np.maximum(d1, d2) / length)
+
+    @cached_property
+    def _revolute(self):
         out = []
-        for i in range(len(lines)):
-            for k in range(i + 1, len(lines)):
-                if lines[i] is None or lines[k] is None:
-                    continue
-                (p1, u1), (p2, u2) = lines[i], lines[k]
-                cross = np.cross(u1, u2)
-                s = np.linalg.norm(cross)
-                r = p2 - p1
-                d = (
-                    abs(r @ cross) / s
-                    if s > 1e-9
-                    else np.linalg.norm(r - (r @ u1) * u1)
+        for j in self.regressor.joints:
+            if j.type_name() == "revolute":
+                F = j.frame_on_parent()
+                axis = np.asarray(j.revolute_axis(), dtype=float)
+                out.append(
+                    (F.body(), F.GetFixedPoseInBodyFrame(), axis / np.linalg.norm(axis))
                 )
-                dist = math.hypot(min(s, 1.0), d / length)
-                if dist <= tol:
-                    out.append((self.joint_names[i], self.joint_names[k], dist))
         return out
+
+    @cached_property
+    def _pair_index(self):
+        m = len(self._revolute)
+        i, j = np.triu_indices(m, 1)
+        return i, j
+
+    @property
+    def axis_pairs(self) -> list[tuple[str, str]]:
+        """The (joint, joint) pairs of ``axis_distances``' columns."""
+        names = [j.name() for j in self.regressor.joints if j.type_name() == "revolute"]
+        i, j = self._pair_index
+        return [(names[a], names[b]) for a, b in zip(i, j, strict=True)]
+
+    def axis_alignments(self, q, tol: float = ALIGNMENT_TOLERANCE) -> list:
+        """The pairs of revolute joints whose axes nearly coincide at q: those with
+        ``axis_distances`` <= tol, as (joint_i, joint_j, distance). Such a pose
+        makes M(q) nearly singular relative to its diagonal (see ``coupling``)."""
+        d = self.axis_distances(q)[0]
+        return [
+            (a, b, float(x))
+            for (a, b), x in zip(self.axis_pairs, d, strict=True)
+            if x <= tol
+        ]
 
     def coupling(self, q) -> float:
         """lambda_max(M(q)^-1 diag(M(q))) >= 1: how far M is from diagonal.
@@ -1023,28 +1070,42 @@ class RobotModel:
         return float(1.0 / np.linalg.eigvalsh(d[:, None] * M * d[None, :])[0])
 
     def default_ready_pose(self) -> np.ndarray:
-        """The default rule: mid-range of every bounded joint, 0 for unbounded ones
-        (or for ranges of 2 pi or more that contain 0); if that lines up two axes
-        (``axis_alignments``), the first of the deterministic offsets
-        +-0.3, +-0.6, +-0.9 (alternating signs over the joints, clipped to the
-        middle 80 % of each range) that does not."""
+        """The default rule, for arms without a registered ready pose.
+
+        The base pose q0 is mid-range for every bounded joint and 0 for unbounded
+        ones (and for ranges of 2 pi or more that contain 0). The candidates are
+        q0 and q0 + delta p for delta in +-0.3, +-0.6, +-0.9 rad and two sign
+        patterns p (+1, -1, +1, ... on every joint; 0, +1, 0, -1, ... on every
+        second joint), clipped to the middle 80 % of each range. The rule picks
+        the candidate without aligned axes (``axis_alignments``) of least
+        ``coupling`` (the sampled loop's sensitivity, which aligned and nearly
+        aligned axes make large); ties go to the earlier candidate.
+        """
         lo, hi = self.position_lower, self.position_upper
+        n = self.num_joints
         bounded = np.isfinite(lo) & np.isfinite(hi)
         mid = np.where(bounded, 0.5 * (lo + hi), 0.0)
         wide = bounded & (hi - lo >= 2 * math.pi) & (lo <= 0) & (hi >= 0)
         q0 = np.where(wide, 0.0, mid)
-        if not self.axis_alignments(q0):
-            return q0
-        sign = np.where(np.arange(self.num_joints) % 2 == 0, 1.0, -1.0)
         inner_lo = np.where(bounded, lo + 0.1 * (hi - lo), -np.inf)
         inner_hi = np.where(bounded, hi - 0.1 * (hi - lo), np.inf)
+        k = np.arange(n)
+        patterns = (
+            np.where(k % 2 == 0, 1.0, -1.0),
+            np.where(k % 2 == 1, np.where(k % 4 == 1, 1.0, -1.0), 0.0),
+        )
+        candidates = [q0] + [
+            np.clip(q0 + delta * p, inner_lo, inner_hi)
+            for p in patterns
+            for delta in (0.3, -0.3, 0.6, -0.6, 0.9, -0.9)
+        ]
         best, best_c = q0, np.inf
-        for delta in (0.3, -0.3, 0.6, -0.6, 0.9, -0.9):
-            q = np.clip(q0 + delta * sign, inner_lo, inner_hi)
-            if not self.axis_alignments(q):
-                c = self.coupling(q)
-                if c < best_c:
-                    best, best_c = q, c
+        for q in candidates:
+            if self.axis_alignments(q):
+                continue
+            c = self.coupling(q)
+            if c < best_c:
+                best, best_c = q, c
         return best
 
     def _ready_pose(self) -> np.ndarray:
