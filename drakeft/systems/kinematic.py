@@ -1,13 +1,23 @@
 """Kinematic-parameter estimation blocks (paper Section III-A, eqs. 3 and 7-12).
 
-Four discrete-time or stateless blocks, wired as
+Discrete-time or stateless blocks, wired as
 
     plant state --> KinematicRegressor --position_regressor--> KinematicFilter
     measured x --------------------------------------------->  KinematicFilter
     KinematicFilter --filtered_regressor, filtered_velocity--> estimator
 
 where the estimator is a FiniteTimeKinematicEstimator (eq. 12) or the
-GradientKinematicEstimator baseline; both have the same ports.
+GradientKinematicEstimator baseline (the paper's filtered-velocity form), or,
+in the position form, without the filter:
+
+    plant state --> KinematicRegressor --position_regressor--> estimator
+    measured x ---------------------------measured_position--> estimator
+
+with PositionKinematicEstimator (the law (12) on W and x - x0) or
+KinematicRLSEstimator (either form). Every estimator has the same outputs
+(estimated_parameters, excitation, residual_norm, rejected_count, information);
+the position form's inputs are those of KinematicFilter, so it replaces the
+filter and estimator pair.
 
 Sampled-data scheme (why the filter takes the *position* regressor). With
 x = W(q) theta + x0(q) (eq. 1-2, linear in the DH lengths) and R = dW/dt
@@ -42,9 +52,12 @@ from drakeft import laws
 from drakeft.kinematics import DHChain, JointFrameChain
 
 __all__ = [
+    "FORMS",
     "FiniteTimeKinematicEstimator",
     "GradientKinematicEstimator",
     "KinematicFilter",
+    "KinematicRLSEstimator",
+    "PositionKinematicEstimator",
     "KinematicRegressor",
 ]
 
@@ -418,8 +431,35 @@ def _estimator_update(theta, info, Rf_flat, y, decay, weight, c, law, sign):
     return True, new, out, lam[0], math.sqrt(np.sum(P * P))
 
 
+#: Measurement forms of the kinematic estimators (their input ports).
+FORMS = ("filtered", "position")
+
+
+@njit(cache=True)
+def _position_measurement(Wa, x, h):
+    """(vec(W) (3h), y = x - x0 (3)) from W_a = [W, x0] (row-major 3 x (h+1))."""
+    W = np.empty(3 * h)
+    y = np.empty(3)
+    for r in range(3):
+        for j in range(h):
+            W[r * h + j] = Wa[r * (h + 1) + j]
+        y[r] = x[r] - Wa[r * (h + 1) + h]
+    return W, y
+
+
 class _KinematicEstimatorBase(LeafSystem):
-    """Shared ports, state and checks of the two kinematic estimators."""
+    """Shared ports, state and checks of the kinematic estimators.
+
+    ``form`` chooses the measurement y = S theta they are driven by, and so their
+    input ports (the outputs are the same for every estimator):
+
+    - "filtered": S = R_f, y = xdot_f (eq. 9), inputs ``filtered_regressor``
+      (3h) and ``filtered_velocity`` (3) from a KinematicFilter;
+    - "position": S = W(q), y = x - x0(q), inputs ``position_regressor``
+      (W_a = [W, x0], 3(h+1), straight from a KinematicRegressor) and
+      ``measured_position`` (3): the same two inputs as KinematicFilter, so a
+      position-form estimator replaces the filter and estimator pair.
+    """
 
     _law = _LAW_FT_IMPLICIT
 
@@ -430,10 +470,15 @@ class _KinematicEstimatorBase(LeafSystem):
         forgetting: float,
         time_step: float,
         initial_estimate,
+        form: str = "filtered",
+        extra_state: int = 0,
     ):
         super().__init__()
         h = _positive_int("num_parameters", num_parameters)
+        if form not in FORMS:
+            raise ValueError(f"form must be one of {FORMS}, got {form!r}")
         self._h = h
+        self._form = form
         self._gain = _positive("gain", gain)
         self._forgetting = _positive("forgetting", forgetting)
         self._time_step = _positive("time_step", time_step)
@@ -451,17 +496,32 @@ class _KinematicEstimatorBase(LeafSystem):
         # Exact discretization of eq. (10) for a sample held over one step.
         self._decay = math.exp(-self._forgetting * self._time_step)
         self._weight = (1.0 - self._decay) / self._forgetting
-        self._filtered_regressor = self.DeclareVectorInputPort(
-            "filtered_regressor", 3 * h
-        )
-        self._filtered_velocity = self.DeclareVectorInputPort("filtered_velocity", 3)
+        if form == "filtered":
+            self._regressor_input = self.DeclareVectorInputPort(
+                "filtered_regressor", 3 * h
+            )
+            self._measurement_input = self.DeclareVectorInputPort(
+                "filtered_velocity", 3
+            )
+        else:
+            self._regressor_input = self.DeclareVectorInputPort(
+                "position_regressor", 3 * (h + 1)
+            )
+            self._measurement_input = self.DeclareVectorInputPort(
+                "measured_position", 3
+            )
         # Discrete state groups: 0 theta_hat, 1 lambda_min(D), 2 ||P||,
-        # 3 rejected count, 4 information [vec(D); T].
+        # 3 rejected count, 4 information [vec(D); T], 5 the law's own (if any).
         self._g_theta = self.DeclareDiscreteState(theta0)
         self._g_lam = self.DeclareDiscreteState(1)
         self._g_res = self.DeclareDiscreteState(1)
         self._g_count = self.DeclareDiscreteState(1)
         self._g_info = self.DeclareDiscreteState(h * h + h)
+        self._g_extra = (
+            self.DeclareDiscreteState(self._initial_extra_state())
+            if extra_state
+            else None
+        )
         self.DeclarePeriodicDiscreteUpdateEvent(self._time_step, 0.0, self._update)
         self._estimated_parameters = self.DeclareStateOutputPort(
             "estimated_parameters", self._g_theta
@@ -469,7 +529,30 @@ class _KinematicEstimatorBase(LeafSystem):
         self._excitation = self.DeclareStateOutputPort("excitation", self._g_lam)
         self._residual_norm = self.DeclareStateOutputPort("residual_norm", self._g_res)
         self._rejected = self.DeclareStateOutputPort("rejected_count", self._g_count)
-        self._information = self.DeclareStateOutputPort("information", self._g_info)
+        if self._centered:
+            # The state holds [vec(D); P = T - D theta_hat]; T is formed on output.
+            self._information = self.DeclareVectorOutputPort(
+                "information",
+                BasicVector(h * h + h),
+                self._calc_information,
+                prerequisites_of_calc={self.xd_ticket()},
+            )
+        else:
+            self._information = self.DeclareStateOutputPort("information", self._g_info)
+
+    #: True: the information state group holds the residual P = T - D theta_hat
+    #: instead of T (accumulated directly, so its rounding is relative to |P|).
+    _centered = False
+
+    def _calc_information(self, context, output):
+        h = self._h
+        info = context.get_discrete_state(self._g_info).value().copy()
+        theta = context.get_discrete_state(self._g_theta).value()
+        info[h * h :] += info[: h * h].reshape(h, h) @ theta
+        output.SetFromVector(info)
+
+    def _initial_extra_state(self) -> np.ndarray:
+        raise NotImplementedError
 
     @property
     def time_step(self) -> float:
@@ -479,11 +562,40 @@ class _KinematicEstimatorBase(LeafSystem):
     def gain(self) -> float:
         return self._gain
 
+    @property
+    def form(self) -> str:
+        """ "filtered" or "position": which inputs the block has."""
+        return self._form
+
     def get_input_port_filtered_regressor(self):
-        return self._filtered_regressor
+        if self._form != "filtered":
+            raise RuntimeError("a position-form estimator has no filtered_regressor")
+        return self._regressor_input
 
     def get_input_port_filtered_velocity(self):
-        return self._filtered_velocity
+        if self._form != "filtered":
+            raise RuntimeError("a position-form estimator has no filtered_velocity")
+        return self._measurement_input
+
+    def get_input_port_position_regressor(self):
+        if self._form != "position":
+            raise RuntimeError("a filtered-form estimator has no position_regressor")
+        return self._regressor_input
+
+    def get_input_port_measured_position(self):
+        if self._form != "position":
+            raise RuntimeError("a filtered-form estimator has no measured_position")
+        return self._measurement_input
+
+    def get_input_port_regressor(self):
+        """The regressor input of either form (filtered_regressor or
+        position_regressor)."""
+        return self._regressor_input
+
+    def get_input_port_measurement(self):
+        """The measurement input of either form (filtered_velocity or
+        measured_position)."""
+        return self._measurement_input
 
     def get_output_port_estimated_parameters(self):
         return self._estimated_parameters
@@ -500,18 +612,31 @@ class _KinematicEstimatorBase(LeafSystem):
     def get_output_port_information(self):
         return self._information
 
+    def _measurement(self, context):
+        """(vec(S), y) of this step."""
+        S = self._regressor_input.Eval(context)
+        y = self._measurement_input.Eval(context)
+        if self._form == "position":
+            return _position_measurement(S, y, self._h)
+        return S, y
+
     def _update(self, context, discrete_state):
+        S, y = self._measurement(context)
         ok, theta, info, lam, res = _estimator_update(
             context.get_discrete_state(self._g_theta).value(),
             context.get_discrete_state(self._g_info).value(),
-            self._filtered_regressor.Eval(context),
-            self._filtered_velocity.Eval(context),
+            S,
+            y,
             self._decay,
             self._weight,
             self._c,
             self._law,
             self._sign,
         )
+        self._write(discrete_state, context, ok, theta, info, lam, res)
+        return EventStatus.Succeeded()
+
+    def _write(self, discrete_state, context, ok, theta, info, lam, res):
         if ok:
             discrete_state.get_mutable_vector(self._g_theta).SetFromVector(theta)
             discrete_state.get_mutable_vector(self._g_info).SetFromVector(info)
@@ -520,7 +645,6 @@ class _KinematicEstimatorBase(LeafSystem):
         else:
             count = context.get_discrete_state(self._g_count).GetAtIndex(0)
             discrete_state.get_mutable_vector(self._g_count).SetAtIndex(0, count + 1.0)
-        return EventStatus.Succeeded()
 
 
 class FiniteTimeKinematicEstimator(_KinematicEstimatorBase):
@@ -633,3 +757,305 @@ class GradientKinematicEstimator(_KinematicEstimatorBase):
     ):
         super().__init__(num_parameters, gain, forgetting, time_step, initial_estimate)
         self._law = _LAW_GRADIENT
+
+
+@njit(cache=True)
+def _accumulate_residual(D, P, S, y, theta, decay, weight):
+    """D <- decay D + w S^T S and P <- decay P + w S^T (y - S theta): eq. (10)
+    for D and for P = T - D theta at the current estimate, without forming T."""
+    m, h = S.shape
+    r = y - laws._matvec(S, theta)
+    return _accumulate(D, P, S, r, decay, weight)
+
+
+@njit(cache=True)
+def _centered_update(theta, info, S_flat, y, decay, weight, c, law, sign):
+    """_estimator_update with info = [vec(D); P] and P = T - D theta_hat.
+
+    The laws are translation invariant, step(theta, D, T) = theta + step(0, D,
+    T - D theta), so they are called at the origin with P. Returns
+    (ok, theta, info, lambda_min(D), ||P||) with P after the step.
+    """
+    h = theta.shape[0]
+    m = y.shape[0]
+    for i in range(S_flat.shape[0]):
+        if not math.isfinite(S_flat[i]):
+            return False, theta, info, 0.0, 0.0
+    for i in range(m):
+        if not math.isfinite(y[i]):
+            return False, theta, info, 0.0, 0.0
+    S = S_flat.reshape((m, h))
+    D = info[: h * h].reshape((h, h))
+    P = info[h * h :]
+    D2, P2 = _accumulate_residual(D, P, S, y, theta, decay, weight)
+    lam, V = laws.symmetric_eigh(D2)
+    zero = np.zeros(h)
+    if law == _LAW_FT_IMPLICIT:
+        step = laws._kinematic_step_implicit(zero, D2, P2, c, lam, V)
+    else:
+        norm = math.sqrt(np.sum(P2 * P2))
+        step = (c / norm) * P2 if norm > 0.0 else zero
+    step = sign * step
+    P3 = P2 - laws._matvec(D2, step)
+    out = np.empty(h * h + h)
+    out[: h * h] = D2.ravel()
+    out[h * h :] = P3
+    return True, theta + step, out, lam[0], math.sqrt(np.sum(P3 * P3))
+
+
+class PositionKinematicEstimator(_KinematicEstimatorBase):
+    r"""The finite-time law (12) on the position itself: no filter, no 1/l1.
+
+    The end-effector position is linear in theta, x = W(q) theta + x0(q), so the
+    auxiliary matrices of eq. (10) can be built from W and y = x - x0 directly:
+
+        D(t) = int_0^t e^{-vartheta (t - r)} W^T W dr,
+        T(t) = int_0^t e^{-vartheta (t - r)} W^T (x - x0) dr,
+
+    discretized exactly for samples held over one step h,
+
+        D_k = e^{-vartheta h} D_k-1 + w W_k^T W_k,
+        T_k = e^{-vartheta h} T_k-1 + w W_k^T (x_k - x0_k),
+        w = (1 - e^{-vartheta h}) / vartheta,
+
+    then P = T - D theta_hat and theta_hat_dot = Gamma P / ||P|| (eq. 12, the
+    converging sign), with the implicit (chattering-free) step of
+    drakeft.laws.kinematic_step_implicit by default. T = D theta holds exactly
+    for noise-free x, so the estimate converges in finite time as with the
+    filtered form (Theorem 1: D > 0 once the arm has moved). With noise d on x,
+    T - D theta = int e^{-vartheta (t - r)} W^T d dr: the noise enters at its
+    own size, where the filtered form's xdot_f = (x - x_f)/l1 multiplies it by
+    1/l1 (100 in the paper). The fixed point D^-1 T is then the
+    exponentially weighted least-squares estimate of theta.
+
+    The state holds D and the residual P = T - D theta_hat itself, accumulated
+    as P_k = e^{-vartheta h} P_k-1 + w W_k^T (y_k - W_k theta_hat_k-1) and moved
+    with the step (P <- P - D delta). The laws are translation invariant, so they
+    take P directly. Accumulating T instead leaves a rounding residual relative
+    to |T| (~20 m s after 40 s): measured 1.2e-9 m of final error noise-free on
+    the paper's trajectory, against 1.2e-10 m (the DH model's own mismatch to
+    the URDF, ~1e-11 m, amplified by cond(D) ~ 1e4) with P.
+
+    The inputs are those of KinematicFilter (this block replaces the filter and
+    estimator pair); the outputs are those of FiniteTimeKinematicEstimator, with
+    the same meaning (``excitation`` = lambda_min(D), ``residual_norm`` =
+    ||T - D theta_hat|| after the step, ``information`` = [vec(D); T],
+    ``rejected_count`` = steps with a non-finite input, held). Outputs depend on
+    the state only.
+
+    .. pydrake_system::
+
+        name: PositionKinematicEstimator
+        input_ports:
+        - position_regressor
+        - measured_position
+        output_ports:
+        - estimated_parameters
+        - excitation
+        - residual_norm
+        - rejected_count
+        - information
+
+    ``position_regressor`` is W_a = [W, x0] (3 x (h+1) row-major, m) as output
+    by KinematicRegressor; ``measured_position`` is x (m), in the chain's frame 0.
+
+    Args:
+        num_parameters: h.
+        gain: Gamma (m/s), > 0.
+        forgetting: vartheta (1/s), > 0.
+        initial_estimate: theta_hat(0) (h,), m.
+        time_step: update period h (s), > 0.
+        discretization: "implicit" (default) or "explicit".
+    """
+
+    def __init__(
+        self,
+        num_parameters: int,
+        gain: float,
+        forgetting: float,
+        initial_estimate,
+        time_step: float = 1e-3,
+        discretization: str = "implicit",
+    ):
+        super().__init__(
+            num_parameters, gain, forgetting, time_step, initial_estimate, "position"
+        )
+        if discretization not in ("implicit", "explicit"):
+            raise ValueError(
+                "discretization must be 'implicit' or 'explicit', got "
+                f"{discretization!r}"
+            )
+        self._law = (
+            _LAW_FT_IMPLICIT if discretization == "implicit" else _LAW_FT_EXPLICIT
+        )
+
+    _centered = True
+
+    def _update(self, context, discrete_state):
+        S, y = self._measurement(context)
+        ok, theta, info, lam, res = _centered_update(
+            context.get_discrete_state(self._g_theta).value(),
+            context.get_discrete_state(self._g_info).value(),
+            S,
+            y,
+            self._decay,
+            self._weight,
+            self._c,
+            self._law,
+            self._sign,
+        )
+        self._write(discrete_state, context, ok, theta, info, lam, res)
+        return EventStatus.Succeeded()
+
+
+@njit(cache=True)
+def _rls_update(theta, theta0, info, prior, lam_prev, S_flat, y, decay, weight, d_min):
+    """One step of KinematicRLSEstimator, info = [vec(D); P = T - D theta_hat].
+    Returns (ok, theta, info, prior, lambda_min(D), ||P||)."""
+    h = theta.shape[0]
+    m = y.shape[0]
+    for i in range(S_flat.shape[0]):
+        if not math.isfinite(S_flat[i]):
+            return False, theta, info, prior, 0.0, 0.0
+    for i in range(m):
+        if not math.isfinite(y[i]):
+            return False, theta, info, prior, 0.0, 0.0
+    S = S_flat.reshape((m, h))
+    D = info[: h * h].reshape((h, h))
+    P = info[h * h :]
+    # Covariance bounding: forget only while lambda_min(D + d I) stays >= d_min.
+    full_min = max(lam_prev, 0.0) + prior
+    rho = decay
+    if rho * full_min < d_min:
+        rho = min(1.0, d_min / full_min)
+    D2, P2 = _accumulate_residual(D, P, S, y, theta, rho, weight)
+    d2 = rho * prior
+    lam, V = laws.symmetric_eigh(D2)
+    # delta = (D + d I)^-1 (T + d theta0 - (D + d I) theta)
+    b = P2 + d2 * (theta0 - theta)
+    p = laws._matTvec(V, b)
+    coef = np.empty(h)
+    for i in range(h):
+        coef[i] = p[i] / (max(lam[i], 0.0) + d2)
+    delta = laws._matvec(V, coef)
+    P3 = P2 - laws._matvec(D2, delta)
+    out = np.empty(h * h + h)
+    out[: h * h] = D2.ravel()
+    out[h * h :] = P3
+    return True, theta + delta, out, d2, lam[0], math.sqrt(np.sum(P3 * P3))
+
+
+class KinematicRLSEstimator(_KinematicEstimatorBase):
+    r"""Recursive least squares with exponential forgetting and bounded covariance.
+
+    The estimate minimizes the exponentially weighted squared error of the
+    measurement y = S theta (S = W, y = x - x0 in the position form; S = R_f,
+    y = xdot_f in the filtered form) plus a decaying prior:
+
+        theta_k = argmin sum_j w rho_{j+1..k} ||y_j - S_j theta||^2
+                  + d_k ||theta - theta_0||^2,
+
+    i.e. the covariance-form RLS recursion with P_0 = p_0 I,
+
+        P^- = P_k-1 / rho_k,  G = P^- S^T (S P^- S^T + I / w)^-1,
+        theta_k = theta_k-1 + G (y_k - S theta_k-1),  P_k = P^- - G S P^-,
+
+    computed in its information form, which has no cancellation (P_0 = 1e12 I
+    would lose every digit in P^- - G S P^-):
+
+        D_k = rho_k D_k-1 + w S^T S,  T_k = rho_k T_k-1 + w S^T y,
+        d_k = rho_k d_k-1 (d_0 = 1 / p_0),
+        theta_k = (D_k + d_k I)^-1 (T_k + d_k theta_0),  P_k = (D_k + d_k I)^-1.
+
+    The state holds D and the residual r = T - D theta_hat rather than T
+    (r_k = rho r_k-1 + w S^T (y - S theta_k-1), then r <- r - D delta), so that
+    rounding is relative to |r|, not to |T|; the step delta = theta_k - theta_k-1
+    = (D_k + d_k I)^-1 (r + d_k (theta_0 - theta_k-1)) uses the eigen-
+    decomposition that also gives ``excitation``.
+
+    D and T are those of eq. (10) (w = (1 - e^{-vartheta h}) / vartheta), so the
+    outputs mean what they mean for the other estimators. Forgetting
+    rho = e^{-vartheta h}, bounded: when rho lambda_min(D_k-1 + d_k-1 I) would
+    fall below 1 / p_max (covariance windup while the arm rests), rho is raised
+    to keep lambda_max(P_k) <= p_max; while the information is still below
+    1 / p_max nothing is forgotten. p_max = p_0 by default.
+
+    .. pydrake_system::
+
+        name: KinematicRLSEstimator
+        input_ports:
+        - position_regressor
+        - measured_position
+        output_ports:
+        - estimated_parameters
+        - excitation
+        - residual_norm
+        - rejected_count
+        - information
+
+    With ``form="filtered"`` the inputs are ``filtered_regressor`` and
+    ``filtered_velocity`` instead (from a KinematicFilter). ``excitation`` is
+    lambda_min(D) (data only, without the prior), ``residual_norm`` is
+    ||T - D theta_hat|| (the prior's pull, ~d_k ||theta_hat - theta_0||).
+
+    Args:
+        num_parameters: h.
+        forgetting: vartheta (1/s), > 0.
+        initial_estimate: theta_0 (h,), m.
+        time_step: update period h (s), > 0.
+        initial_covariance: p_0 (units of 1/D: 1/s for the position form), > 0.
+        covariance_bound: p_max >= p_0 (default p_0).
+        form: "position" (default) or "filtered".
+    """
+
+    def __init__(
+        self,
+        num_parameters: int,
+        forgetting: float,
+        initial_estimate,
+        time_step: float = 1e-3,
+        initial_covariance: float = 1e12,
+        covariance_bound: float | None = None,
+        form: str = "position",
+    ):
+        p0 = _positive("initial_covariance", initial_covariance)
+        p_max = (
+            p0
+            if covariance_bound is None
+            else _positive("covariance_bound", covariance_bound)
+        )
+        self._p0 = p0
+        self._d_min = 1.0 / p_max
+        super().__init__(
+            num_parameters,
+            1.0,
+            forgetting,
+            time_step,
+            initial_estimate,
+            form,
+            extra_state=1,
+        )
+
+    _centered = True
+
+    def _initial_extra_state(self) -> np.ndarray:
+        return np.array([1.0 / self._p0])
+
+    def _update(self, context, discrete_state):
+        S, y = self._measurement(context)
+        ok, theta, info, prior, lam, res = _rls_update(
+            context.get_discrete_state(self._g_theta).value(),
+            self._theta0,
+            context.get_discrete_state(self._g_info).value(),
+            context.get_discrete_state(self._g_extra).GetAtIndex(0),
+            context.get_discrete_state(self._g_lam).GetAtIndex(0),
+            S,
+            y,
+            self._decay,
+            self._weight,
+            self._d_min,
+        )
+        self._write(discrete_state, context, ok, theta, info, lam, res)
+        if ok:
+            discrete_state.get_mutable_vector(self._g_extra).SetAtIndex(0, prior)
+        return EventStatus.Succeeded()
