@@ -176,6 +176,7 @@ def add_kinematic_estimator(builder: DiagramBuilder, config, num_parameters: int
 
 def _register_builtins() -> None:
     from drakeft.experiments.dynamic import config as dyn
+    from drakeft.online.estimators import FiniteTimeEstimator
     from drakeft.systems.controllers import (
         AdaptiveFiniteTimeController,
         Na2015Controller,
@@ -183,10 +184,12 @@ def _register_builtins() -> None:
         SlotineLiController,
     )
     from drakeft.systems.dynamic_estimator import DynamicFiniteTimeEstimator
+    from drakeft.systems.estimators import EstimatorSystem
     from drakeft.systems.kinematic import (
         FiniteTimeKinematicEstimator,
         GradientKinematicEstimator,
     )
+    from drakeft.systems.regressors import AccelerationRegressor, FilteredRegressor
 
     def feedback(ctx):
         return dict(K1=ctx.K1, lambda_=ctx.lambda_, time_step=ctx.time_step)
@@ -235,8 +238,10 @@ def _register_builtins() -> None:
     )
 
     def add_dynamic_ft(builder, c, ctx, ports) -> EstimatorPorts:
+        if c.regressor != "fused":
+            return add_split_ft(builder, c, ctx, ports)
         # The fused fast path: regressor, accumulation and solve in one kernel
-        # (measured: the split chain pays a Python port evaluation per block).
+        # (the split chain pays a Python port evaluation per block).
         est = builder.AddNamedSystem(
             "estimator",
             DynamicFiniteTimeEstimator(
@@ -252,6 +257,58 @@ def _register_builtins() -> None:
             ports["acceleration"], est.get_input_port_generalized_acceleration()
         )
         builder.Connect(ports["applied"], est.get_input_port_actuation())
+
+        def information(b):
+            p = est.num_parameters
+            mux = b.AddNamedSystem("information_mux", Multiplexer([p * p, p]))
+            b.Connect(est.get_output_port_information_matrix(), mux.get_input_port(0))
+            b.Connect(est.get_output_port_information_vector(), mux.get_input_port(1))
+            return mux.get_output_port()
+
+        return EstimatorPorts(
+            system=est,
+            estimated_parameters=est.get_output_port_estimated_parameters(),
+            excitation=est.get_output_port_excitation(),
+            status=est.get_output_port_status(),
+            information=information,
+        )
+
+    def add_split_ft(builder, c, ctx, ports) -> EstimatorPorts:
+        # regressor -> estimator as two blocks, with the same outputs.
+        if c.regressor == "acceleration":
+            reg = builder.AddNamedSystem(
+                "dynamic_regressor", AccelerationRegressor(ctx.regressor, ctx.base)
+            )
+            builder.Connect(
+                ports["acceleration"], reg.get_input_port_generalized_acceleration()
+            )
+        else:
+            reg = builder.AddNamedSystem(
+                "dynamic_regressor",
+                FilteredRegressor(
+                    ctx.regressor,
+                    ctx.base,
+                    time_constant=c.filter_time_constant,
+                    time_step=ctx.time_step,
+                ),
+            )
+        builder.Connect(ports["state"], reg.get_input_port_estimated_state())
+        builder.Connect(ports["applied"], reg.get_input_port_actuation())
+        n = ctx.regressor.num_joints
+        est = builder.AddNamedSystem(
+            "estimator",
+            EstimatorSystem(
+                FiniteTimeEstimator(
+                    reg.num_parameters,
+                    n,
+                    forgetting=c.forgetting,
+                    initial_information=c.initial_information,
+                ),
+                c.time_step,
+            ),
+        )
+        builder.Connect(reg.get_output_port_regressor(), est.get_input_port_regressor())
+        builder.Connect(reg.get_output_port_torque(), est.get_input_port_torque())
 
         def information(b):
             p = est.num_parameters

@@ -162,6 +162,17 @@ class DynamicFiniteTime:
     """The FT dynamic estimator, eqs. (13)-(19): information U_c, B_c with
     forgetting and the closed-form Q B_c.
 
+    The chain is regressor -> estimator: ``regressor`` chooses the measurement
+    model y = S Phi it reads,
+
+    - "fused" (default): the paper's acceleration form, regressor, accumulation
+      and solve in one numba kernel (DynamicFiniteTimeEstimator; the fast path);
+    - "acceleration": the same measurement model as separate blocks,
+      AccelerationRegressor -> EstimatorSystem(FiniteTimeEstimator) (bitwise the
+      same estimate; a filter or another estimator can be put in between);
+    - "filtered": the acceleration-free momentum form, FilteredRegressor
+      (1/(l s + 1), l = ``filter_time_constant``) -> EstimatorSystem.
+
     Attributes:
         forgetting: delta of (13), (17) (1/s). Paper: 2.
         initial_information: eta of Q0 = eta I (units of U_c). Not given in the
@@ -174,11 +185,16 @@ class DynamicFiniteTime:
             1.0e-13 / 1.7e-13, tracking RMSE 9.38e-6 / 9.31e-6 rad, all 43 base
             parameters within tolerance) and each halving of the rate saves half
             of the estimator's cost (30-s run: 3.87x -> 4.15x realtime).
+        regressor: "fused", "acceleration" or "filtered" (see above).
+        filter_time_constant: l of the "filtered" form (s), >= 2 control
+            time_steps.
     """
 
     forgetting: float = 2.0
     initial_information: float = 1.0
     time_step: float = 4e-3
+    regressor: str = "fused"
+    filter_time_constant: float = 0.01
 
 
 @dataclasses.dataclass
@@ -197,6 +213,8 @@ CONTROLLER_SHORTHANDS = {
 }
 #: The controllers the experiment can run, as shorthands.
 CONTROLLERS = tuple(CONTROLLER_SHORTHANDS)
+#: Measurement models of DynamicFiniteTime.regressor.
+ESTIMATOR_REGRESSORS = ("fused", "acceleration", "filtered")
 #: Estimator shorthands -> estimator config class (None: no estimator).
 ESTIMATOR_SHORTHANDS = {"ft": DynamicFiniteTime, "none": NoEstimator}
 
@@ -403,6 +421,12 @@ def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> 
         _positive("estimator.forgetting", e.forgetting)
         _positive("estimator.initial_information", e.initial_information)
         _positive("estimator.time_step", e.time_step)
+        _positive("estimator.filter_time_constant", e.filter_time_constant)
+        if e.regressor not in ESTIMATOR_REGRESSORS:
+            raise ValueError(
+                f"estimator.regressor must be one of {ESTIMATOR_REGRESSORS}, got "
+                f"{e.regressor!r}"
+            )
         ratio = e.time_step / config.time_step
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(

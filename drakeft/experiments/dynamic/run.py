@@ -170,6 +170,8 @@ def run_dynamic_experiment(
     def regressor_time(system):
         # None: the regressor runs inside the update's kernel and is not timed
         # apart; it is then estimated as calls x the kernel's per-call time.
+        if "regressor" not in system.timing:
+            return 0.0  # a separate regressor block: in drake_overhead_s
         t = system.timing["regressor"]
         return system.timing["calls"] * per_call if t is None else t
 
