@@ -34,6 +34,7 @@ from pathlib import Path
 from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 
 from drakeft.experiments.dynamic import config as _dynamic
+from drakeft.robots import RobotError
 from drakeft.experiments.dynamic.config import DynamicExperimentConfig
 from drakeft.experiments.kinematic.config import KinematicExperimentConfig
 
@@ -325,6 +326,8 @@ def load_config(filename: str | Path, experiment: str | None = None, **overrides
         config = dataclasses.replace(config, **overrides)
     try:
         _validate(config)
+    except RobotError as e:
+        raise ConfigError(path, "robot", str(e).splitlines()[0]) from e
     except ValueError as e:
         message = str(e)
         field = message.split(" ", 1)[0]

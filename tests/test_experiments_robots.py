@@ -16,6 +16,12 @@ from drakeft.experiments.dynamic import (
     robot_of,
     run_dynamic_experiment,
 )
+from drakeft.experiments.kinematic import (
+    KinematicExperimentConfig,
+    kinematic_chain,
+    resolve_config,
+    run_kinematic_experiment,
+)
 from drakeft.robots import load_robot
 
 
@@ -142,3 +148,25 @@ def test_cli_run_with_robot_mapping(tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["num_joints"] == 6 and metrics["num_base"] == 36
     assert metrics["robot"] == "arm"
+
+
+@needs_erd
+def test_kinematic_experiment_on_another_arm():
+    """robot: ur5 with the paper's kinematic setup: its URDF joint-frame chain,
+    the arm-dependent fields from the robot, and T = D theta to rounding."""
+    config = KinematicExperimentConfig(robot="ur5", duration=0.5)
+    chain = kinematic_chain(config.robot)
+    resolved = resolve_config(config, chain)
+    model = load_robot("ur5")
+    assert resolved.kp == [100.0] * 6 and len(resolved.trajectory.offset) == 6
+    np.testing.assert_array_equal(resolved.trajectory.offset, model.q_ready)
+    np.testing.assert_allclose(
+        np.asarray(resolved.initial_estimate) - chain.theta, 0.05, atol=1e-15
+    )
+    dut = run_kinematic_experiment(config)
+    assert (dut["robot"], dut["num_joints"]) == ("ur5", 6)
+    assert dut["num_parameters"] == chain.num_parameters
+    assert dut["logs"]["q"].shape[1] == 6
+    assert dut["max_residual"] < 1e-9
+    # The implicit FT law never moves theta_hat away from theta.
+    assert dut["max_error_growth"] < 1e-12

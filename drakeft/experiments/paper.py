@@ -112,6 +112,10 @@ def kinematic_metrics(results: dict[str, dict], total_wall: float) -> dict:
                 np.abs(logs["disturbance"]).max()
             )
     return dict(
+        robot=first["robot"],
+        num_joints=first["num_joints"],
+        # The identifiable kinematic combinations (Baxter: the six DH lengths).
+        num_base=first["num_parameters"],
         parameter_names=first["parameter_names"],
         theta_true=first["theta_true"],
         runs=runs,

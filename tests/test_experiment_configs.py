@@ -1,0 +1,163 @@
+"""The experiment configs of the second layout: tagged controllers and
+estimators, the first layout's shorthands and flat fields, robot:, one loader."""
+
+import dataclasses
+
+import pytest
+from pydrake.common.yaml import yaml_dump_typed
+
+from drakeft.configs import ConfigError, load_config
+from drakeft.experiments import registry
+from drakeft.experiments.dynamic import (
+    AdaptiveFiniteTime,
+    DynamicExperimentConfig,
+    DynamicFiniteTime,
+    Na2015,
+    NoEstimator,
+    Pid,
+    SlotineLi,
+    controller_kind,
+    make_dynamic_diagram,
+)
+from drakeft.experiments.kinematic import KinematicExperimentConfig
+
+
+def _load(tmp_path, text, experiment="dynamic"):
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    return load_config(path, experiment)[1]
+
+
+@pytest.mark.parametrize(
+    "name, controller, estimator, reduction",
+    [
+        ("ft", AdaptiveFiniteTime(), DynamicFiniteTime(), True),
+        ("ft_full", AdaptiveFiniteTime(), DynamicFiniteTime(), False),
+        ("slotine_li", SlotineLi(), NoEstimator(), True),
+        ("na2015", Na2015(), DynamicFiniteTime(), True),
+        ("pid", Pid(), NoEstimator(), True),
+    ],
+)
+def test_first_layout_controller_strings_are_shorthands(
+    tmp_path, name, controller, estimator, reduction
+):
+    dut = _load(tmp_path, f"controller: {name}\n")
+    assert dut.controller == controller and dut.estimator == estimator
+    assert dut.model_reduction is reduction
+    assert controller_kind(dut) == name
+    # The same in Python.
+    assert DynamicExperimentConfig(controller=name) == dut
+
+
+def test_tagged_form_round_trips_through_yaml_dump_typed(tmp_path):
+    config = DynamicExperimentConfig(
+        robot="panda",
+        controller=Pid(kp=[1.0] * 7),
+        estimator=DynamicFiniteTime(forgetting=0.5, regressor="filtered"),
+        duration=3.0,
+    )
+    text = yaml_dump_typed(config)
+    # The first alternative (DynamicFiniteTime) is written untagged.
+    assert "controller: !Pid" in text and "regressor: filtered" in text
+    assert _load(tmp_path, text) == config
+    # Untagged mappings are the first alternative, as in Drake.
+    dut = _load(tmp_path, "controller: {robust_term: sign}\nestimator: {}\n")
+    assert dut.controller == AdaptiveFiniteTime(robust_term="sign")
+    assert dut.estimator == DynamicFiniteTime()
+    dut = _load(tmp_path, "controller: !Pid {}\nestimator: none\n")
+    assert dut.estimator == NoEstimator()
+
+
+def test_flat_fields_go_into_the_chosen_config(tmp_path):
+    dut = _load(
+        tmp_path,
+        "controller: slotine_li\nslotine_li_gain: 7.0\npid_kp: [1, 2]\n"
+        "forgetting: 0.5\n",
+    )
+    # pid_kp belongs to another controller: ignored, as in the first layout.
+    assert dut.controller == SlotineLi(adaptation_gain=7.0)
+    assert dut.estimator == NoEstimator()
+    dut = _load(
+        tmp_path,
+        "controller: pid\npid_kp: [1, 2, 3, 4, 5, 6, 7]\nestimator: ft\n"
+        "forgetting: 0.5\nestimator_time_step: 0.002\n",
+    )
+    assert dut.controller == Pid(kp=[1, 2, 3, 4, 5, 6, 7])
+    assert dut.estimator == DynamicFiniteTime(forgetting=0.5, time_step=0.002)
+    dut = _load(
+        tmp_path, "controller: ft\nK2: [0, 0, 0, 0, 0, 0, 0]\nleakage: explicit\n"
+    )
+    assert dut.controller == AdaptiveFiniteTime(K2=[0.0] * 7, leakage="explicit")
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("controller: lqr\n", "controller: expected one of ['ft', 'ft_full'"),
+        (
+            "controller: !Pid {}\npid_kp: [1]\n",
+            "pid_kp: a field of the first layout; with a tagged controller write "
+            "it inside controller: !Pid {kp: ...}",
+        ),
+        ("controller: !Lqr {}\n", "controller: unknown tag !Lqr"),
+        ("controller: !Pid {kp: [1, -2, 3, 4, 5, 6, 7]}\n", "controller.kp: must be"),
+        ("controller: !Pid {kp: [1, 2]}\n", "controller.kp: must have 7 entries"),
+        ("controller: ft\nestimator: none\n", "reads an estimator"),
+        ("estimator: !DynamicFiniteTime {regressor: magic}\n", "estimator.regressor"),
+        ("robot: nobody\n", "nobody"),
+    ],
+)
+def test_bad_dynamic_configs_say_what_to_write(tmp_path, text, expected):
+    with pytest.raises(ConfigError) as info:
+        _load(tmp_path, text)
+    message = str(info.value)
+    assert len(message.splitlines()) == 1
+    assert expected in message, message
+
+
+def test_robot_field_forms(tmp_path):
+    assert _load(tmp_path, "robot: baxter\n").robot.name == "baxter"
+    # A URDF path is relative to the YAML file (the robot loads at validation;
+    # tests/test_experiments_robots.py runs one).
+    with pytest.raises(ConfigError) as info:
+        _load(tmp_path, "robot: {urdf: arm.urdf, lock: {finger: 0.0}}\n")
+    message = str(info.value)
+    assert f"robot: URDF file {(tmp_path / 'arm.urdf').resolve()} does not" in message
+    k = _load(tmp_path, "robot: baxter\nestimator: gradient\n", "kinematic")
+    assert isinstance(k, KinematicExperimentConfig) and k.estimator == "gradient"
+
+
+def test_registry_dispatches_on_the_config_type():
+    for config, reads in (
+        (AdaptiveFiniteTime(), "parameter_target"),
+        (Na2015(), "information"),
+        (SlotineLi(), None),
+        (Pid(), None),
+    ):
+        assert registry.controller_entry(config).reads == reads
+
+    @dataclasses.dataclass
+    class Unknown:
+        pass
+
+    with pytest.raises(ValueError, match="Unknown is not registered"):
+        registry.controller_entry(Unknown())
+    assert set(registry.kinematic_estimators()) >= {"ft", "gradient"}
+
+
+def test_split_estimator_chain_builds_behind_the_same_ports():
+    for form, block in (
+        ("acceleration", "AccelerationRegressor"),
+        ("filtered", "FilteredRegressor"),
+    ):
+        config = DynamicExperimentConfig(estimator=DynamicFiniteTime(regressor=form))
+        diagram, parts = make_dynamic_diagram(config)
+        names = [type(s).__name__ for s in diagram.GetSystems()]
+        assert block in names and "EstimatorSystem" in names
+        assert "DynamicFiniteTimeEstimator" not in names
+        assert not parts.controller.HasAnyDirectFeedthrough()
+    # Na2015 reads the information of the split chain too.
+    config = DynamicExperimentConfig(
+        controller=Na2015(), estimator=DynamicFiniteTime(regressor="acceleration")
+    )
+    make_dynamic_diagram(config)[0].CreateDefaultContext()
