@@ -7,7 +7,9 @@
 # forgetting (delta), Phi_hat_r(0) = 0, q(0) = qdot(0) = 0 (the excitation
 # starts at rest at 0) and the 30 s duration; every other value is documented
 # on its field (control rate 2 kHz: the paper's 1 kHz is unstable with its
-# gains). The controller and the estimator are tagged unions: e.g.
+# gains). excitation_file '' is the robot's (Baxter: the paper's,
+# diagrams/dynamic_excitation.yaml). The controller and the estimator are
+# tagged unions: e.g.
 # `controller: !Pid {}` or the shorthand `controller: pid`.
 # tests/test_dynamic_diagram.py checks that this file equals the defaults.
 robot:
@@ -27,7 +29,7 @@ time_step: 0.0005
 K1: []
 lambda_: 5.0
 saturate: true
-excitation_file: diagrams/dynamic_excitation.yaml
+excitation_file: ''
 integration_scheme: runge_kutta2
 log_period: 0.01
 base_samples: 100

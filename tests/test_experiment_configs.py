@@ -55,6 +55,7 @@ def test_tagged_form_round_trips_through_yaml_dump_typed(tmp_path):
         controller=Pid(kp=[1.0] * 7),
         estimator=DynamicFiniteTime(forgetting=0.5, regressor="filtered"),
         duration=3.0,
+        excitation_file="diagrams/dynamic_excitation.yaml",
     )
     text = yaml_dump_typed(config)
     # The first alternative (DynamicFiniteTime) is written untagged.

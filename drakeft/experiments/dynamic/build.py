@@ -213,7 +213,7 @@ def make_dynamic_diagram(
     n = robot.num_joints
     if excitation.num_joints != n:
         raise ValueError(
-            f"excitation_file {config.excitation_file} has {excitation.num_joints} "
+            f"excitation_file {excitation_path(config)} has {excitation.num_joints} "
             f"joints, robot {model.name} has {n}; write one with "
             f"`drakeft design-excitation --robot {model.name} --out FILE.yaml`"
         )

@@ -285,6 +285,9 @@ class DynamicExperimentConfig:
         excitation_file: YAML of the Fourier excitation (FourierExcitationConfig),
             relative to the source tree unless absolute; its joint count must be
             the robot's (``drakeft design-excitation --robot NAME`` writes one).
+            "" (default): the robot's: the paper's diagrams/dynamic_excitation.yaml
+            for Baxter, diagrams/excitations/NAME.yaml for another registered
+            arm.
         integration_scheme: Drake integrator of the continuous plant between
             control steps, run with a fixed step equal to time_step.
         log_period: sampling period of the state/parameter logs (s); the torque
@@ -302,7 +305,7 @@ class DynamicExperimentConfig:
     K1: list[float] = field(default_factory=list)
     lambda_: float = 5.0
     saturate: bool = True
-    excitation_file: str = "diagrams/dynamic_excitation.yaml"
+    excitation_file: str = ""
     integration_scheme: str = "runge_kutta2"
     log_period: float = 0.01
     base_samples: int = 100
@@ -350,8 +353,27 @@ def controller_kind(config: DynamicExperimentConfig) -> str:
     return "ft_full" if kind == "ft" and not config.model_reduction else kind
 
 
+#: The paper's excitation (Baxter's default).
+PAPER_EXCITATION_FILE = "diagrams/dynamic_excitation.yaml"
+
+
 def excitation_path(config: DynamicExperimentConfig) -> Path:
-    p = Path(config.excitation_file)
+    """The excitation file of ``config`` (see DynamicExperimentConfig)."""
+    name = config.excitation_file
+    if not name:
+        robot = load_robot(config.robot).name
+        name = (
+            PAPER_EXCITATION_FILE
+            if robot == "baxter"
+            else f"diagrams/excitations/{robot}.yaml"
+        )
+        if not (repo_root() / name).is_file():
+            raise ValueError(
+                f"excitation_file: robot {robot} has no shipped excitation; write "
+                f"one with `drakeft design-excitation --robot {robot} --out "
+                "FILE.yaml` and set excitation_file: FILE.yaml"
+            )
+    p = Path(name)
     return p if p.is_absolute() else repo_root() / p
 
 
@@ -433,6 +455,9 @@ def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> 
                 f"estimator.time_step {e.time_step} must be a multiple of "
                 f"time_step {config.time_step}"
             )
+    path = excitation_path(config)
+    if not path.is_file():
+        raise ValueError(f"excitation_file {str(path)!r} is not a file")
     if isinstance(c, AdaptiveFiniteTime | Na2015) and isinstance(e, NoEstimator):
         raise ValueError(
             f"controller {controller_kind(config)!r} reads an estimator; set "
