@@ -34,9 +34,9 @@ from pathlib import Path
 from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 
 from drakeft.experiments.dynamic import config as _dynamic
-from drakeft.robots import RobotError
 from drakeft.experiments.dynamic.config import DynamicExperimentConfig
 from drakeft.experiments.kinematic.config import KinematicExperimentConfig
+from drakeft.robots import RobotError
 
 #: Experiment name -> config schema.
 EXPERIMENTS: dict[str, type] = {
