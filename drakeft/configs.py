@@ -13,8 +13,9 @@ Which one a file is: its optional top-level key ``experiment: kinematic`` (or
 the kinematic one, ``controller`` and ``K1`` only in the dynamic one).
 Fields left out take the dataclass default.
 
-Both take ``robot:`` as a registered name (``robot: panda``) or a mapping with
-the fields of RobotConfig. The dynamic ``controller:`` and ``estimator:`` are
+Both take ``robot:`` as a registered name (``robot: panda``), a URDF or
+RobotConfig YAML file (relative to the config file), or a mapping with the
+fields of RobotConfig. The dynamic ``controller:`` and ``estimator:`` are
 tagged unions (``controller: !Pid {kp: [...]}``); the first layout's strings
 (``controller: pid``) and flat gain fields (``pid_kp``, ``slotine_li_gain``,
 ``forgetting``, ...) are rewritten into them before typed loading
@@ -36,7 +37,7 @@ from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 from drakeft.experiments.dynamic import config as _dynamic
 from drakeft.experiments.dynamic.config import DynamicExperimentConfig
 from drakeft.experiments.kinematic.config import KinematicExperimentConfig
-from drakeft.robots import RobotError
+from drakeft.robots import RobotError, robot_config
 
 #: Experiment name -> config schema.
 EXPERIMENTS: dict[str, type] = {
@@ -157,11 +158,19 @@ def _validate(config) -> None:
         _dynamic.validate(config)
 
 
-def _robot_shorthand(raw: dict) -> dict:
-    """``robot: NAME`` -> ``robot: {name: NAME}``; a mapping without ``name``
-    gets ``name: ""`` (else it would merge into the default robot, baxter)."""
+def _robot_shorthand(raw: dict, filename) -> dict:
+    """``robot: NAME`` -> ``robot: {name: NAME}``; ``robot: FILE.urdf`` or
+    ``robot: FILE.yaml`` (a RobotConfig file; relative to this YAML file) -> its
+    fields; a mapping without ``name`` gets ``name: ""`` (else it would merge
+    into the default robot, baxter)."""
     robot = raw.get("robot")
-    if isinstance(robot, str):
+    if isinstance(robot, str) and robot.endswith((".urdf", ".yaml", ".yml")):
+        try:
+            config = robot_config(robot, Path(filename).parent.resolve())
+        except RobotError as e:
+            raise ConfigError(filename, "robot", str(e).splitlines()[0]) from e
+        raw = dict(raw, robot=dataclasses.asdict(config))
+    elif isinstance(robot, str):
         raw = dict(raw, robot={"name": robot})
     elif isinstance(robot, dict) and "name" not in robot:
         raw = dict(raw, robot={"name": "", **robot})
@@ -180,7 +189,7 @@ def normalize_dynamic(raw: dict, filename) -> dict:
       chosen one are ignored, as they were. With a tagged controller or
       estimator they are an error that says where to write them.
     """
-    raw = _robot_shorthand(raw)
+    raw = _robot_shorthand(raw, filename)
     flat = {k: raw[k] for k in _dynamic.FLAT_FIELDS if k in raw}
     raw = {k: v for k, v in raw.items() if k not in _dynamic.FLAT_FIELDS}
     controller = raw.get("controller", "ft")
@@ -312,7 +321,10 @@ def load_config(filename: str | Path, experiment: str | None = None, **overrides
     name = experiment or detect_experiment(raw, path)
     schema = EXPERIMENTS[name]
     raw = {k: v for k, v in raw.items() if k != "experiment"}
-    raw = normalize_dynamic(raw, path) if name == "dynamic" else _robot_shorthand(raw)
+    if name == "dynamic":
+        raw = normalize_dynamic(raw, path)
+    else:
+        raw = _robot_shorthand(raw, path)
     _check(raw, schema, "", path)
     try:
         config = yaml_load_typed(schema=schema, data=yaml_dump(raw), defaults=schema())

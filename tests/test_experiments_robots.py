@@ -148,6 +148,14 @@ def test_cli_run_with_robot_mapping(tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["num_joints"] == 6 and metrics["num_base"] == 36
     assert metrics["robot"] == "arm"
+    # robot: FILE.urdf (or a RobotConfig YAML file), relative to the config.
+    path.write_text(
+        "experiment: dynamic\nrobot: arm.urdf\n"
+        f"excitation_file: {exc}\nK1: {K1}\ncontroller: !Pid {{}}\n"
+    )
+    assert cli.main(["run", str(path), "--out", str(out), "--duration", "0.1"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert (metrics["robot"], metrics["num_joints"]) == ("arm", 6)
 
 
 @needs_erd
