@@ -1,14 +1,21 @@
 """The ``drakeft`` command: reproduce the paper, run one experiment, describe the model.
 
-drakeft reproduce [--out DIR] [--quick] [--meshcat] [--html FILE]
-drakeft run CONFIG.yaml [--out DIR] [--duration S] [--meshcat] [--html FILE]
+drakeft reproduce [--out DIR] [--force] [--quick] [--jobs N] [--meshcat] [--html FILE]
+drakeft run CONFIG.yaml [--out DIR] [--force] [--duration S] [--meshcat] [--html FILE]
 drakeft model
+
+Exit status: 0 success; 2 bad config, bad flag or an --out that drakeft will not
+replace (a folder it did not write: see drakeft.io; --force replaces it); 3 a run
+diverged (results so far are written, metrics.json says when and why); 130 Ctrl-C,
+143 SIGTERM, 129 SIGHUP (nothing is written).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -110,10 +117,24 @@ class _Meshcat:
             print(f"wrote {self.html}", file=sys.stderr)
 
 
+def _diverged_runs(kinematic: dict, dynamic: dict) -> list[str]:
+    """'group/run at t s: reason' for each diverged run of a reproduction."""
+    out = []
+    for name, run in kinematic["runs"].items():
+        if run.get("diverged"):
+            d = run["diverged"]
+            out.append(f"kinematic/{name} at t = {d['time']:.3g} s: {d['reason']}")
+    for name, run in dynamic["controllers"].items():
+        if run.get("diverged"):
+            d = run["diverged"]
+            out.append(f"dynamic/{name} at t = {d['time']:.3g} s: {d['reason']}")
+    return out
+
+
 def _reproduce(args) -> int:
     from drakeft.configs import load_paper_config
     from drakeft.experiments.paper import reproduce_dynamic, reproduce_kinematic
-    from drakeft.io import atomic_output_dir, write_json
+    from drakeft.io import atomic_output_dir, check_output_dir, write_json
     from drakeft.report import write_report
 
     start = time.perf_counter()
@@ -124,13 +145,15 @@ def _reproduce(args) -> int:
     dyn = load_paper_config(
         "dynamic", **({"duration": QUICK_DURATIONS["dynamic"]} if quick else {})
     )
+    check_output_dir(args.out, args.force)
     view = _Meshcat(args.meshcat, args.html)
-    with atomic_output_dir(args.out) as tmp:
+    with atomic_output_dir(args.out, args.force, command="reproduce") as tmp:
         kinematic = reproduce_kinematic(
             kin, tmp / "kinematic", jobs=args.jobs, meshcat=None
         )
         dynamic = reproduce_dynamic(dyn, tmp / "dynamic", meshcat=view.meshcat)
         wall = time.perf_counter() - start
+        diverged = _diverged_runs(kinematic, dynamic)
         write_report(tmp, kinematic, dynamic, wall, quick)
         write_json(
             tmp / "summary.json",
@@ -140,9 +163,17 @@ def _reproduce(args) -> int:
                 kinematic_wall_time_s=kinematic["total_wall_time_s"],
                 dynamic_wall_time_s=dynamic["script_wall_time_s"],
                 dynamic_ft_realtime_factor=dynamic["realtime_factor"],
+                diverged=diverged,
             ),
         )
     view.finish()
+    if diverged:
+        print(
+            f"drakeft: {len(diverged)} run(s) diverged ({diverged[0]}); "
+            f"results so far in {args.out}/report.md",
+            file=sys.stderr,
+        )
+        return 3
     print(
         f"drakeft reproduce: wrote {args.out}/report.md in "
         f"{time.perf_counter() - start:.1f} s",
@@ -156,15 +187,16 @@ def _run(args) -> int:
     from drakeft.experiments.dynamic import run_dynamic_experiment
     from drakeft.experiments.kinematic import run_kinematic_experiment
     from drakeft.experiments.paper import dynamic_logs, save_logs
-    from drakeft.io import atomic_output_dir, write_json
+    from drakeft.io import atomic_output_dir, check_output_dir, write_json
     from drakeft.progress import ProgressMonitor
 
     overrides = {} if args.duration is None else {"duration": args.duration}
     name, config = load_config(args.config, **overrides)
+    check_output_dir(args.out, args.force)
     view = _Meshcat(args.meshcat, args.html)
     monitor = ProgressMonitor(f"{name} {args.config.name}", config.duration)
     attach = monitor.attach if monitor.enabled else None
-    with atomic_output_dir(args.out) as tmp:
+    with atomic_output_dir(args.out, args.force, command="run") as tmp:
         (tmp / "config.yaml").write_text(yaml_dump_typed(config))
         if name == "kinematic":
             result = run_kinematic_experiment(
@@ -174,6 +206,8 @@ def _run(args) -> int:
             from drakeft.experiments.paper import kinematic_metrics
 
             metrics = kinematic_metrics({"run": result}, result["wall_time_s"])
+            metrics["rejected_samples"] = result["rejected_samples"]
+            diverged = result["diverged"]
             save_logs(tmp / "logs.npz", {"run": result["logs"]})
         else:
             result = run_dynamic_experiment(
@@ -183,20 +217,56 @@ def _run(args) -> int:
             metrics = dict(result.metrics)
             metrics["base_names"] = list(result.base_names)
             metrics["phi_r"] = result.phi_r
+            diverged = metrics.get("diverged")
             save_logs(tmp / "logs.npz", {"run": dynamic_logs(result)})
         metrics["experiment"] = name
         metrics["config_file"] = str(args.config)
+        metrics["diverged"] = diverged
         write_json(tmp / "metrics.json", metrics)
     view.finish()
+    if diverged:
+        print(
+            f"drakeft: run diverged at t = {diverged['time']:.3g} s: "
+            f"{diverged['reason']}; results so far in {args.out}",
+            file=sys.stderr,
+        )
+        return 3
     print(f"drakeft run: wrote {args.out}", file=sys.stderr)
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``drakeft: FLAG: what was expected``."""
+
+    def error(self, message: str):
+        self.exit(2, f"drakeft: {message} (see {self.prog} --help)\n")
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(
+            f"expected a finite number of seconds > 0, got {text!r}"
+        )
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="drakeft", description=__doc__.splitlines()[0]
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="drakeft", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sub.add_parser("model", help="print a summary of the Baxter model")
     rep = sub.add_parser("reproduce", help="run every experiment of the paper")
     rep.add_argument("--out", type=Path, default=Path("results"), help="output folder")
@@ -205,12 +275,21 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help=f"short durations {QUICK_DURATIONS} s, for a look in under a minute",
     )
-    rep.add_argument("--jobs", type=int, default=2, help="processes for kinematic runs")
+    rep.add_argument(
+        "--jobs", type=_positive_int, default=2, help="processes for kinematic runs"
+    )
     run = sub.add_parser("run", help="run one experiment from a YAML config")
     run.add_argument("config", type=Path, help="YAML file (see drakeft.configs)")
     run.add_argument("--out", type=Path, default=None, help="output folder")
-    run.add_argument("--duration", type=float, default=None, help="simulated seconds")
+    run.add_argument(
+        "--duration", type=_positive_float, default=None, help="simulated seconds"
+    )
     for p in (rep, run):
+        p.add_argument(
+            "--force",
+            action="store_true",
+            help="replace --out even if drakeft did not write it (deletes it)",
+        )
         p.add_argument("--meshcat", action="store_true", help="show the arm live")
         p.add_argument(
             "--html",
@@ -220,7 +299,10 @@ def main(argv: list[str] | None = None) -> int:
         )
     args = parser.parse_args(argv)
     from drakeft.configs import ConfigError
+    from drakeft.io import OutputError, Terminated, install_signal_handlers
 
+    if threading.current_thread() is threading.main_thread():
+        install_signal_handlers()
     try:
         if args.command == "model":
             return _print_model()
@@ -232,6 +314,12 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         print(f"drakeft: bad config: {e}", file=sys.stderr)
         return 2
+    except OutputError as e:
+        print(f"drakeft: --out: {e}", file=sys.stderr)
+        return 2
+    except Terminated as e:
+        print(f"\ndrakeft: terminated ({e}); no results were written", file=sys.stderr)
+        return 128 + e.signum
     except KeyboardInterrupt:
         print("\ndrakeft: interrupted; no results were written", file=sys.stderr)
         return 130

@@ -13,22 +13,31 @@ Which one a file is: its optional top-level key ``experiment: kinematic`` (or
 exist in the kinematic one, ``controller`` and ``K1`` only in the dynamic one).
 Fields left out take the dataclass default.
 
+Numbers follow YAML 1.2: ``1e-6`` is a float (YAML 1.1, which PyYAML and
+pydrake's ``yaml_load`` read, makes it a string). A key given twice is an error.
+
 Errors are :class:`ConfigError` (a ValueError) with one line naming the file, the
-field and what was expected.
+field and what was expected; values longer than 80 characters are cut. Every
+field is checked (types here, values by the experiment's ``validate``) before
+anything is built or simulated.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import re
 import types
 import typing
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
+import yaml  # PyYAML, a dependency of drake (its yaml_load uses it too)
+from pydrake.common.yaml import yaml_dump, yaml_load_typed
 
+from drakeft.experiments import dynamic as _dynamic
+from drakeft.experiments import kinematic as _kinematic
 from drakeft.experiments.dynamic import DynamicExperimentConfig
-from drakeft.experiments.dynamic import _validate as _validate_dynamic
 from drakeft.experiments.kinematic import KinematicExperimentConfig
+from drakeft.validation import FieldError, short_repr
 
 #: Experiment name -> config schema.
 EXPERIMENTS: dict[str, type] = {
@@ -63,7 +72,9 @@ def _check(value, tp, path: str, filename) -> None:
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
-            raise ConfigError(filename, path, f"expected a mapping, got {value!r}")
+            raise ConfigError(
+                filename, path, f"expected a mapping, got {short_repr(value)}"
+            )
         hints = typing.get_type_hints(tp)
         for key, sub in value.items():
             if key not in hints:
@@ -93,34 +104,105 @@ def _check(value, tp, path: str, filename) -> None:
         (item,) = typing.get_args(tp) or (typing.Any,)
         if not isinstance(value, list):
             raise ConfigError(
-                filename, path, f"expected a list of {_type_name(item)}, got {value!r}"
+                filename,
+                path,
+                f"expected a list of {_type_name(item)}, got {short_repr(value)}",
             )
         for i, sub in enumerate(value):
             _check(sub, item, f"{path}[{i}]", filename)
         return
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(filename, path, f"expected a number, got {value!r}")
+            raise ConfigError(
+                filename, path, f"expected a number, got {short_repr(value)}"
+            )
         return
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(filename, path, f"expected an integer, got {value!r}")
+            raise ConfigError(
+                filename, path, f"expected an integer, got {short_repr(value)}"
+            )
         return
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(filename, path, f"expected true or false, got {value!r}")
+            raise ConfigError(
+                filename, path, f"expected true or false, got {short_repr(value)}"
+            )
         return
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(filename, path, f"expected a string, got {value!r}")
+            raise ConfigError(
+                filename, path, f"expected a string, got {short_repr(value)}"
+            )
         return
 
 
-def _validate(config) -> None:
-    if isinstance(config, KinematicExperimentConfig):
-        config.validate()
-    else:
-        _validate_dynamic(config)
+#: Experiment name -> its complete validator (raises FieldError).
+VALIDATORS = {
+    "kinematic": _kinematic.validate,
+    "dynamic": _dynamic.validate,
+}
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2 floats and no duplicated keys."""
+
+
+# YAML 1.2 core schema floats: 1e-6, 1E+3, .5, 5., -.inf, .nan (YAML 1.1 wants a
+# dot in the mantissa and a sign in the exponent).
+_FLOAT = re.compile(
+    r"""^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""",
+    re.X,
+)
+_Loader.yaml_implicit_resolvers = {
+    k: [(tag, regexp) for tag, regexp in v if tag != "tag:yaml.org,2002:float"]
+    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
+
+
+class DuplicateKeyError(yaml.YAMLError):
+    def __init__(self, key, mark):
+        self.key, self.mark = key, mark
+        super().__init__(f"key {key!r} is given twice (line {mark.line + 1})")
+
+
+def _construct_mapping(loader, node, deep=False):
+    loader.flatten_mapping(node)
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        if key in seen:
+            raise DuplicateKeyError(key, key_node.start_mark)
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep)
+
+
+_Loader.add_constructor(
+    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping
+)
+
+
+def read_yaml(path: str | Path):
+    """The raw content of a YAML file: YAML 1.2 floats, duplicated keys rejected.
+
+    Raises:
+        ConfigError: not valid YAML, or a key given twice.
+    """
+    try:
+        with open(path, encoding="utf-8") as f:
+            return yaml.load(f, Loader=_Loader)  # noqa: S506 - a SafeLoader
+    except DuplicateKeyError as e:
+        raise ConfigError(
+            path, str(e.key), f"given twice (line {e.mark.line + 1})"
+        ) from None
+    except yaml.YAMLError as e:
+        text = " ".join(str(e).split())
+        raise ConfigError(path, None, f"not valid YAML ({text[:120]})") from e
+    except UnicodeDecodeError as e:
+        raise ConfigError(path, None, f"not a text file ({e.reason})") from e
 
 
 def detect_experiment(raw: dict, filename) -> str:
@@ -131,7 +213,7 @@ def detect_experiment(raw: dict, filename) -> str:
             raise ConfigError(
                 filename,
                 "experiment",
-                f"expected one of {list(EXPERIMENTS)}, got {name!r}",
+                f"expected one of {list(EXPERIMENTS)}, got {short_repr(name)}",
             )
         return name
     fields = {
@@ -168,18 +250,17 @@ def load_config(filename: str | Path, experiment: str | None = None, **overrides
             the experiment rejects (e.g. a negative gain).
     """
     path = Path(filename)
+    if path.is_dir():
+        raise ConfigError(path, None, "is a directory, expected a YAML config file")
     if not path.is_file():
         raise ConfigError(path, None, "no such config file")
-    try:
-        raw = yaml_load(filename=str(path))
-    except Exception as e:  # noqa: BLE001 - yaml errors come in many types
-        raise ConfigError(
-            path, None, f"not valid YAML ({str(e).splitlines()[0]})"
-        ) from e
+    raw = read_yaml(path)
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
-        raise ConfigError(path, None, f"expected a mapping of fields, got {raw!r}")
+        raise ConfigError(
+            path, None, f"expected a mapping of fields, got {short_repr(raw)}"
+        )
     name = experiment or detect_experiment(raw, path)
     schema = EXPERIMENTS[name]
     raw = {k: v for k, v in raw.items() if k != "experiment"}
@@ -191,14 +272,9 @@ def load_config(filename: str | Path, experiment: str | None = None, **overrides
     if overrides:
         config = dataclasses.replace(config, **overrides)
     try:
-        _validate(config)
-    except ValueError as e:
-        message = str(e)
-        field = message.split(" ", 1)[0]
-        known = {f.name for f in dataclasses.fields(schema)}
-        if field in known:
-            raise ConfigError(path, field, message.split(" ", 1)[1]) from e
-        raise ConfigError(path, None, message) from e
+        VALIDATORS[name](config)
+    except FieldError as e:
+        raise ConfigError(path, e.field, e.message) from e
     return name, config
 
 

@@ -1,4 +1,4 @@
-"""A live progress line for long simulations, as a Drake Simulator monitor."""
+"""Drake Simulator monitors: a live progress line, and a divergence stop."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import sys
 import time
 from typing import TextIO
 
+import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
@@ -82,3 +83,101 @@ class ProgressMonitor:
         if self.enabled and self._start_wall is not None:
             self.stream.write("\n")
             self.stream.flush()
+
+
+class DivergenceMonitor:
+    """Stops a simulation that diverged, as a Drake Simulator monitor.
+
+    Every ``check_period`` simulated seconds (and at the first step) it calls
+    each check with the root context; a check returns None when all is well, or
+    a one-line reason. The first reason stops the simulation: the monitor
+    returns ``EventStatus.ReachedTermination``, so ``AdvanceTo`` returns early
+    and the logs so far stay readable, and :attr:`diverged` becomes
+    ``{"time": t, "reason": reason}``.
+
+    Attach it with :meth:`attach` after any other monitor (a ProgressMonitor):
+    it keeps calling the monitor it finds.
+
+    Args:
+        checks: callables(root_context) -> str | None.
+        check_period: simulated time between checks (s), >= 0 (0: every step).
+    """
+
+    def __init__(self, checks, check_period: float = 0.01):
+        if not (check_period >= 0 and check_period < float("inf")):
+            raise ValueError(f"check_period must be finite and >= 0: {check_period}")
+        self.checks = list(checks)
+        self.check_period = float(check_period)
+        self.diverged: dict | None = None
+        self._next = -float("inf")
+        self._inner = None
+
+    def attach(self, simulator: Simulator) -> DivergenceMonitor:
+        self._inner = simulator.get_monitor()
+        simulator.set_monitor(self)
+        return self
+
+    def check(self, root_context) -> str | None:
+        """Runs every check now; records and returns the first reason, if any."""
+        for check in self.checks:
+            reason = check(root_context)
+            if reason is not None:
+                self.diverged = {"time": root_context.get_time(), "reason": reason}
+                return reason
+        return None
+
+    def __call__(self, root_context) -> EventStatus:
+        status = None
+        if self._inner is not None:
+            status = self._inner(root_context)
+        t = root_context.get_time()
+        if t >= self._next:
+            self._next = t + self.check_period
+            reason = self.check(root_context)
+            if reason is not None:
+                return EventStatus.ReachedTermination(None, f"diverged: {reason}")
+        return status if status is not None else EventStatus.DidNothing()
+
+
+def finite_check(label: str, port, system):
+    """A check: the output ``port`` of ``system`` holds only finite values."""
+
+    def check(root_context):
+        value = port.Eval(system.GetMyContextFromRoot(root_context))
+        if not np.all(np.isfinite(value)):
+            bad = int(np.flatnonzero(~np.isfinite(value))[0])
+            return f"{label} is not finite (entry {bad}: {value[bad]})"
+        return None
+
+    return check
+
+
+def bound_check(label: str, unit: str, evaluate, bound):
+    """A check: |evaluate(root_context)| <= bound entrywise (bound: scalar or
+    vector); non-finite values fail too. ``label`` names the entries 1-based."""
+    bound = np.asarray(bound, dtype=float)
+
+    def check(root_context):
+        value = np.abs(np.asarray(evaluate(root_context), dtype=float))
+        over = ~(value <= bound)
+        if np.any(over):
+            i = int(np.flatnonzero(over)[0])
+            b = float(np.broadcast_to(bound, value.shape)[i])
+            return f"|{label}_{i + 1}| = {value[i]:.3g} {unit} > {b:.3g} {unit}"
+        return None
+
+    return check
+
+
+def advance_or_diverge(simulator: Simulator, end_time: float, guard) -> None:
+    """Initializes and advances ``simulator`` to ``end_time``, stopping early
+    when ``guard`` (a :class:`DivergenceMonitor`) finds the run diverged. An
+    error thrown by a block while the state is already bad (e.g. a non-finite
+    input) counts as divergence too; any other error propagates."""
+    try:
+        simulator.Initialize()
+        simulator.AdvanceTo(end_time)
+    except (RuntimeError, ValueError) as e:
+        if guard.check(simulator.get_context()) is None:
+            raise
+        guard.diverged["reason"] += f" ({' '.join(str(e).split())[:120]})"

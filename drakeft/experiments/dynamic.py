@@ -42,6 +42,12 @@ from pydrake.systems.primitives import LogVectorOutput, Multiplexer, Saturation
 from drakeft.dynamics import BaseParameters, InertialRegressor
 from drakeft.excitation import FourierExcitation
 from drakeft.models import add_baxter
+from drakeft.progress import (
+    DivergenceMonitor,
+    advance_or_diverge,
+    bound_check,
+    finite_check,
+)
 from drakeft.systems.controllers import (
     AdaptiveFiniteTimeController,
     Na2015Controller,
@@ -89,8 +95,10 @@ class DynamicExperimentConfig:
             0.5 ms (`closed_loop_spectral_radius`); the 1 kHz run diverges.
             h lambda_max(M^-1 K1) is 1.74 at q = 0 for 1 ms, 0.87 for 0.5 ms.
         estimator_time_step: period of the estimator's accumulation and solve
-            (s), a multiple of time_step: 250 Hz. The paper runs it at the control
-            rate (1 kHz); sampling does not change B_c = U_c Phi_r (exact data),
+            (s): 250 Hz, a multiple of time_step (any period > 0 runs: when it is
+            not a multiple, the integrator's steps end at its samples too). The
+            paper runs it at the control rate (1 kHz); sampling does not change
+            B_c = U_c Phi_r (exact data),
             so Q B_c converges the same (measured: 2.82e-8 at 10 s for 1 ms and
             for 2 ms; 30-s FT run at 500 Hz / 250 Hz: final relative parameter
             error 1.0e-13 / 1.7e-13, tracking RMSE 9.38e-6 / 9.31e-6 rad, all 43
@@ -193,15 +201,35 @@ def load_dynamic_config(filename=None, **overrides) -> DynamicExperimentConfig:
     return dataclasses.replace(config, **overrides) if overrides else config
 
 
-def _validate(config: DynamicExperimentConfig) -> None:
-    if config.controller not in CONTROLLERS:
-        raise ValueError(
-            f"controller must be one of {CONTROLLERS}, got {config.controller!r}"
-        )
+#: Period of the divergence checks during a run (simulated s).
+DIVERGENCE_CHECK_PERIOD = 0.01
+#: A run has diverged when a joint's tracking error |q_i - q_d,i| exceeds this
+#: (rad): half a turn, far outside any tracking controller's working range.
+DIVERGENCE_TRACKING_ERROR = math.pi
+#: ... or when a commanded torque exceeds this many times the joint's effort
+#: limit (before saturation), or any state, torque or estimate is not finite.
+DIVERGENCE_TORQUE_FACTOR = 100.0
+#: Fewest random states for the base parameters: with 10 samples the stacked
+#: regressor has at least as many rows (10 N) as standard parameters.
+MIN_BASE_SAMPLES = 10
+
+
+def validate(config: DynamicExperimentConfig) -> None:
+    """Checks every field of ``config``; a config that passes builds and runs.
+
+    Raises:
+        drakeft.validation.FieldError (a ValueError): the first bad field, as
+            ``FIELD: expected ..., got ...``.
+    """
+    from pydrake.systems.analysis import GetIntegrationSchemes
+
+    from drakeft import models
+    from drakeft import validation as v
+
+    n = len(models.BAXTER_JOINTS)
+    v.choice("controller", config.controller, CONTROLLERS)
     for name in ("duration", "time_step", "estimator_time_step", "log_period"):
-        v = getattr(config, name)
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        v.positive(name, getattr(config, name))
     for name in (
         "adaptation_gain",
         "forgetting",
@@ -212,41 +240,61 @@ def _validate(config: DynamicExperimentConfig) -> None:
         "na2015_gain",
         "na2015_error_gain",
     ):
-        v = getattr(config, name)
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be finite and > 0, got {v!r}")
-    n = len(config.K1)
-    for name, allow_zero in (
-        ("K1", False),
-        ("K2", True),
-        ("pid_kp", False),
-        ("pid_ki", True),
+        v.positive(name, getattr(config, name))
+    # The blocks' own rules: K1, kp, kd > 0 (PidBaseline rejects kd = 0);
+    # K2 and the integral gains >= 0.
+    for name, strict in (
+        ("K1", True),
+        ("K2", False),
+        ("pid_kp", True),
+        ("pid_ki", False),
         ("pid_kd", True),
     ):
-        v = np.asarray(getattr(config, name), float)
-        if v.shape != (n,):
-            raise ValueError(f"{name} must have {n} entries, got {v.size}")
-        if (
-            not np.all(np.isfinite(v))
-            or np.any(v < 0)
-            or (not allow_zero and np.any(v == 0))
-        ):
-            bound = ">= 0" if allow_zero else "> 0"
-            raise ValueError(f"{name} must be finite and {bound}, got {list(v)}")
-    for name, options in (
-        ("robust_term", ("boundary_layer", "sign", "none")),
-        ("leakage", ("implicit", "explicit")),
-    ):
-        if getattr(config, name) not in options:
-            raise ValueError(
-                f"{name} must be one of {options}, got {getattr(config, name)!r}"
-            )
-    ratio = config.estimator_time_step / config.time_step
-    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise ValueError(
-            f"estimator_time_step {config.estimator_time_step} must be a multiple of "
-            f"time_step {config.time_step}"
+        v.vector(name, getattr(config, name), n, low=0.0, strict=strict)
+    v.choice("robust_term", config.robust_term, ("boundary_layer", "sign", "none"))
+    v.choice("leakage", config.leakage, ("implicit", "explicit"))
+    if not isinstance(config.saturate, bool):
+        raise v.FieldError("saturate", "true or false", config.saturate)
+    schemes = [s for s in GetIntegrationSchemes() if s != "cenic"]  # cenic needs
+    # a SceneGraph-connected plant, which the experiment's plant is not.
+    v.choice("integration_scheme", config.integration_scheme, schemes)
+    v.integer("base_samples", config.base_samples, low=MIN_BASE_SAMPLES)
+    v.integer("base_seed", config.base_seed, low=0, high=2**32)
+    _check_excitation_file(config, n)
+
+
+def _check_excitation_file(config: DynamicExperimentConfig, n: int) -> None:
+    from drakeft.validation import FieldError, short_repr
+
+    name = config.excitation_file
+    expected = "a FourierExcitationConfig YAML file (period, a, b, offset)"
+    if not isinstance(name, str) or not name:
+        raise FieldError("excitation_file", expected, name)
+    path = excitation_path(config)
+    if not path.is_file():
+        what = "a directory" if path.is_dir() else "no such file"
+        raise FieldError(
+            "excitation_file",
+            expected,
+            found=f"{short_repr(name)} ({what}: {short_repr(str(path))})",
         )
+    try:
+        excitation = FourierExcitation.load(path)
+    except Exception as e:  # noqa: BLE001 - yaml and schema errors of any type
+        reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise FieldError(
+            "excitation_file", expected, found=f"{short_repr(name)} ({reason[:80]})"
+        ) from e
+    if excitation.num_joints != n:
+        raise FieldError(
+            "excitation_file",
+            f"coefficients for {n} joints",
+            found=f"{excitation.num_joints} joints in {short_repr(name)}",
+        )
+
+
+#: Before issue 9 the validator was private; kept for callers of that name.
+_validate = validate
 
 
 def excitation_path(config: DynamicExperimentConfig) -> Path:
@@ -518,7 +566,9 @@ def _settling_time(t, rel, threshold):
     return float(t[above[-1] + 1])
 
 
-def compute_metrics(result: DynamicExperimentResult, effort, tracking_start=5.0):
+def compute_metrics(
+    result: DynamicExperimentResult, effort, tracking_start=5.0, duration=None
+):
     """Tracking, parameter, chattering and saturation metrics of a run.
 
     - tracking_rmse: per joint sqrt(mean (q - q_d)^2) over t >= tracking_start (rad);
@@ -532,8 +582,12 @@ def compute_metrics(result: DynamicExperimentResult, effort, tracking_start=5.0)
       the duration (N m/s), of the commanded torque.
     - saturation_clips: control steps where a joint's command exceeded its effort
       limit (per joint and total).
+
+    ``duration``: simulated time of the run (s) if it stopped early, else the
+    config's.
     """
     t, cfg = result.t, result.config
+    span = cfg.duration if duration is None else duration
     mask = t >= tracking_start - 1e-9
     err = result.q - result.q_d
     rmse = (
@@ -574,9 +628,9 @@ def compute_metrics(result: DynamicExperimentResult, effort, tracking_start=5.0)
     if result.qb is not None:
         m["final_qb_rel_error"] = float(np.linalg.norm(result.qb[-1] - phi_r) / norm_r)
     tau = result.tau
-    m["torque_tv_per_s"] = float(np.abs(np.diff(tau, axis=0)).sum() / cfg.duration)
+    m["torque_tv_per_s"] = float(np.abs(np.diff(tau, axis=0)).sum() / span)
     m["torque_tv_per_s_per_joint"] = (
-        np.abs(np.diff(tau, axis=0)).sum(axis=0) / cfg.duration
+        np.abs(np.diff(tau, axis=0)).sum(axis=0) / span
     ).tolist()
     clips = (np.abs(tau) > effort[None, :]).sum(axis=0)
     m["saturation_clips"] = int(clips.sum())
@@ -599,6 +653,46 @@ def regressor_call_time(regressor: InertialRegressor, q, v, num: int = 200) -> f
         regressor.regressor_batch(Q, V, np.zeros_like(V))
         rounds.append((time.perf_counter() - t0) / k)
     return float(np.median(rounds))
+
+
+def divergence_checks(parts: dict) -> list:
+    """The checks that stop a diverged run (see DivergenceMonitor): a finite
+    plant state and estimate, |q_i - q_d,i| <= DIVERGENCE_TRACKING_ERROR, and a
+    commanded |tau_i| <= DIVERGENCE_TORQUE_FACTOR x effort limit_i."""
+    plant, source, controller = parts["plant"], parts["source"], parts["controller"]
+    n = plant.num_positions()
+
+    def tracking_error(root):
+        x = plant.get_state_output_port().Eval(plant.GetMyContextFromRoot(root))
+        xd = source.get_output_port_desired_state().Eval(
+            source.GetMyContextFromRoot(root)
+        )
+        return x[:n] - xd[:n]
+
+    def torque(root):
+        return controller.get_output_port_actuation().Eval(
+            controller.GetMyContextFromRoot(root)
+        )
+
+    checks = [
+        finite_check("plant state", plant.get_state_output_port(), plant),
+        bound_check("q - q_d", "rad", tracking_error, DIVERGENCE_TRACKING_ERROR),
+        bound_check(
+            "tau",
+            "N m",
+            torque,
+            DIVERGENCE_TORQUE_FACTOR * np.asarray(parts["effort_limits"]),
+        ),
+    ]
+    if controller.num_parameters:
+        checks.append(
+            finite_check(
+                "estimated parameters",
+                controller.get_output_port_estimated_parameters(),
+                controller,
+            )
+        )
+    return checks
 
 
 def run_dynamic_experiment(
@@ -628,9 +722,10 @@ def run_dynamic_experiment(
     )
     if monitor is not None:
         monitor(simulator)
-    simulator.Initialize()
+    guard = DivergenceMonitor(divergence_checks(parts), DIVERGENCE_CHECK_PERIOD)
+    guard.attach(simulator)
     t0 = time.perf_counter()
-    simulator.AdvanceTo(config.duration)
+    advance_or_diverge(simulator, config.duration, guard)
     wall = time.perf_counter() - t0
     context = simulator.get_context()
 
@@ -672,12 +767,21 @@ def run_dynamic_experiment(
     )
     # The paper's window starts after 5 s; shorter (test) runs use their 2nd half.
     tracking_start = min(5.0, 0.5 * config.duration)
-    metrics = compute_metrics(result, parts["effort_limits"], tracking_start)
+    sim_time = context.get_time()
+    metrics = compute_metrics(
+        result,
+        parts["effort_limits"],
+        tracking_start,
+        None if guard.diverged is None else max(sim_time, config.time_step),
+    )
     metrics["tracking_start_s"] = tracking_start
+    metrics["sim_time_s"] = sim_time
+    if guard.diverged is not None:
+        metrics["diverged"] = guard.diverged
     timing = {
         "wall_time_s": wall,
         "build_time_s": build_time,
-        "realtime_factor": config.duration / wall,
+        "realtime_factor": sim_time / wall,
     }
     ctrl, est = parts["controller"], parts["estimator"]
     per_call = regressor_call_time(parts["regressor"], result.q, result.v)
@@ -698,7 +802,11 @@ def run_dynamic_experiment(
         timing["estimator_updates"] = est.timing["calls"]
         status = est.get_output_port_status().Eval(est.GetMyContextFromRoot(context))
         metrics["estimator_holds"] = int(status[0])
+        # Rejected samples of each block (issue 9): the estimator holds its
+        # estimate on a sample it rejects; the other blocks reject none.
+        metrics["rejected_samples"] = {"estimator": int(status[0])}
     else:
+        metrics["rejected_samples"] = {}
         timing["estimator_update_s"] = timing["estimator_regressor_s"] = 0.0
         timing["estimator_updates"] = 0
     timing["drake_overhead_s"] = (

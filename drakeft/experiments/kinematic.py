@@ -38,7 +38,13 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 
 from drakeft import models
 from drakeft.kinematics import BAXTER_DH, DHChain
-from drakeft.progress import ProgressMonitor
+from drakeft.progress import (
+    DivergenceMonitor,
+    ProgressMonitor,
+    advance_or_diverge,
+    bound_check,
+    finite_check,
+)
 from drakeft.systems.kinematic import (
     FiniteTimeKinematicEstimator,
     GradientKinematicEstimator,
@@ -193,51 +199,82 @@ class KinematicExperimentConfig:
     integrator: IntegratorConfig = field(default_factory=lambda: IntegratorConfig())
 
     def validate(self) -> None:
-        """Raises ValueError naming the offending value."""
-        if self.estimator not in ESTIMATORS:
-            raise ValueError(
-                f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}"
-            )
-        for name in (
-            "duration",
-            "time_step",
-            "gain",
-            "forgetting",
-            "filter_time_constant",
-            "gradient_gain",
-            "noise_sample_period",
-            "log_period",
-        ):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {value}")
-        if not (
-            math.isfinite(self.reference_knot_spacing)
-            and self.reference_knot_spacing >= 0
-        ):
-            raise ValueError(
-                "reference_knot_spacing must be finite and >= 0, got "
-                f"{self.reference_knot_spacing}"
-            )
-        if not (math.isfinite(self.plant_time_step) and self.plant_time_step >= 0):
-            raise ValueError(
-                f"plant_time_step must be finite and >= 0, got {self.plant_time_step}"
-            )
-        if not (math.isfinite(self.noise_sigma) and self.noise_sigma >= 0):
-            raise ValueError(
-                f"noise_sigma must be finite and >= 0, got {self.noise_sigma}"
-            )
-        for name in ("kp", "kd", "ki"):
-            value = getattr(self, name)
-            if len(value) != 7:
-                raise ValueError(f"{name} must have 7 entries, got {len(value)}")
-        if any(k <= 0 for k in self.kp) or any(k <= 0 for k in self.kd):
-            raise ValueError(f"kp and kd must be > 0, got kp={self.kp}, kd={self.kd}")
-        if len(self.initial_estimate) != BAXTER_DH.num_parameters:
-            raise ValueError(
-                f"initial_estimate must have {BAXTER_DH.num_parameters} entries, "
-                f"got {len(self.initial_estimate)}"
-            )
+        """Raises ValueError naming the offending field (see :func:`validate`)."""
+        validate(self)
+
+
+#: Period of the divergence checks during a run (simulated s).
+DIVERGENCE_CHECK_PERIOD = 0.01
+#: A run has diverged when a joint's tracking error |q_i - q_d,i| exceeds this
+#: (rad), or when the state or the estimate is not finite.
+DIVERGENCE_TRACKING_ERROR = math.pi
+
+
+def validate(config: KinematicExperimentConfig) -> None:
+    """Checks every field of ``config``; a config that passes builds and runs.
+
+    Raises:
+        drakeft.validation.FieldError (a ValueError): the first bad field, as
+            ``FIELD: expected ..., got ...``.
+    """
+    from pydrake.systems.analysis import GetIntegrationSchemes
+
+    from drakeft import validation as v
+
+    n = len(models.BAXTER_JOINTS)
+    v.choice("estimator", config.estimator, ESTIMATORS)
+    for name in (
+        "duration",
+        "time_step",
+        "gain",
+        "forgetting",
+        "filter_time_constant",
+        "gradient_gain",
+        "noise_sample_period",
+        "log_period",
+    ):
+        v.positive(name, getattr(config, name))
+    for name in ("reference_knot_spacing", "plant_time_step", "noise_sigma"):
+        v.nonnegative(name, getattr(config, name))
+    v.integer("noise_seed", config.noise_seed, low=0, high=2**32)
+    v.choice("discretization", config.discretization, ("implicit", "explicit"))
+    for name in ("enforce_joint_limits",):
+        if not isinstance(getattr(config, name), bool):
+            raise v.FieldError(name, "true or false", getattr(config, name))
+    # InverseDynamicsController: kp, kd > 0; the integral gains >= 0.
+    v.vector("kp", config.kp, n, low=0.0)
+    v.vector("kd", config.kd, n, low=0.0)
+    v.vector("ki", config.ki, n, low=0.0, strict=False)
+    v.vector("initial_estimate", config.initial_estimate, BAXTER_DH.num_parameters)
+    traj = config.trajectory
+    for name in ("amplitude", "phase", "offset"):
+        v.vector(f"trajectory.{name}", getattr(traj, name), n)
+    v.positive("trajectory.frequency", traj.frequency)
+    intervals = traj.moving_intervals
+    expected = "sorted, disjoint [start, end] pairs (s) with 0 <= start < end"
+    if not isinstance(intervals, list):
+        raise v.FieldError("trajectory.moving_intervals", expected, intervals)
+    previous_end = 0.0
+    for i, pair in enumerate(intervals):
+        field_i = f"trajectory.moving_intervals[{i}]"
+        if not isinstance(pair, list | tuple) or len(pair) != 2:
+            raise v.FieldError(field_i, "a [start, end] pair (s)", pair)
+        start = v.nonnegative(f"{field_i}[0]", pair[0])
+        end = v.number(f"{field_i}[1]", pair[1])
+        if not end > start:
+            raise v.FieldError(field_i, "start < end", list(pair))
+        if start < previous_end:
+            raise v.FieldError(field_i, "to start after the previous end", list(pair))
+        previous_end = end
+    integ = config.integrator
+    schemes = [s for s in GetIntegrationSchemes() if s != "cenic"]
+    v.choice("integrator.integration_scheme", integ.integration_scheme, schemes)
+    v.positive("integrator.max_step_size", integ.max_step_size)
+    v.positive("integrator.accuracy", integ.accuracy)
+    if not isinstance(integ.use_error_control, bool):
+        raise v.FieldError(
+            "integrator.use_error_control", "true or false", integ.use_error_control
+        )
 
 
 def load_kinematic_config(
@@ -451,6 +488,30 @@ def theorem1_bound(
     return float(bound[k]), float(t[k]), float(suffix_min[k])
 
 
+def divergence_checks(handles: dict) -> list:
+    """The checks that stop a diverged run (see DivergenceMonitor): a finite
+    plant state and estimate, and |q_i - q_d,i| <= DIVERGENCE_TRACKING_ERROR."""
+    plant, controller = handles["plant"], handles["controller"]
+    estimator = handles["estimator"]
+    n = plant.num_positions()
+    desired = controller.get_input_port_desired_state()
+
+    def tracking_error(root):
+        x = plant.get_state_output_port().Eval(plant.GetMyContextFromRoot(root))
+        xd = desired.Eval(controller.GetMyContextFromRoot(root))
+        return x[:n] - xd[:n]
+
+    return [
+        finite_check("plant state", plant.get_state_output_port(), plant),
+        bound_check("q - q_d", "rad", tracking_error, DIVERGENCE_TRACKING_ERROR),
+        finite_check(
+            "estimated parameters",
+            estimator.get_output_port_estimated_parameters(),
+            estimator,
+        ),
+    ]
+
+
 def run_kinematic_experiment(
     config: KinematicExperimentConfig,
     chain: DHChain = BAXTER_DH,
@@ -463,7 +524,10 @@ def run_kinematic_experiment(
     None), theorem1_bound (s or None; FT only), wall_time_s, sim_time_s, plus
     diagnostics: max_error_growth (largest rise of ||theta_tilde|| above its
     running minimum, m), max_abs_error_after_30s (m, None for shorter runs),
-    max_residual (max ||T - D theta|| on the decimated log), rejected_count.
+    max_residual (max ||T - D theta|| on the decimated log), rejected_count
+    (the estimator's), rejected_samples ({"filter": n, "estimator": n}), and
+    diverged (None, or {"time": s, "reason": str} if the run was stopped early:
+    the logs and metrics then cover the run up to that time).
     """
     wall_start = time.perf_counter()
     diagram, handles = make_kinematic_diagram(config, chain, meshcat=meshcat)
@@ -478,9 +542,10 @@ def run_kinematic_experiment(
     plant_context = plant.GetMyMutableContextFromRoot(context)
     plant.SetPositions(plant_context, q0)
     plant.SetVelocities(plant_context, qdot0)
-    simulator.Initialize()
+    guard = DivergenceMonitor(divergence_checks(handles), DIVERGENCE_CHECK_PERIOD)
+    guard.attach(simulator)
     sim_start = time.perf_counter()
-    simulator.AdvanceTo(config.duration)
+    advance_or_diverge(simulator, config.duration, guard)
     sim_time = time.perf_counter() - sim_start
 
     def log(name):
@@ -549,6 +614,21 @@ def run_kinematic_experiment(
         max_abs_error_after_30s=max_abs_error_after_30s,
         max_residual=float(true_residual.max()),
         rejected_count=int(rejected[-1, 0]),
+        # Rejected samples of each block (issue 9): the filter and the
+        # estimator hold their state on a sample they reject.
+        rejected_samples={
+            "filter": int(
+                handles["filter"]
+                .get_output_port_rejected_count()
+                .Eval(handles["filter"].GetMyContextFromRoot(context))[0]
+            ),
+            "estimator": int(
+                handles["estimator"]
+                .get_output_port_rejected_count()
+                .Eval(handles["estimator"].GetMyContextFromRoot(context))[0]
+            ),
+        },
+        diverged=guard.diverged,
         sim_time_s=float(t_est[-1]),
         wall_time_s=time.perf_counter() - wall_start,
         simulate_wall_time_s=sim_time,
@@ -608,8 +688,8 @@ def run_kinematic_experiments(
     stderr; the workers report through shared memory. With a ``meshcat`` the
     runs go in this process, one after the other, so the arm can be shown.
     """
-    if jobs < 1:
-        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
     for config in configs.values():
         config.validate()
     if jobs == 1 or len(configs) == 1 or meshcat is not None:
@@ -635,17 +715,27 @@ def run_kinematic_experiments(
         )
         drawer.start()
     try:
-        with ProcessPoolExecutor(
+        pool = ProcessPoolExecutor(
             max_workers=jobs,
             mp_context=context,
             initializer=_init_worker,
             initargs=(shared,),
-        ) as pool:
+        )
+        try:
             futures = {
                 name: pool.submit(_run_worker, i, c)
                 for i, (name, c) in enumerate(configs.items())
             }
-            return {name: f.result() for name, f in futures.items()}
+            results = {name: f.result() for name, f in futures.items()}
+        except BaseException:
+            # Ctrl-C, SIGTERM, a failed run: stop the workers now instead of
+            # waiting for their runs to end.
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+        return results
     finally:
         stop.set()
         if drawer is not None:
