@@ -117,25 +117,11 @@ class _Meshcat:
             print(f"wrote {self.html}", file=sys.stderr)
 
 
-def _diverged_runs(kinematic: dict, dynamic: dict) -> list[str]:
-    """'group/run at t s: reason' for each diverged run of a reproduction."""
-    out = []
-    for name, run in kinematic["runs"].items():
-        if run.get("diverged"):
-            d = run["diverged"]
-            out.append(f"kinematic/{name} at t = {d['time']:.3g} s: {d['reason']}")
-    for name, run in dynamic["controllers"].items():
-        if run.get("diverged"):
-            d = run["diverged"]
-            out.append(f"dynamic/{name} at t = {d['time']:.3g} s: {d['reason']}")
-    return out
-
-
 def _reproduce(args) -> int:
     from drakeft.configs import load_paper_config
     from drakeft.experiments.paper import reproduce_dynamic, reproduce_kinematic
     from drakeft.io import atomic_output_dir, check_output_dir, write_json
-    from drakeft.report import write_report
+    from drakeft.report import diverged_runs, write_report
 
     start = time.perf_counter()
     quick = args.quick
@@ -153,7 +139,7 @@ def _reproduce(args) -> int:
         )
         dynamic = reproduce_dynamic(dyn, tmp / "dynamic", meshcat=view.meshcat)
         wall = time.perf_counter() - start
-        diverged = _diverged_runs(kinematic, dynamic)
+        diverged = diverged_runs(kinematic, dynamic)
         write_report(tmp, kinematic, dynamic, wall, quick)
         write_json(
             tmp / "summary.json",

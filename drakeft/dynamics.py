@@ -41,6 +41,8 @@ Newton-Euler recursion.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 from pydrake.multibody.plant import MultibodyPlant
@@ -394,6 +396,44 @@ def _moving_ancestor(plant: MultibodyPlant, body, moving_indices: set):
     return body
 
 
+def _reject_complex(name: str, x) -> None:
+    """ValueError if x holds complex numbers (numpy would drop the imaginary
+    part on a cast to float, with only a warning)."""
+    if np.iscomplexobj(x):
+        raise ValueError(f"{name} must be real, got a complex array")
+
+
+def _check_output(name: str, out: np.ndarray) -> np.ndarray:
+    """ValueError if a regressor came out non-finite (overflow of huge inputs)."""
+    if not math.isfinite(out.sum()):
+        raise ValueError(f"{name} is not finite: the inputs are too large (overflow)")
+    return out
+
+
+def check_regressor_and_base(regressor, base_parameters, allow_no_base=True) -> None:
+    """ValueError unless ``regressor`` is an InertialRegressor and
+    ``base_parameters`` a BaseParameters of its standard parameters (or None,
+    meaning all of them, when ``allow_no_base``)."""
+    if not isinstance(regressor, InertialRegressor):
+        raise ValueError(
+            f"regressor must be an InertialRegressor, got {type(regressor).__name__}"
+        )
+    if base_parameters is None:
+        if not allow_no_base:
+            raise ValueError("base_parameters must be a BaseParameters, got None")
+        return
+    if not isinstance(base_parameters, BaseParameters):
+        raise ValueError(
+            "base_parameters must be a BaseParameters or None, got "
+            f"{type(base_parameters).__name__}"
+        )
+    if base_parameters.num_standard != regressor.num_parameters:
+        raise ValueError(
+            f"base_parameters reduce {base_parameters.num_standard} standard "
+            f"parameters, the regressor has {regressor.num_parameters}"
+        )
+
+
 class InertialRegressor:
     """Newton-Euler regressors of a fixed-base serial MultibodyPlant (eqs. 4-6).
 
@@ -618,7 +658,7 @@ class InertialRegressor:
         vdot = self._vector("vdot", vdot)
         out = np.empty((self._n, 10 * self._n))
         self._run(("q", "v", "v", "vdot"), q, v, v, vdot, out)
-        return out
+        return _check_output("regressor(q, v, vdot)", out)
 
     def slotine_li(self, q, v, v_r, vdot_r) -> np.ndarray:
         """S_r (N x 10N) with S_r Phi = M(q) vdot_r + C(q, v) v_r + g(q).
@@ -639,7 +679,7 @@ class InertialRegressor:
         vdot_r = self._vector("vdot_r", vdot_r)
         out = np.empty((self._n, 10 * self._n))
         self._run(("q", "v", "v_r", "vdot_r"), q, v, v_r, vdot_r, out)
-        return out
+        return _check_output("slotine_li(q, v, v_r, vdot_r)", out)
 
     def slotine_li_unchecked(self, q, v, v_r, vdot_r, out=None) -> np.ndarray:
         """slotine_li without the shape and type checks: the control loop's path.
@@ -681,7 +721,7 @@ class InertialRegressor:
         Vdot = self._batch("Vdot", Vdot, k)
         out = np.empty((k, self._n, 10 * self._n))
         self._run_batch(("Q", "V", "V", "Vdot"), Q, V, V, Vdot, out)
-        return out
+        return _check_output("regressor_batch(Q, V, Vdot)", out)
 
     def slotine_li_batch(self, Q, V, Vr, Vdotr) -> np.ndarray:
         """slotine_li over K samples: (K, N) arrays in, (K, N, 10N) out."""
@@ -692,11 +732,12 @@ class InertialRegressor:
         Vdotr = self._batch("Vdotr", Vdotr, k)
         out = np.empty((k, self._n, 10 * self._n))
         self._run_batch(("Q", "V", "Vr", "Vdotr"), Q, V, Vr, Vdotr, out)
-        return out
+        return _check_output("slotine_li_batch(Q, V, Vr, Vdotr)", out)
 
     # ---- internals -------------------------------------------------------------
 
     def _vector(self, name: str, x) -> np.ndarray:
+        _reject_complex(name, x)
         try:
             x = np.ascontiguousarray(x, dtype=float)  # no copy if already so
         except (TypeError, ValueError) as err:
@@ -709,6 +750,7 @@ class InertialRegressor:
 
     def _batch(self, name: str, x, k: int | None) -> np.ndarray:
         n = self._n
+        _reject_complex(name, x)
         try:
             x = np.asarray(x, dtype=float)
         except (TypeError, ValueError) as err:
@@ -812,6 +854,7 @@ class BaseParameters:
     ):
         """Reduction from any matrix W (rows x P) whose columns depend on each other
         as the regressor's do (e.g. stacked regressors)."""
+        _reject_complex("W", W)
         W = np.asarray(W, dtype=float)
         if W.ndim != 2 or W.shape[0] < 1 or W.shape[1] < 1:
             raise ValueError(f"W must be a non-empty 2-D array, got shape {W.shape}")
@@ -925,13 +968,34 @@ class BaseParameters:
 
         q is uniform within the joint limits, v and vdot standard normal
         (InertialRegressor.sample_states); num_samples * N rows.
+
+        Raises:
+            ValueError: not an InertialRegressor, or too few samples: when the
+                rank found equals the number of rows, more rows could raise it,
+                so the base found may be incomplete (10 samples always suffice
+                to rule that out: 10 N rows for 10 N parameters).
         """
         if not isinstance(regressor, InertialRegressor):
-            raise ValueError("regressor must be an InertialRegressor")
+            raise ValueError(
+                "regressor must be an InertialRegressor, got "
+                f"{type(regressor).__name__}"
+            )
+        if isinstance(num_samples, bool) or not isinstance(
+            num_samples, int | np.integer
+        ):
+            raise ValueError(f"num_samples must be an integer, got {num_samples!r}")
         Q, V, Vdot = regressor.sample_states(num_samples, seed)
         S = regressor.regressor_batch(Q, V, Vdot)
         W = S.reshape(-1, regressor.num_parameters)
-        return cls(W, regressor.parameter_names, rtol)
+        dut = cls(W, regressor.parameter_names, rtol)
+        if dut.num_base >= W.shape[0] and W.shape[0] < W.shape[1]:
+            raise ValueError(
+                f"from_regressor: {num_samples} samples x {regressor.num_joints} "
+                f"joints = {W.shape[0]} rows reach rank {dut.num_base}, the row "
+                "count: too few samples to find the full rank (use at least "
+                f"{-(-regressor.num_parameters // regressor.num_joints)})"
+            )
+        return dut
 
     @classmethod
     def from_information(
@@ -939,6 +1003,7 @@ class BaseParameters:
     ) -> BaseParameters:
         """From an information matrix U = sum_k S_k^T S_k (eq. 13) accumulated
         along a trajectory (10N x 10N, symmetric positive semidefinite)."""
+        _reject_complex("U", U)
         U = np.asarray(U, dtype=float)
         if U.ndim != 2 or U.shape[0] != U.shape[1]:
             raise ValueError(f"U must be square, got shape {U.shape}")
@@ -1039,7 +1104,8 @@ class BaseParameters:
     def reduce(self, S) -> np.ndarray:
         """S_r: the base columns of S (..., 10N) -> (..., num_base). No checks
         beyond the last dimension; cheap (one gather)."""
-        if type(S) is not np.ndarray:
+        if type(S) is not np.ndarray or S.dtype.kind == "c":
+            _reject_complex("S", S)
             S = np.asarray(S, dtype=float)
         if S.ndim < 1 or S.shape[-1] != self._columns_total:
             raise ValueError(
@@ -1049,8 +1115,9 @@ class BaseParameters:
 
     def project(self, Phi) -> np.ndarray:
         """Phi_r = [Phi_a, Phi_c + beta Phi_d] from standard parameters (..., 10N)."""
+        _reject_complex("Phi", Phi)
         Phi = np.asarray(Phi, dtype=float)
-        if Phi.shape[-1] != self.num_standard:
+        if Phi.ndim < 1 or Phi.shape[-1] != self.num_standard:
             raise ValueError(
                 f"Phi must have {self.num_standard} entries, got shape {Phi.shape}"
             )

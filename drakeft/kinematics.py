@@ -33,7 +33,12 @@ from drakeft import models
 
 
 def _as_vector(name: str, value, n: int) -> np.ndarray:
-    v = np.asarray(value, dtype=float)
+    if np.iscomplexobj(value):
+        raise ValueError(f"{name} must be real, got a complex array")
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {n} numbers, got {str(value)[:80]}") from None
     if v.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
     if not np.all(np.isfinite(v)):
@@ -146,7 +151,20 @@ class DHChain:
             getattr(self, name).setflags(write=False)
         object.__setattr__(self, "tool", _as_vector("tool", self.tool, 3))
         self.tool.setflags(write=False)
-        unknown = tuple(int(i) for i in self.unknown)
+        try:
+            raw = tuple(self.unknown)
+        except TypeError:
+            raise ValueError(
+                f"unknown must be a sequence of indices, got {self.unknown!r}"
+            ) from None
+        bad = [
+            i
+            for i in raw
+            if isinstance(i, bool | np.bool_) or not isinstance(i, int | np.integer)
+        ]
+        if bad:
+            raise ValueError(f"unknown indices must be integers, got {bad}")
+        unknown = tuple(int(i) for i in raw)
         if len(set(unknown)) != len(unknown):
             raise ValueError(f"unknown has repeated indices: {unknown}")
         bad = [i for i in unknown if not 0 <= i < 2 * n]

@@ -69,6 +69,29 @@ def _dash(x, spec):
     return "-" if x is None else f"{x:{spec}}"
 
 
+def _diverged_note(run: dict) -> str:
+    """' **diverged at t = ... s: reason**' for a run stopped by the divergence
+    monitor, else ''."""
+    d = run.get("diverged")
+    if not d:
+        return ""
+    return f" **DIVERGED at t = {d['time']:.3g} s: {d['reason']}**"
+
+
+def diverged_runs(kinematic: dict | None, dynamic: dict | None) -> list[str]:
+    """'group/run (t = ... s: reason)' for each run of the metrics that diverged."""
+    out = []
+    for group, runs in (
+        ("kinematic", (kinematic or {}).get("runs", {})),
+        ("dynamic", (dynamic or {}).get("controllers", {})),
+    ):
+        for name, run in runs.items():
+            d = run.get("diverged")
+            if d:
+                out.append(f"{group}/{name} (t = {d['time']:.3g} s: {d['reason']})")
+    return out
+
+
 def _tol_violations(real, est):
     real, est = np.asarray(real, float), np.asarray(est, float)
     tol = np.maximum(0.01 * np.abs(real), 1e-4)
@@ -131,7 +154,7 @@ def kinematic_section(m: dict, folder: str) -> list[str]:
     ]
     for name, r in runs.items():
         lines.append(
-            f"| {name} | "
+            f"| {name}{_diverged_note(r)} | "
             + " | ".join(f"{e:.2e}" for e in r["final_abs_error"])
             + f" | {_fmt(r['time_to_1mm'], '.2f')} | {r['wall_time_s']:.1f} |"
         )
@@ -228,7 +251,7 @@ def dynamic_section(m: dict, folder: str) -> list[str]:
     ]
     for k, r in c.items():
         lines.append(
-            f"| {k} | {_fmt(r['tracking_rmse_overall'], '.2e')} | "
+            f"| {k}{_diverged_note(r)} | {_fmt(r['tracking_rmse_overall'], '.2e')} | "
             f"{_dash(r['final_rel_error'], '.2e')} | "
             f"{_dash(r['num_outside_tolerance'], 'd')} | "
             f"{_fmt(r['time_to_rel_error_5pct'], '.2f')} | "
@@ -276,6 +299,15 @@ def write_report(
         ),
         "",
     ]
+    diverged = diverged_runs(kinematic, dynamic)
+    if diverged:
+        lines += [
+            "**Diverged runs: "
+            + "; ".join(diverged)
+            + ".** The divergence monitor stopped them; their numbers cover the "
+            "run up to that time and are not results.",
+            "",
+        ]
     if kinematic is not None:
         lines += kinematic_section(kinematic, "kinematic")
     if dynamic is not None:

@@ -285,8 +285,11 @@ def reproduce_dynamic(
         },
         "acceptance": {
             "ft_all_base_within_tolerance": ft.metrics["num_outside_tolerance"] == 0,
+            # None (a run that diverged before the tracking window) fails.
             "ft_tracking_below_slotine_li_and_pid": all(
-                ft.metrics["tracking_rmse_overall"]
+                ft.metrics["tracking_rmse_overall"] is not None
+                and results[k].metrics["tracking_rmse_overall"] is not None
+                and ft.metrics["tracking_rmse_overall"]
                 < results[k].metrics["tracking_rmse_overall"]
                 for k in ("slotine_li", "pid")
                 if k in results

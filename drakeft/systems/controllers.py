@@ -33,7 +33,7 @@ import numba
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drakeft.dynamics import slotine_li_kernel
+from drakeft.dynamics import check_regressor_and_base, slotine_li_kernel
 
 __all__ = [
     "AdaptiveFiniteTimeController",
@@ -48,7 +48,12 @@ LEAKAGE_STEPS = ("implicit", "explicit")
 
 
 def _positive_vector(name: str, value, n: int, allow_zero: bool = False) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    if np.iscomplexobj(value):
+        raise ValueError(f"{name} must be real, got a complex array")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numbers, got {str(value)[:80]}") from None
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
@@ -285,11 +290,15 @@ class _DiscreteJointController(LeafSystem):
         super().__init__()
         self._n = int(num_joints)
         self._p = int(num_parameters)
+        if self._n < 1:
+            raise ValueError(f"a controller needs >= 1 joint, got {self._n}")
         self._h = _positive_scalar("time_step", time_step)
         n, p = self._n, self._p
         if initial_parameters is None:
             phi0 = np.zeros(p)
         else:
+            if np.iscomplexobj(initial_parameters):
+                raise ValueError("initial_parameters must be real, got complex")
             phi0 = np.asarray(initial_parameters, dtype=float)
             if phi0.shape != (p,) or not np.all(np.isfinite(phi0)):
                 raise ValueError(
@@ -395,6 +404,7 @@ class _RegressorController(_DiscreteJointController):
         initial_parameters=None,
         num_extra_state: int = 0,
     ):
+        check_regressor_and_base(regressor, base_parameters)
         n = int(regressor.num_joints)
         p = int(base_parameters.num_base) if base_parameters is not None else 10 * n
         self._regressor = regressor
@@ -805,8 +815,10 @@ class PidBaseline(_DiscreteJointController):
     """
 
     def __init__(self, *, kp, ki, kd, time_step: float = 1e-3):
-        kp = np.atleast_1d(np.asarray(kp, dtype=float))
+        kp = np.atleast_1d(_positive_vector("kp", kp, np.size(kp)))
         n = kp.shape[0]
+        if kp.ndim != 1 or n < 1:
+            raise ValueError(f"kp must list >= 1 joint's gain, got shape {kp.shape}")
         self._kp = _positive_vector("kp", kp, n)
         self._ki = _positive_vector("ki", ki, n, allow_zero=True)
         self._kd = _positive_vector("kd", kd, n)

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+import numbers
 import time
 
 import numba
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drakeft.dynamics import slotine_li_kernel
+from drakeft.dynamics import check_regressor_and_base, slotine_li_kernel
 
 __all__ = ["DynamicFiniteTimeEstimator", "information_step"]
 
@@ -245,9 +246,13 @@ class DynamicFiniteTimeEstimator(LeafSystem):
             ("min_reciprocal_condition", min_reciprocal_condition),
         ):
             if not (
-                isinstance(value, int | float) and math.isfinite(value) and value > 0
+                isinstance(value, numbers.Real)
+                and not isinstance(value, bool | np.bool_)
+                and math.isfinite(value)
+                and value > 0
             ):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        check_regressor_and_base(regressor, base_parameters)
         self._regressor = regressor
         self._base = base_parameters
         n = int(regressor.num_joints)

@@ -432,6 +432,8 @@ class _KinematicEstimatorBase(LeafSystem):
         self._gain = _positive("gain", gain)
         self._forgetting = _positive("forgetting", forgetting)
         self._time_step = _positive("time_step", time_step)
+        if np.iscomplexobj(initial_estimate):
+            raise ValueError("initial_estimate must be real, got a complex array")
         theta0 = np.asarray(initial_estimate, dtype=float)
         if theta0.shape != (h,):
             raise ValueError(
