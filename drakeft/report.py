@@ -82,7 +82,7 @@ def diverged_runs(kinematic: dict | None, dynamic: dict | None) -> list[str]:
     """'group/run (t = ... s: reason)' for each run of the metrics that diverged."""
     out = []
     for group, runs in (
-        ("kinematic", (kinematic or {}).get("runs", {})),
+        ("kinematic", (kinematic or {}).get("diagnostics", {})),
         ("dynamic", (dynamic or {}).get("controllers", {})),
     ):
         for name, run in runs.items():
@@ -154,7 +154,7 @@ def kinematic_section(m: dict, folder: str) -> list[str]:
     ]
     for name, r in runs.items():
         lines.append(
-            f"| {name}{_diverged_note(r)} | "
+            f"| {name}{_diverged_note(diag.get(name, {}))} | "
             + " | ".join(f"{e:.2e}" for e in r["final_abs_error"])
             + f" | {_fmt(r['time_to_1mm'], '.2f')} | {r['wall_time_s']:.1f} |"
         )

@@ -19,6 +19,7 @@ from drakeft.configs import (
     load_config,
     load_paper_config,
 )
+from drakeft.io import read_manifest, write_manifest
 from drakeft.progress import ProgressMonitor
 from drakeft.visualization import count_arm_pixels, find_chromium, screenshot_html
 
@@ -103,7 +104,10 @@ BAD = {
         "estimator: ft\ngain: fast\n",
         "gain: expected a number, got 'fast'",
     ),
-    "negative gain": ("estimator: ft\ngain: -0.5\n", "gain: must be finite and > 0"),
+    "negative gain": (
+        "estimator: ft\ngain: -0.5\n",
+        "gain: expected a finite number > 0, got -0.5",
+    ),
     "nested wrong type": (
         "estimator: ft\ntrajectory:\n  amplitude: [0.1, x]\n",
         "trajectory.amplitude[1]: expected a number",
@@ -179,9 +183,11 @@ def test_interrupted_run_leaves_nothing(tmp_path, monkeypatch):
     out = tmp_path / "out"
     out.mkdir()
     (out / "old.txt").write_text("previous results")
+    write_manifest(out)  # an earlier drakeft run's folder: it may be replaced
     assert cli.main(["run", str(path), "--out", str(out)]) == 130
     assert sorted(p.name for p in tmp_path.iterdir()) == ["k.yaml", "out"]
     assert (out / "old.txt").read_text() == "previous results"
+    assert read_manifest(out)["files"] == ["old.txt"]
 
 
 def test_model_summary(capsys):

@@ -39,8 +39,10 @@ def test_every_controller_builds_without_algebraic_loop():
         diagram.CreateDefaultContext()
     with pytest.raises(ValueError, match="lqr"):
         make_dynamic_diagram(DynamicExperimentConfig(controller="lqr"))
-    with pytest.raises(ValueError, match="multiple"):
-        make_dynamic_diagram(DynamicExperimentConfig(estimator_time_step=7.3e-4))
+    # Any estimator period > 0 builds (issue 9: a non-multiple of time_step only
+    # splits the integrator's steps at its samples); a non-positive one does not.
+    with pytest.raises(ValueError, match="estimator_time_step"):
+        make_dynamic_diagram(DynamicExperimentConfig(estimator_time_step=-1e-3))
 
 
 def test_sampled_loop_is_unstable_at_1khz_and_stable_at_the_control_rate():

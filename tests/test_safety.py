@@ -22,12 +22,12 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from drakeft.configs import ConfigError, load_config
-from drakeft.io import MANIFEST, PARTIAL_MARKER
-from drakeft.progress import DivergenceMonitor, advance_or_diverge, bound_check
 
 ROOT = Path(__file__).resolve().parents[1]
 KINEMATIC = ROOT / "diagrams" / "kinematic_estimation.yaml"
 USER_TEXT = "my thesis draft\n"
+#: drakeft.io.MANIFEST (spelled out so that this file runs against old code too).
+MANIFEST = ".drakeft-manifest.json"
 
 
 def drakeft(*args, cwd=None, env=None, timeout=300, preexec_fn=None):
@@ -205,7 +205,8 @@ def _wait_for_partial(parent: Path, proc, timeout=120.0) -> Path:
     start = time.perf_counter()
     while time.perf_counter() - start < timeout:
         found = [p for p in parent.iterdir() if ".partial-" in p.name]
-        if found and (found[0] / PARTIAL_MARKER).exists():
+        if found:
+            time.sleep(0.5)  # the marker is written right after the folder
             return found[0]
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.2)
@@ -474,6 +475,8 @@ def test_diverged_run_exits_3_with_results_so_far(tmp_path):
 
 
 def test_divergence_monitor_stops_at_the_bound_of_a_closed_form():
+    from drakeft.progress import DivergenceMonitor, advance_or_diverge, bound_check
+
     class Growth(LeafSystem):
         """x' = x, x(0) = 1: x(t) = e^t."""
 
@@ -504,6 +507,8 @@ def test_divergence_monitor_stops_at_the_bound_of_a_closed_form():
 
 
 def test_divergence_monitor_keeps_the_progress_monitor():
+    from drakeft.progress import DivergenceMonitor, advance_or_diverge
+
     calls = []
 
     def inner(context):
@@ -547,6 +552,17 @@ def test_reproduce_marks_a_diverged_run_in_report_md(tmp_path, monkeypatch):
     assert "**Diverged runs: dynamic/ft (t = " in report
     summary = json.loads((out / "summary.json").read_text())
     assert summary["diverged"]
+    # A diverged kinematic run is marked the same way.
+    from drakeft.report import diverged_runs, kinematic_section
+
+    kin = json.loads((out / "kinematic" / "metrics.json").read_text())
+    assert diverged_runs(kin, None) == []
+    kin["diagnostics"]["gradient"]["diverged"] = {"time": 0.05, "reason": "r"}
+    lines = kinematic_section(kin, "kinematic")
+    assert any(
+        x.startswith("| gradient **DIVERGED at t = 0.05 s: r** |") for x in lines
+    )
+    assert diverged_runs(kin, None) == ["kinematic/gradient (t = 0.05 s: r)"]
 
 
 # --------------------------------------------------------- 4. library inputs

@@ -55,7 +55,6 @@ KINEMATIC_RUN_KEYS = (
     "theorem1_bound",
     "wall_time_s",
     "sim_time_s",
-    "diverged",
 )
 KINEMATIC_DIAGNOSTIC_KEYS = (
     "max_abs_error_after_30s",
@@ -63,6 +62,7 @@ KINEMATIC_DIAGNOSTIC_KEYS = (
     "max_residual",
     "rejected_count",
     "rejected_samples",
+    "diverged",
     "theorem1_T_e",
     "theorem1_sigma",
     "speed_limit_time_s",
