@@ -85,6 +85,9 @@ class ProgressMonitor:
             self.stream.flush()
 
 
+_DID_NOTHING = EventStatus.DidNothing()
+
+
 class DivergenceMonitor:
     """Stops a simulation that diverged, as a Drake Simulator monitor.
 
@@ -127,23 +130,31 @@ class DivergenceMonitor:
         return None
 
     def __call__(self, root_context) -> EventStatus:
-        status = None
-        if self._inner is not None:
-            status = self._inner(root_context)
+        # Called after every step: the common path is two attribute reads.
+        status = _DID_NOTHING if self._inner is None else self._inner(root_context)
         t = root_context.get_time()
         if t >= self._next:
             self._next = t + self.check_period
             reason = self.check(root_context)
             if reason is not None:
                 return EventStatus.ReachedTermination(None, f"diverged: {reason}")
-        return status if status is not None else EventStatus.DidNothing()
+        return status
 
 
-def finite_check(label: str, port, system):
-    """A check: the output ``port`` of ``system`` holds only finite values."""
+def port_value(port, system):
+    """A function of the root context: the value of ``system``'s output ``port``."""
+
+    def value(root_context):
+        return port.Eval(system.GetMyContextFromRoot(root_context))
+
+    return value
+
+
+def finite_check(label: str, evaluate):
+    """A check: ``evaluate(root_context)`` holds only finite values."""
 
     def check(root_context):
-        value = port.Eval(system.GetMyContextFromRoot(root_context))
+        value = np.asarray(evaluate(root_context))
         if not np.all(np.isfinite(value)):
             bad = int(np.flatnonzero(~np.isfinite(value))[0])
             return f"{label} is not finite (entry {bad}: {value[bad]})"

@@ -47,6 +47,7 @@ from drakeft.progress import (
     advance_or_diverge,
     bound_check,
     finite_check,
+    port_value,
 )
 from drakeft.systems.controllers import (
     AdaptiveFiniteTimeController,
@@ -202,7 +203,7 @@ def load_dynamic_config(filename=None, **overrides) -> DynamicExperimentConfig:
 
 
 #: Period of the divergence checks during a run (simulated s).
-DIVERGENCE_CHECK_PERIOD = 0.01
+DIVERGENCE_CHECK_PERIOD = 0.02
 #: A run has diverged when a joint's tracking error |q_i - q_d,i| exceeds this
 #: (rad): half a turn, far outside any tracking controller's working range.
 DIVERGENCE_TRACKING_ERROR = math.pi
@@ -659,15 +660,18 @@ def divergence_checks(parts: dict) -> list:
     """The checks that stop a diverged run (see DivergenceMonitor): a finite
     plant state and estimate, |q_i - q_d,i| <= DIVERGENCE_TRACKING_ERROR, and a
     commanded |tau_i| <= DIVERGENCE_TORQUE_FACTOR x effort limit_i."""
-    plant, source, controller = parts["plant"], parts["source"], parts["controller"]
+    plant, controller = parts["plant"], parts["controller"]
+    excitation = parts["excitation"]
     n = plant.num_positions()
 
+    def state(root):
+        # The state itself: Eval of the state output port costs ~0.2 ms here.
+        return plant.GetPositionsAndVelocities(plant.GetMyContextFromRoot(root))
+
     def tracking_error(root):
-        x = plant.get_state_output_port().Eval(plant.GetMyContextFromRoot(root))
-        xd = source.get_output_port_desired_state().Eval(
-            source.GetMyContextFromRoot(root)
-        )
-        return x[:n] - xd[:n]
+        # q_d from the excitation itself (what `source` outputs), without a
+        # Python system evaluation.
+        return state(root)[:n] - excitation.evaluate(root.get_time())[0]
 
     def torque(root):
         return controller.get_output_port_actuation().Eval(
@@ -675,7 +679,7 @@ def divergence_checks(parts: dict) -> list:
         )
 
     checks = [
-        finite_check("plant state", plant.get_state_output_port(), plant),
+        finite_check("plant state", state),
         bound_check("q - q_d", "rad", tracking_error, DIVERGENCE_TRACKING_ERROR),
         bound_check(
             "tau",
@@ -688,8 +692,9 @@ def divergence_checks(parts: dict) -> list:
         checks.append(
             finite_check(
                 "estimated parameters",
-                controller.get_output_port_estimated_parameters(),
-                controller,
+                port_value(
+                    controller.get_output_port_estimated_parameters(), controller
+                ),
             )
         )
     return checks

@@ -44,6 +44,7 @@ from drakeft.progress import (
     advance_or_diverge,
     bound_check,
     finite_check,
+    port_value,
 )
 from drakeft.systems.kinematic import (
     FiniteTimeKinematicEstimator,
@@ -204,7 +205,7 @@ class KinematicExperimentConfig:
 
 
 #: Period of the divergence checks during a run (simulated s).
-DIVERGENCE_CHECK_PERIOD = 0.01
+DIVERGENCE_CHECK_PERIOD = 0.02
 #: A run has diverged when a joint's tracking error |q_i - q_d,i| exceeds this
 #: (rad), or when the state or the estimate is not finite.
 DIVERGENCE_TRACKING_ERROR = math.pi
@@ -496,18 +497,21 @@ def divergence_checks(handles: dict) -> list:
     n = plant.num_positions()
     desired = controller.get_input_port_desired_state()
 
+    def state(root):
+        # The state itself: Eval of the state output port costs ~0.2 ms here.
+        return plant.GetPositionsAndVelocities(plant.GetMyContextFromRoot(root))
+
     def tracking_error(root):
-        x = plant.get_state_output_port().Eval(plant.GetMyContextFromRoot(root))
+        x = state(root)
         xd = desired.Eval(controller.GetMyContextFromRoot(root))
         return x[:n] - xd[:n]
 
     return [
-        finite_check("plant state", plant.get_state_output_port(), plant),
+        finite_check("plant state", state),
         bound_check("q - q_d", "rad", tracking_error, DIVERGENCE_TRACKING_ERROR),
         finite_check(
             "estimated parameters",
-            estimator.get_output_port_estimated_parameters(),
-            estimator,
+            port_value(estimator.get_output_port_estimated_parameters(), estimator),
         ),
     ]
 
