@@ -506,6 +506,51 @@ def test_divergence_monitor_stops_at_the_bound_of_a_closed_form():
     assert simulator.get_context().get_time() == pytest.approx(t)
 
 
+class _Growth(LeafSystem):
+    """x' = x, x(0) = 1: x(t) = e^t; a second output raises above ``limit``."""
+
+    def __init__(self, limit=float("inf")):
+        super().__init__()
+        state = self.DeclareContinuousState(1)
+        self.DeclareStateOutputPort("x", state)
+        self._limit = limit
+        self.DeclarePeriodicPublishEvent(1e-3, 0.0, self._publish)
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        derivatives.get_mutable_vector().SetFromVector(
+            context.get_continuous_state_vector().CopyToVector()
+        )
+
+    def _publish(self, context):
+        x = context.get_continuous_state_vector()[0]
+        if x > self._limit:
+            raise ValueError(f"block: x = {x} is too large")
+
+
+def test_an_error_of_a_block_on_a_bad_state_counts_as_divergence():
+    from drakeft.progress import DivergenceMonitor, advance_or_diverge, bound_check
+
+    system = _Growth(limit=1000.0)
+    port = system.get_output_port()
+    simulator = Simulator(system)
+    simulator.get_mutable_context().SetContinuousState([1.0])
+    # Checks every 100 s: only the block's error can stop this run.
+    check = bound_check("x", "m", lambda c: port.Eval(c), 1000.0)
+    dut = DivergenceMonitor([check], check_period=100.0)
+    dut.attach(simulator)
+    advance_or_diverge(simulator, 20.0, dut)
+    assert dut.diverged["reason"].startswith("|x_1| = 1e+03 m > 1e+03 m (")
+    assert "block: x = " in dut.diverged["reason"]
+    assert math.log(1000.0) <= dut.diverged["time"] < math.log(1000.0) + 2e-3
+    # The same error with a state that passes the checks is a bug: it propagates.
+    simulator = Simulator(_Growth(limit=1000.0))
+    simulator.get_mutable_context().SetContinuousState([1.0])
+    loose = DivergenceMonitor([lambda c: None], check_period=100.0)
+    loose.attach(simulator)
+    with pytest.raises(ValueError, match="block: x = "):
+        advance_or_diverge(simulator, 20.0, loose)
+
+
 def test_divergence_monitor_keeps_the_progress_monitor():
     from drakeft.progress import DivergenceMonitor, advance_or_diverge
 

@@ -204,8 +204,11 @@ class KinematicExperimentConfig:
         validate(self)
 
 
-#: Period of the divergence checks during a run (simulated s).
-DIVERGENCE_CHECK_PERIOD = 0.02
+#: Period of the divergence checks during a run (simulated s). One round of
+#: checks took 0.1-0.3 ms of wall time on the FT run (loaded machine): about
+#: 1 % of the run at 20 rounds per simulated second. A block that meets a
+#: non-finite value between checks raises, and that counts as divergence too.
+DIVERGENCE_CHECK_PERIOD = 0.05
 #: A run has diverged when a joint's tracking error |q_i - q_d,i| exceeds this
 #: (rad), or when the state or the estimate is not finite.
 DIVERGENCE_TRACKING_ERROR = math.pi
