@@ -7,7 +7,8 @@ Coulomb friction and armature in both the plant and the model, and runs it next
 to the current FT loop (drakeft.experiments.dynamic, which reads the plant's
 acceleration) in the same process. Prints the final relative base-parameter
 error, the count outside max(1 %, 1e-4), and the wall time per control step with
-the ratio new/current.
+the ratio new/current (CPU time per step, time.process_time, which a loaded
+machine distorts less than wall time; both are printed).
 
 ``make_filtered_diagram`` is the demo diagram (also used by
 tests/test_filtered_loop.py); the experiment builders wire the same blocks.
@@ -38,7 +39,7 @@ from drakeft.excitation import FourierExcitation
 from drakeft.experiments.dynamic import (
     excitation_path,
     load_dynamic_config,
-    run_dynamic_experiment,
+    make_dynamic_diagram,
 )
 from drakeft.models import add_baxter
 from drakeft.online.estimators import FiniteTimeEstimator
@@ -227,11 +228,9 @@ def errors(estimate, truth) -> tuple[float, int]:
     return float(np.linalg.norm(e) / np.linalg.norm(truth)), int(np.sum(e > tol))
 
 
-def run_filtered(config, *, friction=False, time_constant=0.02) -> dict:
-    """Simulates make_filtered_diagram; returns metrics (and the logs)."""
-    diagram, parts = make_filtered_diagram(
-        config, friction=friction, time_constant=time_constant
-    )
+def simulate(diagram, config):
+    """Runs diagram for config.duration as the experiments do (fixed-step
+    integrator, one step per control period); returns (context, wall s, CPU s)."""
     simulator = Simulator(diagram)
     ApplySimulatorConfig(
         SimulatorConfig(
@@ -244,10 +243,17 @@ def run_filtered(config, *, friction=False, time_constant=0.02) -> dict:
         simulator,
     )
     simulator.Initialize()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     simulator.AdvanceTo(config.duration)
-    wall = time.perf_counter() - t0
-    context = simulator.get_context()
+    return simulator.get_context(), time.perf_counter() - t0, time.process_time() - c0
+
+
+def run_filtered(config, *, friction=False, time_constant=0.02) -> dict:
+    """Simulates make_filtered_diagram; returns metrics (and the logs)."""
+    diagram, parts = make_filtered_diagram(
+        config, friction=friction, time_constant=time_constant
+    )
+    context, wall, cpu = simulate(diagram, config)
     est = parts["estimate_log"].FindLog(context)
     ctrl = parts["parameter_log"].FindLog(context)
     phi_r = parts["phi_r"]
@@ -274,7 +280,9 @@ def run_filtered(config, *, friction=False, time_constant=0.02) -> dict:
         tracking_rmse=rmse,
         rejected=int(rejected),
         wall_time_s=wall,
+        cpu_time_s=cpu,
         step_s=wall / round(config.duration / config.time_step),
+        cpu_step_s=cpu / round(config.duration / config.time_step),
         t=est.sample_times(),
         estimate=est.data().T,
         phi_r=phi_r,
@@ -293,48 +301,57 @@ def main(argv=None) -> int:
     print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     cur, new, fric = [], [], []
     last = {}
-    for _ in range(args.rounds):  # interleaved, so both see the same load
-        r = run_dynamic_experiment(config)
-        cur.append(r.metrics["wall_time_s"] / steps)
-        last["current"] = (
-            r.metrics["final_rel_error"],
-            r.metrics["num_outside_tolerance"],
-        )
+    for _ in range(args.rounds):  # interleaved, so all see the same load
+        diagram, parts = make_dynamic_diagram(config)
+        context, wall, cpu = simulate(diagram, config)
+        cur.append((wall / steps, cpu / steps))
+        qb = parts["estimate_log"].FindLog(context).data()[:, -1]
+        last["current"] = errors(qb, parts["phi_r"])
         m = run_filtered(config, time_constant=args.time_constant)
-        new.append(m["step_s"])
+        new.append((m["step_s"], m["cpu_step_s"]))
         last["filtered"] = m
         if args.friction:
             m = run_filtered(config, friction=True, time_constant=args.time_constant)
-            fric.append(m["step_s"])
+            fric.append((m["step_s"], m["cpu_step_s"]))
             last["friction"] = m
     print(
         f"\n{config.duration:g} s simulated, {steps} steps of "
         f"{1e3 * config.time_step:g} ms, estimator every "
-        f"{1e3 * config.estimator_time_step:g} ms, l = {args.time_constant:g} s"
+        f"{1e3 * config.estimator_time_step:g} ms, l = {args.time_constant:g} s, "
+        f"{args.rounds} interleaved rounds (medians)"
     )
-    print("| loop | base params | final rel. error | outside | us/step | ratio |")
-    print("|---|---|---|---|---|---|")
-    c = np.median(cur)
+    print(
+        "| loop | base params | final rel. error (estimator) | outside "
+        "max(1%, 1e-4) | wall us/step | CPU us/step | CPU ratio |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    cw, cc = np.median(cur, axis=0)
     rel, out = last["current"]
-    print(f"| current FT (reads qddot) | 43 | {rel:.3g} | {out} | {1e6 * c:.1f} | 1 |")
+    print(
+        f"| current FT (reads qddot) | 43 | {rel:.3g} | {out} | {1e6 * cw:.1f} | "
+        f"{1e6 * cc:.1f} | 1 |"
+    )
     rows = [("filtered FT (no qddot)", new, last["filtered"])]
     if args.friction:
         rows.append(("filtered FT, friction + armature", fric, last["friction"]))
     for name, times, m in rows:
-        s = np.median(times)
+        w, c = np.median(times, axis=0)
         print(
             f"| {name} | {m['num_base']} | {m['rel_error']:.3g} | {m['outside']} | "
-            f"{1e6 * s:.1f} | {s / c:.2f} |"
+            f"{1e6 * w:.1f} | {1e6 * c:.1f} | {c / cc:.2f} |"
         )
+    for name, _, m in rows:
         print(
-            f"|   controller's Phi_hat | {m['num_base']} | "
-            f"{m['controller_rel_error']:.3g} | {m['controller_outside']} | "
-            f"tracking RMSE {m['tracking_rmse']:.3g} rad | |"
+            f"{name}: controller's Phi_hat rel. error {m['controller_rel_error']:.3g} "
+            f"({m['controller_outside']} outside), tracking RMSE after 5 s "
+            f"{m['tracking_rmse']:.3g} rad, rejected samples {m['rejected']}"
         )
-    print(f"per-round us/step: current {[round(1e6 * x, 1) for x in cur]}, ")
-    print(f"  filtered {[round(1e6 * x, 1) for x in new]}")
-    if fric:
-        print(f"  friction {[round(1e6 * x, 1) for x in fric]}")
+    for name, times in (("current", cur), ("filtered", new), ("friction", fric)):
+        if times:
+            print(
+                f"  {name} per round (wall/CPU us/step): "
+                + ", ".join(f"{1e6 * w:.1f}/{1e6 * c:.1f}" for w, c in times)
+            )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0
 

@@ -906,6 +906,48 @@ def _momentum_filter_step(
     return _OK
 
 
+@njit(cache=True)
+def _momentum_filter_packed(state, q, v, tau, R, Z, cols):
+    """_momentum_filter_step with its constants and scratch packed in one real
+    and one complex buffer (numba's per-argument dispatch cost dominates a
+    20-argument call; see MomentumFilter._pack for the layout)."""
+    n = q.shape[0]
+    pa = int(R[0])
+    o = 1
+    consts = R[o : o + 3]
+    o += 3
+    jm = R[o : o + 5]
+    o += 5
+    m = (n + 1) * _C_WIDTH
+    C = R[o : o + m].reshape((n + 1, _C_WIDTH))
+    o += m
+    C0 = R[o : o + m].reshape((n + 1, _C_WIDTH))
+    o += m
+    m = (n + 1) * _W_WIDTH
+    W = R[o : o + m].reshape((n + 1, _W_WIDTH))
+    o += m
+    YW = R[o : o + 60 * n].reshape((n, 6, 10))
+    o += 60 * n
+    zr = R[o : o + n]
+    o += n
+    Yp = R[o : o + n * pa].reshape((n, pa))
+    o += n * pa
+    Yc = R[o : o + n * pa].reshape((n, pa))
+    Wc = Z[:m].reshape((n + 1, _W_WIDTH))
+    o = m
+    YWc = Z[o : o + 60 * n].reshape((n, 6, 10))
+    o += 60 * n
+    Sc = Z[o : o + 10 * n * n].reshape((n, 10 * n))
+    o += 10 * n * n
+    qc = Z[o : o + n]
+    zc = Z[o + n : o + 2 * n]
+    vc = Z[o + 2 * n : o + 3 * n]
+    return _momentum_filter_step(
+        state, q, v, tau, consts, cols, C, C0, W, YW, Wc, YWc, Sc, qc, zc, vc, zr,
+        jm, Yp, Yc,
+    )  # fmt: skip
+
+
 #: The compiled acceleration-form kernel with joint terms, for numba callers:
 #: ``acceleration_kernel(q, v, vdot, C, W, YW, jm, Y)`` (DynamicRegressor.
 #: acceleration_arguments gives C, W, YW, jm); returns 0 or k + 1 as _ne_core.
@@ -1299,9 +1341,7 @@ class MomentumFilter:
         a = np.exp(-h / tc)
         self._consts = np.array([a, (1.0 - a) / h, h])
         self.state_size = 2 + 3 * n * p + n
-        self._Yp = np.empty((n, regressor.num_parameters))
-        self._Yc = np.empty((n, regressor.num_parameters))
-        self._args = regressor.kernel_arguments()
+        self._R, self._Z = self._pack(regressor)
 
     @property
     def regressor_model(self) -> DynamicRegressor:
@@ -1317,17 +1357,27 @@ class MomentumFilter:
         place on ``state`` (C-contiguous float64 arrays; shapes not checked). The
         torque of the first sample is not used. Returns 0, or a nonzero code
         when the sample was skipped (1: q, 2: v, 3: tau not finite)."""
-        return _momentum_filter_step(
-            state,
-            q,
-            v,
-            tau_previous,
-            self._consts,
-            self._cols,
-            *self._args,
-            self._Yp,
-            self._Yc,
+        return _momentum_filter_packed(
+            state, q, v, tau_previous, self._R, self._Z, self._cols
         )
+
+    def _pack(self, model: DynamicRegressor):
+        """R = [P_all, consts (3), jm (5), C, C0, W, YW, zr, Y_p, Y_c] (real) and
+        Z = [Wc, YWc, Sc, qc, zc, vc] (complex), with this filter's own scratch."""
+        C, C0, W, YW, *_, jm = model.kernel_arguments()
+        n, pa = model.num_joints, model.num_parameters
+        R = np.concatenate(
+            [
+                [float(pa)],
+                self._consts,
+                jm,
+                C.ravel(),
+                C0.ravel(),
+                np.zeros(W.size + YW.size + n + 2 * n * pa),
+            ]
+        )
+        Z = np.zeros(W.size + YW.size + 10 * n * n + 3 * n, dtype=complex)
+        return R, Z
 
     def regressor(self, state: np.ndarray) -> np.ndarray:
         """S_f (N x P), a view of ``state``."""
