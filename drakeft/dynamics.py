@@ -23,7 +23,9 @@ Conventions (used everywhere in this module):
   Phi_i of the links base to tip (10 N entries).
 - tau = S(q, v, vdot) Phi = M(q) vdot + C(q, v) v + g(q), with gravity included
   (eq. 6). Joint friction, joint damping and rotor (reflected) inertia are not
-  part of this model.
+  part of InertialRegressor; DynamicRegressor appends them (JointModel) and gives
+  the acceleration-free momentum form, MomentumFilter its filtered, sampled
+  version (issue 11).
 
 The recursion is written with spatial vectors in body coordinates (Featherstone's
 notation, angular part first) and compiled with numba. Its Slotine-Li form is the
