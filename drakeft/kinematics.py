@@ -50,6 +50,7 @@ __all__ = [
     "JointFrameChain",
     "PAPER_TABLE_II_THETA",
     "batch_least_squares",
+    "batch_ls_final_abs_error",
     "position_measurements",
 ]
 
@@ -777,6 +778,18 @@ def batch_least_squares(W, y) -> np.ndarray:
             f"the data do not excite every parameter: rank {rank} < {W.shape[1]}"
         )
     return theta
+
+
+def batch_ls_final_abs_error(chain, Q, X) -> np.ndarray:
+    """|theta_LS - theta| (h,), m: the kinematic runs' ``batch_ls_final_abs_error``.
+
+    theta_LS is :func:`batch_least_squares` on every logged sample of the run
+    (the joint positions Q (K, N) the regressor saw and the measured
+    end-effector positions X (K, 3) the estimator saw, noise included): the
+    statistical floor of any estimator fed the same measurements.
+    """
+    W, y = position_measurements(chain, Q, X)
+    return np.abs(batch_least_squares(W, y) - chain.theta)
 
 
 def position_measurements(chain, Q, X) -> tuple[np.ndarray, np.ndarray]:

@@ -311,3 +311,78 @@ def test_rls_in_the_diagram_converges_noise_free():
     assert dut["batch_ls_max_abs_error"] < 1e-9
     assert dut["rejected_count"] == 0
     assert BAXTER_DH.num_parameters == len(dut["theta_hat"])
+
+
+def _urdf_arm_run(name, estimator, duration):
+    """Drives a kinematic plant of arm ``name`` along a multi-sine inside its
+    joint limits (no dynamics needed for kinematic estimation) and estimates its
+    identifiable joint-origin combinations from the measured position."""
+    from arm_plants import make_arm_plant
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from drakeft.kinematics import JointFrameChain
+    from drakeft.systems.kinematic import KinematicRegressor
+    from drakeft.systems.sensors import EndEffectorPositionSensor
+
+    plant, base, end_effector = make_arm_plant(name)
+    chain = JointFrameChain(plant, base, end_effector)
+    n = plant.num_positions()
+    lo = np.maximum(plant.GetPositionLowerLimits(), -np.pi)
+    hi = np.minimum(plant.GetPositionUpperLimits(), np.pi)
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, duration + 0.02, 0.01)
+    freq = rng.uniform(0.2, 0.8, (n, 2))
+    phase = rng.uniform(0, 2 * np.pi, (n, 2))
+    s = (
+        0.5
+        * (
+            np.sin(freq[:, :1] * 2 * np.pi * t + phase[:, :1])
+            + np.sin(freq[:, 1:] * 2 * np.pi * t + phase[:, 1:])
+        )
+        * 0.5
+    )
+    q = ((lo + hi) / 2)[:, None] + 0.8 * ((hi - lo) / 2)[:, None] * s
+    spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        t, np.vstack([q, np.zeros_like(q)])
+    )
+    builder = DiagramBuilder()
+    source = builder.AddSystem(TrajectorySource(spline))
+    sensor = builder.AddSystem(EndEffectorPositionSensor(plant, base, end_effector))
+    regressor = builder.AddSystem(KinematicRegressor(chain))
+    builder.Connect(source.get_output_port(), sensor.get_input_port_state())
+    builder.Connect(
+        source.get_output_port(), regressor.get_input_port_estimated_state()
+    )
+    theta0 = chain.theta + rng.uniform(-0.05, 0.05, chain.num_parameters)
+    h = chain.num_parameters
+    if estimator == "position":
+        dut = PositionKinematicEstimator(h, 0.05, 0.015, theta0, H)
+    else:
+        dut = KinematicRLSEstimator(h, 0.015, theta0, H)
+    builder.AddSystem(dut)
+    builder.Connect(
+        regressor.get_output_port_position_regressor(),
+        dut.get_input_port_position_regressor(),
+    )
+    builder.Connect(
+        sensor.get_output_port_position(), dut.get_input_port_measured_position()
+    )
+    log = LogVectorOutput(dut.get_output_port_estimated_parameters(), builder, 0.1)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(duration)
+    theta_hat = log.FindLog(simulator.get_context()).data().T
+    return chain, theta0, theta_hat
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+@pytest.mark.parametrize("estimator", ["position", "rls"])
+def test_urdf_arm_combinations_converge_noise_free(name, estimator):
+    chain, theta0, theta_hat = _urdf_arm_run(name, estimator, 8.0)
+    error = np.abs(theta_hat - chain.theta).max(axis=1)
+    print(f"{name} {estimator}: h = {chain.num_parameters}, final {error[-1]:.2e} m")
+    assert error[0] > 1e-3 or estimator == "rls"
+    assert error[-1] < 1e-9

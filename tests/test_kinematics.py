@@ -19,6 +19,7 @@ from drakeft.kinematics import (
     DHChain,
     JointFrameChain,
     batch_least_squares,
+    batch_ls_final_abs_error,
     position_measurements,
 )
 
@@ -399,3 +400,6 @@ def test_position_measurements_of_exact_data_give_theta(arms):
         np.testing.assert_allclose(
             batch_least_squares(W, y), dut.theta, rtol=0, atol=1e-12
         )
+        assert batch_ls_final_abs_error(dut, Q, X).max() < 1e-12
+        noisy = X + 1e-3 * rng.normal(size=X.shape)
+        assert batch_ls_final_abs_error(dut, Q, noisy).max() > 1e-5
