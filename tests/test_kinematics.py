@@ -239,16 +239,22 @@ def arms():
     from arm_plants import make_arm_plant
 
     out = {"baxter": (models.make_baxter_plant(), "dh_frame_0", "left_hand")}
-    for name in ("panda", "ur5"):
+    for name in ("panda", "ur5", "kinova", "xarm7"):
         out[name] = make_arm_plant(name)
     return out
 
 
 #: Identifiable combinations of the 3 (N + 1) joint-origin translations.
-EXPECTED_COUNTS = {"baxter": (17, 24), "panda": (17, 24), "ur5": (15, 21)}
+EXPECTED_COUNTS = {
+    "baxter": (17, 24),
+    "panda": (17, 24),
+    "ur5": (15, 21),
+    "kinova": (15, 21),
+    "xarm7": (17, 24),
+}
 
 
-@pytest.mark.parametrize("name", ["baxter", "panda", "ur5"])
+@pytest.mark.parametrize("name", list(EXPECTED_COUNTS))
 def test_joint_frame_chain_matches_plant(arms, name):
     plant, base, end_effector = arms[name]
     dut = JointFrameChain(plant, base, end_effector)
