@@ -9,8 +9,9 @@ into one of the experiment dataclasses (every field has a documented default):
   (diagrams/dynamic_estimation.yaml holds the paper's Section V-B setup).
 
 Which one a file is: its optional top-level key ``experiment: kinematic`` (or
-``dynamic``), else the fields it sets (``noise_sigma`` and ``gain`` only exist in
-the kinematic one, ``controller`` and ``K1`` only in the dynamic one).
+``dynamic``), else the fields it sets (``estimator`` and ``noise_sigma`` only
+exist in the kinematic one, ``controller`` and ``K1`` only in the dynamic one;
+``estimator`` alone means kinematic, as in the first layout).
 Fields left out take the dataclass default.
 
 Both take ``robot:`` as a registered name (``robot: panda``), a URDF or
@@ -19,25 +20,35 @@ fields of RobotConfig. The dynamic ``controller:`` and ``estimator:`` are
 tagged unions (``controller: !Pid {kp: [...]}``); the first layout's strings
 (``controller: pid``) and flat gain fields (``pid_kp``, ``slotine_li_gain``,
 ``forgetting``, ...) are rewritten into them before typed loading
-(:func:`normalize_dynamic`); see drakeft.experiments.dynamic.config.
+(:func:`normalize_dynamic`), after checking each under its own name; see
+drakeft.experiments.dynamic.config.
+
+Numbers follow YAML 1.2: ``1e-6`` is a float (YAML 1.1, which PyYAML and
+pydrake's ``yaml_load`` read, makes it a string). A key given twice is an error.
 
 Errors are :class:`ConfigError` (a ValueError) with one line naming the file, the
-field and what was expected.
+field and what was expected; values longer than 80 characters are cut. Every
+field is checked (types here, values by the experiment's ``validate``) before
+anything is built or simulated.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import re
 import types
 import typing
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
+import yaml  # PyYAML, a dependency of drake (its yaml_load uses it too)
+from pydrake.common.yaml import yaml_dump, yaml_load_typed
 
 from drakeft.experiments.dynamic import config as _dynamic
 from drakeft.experiments.dynamic.config import DynamicExperimentConfig
+from drakeft.experiments.kinematic import config as _kinematic
 from drakeft.experiments.kinematic.config import KinematicExperimentConfig
-from drakeft.robots import RobotError, robot_config
+from drakeft.robots import RobotConfig, RobotError, load_robot, robot_config
+from drakeft.validation import FieldError, short_repr
 
 #: Experiment name -> config schema.
 EXPERIMENTS: dict[str, type] = {
@@ -72,8 +83,11 @@ def _check(value, tp, path: str, filename) -> None:
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
-            raise ConfigError(filename, path, f"expected a mapping, got {value!r}")
+            raise ConfigError(
+                filename, path, f"expected a mapping, got {short_repr(value)}"
+            )
         hints = typing.get_type_hints(tp)
+        hints = {f.name: hints[f.name] for f in dataclasses.fields(tp)}
         for key, sub in value.items():
             if key not in hints:
                 known = ", ".join(hints)
@@ -120,7 +134,9 @@ def _check(value, tp, path: str, filename) -> None:
         (item,) = typing.get_args(tp) or (typing.Any,)
         if not isinstance(value, list):
             raise ConfigError(
-                filename, path, f"expected a list of {_type_name(item)}, got {value!r}"
+                filename,
+                path,
+                f"expected a list of {_type_name(item)}, got {short_repr(value)}",
             )
         for i, sub in enumerate(value):
             _check(sub, item, f"{path}[{i}]", filename)
@@ -135,27 +151,109 @@ def _check(value, tp, path: str, filename) -> None:
         return
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(filename, path, f"expected a number, got {value!r}")
+            raise ConfigError(
+                filename, path, f"expected a number, got {short_repr(value)}"
+            )
         return
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(filename, path, f"expected an integer, got {value!r}")
+            raise ConfigError(
+                filename, path, f"expected an integer, got {short_repr(value)}"
+            )
         return
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(filename, path, f"expected true or false, got {value!r}")
+            raise ConfigError(
+                filename, path, f"expected true or false, got {short_repr(value)}"
+            )
         return
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(filename, path, f"expected a string, got {value!r}")
+            raise ConfigError(
+                filename, path, f"expected a string, got {short_repr(value)}"
+            )
         return
 
 
-def _validate(config) -> None:
-    if isinstance(config, KinematicExperimentConfig):
-        config.validate()
-    else:
-        _dynamic.validate(config)
+#: Experiment name -> its complete validator (raises FieldError).
+VALIDATORS = {
+    "kinematic": _kinematic.validate,
+    "dynamic": _dynamic.validate,
+}
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2 floats and no duplicated keys."""
+
+
+# YAML 1.2 core schema floats: 1e-6, 1E+3, .5, 5., -.inf, .nan (YAML 1.1 wants a
+# dot in the mantissa and a sign in the exponent).
+_FLOAT = re.compile(
+    r"""^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""",
+    re.X,
+)
+_Loader.yaml_implicit_resolvers = {
+    k: [(tag, regexp) for tag, regexp in v if tag != "tag:yaml.org,2002:float"]
+    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
+
+
+class DuplicateKeyError(yaml.YAMLError):
+    def __init__(self, key, mark):
+        self.key, self.mark = key, mark
+        super().__init__(f"key {key!r} is given twice (line {mark.line + 1})")
+
+
+def _construct_mapping(loader, node, deep=False):
+    loader.flatten_mapping(node)
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        if key in seen:
+            raise DuplicateKeyError(key, key_node.start_mark)
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep)
+
+
+_Loader.add_constructor(
+    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping
+)
+
+
+def _construct_tagged(loader, suffix, node):
+    # A tagged mapping (``controller: !Pid {kp: [...]}``) as pydrake's yaml_load
+    # reads it: the mapping plus "_tag"; yaml_dump writes it back as the tag.
+    if not isinstance(node, yaml.MappingNode):
+        raise yaml.constructor.ConstructorError(
+            None, None, f"expected a mapping after the tag !{suffix}", node.start_mark
+        )
+    return {**_construct_mapping(loader, node, deep=True), "_tag": f"!{suffix}"}
+
+
+_Loader.add_multi_constructor("!", _construct_tagged)
+
+
+def read_yaml(path: str | Path):
+    """The raw content of a YAML file: YAML 1.2 floats, duplicated keys rejected.
+
+    Raises:
+        ConfigError: not valid YAML, or a key given twice.
+    """
+    try:
+        with open(path, encoding="utf-8") as f:
+            return yaml.load(f, Loader=_Loader)  # noqa: S506 - a SafeLoader
+    except DuplicateKeyError as e:
+        raise ConfigError(
+            path, str(e.key), f"given twice (line {e.mark.line + 1})"
+        ) from None
+    except yaml.YAMLError as e:
+        text = " ".join(str(e).split())
+        raise ConfigError(path, None, f"not valid YAML ({text[:120]})") from e
+    except UnicodeDecodeError as e:
+        raise ConfigError(path, None, f"not a text file ({e.reason})") from e
 
 
 def _robot_shorthand(raw: dict, filename) -> dict:
@@ -172,8 +270,15 @@ def _robot_shorthand(raw: dict, filename) -> dict:
         raw = dict(raw, robot=dataclasses.asdict(config))
     elif isinstance(robot, str):
         raw = dict(raw, robot={"name": robot})
-    elif isinstance(robot, dict) and "name" not in robot:
-        raw = dict(raw, robot={"name": "", **robot})
+    elif isinstance(robot, dict):
+        robot = dict(robot)
+        if "name" not in robot:
+            robot["name"] = ""
+        urdf = robot.get("urdf")
+        if isinstance(urdf, str) and urdf and not Path(urdf).is_absolute():
+            # A URDF path is relative to the YAML file that names it.
+            robot["urdf"] = str((Path(filename).parent / urdf).resolve())
+        raw = dict(raw, robot=robot)
     return raw
 
 
@@ -190,6 +295,18 @@ def normalize_dynamic(raw: dict, filename) -> dict:
       estimator they are an error that says where to write them.
     """
     raw = _robot_shorthand(raw, filename)
+    robot = raw.get("robot", {"name": "baxter"})
+    try:
+        model = load_robot(RobotConfig(**robot)) if isinstance(robot, dict) else None
+    except RobotError as e:
+        raise ConfigError(filename, "robot", str(e).splitlines()[0]) from e
+    except TypeError:
+        model = None  # unknown robot keys: _check names them
+    try:
+        if model is not None:
+            _dynamic.check_flat_fields(raw, model.num_joints)
+    except FieldError as e:
+        raise ConfigError(filename, e.field, e.message) from e
     flat = {k: raw[k] for k in _dynamic.FLAT_FIELDS if k in raw}
     raw = {k: v for k, v in raw.items() if k not in _dynamic.FLAT_FIELDS}
     controller = raw.get("controller", "ft")
@@ -265,7 +382,7 @@ def detect_experiment(raw: dict, filename) -> str:
             raise ConfigError(
                 filename,
                 "experiment",
-                f"expected one of {list(EXPERIMENTS)}, got {name!r}",
+                f"expected one of {list(EXPERIMENTS)}, got {short_repr(name)}",
             )
         return name
     fields = {
@@ -306,18 +423,17 @@ def load_config(filename: str | Path, experiment: str | None = None, **overrides
             the experiment rejects (e.g. a negative gain).
     """
     path = Path(filename)
+    if path.is_dir():
+        raise ConfigError(path, None, "is a directory, expected a YAML config file")
     if not path.is_file():
         raise ConfigError(path, None, "no such config file")
-    try:
-        raw = yaml_load(filename=str(path))
-    except Exception as e:  # noqa: BLE001 - yaml errors come in many types
-        raise ConfigError(
-            path, None, f"not valid YAML ({str(e).splitlines()[0]})"
-        ) from e
+    raw = read_yaml(path)
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
-        raise ConfigError(path, None, f"expected a mapping of fields, got {raw!r}")
+        raise ConfigError(
+            path, None, f"expected a mapping of fields, got {short_repr(raw)}"
+        )
     name = experiment or detect_experiment(raw, path)
     schema = EXPERIMENTS[name]
     raw = {k: v for k, v in raw.items() if k != "experiment"}
@@ -337,16 +453,11 @@ def load_config(filename: str | Path, experiment: str | None = None, **overrides
     if overrides:
         config = dataclasses.replace(config, **overrides)
     try:
-        _validate(config)
+        VALIDATORS[name](config)
+    except FieldError as e:
+        raise ConfigError(path, e.field, e.message) from e
     except RobotError as e:
         raise ConfigError(path, "robot", str(e).splitlines()[0]) from e
-    except ValueError as e:
-        message = str(e)
-        field = message.split(" ", 1)[0]
-        known = {f.name for f in dataclasses.fields(schema)}
-        if field.split(".")[0] in known and " " in message:
-            raise ConfigError(path, field, message.split(" ", 1)[1]) from e
-        raise ConfigError(path, None, message) from e
     return name, config
 
 

@@ -72,10 +72,11 @@ def test_tagged_form_round_trips_through_yaml_dump_typed(tmp_path):
 def test_flat_fields_go_into_the_chosen_config(tmp_path):
     dut = _load(
         tmp_path,
-        "controller: slotine_li\nslotine_li_gain: 7.0\npid_kp: [1, 2]\n"
+        "controller: slotine_li\nslotine_li_gain: 7.0\npid_kp: [1, 2, 3, 4, 5, 6, 7]\n"
         "forgetting: 0.5\n",
     )
-    # pid_kp belongs to another controller: ignored, as in the first layout.
+    # pid_kp belongs to another controller: ignored, as in the first layout
+    # (but checked: a bad value is an error under its own name).
     assert dut.controller == SlotineLi(adaptation_gain=7.0)
     assert dut.estimator == NoEstimator()
     dut = _load(
@@ -96,14 +97,25 @@ def test_flat_fields_go_into_the_chosen_config(tmp_path):
     [
         ("controller: lqr\n", "controller: expected one of ['ft', 'ft_full'"),
         (
-            "controller: !Pid {}\npid_kp: [1]\n",
+            "controller: !Pid {}\npid_kp: [1, 1, 1, 1, 1, 1, 1]\n",
             "pid_kp: a field of the first layout; with a tagged controller write "
             "it inside controller: !Pid {kp: ...}",
         ),
         ("controller: !Lqr {}\n", "controller: unknown tag !Lqr"),
-        ("controller: !Pid {kp: [1, -2, 3, 4, 5, 6, 7]}\n", "controller.kp: must be"),
-        ("controller: !Pid {kp: [1, 2]}\n", "controller.kp: must have 7 entries"),
-        ("controller: ft\nestimator: none\n", "reads an estimator"),
+        (
+            "controller: !Pid {kp: [1, -2, 3, 4, 5, 6, 7]}\n",
+            "controller.kp[1]: expected a finite number > 0, got -2",
+        ),
+        (
+            "controller: !Pid {kp: [1, 2]}\n",
+            "controller.kp: expected a list of 7 finite numbers > 0, got 2 entries",
+        ),
+        ("controller: pid\npid_kp: [1, 2]\n", "pid_kp: expected a list of 7"),
+        (
+            "controller: slotine_li\npid_ki: [-1, 0, 0, 0, 0, 0, 0]\n",
+            "pid_ki[0]: expected a finite number >= 0, got -1",
+        ),
+        ("controller: ft\nestimator: none\n", "estimator: expected an estimator"),
         ("estimator: !DynamicFiniteTime {regressor: magic}\n", "estimator.regressor"),
         ("robot: nobody\n", "nobody"),
     ],

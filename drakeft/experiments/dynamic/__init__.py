@@ -29,6 +29,7 @@ from drakeft.experiments.dynamic.checks import (
 )
 from drakeft.experiments.dynamic.config import (
     CONTROLLERS,
+    MIN_BASE_SAMPLES,
     PAPER_ADAPTATION_GAIN,
     PAPER_K1,
     PAPER_K2,
@@ -57,12 +58,20 @@ from drakeft.experiments.dynamic.figures import (
 )
 from drakeft.experiments.dynamic.metrics import compute_metrics, regressor_call_time
 from drakeft.experiments.dynamic.run import (
+    DIVERGENCE_CHECK_PERIOD,
+    DIVERGENCE_TORQUE_FACTOR,
+    DIVERGENCE_TRACKING_ERROR,
     DynamicExperimentResult,
+    divergence_checks,
     run_dynamic_experiment,
 )
 
 __all__ = [
     "CONTROLLERS",
+    "DIVERGENCE_CHECK_PERIOD",
+    "DIVERGENCE_TORQUE_FACTOR",
+    "DIVERGENCE_TRACKING_ERROR",
+    "MIN_BASE_SAMPLES",
     "LABELS",
     "PAPER_ADAPTATION_GAIN",
     "PAPER_K1",
@@ -82,6 +91,7 @@ __all__ = [
     "controller_kind",
     "damping_step_ratio",
     "design_checks",
+    "divergence_checks",
     "excitation_path",
     "labels",
     "load_dynamic_config",

@@ -35,12 +35,10 @@ Layer: builders (plain dataclasses; no Drake systems here).
 """
 
 import dataclasses
-import math
 from dataclasses import field
 from pathlib import Path
 
-import numpy as np
-
+from drakeft import validation as v
 from drakeft.experiments.robot import RobotConfig, load_robot
 
 __all__ = [
@@ -48,6 +46,7 @@ __all__ = [
     "CONTROLLER_SHORTHANDS",
     "ESTIMATOR_SHORTHANDS",
     "FLAT_FIELDS",
+    "MIN_BASE_SAMPLES",
     "PAPER_K1",
     "PAPER_K2",
     "PAPER_ADAPTATION_GAIN",
@@ -58,6 +57,7 @@ __all__ = [
     "NoEstimator",
     "Pid",
     "SlotineLi",
+    "check_flat_fields",
     "controller_kind",
     "repo_root",
     "validate",
@@ -213,6 +213,9 @@ CONTROLLER_SHORTHANDS = {
 }
 #: The controllers the experiment can run, as shorthands.
 CONTROLLERS = tuple(CONTROLLER_SHORTHANDS)
+#: Robust terms and leakage discretizations of AdaptiveFiniteTime.
+ROBUST_TERMS = ("boundary_layer", "sign", "none")
+LEAKAGES = ("implicit", "explicit")
 #: Measurement models of DynamicFiniteTime.regressor.
 ESTIMATOR_REGRESSORS = ("fused", "acceleration", "filtered")
 #: Estimator shorthands -> estimator config class (None: no estimator).
@@ -310,8 +313,25 @@ class DynamicExperimentConfig:
     log_period: float = 0.01
     base_samples: int = 100
     base_seed: int = 0
+    # The first layout's flat gain fields, accepted as keyword arguments only
+    # (not fields: YAML and yaml_dump_typed know the tagged form): each goes
+    # into the config it belongs to if that is the chosen one (FLAT_FIELDS).
+    K2: dataclasses.InitVar[list[float] | None] = None
+    adaptation_gain: dataclasses.InitVar[float | None] = None
+    robust_term: dataclasses.InitVar[str | None] = None
+    boundary_layer: dataclasses.InitVar[float | None] = None
+    leakage: dataclasses.InitVar[str | None] = None
+    slotine_li_gain: dataclasses.InitVar[float | None] = None
+    na2015_gain: dataclasses.InitVar[float | None] = None
+    na2015_error_gain: dataclasses.InitVar[float | None] = None
+    pid_kp: dataclasses.InitVar[list[float] | None] = None
+    pid_ki: dataclasses.InitVar[list[float] | None] = None
+    pid_kd: dataclasses.InitVar[list[float] | None] = None
+    forgetting: dataclasses.InitVar[float | None] = None
+    initial_information: dataclasses.InitVar[float | None] = None
+    estimator_time_step: dataclasses.InitVar[float | None] = None
 
-    def __post_init__(self):
+    def __post_init__(self, *flat):
         # Python-side shorthands (DynamicExperimentConfig(controller="pid"),
         # dataclasses.replace(config, controller="ft_full")).
         if isinstance(self.robot, str):
@@ -324,6 +344,21 @@ class DynamicExperimentConfig:
             self.estimator = estimator_from_shorthand(self.estimator)
         elif self.estimator is None:
             self.estimator = NoEstimator()
+        given = {k: x for k, x in zip(FLAT_FIELDS, flat, strict=True) if x is not None}
+        for key, value in given.items():
+            target, name = FLAT_FIELDS[key]
+            if target == "estimator":
+                config = self.estimator
+                ok = isinstance(config, DynamicFiniteTime)
+            else:
+                config = self.controller
+                ok = type(config).__name__ == target.split(":")[1]
+            if ok:
+                config = dataclasses.replace(config, **{name: value})
+                if target == "estimator":
+                    self.estimator = config
+                else:
+                    self.controller = config
 
 
 def apply_controller_shorthand(config: DynamicExperimentConfig, name: str) -> None:
@@ -377,89 +412,158 @@ def excitation_path(config: DynamicExperimentConfig) -> Path:
     return p if p.is_absolute() else repo_root() / p
 
 
-def _positive(name: str, v, allow_zero: bool = False) -> None:
-    ok = math.isfinite(v) and (v >= 0 if allow_zero else v > 0)
-    if not ok:
-        raise ValueError(
-            f"{name} must be finite and {'>= 0' if allow_zero else '> 0'}, got {v!r}"
+#: Fewest random states for the base parameters: with 10 samples the stacked
+#: regressor has at least as many rows (10 N) as standard parameters.
+MIN_BASE_SAMPLES = 10
+
+
+def _gains(field: str, value, n: int, strict: bool) -> None:
+    """A gain vector: empty (the robot's default) or n finite numbers >= 0 (> 0
+    if strict)."""
+    if isinstance(value, list | tuple) and len(value) == 0:
+        return
+    v.vector(field, value, n, low=0.0, strict=strict)
+
+
+def check_flat_fields(raw: dict, num_joints: int) -> None:
+    """Checks the first layout's flat fields of a raw YAML mapping under their own
+    names (K1 first, then FLAT_FIELDS' order), whether or not the chosen
+    controller uses them; raises drakeft.validation.FieldError."""
+    n = num_joints
+    if "K1" in raw:
+        _gains("K1", raw["K1"], n, strict=True)
+    checks = {
+        "K2": lambda x: _gains("K2", x, n, strict=False),
+        "adaptation_gain": lambda x: v.positive("adaptation_gain", x),
+        "robust_term": lambda x: v.choice("robust_term", x, ROBUST_TERMS),
+        "boundary_layer": lambda x: v.positive("boundary_layer", x),
+        "leakage": lambda x: v.choice("leakage", x, LEAKAGES),
+        "slotine_li_gain": lambda x: v.positive("slotine_li_gain", x),
+        "na2015_gain": lambda x: v.positive("na2015_gain", x),
+        "na2015_error_gain": lambda x: v.positive("na2015_error_gain", x),
+        "pid_kp": lambda x: _gains("pid_kp", x, n, strict=True),
+        "pid_ki": lambda x: _gains("pid_ki", x, n, strict=False),
+        "pid_kd": lambda x: _gains("pid_kd", x, n, strict=True),
+        "forgetting": lambda x: v.positive("forgetting", x),
+        "initial_information": lambda x: v.positive("initial_information", x),
+        "estimator_time_step": lambda x: v.positive("estimator_time_step", x),
+    }
+    for key in FLAT_FIELDS:
+        if key in raw:
+            checks[key](raw[key])
+
+
+def _check_excitation_file(config: DynamicExperimentConfig, n: int) -> None:
+    from drakeft.excitation import FourierExcitation
+
+    expected = "a FourierExcitationConfig YAML file (period, a, b, offset)"
+    name = config.excitation_file
+    if not isinstance(name, str):
+        raise v.FieldError("excitation_file", expected, name)
+    try:
+        path = excitation_path(config)
+    except ValueError as e:  # no shipped excitation for this robot
+        raise v.FieldError(
+            "excitation_file", expected, found=f"'' ({str(e).split(': ', 1)[1]})"
+        ) from e
+    if not path.is_file():
+        what = "a directory" if path.is_dir() else "no such file"
+        raise v.FieldError(
+            "excitation_file",
+            expected,
+            found=f"{v.short_repr(name)} ({what}: {v.short_repr(str(path))})",
         )
-
-
-def _gain_vector(name: str, v, n: int | None, allow_zero: bool) -> None:
-    v = np.asarray(v, float)
-    if v.size == 0:
-        return  # the robot's default
-    if n is not None and v.shape != (n,):
-        raise ValueError(f"{name} must have {n} entries, got {v.size}")
-    if (
-        not np.all(np.isfinite(v))
-        or np.any(v < 0)
-        or (not allow_zero and np.any(v == 0))
-    ):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be finite and {bound}, got {list(v)}")
+    try:
+        excitation = FourierExcitation.load(path)
+    except Exception as e:  # noqa: BLE001 - yaml and schema errors of any type
+        reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise v.FieldError(
+            "excitation_file", expected, found=f"{v.short_repr(name)} ({reason[:80]})"
+        ) from e
+    if excitation.num_joints != n:
+        raise v.FieldError(
+            "excitation_file",
+            f"coefficients for {n} joints",
+            found=f"{excitation.num_joints} joints in {v.short_repr(str(path))}",
+        )
 
 
 def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> None:
-    """Raises ValueError naming the offending field (``controller.kp`` etc.).
+    """Checks every field of ``config``; a config that passes builds and runs.
 
-    The gain vectors that are set must have ``num_joints`` entries (default:
-    the robot's).
+    Gain vectors that are set must have ``num_joints`` entries (default: the
+    robot's, which this loads).
+
+    Raises:
+        drakeft.validation.FieldError (a ValueError): the first bad field, as
+            ``FIELD: expected ..., got ...`` (``controller.kp[2]: ...``).
+        drakeft.robots.RobotError: a robot that does not load.
     """
+    from pydrake.systems.analysis import GetIntegrationSchemes
+
     if not isinstance(config.controller, ControllerConfig):
-        raise ValueError(
-            f"controller must be one of {CONTROLLERS}, got {config.controller!r}"
+        raise v.FieldError(
+            "controller", f"one of {list(CONTROLLERS)}", config.controller
         )
-    for name in ("duration", "time_step", "log_period", "lambda_"):
-        _positive(name, getattr(config, name))
+    if not isinstance(config.estimator, EstimatorConfig):
+        raise v.FieldError(
+            "estimator", f"one of {list(ESTIMATOR_SHORTHANDS)}", config.estimator
+        )
     n = num_joints if num_joints is not None else load_robot(config.robot).num_joints
-    _gain_vector("K1", config.K1, n, allow_zero=False)
+    for name in ("duration", "time_step", "log_period", "lambda_"):
+        v.positive(name, getattr(config, name))
+    _gains("K1", config.K1, n, strict=True)
     c = config.controller
     if isinstance(c, AdaptiveFiniteTime):
+        _gains("controller.K2", c.K2, n, strict=False)
         if c.adaptation_gain is not None:
-            _positive("controller.adaptation_gain", c.adaptation_gain)
-        _positive("controller.boundary_layer", c.boundary_layer)
-        _gain_vector("controller.K2", c.K2, n, allow_zero=True)
-        for name, options in (
-            ("robust_term", ("boundary_layer", "sign", "none")),
-            ("leakage", ("implicit", "explicit")),
-        ):
-            if getattr(c, name) not in options:
-                raise ValueError(
-                    f"controller.{name} must be one of {options}, got "
-                    f"{getattr(c, name)!r}"
-                )
+            v.positive("controller.adaptation_gain", c.adaptation_gain)
+        v.choice("controller.robust_term", c.robust_term, ROBUST_TERMS)
+        v.positive("controller.boundary_layer", c.boundary_layer)
+        v.choice("controller.leakage", c.leakage, LEAKAGES)
     elif isinstance(c, SlotineLi):
-        _positive("controller.adaptation_gain", c.adaptation_gain)
+        v.positive("controller.adaptation_gain", c.adaptation_gain)
     elif isinstance(c, Na2015):
-        _positive("controller.adaptation_gain", c.adaptation_gain)
-        _positive("controller.error_gain", c.error_gain)
+        v.positive("controller.adaptation_gain", c.adaptation_gain)
+        v.positive("controller.error_gain", c.error_gain)
     elif isinstance(c, Pid):
-        _gain_vector("controller.kp", c.kp, n, allow_zero=False)
-        _gain_vector("controller.ki", c.ki, n, allow_zero=True)
-        _gain_vector("controller.kd", c.kd, n, allow_zero=False)
+        # The blocks' own rules: kp, kd > 0 (PidBaseline rejects kd = 0), ki >= 0.
+        _gains("controller.kp", c.kp, n, strict=True)
+        _gains("controller.ki", c.ki, n, strict=False)
+        _gains("controller.kd", c.kd, n, strict=True)
     e = config.estimator
     if isinstance(e, DynamicFiniteTime):
-        _positive("estimator.forgetting", e.forgetting)
-        _positive("estimator.initial_information", e.initial_information)
-        _positive("estimator.time_step", e.time_step)
-        _positive("estimator.filter_time_constant", e.filter_time_constant)
-        if e.regressor not in ESTIMATOR_REGRESSORS:
-            raise ValueError(
-                f"estimator.regressor must be one of {ESTIMATOR_REGRESSORS}, got "
-                f"{e.regressor!r}"
+        # Any period > 0 runs: when it is not a multiple of time_step, the
+        # integrator's steps end at its samples too.
+        v.positive("estimator.forgetting", e.forgetting)
+        v.positive("estimator.initial_information", e.initial_information)
+        v.positive("estimator.time_step", e.time_step)
+        v.choice("estimator.regressor", e.regressor, ESTIMATOR_REGRESSORS)
+        v.positive("estimator.filter_time_constant", e.filter_time_constant)
+        if e.regressor == "filtered" and e.filter_time_constant < 2 * config.time_step:
+            raise v.FieldError(
+                "estimator.filter_time_constant",
+                f"at least 2 time_step = {2 * config.time_step:g} s",
+                e.filter_time_constant,
             )
-        ratio = e.time_step / config.time_step
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ValueError(
-                f"estimator.time_step {e.time_step} must be a multiple of "
-                f"time_step {config.time_step}"
-            )
-    path = excitation_path(config)
-    if not path.is_file():
-        raise ValueError(f"excitation_file {str(path)!r} is not a file")
     if isinstance(c, AdaptiveFiniteTime | Na2015) and isinstance(e, NoEstimator):
-        raise ValueError(
-            f"controller {controller_kind(config)!r} reads an estimator; set "
-            "estimator: !DynamicFiniteTime {} (or leave estimator out)"
+        raise v.FieldError(
+            "estimator",
+            f"an estimator for controller {controller_kind(config)!r}, which reads "
+            "one (estimator: ft, or leave it out)",
+            "none",
         )
+    if not isinstance(config.saturate, bool):
+        raise v.FieldError("saturate", "true or false", config.saturate)
+    if not isinstance(config.model_reduction, bool):
+        raise v.FieldError("model_reduction", "true or false", config.model_reduction)
+    schemes = [s for s in GetIntegrationSchemes() if s != "cenic"]  # cenic needs
+    # a SceneGraph-connected plant, which the experiment's plant is not.
+    v.choice("integration_scheme", config.integration_scheme, schemes)
+    v.integer("base_samples", config.base_samples, low=MIN_BASE_SAMPLES)
+    v.integer("base_seed", config.base_seed, low=0, high=2**32)
+    _check_excitation_file(config, n)
+
+
+#: Before issue 9 the validator was private; kept for callers of that name.
+_validate = validate

@@ -25,7 +25,9 @@ def settling_time(t, rel, threshold):
     return float(t[above[-1] + 1])
 
 
-def compute_metrics(result, effort, tracking_start: float = 5.0) -> dict:
+def compute_metrics(
+    result, effort, tracking_start: float = 5.0, duration: float | None = None
+) -> dict:
     """Tracking, parameter, chattering and saturation metrics of a run.
 
     - tracking_rmse: per joint sqrt(mean (q - q_d)^2) over t >= tracking_start (rad);
@@ -39,8 +41,12 @@ def compute_metrics(result, effort, tracking_start: float = 5.0) -> dict:
       the duration (N m/s), of the commanded torque.
     - saturation_clips: control steps where a joint's command exceeded its effort
       limit (per joint and total).
+
+    ``duration``: simulated time of the run (s) if it stopped early, else the
+    config's.
     """
     t, cfg = result.t, result.config
+    span = cfg.duration if duration is None else duration
     mask = t >= tracking_start - 1e-9
     err = result.q - result.q_d
     rmse = (
@@ -81,9 +87,9 @@ def compute_metrics(result, effort, tracking_start: float = 5.0) -> dict:
     if result.qb is not None:
         m["final_qb_rel_error"] = float(np.linalg.norm(result.qb[-1] - phi_r) / norm_r)
     tau = result.tau
-    m["torque_tv_per_s"] = float(np.abs(np.diff(tau, axis=0)).sum() / cfg.duration)
+    m["torque_tv_per_s"] = float(np.abs(np.diff(tau, axis=0)).sum() / span)
     m["torque_tv_per_s_per_joint"] = (
-        np.abs(np.diff(tau, axis=0)).sum(axis=0) / cfg.duration
+        np.abs(np.diff(tau, axis=0)).sum(axis=0) / span
     ).tolist()
     clips = (np.abs(tau) > effort[None, :]).sum(axis=0)
     m["saturation_clips"] = int(clips.sum())

@@ -14,6 +14,7 @@ Layer: builders.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -23,8 +24,80 @@ from drakeft.experiments.dynamic.build import make_dynamic_diagram
 from drakeft.experiments.dynamic.config import DynamicExperimentConfig
 from drakeft.experiments.dynamic.metrics import compute_metrics, regressor_call_time
 from drakeft.experiments.robot import robot_label
+from drakeft.progress import (
+    DivergenceMonitor,
+    advance_or_diverge,
+    bound_check,
+    finite_check,
+    port_value,
+)
 
-__all__ = ["DynamicExperimentResult", "run_dynamic_experiment"]
+__all__ = [
+    "DIVERGENCE_CHECK_PERIOD",
+    "DIVERGENCE_TORQUE_FACTOR",
+    "DIVERGENCE_TRACKING_ERROR",
+    "DynamicExperimentResult",
+    "divergence_checks",
+    "run_dynamic_experiment",
+]
+
+#: Period of the divergence checks during a run (simulated s). One round of
+#: checks took 0.1-0.3 ms of wall time on the FT run (loaded machine): about
+#: 1 % of the run at 20 rounds per simulated second. A block that meets a
+#: non-finite value between checks raises, and that counts as divergence too.
+DIVERGENCE_CHECK_PERIOD = 0.05
+#: A run has diverged when a joint's tracking error |q_i - q_d,i| exceeds this
+#: (rad): half a turn, far outside any tracking controller's working range.
+DIVERGENCE_TRACKING_ERROR = math.pi
+#: ... or when a commanded torque exceeds this many times the joint's effort
+#: limit (before saturation), or any state, torque or estimate is not finite.
+DIVERGENCE_TORQUE_FACTOR = 100.0
+
+
+def divergence_checks(parts) -> list:
+    """The checks that stop a diverged run (see DivergenceMonitor): a finite
+    plant state and estimate, |q_i - q_d,i| <= DIVERGENCE_TRACKING_ERROR, and a
+    commanded |tau_i| <= DIVERGENCE_TORQUE_FACTOR x effort limit_i."""
+    plant, controller = parts.plant, parts.controller
+    instance, excitation = parts.instance, parts.excitation
+    n = parts.robot.num_joints
+
+    def state(root):
+        # The state itself: Eval of the state output port costs ~0.2 ms here.
+        return plant.GetPositionsAndVelocities(
+            plant.GetMyContextFromRoot(root), instance
+        )
+
+    def tracking_error(root):
+        # q_d from the excitation itself (what `source` outputs), without a
+        # Python system evaluation.
+        return state(root)[:n] - excitation.evaluate(root.get_time())[0]
+
+    def torque(root):
+        return controller.get_output_port_actuation().Eval(
+            controller.GetMyContextFromRoot(root)
+        )
+
+    checks = [
+        finite_check("plant state", state),
+        bound_check("q - q_d", "rad", tracking_error, DIVERGENCE_TRACKING_ERROR),
+        bound_check(
+            "tau",
+            "N m",
+            torque,
+            DIVERGENCE_TORQUE_FACTOR * np.asarray(parts.effort_limits),
+        ),
+    ]
+    if controller.num_parameters:
+        checks.append(
+            finite_check(
+                "estimated parameters",
+                port_value(
+                    controller.get_output_port_estimated_parameters(), controller
+                ),
+            )
+        )
+    return checks
 
 
 @dataclasses.dataclass
@@ -102,9 +175,10 @@ def run_dynamic_experiment(
     plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
     plant.SetPositions(plant_context, parts.instance, q0)
     plant.SetVelocities(plant_context, parts.instance, v0)
-    simulator.Initialize()
+    guard = DivergenceMonitor(divergence_checks(parts), DIVERGENCE_CHECK_PERIOD)
+    guard.attach(simulator)
     t0 = time.perf_counter()
-    simulator.AdvanceTo(config.duration)
+    advance_or_diverge(simulator, config.duration, guard)
     wall = time.perf_counter() - t0
     context = simulator.get_context()
 
@@ -146,8 +220,17 @@ def run_dynamic_experiment(
     )
     # The paper's window starts after 5 s; shorter (test) runs use their 2nd half.
     tracking_start = min(5.0, 0.5 * config.duration)
-    metrics = compute_metrics(result, parts.effort_limits, tracking_start)
+    sim_time = context.get_time()
+    metrics = compute_metrics(
+        result,
+        parts.effort_limits,
+        tracking_start,
+        None if guard.diverged is None else max(sim_time, config.time_step),
+    )
     metrics["tracking_start_s"] = tracking_start
+    metrics["sim_time_s"] = sim_time
+    if guard.diverged is not None:
+        metrics["diverged"] = guard.diverged
     metrics["robot"] = robot_label(config.robot)
     metrics["num_joints"] = n
     metrics["num_base"] = int(base.num_base)
@@ -161,7 +244,7 @@ def run_dynamic_experiment(
     timing = {
         "wall_time_s": wall,
         "build_time_s": build_time,
-        "realtime_factor": config.duration / wall,
+        "realtime_factor": sim_time / wall,
     }
     ctrl, est = parts.controller, parts.estimator
     per_call = regressor_call_time(parts.regressor, result.q, result.v)
@@ -188,6 +271,11 @@ def run_dynamic_experiment(
             parts.status_port.get_system().GetMyContextFromRoot(context)
         )
         metrics["estimator_holds"] = int(status[0])
+        # Rejected samples of each block (issue 9): the estimator holds its
+        # estimate on a sample it rejects; the other blocks reject none.
+        metrics["rejected_samples"] = {"estimator": int(status[0])}
+    else:
+        metrics["rejected_samples"] = {}
     if est_timing is not None:
         timing["estimator_update_s"] = est.timing["update"]
         timing["estimator_regressor_s"] = regressor_time(est)

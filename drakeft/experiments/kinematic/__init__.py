@@ -25,22 +25,29 @@ from drakeft.experiments.kinematic.config import (
     KinematicExperimentConfig,
     TrajectoryConfig,
     load_kinematic_config,
+    validate,
 )
 from drakeft.experiments.kinematic.figures import write_kinematic_figures
 from drakeft.experiments.kinematic.metrics import theorem1_bound
 from drakeft.experiments.kinematic.run import (
+    DIVERGENCE_CHECK_PERIOD,
+    DIVERGENCE_TRACKING_ERROR,
+    divergence_checks,
     gradient_gain_sweep,
     run_kinematic_experiment,
     run_kinematic_experiments,
 )
 
 __all__ = [
+    "DIVERGENCE_CHECK_PERIOD",
+    "DIVERGENCE_TRACKING_ERROR",
     "ESTIMATORS",
     "PAPER_INITIAL_ESTIMATE",
     "IntegratorConfig",
     "KinematicExperimentConfig",
     "TrajectoryConfig",
     "chain_frames",
+    "divergence_checks",
     "gradient_gain_sweep",
     "kinematic_chain",
     "load_kinematic_config",
@@ -49,5 +56,6 @@ __all__ = [
     "run_kinematic_experiment",
     "run_kinematic_experiments",
     "theorem1_bound",
+    "validate",
     "write_kinematic_figures",
 ]

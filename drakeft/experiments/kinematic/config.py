@@ -8,12 +8,12 @@ Layer: builders (plain dataclasses).
 """
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from pydrake.systems.analysis import SimulatorConfig
 
+from drakeft import validation as v
 from drakeft.experiments.robot import RobotConfig, load_robot
 from drakeft.systems.trajectories import PAPER_INTERVAL_EXCITATION
 
@@ -24,6 +24,7 @@ __all__ = [
     "KinematicExperimentConfig",
     "TrajectoryConfig",
     "load_kinematic_config",
+    "validate",
 ]
 
 #: Names accepted by KinematicExperimentConfig.estimator (the built-ins).
@@ -173,79 +174,98 @@ class KinematicExperimentConfig:
     def validate(
         self, num_joints: int | None = None, num_parameters: int | None = None
     ) -> None:
-        """Raises ValueError naming the offending value (sizes against the robot's
-        num_joints and the chain's num_parameters when given)."""
-        from drakeft.experiments.registry import kinematic_estimators
+        """Raises ValueError naming the offending field (see :func:`validate`)."""
+        validate(self, num_joints, num_parameters)
 
-        if self.estimator not in kinematic_estimators():
-            raise ValueError(
-                f"estimator must be one of {kinematic_estimators()}, got "
-                f"{self.estimator!r}"
-            )
-        for name in (
-            "duration",
-            "time_step",
-            "gain",
-            "forgetting",
-            "filter_time_constant",
-            "gradient_gain",
-            "noise_sample_period",
-            "log_period",
-        ):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {value}")
-        if not (
-            math.isfinite(self.reference_knot_spacing)
-            and self.reference_knot_spacing >= 0
-        ):
-            raise ValueError(
-                "reference_knot_spacing must be finite and >= 0, got "
-                f"{self.reference_knot_spacing}"
-            )
-        if not (math.isfinite(self.plant_time_step) and self.plant_time_step >= 0):
-            raise ValueError(
-                f"plant_time_step must be finite and >= 0, got {self.plant_time_step}"
-            )
-        if not (math.isfinite(self.noise_sigma) and self.noise_sigma >= 0):
-            raise ValueError(
-                f"noise_sigma must be finite and >= 0, got {self.noise_sigma}"
-            )
-        if num_joints is None:
-            num_joints = load_robot(self.robot).num_joints
-        self.validate_sizes(num_joints, num_parameters)
-        if any(k <= 0 for k in self.kp) or any(k <= 0 for k in self.kd):
-            raise ValueError(f"kp and kd must be > 0, got kp={self.kp}, kd={self.kd}")
-        if any(k < 0 for k in self.ki):
-            raise ValueError(f"ki must be >= 0, got {self.ki}")
 
-    def validate_sizes(
-        self, num_joints: int | None = None, num_parameters: int | None = None
-    ) -> None:
-        """Gain and trajectory vectors that are set must have num_joints entries
-        (without it: as many as each other); initial_estimate num_parameters."""
-        vectors = {
-            "kp": self.kp,
-            "kd": self.kd,
-            "ki": self.ki,
-            "trajectory.amplitude": self.trajectory.amplitude,
-            "trajectory.phase": self.trajectory.phase,
-            "trajectory.offset": self.trajectory.offset,
-        }
-        n = num_joints
-        for name, value in vectors.items():
-            if not value:
-                continue
-            if n is None:
-                n = len(value)
-            if len(value) != n:
-                raise ValueError(f"{name} must have {n} entries, got {len(value)}")
-        h = num_parameters
-        if h is not None and self.initial_estimate and len(self.initial_estimate) != h:
-            raise ValueError(
-                f"initial_estimate must have {h} entries, got "
-                f"{len(self.initial_estimate)}"
-            )
+def validate(
+    config: KinematicExperimentConfig,
+    num_joints: int | None = None,
+    num_parameters: int | None = None,
+) -> None:
+    """Checks every field of ``config``; a config that passes builds and runs.
+
+    Vectors that are set must have ``num_joints`` entries (default: the
+    robot's, which this loads); initial_estimate ``num_parameters`` (default:
+    the robot's chain's).
+
+    Raises:
+        drakeft.validation.FieldError (a ValueError): the first bad field, as
+            ``FIELD: expected ..., got ...``.
+        drakeft.robots.RobotError: a robot that does not load.
+    """
+    from pydrake.systems.analysis import GetIntegrationSchemes
+
+    from drakeft.experiments.registry import kinematic_estimators
+
+    if num_joints is None:
+        num_joints = load_robot(config.robot).num_joints
+    n = num_joints
+    v.choice("estimator", config.estimator, kinematic_estimators())
+    for name in (
+        "duration",
+        "time_step",
+        "gain",
+        "forgetting",
+        "filter_time_constant",
+        "gradient_gain",
+        "noise_sample_period",
+        "log_period",
+    ):
+        v.positive(name, getattr(config, name))
+    for name in ("reference_knot_spacing", "plant_time_step", "noise_sigma"):
+        v.nonnegative(name, getattr(config, name))
+    v.integer("noise_seed", config.noise_seed, low=0, high=2**32)
+    v.choice("discretization", config.discretization, ("implicit", "explicit"))
+    if not isinstance(config.enforce_joint_limits, bool):
+        raise v.FieldError(
+            "enforce_joint_limits", "true or false", config.enforce_joint_limits
+        )
+
+    def optional_vector(field, value, size, **kw):
+        # Empty: the robot's value (see the field).
+        if not (isinstance(value, list | tuple) and len(value) == 0):
+            v.vector(field, value, size, **kw)
+
+    # InverseDynamicsController: kp, kd > 0; the integral gains >= 0.
+    optional_vector("kp", config.kp, n, low=0.0)
+    optional_vector("kd", config.kd, n, low=0.0)
+    optional_vector("ki", config.ki, n, low=0.0, strict=False)
+    if config.initial_estimate:
+        if num_parameters is None:
+            from drakeft.experiments.kinematic.build import kinematic_chain
+
+            num_parameters = kinematic_chain(config.robot).num_parameters
+        v.vector("initial_estimate", config.initial_estimate, num_parameters)
+    traj = config.trajectory
+    for name in ("amplitude", "phase", "offset"):
+        optional_vector(f"trajectory.{name}", getattr(traj, name), n)
+    v.positive("trajectory.frequency", traj.frequency)
+    intervals = traj.moving_intervals
+    expected = "sorted, disjoint [start, end] pairs (s) with 0 <= start < end"
+    if not isinstance(intervals, list):
+        raise v.FieldError("trajectory.moving_intervals", expected, intervals)
+    previous_end = 0.0
+    for i, pair in enumerate(intervals):
+        field_i = f"trajectory.moving_intervals[{i}]"
+        if not isinstance(pair, list | tuple) or len(pair) != 2:
+            raise v.FieldError(field_i, "a [start, end] pair (s)", pair)
+        start = v.nonnegative(f"{field_i}[0]", pair[0])
+        end = v.number(f"{field_i}[1]", pair[1])
+        if not end > start:
+            raise v.FieldError(field_i, "start < end", list(pair))
+        if start < previous_end:
+            raise v.FieldError(field_i, "to start after the previous end", list(pair))
+        previous_end = end
+    integ = config.integrator
+    schemes = [s for s in GetIntegrationSchemes() if s != "cenic"]
+    v.choice("integrator.integration_scheme", integ.integration_scheme, schemes)
+    v.positive("integrator.max_step_size", integ.max_step_size)
+    v.positive("integrator.accuracy", integ.accuracy)
+    if not isinstance(integ.use_error_control, bool):
+        raise v.FieldError(
+            "integrator.use_error_control", "true or false", integ.use_error_control
+        )
 
 
 def load_kinematic_config(

@@ -8,6 +8,7 @@ Layer: builders.
 from __future__ import annotations
 
 import dataclasses
+import math
 import multiprocessing
 import sys
 import threading
@@ -22,9 +23,58 @@ from drakeft.experiments.kinematic.build import make_kinematic_diagram
 from drakeft.experiments.kinematic.config import KinematicExperimentConfig
 from drakeft.experiments.kinematic.metrics import theorem1_bound
 from drakeft.experiments.robot import robot_label
-from drakeft.progress import ProgressMonitor
+from drakeft.progress import (
+    DivergenceMonitor,
+    ProgressMonitor,
+    advance_or_diverge,
+    bound_check,
+    finite_check,
+    port_value,
+)
+
+#: Period of the divergence checks during a run (simulated s). One round of
+#: checks took 0.1-0.3 ms of wall time on the FT run (loaded machine): about
+#: 1 % of the run at 20 rounds per simulated second. A block that meets a
+#: non-finite value between checks raises, and that counts as divergence too.
+DIVERGENCE_CHECK_PERIOD = 0.05
+#: A run has diverged when a joint's tracking error |q_i - q_d,i| exceeds this
+#: (rad), or when the state or the estimate is not finite.
+DIVERGENCE_TRACKING_ERROR = math.pi
+
+
+def divergence_checks(handles: dict) -> list:
+    """The checks that stop a diverged run (see DivergenceMonitor): a finite
+    plant state and estimate, and |q_i - q_d,i| <= DIVERGENCE_TRACKING_ERROR."""
+    plant, controller = handles["plant"], handles["controller"]
+    estimator, instance = handles["estimator"], handles["instance"]
+    n = handles["robot"].num_joints
+    desired = controller.get_input_port_desired_state()
+
+    def state(root):
+        # The state itself: Eval of the state output port costs ~0.2 ms here.
+        return plant.GetPositionsAndVelocities(
+            plant.GetMyContextFromRoot(root), instance
+        )
+
+    def tracking_error(root):
+        x = state(root)
+        xd = desired.Eval(controller.GetMyContextFromRoot(root))
+        return x[:n] - xd[:n]
+
+    return [
+        finite_check("plant state", state),
+        bound_check("q - q_d", "rad", tracking_error, DIVERGENCE_TRACKING_ERROR),
+        finite_check(
+            "estimated parameters",
+            port_value(estimator.get_output_port_estimated_parameters(), estimator),
+        ),
+    ]
+
 
 __all__ = [
+    "DIVERGENCE_CHECK_PERIOD",
+    "DIVERGENCE_TRACKING_ERROR",
+    "divergence_checks",
     "gradient_gain_sweep",
     "run_kinematic_experiment",
     "run_kinematic_experiments",
@@ -43,7 +93,10 @@ def run_kinematic_experiment(
     None), theorem1_bound (s or None; FT only), wall_time_s, sim_time_s, plus
     diagnostics: max_error_growth (largest rise of ||theta_tilde|| above its
     running minimum, m), max_abs_error_after_30s (m, None for shorter runs),
-    max_residual (max ||T - D theta|| on the decimated log), rejected_count.
+    max_residual (max ||T - D theta|| on the decimated log), rejected_count
+    (the estimator's), rejected_samples ({"filter": n, "estimator": n}), and
+    diverged (None, or {"time": s, "reason": str} if the run was stopped early:
+    the logs and metrics then cover the run up to that time).
     """
     wall_start = time.perf_counter()
     diagram, handles = make_kinematic_diagram(config, chain, meshcat=meshcat)
@@ -61,9 +114,10 @@ def run_kinematic_experiment(
     plant_context = plant.GetMyMutableContextFromRoot(context)
     plant.SetPositions(plant_context, handles["instance"], q0)
     plant.SetVelocities(plant_context, handles["instance"], qdot0)
-    simulator.Initialize()
+    guard = DivergenceMonitor(divergence_checks(handles), DIVERGENCE_CHECK_PERIOD)
+    guard.attach(simulator)
     sim_start = time.perf_counter()
-    simulator.AdvanceTo(config.duration)
+    advance_or_diverge(simulator, config.duration, guard)
     sim_time = time.perf_counter() - sim_start
 
     def log(name):
@@ -136,6 +190,21 @@ def run_kinematic_experiment(
         max_abs_error_after_30s=max_abs_error_after_30s,
         max_residual=float(true_residual.max()),
         rejected_count=int(rejected[-1, 0]),
+        # Rejected samples of each block (issue 9): the filter and the
+        # estimator hold their state on a sample they reject.
+        rejected_samples={
+            "filter": int(
+                handles["filter"]
+                .get_output_port_rejected_count()
+                .Eval(handles["filter"].GetMyContextFromRoot(context))[0]
+            ),
+            "estimator": int(
+                handles["estimator"]
+                .get_output_port_rejected_count()
+                .Eval(handles["estimator"].GetMyContextFromRoot(context))[0]
+            ),
+        },
+        diverged=guard.diverged,
         sim_time_s=float(t_est[-1]),
         wall_time_s=time.perf_counter() - wall_start,
         simulate_wall_time_s=sim_time,
@@ -195,8 +264,8 @@ def run_kinematic_experiments(
     stderr; the workers report through shared memory. With a ``meshcat`` the
     runs go in this process, one after the other, so the arm can be shown.
     """
-    if jobs < 1:
-        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
     for config in configs.values():
         config.validate()  # fail before any process starts
     if jobs == 1 or len(configs) == 1 or meshcat is not None:
@@ -222,17 +291,27 @@ def run_kinematic_experiments(
         )
         drawer.start()
     try:
-        with ProcessPoolExecutor(
+        pool = ProcessPoolExecutor(
             max_workers=jobs,
             mp_context=context,
             initializer=_init_worker,
             initargs=(shared,),
-        ) as pool:
+        )
+        try:
             futures = {
                 name: pool.submit(_run_worker, i, c)
                 for i, (name, c) in enumerate(configs.items())
             }
-            return {name: f.result() for name, f in futures.items()}
+            results = {name: f.result() for name, f in futures.items()}
+        except BaseException:
+            # Ctrl-C, SIGTERM, a failed run: stop the workers now instead of
+            # waiting for their runs to end.
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+        return results
     finally:
         stop.set()
         if drawer is not None:
