@@ -104,6 +104,9 @@ def test_ft_controller_runs_on_another_arm(tmp_path, name):
         excitation_file=_excitation(name, tmp_path / "exc.yaml"),
     )
     config.controller.K2 = K2
+    with pytest.raises(ValueError, match="controller.adaptation_gain"):
+        make_dynamic_diagram(config)  # the rule's Gamma_d is for its own K1
+    config.controller.adaptation_gain = 1.0
     diagram, parts = make_dynamic_diagram(config)
     assert not parts.controller.HasAnyDirectFeedthrough()
     assert parts.controller.num_parameters == robot_of(config).base.num_base
@@ -141,7 +144,7 @@ def test_cli_run_with_robot_mapping(tmp_path):
         f"robot: {{urdf: arm.urdf, end_effector: {model.end_effector}}}\n"
         f"excitation_file: {exc}\n"
         f"K1: {K1}\n"
-        f"controller: !AdaptiveFiniteTime {{K2: {K2}}}\n"
+        f"controller: !AdaptiveFiniteTime {{K2: {K2}, adaptation_gain: 1.0}}\n"
     )
     out = tmp_path / "out"
     assert cli.main(["run", str(path), "--out", str(out), "--duration", "0.2"]) == 0

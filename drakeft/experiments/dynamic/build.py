@@ -23,6 +23,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, Saturation
 
+from drakeft import validation as v
 from drakeft.excitation import FourierExcitation
 from drakeft.experiments.dynamic.config import (
     PAPER_ADAPTATION_GAIN,
@@ -140,6 +141,21 @@ def resolve_gains(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Ga
     gamma = c.adaptation_gain if is_ft else None
     source, note = "config", ""
     if K1.size == 0 or (is_ft and (K2.size == 0 or gamma is None)):
+        if (
+            is_ft
+            and robot.model.name != "baxter"
+            and gamma is None
+            and (K1.size or K2.size)
+        ):
+            # The rule designs K1, K2 and Gamma_d together: its Gamma_d belongs
+            # to its K1, not to the one given here.
+            raise v.FieldError(
+                "controller.adaptation_gain",
+                f"a value when K1 or controller.K2 is set on robot "
+                f"{robot.model.name} (the default-gain rule designs K1, K2 and "
+                "Gamma_d together)",
+                None,
+            )
         d1, d2, dg, source, note = _default_gains(robot, config)
         K1 = d1 if K1.size == 0 else K1
         K2 = d2 if K2.size == 0 else K2
