@@ -403,6 +403,8 @@ def test_a_directory_as_config_is_reported_as_a_directory(tmp_path):
 
 
 def test_long_bad_values_are_cut_to_80_characters(tmp_path):
+    from drakeft.experiments.registry import kinematic_estimators
+
     value = "x" * 500
     path = tmp_path / "bad.yaml"
     path.write_text(f"estimator: {value}\n")
@@ -411,7 +413,7 @@ def test_long_bad_values_are_cut_to_80_characters(tmp_path):
     line = one_line(proc)
     head = (
         f"drakeft: bad config: {path}: estimator: "
-        "expected one of ['ft', 'gradient'], got "
+        f"expected one of {list(kinematic_estimators())}, got "
     )
     assert line.startswith(head), line
     shown = line[len(head) :]

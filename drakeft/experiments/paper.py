@@ -99,7 +99,7 @@ def kinematic_metrics(results: dict[str, dict], total_wall: float) -> dict:
         c = r["config"]
         diagnostics[name] = {k: r[k] for k in KINEMATIC_DIAGNOSTIC_KEYS} | dict(
             estimator=c.estimator,
-            gain=c.gain if c.estimator == "ft" else c.gradient_gain,
+            gain=c.gradient_gain if c.estimator == "gradient" else c.gain,
             noise_sigma=c.noise_sigma,
             noise_seed=c.noise_seed,
             noise_sample_period=c.noise_sample_period,

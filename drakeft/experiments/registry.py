@@ -38,6 +38,7 @@ __all__ = [
     "add_estimator",
     "add_kinematic_estimator",
     "controller_entry",
+    "kinematic_estimator_is_finite_time",
     "kinematic_estimators",
     "register_controller",
     "register_estimator",
@@ -118,10 +119,17 @@ def register_estimator(config_type: type, add) -> None:
     _ESTIMATORS[config_type] = add
 
 
-def register_kinematic_estimator(name: str, make) -> None:
+def register_kinematic_estimator(
+    name: str, make, form: str = "filtered", finite_time: bool = False
+) -> None:
     """Registers make(config, num_parameters) -> LeafSystem for ``estimator: name``
-    of the kinematic experiment (ports filtered_regressor, filtered_velocity)."""
-    _KINEMATIC_ESTIMATORS[name] = make
+    of the kinematic experiment. ``form`` "filtered": inputs filtered_regressor
+    and filtered_velocity (after a KinematicFilter); "position": inputs
+    position_regressor and measured_position. ``finite_time``: the estimator
+    runs law (12) with gain Gamma (Theorem 1's bound applies)."""
+    if form not in ("filtered", "position"):
+        raise ValueError(f"form must be filtered or position, got {form!r}")
+    _KINEMATIC_ESTIMATORS[name] = (make, form, finite_time)
 
 
 def controller_entry(config) -> ControllerEntry:
@@ -159,16 +167,22 @@ def kinematic_estimators() -> tuple[str, ...]:
     return tuple(_KINEMATIC_ESTIMATORS)
 
 
+def kinematic_estimator_is_finite_time(name: str) -> bool:
+    return _KINEMATIC_ESTIMATORS[name][2]
+
+
 def add_kinematic_estimator(builder: DiagramBuilder, config, num_parameters: int):
-    """Adds the kinematic estimator named by ``config.estimator`` ("estimator")."""
+    """Adds the kinematic estimator named by ``config.estimator`` ("estimator");
+    returns (system, form)."""
     try:
-        make = _KINEMATIC_ESTIMATORS[config.estimator]
+        make, form, _ = _KINEMATIC_ESTIMATORS[config.estimator]
     except KeyError:
         raise ValueError(
             f"estimator must be one of {kinematic_estimators()}, got "
             f"{config.estimator!r}"
         ) from None
-    return builder.AddNamedSystem("estimator", make(config, num_parameters))
+    system = builder.AddNamedSystem("estimator", make(config, num_parameters))
+    return system, form
 
 
 # ------------------------------------------------------------ the built-ins
@@ -188,6 +202,8 @@ def _register_builtins() -> None:
     from drakeft.systems.kinematic import (
         FiniteTimeKinematicEstimator,
         GradientKinematicEstimator,
+        KinematicRLSEstimator,
+        PositionKinematicEstimator,
     )
     from drakeft.systems.regressors import AccelerationRegressor, FilteredRegressor
 
@@ -337,12 +353,35 @@ def _register_builtins() -> None:
             c.time_step,
             c.discretization,
         ),
+        finite_time=True,
     )
     register_kinematic_estimator(
         "gradient",
         lambda c, h: GradientKinematicEstimator(
             h, c.gradient_gain, c.forgetting, c.initial_estimate, c.time_step
         ),
+    )
+    # Law (12) on the position itself (no filter, no 1/l1): identifies the base
+    # translation too, which the velocity form cannot see.
+    register_kinematic_estimator(
+        "position",
+        lambda c, h: PositionKinematicEstimator(
+            h,
+            c.gain,
+            c.forgetting,
+            c.initial_estimate,
+            c.time_step,
+            c.discretization,
+        ),
+        form="position",
+        finite_time=True,
+    )
+    register_kinematic_estimator(
+        "rls",
+        lambda c, h: KinematicRLSEstimator(
+            h, c.forgetting, c.initial_estimate, c.time_step
+        ),
+        form="position",
     )
 
 

@@ -231,24 +231,34 @@ def make_kinematic_diagram(
     h = chain.num_parameters
     regressor = builder.AddNamedSystem("regressor", KinematicRegressor(chain))
     builder.Connect(state, regressor.get_input_port_estimated_state())
-    filt = builder.AddNamedSystem(
-        "filter",
-        KinematicFilter(h, config.filter_time_constant, config.time_step),
-    )
-    builder.Connect(
-        regressor.get_output_port_position_regressor(),
-        filt.get_input_port_position_regressor(),
-    )
-    builder.Connect(measured, filt.get_input_port_measured_position())
-    estimator = add_kinematic_estimator(builder, config, h)
-    builder.Connect(
-        filt.get_output_port_filtered_regressor(),
-        estimator.get_input_port_filtered_regressor(),
-    )
-    builder.Connect(
-        filt.get_output_port_filtered_velocity(),
-        estimator.get_input_port_filtered_velocity(),
-    )
+    estimator, form = add_kinematic_estimator(builder, config, h)
+    if form == "filtered":
+        # The paper's velocity form: [W, x0] and x through one consistent filter.
+        filt = builder.AddNamedSystem(
+            "filter",
+            KinematicFilter(h, config.filter_time_constant, config.time_step),
+        )
+        builder.Connect(
+            regressor.get_output_port_position_regressor(),
+            filt.get_input_port_position_regressor(),
+        )
+        builder.Connect(measured, filt.get_input_port_measured_position())
+        builder.Connect(
+            filt.get_output_port_filtered_regressor(),
+            estimator.get_input_port_filtered_regressor(),
+        )
+        builder.Connect(
+            filt.get_output_port_filtered_velocity(),
+            estimator.get_input_port_filtered_velocity(),
+        )
+    else:
+        # The position form: the estimator reads [W, x0] and x directly.
+        filt = None
+        builder.Connect(
+            regressor.get_output_port_position_regressor(),
+            estimator.get_input_port_position_regressor(),
+        )
+        builder.Connect(measured, estimator.get_input_port_measured_position())
 
     lp = config.log_period
     handles.update(

@@ -28,7 +28,7 @@ __all__ = [
 ]
 
 #: Names accepted by KinematicExperimentConfig.estimator (the built-ins).
-ESTIMATORS = ("ft", "gradient")
+ESTIMATORS = ("ft", "gradient", "position", "rls")
 #: theta_hat(0) = [a1, a3, a5, d3, d5, d7] (m) of Section V-A.
 PAPER_INITIAL_ESTIMATE = (0.05, 0.05, 0.05, 0.2, 0.19, 0.1)
 
@@ -103,7 +103,10 @@ class KinematicExperimentConfig:
     #: (drakeft.kinematics.JointFrameChain).
     robot: RobotConfig = field(default_factory=lambda: RobotConfig(name="baxter"))
     #: Which estimator: a registered name (drakeft.experiments.registry):
-    #: "ft" (eq. 12) or "gradient" (the Fig. 5 baseline).
+    #: "ft" (eq. 12 on the filtered velocity form), "gradient" (the Fig. 5
+    #: baseline), "position" (eq. 12 on the position x = W theta + x0 itself:
+    #: no filter; also identifies the base translation, which no velocity can
+    #: see) or "rls" (recursive least squares on the position).
     estimator: str = "ft"
     #: Simulated time (s); 40 s in the paper's figures.
     duration: float = 40.0

@@ -22,6 +22,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from drakeft.experiments.kinematic.build import make_kinematic_diagram
 from drakeft.experiments.kinematic.config import KinematicExperimentConfig
 from drakeft.experiments.kinematic.metrics import theorem1_bound
+from drakeft.experiments.registry import kinematic_estimator_is_finite_time
 from drakeft.experiments.robot import robot_label
 from drakeft.progress import (
     DivergenceMonitor,
@@ -145,7 +146,8 @@ def run_kinematic_experiment(
         float(np.abs(err[after_30]).max()) if np.any(after_30) else None
     )
     bound = None
-    if config.estimator == "ft":
+    finite_time = kinematic_estimator_is_finite_time(config.estimator)
+    if finite_time:
         bound, t_e, sigma = theorem1_bound(
             t_log, excitation[:, 0], float(err_norm[0]), config.gain
         )
@@ -182,9 +184,7 @@ def run_kinematic_experiment(
         theorem1_bound=bound,
         theorem1_T_e=t_e,
         # The FT law moves theta_hat at most Gamma per second: a lower bound.
-        speed_limit_time_s=(
-            float(err_norm[0] / config.gain) if config.estimator == "ft" else None
-        ),
+        speed_limit_time_s=(float(err_norm[0] / config.gain) if finite_time else None),
         theorem1_sigma=sigma,
         max_error_growth=growth,
         max_abs_error_after_30s=max_abs_error_after_30s,
@@ -193,7 +193,9 @@ def run_kinematic_experiment(
         # Rejected samples of each block (issue 9): the filter and the
         # estimator hold their state on a sample they reject.
         rejected_samples={
-            "filter": int(
+            "filter": 0
+            if handles["filter"] is None
+            else int(
                 handles["filter"]
                 .get_output_port_rejected_count()
                 .Eval(handles["filter"].GetMyContextFromRoot(context))[0]
