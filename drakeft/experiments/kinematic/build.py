@@ -94,10 +94,14 @@ def resolve_config(
     lower = np.asarray(model.position_lower, float)
     upper = np.asarray(model.position_upper, float)
     span = np.where(np.isfinite(upper - lower), upper - lower, 2 * np.pi)
+    ready = np.asarray(model.q_ready, float)
+    room = np.minimum(ready - lower, upper - ready) - 0.05 * span
     generic = dict(
-        amplitude=np.minimum(0.3, 0.25 * span).tolist(),
-        phase=[i / n for i in range(n)],
-        offset=np.asarray(model.q_ready, float).tolist(),
+        amplitude=np.maximum(
+            0.0, np.minimum.reduce([np.ones(n), 0.2 * span, room])
+        ).tolist(),
+        phase=[2.0 * i / n for i in range(n)],
+        offset=ready.tolist(),
     )
     filled = {}
     for name in ("amplitude", "phase", "offset"):
