@@ -387,7 +387,8 @@ class ExcitationDesign:
     """The result of :func:`design_excitation`.
 
     Attributes:
-        trajectory: the designed FourierExcitation (q(0) = the ready pose).
+        trajectory: the designed FourierExcitation.
+        initial_position: its q(0), the ready pose (rad or m).
         cond: cond(S_r stacked) over one period at the design's samples.
         cond_fine: the same at 2000 samples per period (the number reported).
         gains: drakeft.stability.default_gains along the trajectory.
@@ -404,6 +405,7 @@ class ExcitationDesign:
     """
 
     trajectory: FourierExcitation
+    initial_position: np.ndarray
     cond: float
     cond_fine: float
     gains: object
@@ -427,7 +429,7 @@ class ExcitationDesign:
             path,
             cond_stacked_base_regressor=self.cond_fine,
             note=self.note,
-            initial_position=self.trajectory.evaluate(0.0)[0].tolist(),
+            initial_position=list(map(float, self.initial_position)),
             robot=self.robot,
             time_step=self.time_step,
             closed_loop_spectral_radius=self.closed_loop_spectral_radius,
@@ -451,6 +453,7 @@ def design_excitation(
     max_damping_step_ratio: float = MAX_DAMPING_STEP_RATIO,
     alignment_tolerance: float | None = None,
     alignment_stride: int = 4,
+    damping_stride: int = 2,
     callback: Callable[[int, float], None] | None = None,
 ) -> ExcitationDesign:
     """A Fourier excitation for any arm: minimum cond(S_r stacked) around q_ready.
@@ -465,7 +468,8 @@ def design_excitation(
     - keeps the inverse-dynamics torque |M qddot + C qdot + g| <=
       effort_fraction x the effort limit;
     - keeps the sampled loop's damping step ratio h lambda_max(M(q)^-1 K) <=
-      max_damping_step_ratio (half the explicit limit of 2) for the loop damping
+      max_damping_step_ratio (1.2, 60 % of the explicit limit of 2; checked at
+      every ``damping_stride``-th sample) for the loop damping
       K = K1 + K2/epsilon of the default gains (drakeft.stability.default_gains)
       at ``time_step``. Near-singular poses (aligned axes, such as Panda's
       joints 1 and 3 at q2 = 0) make M^-1 K large in the coupled direction, so
@@ -476,8 +480,10 @@ def design_excitation(
       already aligned at q_ready.
 
     Each random or refined candidate is scaled per joint to fill the position and
-    velocity ranges, then scaled down as a whole (bisection) until the torque and
-    damping constraints hold; it is rejected if they fail at 5 % of that size.
+    velocity ranges, then scaled down as a whole (bisection, 5 halvings) until
+    the torque, damping and alignment constraints hold; it is rejected if they
+    fail at 5 % of that size. The final numbers are checked at 2000 (torque,
+    damping) and 400 (alignment, spectral radius) samples per period.
     The search (`search_excitation`) is seeded and deterministic.
 
     Args:
@@ -523,7 +529,7 @@ def design_excitation(
         tau = regressor.regressor_batch(Q, V, A) @ phi
         if np.any(np.abs(tau) > effort):
             return False
-        M = stability.mass_matrices(regressor, phi, Q)
+        M = stability.mass_matrices(regressor, phi, Q[::damping_stride])
         ratio = stability.damping_step_ratio_batch(M, K, time_step)
         if ratio.max() > max_damping_step_ratio:
             return False
@@ -546,7 +552,7 @@ def design_excitation(
         lo_a, hi_a = 0.05, 1.0
         if not ok(lo_a):
             return None
-        for _ in range(6):
+        for _ in range(5):
             mid = 0.5 * (lo_a + hi_a)
             if ok(mid):
                 lo_a = mid
@@ -610,6 +616,7 @@ def design_excitation(
     )
     return ExcitationDesign(
         trajectory=best,
+        initial_position=q0.copy(),
         cond=best_cost,
         cond_fine=cond(best, 2000),
         gains=gains,

@@ -59,7 +59,7 @@ from pydrake.multibody.tree import ModelInstanceIndex
 
 from drakeft.dynamics import BaseParameters, InertialRegressor
 from drakeft.models import END_EFFECTOR as BAXTER_END_EFFECTOR
-from drakeft.models import baxter_urdf_path
+from drakeft.models import baxter_urdf_path, models_dir
 
 __all__ = [
     "ROBOTS",
@@ -272,8 +272,8 @@ def robot_config(spec, base_dir: str | Path | None = None) -> RobotConfig:
 
 
 def _config_from_mapping(data: dict, where: str) -> RobotConfig:
-    fields = {f.name for f in dataclasses.fields(RobotConfig)}
-    unknown = sorted(set(map(str, data)) - fields)
+    fields = [f.name for f in dataclasses.fields(RobotConfig)]
+    unknown = sorted(set(map(str, data)) - set(fields))
     if unknown:
         raise RobotError(
             f"{where}: unknown key {unknown[0]!r} (known keys: {', '.join(fields)})"
@@ -385,7 +385,8 @@ def load_robot(spec, base_dir: str | Path | None = None) -> "RobotModel":
     ``load_robot({"urdf": "arm.urdf", "lock": {"finger": 0.0}})``.
     """
     config = robot_config(spec, base_dir)
-    key = _key(config)
+    # an edited URDF is a new model
+    key = (*_key(config), Path(config.urdf).stat().st_mtime_ns)
     model = _CACHE.get(key)
     if model is None:
         model = RobotModel(config)
@@ -958,6 +959,17 @@ class RobotModel:
                 self.regressor, num_samples=key[0], seed=key[1]
             )
         return self._base_cache[key]
+
+    @property
+    def excitation_file(self) -> Path | None:
+        """The shipped excitation of a registered robot with its registry
+        defaults (diagrams/excitations/NAME.yaml, designed by ``drakeft
+        design-excitation --robot NAME``), else None."""
+        entry = ROBOTS.get(self.name)
+        if entry is None or _key(self.config) != _key(robot_config(self.name)):
+            return None
+        path = models_dir().parent / "diagrams" / "excitations" / f"{self.name}.yaml"
+        return path if path.is_file() else None
 
     def default_gains(self, time_step: float, trajectory=None):
         """drakeft.stability.default_gains(self, time_step, trajectory): the FT

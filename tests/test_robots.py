@@ -173,8 +173,15 @@ def test_ready_pose_inside_ranges_and_not_aligned(name):
     dut = load_robot(name)
     assert np.all(dut.q_ready > dut.position_lower)
     assert np.all(dut.q_ready < dut.position_upper)
-    assert dut.axis_alignments(dut.q_ready) == []
-    assert 1.0 <= dut.coupling(dut.q_ready) < 20.0
+    if name == "baxter":
+        # The paper's q(0) = 0 puts e0, w0 and w2 in line (kept for the paper).
+        aligned = {(a, b) for a, b, _ in dut.axis_alignments(dut.q_ready)}
+        assert aligned == {
+            ("left_e0", "left_w0"), ("left_e0", "left_w2"), ("left_w0", "left_w2")
+        }  # fmt: skip
+    else:
+        assert dut.axis_alignments(dut.q_ready) == []
+    assert 1.0 <= dut.coupling(dut.q_ready) < 12.0
 
 
 @needs_erd
@@ -191,6 +198,12 @@ def test_panda_locks_fingers_and_reports_damping():
     q[1] = 0.0
     aligned = dut.axis_alignments(q)
     assert [(a, b) for a, b, _ in aligned] == [("panda_joint1", "panda_joint3")]
+    assert aligned[0][2] < 1e-12
+    # ... and they stay "aligned" (within the tolerance, 0.2) up to |q2| ~ 0.19
+    q[1] = -0.15
+    assert dut.axis_alignments(q)[0][:2] == ("panda_joint1", "panda_joint3")
+    q[1] = -0.25
+    assert dut.axis_alignments(q) == []
 
 
 @needs_erd
@@ -354,8 +367,11 @@ def test_user_urdf_without_transmissions_gets_actuators(tmp_path):
     np.testing.assert_array_equal(dut.joint_damping, [0.5, 0.5, 0.5])
     assert any("damping" in note for note in dut.notes)
     assert dut.base_frame == "base" and dut.end_effector == "link3"
-    # q_ready: mid-range of [-2, 2.5]
-    np.testing.assert_allclose(dut.q_ready, 0.25)
+    # q_ready by the default rule: no better coupling than mid-range's (0.25)
+    # among its candidates, inside the middle 80 % of [-2, 2.5]
+    np.testing.assert_array_equal(dut.q_ready, dut.default_ready_pose())
+    assert np.all(np.abs(dut.q_ready - 0.25) <= 0.4 * 4.5 + 1e-12)
+    assert dut.coupling(dut.q_ready) <= dut.coupling(np.full(3, 0.25))
     # regressor against Drake on the user's arm
     context = dut.plant.CreateDefaultContext()
     Q, V, A = dut.regressor.sample_states(20, seed=5)
@@ -364,6 +380,45 @@ def test_user_urdf_without_transmissions_gets_actuators(tmp_path):
         np.testing.assert_allclose(
             dut.regressor.regressor(q, v, a) @ dut.phi, tau, rtol=1e-12, atol=1e-12
         )
+
+
+def test_rotor_inertia_is_removed_or_kept_and_reported(tmp_path):
+    """Reflected inertia (drake:rotor_inertia * drake:gear_ratio^2) adds to M's
+    diagonal in the plant; removed, the plant's M is the regressor's."""
+    from drakeft.stability import mass_matrices
+
+    path = write_arm(tmp_path)
+    text = (
+        path.read_text()
+        .replace(
+            "</robot>",
+            "".join(
+                f"""<transmission name="t{i}">
+              <type>transmission_interface/SimpleTransmission</type>
+              <joint name="j{i}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
+              <actuator name="a{i}">
+                <drake:rotor_inertia value="{1e-4 * i}"/>
+                <drake:gear_ratio value="{50 * i}"/>
+              </actuator>
+            </transmission>"""  # noqa: E501
+                for i in (1, 2, 3)
+            )
+            + "</robot>",
+        )
+        .replace('<robot name="my_arm">', '<robot name="my_arm" xmlns:drake="drake">')
+    )
+    path.write_text(text)
+    reflected = np.array([1e-4 * i * (50 * i) ** 2 for i in (1, 2, 3)])
+    q = np.array([0.3, -0.4, 1.1])
+    for mode in ("remove", "keep"):
+        dut = load_robot({"urdf": str(path), "rotor_inertia": mode})
+        np.testing.assert_allclose(dut.reflected_inertia, reflected, rtol=1e-12)
+        assert dut.rotor_inertia_in_plant == (mode == "keep")
+        word = "kept in" if mode == "keep" else "removed from"
+        assert any("rotor inertia" in n and word in n for n in dut.notes)
+        M_regressor = mass_matrices(dut.regressor, dut.phi, q)[0]
+        expected = M_regressor + (np.diag(reflected) if mode == "keep" else 0)
+        np.testing.assert_allclose(dut.mass_matrix(q), expected, rtol=1e-12)
 
 
 def test_yaml_config_relative_urdf_and_ready_mapping(tmp_path):
@@ -382,7 +437,7 @@ def test_yaml_config_relative_urdf_and_ready_mapping(tmp_path):
     dut = load_robot(str(config))
     assert dut.joint_names == ("j1", "j2")
     assert dut.end_effector == "link2"
-    np.testing.assert_allclose(dut.q_ready, [0.25, -0.5])
+    np.testing.assert_allclose(dut.q_ready, [dut.default_ready_pose()[0], -0.5])
     assert dut.config.urdf == str((tmp_path / "urdf" / "my_arm.urdf").resolve())
 
 
