@@ -5,7 +5,10 @@ and y (N,): S = S_r(q, qdot, qddot) and y = tau for the paper's acceleration for
 S = S_f and y = tau_f for the filtered (acceleration-free) form (see
 drakeft.dynamics.MomentumFilter). drakeft.systems.estimators.EstimatorSystem
 wraps any estimator of this protocol in a LeafSystem; the fused paper block
-drakeft.systems.dynamic_estimator.DynamicFiniteTimeEstimator runs the same kernels.
+drakeft.systems.dynamic_estimator.DynamicFiniteTimeEstimator runs the same kernels
+(its compiled _estimator_sample calls _estimator_update: after editing a kernel
+here, delete drakeft/systems/__pycache__/dynamic_estimator.*.nb[ic], numba's
+cache does not see the change).
 """
 
 from __future__ import annotations
