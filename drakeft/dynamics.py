@@ -950,6 +950,13 @@ def _momentum_filter_packed(state, q, v, tau, R, Z, cols):
     )  # fmt: skip
 
 
+@njit(cache=True)
+def _momentum_filter_state(state, x, tau, R, Z, cols):
+    """_momentum_filter_packed on a state vector x = [q; v] (2N)."""
+    n = tau.shape[0]
+    return _momentum_filter_packed(state, x[:n], x[n:], tau, R, Z, cols)
+
+
 #: The compiled acceleration-form kernel with joint terms, for numba callers:
 #: ``acceleration_kernel(q, v, vdot, C, W, YW, jm, Y)`` (DynamicRegressor.
 #: acceleration_arguments gives C, W, YW, jm); returns 0 or k + 1 as _ne_core.
@@ -1361,6 +1368,12 @@ class MomentumFilter:
         when the sample was skipped (1: q, 2: v, 3: tau not finite)."""
         return _momentum_filter_packed(
             state, q, v, tau_previous, self._R, self._Z, self._cols
+        )
+
+    def step_state(self, state: np.ndarray, x: np.ndarray, tau_previous) -> int:
+        """step with x = [q; v] (2N,) in one array (the LeafSystem's path)."""
+        return _momentum_filter_state(
+            state, x, tau_previous, self._R, self._Z, self._cols
         )
 
     def _pack(self, model: DynamicRegressor):

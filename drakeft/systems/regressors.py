@@ -244,9 +244,9 @@ class FilteredRegressor(LeafSystem):
             lambda c, out: out.SetAtIndex(0, self._x(c)[1]),
             prerequisites_of_calc=xd,
         )
+        self._step = f.step_state
         # compile (or load from numba's cache) now, not in the first update
-        z = np.zeros(n)
-        f.step(f.initial_state(), z, z, z)
+        self._step(f.initial_state(), np.zeros(2 * n), np.zeros(n))
 
     @property
     def filter(self) -> MomentumFilter:
@@ -283,11 +283,8 @@ class FilteredRegressor(LeafSystem):
         return context.get_discrete_state(self._index).get_value()
 
     def _update(self, context, discrete_state):
-        x = self._state.Eval(context)
-        n = self._n
-        self._filter.step(
+        self._step(
             discrete_state.get_mutable_value(self._index),
-            np.ascontiguousarray(x[:n]),
-            np.ascontiguousarray(x[n:]),
+            self._state.Eval(context),
             self._actuation.Eval(context),
         )
