@@ -880,3 +880,12 @@ def test_joint_model_and_filter_bad_input(baxter):
         dut.regressor(np.zeros(6), np.zeros(7), np.zeros(7))
     with pytest.raises(ValueError, match="coulomb must be"):
         dut.parameters(regressor.plant.CreateDefaultContext(), coulomb=[1.0])
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_registered_robot_momentum_form(name):
+    """The momentum form on other arms (drakeft.robots), against the same oracles."""
+    from drakeft.robots import load_robot
+
+    robot = load_robot(name)
+    _check_momentum(robot.plant, DynamicRegressor(robot.regressor, ALL_TERMS), 7)
