@@ -28,7 +28,11 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+from pydrake.systems.primitives import (
+    LogVectorOutput,
+    TrajectorySource,
+    ZeroOrderHold,
+)
 
 from drakeft import models
 from drakeft.experiments.kinematic import KinematicExperimentConfig
@@ -102,15 +106,26 @@ def build(config: KinematicExperimentConfig, estimator: str, chain):
         )
         builder.Connect(measured, est.get_input_port_measured_position())
     dt = config.time_step
+    # The estimator's inputs as its update at t_k reads them: a ZeroOrderHold
+    # updating at the same instants samples them the same way, and a logger at
+    # t_k+1 shows that sample (a logger on the ports themselves sees the
+    # discrete plant one step later than the discrete blocks do, and the noise
+    # source not; measured with drake 1.51).
+    samples = {}
+    for name, port in (
+        ("regressor", regressor.get_output_port_position_regressor()),
+        ("measured", measured),
+    ):
+        hold = builder.AddNamedSystem(f"{name}_sample", ZeroOrderHold(dt, port.size()))
+        builder.Connect(port, hold.get_input_port())
+        samples[name] = LogVectorOutput(hold.get_output_port(), builder, dt)
     logs = dict(
         estimate=LogVectorOutput(
             est.get_output_port_estimated_parameters(), builder, dt
         ),
-        regressor=LogVectorOutput(
-            regressor.get_output_port_position_regressor(), builder, dt
-        ),
-        measured=LogVectorOutput(measured, builder, dt),
+        information=LogVectorOutput(est.get_output_port_information(), builder, dt),
         rejected=LogVectorOutput(est.get_output_port_rejected_count(), builder, dt),
+        **samples,
     )
     diagram = builder.Build()
     return diagram, parts, logs
@@ -185,8 +200,15 @@ def _wire(builder, config, chain):
     return dict(plant=plant, source=source, regressor=regressor, measured=measured)
 
 
-def run(config: KinematicExperimentConfig, estimator: str, chain_name: str = "dh"):
-    """Simulates one run; returns final errors (m) and the batch-LS floor (m)."""
+def run(
+    config: KinematicExperimentConfig,
+    estimator: str,
+    chain_name: str = "dh",
+    keep_samples: bool = False,
+):
+    """Simulates one run; returns final errors (m) and the batch-LS floor (m)
+    (and with keep_samples the estimator's samples (W_a, x) and final
+    information [vec(D); T])."""
     chain = make_chain(chain_name)
     start = time.perf_counter()
     diagram, parts, logs = build(config, estimator, chain)
@@ -209,8 +231,9 @@ def run(config: KinematicExperimentConfig, estimator: str, chain_name: str = "dh
     theta_hat = data("estimate")
     theta = chain.theta
     h = chain.num_parameters
-    Wa = data("regressor").reshape(-1, 3, h + 1)
-    x = data("measured")
+    # Row k >= 1 of the sample logs is what the estimator's update k - 1 read.
+    Wa = data("regressor")[1:].reshape(-1, 3, h + 1)
+    x = data("measured")[1:]
     theta_ls = batch_least_squares(Wa[:, :, :h], x - Wa[:, :, h])
     err = np.abs(theta_hat - theta)
     norm = np.linalg.norm(theta_hat - theta, axis=1)
@@ -228,6 +251,8 @@ def run(config: KinematicExperimentConfig, estimator: str, chain_name: str = "dh
         rejected_count=int(data("rejected")[-1, 0]),
         wall_time_s=wall,
         theta_hat=theta_hat[-1].tolist(),
+        samples=(Wa, x) if keep_samples else None,
+        information=data("information")[-1] if keep_samples else None,
     )
 
 

@@ -386,3 +386,31 @@ def test_urdf_arm_combinations_converge_noise_free(name, estimator):
     print(f"{name} {estimator}: h = {chain.num_parameters}, final {error[-1]:.2e} m")
     assert error[0] > 1e-3 or estimator == "rls"
     assert error[-1] < 1e-9
+
+
+def test_script_batch_floor_uses_the_estimators_own_samples():
+    """The logged samples are exactly what the estimator read: its D and T are
+    the weighted sums over them (so batch_ls_final_abs_error is on the same
+    data)."""
+    from drakeft.experiments.kinematic import KinematicExperimentConfig
+
+    config = KinematicExperimentConfig(duration=1.0, noise_sigma=0.01, noise_seed=2)
+    dut = _script().run(config, "position", keep_samples=True)
+    Wa, x = dut["samples"]
+    assert len(x) == 1000
+    decay = math.exp(-config.forgetting * H)
+    weight = (1 - decay) / config.forgetting
+    D, T = np.zeros((NUM, NUM)), np.zeros(NUM)
+    for k in range(len(x)):
+        W = Wa[k, :, :NUM]
+        D = decay * D + weight * W.T @ W
+        T = decay * T + weight * W.T @ (x[k] - Wa[k, :, NUM])
+    info = dut["information"]
+    np.testing.assert_allclose(info[: NUM * NUM], D.ravel(), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(info[NUM * NUM :], T, rtol=0, atol=1e-12)
+    # Pairing each regressor with the next measurement does not match.
+    T_shifted = np.zeros(NUM)
+    for k in range(len(x) - 1):
+        W = Wa[k, :, :NUM]
+        T_shifted = decay * T_shifted + weight * W.T @ (x[k + 1] - Wa[k, :, NUM])
+    assert np.abs(T_shifted - info[NUM * NUM :]).max() > 1e-6
