@@ -787,6 +787,13 @@ def batch_ls_final_abs_error(chain, Q, X) -> np.ndarray:
     (the joint positions Q (K, N) the regressor saw and the measured
     end-effector positions X (K, 3) the estimator saw, noise included): the
     statistical floor of any estimator fed the same measurements.
+
+    To log exactly the samples a discrete estimator reads, log its inputs
+    through a ``ZeroOrderHold(time_step, size)`` (row k + 1 of that log is what
+    the update at t_k read): a logger on the ports themselves shows a discrete
+    MultibodyPlant's state one step later than the discrete blocks read it, and
+    a RandomSource's noise not (measured with drake 1.51), so q and the noisy x
+    would be mispaired. benchmarks/kinematic_position_noise.py does this.
     """
     W, y = position_measurements(chain, Q, X)
     return np.abs(batch_least_squares(W, y) - chain.theta)

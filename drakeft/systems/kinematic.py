@@ -1004,6 +1004,11 @@ class KinematicRLSEstimator(_KinematicEstimatorBase):
         initial_estimate: theta_0 (h,), m.
         time_step: update period h (s), > 0.
         initial_covariance: p_0 (units of 1/D: 1/s for the position form), > 0.
+            The prior biases the estimate by about ||theta_hat(0) - theta|| /
+            (p_0 lambda_min(D)); the default 1e12 leaves 1e-10 m on the paper's
+            trajectory (lambda_min(D) ~ 1e-2 s at 40 s for Baxter's DH lengths)
+            but 7e-9 m for the 17 joint-origin combinations, which that
+            trajectory barely excites.
         covariance_bound: p_max >= p_0 (default p_0).
         form: "position" (default) or "filtered".
     """
