@@ -125,7 +125,7 @@ def main(argv=None) -> int:
     print(
         f"\nFT closed loop, {config.duration:g} s simulated, {steps} control steps "
         f"of {1e3 * config.time_step:g} ms, estimator every "
-        f"{1e3 * config.estimator_time_step:g} ms, {config.integration_scheme}"
+        f"{1e3 * config.estimator.time_step:g} ms, {config.integration_scheme}"
     )
     print(
         f"  realtime factor: median {np.median(rtf):.2f}x "

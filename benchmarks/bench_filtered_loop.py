@@ -40,6 +40,8 @@ from drakeft.experiments.dynamic import (
     excitation_path,
     load_dynamic_config,
     make_dynamic_diagram,
+    resolve_gains,
+    robot_of,
 )
 from drakeft.models import add_baxter
 from drakeft.online.estimators import FiniteTimeEstimator
@@ -104,19 +106,22 @@ def make_filtered_diagram(config, *, friction: bool = False, time_constant=0.02)
 
     excitation = FourierExcitation.load(excitation_path(config))
     source = builder.AddNamedSystem("excitation", FourierTrajectorySource(excitation))
+    # The experiment's gains for its robot (K1, K2, Gamma_d left empty there).
+    gains = resolve_gains(config, robot_of(config))
+    ft = config.controller
     controller = builder.AddNamedSystem(
         "controller",
         AdaptiveFiniteTimeController(
             inertial,
             base_c,
-            K1=config.K1,
-            K2=config.K2,
+            K1=gains.K1,
+            K2=gains.K2,
             lambda_=config.lambda_,
             time_step=h,
-            adaptation_gain=config.adaptation_gain,
-            robust=config.robust_term,
-            boundary_layer=config.boundary_layer,
-            leakage=config.leakage,
+            adaptation_gain=gains.adaptation_gain,
+            robust=ft.robust_term,
+            boundary_layer=ft.boundary_layer,
+            leakage=ft.leakage,
         ),
     )
     effort = np.array(
@@ -173,10 +178,10 @@ def make_filtered_diagram(config, *, friction: bool = False, time_constant=0.02)
             FiniteTimeEstimator(
                 base.num_base,
                 n,
-                forgetting=config.forgetting,
-                initial_information=config.initial_information,
+                forgetting=config.estimator.forgetting,
+                initial_information=config.estimator.initial_information,
             ),
-            config.estimator_time_step,
+            config.estimator.time_step,
         ),
     )
     builder.Connect(
@@ -317,7 +322,7 @@ def main(argv=None) -> int:
     print(
         f"\n{config.duration:g} s simulated, {steps} steps of "
         f"{1e3 * config.time_step:g} ms, estimator every "
-        f"{1e3 * config.estimator_time_step:g} ms, l = {args.time_constant:g} s, "
+        f"{1e3 * config.estimator.time_step:g} ms, l = {args.time_constant:g} s, "
         f"{args.rounds} interleaved rounds (medians)"
     )
     print(

@@ -35,7 +35,7 @@ from pydrake.systems.primitives import (
 )
 
 from drakeft import models
-from drakeft.experiments.kinematic import KinematicExperimentConfig
+from drakeft.experiments.kinematic import KinematicExperimentConfig, resolve_config
 from drakeft.kinematics import BAXTER_DH, JointFrameChain, batch_least_squares
 from drakeft.systems.kinematic import (
     FiniteTimeKinematicEstimator,
@@ -63,6 +63,9 @@ def build(config: KinematicExperimentConfig, estimator: str, chain):
     make_kinematic_diagram returns a built diagram without its builder, so the
     same wiring is rebuilt here (_wire), then the estimator is connected.
     """
+    # Empty arm-dependent fields (gains, trajectory, initial estimate) take the
+    # robot's values, as make_kinematic_diagram does.
+    config = resolve_config(config, chain)
     builder = DiagramBuilder()
     parts = _wire(builder, config, chain)
     h = chain.num_parameters

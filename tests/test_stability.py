@@ -13,11 +13,12 @@ from drakeft.robots import load_robot
 from drakeft.stability import ControlGains
 
 PAPER = dynamic.DynamicExperimentConfig()
+_RESOLVED = dynamic.resolve_gains(PAPER, dynamic.robot_of(PAPER))
 PAPER_GAINS = ControlGains(
-    K1=PAPER.K1,
-    K2=PAPER.K2,
-    adaptation_gain=PAPER.adaptation_gain,
-    boundary_layer=PAPER.boundary_layer,
+    K1=_RESOLVED.K1.tolist(),
+    K2=_RESOLVED.K2.tolist(),
+    adaptation_gain=_RESOLVED.adaptation_gain,
+    boundary_layer=PAPER.controller.boundary_layer,
 )
 
 
@@ -141,7 +142,7 @@ def test_default_gains_rule(baxter, samples):
 
 
 def test_unstable_damping_is_reported(baxter, samples):
-    gains = dataclasses.replace(PAPER_GAINS, K1=[10 * k for k in PAPER.K1])
+    gains = dataclasses.replace(PAPER_GAINS, K1=[10 * k for k in PAPER_GAINS.K1])
     with pytest.raises(ValueError, match=r"damping step ratio .* \(must stay below 2"):
         stability.stable_adaptation_gain(baxter, gains, 5e-4, *samples)
 
