@@ -162,10 +162,12 @@ def test_cli_run_with_robot_mapping(tmp_path):
 
 
 @needs_erd
-def test_kinematic_experiment_on_another_arm():
+@pytest.mark.parametrize("estimator", ["ft", "position"])
+def test_kinematic_experiment_on_another_arm(estimator):
     """robot: ur5 with the paper's kinematic setup: its URDF joint-frame chain,
-    the arm-dependent fields from the robot, and T = D theta to rounding."""
-    config = KinematicExperimentConfig(robot="ur5", duration=0.5)
+    the arm-dependent fields from the robot, and T = D theta to rounding (the
+    filtered form, and the position form that needs no filter)."""
+    config = KinematicExperimentConfig(robot="ur5", duration=0.5, estimator=estimator)
     chain = kinematic_chain(config.robot)
     resolved = resolve_config(config, chain)
     model = load_robot("ur5")

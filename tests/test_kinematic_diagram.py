@@ -85,8 +85,12 @@ def test_config_overrides_and_validation():
     assert isinstance(handles["estimator"], GradientKinematicEstimator)
     _, handles = make_kinematic_diagram(dataclasses.replace(config, estimator="ft"))
     assert isinstance(handles["estimator"], FiniteTimeKinematicEstimator)
-    with pytest.raises(ValueError, match="'rls'"):
-        load_kinematic_config(YAML, dict(estimator="rls"))
+    with pytest.raises(ValueError, match="'magic'"):
+        load_kinematic_config(YAML, dict(estimator="magic"))
+    # The position-form estimators replace the filter and the estimator.
+    _, handles = make_kinematic_diagram(dataclasses.replace(config, estimator="rls"))
+    assert handles["filter"] is None
+    assert type(handles["estimator"]).__name__ == "KinematicRLSEstimator"
     with pytest.raises(ValueError, match="gain.*-1"):
         load_kinematic_config(YAML, dict(gain=-1.0))
     with pytest.raises(ValueError, match="kp"):
