@@ -450,6 +450,13 @@ def load_config(filename: str | Path, experiment: str | None = None, **overrides
         # A URDF path is relative to the YAML file that names it.
         urdf = str((path.parent / config.robot.urdf).resolve())
         config.robot = dataclasses.replace(config.robot, urdf=urdf)
+    excitation = getattr(config, "excitation_file", "")
+    if excitation and not Path(excitation).is_absolute():
+        # Next to the config file if it is there, else in the source tree (the
+        # first layout's rule, which the shipped configs use).
+        beside = path.parent / excitation
+        if beside.is_file():
+            config.excitation_file = str(beside.resolve())
     if overrides:
         config = dataclasses.replace(config, **overrides)
     try:

@@ -17,7 +17,9 @@ from drakeft.experiments.dynamic import (
     Pid,
     SlotineLi,
     controller_kind,
+    excitation_path,
     make_dynamic_diagram,
+    repo_root,
 )
 from drakeft.experiments.kinematic import KinematicExperimentConfig
 
@@ -174,3 +176,13 @@ def test_split_estimator_chain_builds_behind_the_same_ports():
         controller=Na2015(), estimator=DynamicFiniteTime(regressor="acceleration")
     )
     make_dynamic_diagram(config)[0].CreateDefaultContext()
+
+
+def test_excitation_file_next_to_the_config(tmp_path):
+    source = repo_root() / "diagrams" / "dynamic_excitation.yaml"
+    (tmp_path / "mine.yaml").write_text(source.read_text())
+    dut = _load(tmp_path, "excitation_file: mine.yaml\n")
+    assert dut.excitation_file == str((tmp_path / "mine.yaml").resolve())
+    # Not there: the source tree (the shipped configs' rule).
+    dut = _load(tmp_path, "excitation_file: diagrams/dynamic_excitation.yaml\n")
+    assert excitation_path(dut) == source

@@ -285,8 +285,9 @@ class DynamicExperimentConfig:
         lambda_: lambda of (25) (1/s). Not given in the paper; 5 (as in the
             reference of NOTES.md).
         saturate: clip the commanded torque at the model's effort limits.
-        excitation_file: YAML of the Fourier excitation (FourierExcitationConfig),
-            relative to the source tree unless absolute; its joint count must be
+        excitation_file: YAML of the Fourier excitation (FourierExcitationConfig):
+            absolute, or relative to the config file (if it is there; the
+            loader makes it absolute) or to the source tree; its joint count must be
             the robot's (``drakeft design-excitation --robot NAME`` writes one).
             "" (default): the robot's: the paper's diagrams/dynamic_excitation.yaml
             for Baxter, diagrams/excitations/NAME.yaml for another registered
