@@ -115,7 +115,7 @@ def test_ft_controller_runs_on_another_arm(tmp_path, name):
 
 
 @needs_erd
-def test_pid_on_a_six_joint_arm_and_two_arm_plant(tmp_path):
+def test_pid_on_a_six_joint_arm(tmp_path):
     exc = _excitation("ur5", tmp_path / "exc.yaml")
     K1, K2 = _gains("ur5", 5e-4)
     config = DynamicExperimentConfig(
