@@ -58,6 +58,9 @@ class DynamicBlockContext:
         pid_gains: (kp, ki, kd) resolved PID gains.
         lambda_: lambda of (25) (1/s).
         time_step: control period (s).
+        estimator_regressor, estimator_base: the estimator's model when it is
+            not ``regressor``/``base`` (a DynamicRegressor with joint terms:
+            friction, armature); None: the same as the controller's.
     """
 
     regressor: Any
@@ -68,6 +71,8 @@ class DynamicBlockContext:
     pid_gains: tuple
     lambda_: float
     time_step: float
+    estimator_regressor: Any = None
+    estimator_base: Any = None
 
 
 @dataclasses.dataclass
@@ -254,7 +259,7 @@ def _register_builtins() -> None:
     )
 
     def add_dynamic_ft(builder, c, ctx, ports) -> EstimatorPorts:
-        if c.regressor != "fused":
+        if c.regressor not in ("fused", ""):
             return add_split_ft(builder, c, ctx, ports)
         # The fused fast path: regressor, accumulation and solve in one kernel
         # (the split chain pays a Python port evaluation per block).
@@ -291,9 +296,12 @@ def _register_builtins() -> None:
 
     def add_split_ft(builder, c, ctx, ports) -> EstimatorPorts:
         # regressor -> estimator as two blocks, with the same outputs.
+        model, base = ctx.regressor, ctx.base
+        if ctx.estimator_regressor is not None:
+            model, base = ctx.estimator_regressor, ctx.estimator_base
         if c.regressor == "acceleration":
             reg = builder.AddNamedSystem(
-                "dynamic_regressor", AccelerationRegressor(ctx.regressor, ctx.base)
+                "dynamic_regressor", AccelerationRegressor(model, base)
             )
             builder.Connect(
                 ports["acceleration"], reg.get_input_port_generalized_acceleration()
@@ -302,8 +310,8 @@ def _register_builtins() -> None:
             reg = builder.AddNamedSystem(
                 "dynamic_regressor",
                 FilteredRegressor(
-                    ctx.regressor,
-                    ctx.base,
+                    model,
+                    base,
                     time_constant=c.filter_time_constant,
                     time_step=ctx.time_step,
                 ),

@@ -35,6 +35,7 @@ from drakeft.experiments.dynamic.config import (
     Pid,
     controller_kind,
     excitation_path,
+    resolved_regressor,
     validate,
 )
 from drakeft.experiments.registry import (
@@ -53,7 +54,10 @@ RULE_SAMPLES = 100
 __all__ = [
     "DynamicParts",
     "Gains",
+    "JointTerms",
+    "joint_terms",
     "make_dynamic_diagram",
+    "reads_acceleration",
     "resolve_gains",
     "robot_of",
 ]
@@ -175,6 +179,99 @@ def resolve_gains(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Ga
     )
 
 
+@dataclasses.dataclass(frozen=True)
+class JointTerms:
+    """The estimator's model with the run's joint terms (friction, armature).
+
+    Attributes:
+        model: DynamicRegressor (inertial + joint-term columns) or None when the
+            run has no joint terms (the estimator then uses the robot's
+            InertialRegressor and base parameters).
+        base: its BaseParameters (None without model reduction).
+        phi: true parameters of ``model`` (10 N + joint terms).
+        phi_r: true base parameters (or phi without model reduction).
+        selection: (P_c, P_e) matrix: the controller's parameters <- the
+            estimator's (the same greedy inertial columns; the joint-term
+            columns come after them), or None when they are the same.
+        coulomb: f_c per joint (N m) of the plant's CoulombFriction, or None.
+    """
+
+    model: object
+    base: object
+    phi: np.ndarray
+    phi_r: np.ndarray
+    selection: np.ndarray | None
+    coulomb: np.ndarray | None
+
+
+_JOINT_TERMS_CACHE: dict = {}
+
+
+def joint_terms(config: DynamicExperimentConfig, robot: ExperimentRobot) -> JointTerms:
+    """The estimator's model of ``config``'s friction and armature (cached)."""
+    from drakeft.dynamics import BaseParameters, DynamicRegressor, JointModel
+
+    n = robot.num_joints
+    f = config.friction
+    fv = np.asarray(f.viscous, float) if len(f.viscous) else np.zeros(n)
+    fc = np.asarray(f.coulomb, float) if len(f.coulomb) else np.zeros(n)
+    ia = np.asarray(config.armature, float) if len(config.armature) else np.zeros(n)
+    on = dict(viscous=bool(fv.any()), coulomb=bool(fc.any()), armature=bool(ia.any()))
+    if not any(on.values()):
+        return JointTerms(None, None, robot.phi, robot.phi_r, None, None)
+    key = (
+        robot_key(robot.model.config),
+        tuple(sorted(on.items())),
+        float(f.coulomb_velocity),
+        config.base_samples,
+        config.base_seed,
+        config.model_reduction,
+    )
+    if key not in _JOINT_TERMS_CACHE:
+        jm = JointModel(**on, coulomb_velocity=f.coulomb_velocity)
+        model = DynamicRegressor(robot.model.regressor, jm)
+        base = (
+            BaseParameters.from_regressor(
+                model, num_samples=config.base_samples, seed=config.base_seed
+            )
+            if config.model_reduction
+            else None
+        )
+        _JOINT_TERMS_CACHE[key] = (model, base)
+    model, base = _JOINT_TERMS_CACHE[key]
+    values = dict(viscous=fv, coulomb=fc, armature=ia)
+    phi = np.concatenate(
+        [np.asarray(robot.phi, float)] + [values[t] for t in model.joint_model.terms]
+    )
+    if base is None:
+        phi_r = phi
+        selection = np.eye(10 * n, phi.size)
+    else:
+        phi_r = base.project(phi)
+        where = {int(c): k for k, c in enumerate(base.column_indices)}
+        cols = robot.base.column_indices
+        selection = np.zeros((robot.base.num_base, base.num_base))
+        for k, c in enumerate(cols):
+            if int(c) not in where:
+                raise ValueError(
+                    "the joint-term base parameters do not contain the inertial "
+                    f"base column {robot.base.names[k]!r}; set base_samples higher"
+                )
+            selection[k, where[int(c)]] = 1.0
+    return JointTerms(
+        model, base, phi, phi_r, selection, fc.copy() if on["coulomb"] else None
+    )
+
+
+def reads_acceleration(diagram: Diagram) -> bool:
+    """True iff an input port of ``diagram`` is connected to a plant's
+    generalized_acceleration output (read from the diagram's connections)."""
+    for (_, _), (system, index) in diagram.connection_map().items():
+        if "generalized_acceleration" in system.get_output_port(index).get_name():
+            return True
+    return False
+
+
 @dataclasses.dataclass
 class DynamicParts:
     """The subsystems, loggers and numerics of a built dynamic diagram.
@@ -204,6 +301,11 @@ class DynamicParts:
     estimate_log: object | None
     excitation_log: object | None
     status_port: object | None
+    joint_terms: JointTerms | None = None
+    sensors: object | None = None
+    estimator_log: object | None = None
+    sample_logs: tuple | None = None
+    estimator_time_step: float = 0.0
 
     def __getitem__(self, key: str):
         return getattr(self, key)
@@ -234,14 +336,17 @@ def make_dynamic_diagram(
             f"`drakeft design-excitation --robot {model.name} --out FILE.yaml`"
         )
 
+    terms = joint_terms(config, robot)
     builder = DiagramBuilder()
     if meshcat is None:
         plant = builder.AddNamedSystem("plant", MultibodyPlant(0.0))
         instance = model.add_to(plant)
+        _set_joint_terms(plant, model, config)
         plant.Finalize()
     else:
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
         instance = model.add_to(plant)
+        _set_joint_terms(plant, model, config)
         plant.Finalize()
         add_meshcat_visualizer(builder, scene_graph, meshcat)
     state = plant.get_state_output_port(instance)
@@ -270,7 +375,38 @@ def make_dynamic_diagram(
     else:
         saturation = None
         applied = controller.get_output_port_actuation()
-    builder.Connect(applied, plant.get_actuation_input_port(instance))
+    if terms.coulomb is not None:
+        from drakeft.systems.friction import CoulombFriction
+
+        velocity_start = plant.num_positions(instance)
+        coulomb = builder.AddNamedSystem(
+            "coulomb_friction",
+            CoulombFriction(
+                terms.coulomb,
+                config.friction.coulomb_velocity,
+                num_positions=plant.num_positions(instance),
+                num_velocities=plant.num_velocities(instance),
+            ),
+        )
+        del velocity_start
+        builder.Connect(applied, coulomb.get_input_port_actuation())
+        builder.Connect(state, coulomb.get_input_port_estimated_state())
+        builder.Connect(
+            coulomb.get_output_port_actuation(),
+            plant.get_actuation_input_port(instance),
+        )
+    else:
+        builder.Connect(applied, plant.get_actuation_input_port(instance))
+    # What the controller and the estimator read: the plant's exact signals, or
+    # the sensor models' (encoders, velocity estimate, torque noise, delay).
+    measured = None
+    measured_torque = applied
+    if not config.sensors.is_ideal():
+        from drakeft.systems.sensors import add_sensors
+
+        measured = add_sensors(builder, plant, config.sensors, h, torque_port=applied)
+        state = measured.state
+        measured_torque = measured.torque
     builder.Connect(state, controller.get_input_port_estimated_state())
     builder.Connect(
         source.get_output_port_desired_state(),
@@ -283,17 +419,42 @@ def make_dynamic_diagram(
 
     estimator = None
     est = None
+    target = None
     if not isinstance(config.estimator, NoEstimator):
+        e = config.estimator
+        if resolved_regressor(config) != e.regressor:
+            e = dataclasses.replace(e, regressor=resolved_regressor(config))
+        if terms.model is not None:
+            if e.regressor == "fused":
+                e = dataclasses.replace(e, regressor="acceleration")
+            context = dataclasses.replace(
+                context, estimator_regressor=terms.model, estimator_base=terms.base
+            )
         est = add_estimator(
             builder,
-            config.estimator,
+            e,
             context,
-            dict(state=state, acceleration=acceleration, applied=applied),
+            dict(state=state, acceleration=acceleration, applied=measured_torque),
         )
         estimator = est.system
+        target = est.estimated_parameters
+        if terms.selection is not None:
+            from pydrake.systems.primitives import MatrixGain
+
+            gain = builder.AddNamedSystem(
+                "target_selection", MatrixGain(terms.selection)
+            )
+            builder.Connect(target, gain.get_input_port())
+            target = gain.get_output_port()
     if entry.reads == "parameter_target":
-        builder.Connect(est.estimated_parameters, controller.get_input_port_estimator())
+        builder.Connect(target, controller.get_input_port_estimator())
     elif entry.reads == "information":
+        if terms.selection is not None:
+            raise ValueError(
+                f"controller {controller_kind(config)} reads the estimator's "
+                "information matrix, which has the joint-term columns too; run it "
+                "without friction and armature"
+            )
         if est.information is None:
             raise ValueError(
                 f"controller {controller_kind(config)} needs an estimator with an "
@@ -336,10 +497,16 @@ def make_dynamic_diagram(
         excitation_log=None,
         status_port=None,
     )
+    diagram_parts["joint_terms"] = terms
+    diagram_parts["sensors"] = measured
     if est is not None:
-        diagram_parts["estimate_log"] = LogVectorOutput(
-            est.estimated_parameters, builder, lp
-        )
+        diagram_parts["estimate_log"] = LogVectorOutput(target, builder, lp)
+        if terms.selection is not None:
+            diagram_parts["estimator_log"] = LogVectorOutput(
+                est.estimated_parameters, builder, lp
+            )
+        diagram_parts["sample_logs"] = _sample_logs(builder, estimator)
+        diagram_parts["estimator_time_step"] = float(config.estimator.time_step)
         diagram_parts["excitation_log"] = LogVectorOutput(
             est.excitation, builder, max(lp, 0.1)
         )
@@ -347,3 +514,49 @@ def make_dynamic_diagram(
     diagram = builder.Build()
     diagram.set_name(f"dynamic_{controller_kind(config)}")
     return diagram, DynamicParts(**diagram_parts)
+
+
+def _set_joint_terms(plant, model, config: DynamicExperimentConfig) -> None:
+    """Viscous friction (joint damping) and armature (rotor inertia) on the
+    unfinalized plant, from ``config``."""
+    from drakeft.systems.friction import set_joint_terms
+
+    fv = config.friction.viscous
+    ia = config.armature
+    if any(x > 0 for x in fv) or any(x > 0 for x in ia):
+        set_joint_terms(
+            plant,
+            model.joint_names,
+            viscous=list(fv) if len(fv) else None,
+            armature=list(ia) if len(ia) else None,
+        )
+
+
+def _sample_logs(builder: DiagramBuilder, estimator) -> tuple | None:
+    """Logs of exactly the (S, y) samples the estimator reads, for the offline
+    least-squares floor: a ZeroOrderHold at the estimator's period samples its
+    regressor and torque inputs at the instants of its updates (the pre-update
+    values, as the estimator reads them), and a logger at the same period
+    records the held sample. None for a fused estimator (no such inputs)."""
+    from pydrake.systems.primitives import ZeroOrderHold
+
+    if not hasattr(estimator, "get_input_port_regressor"):
+        return None
+    period = estimator.time_step
+    logs = []
+    for port in (
+        estimator.get_input_port_regressor(),
+        estimator.get_input_port_torque(),
+    ):
+        source = _source_of(builder, port)
+        zoh = builder.AddSystem(ZeroOrderHold(period, port.size()))
+        builder.Connect(source, zoh.get_input_port())
+        logs.append(LogVectorOutput(zoh.get_output_port(), builder, period))
+    return tuple(logs)
+
+
+def _source_of(builder: DiagramBuilder, input_port):
+    for (sys_in, index), (sys_out, out) in builder.connection_map().items():
+        if sys_in is input_port.get_system() and index == input_port.get_index():
+            return sys_out.get_output_port(out)
+    raise ValueError(f"input port {input_port.get_name()} is not connected")

@@ -40,6 +40,7 @@ from pathlib import Path
 
 from drakeft import validation as v
 from drakeft.experiments.robot import RobotConfig, load_robot
+from drakeft.systems.sensors import SensorsConfig
 
 __all__ = [
     "CONTROLLERS",
@@ -53,13 +54,16 @@ __all__ = [
     "AdaptiveFiniteTime",
     "DynamicExperimentConfig",
     "DynamicFiniteTime",
+    "FrictionConfig",
     "Na2015",
     "NoEstimator",
     "Pid",
     "SlotineLi",
     "check_flat_fields",
     "controller_kind",
+    "real_signals",
     "repo_root",
+    "resolved_regressor",
     "validate",
 ]
 
@@ -185,7 +189,12 @@ class DynamicFiniteTime:
             1.0e-13 / 1.7e-13, tracking RMSE 9.38e-6 / 9.31e-6 rad, all 43 base
             parameters within tolerance) and each halving of the rate saves half
             of the estimator's cost (30-s run: 3.87x -> 4.15x realtime).
-        regressor: "fused", "acceleration" or "filtered" (see above).
+        regressor: "fused", "acceleration" or "filtered" (see above); ""
+            (default): the experiment's (:func:`resolved_regressor`): "fused"
+            (the paper's exact-acceleration mode) for an ideal-world run (ideal
+            ``sensors``, no ``friction``, no ``armature``), "filtered"
+            otherwise: a run with any real-signal model never reads the
+            plant's acceleration unless its config says so.
         filter_time_constant: l of the "filtered" form (s), >= 2 control
             time_steps.
     """
@@ -193,7 +202,7 @@ class DynamicFiniteTime:
     forgetting: float = 2.0
     initial_information: float = 1.0
     time_step: float = 4e-3
-    regressor: str = "fused"
+    regressor: str = ""
     filter_time_constant: float = 0.01
 
 
@@ -216,8 +225,8 @@ CONTROLLERS = tuple(CONTROLLER_SHORTHANDS)
 #: Robust terms and leakage discretizations of AdaptiveFiniteTime.
 ROBUST_TERMS = ("boundary_layer", "sign", "none")
 LEAKAGES = ("implicit", "explicit")
-#: Measurement models of DynamicFiniteTime.regressor.
-ESTIMATOR_REGRESSORS = ("fused", "acceleration", "filtered")
+#: Measurement models of DynamicFiniteTime.regressor ("" = resolved_regressor).
+ESTIMATOR_REGRESSORS = ("", "fused", "acceleration", "filtered")
 #: Estimator shorthands -> estimator config class (None: no estimator).
 ESTIMATOR_SHORTHANDS = {"ft": DynamicFiniteTime, "none": NoEstimator}
 
@@ -249,6 +258,25 @@ _KINDS = {
     Na2015: "na2015",
     Pid: "pid",
 }
+
+
+@dataclasses.dataclass
+class FrictionConfig:
+    """Joint friction, in the plant and in the model (issue 11).
+
+    Plant: viscous = Drake joint damping (-f_v v), Coulomb = the CoulombFriction
+    block on the actuation path (-f_c tanh(v / v_s)). Model: DynamicRegressor
+    columns for each term that is on (any entry > 0), with the same tanh.
+
+    Attributes:
+        viscous: f_v per joint (N m s/rad), N values or empty (off).
+        coulomb: f_c per joint (N m), N values or empty (off).
+        coulomb_velocity: v_s of the smoothing (rad/s), > 0.
+    """
+
+    viscous: list[float] = field(default_factory=list)
+    coulomb: list[float] = field(default_factory=list)
+    coulomb_velocity: float = 0.05
 
 
 def _baxter() -> RobotConfig:
@@ -298,6 +326,15 @@ class DynamicExperimentConfig:
             is logged at every control step, lambda_min(U_c) every 0.1 s.
         base_samples: random states used to compute the base parameters.
         base_seed: seed of those states.
+        friction: joint friction in the plant and in the model
+            (FrictionConfig); default off (the paper).
+        armature: reflected rotor inertia per joint (kg m^2), in the plant
+            (JointActuator rotor inertia, gear ratio 1) and in the model (an
+            armature column per joint); empty: off (the paper).
+        sensors: the sensor models between the plant and the controller and
+            estimator (drakeft.systems.sensors.SensorsConfig: encoder
+            resolution, velocity from differences, torque noise and bias,
+            delay, seed); default ideal (the paper).
     """
 
     robot: RobotConfig = field(default_factory=_baxter)
@@ -314,6 +351,9 @@ class DynamicExperimentConfig:
     log_period: float = 0.01
     base_samples: int = 100
     base_seed: int = 0
+    friction: FrictionConfig = field(default_factory=FrictionConfig)
+    armature: list[float] = field(default_factory=list)
+    sensors: SensorsConfig = field(default_factory=SensorsConfig)
     # The first layout's flat gain fields, accepted as keyword arguments only
     # (not fields: YAML and yaml_dump_typed know the tagged form): each goes
     # into the config it belongs to if that is the chosen one (FLAT_FIELDS).
@@ -541,7 +581,10 @@ def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> 
         v.positive("estimator.time_step", e.time_step)
         v.choice("estimator.regressor", e.regressor, ESTIMATOR_REGRESSORS)
         v.positive("estimator.filter_time_constant", e.filter_time_constant)
-        if e.regressor == "filtered" and e.filter_time_constant < 2 * config.time_step:
+        if (
+            resolved_regressor(config) == "filtered"
+            and e.filter_time_constant < 2 * config.time_step
+        ):
             raise v.FieldError(
                 "estimator.filter_time_constant",
                 f"at least 2 time_step = {2 * config.time_step:g} s",
@@ -563,7 +606,59 @@ def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> 
     v.choice("integration_scheme", config.integration_scheme, schemes)
     v.integer("base_samples", config.base_samples, low=MIN_BASE_SAMPLES)
     v.integer("base_seed", config.base_seed, low=0, high=2**32)
+    _check_joint_terms(config, n)
     _check_excitation_file(config, n)
+
+
+def real_signals(config: DynamicExperimentConfig) -> bool:
+    """True when ``config`` models friction, armature or non-ideal sensors."""
+    f = config.friction
+    return bool(
+        any(x > 0 for x in f.viscous)
+        or any(x > 0 for x in f.coulomb)
+        or any(x > 0 for x in config.armature)
+        or not config.sensors.is_ideal()
+    )
+
+
+def resolved_regressor(config: DynamicExperimentConfig) -> str:
+    """The estimator's measurement model: ``estimator.regressor``, or for ""
+    "fused" (the paper's exact acceleration) in the ideal world and
+    "filtered" (acceleration-free) when ``real_signals(config)``."""
+    e = config.estimator
+    if not isinstance(e, DynamicFiniteTime):
+        return ""
+    if e.regressor:
+        return e.regressor
+    return "filtered" if real_signals(config) else "fused"
+
+
+def _check_joint_terms(config: DynamicExperimentConfig, n: int) -> None:
+    f = config.friction
+    if not isinstance(f, FrictionConfig):
+        raise v.FieldError("friction", "a mapping {viscous: [...], coulomb: [...]}", f)
+    _gains("friction.viscous", f.viscous, n, strict=False)
+    _gains("friction.coulomb", f.coulomb, n, strict=False)
+    v.positive("friction.coulomb_velocity", f.coulomb_velocity)
+    _gains("armature", config.armature, n, strict=False)
+    s = config.sensors
+    if not isinstance(s, SensorsConfig):
+        raise v.FieldError("sensors", "a mapping of SensorsConfig fields", s)
+    check_sensors(s, load_robot(config.robot).plant)
+
+
+def check_sensors(sensors: SensorsConfig, plant) -> None:
+    """SensorsConfig.validate as a FieldError (the CLI's one-line config error):
+    e.g. an encoder resolution coarser than a joint's range."""
+    try:
+        sensors.validate(plant)
+    except ValueError as e:
+        text = str(e).splitlines()[0]
+        field_name = text.split(" ", 1)[0].split("[", 1)[0].rstrip(":")
+        error = v.FieldError(field_name, "valid sensor settings")
+        error.message = text
+        error.args = (text,)
+        raise error from e
 
 
 #: Before issue 9 the validator was private; kept for callers of that name.

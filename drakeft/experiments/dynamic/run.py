@@ -20,7 +20,7 @@ import time
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 
-from drakeft.experiments.dynamic.build import make_dynamic_diagram
+from drakeft.experiments.dynamic.build import make_dynamic_diagram, reads_acceleration
 from drakeft.experiments.dynamic.config import DynamicExperimentConfig
 from drakeft.experiments.dynamic.metrics import compute_metrics, regressor_call_time
 from drakeft.experiments.robot import robot_label
@@ -98,6 +98,71 @@ def divergence_checks(parts) -> list:
             )
         )
     return checks
+
+
+def _errors(estimate, truth) -> tuple[float, int]:
+    e = np.abs(np.asarray(estimate) - truth)
+    tol = np.maximum(0.01 * np.abs(truth), 1e-4)
+    return float(np.linalg.norm(e) / np.linalg.norm(truth)), int(np.sum(e > tol))
+
+
+def batch_least_squares(S: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The offline least-squares estimate argmin sum_k |y_k - S_k Phi|^2 of K
+    samples S (K, N*P row-major N x P) and y (K, N); non-finite samples are
+    left out (the estimator rejects them too). Solved by a QR of the stacked
+    (K N, P) regressor (not the normal equations, whose condition is squared)."""
+    K, n = y.shape
+    A = S.reshape(K * n, -1)
+    b = y.reshape(K * n)
+    ok = np.isfinite(A).all(axis=1) & np.isfinite(b)
+    A, b = A[ok], b[ok]
+    # Scale the columns (parameters span kg to kg m^2 and N m s): the QR's
+    # rank decision then does not depend on units.
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0
+    x, *_ = np.linalg.lstsq(A / scale, b, rcond=None)
+    return x / scale
+
+
+def real_signal_metrics(diagram, parts, context) -> dict:
+    """Issue 11's metrics of a run.
+
+    - reads_acceleration: whether any block reads the plant's
+      generalized_acceleration (from the diagram's connections);
+    - num_estimator_parameters, estimator_final_rel_error,
+      estimator_num_outside_tolerance: the estimator's own estimate (with the
+      joint-term columns, if any) against its true base parameters;
+    - batch_ls_rel_error, batch_ls_num_outside_tolerance: the offline
+      least-squares estimate on exactly the estimator's samples (S, y), the
+      statistical floor; online_to_batch_ls_ratio: estimator / batch error.
+      None for the fused estimator (its samples are not ports).
+    """
+    m = {"reads_acceleration": reads_acceleration(diagram)}
+    if parts.estimator is None:
+        return m
+    terms = parts.joint_terms
+    truth = terms.phi_r if terms is not None else parts.phi_r
+    log = parts.estimator_log if parts.estimator_log is not None else parts.estimate_log
+    final = log.FindLog(context).data()[:, -1]
+    m["num_estimator_parameters"] = int(final.size)
+    m["estimator_final_rel_error"], m["estimator_num_outside_tolerance"] = _errors(
+        final, truth
+    )
+    m["batch_ls_rel_error"] = None
+    m["batch_ls_num_outside_tolerance"] = None
+    m["online_to_batch_ls_ratio"] = None
+    if parts.sample_logs is not None:
+        S = parts.sample_logs[0].FindLog(context).data().T
+        y = parts.sample_logs[1].FindLog(context).data().T
+        phi_ls = batch_least_squares(S, y)
+        rel, out = _errors(phi_ls, truth)
+        m["batch_ls_rel_error"] = rel
+        m["batch_ls_num_outside_tolerance"] = out
+        m["batch_ls_samples"] = int(len(y))
+        m["online_to_batch_ls_ratio"] = (
+            m["estimator_final_rel_error"] / rel if rel > 0 else None
+        )
+    return m
 
 
 @dataclasses.dataclass
@@ -227,6 +292,7 @@ def run_dynamic_experiment(
         tracking_start,
         None if guard.diverged is None else max(sim_time, config.time_step),
     )
+    metrics.update(real_signal_metrics(diagram, parts, context))
     metrics["tracking_start_s"] = tracking_start
     metrics["sim_time_s"] = sim_time
     if guard.diverged is not None:
