@@ -1,7 +1,8 @@
 """The ``drakeft`` command: reproduce the paper, run one experiment, describe the model.
 
 drakeft reproduce [--out DIR] [--force] [--quick] [--jobs N] [--meshcat] [--html FILE]
-drakeft run CONFIG.yaml [--out DIR] [--force] [--duration S] [--meshcat] [--html FILE]
+drakeft run CONFIG.yaml [--out DIR] [--force] [--duration S] [--seeds N]
+            [--meshcat] [--html FILE]
 drakeft model [--robot NAME|FILE.yaml|FILE.urdf]
 drakeft design-excitation --robot NAME|FILE.yaml --out FILE.yaml [--time-step S] ...
 
@@ -277,6 +278,13 @@ def _run(args) -> int:
     from drakeft.experiments.dynamic import run_dynamic_experiment
     from drakeft.experiments.kinematic import run_kinematic_experiment
     from drakeft.experiments.paper import dynamic_logs, save_logs
+    from drakeft.experiments.seeds import (
+        plot_bands,
+        seed_config,
+        seed_row,
+        summarize,
+        write_seeds_csv,
+    )
     from drakeft.io import atomic_output_dir, check_output_dir, write_json
     from drakeft.progress import ProgressMonitor
 
@@ -286,29 +294,67 @@ def _run(args) -> int:
     view = _Meshcat(args.meshcat, args.html)
     monitor = ProgressMonitor(f"{name} {args.config.name}", config.duration)
     attach = monitor.attach if monitor.enabled else None
+    seeds = args.seeds or 1
     with atomic_output_dir(args.out, args.force, command="run") as tmp:
         (tmp / "config.yaml").write_text(yaml_dump_typed(config))
-        if name == "kinematic":
-            result = run_kinematic_experiment(
-                config, monitor=attach, meshcat=view.meshcat
-            )
-            monitor.finish()
-            from drakeft.experiments.paper import kinematic_metrics
+        rows, curves, per_seed, diverged = [], [], [], None
+        for i in range(seeds):
+            cfg = seed_config(name, config, i)
+            if name == "kinematic":
+                result = run_kinematic_experiment(
+                    cfg, monitor=attach, meshcat=view.meshcat
+                )
+                monitor.finish()
+                from drakeft.experiments.paper import kinematic_metrics
 
-            metrics = kinematic_metrics({"run": result}, result["wall_time_s"])
-            metrics["rejected_samples"] = result["rejected_samples"]
-            diverged = result["diverged"]
-            save_logs(tmp / "logs.npz", {"run": result["logs"]})
-        else:
-            result = run_dynamic_experiment(
-                config, monitor=attach, meshcat=view.meshcat
-            )
-            monitor.finish()
-            metrics = dict(result.metrics)
-            metrics["base_names"] = list(result.base_names)
-            metrics["phi_r"] = result.phi_r
-            diverged = metrics.get("diverged")
-            save_logs(tmp / "logs.npz", {"run": dynamic_logs(result)})
+                metrics = kinematic_metrics({"run": result}, result["wall_time_s"])
+                metrics["rejected_samples"] = result["rejected_samples"]
+                run_diverged = result["diverged"]
+                logs = result["logs"]
+                err = np.abs(logs["theta_hat"] - result["theta_true"]).max(axis=1)
+                curve = (logs["t_estimate"][::10], err[::10])
+                row = seed_row(name, result, cfg.noise_seed)
+            else:
+                result = run_dynamic_experiment(
+                    cfg, monitor=attach, meshcat=view.meshcat
+                )
+                monitor.finish()
+                metrics = dict(result.metrics)
+                metrics["base_names"] = list(result.base_names)
+                metrics["phi_r"] = result.phi_r
+                run_diverged = metrics.get("diverged")
+                logs = dynamic_logs(result)
+                curve = None
+                if result.qb is not None:
+                    rel = np.linalg.norm(result.qb - result.phi_r, axis=1)
+                    curve = (result.t, rel / np.linalg.norm(result.phi_r))
+                row = seed_row(name, metrics, cfg.sensors.seed)
+            diverged = diverged or run_diverged
+            if i == 0:
+                first, first_logs = metrics, logs
+            rows.append(row)
+            curves.append(curve)
+            per_seed.append(row["seed"])
+        metrics = first
+        save_logs(tmp / "logs.npz", {"run": first_logs})
+        if args.seeds:
+            write_seeds_csv(tmp / "seeds.csv", rows)
+            metrics["seeds"] = per_seed
+            metrics["summary"] = summarize(rows)
+            if all(c is not None for c in curves):
+                k = min(len(c[0]) for c in curves)
+                ylabel = (
+                    "max |theta_hat - theta| (m)"
+                    if name == "kinematic"
+                    else "||Q B_c - Phi_r|| / ||Phi_r||"
+                )
+                plot_bands(
+                    tmp / "seeds.png",
+                    curves[0][0][:k],
+                    np.array([c[1][:k] for c in curves]),
+                    ylabel,
+                    f"{args.config.name}: {seeds} seeds",
+                )
         metrics["experiment"] = name
         metrics["config_file"] = str(args.config)
         metrics["diverged"] = diverged
@@ -397,6 +443,13 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--out", type=Path, default=None, help="output folder")
     run.add_argument(
         "--duration", type=_positive_float, default=None, help="simulated seconds"
+    )
+    run.add_argument(
+        "--seeds",
+        type=_positive_int,
+        default=None,
+        help="Monte Carlo: N runs with the noise seeds offset by 0..N-1 "
+        "(DIR/seeds.csv, summary in metrics.json, DIR/seeds.png)",
     )
     for p in (rep, run):
         p.add_argument(

@@ -56,6 +56,7 @@ SWEEP_GAINS = (10, 30, 100, 300, 1e3, 3e3, 1e4, 3e4, 1e5, 3e5, 1e6, 3e6, 1e7)
 #: Keys of each run entry in metrics.json (issue 4).
 KINEMATIC_RUN_KEYS = (
     "final_abs_error",
+    "batch_ls_final_abs_error",
     "time_to_1mm",
     "theorem1_bound",
     "wall_time_s",

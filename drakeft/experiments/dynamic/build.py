@@ -401,13 +401,17 @@ def make_dynamic_diagram(
     # the sensor models' (encoders, velocity estimate, torque noise, delay).
     measured = None
     measured_torque = applied
+    plant_state = state
     if not config.sensors.is_ideal():
         from drakeft.systems.sensors import add_sensors
 
         measured = add_sensors(builder, plant, config.sensors, h, torque_port=applied)
         state = measured.state
         measured_torque = measured.torque
-    builder.Connect(state, controller.get_input_port_estimated_state())
+    builder.Connect(
+        state if config.controller_sensors else plant_state,
+        controller.get_input_port_estimated_state(),
+    )
     builder.Connect(
         source.get_output_port_desired_state(),
         controller.get_input_port_desired_state(),
@@ -479,7 +483,7 @@ def make_dynamic_diagram(
         effort_limits=effort,
         numerics_plant=model.plant,
         gains=gains,
-        state_log=LogVectorOutput(state, builder, lp),
+        state_log=LogVectorOutput(plant_state, builder, lp),
         desired_log=LogVectorOutput(
             source.get_output_port_desired_state(), builder, lp
         ),

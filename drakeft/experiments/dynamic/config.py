@@ -334,7 +334,16 @@ class DynamicExperimentConfig:
         sensors: the sensor models between the plant and the controller and
             estimator (drakeft.systems.sensors.SensorsConfig: encoder
             resolution, velocity from differences, torque noise and bias,
-            delay, seed); default ideal (the paper).
+            delay, seed); default ideal (the paper). The estimator reads
+            them; the controller too when ``controller_sensors``.
+        controller_sensors: the controller reads the measured state too (true)
+            or the plant's exact state (false, default). With the paper's K1
+            the sampled damping loop has little margin (h lambda_max(M^-1 K1)
+            = 0.87 at 2 kHz); the velocity estimate's one-sample delay
+            (VelocityEstimator's output is its state) on top of the
+            controller's held torque makes it unstable: measured on Baxter with
+            17-bit encoders and differenced velocity, it diverged in 0.05 s for
+            every velocity time constant tried (0, 0.5 ms, 2 ms).
     """
 
     robot: RobotConfig = field(default_factory=_baxter)
@@ -354,6 +363,7 @@ class DynamicExperimentConfig:
     friction: FrictionConfig = field(default_factory=FrictionConfig)
     armature: list[float] = field(default_factory=list)
     sensors: SensorsConfig = field(default_factory=SensorsConfig)
+    controller_sensors: bool = False
     # The first layout's flat gain fields, accepted as keyword arguments only
     # (not fields: YAML and yaml_dump_typed know the tagged form): each goes
     # into the config it belongs to if that is the chosen one (FLAT_FIELDS).
@@ -599,6 +609,10 @@ def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> 
         )
     if not isinstance(config.saturate, bool):
         raise v.FieldError("saturate", "true or false", config.saturate)
+    if not isinstance(config.controller_sensors, bool):
+        raise v.FieldError(
+            "controller_sensors", "true or false", config.controller_sensors
+        )
     if not isinstance(config.model_reduction, bool):
         raise v.FieldError("model_reduction", "true or false", config.model_reduction)
     schemes = [s for s in GetIntegrationSchemes() if s != "cenic"]  # cenic needs

@@ -265,6 +265,22 @@ def make_kinematic_diagram(
         builder.Connect(measured, estimator.get_input_port_measured_position())
 
     lp = config.log_period
+    # The samples the estimator reads (q through the regressor, the measured
+    # x), held by ZeroOrderHolds at its period and logged: the offline
+    # least-squares floor on the same data (batch_ls_final_abs_error).
+    from pydrake.systems.primitives import ZeroOrderHold
+
+    for name, port in (
+        ("log_sampled_state", state),
+        ("log_sampled_position", measured),
+    ):
+        zoh = builder.AddNamedSystem(
+            name.replace("log_", "zoh_"), ZeroOrderHold(config.time_step, port.size())
+        )
+        builder.Connect(port, zoh.get_input_port())
+        handles[name] = LogVectorOutput(
+            zoh.get_output_port(), builder, config.time_step
+        )
     handles.update(
         config=config,
         chain=chain,

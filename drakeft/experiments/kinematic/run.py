@@ -24,6 +24,7 @@ from drakeft.experiments.kinematic.config import KinematicExperimentConfig
 from drakeft.experiments.kinematic.metrics import theorem1_bound
 from drakeft.experiments.registry import kinematic_estimator_is_finite_time
 from drakeft.experiments.robot import robot_label
+from drakeft.kinematics import batch_ls_final_abs_error
 from drakeft.progress import (
     DivergenceMonitor,
     ProgressMonitor,
@@ -169,7 +170,14 @@ def run_kinematic_experiment(
         t_d, dist = log("log_disturbance")
         logs["t_disturbance"] = t_d
         logs["disturbance"] = dist
+    _, sampled_q = log("log_sampled_state")
+    _, sampled_x = log("log_sampled_position")
+    try:
+        batch_ls = batch_ls_final_abs_error(chain, sampled_q[:, :n], sampled_x)
+    except ValueError:  # too little excitation (a short run): no floor
+        batch_ls = None
     return dict(
+        batch_ls_final_abs_error=batch_ls,
         config=config,
         resolved_config=handles["config"],
         robot=robot_label(config.robot),

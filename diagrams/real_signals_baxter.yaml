@@ -1,0 +1,31 @@
+# Issue 11 acceptance: realistic sensors on Baxter, paper gains, friction on.
+# 17-bit encoders (2 pi / 2^17 rad), joint velocity from differences of the
+# encoder positions through a first-order low-pass, white torque noise of
+# 0.05 N m on the measured torque; viscous and Coulomb friction in the plant
+# and in the model. The estimator is acceleration-free (regressor: filtered)
+# and forgets slowly: delta = 0.1 1/s with eta = 1e-6 (the paper's delta = 2
+# keeps a memory of ~0.5 s and is several times noisier than batch least
+# squares on the same run; see README "Real signals").
+#   drakeft run diagrams/real_signals_baxter.yaml --seeds 10 --out results/rs_baxter
+robot:
+  name: baxter
+controller: !AdaptiveFiniteTime {}
+estimator: !DynamicFiniteTime
+  forgetting: 0.1
+  initial_information: 1.0e-06
+  time_step: 0.004
+  regressor: filtered
+  filter_time_constant: 0.02
+duration: 30.0
+time_step: 0.0005
+friction:
+  viscous: [1.0, 1.0, 0.5, 0.5, 0.2, 0.2, 0.05]
+  coulomb: [0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05]
+  coulomb_velocity: 0.05
+sensors:
+  encoder_resolution: 4.7936899621426287e-05
+  velocity: difference
+  velocity_time_constant: 0.002
+  torque_noise_sigma: 0.05
+  torque_bias: 0.0
+  seed: 0
