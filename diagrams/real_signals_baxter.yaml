@@ -3,7 +3,7 @@
 # encoder positions through a first-order low-pass, white torque noise of
 # 0.05 N m on the measured torque; viscous and Coulomb friction in the plant
 # and in the model. The estimator is acceleration-free (regressor: filtered)
-# and forgets slowly: delta = 0.1 1/s with eta = 1e-6 (the paper's delta = 2
+# and forgets slowly: delta = 0.1 1/s with eta = 1e-3 (the paper's delta = 2
 # keeps a memory of ~0.5 s and is several times noisier than batch least
 # squares on the same run; see README "Real signals").
 #   drakeft run diagrams/real_signals_baxter.yaml --seeds 10 --out results/rs_baxter
@@ -12,10 +12,10 @@ robot:
 controller: !AdaptiveFiniteTime {}
 estimator: !DynamicFiniteTime
   forgetting: 0.1
-  initial_information: 1.0e-06
+  initial_information: 0.001
   time_step: 0.004
   regressor: filtered
-  filter_time_constant: 0.02
+  filter_time_constant: 0.1
 duration: 30.0
 time_step: 0.0005
 friction:
@@ -25,7 +25,7 @@ friction:
 sensors:
   encoder_resolution: 4.7936899621426287e-05
   velocity: difference
-  velocity_time_constant: 0.002
+  velocity_time_constant: 0.005
   torque_noise_sigma: 0.05
   torque_bias: 0.0
   seed: 0

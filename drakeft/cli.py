@@ -309,6 +309,7 @@ def _run(args) -> int:
 
                 metrics = kinematic_metrics({"run": result}, result["wall_time_s"])
                 metrics["rejected_samples"] = result["rejected_samples"]
+                metrics["batch_ls_final_abs_error"] = result["batch_ls_final_abs_error"]
                 run_diverged = result["diverged"]
                 logs = result["logs"]
                 err = np.abs(logs["theta_hat"] - result["theta_true"]).max(axis=1)

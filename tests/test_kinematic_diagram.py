@@ -160,6 +160,9 @@ def test_diagram_script_smoke(tmp_path):
         "ft_sigma_0.005",
         "ft_sigma_0.01",
         "ft_sigma_0.02",
+        "position_sigma_0.005",
+        "position_sigma_0.01",
+        "position_sigma_0.02",
     }
     for entry in metrics["runs"].values():
         assert set(entry) == {

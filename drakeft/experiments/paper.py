@@ -56,13 +56,13 @@ SWEEP_GAINS = (10, 30, 100, 300, 1e3, 3e3, 1e4, 3e4, 1e5, 3e5, 1e6, 3e6, 1e7)
 #: Keys of each run entry in metrics.json (issue 4).
 KINEMATIC_RUN_KEYS = (
     "final_abs_error",
-    "batch_ls_final_abs_error",
     "time_to_1mm",
     "theorem1_bound",
     "wall_time_s",
     "sim_time_s",
 )
 KINEMATIC_DIAGNOSTIC_KEYS = (
+    "batch_ls_final_abs_error",
     "max_abs_error_after_30s",
     "max_error_growth",
     "max_residual",
@@ -79,7 +79,9 @@ KINEMATIC_DIAGNOSTIC_KEYS = (
 def kinematic_run_configs(
     config: KinematicExperimentConfig,
 ) -> dict[str, KinematicExperimentConfig]:
-    """The five runs of the figure group, derived from one config."""
+    """The runs of the figure group, derived from one config: the paper's five
+    (ft, gradient, ft_sigma_S) and the position-level FT on each noise
+    (position_sigma_S)."""
     runs = {
         "ft": dataclasses.replace(config, estimator="ft", noise_sigma=0.0),
         "gradient": dataclasses.replace(config, estimator="gradient", noise_sigma=0.0),
@@ -87,6 +89,12 @@ def kinematic_run_configs(
     for sigma in SIGMAS:
         runs[f"ft_sigma_{sigma:g}"] = dataclasses.replace(
             config, estimator="ft", noise_sigma=sigma
+        )
+    # Issue 11: the position-level form of law (12) on the same noise (the
+    # same noise_seed, so the same draws), shown next to the paper's form.
+    for sigma in SIGMAS:
+        runs[f"position_sigma_{sigma:g}"] = dataclasses.replace(
+            config, estimator="position", noise_sigma=sigma
         )
     return runs
 

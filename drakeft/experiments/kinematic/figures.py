@@ -136,9 +136,18 @@ def write_kinematic_figures(
         ax.legend(fontsize=8)
         save(fig, f"fig{fig_no:02d}_disturbance_sigma_{sigma}.png")
         fig, axes, cells = _grid(plt, len(names))
+        # The position-level FT on the same noise, if run (issue 11).
+        position = results.get(f"position_sigma_{sigma}")
         for k, ax in enumerate(cells):
             shade(ax)
             ax.plot(lg["t_estimate"], lg["theta_hat"][:, k], label="FT")
+            if position is not None:
+                pl = position["logs"]
+                ax.plot(
+                    pl["t_estimate"],
+                    pl["theta_hat"][:, k],
+                    label="FT, position form",
+                )
             ax.axhline(r["theta_true"][k], color="k", ls="--", lw=1, label="true")
             ax.set_ylabel(f"{names[k]} (m)")
         axes[0, 0].legend(fontsize=8)

@@ -172,8 +172,10 @@ def run_kinematic_experiment(
         logs["disturbance"] = dist
     _, sampled_q = log("log_sampled_state")
     _, sampled_x = log("log_sampled_position")
+    # Row k >= 1 of the ZOH logs is what the estimator's update k - 1 read
+    # (row 0 is the holds' initial value).
     try:
-        batch_ls = batch_ls_final_abs_error(chain, sampled_q[:, :n], sampled_x)
+        batch_ls = batch_ls_final_abs_error(chain, sampled_q[1:, :n], sampled_x[1:])
     except ValueError:  # too little excitation (a short run): no floor
         batch_ls = None
     return dict(
