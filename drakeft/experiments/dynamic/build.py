@@ -478,7 +478,14 @@ def make_dynamic_diagram(
         regressor=regressor,
         base=robot.base,
         phi=robot.phi,
-        phi_r=robot.phi_r,
+        # The controller's truth: with joint terms, its base parameters are the
+        # selected entries of the estimator's (a combined one may carry an
+        # armature term, e.g. "... + Ia(left_s0)": its Slotine-Li value).
+        phi_r=(
+            robot.phi_r
+            if terms.selection is None or not config.model_reduction
+            else terms.selection @ terms.phi_r
+        ),
         excitation=excitation,
         effort_limits=effort,
         numerics_plant=model.plant,
