@@ -35,6 +35,7 @@ __all__ = [
     "leakage_step_implicit",
     "gradient_step_implicit",
     "symmetric_eigh",
+    "ft_sampled_closed_loop_matrix",
 ]
 
 
@@ -403,3 +404,87 @@ def _gradient_step_implicit(theta, R, y, c):
             acc -= L[k, i] * u[k]
         u[i] = acc / L[i, i]
     return theta + c * _matTvec(R, u)
+
+
+def ft_sampled_closed_loop_matrix(
+    M,
+    S_r,
+    damping,
+    adaptation_gain: float,
+    time_step: float,
+    discretization: str = "explicit",
+    inertia_model=None,
+    inertia_floor: float = 0.5,
+    floor_damping=None,
+) -> np.ndarray:
+    """One-step matrix A of the sampled FT loop (27), (29), frozen at one state.
+
+    With M, S_r frozen, C neglected, the leakage of (29) left out (it is a
+    bounded pull toward Q B_c, not a feedback of e_s) and x = [e_s; Phi_hat -
+    Phi_r], the loop of one control step is x_k+1 = A x_k. With h = time_step,
+    G = adaptation_gain, D = diag(damping) (K1, plus K2/epsilon inside the
+    boundary layer):
+
+    - ``"explicit"`` (drakeft.online.controllers; Phi_hat_k+1 first, then tau_k):
+
+          e_k+1 = e_k + h M^-1 (-(D + h G S_r S_r^T) e_k + S_r dPhi_k),
+          dPhi_k+1 = dPhi_k - h G S_r^T e_k;
+
+    - ``"sample_rate_aware"`` (drakeft.online.controllers): the damping acts on
+      the predicted error e_D = P1 e_k and the gradient term on e_G = P2 e_k,
+
+          P1 = (M_hat + h D)^-1 M_hat,  P2 = (M_hat + h^2 G S_r S_r^T)^-1 M_hat P1,
+          e_k+1 = e_k + h M^-1 (-D P1 e_k - h G S_r S_r^T P2 e_k + S_r dPhi_k),
+          dPhi_k+1 = dPhi_k - h G S_r^T P2 e_k,
+
+      with M_hat = inertia_model (M if None: a converged target or an exact
+      prior; zeros: no inertia knowledge) + inertia_floor h diag(floor_damping)
+      (floor_damping = damping if None; the controllers use K1).
+
+    Spectral radius > 1 means the sampled loop diverges; parameter directions
+    that S_r does not see have eigenvalue exactly 1. P1 = P2 = I (M_hat ->
+    infinity) gives the explicit matrix.
+
+    Args:
+        M: mass matrix (N, N), kg m^2.
+        S_r: Slotine-Li regressor (N, P) at the state.
+        damping: (N,) N m s/rad.
+        adaptation_gain: Gamma_d, > 0.
+        time_step: h (s), > 0.
+
+    Returns:
+        A (N + P, N + P).
+    """
+    M = np.asarray(M, dtype=float)
+    S = np.asarray(S_r, dtype=float)
+    n = M.shape[0]
+    if M.shape != (n, n) or S.ndim != 2 or S.shape[0] != n:
+        raise ValueError(f"expected M (N, N) and S_r (N, P); got {M.shape}, {S.shape}")
+    K = np.asarray(damping, dtype=float)
+    if K.shape != (n,):
+        raise ValueError(f"damping must have {n} entries, got shape {K.shape}")
+    c = _check_gain_step(adaptation_gain, time_step, "adaptation_gain")
+    h = float(time_step)
+    p = S.shape[1]
+    SS = S @ S.T
+    D = np.diag(K)
+    if discretization == "explicit":
+        P1 = P2 = np.eye(n)
+    elif discretization == "sample_rate_aware":
+        floor = K if floor_damping is None else np.asarray(floor_damping, float)
+        Mh = M if inertia_model is None else np.asarray(inertia_model, float)
+        Mh = Mh + float(inertia_floor) * h * np.diag(floor)
+        P1 = np.linalg.solve(Mh + h * D, Mh)
+        P2 = np.linalg.solve(Mh + (h * c) * SS, Mh @ P1)
+    else:
+        raise ValueError(
+            "discretization must be 'explicit' or 'sample_rate_aware', got "
+            f"{discretization!r}"
+        )
+    Minv = np.linalg.inv(M)
+    A = np.zeros((n + p, n + p))
+    A[:n, :n] = np.eye(n) - h * Minv @ (D @ P1 + c * SS @ P2)
+    A[:n, n:] = h * Minv @ S
+    A[n:, :n] = -c * S.T @ P2
+    A[n:, n:] = np.eye(p)
+    return A

@@ -41,6 +41,7 @@ from pydrake.systems.primitives import LogVectorOutput, Multiplexer, Saturation
 
 from drakeft.dynamics import BaseParameters, InertialRegressor
 from drakeft.excitation import FourierExcitation
+from drakeft.laws import ft_sampled_closed_loop_matrix
 from drakeft.models import add_baxter
 from drakeft.systems.controllers import (
     AdaptiveFiniteTimeController,
@@ -718,42 +719,50 @@ def run_dynamic_experiment(
 
 
 def closed_loop_spectral_radius(
-    config: DynamicExperimentConfig, time_step: float | None = None, num: int = 100
+    config: DynamicExperimentConfig,
+    time_step: float | None = None,
+    num: int = 100,
+    discretization: str = "explicit",
+    inertia: str = "exact",
 ) -> float:
     """Largest spectral radius of the sampled FT closed loop, frozen along q_d.
 
     At each of ``num`` samples over one period of the excitation, with M, S_r
-    frozen and C neglected, the loop of one control step (the ordering the
-    controllers use: Phi_hat_k+1 first, then tau_k with it) is
-
-        e_k+1 = e_k + h M^-1 (-K e_k + S_r dPhi_k+1),
-        dPhi_k+1 = dPhi_k - h Gamma_d S_r^T e_k,
-
-    with K = K1 (+ K2/epsilon inside the boundary layer). Radius > 1 means
-    the sampled adaptive loop diverges. Parameter directions S_r cannot see
-    have eigenvalue exactly 1.
+    frozen and C neglected, the loop of one control step is
+    drakeft.laws.ft_sampled_closed_loop_matrix for ``discretization``
+    ("explicit": Phi_hat_k+1 first, then tau_k with it; "sample_rate_aware":
+    damping and gradient through the predicted errors), with K = K1 (+
+    K2/epsilon inside the boundary layer). For "sample_rate_aware", ``inertia``
+    is the controller's M_hat without its floor: "exact" (M: a converged target
+    or an exact prior) or "none" (0: the floor alone, Phi_hat = Q B_c = 0).
+    Radius > 1 means the sampled adaptive loop diverges. Parameter directions
+    S_r cannot see have eigenvalue exactly 1.
     """
     h = config.time_step if time_step is None else time_step
+    if inertia not in ("exact", "none"):
+        raise ValueError(f"inertia must be 'exact' or 'none', got {inertia!r}")
     model = _model(config)
     plant, context = model.plant, model.plant.CreateDefaultContext()
     excitation = FourierExcitation.load(excitation_path(config))
     K = np.asarray(config.K1, float)
     if config.robust_term == "boundary_layer":
         K = K + np.asarray(config.K2, float) / config.boundary_layer
-    G = config.adaptation_gain
     worst = 0.0
-    n = len(K)
     for t in np.linspace(0.0, excitation.period, num, endpoint=False):
         q, v, a = excitation.evaluate(t)
         plant.SetPositions(context, q)
-        Minv = np.linalg.inv(plant.CalcMassMatrix(context))
+        M = plant.CalcMassMatrix(context)
         S = model.base.reduce(model.regressor.slotine_li(q, v, v, a))
-        p = S.shape[1]
-        A = np.zeros((n + p, n + p))
-        A[:n, :n] = np.eye(n) - h * Minv * K[None, :] - h * h * G * Minv @ S @ S.T
-        A[:n, n:] = h * Minv @ S
-        A[n:, :n] = -h * G * S.T
-        A[n:, n:] = np.eye(p)
+        A = ft_sampled_closed_loop_matrix(
+            M,
+            S,
+            K,
+            config.adaptation_gain,
+            h,
+            discretization,
+            inertia_model=None if inertia == "exact" else np.zeros_like(M),
+            floor_damping=config.K1,
+        )
         worst = max(worst, float(np.abs(np.linalg.eigvals(A)).max()))
     return worst
 

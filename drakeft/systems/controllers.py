@@ -33,7 +33,14 @@ import numba
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drakeft.dynamics import slotine_li_kernel
+from drakeft.online import controllers as _online
+from drakeft.online.controllers import (
+    DISCRETIZATIONS,
+    LEAKAGE_STEPS,
+    ROBUST_TERMS,
+)
+from drakeft.online.controllers import leakage_step_kernel as _leakage_step
+from drakeft.online.controllers import sliding_errors as _errors
 
 __all__ = [
     "AdaptiveFiniteTimeController",
@@ -41,10 +48,16 @@ __all__ = [
     "Na2015Controller",
     "PidBaseline",
     "robust_term",
+    "DISCRETIZATIONS",
+    "LEAKAGE_STEPS",
+    "ROBUST_TERMS",
 ]
 
-ROBUST_TERMS = ("sign", "boundary_layer", "none")
-LEAKAGE_STEPS = ("implicit", "explicit")
+#: Sign of the leakage of (29) used by AdaptiveFiniteTimeController, read at
+#: every update: +1 pulls Phi_hat toward Q B_c (derived from Appendix B). The
+#: printed sign of (29) is -1; it pushes Phi_hat away (tests set it to -1 to
+#: check that they would catch it).
+LEAKAGE_SIGN = _online.LEAKAGE_SIGN
 
 
 def _positive_vector(name: str, value, n: int, allow_zero: bool = False) -> np.ndarray:
@@ -77,15 +90,6 @@ _ROBUST_CODE = {"none": 0, "sign": 1, "boundary_layer": 2}
 
 
 @numba.njit(cache=True)
-def _errors(q, v, q_d, v_d, qdd_d, lam, v_r, vdot_r, e_s):  # pragma: no cover
-    for i in range(q.shape[0]):
-        e_q = q[i] - q_d[i]
-        v_r[i] = v_d[i] - lam * e_q
-        vdot_r[i] = qdd_d[i] - lam * (v[i] - v_d[i])
-        e_s[i] = v[i] - v_r[i]
-
-
-@numba.njit(cache=True)
 def _torque(K1, e_s, S, phi, K2, code, eps, out):  # pragma: no cover
     """out = -K1 e_s + S phi + tau_r (robust term by code, see robust_term)."""
     n, p = S.shape
@@ -106,44 +110,6 @@ def _torque(K1, e_s, S, phi, K2, code, eps, out):  # pragma: no cover
         out[i] = -K1[i] * e_s[i] + s - K2[i] * e_s[i] * scale
 
 
-#: Sign of the leakage of (29) used by the controllers: +1 pulls Phi_hat toward
-#: Q B_c (derived from Appendix B). The printed sign of (29) is -1; it pushes
-#: Phi_hat away (tests set it to -1 to check that they would catch it).
-LEAKAGE_SIGN = 1.0
-
-
-@numba.njit(cache=True)
-def _leakage_step(phi, S, cols, e_s, qb, c, implicit, sign, out):  # pragma: no cover
-    """Numba port of drakeft.laws.leakage_step_{implicit,explicit}, with the drive
-    S_r^T e_s formed in place from the columns ``cols`` of S (c = h Gamma_d).
-    Tests check it against drakeft.laws."""
-    n = S.shape[0]
-    p = cols.shape[0]
-    norm2 = 0.0
-    for j in range(p):
-        d = 0.0
-        for i in range(n):
-            d += S[i, cols[j]] * e_s[i]
-        if implicit:
-            out[j] = phi[j] - c * d - qb[j]  # y - QB
-            norm2 += out[j] * out[j]
-        else:
-            out[j] = phi[j] - c * d
-            norm2 += (phi[j] - qb[j]) ** 2
-    norm = math.sqrt(norm2)
-    if implicit:
-        # Phi_k+1 = QB + max(0, 1 - c/||y - QB||) (y - QB)  (sign +1)
-        if sign > 0.0:
-            scale = 1.0 - c / norm if norm > c else 0.0
-        else:
-            scale = 1.0 + c / norm if norm > 0.0 else 1.0
-        for j in range(p):
-            out[j] = qb[j] + scale * out[j]
-    elif norm > 0.0:
-        for j in range(p):
-            out[j] -= sign * (c / norm) * (phi[j] - qb[j])
-
-
 def _all_columns(S):
     return np.arange(S.shape[1], dtype=np.intp)
 
@@ -160,72 +126,6 @@ def _leakage_explicit(phi, S, e_s, qb, c):
     return out
 
 
-@numba.njit(cache=True)
-def _torque_columns(K1, e_s, S, cols, phi, K2, code, eps, out):  # pragma: no cover
-    """out = -K1 e_s + S[:, cols] phi + tau_r (robust term by code)."""
-    n = S.shape[0]
-    norm = 0.0
-    for i in range(n):
-        norm += e_s[i] * e_s[i]
-    norm = math.sqrt(norm)
-    if code == 1:
-        scale = 1.0 / norm if norm > 0.0 else 0.0
-    elif code == 2:
-        scale = 1.0 / max(norm, eps)
-    else:
-        scale = 0.0
-    for i in range(n):
-        s = 0.0
-        for j in range(cols.shape[0]):
-            s += S[i, cols[j]] * phi[j]
-        out[i] = -K1[i] * e_s[i] + s - K2[i] * e_s[i] * scale
-
-
-# Layout of AdaptiveFiniteTimeController's constant gain vector (N = joints).
-_G_K1 = 0  # K1 at [0, N)
-# K2 at [N, 2N), then the scalars below at 2N + offset
-_G_LAMBDA, _G_C, _G_EPS, _G_ROBUST, _G_IMPLICIT = range(5)
-
-
-@numba.njit(cache=True)
-def _ft_control_step(
-    x, xd, qdd_d, qb, gains, cols, sign, C, W, YW, S, phi, tau
-):  # pragma: no cover
-    """One control step of AdaptiveFiniteTimeController, in place.
-
-    On entry phi is Phi_hat_k; on exit phi is Phi_hat_k+1 and tau is tau_k:
-
-        e_q = q - q_d, qdot_r = qdot_d - lambda e_q, qddot_r = qddot_d - lambda edot_q,
-        e_s = qdot - qdot_r                                            (25)
-        S_r = S_r(qddot_r, qdot_r, qdot, q)[:, cols]                   (27)
-        Phi_hat_k+1 = leakage step of (29) toward Q B_c (c = h Gamma_d)
-        tau_k = -K1 e_s + S_r Phi_hat_k+1 + tau_r                      (27)
-
-    x = [q; qdot], xd = [q_d; qdot_d], qb = Q B_c; gains holds K1, K2 and
-    (lambda, h Gamma_d, epsilon, robust code, implicit) (see _G_*); C, W, YW are
-    InertialRegressor.kernel_arguments() and S an (N, 10N) workspace. Returns 0,
-    or slotine_li_kernel's code (argument k + 1 not finite: nothing written).
-    """
-    n = tau.shape[0]
-    q, v = x[:n], x[n:]
-    K1, K2 = gains[:n], gains[n : 2 * n]
-    g = gains[2 * n :]
-    v_r, vdot_r, e_s = np.empty(n), np.empty(n), np.empty(n)
-    _errors(q, v, xd[:n], xd[n:], qdd_d, g[_G_LAMBDA], v_r, vdot_r, e_s)  # (25)
-    code = slotine_li_kernel(q, v, v_r, vdot_r, C, S, W, YW)
-    if code != 0:
-        return code
-    phi_next = np.empty(phi.shape[0])
-    _leakage_step(
-        phi, S, cols, e_s, qb, g[_G_C], g[_G_IMPLICIT] > 0.0, sign, phi_next
-    )  # (29)
-    phi[:] = phi_next
-    _torque_columns(
-        K1, e_s, S, cols, phi, K2, int(g[_G_ROBUST]), g[_G_EPS], tau
-    )  # (27)
-    return 0
-
-
 def _readonly(a):
     a = np.array(a, dtype=float)
     a.setflags(write=False)
@@ -240,7 +140,6 @@ def _warm_up_kernels(n: int, p: int) -> None:
     cols = np.arange(p, dtype=np.intp)
     for phi in (np.zeros(p), _readonly(np.zeros(p))):
         _leakage_step(phi, S, cols, z, np.zeros(p), 1e-3, True, 1.0, np.empty(p))
-        _torque_columns(z, z, S, cols, phi, z, 2, 1.0, np.empty(n))
         _torque(z, z, S[:, :p].copy(), phi, z, 2, 1.0, np.empty(n))
     _errors(z, z, z, z, z, 1.0, np.empty(n), np.empty(n), np.empty(n))
 
@@ -474,7 +373,7 @@ class _RegressorController(_DiscreteJointController):
         raise NotImplementedError
 
 
-class AdaptiveFiniteTimeController(_RegressorController):
+class AdaptiveFiniteTimeController(_DiscreteJointController):
     r"""The adaptive finite-time controller (27) with the FT adaptation law (29).
 
         tau = -K1 e_s + S_r(qddot_r, qdot_r, qdot, q) Phi_hat_r + tau_r,   (27)
@@ -483,13 +382,24 @@ class AdaptiveFiniteTimeController(_RegressorController):
                                                                            (29)
 
     with the leakage sign that pulls Phi_hat_r toward Q B_c (Appendix B: the
-    printed sign pushes it away). The law is discretized with
-    drakeft.laws.leakage_step_implicit (backward Euler on the set-valued
-    leakage: chattering-free; Phi_hat reaches Q B_c exactly once the gradient
-    term vanishes) or, for comparison, drakeft.laws.leakage_step_explicit
-    (both run as a numba port, tested equal to drakeft.laws). The whole update
-    (25), S_r, (29), (27) is one compiled kernel, ``_ft_control_step``, that
-    writes Phi_hat and tau into the discrete state in place.
+    printed sign pushes it away). The law is the Drake-free
+    ``drakeft.online.AdaptiveFiniteTimeController`` (one implementation, one
+    compiled kernel for (25), S_r, (29), (27)); this block keeps Phi_hat and tau
+    in its Context's discrete state and runs that kernel on them in place at
+    every period ``time_step``. See drakeft.online.controllers for the two
+    discretizations:
+
+    - ``"explicit"`` (default): Phi_k+1 = prox_QB(Phi_k - h Gamma_d S_r^T e_s),
+      tau_k = -K1 e_s + S_r Phi_k+1 + tau_r(e_s); the leakage step is
+      drakeft.laws.leakage_step_implicit (chattering-free; Phi_hat reaches
+      Q B_c exactly once the gradient term vanishes) or, for comparison,
+      leakage_step_explicit. Stable on Baxter with the paper's gains at 2 kHz,
+      not at 1 kHz.
+    - ``"sample_rate_aware"``: the damping, the robust term's linear part and
+      the gradient term act on the predicted next sliding error
+      e_p = (M_hat + h D + h^2 Gamma_d S_r S_r^T)^-1 M_hat e_s, with
+      M_hat = M(q; Q B_c) + mu h diag(K1) (stable-PD style); the limit
+      h -> 0 is the continuous law.
 
     With ``base_parameters=None`` it runs on the full 10 N inertial parameters
     (the ablation without model reduction).
@@ -517,6 +427,10 @@ class AdaptiveFiniteTimeController(_RegressorController):
         robust: "boundary_layer" (default), "sign" (literal) or "none".
         boundary_layer: epsilon (rad/s) of the boundary-layer robust term.
         leakage: "implicit" (default) or "explicit" discretization of (29).
+        discretization: "explicit" (default) or "sample_rate_aware".
+        inertia_floor: mu of the inertia floor (sample-rate-aware only), >= 0.
+        nominal_parameters: fixed parameters for M_hat (sample-rate-aware only;
+            None: the ``estimator`` input Q B_c).
         initial_parameters: Phi_hat_r(0); zeros by default (Section V-B).
     """
 
@@ -533,100 +447,61 @@ class AdaptiveFiniteTimeController(_RegressorController):
         robust: str = "boundary_layer",
         boundary_layer: float = 1.0,
         leakage: str = "implicit",
+        discretization: str = "explicit",
+        inertia_floor: float = 0.5,
+        nominal_parameters=None,
         initial_parameters=None,
     ):
-        self._gamma = _positive_scalar("adaptation_gain (Gamma_d)", adaptation_gain)
-        if leakage not in LEAKAGE_STEPS:
-            raise ValueError(f"leakage must be one of {LEAKAGE_STEPS}, got {leakage!r}")
-        self._leakage = leakage
-        super().__init__(
+        law = _online.AdaptiveFiniteTimeController(
             regressor,
             base_parameters,
             K1=K1,
             K2=K2,
+            adaptation_gain=adaptation_gain,
             lambda_=lambda_,
             time_step=time_step,
             robust=robust,
             boundary_layer=boundary_layer,
+            leakage=leakage,
+            discretization=discretization,
+            inertia_floor=inertia_floor,
+            nominal_parameters=nominal_parameters,
             initial_parameters=initial_parameters,
         )
-        n = self._n
-        self._gains = np.concatenate(
-            [
-                self._K1,
-                self._K2,
-                [
-                    self._lambda,
-                    self._h * self._gamma,
-                    self._boundary_layer,
-                    _ROBUST_CODE[self._robust],
-                    1.0 if leakage == "implicit" else 0.0,
-                ],
-            ]
+        self._law = law
+        super().__init__(
+            law.num_joints, law.num_parameters, time_step, law.initial_parameters
         )
-        C, W, YW = regressor.kernel_arguments()
-        self._kernel_data = (self._cols, C, W, YW, self._S_full)
         self.timing["regressor"] = None  # inside the kernel, not timed apart
-        # Compile (or load from numba's cache) for the argument types of _update.
-        cols, C, W, YW, S = self._kernel_data
-        z = np.zeros(2 * n)
-        phi, tau = np.zeros(self._p), np.empty(n)
-        _ft_control_step(
-            z,
-            z,
-            z[:n].copy(),
-            phi,
-            self._gains,
-            cols,
-            1.0,
-            C,
-            W,
-            YW,
-            S,
-            phi.copy(),
-            tau,
-        )
+
+    @property
+    def law(self):
+        """The drakeft.online.AdaptiveFiniteTimeController this block runs."""
+        return self._law
 
     def _update(self, context, discrete_state):
-        # The whole step in one kernel (_ft_control_step: eqs. 25, 27, 29), on
-        # the discrete state in place: Drake initializes discrete_state to the
-        # current values, so it holds Phi_hat_k on entry. Each input is read once.
+        # The whole step in one kernel (eqs. 25, 27, 29), on the discrete state
+        # in place: Drake initializes discrete_state to the current values, so it
+        # holds Phi_hat_k on entry. Each input is read once.
         t0 = time.perf_counter()
-        cols, C, W, YW, S = self._kernel_data
-        code = _ft_control_step(
-            self._estimated_state.Eval(context),
-            self._desired_state.Eval(context),
-            self._desired_acceleration.Eval(context),
+        x = self._estimated_state.Eval(context)
+        xd = self._desired_state.Eval(context)
+        qdd_d = self._desired_acceleration.Eval(context)
+        code = self._law._kernel(
+            x,
+            xd,
+            qdd_d,
             self._estimator.Eval(context),
-            self._gains,
-            cols,
-            LEAKAGE_SIGN,
-            C,
-            W,
-            YW,
-            S,
             discrete_state.get_mutable_value(self._phi_index),
             discrete_state.get_mutable_value(self._tau_index),
+            self._h,
+            LEAKAGE_SIGN,
         )
-        if code != 0:
-            self._raise_not_finite(code, context)
+        if code > 0:
+            self._law._raise_not_finite(code, x, xd, qdd_d)
         timing = self.timing
         timing["update"] += time.perf_counter() - t0
         timing["calls"] += 1
-
-    def _raise_not_finite(self, code, context):
-        n = self._n
-        x = self._estimated_state.Eval(context)
-        v_r, vdot_r = self.errors(
-            x[:n],
-            x[n:],
-            *np.split(self._desired_state.Eval(context), 2),
-            self._desired_acceleration.Eval(context),
-        )[1:3]
-        name, value = (("q", x[:n]), ("v", x[n:]), ("v_r", v_r), ("vdot_r", vdot_r))[
-            code - 1
-        ]
-        raise ValueError(f"{name} must be finite, got {value}")
 
 
 class SlotineLiController(_RegressorController):
