@@ -67,11 +67,16 @@ def config_at(h: float, duration: float, **overrides) -> dyn.DynamicExperimentCo
     )
 
 
-def run(h, duration, discretization, prior=False, k1_scale=1.0) -> dict:
+def run(h, duration, discretization, prior=False, k1_scale=1.0, floor=None) -> dict:
+    """One run; ``prior``: M_hat from the URDF's inertias (nominal_parameters);
+    ``floor``: inertia_floor (None: the controller's default, 1/2 without a
+    prior and 0 with one)."""
     config = config_at(h, duration)
     if k1_scale != 1.0:
         config = dataclasses.replace(config, K1=[k1_scale * k for k in config.K1])
     options = dict(discretization=discretization)
+    if discretization == "sample_rate_aware" and floor is not None:
+        options["inertia_floor"] = floor
     if prior:
         options["nominal_parameters"] = dyn._model(config).phi_r
     t0 = time.perf_counter()
@@ -95,6 +100,7 @@ def run(h, duration, discretization, prior=False, k1_scale=1.0) -> dict:
         discretization=discretization,
         prior=prior,
         k1_scale=k1_scale,
+        inertia_floor=floor,
         duration=duration,
         floor_fallbacks=made[0].law.floor_fallbacks if made else None,
         wall_s=time.perf_counter() - t0,
@@ -122,11 +128,14 @@ def part_radius():
     print("spectral radius along the trajectory:")
     config = dyn.DynamicExperimentConfig()
     out = {}
-    for h in (5e-4, 1e-3, 2e-3, 4e-3):
+    for h in (5e-4, 1e-3, 2e-3, 4e-3, 8e-3):
         row = dict(
             explicit=dyn.closed_loop_spectral_radius(config, h),
             sample_rate_aware_exact_inertia=dyn.closed_loop_spectral_radius(
                 config, h, discretization="sample_rate_aware"
+            ),
+            sample_rate_aware_exact_inertia_no_floor=dyn.closed_loop_spectral_radius(
+                config, h, discretization="sample_rate_aware", inertia_floor=0.0
             ),
             sample_rate_aware_floor_only=dyn.closed_loop_spectral_radius(
                 config, h, discretization="sample_rate_aware", inertia="none"
@@ -134,14 +143,21 @@ def part_radius():
         )
         out[f"{1 / h:g}Hz"] = row
         print(f"   {1 / h:6g} Hz " + json.dumps(row))
-    scales = {}
-    for s in (1, 2, 4, 8, 16):
-        c = dataclasses.replace(config, K1=[s * k for k in config.K1])
-        scales[s] = dyn.closed_loop_spectral_radius(
-            c, 2e-3, discretization="sample_rate_aware"
-        )
-    out["500Hz_sample_rate_aware_exact_inertia_by_K1_scale"] = scales
-    print("   500 Hz, exact inertia, by K1 scale: " + json.dumps(scales))
+    for label, kw in (
+        ("explicit", dict()),
+        ("sample_rate_aware_exact_inertia",
+         dict(discretization="sample_rate_aware")),
+        ("sample_rate_aware_exact_inertia_no_floor",
+         dict(discretization="sample_rate_aware", inertia_floor=0.0)),
+        ("sample_rate_aware_floor_only",
+         dict(discretization="sample_rate_aware", inertia="none")),
+    ):  # fmt: skip
+        scales = {}
+        for s in (0.1, 0.5, 1, 1.25, 1.5, 2, 4, 8, 16):
+            c = dataclasses.replace(config, K1=[s * k for k in config.K1])
+            scales[s] = dyn.closed_loop_spectral_radius(c, 2e-3, **kw)
+        out[f"500Hz_{label}_by_K1_scale"] = scales
+        print(f"   500 Hz, {label}, by K1 scale: " + json.dumps(scales))
     return out
 
 
@@ -150,13 +166,18 @@ def part_sweep():
     out = dict(no_prior=[], prior=[], k1_scale_500Hz_prior=[], k1_scale_500Hz=[])
     for h in (1e-3, 1.25e-3, 1.4e-3, 1.5e-3, 2e-3):
         out["no_prior"].append(run(h, 10.0, "sample_rate_aware"))
-    for h in (2e-3, 2.25e-3, 2.5e-3):
+    for h in (2e-3, 2.5e-3, 3e-3, 4e-3):
         out["prior"].append(run(h, 10.0, "sample_rate_aware", True))
     for s in (0.5, 0.25, 0.1):
         out["k1_scale_500Hz"].append(run(2e-3, 10.0, "sample_rate_aware", False, s))
     for s in (2.0, 4.0, 8.0):
         out["k1_scale_500Hz_prior"].append(
             run(2e-3, 10.0, "sample_rate_aware", True, s)
+        )
+    out["k1_scale_500Hz_prior_with_floor"] = []
+    for s in (1.25, 1.5):
+        out["k1_scale_500Hz_prior_with_floor"].append(
+            run(2e-3, 10.0, "sample_rate_aware", True, s, floor=0.5)
         )
     return out
 
@@ -284,13 +305,14 @@ def part_transient(h=2e-3, duration=0.1, prior=False):
         plant.SetPositions(context, q_m)
         M = plant.CalcMassMatrix(context)
         M_hat = law.inertia(q_m, model.phi_r if prior else qb[i])
-        floor = 0.5 * h * np.diag(K1)
-        if np.linalg.eigvalsh(M_hat + floor)[0] <= 0:
+        mu = 0.0 if prior else 0.5  # the controller's default inertia_floor
+        floor = mu * h * np.diag(K1)
+        if not prior and np.linalg.eigvalsh(M_hat + floor)[0] <= 0:
             M_hat = np.zeros_like(M)  # the controller's fallback: floor alone
         D = K1 + K2 / max(np.linalg.norm(e_s), config.boundary_layer)
         A = ft_sampled_closed_loop_matrix(
             M, S, D, config.adaptation_gain, h, "sample_rate_aware",
-            inertia_model=M_hat, floor_damping=K1)  # fmt: skip
+            inertia_model=M_hat, inertia_floor=mu, floor_damping=K1)  # fmt: skip
         z = np.concatenate([x[i], phi[i]])
         rows.append(dict(
             t=float(t[i]), max_abs_error=err,

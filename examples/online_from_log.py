@@ -123,7 +123,7 @@ class ProtocolEstimator:
         return self._est.update(self._h, self._S, tau)
 
     def rejected(self) -> int:
-        return int(self._est.rejected(self._est._state))  # pragma: no cover
+        return self._est.rejected(self._est.state)
 
 
 def make_estimator(regressor, base, **kwargs):

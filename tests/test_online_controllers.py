@@ -81,7 +81,7 @@ def test_inertia_kernel_matches_the_plant(model):
         dut.inertia(np.full(7, np.nan), phi_r)
 
 
-def reference_sra_step(model, q, v, q_d, v_d, qdd_d, phi, qb, h, M_hat_params):
+def reference_sra_step(model, q, v, q_d, v_d, qdd_d, phi, qb, h, M_hat_params, mu=0.5):
     """One sample-rate-aware step in plain numpy (module docstring)."""
     plant, regressor, base, _, _ = model
     e_q = q - q_d
@@ -90,7 +90,7 @@ def reference_sra_step(model, q, v, q_d, v_d, qdd_d, phi, qb, h, M_hat_params):
     e_s = v - v_r
     q_m, v_m, v_rm = q + h / 2 * v, v + h / 2 * vdot_r, v_r + h / 2 * vdot_r
     S = base.reduce(regressor.slotine_li(q_m, v_m, v_rm, vdot_r))
-    floor = 0.5 * h * np.diag(K1)
+    floor = mu * h * np.diag(K1)
     if M_hat_params is None:
         M_hat = floor
     else:
@@ -160,16 +160,17 @@ def test_sample_rate_aware_falls_back_to_the_floor(model):
     )
     np.testing.assert_allclose(phi_state, phi_ref, rtol=1e-10, atol=1e-11)
     np.testing.assert_allclose(tau, tau_ref, rtol=1e-9, atol=1e-9)
-    # with a nominal (URDF) inertia the target's sign does not matter
-    nominal = make(
-        model, discretization="sample_rate_aware", time_step=h, nominal_parameters=phi_r
-    )
-    phi_state = phi0.copy()
-    assert nominal.step(x, xd, qdd_d, qb, phi_state, tau, h) == 0
-    phi_ref, tau_ref = reference_sra_step(
-        model, q, v, q_d, v_d, qdd_d, phi0, qb, h, phi_r
-    )
-    np.testing.assert_allclose(tau, tau_ref, rtol=1e-9, atol=1e-9)
+    # with a nominal (URDF) inertia the target's sign does not matter; its
+    # floor is 0 unless asked for
+    for mu in (None, 0.5):
+        nominal = make(model, discretization="sample_rate_aware", time_step=h,
+                       nominal_parameters=phi_r, inertia_floor=mu)  # fmt: skip
+        phi_state = phi0.copy()
+        assert nominal.step(x, xd, qdd_d, qb, phi_state, tau, h) == 0
+        phi_ref, tau_ref = reference_sra_step(
+            model, q, v, q_d, v_d, qdd_d, phi0, qb, h, phi_r, mu or 0.0
+        )
+        np.testing.assert_allclose(tau, tau_ref, rtol=1e-9, atol=1e-9)
 
 
 def test_sample_rate_aware_tends_to_the_explicit_law_as_h_vanishes(model):

@@ -724,6 +724,7 @@ def closed_loop_spectral_radius(
     num: int = 100,
     discretization: str = "explicit",
     inertia: str = "exact",
+    inertia_floor: float = 0.5,
 ) -> float:
     """Largest spectral radius of the sampled FT closed loop, frozen along q_d.
 
@@ -734,7 +735,8 @@ def closed_loop_spectral_radius(
     damping and gradient through the predicted errors), with K = K1 (+
     K2/epsilon inside the boundary layer). For "sample_rate_aware", ``inertia``
     is the controller's M_hat without its floor: "exact" (M: a converged target
-    or an exact prior) or "none" (0: the floor alone, Phi_hat = Q B_c = 0).
+    or an exact prior) or "none" (0: the floor alone, Phi_hat = Q B_c = 0), and
+    ``inertia_floor`` the controller's mu (floor mu h K1).
     Radius > 1 means the sampled adaptive loop diverges. Parameter directions
     S_r cannot see have eigenvalue exactly 1.
     """
@@ -761,6 +763,7 @@ def closed_loop_spectral_radius(
             h,
             discretization,
             inertia_model=None if inertia == "exact" else np.zeros_like(M),
+            inertia_floor=inertia_floor,
             floor_damping=config.K1,
         )
         worst = max(worst, float(np.abs(np.linalg.eigvals(A)).max()))

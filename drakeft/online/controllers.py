@@ -525,7 +525,11 @@ class AdaptiveFiniteTimeController:
         leakage: "implicit" (default) or "explicit" step of the leakage of (29).
         discretization: "explicit" (default) or "sample_rate_aware".
         inertia_floor: mu of the floor mu h diag(K1) added to M_hat (kg m^2 per
-            (N m s/rad * s)), >= 0; sample-rate-aware only.
+            (N m s/rad * s)), >= 0; sample-rate-aware only. Default: 1/2 when
+            M_hat comes from the target, 0 with ``nominal_parameters`` (a known
+            inertia needs no floor, and the floor's overestimate limits K1:
+            at 500 Hz on Baxter, with M_hat = M, the loop is stable for K1 up to
+            16x the paper's without the floor, 1.25x with it).
         nominal_parameters: fixed parameters (P,) for M_hat (e.g. the URDF's,
             projected on the base parameters); None uses the parameter target QB.
         initial_parameters: Phi_hat_r(0); zeros by default (Section V-B).
@@ -545,7 +549,7 @@ class AdaptiveFiniteTimeController:
         boundary_layer: float = 1.0,
         leakage: str = "implicit",
         discretization: str = "explicit",
-        inertia_floor: float = 0.5,
+        inertia_floor: float | None = None,
         nominal_parameters=None,
         initial_parameters=None,
     ):
@@ -574,6 +578,8 @@ class AdaptiveFiniteTimeController:
             if robust == "boundary_layer"
             else float(boundary_layer)
         )
+        if inertia_floor is None:
+            inertia_floor = 0.5 if nominal_parameters is None else 0.0
         mu = _scalar("inertia_floor", inertia_floor, allow_zero=True)
         if (
             discretization == "sample_rate_aware"
