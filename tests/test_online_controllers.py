@@ -373,3 +373,38 @@ def test_closed_loop_at_1khz_converges_only_with_the_sample_rate_aware_law():
     except (RuntimeError, ValueError):  # NaN actuation: diverged
         rel = np.inf
     assert not (rel < 1e-3), rel
+
+
+def _load_script(path):
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / path
+    sys.path.insert(0, str(path.parent))
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_example_and_benchmark_scripts(tmp_path, capsys):
+    import json
+
+    example = _load_script("examples/online_from_log.py")
+    log = tmp_path / "log.npz"
+    assert example.main(["--duration", "0.3", "--save-log", str(log)]) == 0
+    out = capsys.readouterr().out
+    assert "controller torque" in out and "estimator update" in out
+    data = np.load(log)
+    assert data["q"].shape == (301, 7) and np.isfinite(data["vdot"]).all()
+    # the replay's estimator sees exact data: B_c = U_c Phi_r at every sample
+    r = example.replay(example.load_log(log))
+    assert len(r["controller_s"]) == 301 and r["qb_rel_error"] < 0.5
+
+    bench = _load_script("benchmarks/bench_online.py")
+    out_json = tmp_path / "bench.json"
+    assert bench.main(["--rounds", "1", "--calls", "50", "--json", str(out_json)]) == 0
+    results = json.loads(out_json.read_text())
+    for key in ("estimator_update_p99_us", "controller_call_p99_us"):
+        assert results[key] > 0
