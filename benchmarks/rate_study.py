@@ -69,8 +69,7 @@ def config_at(h: float, duration: float, **overrides) -> dyn.DynamicExperimentCo
 
 def run(h, duration, discretization, prior=False, k1_scale=1.0, floor=None) -> dict:
     """One run; ``prior``: M_hat from the URDF's inertias (nominal_parameters);
-    ``floor``: inertia_floor (None: the controller's default, 1/2 without a
-    prior and 0 with one)."""
+    ``floor``: inertia_floor (None: the controller's default, 1/2)."""
     config = config_at(h, duration)
     if k1_scale != 1.0:
         config = dataclasses.replace(config, K1=[k1_scale * k for k in config.K1])
@@ -166,18 +165,18 @@ def part_sweep():
     out = dict(no_prior=[], prior=[], k1_scale_500Hz_prior=[], k1_scale_500Hz=[])
     for h in (1e-3, 1.25e-3, 1.4e-3, 1.5e-3, 2e-3):
         out["no_prior"].append(run(h, 10.0, "sample_rate_aware"))
-    for h in (2e-3, 2.5e-3, 3e-3, 4e-3):
+    for h in (2e-3, 2.25e-3, 2.5e-3):
         out["prior"].append(run(h, 10.0, "sample_rate_aware", True))
     for s in (0.5, 0.25, 0.1):
         out["k1_scale_500Hz"].append(run(2e-3, 10.0, "sample_rate_aware", False, s))
-    for s in (2.0, 4.0, 8.0):
+    for s in (1.25, 1.5, 2.0):
         out["k1_scale_500Hz_prior"].append(
             run(2e-3, 10.0, "sample_rate_aware", True, s)
         )
-    out["k1_scale_500Hz_prior_with_floor"] = []
-    for s in (1.25, 1.5):
-        out["k1_scale_500Hz_prior_with_floor"].append(
-            run(2e-3, 10.0, "sample_rate_aware", True, s, floor=0.5)
+    out["k1_scale_500Hz_prior_no_floor"] = []
+    for s in (1.0, 2.0, 4.0, 8.0):
+        out["k1_scale_500Hz_prior_no_floor"].append(
+            run(2e-3, 10.0, "sample_rate_aware", True, s, floor=0.0)
         )
     return out
 
@@ -305,9 +304,9 @@ def part_transient(h=2e-3, duration=0.1, prior=False):
         plant.SetPositions(context, q_m)
         M = plant.CalcMassMatrix(context)
         M_hat = law.inertia(q_m, model.phi_r if prior else qb[i])
-        mu = 0.0 if prior else 0.5  # the controller's default inertia_floor
+        mu = 0.5  # the controller's default inertia_floor
         floor = mu * h * np.diag(K1)
-        if not prior and np.linalg.eigvalsh(M_hat + floor)[0] <= 0:
+        if np.linalg.eigvalsh(M_hat + floor)[0] <= 0:
             M_hat = np.zeros_like(M)  # the controller's fallback: floor alone
         D = K1 + K2 / max(np.linalg.norm(e_s), config.boundary_layer)
         A = ft_sampled_closed_loop_matrix(

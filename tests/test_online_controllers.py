@@ -160,15 +160,14 @@ def test_sample_rate_aware_falls_back_to_the_floor(model):
     )
     np.testing.assert_allclose(phi_state, phi_ref, rtol=1e-10, atol=1e-11)
     np.testing.assert_allclose(tau, tau_ref, rtol=1e-9, atol=1e-9)
-    # with a nominal (URDF) inertia the target's sign does not matter; its
-    # floor is 0 unless asked for
-    for mu in (None, 0.5):
+    # with a nominal (URDF) inertia the target's sign does not matter
+    for mu in (0.0, 0.5):
         nominal = make(model, discretization="sample_rate_aware", time_step=h,
                        nominal_parameters=phi_r, inertia_floor=mu)  # fmt: skip
         phi_state = phi0.copy()
         assert nominal.step(x, xd, qdd_d, qb, phi_state, tau, h) == 0
         phi_ref, tau_ref = reference_sra_step(
-            model, q, v, q_d, v_d, qdd_d, phi0, qb, h, phi_r, mu or 0.0
+            model, q, v, q_d, v_d, qdd_d, phi0, qb, h, phi_r, mu
         )
         np.testing.assert_allclose(tau, tau_ref, rtol=1e-9, atol=1e-9)
 

@@ -525,11 +525,11 @@ class AdaptiveFiniteTimeController:
         leakage: "implicit" (default) or "explicit" step of the leakage of (29).
         discretization: "explicit" (default) or "sample_rate_aware".
         inertia_floor: mu of the floor mu h diag(K1) added to M_hat (kg m^2 per
-            (N m s/rad * s)), >= 0; sample-rate-aware only. Default: 1/2 when
-            M_hat comes from the target, 0 with ``nominal_parameters`` (a known
-            inertia needs no floor, and the floor's overestimate limits K1:
-            at 500 Hz on Baxter, with M_hat = M, the loop is stable for K1 up to
-            16x the paper's without the floor, 1.25x with it).
+            (N m s/rad * s)), >= 0; sample-rate-aware only. Keep it with a
+            nominal prior too: the frozen analysis with M_hat = M prefers none
+            (at 500 Hz on Baxter stable for K1 up to 16x the paper's without
+            it, 1.25x with it), but the 500 Hz runs with the URDF's inertia and
+            Phi_hat(0) = 0 diverged without it and converged with it.
         nominal_parameters: fixed parameters (P,) for M_hat (e.g. the URDF's,
             projected on the base parameters); None uses the parameter target QB.
         initial_parameters: Phi_hat_r(0); zeros by default (Section V-B).
@@ -549,7 +549,7 @@ class AdaptiveFiniteTimeController:
         boundary_layer: float = 1.0,
         leakage: str = "implicit",
         discretization: str = "explicit",
-        inertia_floor: float | None = None,
+        inertia_floor: float = 0.5,
         nominal_parameters=None,
         initial_parameters=None,
     ):
@@ -578,8 +578,6 @@ class AdaptiveFiniteTimeController:
             if robust == "boundary_layer"
             else float(boundary_layer)
         )
-        if inertia_floor is None:
-            inertia_floor = 0.5 if nominal_parameters is None else 0.0
         mu = _scalar("inertia_floor", inertia_floor, allow_zero=True)
         if (
             discretization == "sample_rate_aware"

@@ -428,8 +428,7 @@ class AdaptiveFiniteTimeController(_DiscreteJointController):
         boundary_layer: epsilon (rad/s) of the boundary-layer robust term.
         leakage: "implicit" (default) or "explicit" discretization of (29).
         discretization: "explicit" (default) or "sample_rate_aware".
-        inertia_floor: mu of the inertia floor (sample-rate-aware only), >= 0;
-            None: 1/2, or 0 with ``nominal_parameters``.
+        inertia_floor: mu of the inertia floor (sample-rate-aware only), >= 0.
         nominal_parameters: fixed parameters for M_hat (sample-rate-aware only;
             None: the ``estimator`` input Q B_c).
         initial_parameters: Phi_hat_r(0); zeros by default (Section V-B).
@@ -449,7 +448,7 @@ class AdaptiveFiniteTimeController(_DiscreteJointController):
         boundary_layer: float = 1.0,
         leakage: str = "implicit",
         discretization: str = "explicit",
-        inertia_floor: float | None = None,
+        inertia_floor: float = 0.5,
         nominal_parameters=None,
         initial_parameters=None,
     ):
