@@ -100,7 +100,9 @@ class KernelEstimator:
 
 class ProtocolEstimator:
     """drakeft.online.FiniteTimeEstimator fed with S_r(q, qdot, qddot) (base
-    columns) formed per sample into preallocated arrays."""
+    columns) formed per sample into preallocated arrays; its ``step`` on a
+    state this object owns (``update`` would check shapes and copy the estimate
+    at every call)."""
 
     def __init__(self, regressor, base, *, forgetting=2.0, initial_information=1.0,
                  time_step=1e-3):  # fmt: skip
@@ -113,17 +115,21 @@ class ProtocolEstimator:
         self._S = np.empty((n, p))
         self._cols = np.ascontiguousarray(base.column_indices, dtype=np.intp)
         self._h = time_step
-        z = np.zeros(n)  # compile the regressor kernel for these types now
-        slotine_li_kernel(z, z, z, z, self._C, self._S_full, self._W, self._YW)
+        self._state = self._est.initial_state()
+        self._qb = self._est.estimate(self._state)  # a view
+        z = np.zeros(n)  # compile the kernels for these types now
+        self.update(z, z, z, z)
+        self._state[:] = self._est.initial_state()
 
     def update(self, q, qdot, qddot, tau) -> np.ndarray:
         slotine_li_kernel(q, qdot, qdot, qddot, self._C, self._S_full, self._W,
                           self._YW)  # fmt: skip
         np.take(self._S_full, self._cols, axis=1, out=self._S)
-        return self._est.update(self._h, self._S, tau)
+        self._est.step(self._state, self._h, self._S, tau)
+        return self._qb
 
     def rejected(self) -> int:
-        return self._est.rejected(self._est.state)
+        return self._est.rejected(self._state)
 
 
 def make_estimator(regressor, base, **kwargs):

@@ -13,6 +13,8 @@ import tracemalloc
 
 import numpy as np
 import pytest
+from numba.core.runtime import _nrt_python as _nrt
+from numba.core.runtime import rtsys
 
 from drakeft import laws
 from drakeft.dynamics import BaseParameters, InertialRegressor
@@ -264,6 +266,8 @@ def test_torque_allocates_no_array_per_call(model, disc):
     q, v, q_d, v_d, qdd_d = random_sample(rng)
     dut.torque(0.0, q, v, q_d, v_d, qdd_d, phi_r)
     numpy_domain = 389047  # numpy's tracemalloc domain for array data
+    _nrt.memsys_enable_stats()  # counts the arrays that kernels allocate
+    nrt = rtsys.get_allocation_stats()
     tracemalloc.start()
     try:
         snapshot0 = tracemalloc.take_snapshot()
@@ -273,6 +277,10 @@ def test_torque_allocates_no_array_per_call(model, disc):
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
+    # numba wraps each array argument in a small NRT record (15 array arguments
+    # per kernel call); an array made inside the kernel would add to that
+    per_call = (rtsys.get_allocation_stats().alloc - nrt.alloc) / 199
+    assert per_call == 15, per_call
     flt = [tracemalloc.DomainFilter(True, numpy_domain)]
     grown = snapshot1.filter_traces(flt).compare_to(
         snapshot0.filter_traces(flt), "filename"

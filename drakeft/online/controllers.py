@@ -58,8 +58,9 @@ with rho_k = max(||e_s||, epsilon) (boundary layer) or ||e_s|| ("sign"), D_k =
 K1 ("none"): the robust term is -K2 e_D/rho_k, its gain lagged by one step. S_r
 and M_hat are evaluated at the middle of the hold interval, at
 (q + h/2 qdot, qdot + h/2 qddot_r, qdot_r + h/2 qddot_r, qddot_r): the torque
-is held over [t_k, t_k + h], and its model term is matched best there (this
-halves the joints' tracking error at 1 kHz on Baxter).
+is held over [t_k, t_k + h], and its model term is matched best there (on
+Baxter at 1 kHz, 10-s runs: tracking RMSE 1.54e-5 rad with it, 2.19e-5 without,
+against 1.03e-5 for the explicit law at 2 kHz).
 
 Frozen along the trajectory (drakeft.laws.ft_sampled_closed_loop_matrix), with
 P1 = (M_hat + h D)^-1 M_hat and P2 = (M_hat + h^2 Gamma_d S_r S_r^T)^-1 M_hat P1,
