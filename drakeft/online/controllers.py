@@ -96,10 +96,14 @@ e_s, and the mid-interval shift aside), and h -> 0 gives e_D, e_G = e_s + O(h)
 and the regressor at the sample itself, i.e. the continuous-time laws (27),
 (29); the floor vanishes with h as well.
 
-Latency (benchmarks/bench_online.py, Baxter, 43 base parameters, shared 2-core
-VM): see README / the benchmark's output; the explicit step is a Newton-Euler
-pass plus O(N P) work, the sample-rate-aware step adds the mass matrix (O(N^2)
-spatial products), S_r S_r^T (O(N^2 P)) and two 7x7 Cholesky factorizations.
+Latency per call (benchmarks/bench_online.py, Baxter, 43 base parameters, the
+2-core development VM shared with other jobs, load average 11-14; medians over
+5 rounds of 5000 calls): explicit p50 5.1-5.2 us, p99 9-20 us;
+sample-rate-aware p50 7.0-7.2 us, p99 16-27 us (8.9 us at p99 on the quiet
+machine, load 1.2). The explicit step is one Newton-Euler pass (2.4 us) plus
+O(N P) work; the sample-rate-aware step adds the mass matrix (O(N^2) spatial
+products), S_r S_r^T (O(N^2 P)) and three 7 x 7 Cholesky factorizations. The
+high percentiles above p99 (milliseconds) are preemption on the shared machine.
 
 Layer: numerics (no pydrake.systems).
 """
@@ -507,11 +511,12 @@ class AdaptiveFiniteTimeController:
     - ``step(x, xd, qddot_d, parameter_target, parameters, tau, h)``: the same
       law on caller-owned state (the LeafSystem's discrete state), in place.
 
-    Per call: no allocation (inputs are copied into preallocated buffers when
-    they are not already contiguous float64 arrays); about 8 us (explicit)
-    and 11 us (sample-rate-aware) at the median on Baxter with 43 parameters
-    (benchmarks/bench_online.py prints the percentiles). The object holds
-    scratch arrays (and shares the regressor's): use one object per thread.
+    Per call: no allocation (inputs are copied into preallocated buffers); on
+    Baxter with 43 parameters about 5 us (explicit) and 7 us
+    (sample-rate-aware) at the median, p99 below 30 us on the shared VM (see
+    the module docstring; benchmarks/bench_online.py prints the percentiles).
+    The object holds scratch arrays (and shares the regressor's): use one
+    object per thread.
 
     Args:
         regressor: drakeft.dynamics.InertialRegressor.
