@@ -61,6 +61,8 @@ KINEMATIC_DIAGNOSTIC_KEYS = (
     "max_error_growth",
     "max_residual",
     "rejected_count",
+    "rejected_samples",
+    "diverged",
     "theorem1_T_e",
     "theorem1_sigma",
     "speed_limit_time_s",
@@ -198,6 +200,9 @@ DYNAMIC_KEYS = (
     "saturation_clips_per_joint",
     "max_abs_torque",
     "estimator_holds",
+    "rejected_samples",
+    "sim_time_s",
+    "diverged",
     "controller_update_s",
     "controller_regressor_s",
     "estimator_update_s",
@@ -280,8 +285,11 @@ def reproduce_dynamic(
         },
         "acceptance": {
             "ft_all_base_within_tolerance": ft.metrics["num_outside_tolerance"] == 0,
+            # None (a run that diverged before the tracking window) fails.
             "ft_tracking_below_slotine_li_and_pid": all(
-                ft.metrics["tracking_rmse_overall"]
+                ft.metrics["tracking_rmse_overall"] is not None
+                and results[k].metrics["tracking_rmse_overall"] is not None
+                and ft.metrics["tracking_rmse_overall"]
                 < results[k].metrics["tracking_rmse_overall"]
                 for k in ("slotine_li", "pid")
                 if k in results

@@ -115,7 +115,7 @@ import math
 import numba
 import numpy as np
 
-from drakeft.dynamics import slotine_li_kernel
+from drakeft.dynamics import check_regressor_and_base, slotine_li_kernel
 
 __all__ = [
     "AdaptiveFiniteTimeController",
@@ -463,7 +463,12 @@ def _ft_control_step(
 
 
 def _vector(name: str, value, n: int, positive: bool, allow_zero: bool = False):
-    arr = np.asarray(value, dtype=float)
+    if np.iscomplexobj(value):
+        raise ValueError(f"{name} must be real, got a complex array")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numbers, got {str(value)[:80]}") from None
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
@@ -479,6 +484,8 @@ def _vector(name: str, value, n: int, positive: bool, allow_zero: bool = False):
 
 
 def _scalar(name: str, value, allow_zero: bool = False) -> float:
+    if isinstance(value, complex) or np.iscomplexobj(value):
+        raise ValueError(f"{name} must be real, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -559,6 +566,7 @@ class AdaptiveFiniteTimeController:
         nominal_parameters=None,
         initial_parameters=None,
     ):
+        check_regressor_and_base(regressor, base_parameters)
         n = int(regressor.num_joints)
         p = int(base_parameters.num_base) if base_parameters is not None else 10 * n
         self._n, self._p = n, p
