@@ -75,7 +75,11 @@ every h > 0 when r <= 1 (and r = 1 is exact), and for overestimates
 r < 2 - kappa + sqrt(kappa^2 + 4) (at least 2); M_hat -> 0 removes all
 feedback. On Baxter with the paper's gains and M_hat = M, the spectral radius
 along the trajectory is 1 (to rounding; the unseen parameter directions) at
-2 kHz, 1 kHz and 500 Hz, and 2.16 at 250 Hz.
+2 kHz, 1 kHz and 500 Hz, and 2.16 at 250 Hz. Measured in closed loop (30-s
+runs from Phi_hat(0) = 0, benchmarks/rate_study.py): converged at 1 kHz
+(relative error 7.2e-14, tracking RMSE 1.35e-5 rad); at 500 Hz only with
+``nominal_parameters`` (the URDF's inertia for M_hat: 1.6e-13, 3.2e-5 rad); the
+early transient, not the frozen loop, decides (docs/DEVELOPMENT.md).
 
 The inertia model is M_hat = M(q; QB_k) + mu h diag(K1): the arm's mass
 matrix for the parameter target QB = Q B_c (or for fixed ``nominal_parameters``,
@@ -84,10 +88,11 @@ e.g. the URDF's), computed in the kernel from the same Newton-Euler pass as S_r
 that keeps feedback while QB(0) = 0 carries no inertia. QB rather than Phi_hat:
 Q B_c is the estimator's regularized least-squares solution, shrunk toward 0
 while the data are poor, whereas Phi_hat is driven by the gradient term and
-overshoots early (measured on Baxter at 1 kHz: with M(q; Phi_hat) the run
-diverged within 0.5 s, the estimate growing with the overestimated inertia;
-with M(q; QB) it converged). If M(q; QB) + floor is not positive definite (an
-early, poor target), the floor alone is used. With the floor alone
+overshoots early (measured on Baxter, 10-s runs: at 1 kHz both converge, RMSE
+1.540e-5 / 1.541e-5 rad; an earlier, coupled variant of this step diverged
+within 0.5 s with M(q; Phi_hat) and converged with M(q; QB); neither source
+is stable at 667 Hz or 500 Hz without a prior). If M(q; QB) + floor is not
+positive definite (an early, poor target), the floor alone is used. With the floor alone
 (r = mu kappa for one joint) the sufficient condition above holds while
 h k/M < 4.8 for mu = 1/2, 2.4 times the explicit limit of 2.
 
