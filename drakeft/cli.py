@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 import threading
 import time
@@ -413,10 +414,16 @@ def main(argv: list[str] | None = None) -> int:
         )
     args = parser.parse_args(argv)
     from drakeft.configs import ConfigError
-    from drakeft.io import OutputError, Terminated, install_signal_handlers
+    from drakeft.io import (
+        OutputError,
+        Terminated,
+        install_signal_handlers,
+        restore_signal_handlers,
+    )
 
+    previous = {}
     if threading.current_thread() is threading.main_thread():
-        install_signal_handlers()
+        previous = install_signal_handlers()
     try:
         if args.command == "model":
             return _print_model(args.robot)
@@ -434,11 +441,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"drakeft: --out: {e}", file=sys.stderr)
         return 2
     except Terminated as e:
-        print(f"\ndrakeft: terminated ({e}); no results were written", file=sys.stderr)
+        what = "interrupted" if e.signum == signal.SIGINT else f"terminated ({e})"
+        print(f"\ndrakeft: {what}; no results were written", file=sys.stderr)
         return 128 + e.signum
     except KeyboardInterrupt:
         print("\ndrakeft: interrupted; no results were written", file=sys.stderr)
         return 130
+    finally:
+        restore_signal_handlers(previous)
 
 
 if __name__ == "__main__":

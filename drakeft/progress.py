@@ -10,6 +10,8 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
+from drakeft.io import deferred_signals, termination_requested
+
 
 class ProgressMonitor:
     """Prints ``label: t / T s, realtime x, ETA`` on one terminal line.
@@ -130,7 +132,11 @@ class DivergenceMonitor:
         return None
 
     def __call__(self, root_context) -> EventStatus:
-        # Called after every step: the common path is two attribute reads.
+        # Called after every step: the common path is a few attribute reads.
+        if termination_requested() is not None:
+            # A stop signal whose exception C++ swallowed: end AdvanceTo, and
+            # advance_or_diverge raises it.
+            return EventStatus.ReachedTermination(None, "stop signal")
         status = _DID_NOTHING if self._inner is None else self._inner(root_context)
         t = root_context.get_time()
         if t >= self._next:
@@ -184,11 +190,19 @@ def advance_or_diverge(simulator: Simulator, end_time: float, guard) -> None:
     """Initializes and advances ``simulator`` to ``end_time``, stopping early
     when ``guard`` (a :class:`DivergenceMonitor`) finds the run diverged. An
     error thrown by a block while the state is already bad (e.g. a non-finite
-    input) counts as divergence too; any other error propagates."""
-    try:
-        simulator.Initialize()
-        simulator.AdvanceTo(end_time)
-    except (RuntimeError, ValueError) as e:
-        if guard.check(simulator.get_context()) is None:
-            raise
-        guard.diverged["reason"] += f" ({' '.join(str(e).split())[:120]})"
+    input) counts as divergence too; any other error propagates.
+
+    Stop signals (Ctrl-C, SIGTERM, SIGHUP, with drakeft.io's handlers) are
+    deferred during the simulation: the guard ends it at the next step and
+    :class:`drakeft.io.Terminated` is raised here.
+    """
+    with deferred_signals():
+        try:
+            simulator.Initialize()
+            simulator.AdvanceTo(end_time)
+        except (RuntimeError, ValueError) as e:
+            if termination_requested() is not None:
+                return  # deferred_signals raises Terminated
+            if guard.check(simulator.get_context()) is None:
+                raise
+            guard.diverged["reason"] += f" ({' '.join(str(e).split())[:120]})"

@@ -214,23 +214,31 @@ def _wait_for_partial(parent: Path, proc, timeout=120.0) -> Path:
 
 
 @pytest.mark.parametrize(
-    "sig, code", [(signal.SIGTERM, 128 + 15), (signal.SIGHUP, 128 + 1)]
+    "sig, code, delays",
+    [
+        # Several moments: building the diagram, numba kernels, the simulation
+        # (a signal raised inside a C++ callback was once swallowed or crashed).
+        (signal.SIGTERM, 128 + 15, (0.0, 0.3, 0.7, 1.5)),
+        (signal.SIGHUP, 128 + 1, (1.0,)),
+        (signal.SIGINT, 128 + 2, (1.0,)),
+    ],
 )
-def test_sigterm_and_sighup_clean_up_like_ctrl_c(tmp_path, sig, code):
+def test_sigterm_and_sighup_clean_up_like_ctrl_c(tmp_path, sig, code, delays):
     out = tmp_path / "out"
     assert drakeft("run", KINEMATIC, "--duration", "0.05", "--out", out).returncode == 0
     old = (out / "metrics.json").read_text()
     mine = user_file(tmp_path)
-    proc = start_drakeft("run", KINEMATIC, "--duration", "1000", "--out", out)
-    _wait_for_partial(tmp_path, proc)
-    time.sleep(1.0)  # into the simulation
-    proc.send_signal(sig)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == code, err
-    assert "no results were written" in err and "Traceback" not in err, err
-    assert partials(tmp_path) == []
-    assert (out / "metrics.json").read_text() == old
-    assert mine.read_text() == USER_TEXT
+    for delay in delays:
+        proc = start_drakeft("run", KINEMATIC, "--duration", "1000", "--out", out)
+        _wait_for_partial(tmp_path, proc)
+        time.sleep(delay)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == code, (delay, err)
+        assert "no results were written" in err and "Traceback" not in err, err
+        assert partials(tmp_path) == []
+        assert (out / "metrics.json").read_text() == old
+        assert mine.read_text() == USER_TEXT
 
 
 def test_stale_partial_of_a_killed_run_is_removed_by_the_next_run(tmp_path):
