@@ -99,7 +99,10 @@ def vector(
         raise FieldError(field, what, value)
     if len(value) != size:
         raise FieldError(
-            field, what, found=f"{len(value)} entries: {short_repr(list(value))}"
+            field,
+            what,
+            found=f"{len(value)} entr{'y' if len(value) == 1 else 'ies'}: "
+            f"{short_repr(list(value))}",
         )
     for i, x in enumerate(value):
         number(f"{field}[{i}]", x, low=low, strict=strict)

@@ -305,8 +305,7 @@ BAD_CONFIGS = {
     ),
     "1-entry amplitude": (
         "estimator: ft\ntrajectory:\n  amplitude: [0.5]\n",
-        "trajectory.amplitude: expected a list of 7 finite numbers, got 1 "
-        "entries: [0.5]",
+        "trajectory.amplitude: expected a list of 7 finite numbers, got 1 entry: [0.5]",
     ),
     "reversed interval": (
         "estimator: ft\ntrajectory:\n  moving_intervals: [[12.0, 0.0]]\n",
