@@ -19,6 +19,8 @@ controller: !AdaptiveFiniteTime
   robust_term: boundary_layer
   boundary_layer: 0.5
   leakage: implicit
+  discretization: explicit
+  inertia_floor: 0.5
 estimator: !DynamicFiniteTime
   forgetting: 2.0
   initial_information: 1.0

@@ -97,6 +97,11 @@ class AdaptiveFiniteTime:
             h = 0.5 ms (`closed_loop_spectral_radius`); 0.5 rad/s keeps a margin.
         leakage: "implicit" (backward Euler, chattering-free) or "explicit"
             discretization of the leakage of (29).
+        discretization: the sampled law of (27), (29): "explicit" (default,
+            the paper's reproduction) or "sample_rate_aware" (damping and
+            gradient through the predicted errors; stable at 1 kHz with the
+            paper's gains, see drakeft.online.controllers).
+        inertia_floor: mu of the inertia floor of "sample_rate_aware", >= 0.
     """
 
     K2: list[float] = field(default_factory=list)
@@ -104,6 +109,8 @@ class AdaptiveFiniteTime:
     robust_term: str = "boundary_layer"
     boundary_layer: float = 0.5
     leakage: str = "implicit"
+    discretization: str = "explicit"
+    inertia_floor: float = 0.5
 
 
 @dataclasses.dataclass
@@ -216,6 +223,8 @@ CONTROLLERS = tuple(CONTROLLER_SHORTHANDS)
 #: Robust terms and leakage discretizations of AdaptiveFiniteTime.
 ROBUST_TERMS = ("boundary_layer", "sign", "none")
 LEAKAGES = ("implicit", "explicit")
+#: Sampled laws of the FT controller (AdaptiveFiniteTime.discretization).
+DISCRETIZATIONS = ("explicit", "sample_rate_aware")
 #: Measurement models of DynamicFiniteTime.regressor.
 ESTIMATOR_REGRESSORS = ("fused", "acceleration", "filtered")
 #: Estimator shorthands -> estimator config class (None: no estimator).
@@ -522,6 +531,8 @@ def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> 
         v.choice("controller.robust_term", c.robust_term, ROBUST_TERMS)
         v.positive("controller.boundary_layer", c.boundary_layer)
         v.choice("controller.leakage", c.leakage, LEAKAGES)
+        v.choice("controller.discretization", c.discretization, DISCRETIZATIONS)
+        v.nonnegative("controller.inertia_floor", c.inertia_floor)
     elif isinstance(c, SlotineLi):
         v.positive("controller.adaptation_gain", c.adaptation_gain)
     elif isinstance(c, Na2015):
