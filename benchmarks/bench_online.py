@@ -39,9 +39,10 @@ from online_from_log import make_estimator  # noqa: E402
 
 from drakeft.excitation import FourierExcitation  # noqa: E402
 from drakeft.experiments.dynamic import (  # noqa: E402
-    _model,
     excitation_path,
+    flat_settings,
     load_dynamic_config,
+    robot_of,
 )
 from drakeft.online import AdaptiveFiniteTimeController  # noqa: E402
 
@@ -51,7 +52,7 @@ PERCENTILES = (50, 99, 99.9)
 def samples(config, k: int, seed: int = 0):
     """k states along the excitation, with 1e-3 rad (rad/s) tracking errors, and
     torques tau = S(q, qdot, qddot) Phi (exact data)."""
-    model = _model(config)
+    model = robot_of(config)
     excitation = FourierExcitation.load(excitation_path(config))
     rng = np.random.default_rng(seed)
     t = np.sort(rng.uniform(0.0, excitation.period, k))
@@ -81,7 +82,7 @@ def main(argv=None) -> int:
     if args.rounds < 1 or args.calls < 10:
         raise SystemExit("--rounds must be >= 1 and --calls >= 10")
     config = load_dynamic_config()
-    model = _model(config)
+    model = robot_of(config)
     regressor, base = model.regressor, model.base
     h = 1e-3
     Q, V, A, tau, Qd, Vd = samples(config, args.calls)
@@ -91,18 +92,18 @@ def main(argv=None) -> int:
     estimator, estimator_name = make_estimator(
         regressor,
         base,
-        forgetting=config.forgetting,
-        initial_information=config.initial_information,
+        forgetting=flat_settings(config).forgetting,
+        initial_information=flat_settings(config).initial_information,
         time_step=h,
     )
     gains = dict(
-        K1=config.K1,
-        K2=config.K2,
-        adaptation_gain=config.adaptation_gain,
-        lambda_=config.lambda_,
+        K1=flat_settings(config).K1,
+        K2=flat_settings(config).K2,
+        adaptation_gain=flat_settings(config).adaptation_gain,
+        lambda_=flat_settings(config).lambda_,
         time_step=h,
-        robust=config.robust_term,
-        boundary_layer=config.boundary_layer,
+        robust=flat_settings(config).robust_term,
+        boundary_layer=flat_settings(config).boundary_layer,
     )
     controllers = {
         disc: AdaptiveFiniteTimeController(

@@ -38,9 +38,10 @@ import numpy as np
 from drakeft.dynamics import slotine_li_kernel
 from drakeft.excitation import FourierExcitation
 from drakeft.experiments.dynamic import (
-    _model,
     excitation_path,
+    flat_settings,
     load_dynamic_config,
+    robot_of,
     run_dynamic_experiment,
 )
 from drakeft.online import AdaptiveFiniteTimeController
@@ -144,7 +145,7 @@ def record_log(duration: float) -> dict:
     """A 1 kHz log of the paper's FT closed loop (Drake, 2 kHz control)."""
     config = load_dynamic_config(duration=duration, log_period=1e-3)
     result = run_dynamic_experiment(config)
-    model = _model(config)
+    model = robot_of(config)
     plant = model.plant
     context = plant.CreateDefaultContext()
     step = round(1e-3 / config.time_step)
@@ -179,27 +180,27 @@ def replay(log: dict, discretization: str = "sample_rate_aware") -> dict:
     """Runs estimator + controller over the log; returns per-call times (s) and
     the final estimates."""
     config = load_dynamic_config()
-    model = _model(config)
+    model = robot_of(config)
     regressor, base = model.regressor, model.base
     t = log["t"]
     h = float(np.median(np.diff(t)))
     estimator, name = make_estimator(
         regressor,
         base,
-        forgetting=config.forgetting,
-        initial_information=config.initial_information,
+        forgetting=flat_settings(config).forgetting,
+        initial_information=flat_settings(config).initial_information,
         time_step=h,
     )
     controller = AdaptiveFiniteTimeController(
         regressor,
         base,
-        K1=config.K1,
-        K2=config.K2,
-        adaptation_gain=config.adaptation_gain,
-        lambda_=config.lambda_,
+        K1=flat_settings(config).K1,
+        K2=flat_settings(config).K2,
+        adaptation_gain=flat_settings(config).adaptation_gain,
+        lambda_=flat_settings(config).lambda_,
         time_step=h,
-        robust=config.robust_term,
-        boundary_layer=config.boundary_layer,
+        robust=flat_settings(config).robust_term,
+        boundary_layer=flat_settings(config).boundary_layer,
         discretization=discretization,
     )
     excitation = FourierExcitation.load(excitation_path(config))

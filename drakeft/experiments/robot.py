@@ -68,6 +68,11 @@ class ExperimentRobot:
         return self.model.regressor
 
     @property
+    def plant(self):
+        """The RobotModel's finalized continuous numerics plant."""
+        return self.model.plant
+
+    @property
     def num_joints(self) -> int:
         return int(self.model.num_joints)
 

@@ -17,7 +17,9 @@ from pathlib import Path
 
 from drakeft.experiments.dynamic.build import (  # noqa: I001 - after config
     DynamicParts,
+    FlatSettings,
     Gains,
+    flat_settings,
     make_dynamic_diagram,
     resolve_gains,
     robot_of,
@@ -81,6 +83,7 @@ __all__ = [
     "DynamicExperimentResult",
     "DynamicFiniteTime",
     "DynamicParts",
+    "FlatSettings",
     "Gains",
     "Na2015",
     "NoEstimator",
@@ -93,6 +96,7 @@ __all__ = [
     "design_checks",
     "divergence_checks",
     "excitation_path",
+    "flat_settings",
     "labels",
     "load_dynamic_config",
     "make_dynamic_diagram",
