@@ -225,6 +225,8 @@ def _register_builtins() -> None:
             robust=c.robust_term,
             boundary_layer=c.boundary_layer,
             leakage=c.leakage,
+            discretization=c.discretization,
+            inertia_floor=c.inertia_floor,
             **feedback(ctx),
         ),
         reads="parameter_target",

@@ -17,6 +17,7 @@ from drakeft.experiments.dynamic.config import (
     DynamicExperimentConfig,
     excitation_path,
 )
+from drakeft.laws import ft_sampled_closed_loop_matrix
 
 __all__ = ["closed_loop_spectral_radius", "damping_step_ratio", "design_checks"]
 
@@ -45,45 +46,59 @@ def damping_step_ratio(plant: MultibodyPlant, gains, positions, time_step: float
 
 
 def closed_loop_spectral_radius(
-    config: DynamicExperimentConfig, time_step: float | None = None, num: int = 100
+    config: DynamicExperimentConfig,
+    time_step: float | None = None,
+    num: int = 100,
+    discretization: str | None = None,
+    inertia: str = "exact",
+    inertia_floor: float | None = None,
 ) -> float:
     """Largest spectral radius of the sampled FT closed loop, frozen along q_d.
 
     At each of ``num`` samples over one period of the excitation, with M, S_r
-    frozen and C neglected, the loop of one control step (the ordering the
-    controllers use: Phi_hat_k+1 first, then tau_k with it) is
-
-        e_k+1 = e_k + h M^-1 (-K e_k + S_r dPhi_k+1),
-        dPhi_k+1 = dPhi_k - h Gamma_d S_r^T e_k,
-
-    with K = K1 (+ K2/epsilon inside the boundary layer). Radius > 1 means
-    the sampled adaptive loop diverges. Parameter directions S_r cannot see
-    have eigenvalue exactly 1.
+    frozen and C neglected, the loop of one control step is
+    drakeft.laws.ft_sampled_closed_loop_matrix for ``discretization``
+    ("explicit": Phi_hat_k+1 first, then tau_k with it; "sample_rate_aware":
+    damping and gradient through the predicted errors; default: the config's
+    FT controller's), with K = K1 (+ K2/epsilon inside the boundary layer) of
+    the config's robot. For "sample_rate_aware", ``inertia`` is the
+    controller's M_hat without its floor: "exact" (M: a converged target or an
+    exact prior) or "none" (0: the floor alone, Phi_hat = Q B_c = 0), and
+    ``inertia_floor`` the controller's mu (floor mu h K1; default the
+    config's). Radius > 1 means the sampled adaptive loop diverges. Parameter
+    directions S_r cannot see have eigenvalue exactly 1.
     """
     h = config.time_step if time_step is None else time_step
+    if inertia not in ("exact", "none"):
+        raise ValueError(f"inertia must be 'exact' or 'none', got {inertia!r}")
     robot = robot_of(config)
     gains = resolve_gains(config, robot)
     ft = _ft(config)
+    discretization = ft.discretization if discretization is None else discretization
+    floor = ft.inertia_floor if inertia_floor is None else inertia_floor
     plant = robot.model.plant
     context = plant.CreateDefaultContext()
     excitation = FourierExcitation.load(excitation_path(config))
     K = gains.K1.copy()
     if ft.robust_term == "boundary_layer":
         K = K + gains.K2 / ft.boundary_layer
-    G = gains.adaptation_gain
     worst = 0.0
-    n = len(K)
     for t in np.linspace(0.0, excitation.period, num, endpoint=False):
         q, v, a = excitation.evaluate(t)
         plant.SetPositions(context, q)
-        Minv = np.linalg.inv(plant.CalcMassMatrix(context))
+        M = plant.CalcMassMatrix(context)
         S = robot.base.reduce(robot.regressor.slotine_li(q, v, v, a))
-        p = S.shape[1]
-        A = np.zeros((n + p, n + p))
-        A[:n, :n] = np.eye(n) - h * Minv * K[None, :] - h * h * G * Minv @ S @ S.T
-        A[:n, n:] = h * Minv @ S
-        A[n:, :n] = -h * G * S.T
-        A[n:, n:] = np.eye(p)
+        A = ft_sampled_closed_loop_matrix(
+            M,
+            S,
+            K,
+            gains.adaptation_gain,
+            h,
+            discretization,
+            inertia_model=None if inertia == "exact" else np.zeros_like(M),
+            inertia_floor=floor,
+            floor_damping=gains.K1,
+        )
         worst = max(worst, float(np.abs(np.linalg.eigvals(A)).max()))
     return worst
 
