@@ -1,0 +1,232 @@
+"""The registry of online dynamic estimators: kind -> (config dataclass, factory).
+
+Layer: numerics (no pydrake). Experiment builders and the benchmark create
+estimators from plain mappings such as ``{kind: rls, forgetting: 0.5}``::
+
+    dut = make_estimator({"kind": "rls", "forgetting": 0.5}, num_parameters=43,
+                         num_outputs=7)
+
+Each config dataclass lists the gains of one kind with their defaults (the
+constructor keywords of its class, same names and units). ``ESTIMATORS[kind]`` is
+``(ConfigClass, factory)`` with ``factory(config, num_parameters, num_outputs,
+initial_estimate=None) -> estimator``. Unknown kinds, unknown fields and bad values
+raise a one-line ValueError naming them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+from drakeft.online import dynamic_estimators as _de
+
+__all__ = [
+    "ESTIMATORS",
+    "CompositeConfig",
+    "ConcurrentConfig",
+    "DremConfig",
+    "FiniteTimeConfig",
+    "GradientConfig",
+    "RlsConfig",
+    "estimator_config",
+    "make_estimator",
+]
+
+
+@dataclass
+class FiniteTimeConfig:
+    """The paper's FT estimator, eqs. (13), (17)-(23)."""
+
+    forgetting: float = 2.0  # delta (1/s)
+    initial_information: float = 1.0  # eta of Q0 = eta I
+
+
+@dataclass
+class GradientConfig:
+    """drakeft.online.dynamic_estimators.GradientEstimator."""
+
+    gain: float = 0.2  # Gamma (1/s per unit of S^T S / m^2)
+    normalization: float = 0.0  # mu of m^2 = 1 + mu ||S||^2
+
+
+@dataclass
+class RlsConfig:
+    """drakeft.online.dynamic_estimators.RlsEstimator."""
+
+    forgetting: float = 0.5  # delta (1/s): lambda = e^{-delta h} per sample
+    initial_covariance: float = 1e3  # P(0) = p0 I
+    max_trace: float = 0.0  # bound on trace(P); 0 = 10 P p0
+
+
+@dataclass
+class DremConfig:
+    """drakeft.online.dynamic_estimators.DremEstimator."""
+
+    forgetting: float = 1.0  # a (1/s), rate of the extension filter
+    gain: float = 100.0  # gamma (1/s)
+    min_reciprocal_condition: float = 1e-14
+
+
+@dataclass
+class CompositeConfig:
+    """drakeft.online.dynamic_estimators.CompositeEstimator (Slotine-Li, BGF)."""
+
+    forgetting: float = 0.5  # lambda_0 (1/s)
+    initial_gain: float = 1e3  # Gamma(0) = gamma_0 I
+    max_trace: float = 0.0  # k_0; 0 = 10 P gamma_0
+
+
+@dataclass
+class ConcurrentConfig:
+    """drakeft.online.dynamic_estimators.ConcurrentLearningEstimator."""
+
+    gain: float = 10.0  # Gamma (1/s per unit of S^T S)
+    normalization: float = 0.0  # mu on the current sample
+    stack_size: int = 20  # recorded samples (N rows each)
+    record_interval: float = 0.05  # s
+    novelty: float = 0.05  # relative change of S to record
+
+
+def _ft(config: FiniteTimeConfig, num_parameters, num_outputs, initial_estimate=None):
+    try:
+        from drakeft.online.estimators import FiniteTimeEstimator
+    except ImportError as e:
+        raise ValueError(
+            f"needs drakeft.online.estimators.FiniteTimeEstimator ({e})"
+        ) from None
+    return FiniteTimeEstimator(
+        num_parameters,
+        num_outputs,
+        forgetting=config.forgetting,
+        initial_information=config.initial_information,
+        initial_estimate=initial_estimate,
+    )
+
+
+def _gradient(
+    config: GradientConfig, num_parameters, num_outputs, initial_estimate=None
+):
+    return _de.GradientEstimator(
+        num_parameters,
+        num_outputs,
+        gain=config.gain,
+        normalization=config.normalization,
+        initial_estimate=initial_estimate,
+    )
+
+
+def _rls(config: RlsConfig, num_parameters, num_outputs, initial_estimate=None):
+    return _de.RlsEstimator(
+        num_parameters,
+        num_outputs,
+        forgetting=config.forgetting,
+        initial_covariance=config.initial_covariance,
+        max_trace=config.max_trace or None,
+        initial_estimate=initial_estimate,
+    )
+
+
+def _drem(config: DremConfig, num_parameters, num_outputs, initial_estimate=None):
+    return _de.DremEstimator(
+        num_parameters,
+        num_outputs,
+        forgetting=config.forgetting,
+        gain=config.gain,
+        min_reciprocal_condition=config.min_reciprocal_condition,
+        initial_estimate=initial_estimate,
+    )
+
+
+def _composite(
+    config: CompositeConfig, num_parameters, num_outputs, initial_estimate=None
+):
+    return _de.CompositeEstimator(
+        num_parameters,
+        num_outputs,
+        forgetting=config.forgetting,
+        initial_gain=config.initial_gain,
+        max_trace=config.max_trace or None,
+        initial_estimate=initial_estimate,
+    )
+
+
+def _concurrent(
+    config: ConcurrentConfig, num_parameters, num_outputs, initial_estimate=None
+):
+    return _de.ConcurrentLearningEstimator(
+        num_parameters,
+        num_outputs,
+        gain=config.gain,
+        normalization=config.normalization,
+        stack_size=config.stack_size,
+        record_interval=config.record_interval,
+        novelty=config.novelty,
+        initial_estimate=initial_estimate,
+    )
+
+
+#: kind -> (config dataclass, factory(config, P, N, initial_estimate=None)).
+ESTIMATORS: dict[str, tuple[type, Callable]] = {
+    "ft": (FiniteTimeConfig, _ft),
+    "gradient": (GradientConfig, _gradient),
+    "rls": (RlsConfig, _rls),
+    "drem": (DremConfig, _drem),
+    "composite": (CompositeConfig, _composite),
+    "concurrent": (ConcurrentConfig, _concurrent),
+}
+
+
+def estimator_config(spec: Mapping):
+    """(kind, config) from a mapping ``{kind: ..., <gain>: ...}``.
+
+    Raises:
+        ValueError: one line naming an unknown kind, an unknown field or a value
+            of the wrong type.
+    """
+    if not isinstance(spec, Mapping):
+        raise ValueError(f"an estimator must be a mapping with 'kind', got {spec!r}")
+    fields = dict(spec)
+    kind = fields.pop("kind", None)
+    if kind not in ESTIMATORS:
+        known = ", ".join(ESTIMATORS)
+        raise ValueError(f"unknown estimator kind {kind!r} (known: {known})")
+    cls = ESTIMATORS[kind][0]
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    for name, value in fields.items():
+        if name not in names:
+            raise ValueError(
+                f"estimator kind {kind!r}: unknown field {name!r} "
+                f"(fields: {', '.join(names)})"
+            )
+        want = names[name].type
+        ok = (
+            isinstance(value, int) and not isinstance(value, bool)
+            if want in ("int", int)
+            else isinstance(value, int | float) and not isinstance(value, bool)
+        )
+        if not ok:
+            raise ValueError(
+                f"estimator kind {kind!r}: field {name!r} must be a number, "
+                f"got {value!r}"
+            )
+    return kind, cls(**fields)
+
+
+def make_estimator(spec, num_parameters: int, num_outputs: int, initial_estimate=None):
+    """An estimator from a mapping (see :func:`estimator_config`) or a config
+    dataclass instance of the registry. Bad values raise the class's ValueError,
+    prefixed with the kind."""
+    if isinstance(spec, Mapping):
+        kind, config = estimator_config(spec)
+    else:
+        matches = [k for k, (cls, _) in ESTIMATORS.items() if type(spec) is cls]
+        if not matches:
+            raise ValueError(f"not an estimator config: {spec!r}")
+        kind, config = matches[0], spec
+    try:
+        return ESTIMATORS[kind][1](
+            config, num_parameters, num_outputs, initial_estimate
+        )
+    except ValueError as e:
+        raise ValueError(f"estimator kind {kind!r}: {e}") from None
