@@ -3,6 +3,7 @@
 drakeft reproduce [--out DIR] [--quick] [--meshcat] [--html FILE]
 drakeft run CONFIG.yaml [--out DIR] [--duration S] [--meshcat] [--html FILE]
 drakeft model
+drakeft benchmark BENCH.yaml --out DIR [--workers N | --scheduler ADDRESS] [--resume]
 """
 
 from __future__ import annotations
@@ -218,7 +219,12 @@ def main(argv: list[str] | None = None) -> int:
             default=None,
             help="save a self-contained Meshcat replay (of the FT run for reproduce)",
         )
+    from drakeft.campaigns import command as benchmark_command
+
+    benchmark_command.add_parser(sub)
     args = parser.parse_args(argv)
+    if args.command == "benchmark":
+        return benchmark_command.main(args)
     from drakeft.configs import ConfigError
 
     try:

@@ -19,6 +19,8 @@ import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
+import numpy as np
+
 from drakeft.online import dynamic_estimators as _de
 
 __all__ = [
@@ -40,6 +42,7 @@ class FiniteTimeConfig:
 
     forgetting: float = 2.0  # delta (1/s)
     initial_information: float = 1.0  # eta of Q0 = eta I
+    min_reciprocal_condition: float = 1e-15
 
 
 @dataclass
@@ -95,12 +98,16 @@ def _ft(config: FiniteTimeConfig, num_parameters, num_outputs, initial_estimate=
         raise ValueError(
             f"needs drakeft.online.estimators.FiniteTimeEstimator ({e})"
         ) from None
+    if initial_estimate is not None and np.any(np.asarray(initial_estimate) != 0):
+        raise ValueError(
+            "the FT estimate starts at Q B_c = 0 (eq. 23): no initial_estimate"
+        )
     return FiniteTimeEstimator(
         num_parameters,
         num_outputs,
         forgetting=config.forgetting,
         initial_information=config.initial_information,
-        initial_estimate=initial_estimate,
+        min_reciprocal_condition=config.min_reciprocal_condition,
     )
 
 

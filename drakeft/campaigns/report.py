@@ -1,0 +1,239 @@
+"""DIR/report.md of a benchmark: medians and IQRs, box plots, convergence bands, and
+the "finite time under noise" section. Built only from results.csv and the curves."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from drakeft.campaigns.config import BenchmarkConfig
+
+__all__ = ["headline", "write_report"]
+
+
+def _q(values) -> tuple[float, float, float]:
+    v = np.asarray([x for x in values if math.isfinite(x)], dtype=float)
+    if v.size == 0:
+        return math.nan, math.nan, math.nan
+    return tuple(float(x) for x in np.percentile(v, [50, 25, 75]))
+
+
+def _g(x: float) -> str:
+    if not math.isfinite(x):
+        return "-"
+    return f"{x:.3g}"
+
+
+def _mi(values) -> str:
+    m, lo, hi = _q(values)
+    if not math.isfinite(m):
+        return "-"
+    return f"{_g(m)} [{_g(lo)}, {_g(hi)}]"
+
+
+def _groups(rows, config: BenchmarkConfig):
+    out = {}
+    for s in config.sensors:
+        for e in config.estimators:
+            out[s, e] = [r for r in rows if r["sensors"] == s and r["estimator"] == e]
+    return out
+
+
+def headline(rows: list[dict], config: BenchmarkConfig) -> list[dict]:
+    """Per sensor setting: the estimator that settles within 1 % first (lowest
+    median settling time among those where at least half the seeds settle), the
+    one that ends lowest (median final error), and the batch-LS floor."""
+    groups = _groups(rows, config)
+    result = []
+    for s in config.sensors:
+        best_t = (math.inf, None)
+        best_e = (math.inf, None)
+        floor = []
+        for e in config.estimators:
+            ok = [r for r in groups[s, e] if not r["error"]]
+            if not ok:
+                continue
+            times = [r["time_to_rel_error_1pct"] for r in ok]
+            reached = [t for t in times if math.isfinite(t)]
+            if len(reached) * 2 >= len(ok):
+                t = float(np.median([t if math.isfinite(t) else np.inf for t in times]))
+                if t < best_t[0]:
+                    best_t = (t, e)
+            m = _q([r["final_rel_error"] for r in ok])[0]
+            if m < best_e[0]:
+                best_e = (m, e)
+            floor += [r["batch_ls_rel_error"] for r in ok]
+        result.append(
+            {
+                "sensors": s,
+                "first_to_1pct": best_t[1],
+                "first_to_1pct_median_s": best_t[0],
+                "lowest_final": best_e[1],
+                "lowest_final_median": best_e[0],
+                "batch_ls_floor_median": _q(floor)[0],
+            }
+        )
+    return result
+
+
+def _figures(rows, config: BenchmarkConfig, out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from drakeft.campaigns.runner import curve_name
+
+    names = []
+    sensors = list(config.sensors)
+    labels = list(config.estimators)
+    fig, axes = plt.subplots(
+        1, len(sensors), figsize=(4.5 * len(sensors), 4), squeeze=False, sharey=True
+    )
+    for ax, s in zip(axes[0], sensors, strict=True):
+        data, floor = [], []
+        for e in labels:
+            vals = [
+                r["final_rel_error"]
+                for r in rows
+                if r["sensors"] == s and r["estimator"] == e and not r["error"]
+            ]
+            data.append([v for v in vals if math.isfinite(v) and v > 0] or [np.nan])
+            floor += [
+                r["batch_ls_rel_error"]
+                for r in rows
+                if r["sensors"] == s and r["estimator"] == e and not r["error"]
+            ]
+        ax.boxplot(data, tick_labels=labels)
+        m = _q(floor)[0]
+        if math.isfinite(m) and m > 0:
+            ax.axhline(m, ls="--", c="k", lw=1, label="batch LS (median)")
+            ax.legend(loc="upper right", fontsize=8)
+        ax.set_yscale("log")
+        ax.set_title(f"sensors: {s}")
+        ax.tick_params(axis="x", rotation=45)
+    axes[0][0].set_ylabel("final relative parameter error")
+    fig.tight_layout()
+    fig.savefig(out / "box_final_error.png", dpi=110)
+    plt.close(fig)
+    names.append("box_final_error.png")
+
+    fig, axes = plt.subplots(
+        1, len(sensors), figsize=(4.5 * len(sensors), 4), squeeze=False, sharey=True
+    )
+    for ax, s in zip(axes[0], sensors, strict=True):
+        for e in labels:
+            curves = []
+            for r in rows:
+                if r["sensors"] == s and r["estimator"] == e and not r["error"]:
+                    path = out / "curves" / curve_name(r["cell"])
+                    if path.is_file():
+                        curves.append(np.load(path))
+            if not curves:
+                continue
+            k = min(c.shape[1] for c in curves)
+            t = curves[0][0, :k]
+            E = np.array([c[1, :k] for c in curves])
+            med = np.median(E, axis=0)
+            lo, hi = np.percentile(E, [25, 75], axis=0)
+            (line,) = ax.plot(t, med, label=e)
+            ax.fill_between(t, lo, hi, color=line.get_color(), alpha=0.25)
+        ax.axhline(0.01, ls=":", c="gray", lw=1)
+        ax.set_yscale("log")
+        ax.set_xlabel("t (s)")
+        ax.set_title(f"sensors: {s}")
+    axes[0][0].set_ylabel("relative parameter error (median, IQR band)")
+    axes[0][-1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "convergence.png", dpi=110)
+    plt.close(fig)
+    names.append("convergence.png")
+    return names
+
+
+def write_report(config: BenchmarkConfig, rows: list[dict], out: str | Path) -> Path:
+    """Writes DIR/report.md (and its PNG figures); returns its path."""
+    out = Path(out)
+    groups = _groups(rows, config)
+    failed = [r for r in rows if r["error"]]
+    total_wall = sum(r["wall_time_s"] for r in rows if math.isfinite(r["wall_time_s"]))
+    lines = [
+        "# Online estimator benchmark",
+        "",
+        f"{len(rows)} cells: robots {', '.join(config.robots)}; "
+        f"{len(config.estimators)} estimators x {len(config.sensors)} sensor "
+        f"settings x {len(config.initial_estimates)} initial estimates x "
+        f"{len(config.seeds)} seeds; {config.duration:g} s each, estimator period "
+        f"{config.time_step:g} s. {len(failed)} failed or diverged. "
+        f"Summed cell wall time {total_wall:.0f} s.",
+        "",
+        "Each cell: Baxter tracks the Fourier excitation under Drake's "
+        "InverseDynamicsController (exact model: a pure identification run); the "
+        "estimator sees the plant's acceleration and the applied torque plus white "
+        "noise of std `torque_noise_sigma` (N m). Errors are "
+        "||Phi_hat - Phi_r|| / ||Phi_r|| over the 43 base parameters; times are "
+        "settling times (the error stays below the threshold until the end); the "
+        "validation RMSE is the torque error (N m) on the same path at 0.7x speed; "
+        "the batch-LS floor fits all the samples the estimator saw.",
+        "",
+        "Medians with [25 %, 75 %] quantiles over seeds.",
+        "",
+    ]
+    for s, settings in config.sensors.items():
+        lines += [
+            f"## sensors: {s} (torque noise sigma {settings.torque_noise_sigma:g} N m)",
+            "",
+            "| estimator | kind | final rel. error | settles within 1 % at (s) "
+            "| reached 1 % | validation torque RMSE (N m) | batch-LS floor "
+            "| update cost (us) |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for e, spec in config.estimators.items():
+            ok = [r for r in groups[s, e] if not r["error"]]
+            n_all = len(groups[s, e])
+            reached = sum(math.isfinite(r["time_to_rel_error_1pct"]) for r in ok)
+            lines.append(
+                f"| {e} | {spec.get('kind')} "
+                f"| {_mi([r['final_rel_error'] for r in ok])} "
+                f"| {_mi([r['time_to_rel_error_1pct'] for r in ok])} "
+                f"| {reached}/{n_all} "
+                f"| {_mi([r['torque_rmse_validation'] for r in ok])} "
+                f"| {_mi([r['batch_ls_rel_error'] for r in ok])} "
+                f"| {_mi([r['update_cost_us'] for r in ok])} |"
+            )
+        lines.append("")
+    lines += [
+        "## Finite time under noise",
+        "",
+        "Per sensor setting: the estimator whose median settling time within 1 % is "
+        "lowest (among those where at least half the seeds settle), the one with "
+        "the lowest median final error, and the batch least-squares floor of the "
+        "same data (median over all its cells).",
+        "",
+        "| sensors | first within 1 % | at (s, median) | lowest final error "
+        "| median final | batch-LS floor |",
+        "|---|---|---|---|---|---|",
+    ]
+    for h in headline(rows, config):
+        lines.append(
+            f"| {h['sensors']} | {h['first_to_1pct'] or 'none'} "
+            f"| {_g(h['first_to_1pct_median_s'])} | {h['lowest_final'] or '-'} "
+            f"| {_g(h['lowest_final_median'])} | {_g(h['batch_ls_floor_median'])} |"
+        )
+    lines.append("")
+    try:
+        figures = _figures(rows, config, out)
+    except Exception as e:  # a report without figures beats no report
+        figures = []
+        lines += [f"(figures not drawn: {type(e).__name__}: {e})", ""]
+    for name in figures:
+        lines += [f"![{name}]({name})", ""]
+    if failed:
+        lines += ["## Failed or diverged cells", ""]
+        lines += [f"- `{r['cell']}`: {r['error']}" for r in failed]
+        lines.append("")
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path
