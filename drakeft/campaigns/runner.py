@@ -161,7 +161,7 @@ def _connect(workers: int | None, scheduler: str | None):
 
     if scheduler is not None:
         try:
-            return Client(scheduler, timeout="10s"), None
+            return Client(scheduler, timeout="5s"), None
         except (OSError, TimeoutError, ValueError) as e:
             msg = " ".join(str(e).split()) or type(e).__name__
             raise BenchmarkError(
