@@ -107,7 +107,7 @@ def _format(value) -> str:
 
 
 class _Progress:
-    """One live line: cells done / total, failures, running, elapsed, ETA."""
+    """One live line: cells done / total, failures, cells left, elapsed, ETA."""
 
     def __init__(self, total: int, skipped: int, stream: TextIO):
         self.total, self.skipped = total, skipped
@@ -118,7 +118,7 @@ class _Progress:
         self.failed = 0
         self._last = -math.inf
 
-    def update(self, running: int, force: bool = False) -> None:
+    def update(self, left: int, force: bool = False) -> None:
         now = time.perf_counter()
         if not force and now - self._last < (0.5 if self.tty else 30.0):
             return
@@ -131,7 +131,7 @@ class _Progress:
             eta = "starting"
         line = (
             f"benchmark: {self.skipped + self.done}/{self.total} cells, "
-            f"{self.failed} failed, {running} running, "
+            f"{self.failed} failed, {left} left, "
             f"{_duration(elapsed)} elapsed, {eta}"
         )
         if self.tty:
@@ -247,7 +247,7 @@ def _run_cells(client, todo: list[Cell], out: Path, csv_path: Path, progress):
     for cell in todo:
         future = client.submit(run_cell, cell, pure=False)
         futures[future] = cell
-    running = len(futures)
+    left = len(futures)
     with csv_path.open("a", newline="") as f:
         writer = csv.writer(f)
         for future in as_completed(futures):
@@ -262,10 +262,10 @@ def _run_cells(client, todo: list[Cell], out: Path, csv_path: Path, progress):
             writer.writerow([_format(row.get(c, "")) for c in COLUMNS])
             f.flush()
             os.fsync(f.fileno())
-            running -= 1
+            left -= 1
             progress.done += 1
             progress.failed += bool(row["error"])
-            progress.update(running)
+            progress.update(left)
 
 
 def _failed_row(cell: Cell, e: Exception) -> dict:

@@ -684,11 +684,17 @@ class DremEstimator(_OnlineEstimator):
     det(Phi_e) Phi_i = (adj(Phi_e) Y_e)_i, and each Phi_hat_i follows its own
     scalar gradient law, so the parameters converge element-wise monotonically.
 
-    Why not det(Phi_e) as is: for P = 43 it is the product of 43 eigenvalues.
-    On Baxter's excitation (5-s period, a = 1/s) they span ~4 decades and carry
-    the parameters' units (kg^2 to kg^2 m^4), so det(Phi_e) ranges over hundreds
-    of decades (it under- or overflows float64 depending only on the units), and
-    the DREM rate gamma det^2 is either 0 or explodes. Any positive scalar c(t)
+    Why not det(Phi_e) as is: for P = 43 it is the product of 43 eigenvalues
+    that carry the parameters' units (kg^2 to kg^2 m^4). Measured on Baxter's
+    base regressor along diagrams/dynamic_excitation.yaml (1 kHz, a = 1/s): the
+    eigenvalues of Phi_e span 2.5e-6 to 393 after 1 s and 0.23 to 403 from 5 s on,
+    and log10 det(Phi_e) goes from -25.6 (1 s) to +28.5 (2 s) to +45.6 (5-10 s).
+    The DREM rate gamma det^2 thus moves over 140 decades within 4 s: first no
+    adaptation at all (1e-51), then an instantaneous jump (1e91 h >> 1); det^2
+    scales as (size of S)^172, so it overflows float64 (> 1e308) if S grows 18x
+    (a faster trajectory, a heavier arm), and expressing masses in grams instead
+    of kg divides det by 1e6 per column so changed. No gain gamma is right for
+    long. Any positive scalar c(t)
     may divide both sides of the mixed equation, so this class uses
 
         Delta = (det Phi_e / prod_j (Phi_e)_jj)^(1/P)  in [0, 1]   (Hadamard),
@@ -696,7 +702,8 @@ class DremEstimator(_OnlineEstimator):
     det of the unit-diagonal (Jacobi-scaled) Phi_e, to the power 1/P: it is 0
     exactly when Phi_e is singular (the DREM identifiability condition is kept),
     invariant to the parameters' units and to the filter's overall decay, and
-    well inside float64 (computed as a sum of logs of the Cholesky diagonal).
+    well inside float64 (computed as a sum of logs of the Cholesky diagonal):
+    on the same data Delta = 0.033 (1 s), 0.15 (2 s), 0.43 (5 s on).
     The mixed regression is Delta Phi_i = (c^-1 adj(Phi_e) Y_e)_i = Delta
     (Phi_e^-1 Y_e)_i with c = det(Phi_e) / Delta; adj is never formed (one
     Cholesky solve). The scalar laws Phi_hat_i_dot = -gamma Delta (Delta
