@@ -307,6 +307,10 @@ def test_registry_builds_every_kind_with_its_defaults():
         assert dut.rejected(x) == 0
     dut = make_estimator({"kind": "rls", "forgetting": 0.25}, 43, 7)
     assert dut.forgetting == 0.25
+    dut = make_estimator({"kind": "ft", "forgetting": 1.5}, 43, 7)
+    assert type(dut).__name__ == "FiniteTimeEstimator" and dut.forgetting == 1.5
+    with pytest.raises(ValueError, match="no initial_estimate"):
+        make_estimator({"kind": "ft"}, 43, 7, initial_estimate=np.ones(43))
 
 
 def test_update_keeps_an_internal_state():

@@ -44,17 +44,15 @@ from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, Gain, LogVectorOutput, RandomSource
 
-from drakeft.campaigns.blocks import (
-    AccelerationRegressor,
-    BatchLeastSquares,
-    EstimatorSystem,
-)
+from drakeft.campaigns.blocks import BatchLeastSquares
 from drakeft.campaigns.config import Cell
 from drakeft.dynamics import BaseParameters, InertialRegressor
 from drakeft.excitation import FourierExcitation
 from drakeft.models import make_baxter_plant, models_dir
 from drakeft.online.registry import make_estimator
+from drakeft.systems.estimators import EstimatorSystem
 from drakeft.systems.excitation import FourierTrajectorySource
+from drakeft.systems.regressors import AccelerationRegressor
 
 __all__ = ["DIVERGED_REL_ERROR", "LOG_PERIOD", "run_cell"]
 

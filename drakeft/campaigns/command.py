@@ -61,6 +61,13 @@ def main(args) -> int:
     except BenchmarkError as e:
         print(f"drakeft benchmark: {e}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(
+            f"\ndrakeft benchmark: interrupted; the finished cells are in "
+            f"{args.out}/results.csv (continue with --resume)",
+            file=sys.stderr,
+        )
+        return 130
     print(
         f"drakeft benchmark: {summary['run']} cells run, {summary['skipped']} "
         f"skipped, {summary['failed']} failed, in {summary['wall_time_s']:.1f} s; "
