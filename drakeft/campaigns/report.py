@@ -223,6 +223,36 @@ def write_report(config: BenchmarkConfig, rows: list[dict], out: str | Path) -> 
             f"| {_g(h['lowest_final_median'])} | {_g(h['batch_ls_floor_median'])} |"
         )
     lines.append("")
+    lines += [
+        "Per estimator: median settling time within 1 % (seeds that settle / all) "
+        "and the median ratio of its final error to the batch-LS floor of the same "
+        "cell (1 = as good as keeping all the data).",
+        "",
+        "| estimator | "
+        + " | ".join(f"{s}: t 1 % (s) | {s}: final / LS" for s in config.sensors)
+        + " |",
+        "|---|" + "---|---|" * len(config.sensors),
+    ]
+    for e in config.estimators:
+        cells = []
+        for s in config.sensors:
+            ok = [r for r in groups[s, e] if not r["error"]]
+            times = [r["time_to_rel_error_1pct"] for r in ok]
+            reached = sum(math.isfinite(t) for t in times)
+            t_med = (
+                float(np.median([t if math.isfinite(t) else np.inf for t in times]))
+                if ok
+                else math.nan
+            )
+            ratios = [
+                r["final_rel_error"] / r["batch_ls_rel_error"]
+                for r in ok
+                if r["batch_ls_rel_error"] > 0
+            ]
+            t_text = "never" if math.isinf(t_med) else _g(t_med)
+            cells += [f"{t_text} ({reached}/{len(groups[s, e])})", _g(_q(ratios)[0])]
+        lines.append(f"| {e} | " + " | ".join(cells) + " |")
+    lines.append("")
     try:
         figures = _figures(rows, config, out)
     except Exception as e:  # a report without figures beats no report
