@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytest.importorskip("distributed")
+
 from drakeft.campaigns import cell as cell_module
 from drakeft.campaigns.config import (
     expand_cells,

@@ -25,7 +25,11 @@ Metrics of a cell (the columns of results.csv):
   0.7x speed (period 5/0.7 s; other velocities and accelerations), noise-free;
 - ``batch_ls_rel_error``: the relative error of the batch least-squares fit of all
   the samples the estimator saw (the floor of a method that keeps all the data);
-- ``update_cost_us``: mean wall time of one estimator update inside the run;
+- ``update_cost_us``: mean wall time of one EstimatorSystem update event in the
+  run: evaluating its inputs (the regressor block, and with it the plant's forward
+  dynamics for the acceleration, when no other block did so first in that step)
+  and the estimator's step. It includes the machine's load; the estimator step
+  alone is measured by benchmarks/bench_estimators.py;
 - ``wall_time_s``: the cell's wall time (build, simulate, metrics);
 - ``diverged``: the final estimate is not finite or its relative error > 10.
 """

@@ -176,7 +176,11 @@ def write_report(config: BenchmarkConfig, rows: list[dict], out: str | Path) -> 
         "||Phi_hat - Phi_r|| / ||Phi_r|| over the 43 base parameters; times are "
         "settling times (the error stays below the threshold until the end); the "
         "validation RMSE is the torque error (N m) on the same path at 0.7x speed; "
-        "the batch-LS floor fits all the samples the estimator saw.",
+        "the batch-LS floor fits all the samples the estimator saw. The update "
+        "cost is the wall time of one estimator update event in the run (input "
+        "evaluation, i.e. the regressor and the plant's acceleration, included; "
+        "machine load included); benchmarks/bench_estimators.py times the "
+        "estimator step alone.",
         "",
         "Medians with [25 %, 75 %] quantiles over seeds.",
         "",
