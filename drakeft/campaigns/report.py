@@ -110,7 +110,7 @@ def _figures(rows, config: BenchmarkConfig, out: Path) -> list[str]:
         m = _q(floor)[0]
         if math.isfinite(m) and m > 0:
             ax.axhline(m, ls="--", c="k", lw=1, label="batch LS (median)")
-            ax.legend(loc="upper right", fontsize=8)
+            ax.legend(loc="lower left", fontsize=8)
         ax.set_yscale("log")
         ax.set_title(f"sensors: {s}")
         ax.tick_params(axis="x", rotation=45)
