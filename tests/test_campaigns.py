@@ -206,7 +206,7 @@ def test_resume_runs_only_the_missing_cells(local_run, tmp_path):
         resumed
     )
     # Without --resume an existing results.csv is not overwritten.
-    assert main(["benchmark", str(bench), "--out", str(killed)]) == 1
+    assert main(["benchmark", str(bench), "--out", str(killed)]) == 2
 
 
 def _free_port() -> int:

@@ -35,7 +35,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def main(args) -> int:
-    """Runs the benchmark; one-line errors: bad grid (exit 2), runtime (exit 1)."""
+    """Runs the benchmark; one-line errors: bad grid or an existing results.csv
+    without --resume (exit 2), unreachable scheduler (exit 1), Ctrl-C (130)."""
     from drakeft.campaigns.config import BenchmarkConfigError, load_benchmark
     from drakeft.campaigns.runner import BenchmarkError, run_benchmark
 
@@ -43,6 +44,13 @@ def main(args) -> int:
         config = load_benchmark(args.config)
     except BenchmarkConfigError as e:
         print(f"drakeft benchmark: bad grid {args.config}: {e}", file=sys.stderr)
+        return 2
+    if (args.out / "results.csv").exists() and not args.resume:
+        print(
+            f"drakeft benchmark: {args.out / 'results.csv'} exists: pass --resume, "
+            "or another --out",
+            file=sys.stderr,
+        )
         return 2
     if args.workers is not None and args.workers < 1:
         print(

@@ -482,6 +482,8 @@ class _KinematicEstimatorBase(LeafSystem):
         self._gain = _positive("gain", gain)
         self._forgetting = _positive("forgetting", forgetting)
         self._time_step = _positive("time_step", time_step)
+        if np.iscomplexobj(initial_estimate):
+            raise ValueError("initial_estimate must be real, got a complex array")
         theta0 = np.asarray(initial_estimate, dtype=float)
         if theta0.shape != (h,):
             raise ValueError(
@@ -1004,6 +1006,11 @@ class KinematicRLSEstimator(_KinematicEstimatorBase):
         initial_estimate: theta_0 (h,), m.
         time_step: update period h (s), > 0.
         initial_covariance: p_0 (units of 1/D: 1/s for the position form), > 0.
+            The prior biases the estimate by about ||theta_hat(0) - theta|| /
+            (p_0 lambda_min(D)); the default 1e12 leaves 1e-10 m on the paper's
+            trajectory (lambda_min(D) ~ 1e-2 s at 40 s for Baxter's DH lengths)
+            but 7e-9 m for the 17 joint-origin combinations, which that
+            trajectory barely excites.
         covariance_bound: p_max >= p_0 (default p_0).
         form: "position" (default) or "filtered".
     """
