@@ -1,0 +1,141 @@
+"""Batch least squares on the base parameters (offline, from a whole log).
+
+Layer: numerics. Steps:
+
+1. Zero-phase filtering on the actual (irregular) stamps: q and v are smoothed,
+   and a is the derivative of the smoothed v, by a local cubic least-squares fit
+   over +-w (model.local_polynomial; symmetric in time, so without phase lag).
+   The measured tau is used as it is (its noise stays white, so the residuals
+   give honest standard deviations).
+2. Y_r = the base regressor (rigid body + friction + armature) at (q, v, a).
+3. OLS: theta_r = argmin sum_k ||Y_r,k theta - tau_k||^2; then, with weighting,
+   WLS with each joint's rows scaled by 1 / sigma_j, sigma_j the RMS of its OLS
+   residual (joints with small torques are not drowned by the shoulder).
+4. Standard deviations from the residual covariance:
+   cov(theta_r) = (sum_k Y_r,k^T Sigma^-1 Y_r,k)^-1, Sigma = diag(sigma_j^2).
+
+Before solving, the excitation is checked: the columns of Y_r are scaled by their
+size over random states (BaseParameters' sampling), and a scaled singular value
+below ``min_singular_ratio`` times the largest means too little excitation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from drakeft.identification.model import IdentificationModel, smoothed_states
+
+__all__ = ["ExcitationError", "LinearFit", "check_excitation", "fit_batch"]
+
+#: Smallest scaled singular value (relative to the largest) of an exciting log.
+MIN_SINGULAR_RATIO = 1e-5
+
+
+class ExcitationError(ValueError):
+    """Too little excitation: the message gives the rank and the parameters that
+    cannot be identified from the log."""
+
+
+@dataclasses.dataclass
+class LinearFit:
+    """Base-parameter estimate of one method.
+
+    Attributes:
+        names: the base parameter names (model.base.names).
+        values: theta_r.
+        std: their standard deviations (NaN where not computed).
+        residual_rms: (N,) RMS of the fit residual per joint on the fitted part (N m).
+        extra: method-specific numbers (solver status, forgetting, ...).
+    """
+
+    names: tuple[str, ...]
+    values: np.ndarray
+    std: np.ndarray
+    residual_rms: np.ndarray
+    extra: dict = dataclasses.field(default_factory=dict)
+
+
+def _column_scale(model: IdentificationModel) -> np.ndarray:
+    scale = getattr(model, "_ident_column_scale", None)
+    if scale is None:
+        Q, V, A = model.regressor.sample_states(200, seed=2)
+        Y = model.base_regressor_batch(Q, V, A).reshape(-1, model.base.num_base)
+        scale = np.sqrt(np.mean(Y * Y, axis=0))
+        model._ident_column_scale = scale
+    return scale
+
+
+def check_excitation(
+    model: IdentificationModel, Yr: np.ndarray, min_ratio: float = MIN_SINGULAR_RATIO
+) -> dict:
+    """Raises ExcitationError if the stacked base regressor Yr (rows x P_r) is
+    numerically rank deficient; returns {"rank", "condition"} otherwise."""
+    Ys = Yr / (_column_scale(model) * np.sqrt(Yr.shape[0]))
+    G = Ys.T @ Ys
+    lam, vec = np.linalg.eigh(0.5 * (G + G.T))
+    sv = np.sqrt(np.clip(lam, 0.0, None))[::-1]
+    vec = vec[:, ::-1]
+    weak = sv < min_ratio * sv[0]
+    rank = int(np.sum(~weak))
+    if rank < sv.size:
+        names = model.base.names
+        null = np.abs(vec[:, weak])
+        bad = sorted({int(np.argmax(null[:, j])) for j in range(null.shape[1])})
+        bad += [
+            int(i)
+            for i in np.flatnonzero(null.max(axis=1) > 0.3)
+            if int(i) not in bad
+        ]
+        listed = ", ".join(names[i] for i in bad[:12])
+        more = f" and {len(bad) - 12} more" if len(bad) > 12 else ""
+        raise ExcitationError(
+            f"too little excitation to identify the base parameters: rank {rank} of "
+            f"{sv.size}; unidentifiable from this log: {listed}{more}"
+        )
+    return {"rank": rank, "condition": float(sv[0] / sv[-1])}
+
+
+def fit_batch(
+    model: IdentificationModel,
+    log,
+    *,
+    half_width: float = 0.04,
+    weighted: bool = True,
+) -> LinearFit:
+    """OLS or WLS (see the module docstring) on a JointLog whose columns are in
+    the model's joint order. half_width (s) is that of the zero-phase smoother."""
+    q, v, a = smoothed_states(log, half_width)
+    Yr = model.base_regressor_batch(q, v, a)  # (K, N, P)
+    K, n, p = Yr.shape
+    tau = log.tau
+    info = check_excitation(model, Yr.reshape(-1, p))
+    sigma = np.ones(n)
+    theta = _solve(Yr, tau, sigma)
+    res = tau - Yr @ theta
+    rms = np.sqrt(np.mean(res * res, axis=0))
+    if weighted:
+        sigma = np.maximum(rms, 1e-9 * max(rms.max(), 1e-300))
+        theta = _solve(Yr, tau, sigma)
+        res = tau - Yr @ theta
+        rms = np.sqrt(np.mean(res * res, axis=0))
+    # cov = (sum Y^T Sigma^-1 Y)^-1 with Sigma from the final residuals
+    sigma_hat = np.maximum(rms, 1e-300)
+    Yw = (Yr / sigma_hat[None, :, None]).reshape(-1, p)
+    cov = np.linalg.inv(Yw.T @ Yw) * (K * n / max(K * n - p, 1))
+    std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    info.update(weighted=weighted, half_width_s=half_width, samples=K)
+    return LinearFit(model.base.names, theta, std, rms, info)
+
+
+def _solve(Yr: np.ndarray, tau: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """argmin sum_k ||diag(1/sigma) (Yr_k theta - tau_k)||^2 by a QR-based lstsq
+    on the column-scaled stacked system."""
+    p = Yr.shape[2]
+    A = (Yr / sigma[None, :, None]).reshape(-1, p)
+    b = (tau / sigma[None, :]).reshape(-1)
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0.0] = 1.0
+    x, *_ = np.linalg.lstsq(A / scale, b, rcond=None)
+    return x / scale

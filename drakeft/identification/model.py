@@ -1,0 +1,499 @@
+"""The identification model: a robot's rigid-body regressor plus joint friction and
+armature columns, its base parameters, and the smoothing of logged signals.
+
+Layer: numerics (MultibodyPlant only for the model; no systems).
+
+Model of the measured joint torque (N m), per joint j, at each sample:
+
+    tau = S(q, v, a) Phi  +  fv * v  +  fc * tanh(v / v_c)  +  ia * a
+        = Y(q, v, a) theta,        theta = [Phi; fv; fc; ia]
+
+with S the Newton-Euler regressor of drakeft.dynamics (eq. 6; Phi per link
+[m, m c, I about the body origin in the body frame]), fv the viscous friction
+(N m s/rad), fc the Coulomb friction (N m) smoothed over v_c (rad/s) and ia the
+armature (reflected rotor inertia, kg m^2). theta has 10 N + 3 N entries; its base
+parameters (the identifiable combinations, eqs. 13-16) come from
+drakeft.dynamics.BaseParameters over random states (armature ia_1 of a joint whose
+axis is vertical, for example, combines with Izz of link 1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import logging
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, WeldJoint
+
+from drakeft.dynamics import BaseParameters, InertialRegressor
+
+__all__ = [
+    "COULOMB_VELOCITY",
+    "IdentificationModel",
+    "RobotSource",
+    "local_polynomial",
+    "resolve_robot",
+    "smoothed_states",
+]
+
+#: v_c of tanh(v / v_c), the smoothed Coulomb friction (rad/s).
+COULOMB_VELOCITY = 0.01
+
+
+# ---- robots ------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class RobotFile:
+    """A robot given as a YAML file (the fields of drakeft.robots.RobotConfig that
+    identification needs). Paths are relative to the YAML file."""
+
+    name: str = ""
+    urdf: str = ""
+    base: str = ""
+    end_effector: str = ""
+    lock: dict[str, float] = dataclasses.field(default_factory=dict)
+
+
+def _example_robot_data_dir() -> Path | None:
+    import sys
+
+    for prefix in (Path(sys.prefix), Path(sys.base_prefix)):
+        for lib in prefix.glob("lib/python*/site-packages/cmeel.prefix/share"):
+            if (lib / "example-robot-data").is_dir():
+                return lib / "example-robot-data"
+    return None
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotSource:
+    """Where a robot's URDF comes from and how it is welded and locked.
+
+    Attributes:
+        name: the robot's name (for reports).
+        urdf: the URDF file.
+        base: the link welded to the world ("" = the URDF's root, welded by the
+            URDF itself or by Drake's default).
+        lock: joint name -> value (rad or m) at which that joint is welded.
+        packages: (package name, folder) pairs for package:// URIs.
+    """
+
+    name: str
+    urdf: Path
+    base: str = ""
+    lock: tuple[tuple[str, float], ...] = ()
+    packages: tuple[tuple[str, str], ...] = ()
+
+    def make_plant(self, urdf: str | Path | None = None) -> MultibodyPlant:
+        """A finalized continuous MultibodyPlant of ``urdf`` (default: this robot's
+        URDF), welded and locked like the robot."""
+        plant = MultibodyPlant(0.0)
+        parser = Parser(plant)
+        for name, folder in self.packages:
+            if not parser.package_map().Contains(name):
+                parser.package_map().Add(name, folder)
+        drake_log = logging.getLogger("drake")
+        level = drake_log.level
+        drake_log.setLevel(logging.ERROR)  # unsupported-tag warnings of ROS URDFs
+        try:
+            (instance,) = parser.AddModels(str(urdf or self.urdf))
+        finally:
+            drake_log.setLevel(level)
+        if self.lock:  # mimic (coupler) constraints tie the joints that get locked
+            for cid in plant.GetConstraintIds():
+                plant.RemoveConstraint(cid)
+        if self.base:
+            body = plant.GetBodyByName(self.base, instance)
+            plant.WeldFrames(plant.world_frame(), body.body_frame())
+        for joint_name, value in self.lock:
+            _lock_joint(plant, plant.GetJointByName(joint_name, instance), value)
+        plant.Finalize()
+        return plant
+
+
+def _lock_joint(plant: MultibodyPlant, joint, value: float) -> None:
+    """Replaces a revolute or prismatic joint by a weld at ``value``."""
+    X_PF = joint.frame_on_parent().GetFixedPoseInBodyFrame()
+    X_CM = joint.frame_on_child().GetFixedPoseInBodyFrame()
+    axis = None
+    if isinstance(joint, PrismaticJoint):
+        X_FM = RigidTransform(np.asarray(joint.translation_axis()) * value)
+    elif isinstance(joint, RevoluteJoint):
+        from pydrake.math import RotationMatrix
+        from pydrake.common.eigen_geometry import AngleAxis
+
+        axis = np.asarray(joint.revolute_axis())
+        X_FM = RigidTransform(RotationMatrix(AngleAxis(value, axis)), np.zeros(3))
+    else:
+        raise ValueError(f"cannot lock joint '{joint.name()}' ({joint.type_name()})")
+    parent = joint.parent_body()
+    child = joint.child_body()
+    name = joint.name()
+    plant.RemoveJoint(joint)
+    plant.AddJoint(
+        WeldJoint(
+            f"{name}_locked",
+            parent.body_frame(),
+            child.body_frame(),
+            X_PF @ X_FM @ X_CM.inverse(),
+        )
+    )
+
+
+def resolve_robot(spec) -> RobotSource:
+    """A RobotSource from a name ("baxter", "panda"), a RobotConfig-like YAML file,
+    a RobotFile, or a drakeft.robots.RobotConfig.
+
+    Raises:
+        ValueError: an unknown name or a YAML file that does not name a URDF.
+    """
+    if isinstance(spec, RobotSource):
+        return spec
+    try:  # the shared robot registry, once it is there
+        from drakeft import robots as _robots  # type: ignore[attr-defined]
+    except ImportError:
+        _robots = None
+    if _robots is not None and hasattr(_robots, "identification_source"):
+        return _robots.identification_source(spec)
+    if isinstance(spec, str | Path) and str(spec).endswith((".yaml", ".yml")):
+        from pydrake.common.yaml import yaml_load_typed
+
+        path = Path(spec)
+        if not path.is_file():
+            raise ValueError(f"{path}: robot file not found")
+        try:
+            cfg = yaml_load_typed(schema=RobotFile, filename=str(path))
+        except RuntimeError as err:
+            raise ValueError(f"{path}: bad robot file: {err}") from err
+        if not cfg.urdf:
+            if cfg.name:
+                return dataclasses.replace(
+                    resolve_robot(cfg.name),
+                    lock=tuple(sorted(cfg.lock.items())) or resolve_robot(cfg.name).lock,
+                )
+            raise ValueError(f"{path}: needs 'urdf' (a file) or 'name'")
+        urdf = Path(cfg.urdf)
+        if not urdf.is_absolute():
+            urdf = (path.parent / urdf).resolve()
+        if not urdf.is_file():
+            raise ValueError(f"{path}: URDF {urdf} not found")
+        return RobotSource(
+            name=cfg.name or urdf.stem,
+            urdf=urdf,
+            base=cfg.base,
+            lock=tuple(sorted(cfg.lock.items())),
+        )
+    name = str(spec).lower()
+    if name == "baxter":
+        from drakeft.models import baxter_urdf_path
+
+        return RobotSource(name="baxter", urdf=baxter_urdf_path())
+    if name == "panda":
+        erd = _example_robot_data_dir()
+        if erd is None:
+            raise ValueError("robot 'panda' needs the example-robot-data package")
+        return RobotSource(
+            name="panda",
+            urdf=erd / "robots/panda_description/urdf/panda.urdf",
+            base="panda_link0",
+            lock=(("panda_finger_joint1", 0.0), ("panda_finger_joint2", 0.0)),
+            packages=(("example-robot-data", str(erd)),),
+        )
+    raise ValueError(
+        f"unknown robot {spec!r}: use 'baxter', 'panda' or a robot YAML file"
+    )
+
+
+# ---- the model ---------------------------------------------------------------
+
+
+class IdentificationModel:
+    """Regressor Y(q, v, a) of [Phi; fv; fc; ia] for one robot, its base
+    parameters and its nominal (URDF) values. See the module docstring.
+
+    Args:
+        source: the robot (RobotSource, or anything resolve_robot accepts).
+        friction: include the viscous and Coulomb columns (default True).
+        armature: include the armature columns (default True).
+        coulomb_velocity: v_c (rad/s), > 0.
+    """
+
+    def __init__(
+        self,
+        source,
+        friction: bool = True,
+        armature: bool = True,
+        coulomb_velocity: float = COULOMB_VELOCITY,
+    ):
+        if not (math.isfinite(coulomb_velocity) and coulomb_velocity > 0):
+            raise ValueError(f"coulomb_velocity must be > 0, got {coulomb_velocity}")
+        self.source = resolve_robot(source)
+        self.plant = self.source.make_plant()
+        self.regressor = InertialRegressor(self.plant)
+        self.friction = bool(friction)
+        self.armature = bool(armature)
+        self.coulomb_velocity = float(coulomb_velocity)
+        n = self.regressor.num_joints
+        self.num_joints = n
+        self.joint_names = self.regressor.joint_names
+        names = list(self.regressor.parameter_names)
+        if self.friction:
+            names += [f"fv({j})" for j in self.joint_names]
+            names += [f"fc({j})" for j in self.joint_names]
+        if self.armature:
+            names += [f"ia({j})" for j in self.joint_names]
+        self.parameter_names = tuple(names)
+        self.num_parameters = len(names)
+        self.num_rigid = 10 * n
+        Q, V, A = self.regressor.sample_states(200, seed=1)
+        W = self.regressor_batch(Q, V, A).reshape(-1, self.num_parameters)
+        self.base = BaseParameters(W, self.parameter_names)
+        self.theta_nominal = self._nominal()
+        self.children_nominal = self._children()
+
+    # ---- parameters --------------------------------------------------------
+
+    def _nominal(self) -> np.ndarray:
+        """theta of the URDF: its inertias, joint damping as fv, fc = 0, and the
+        actuators' reflected rotor inertia as ia."""
+        plant = self.plant
+        context = plant.CreateDefaultContext()
+        parts = [self.regressor.parameters(context)]
+        joints = self.regressor.joints
+        if self.friction:
+            parts.append(np.array([float(j.default_damping()) for j in joints]))
+            parts.append(np.zeros(self.num_joints))
+        if self.armature:
+            ia = np.zeros(self.num_joints)
+            for k in plant.GetJointActuatorIndices():
+                act = plant.get_joint_actuator(k)
+                for i, j in enumerate(joints):
+                    if act.joint().index() == j.index():
+                        ia[i] = act.default_reflected_inertia()
+            parts.append(ia)
+        return np.concatenate(parts)
+
+    def _children(self) -> np.ndarray:
+        """(N, 10): per link, the nominal parameters of the bodies welded to it (not
+        the link's own), about its origin in its frame."""
+        plant = self.plant
+        context = plant.CreateDefaultContext()
+        out = np.zeros((self.num_joints, 10))
+        for i, group in enumerate(self.regressor.lumped_body_names):
+            B = plant.GetBodyByName(group[0])
+            for name in group[1:]:
+                body = plant.GetBodyByName(name)
+                X_Bb = plant.CalcRelativeTransform(
+                    context, B.body_frame(), body.body_frame()
+                )
+                M = (
+                    body.CalcSpatialInertiaInBodyFrame(context)
+                    .ReExpress(X_Bb.rotation())
+                    .Shift(-X_Bb.translation())
+                )
+                out[i] += spatial_inertia_to_phi(M)
+        return out
+
+    def rigid(self, theta) -> np.ndarray:
+        """The Phi (10 N) part of theta."""
+        return np.asarray(theta)[..., : self.num_rigid]
+
+    def split(self, theta) -> dict[str, np.ndarray]:
+        """theta as {"phi": (N, 10), "fv", "fc", "ia": (N,) (zeros if not modeled)}."""
+        theta = np.asarray(theta, dtype=float)
+        n = self.num_joints
+        out = {"phi": theta[: 10 * n].reshape(n, 10)}
+        k = 10 * n
+        for key, on in (("fv", self.friction), ("fc", self.friction)):
+            out[key] = theta[k : k + n] if on else np.zeros(n)
+            k += n if on else 0
+        out["ia"] = theta[k : k + n] if self.armature else np.zeros(n)
+        return out
+
+    # ---- regressors --------------------------------------------------------
+
+    def regressor_batch(self, Q, V, A) -> np.ndarray:
+        """Y(q, v, a) over K samples: (K, N) arrays in, (K, N, P) out (P = all
+        standard parameters, rigid first)."""
+        S = self.regressor.regressor_batch(Q, V, A)
+        if not (self.friction or self.armature):
+            return S
+        k, n = S.shape[0], self.num_joints
+        out = np.zeros((k, n, self.num_parameters))
+        out[:, :, : 10 * n] = S
+        idx = np.arange(n)
+        c = 10 * n
+        V = np.asarray(V, dtype=float)
+        if self.friction:
+            out[:, idx, c + idx] = V
+            out[:, idx, c + n + idx] = np.tanh(V / self.coulomb_velocity)
+            c += 2 * n
+        if self.armature:
+            out[:, idx, c + idx] = np.asarray(A, dtype=float)
+        return out
+
+    def base_regressor_batch(self, Q, V, A) -> np.ndarray:
+        """(K, N, num_base): Y reduced to the base parameters."""
+        return self.base.reduce(self.regressor_batch(Q, V, A))
+
+    def torque(self, theta, Q, V, A) -> np.ndarray:
+        """(K, N) predicted torques Y(q, v, a) theta (N m)."""
+        return self.regressor_batch(Q, V, A) @ np.asarray(theta, dtype=float)
+
+
+def spatial_inertia_to_phi(M) -> np.ndarray:
+    """[m, m c, I_o (xx xy xz yy yz zz)] of a Drake SpatialInertia about its point."""
+    m = M.get_mass()
+    h = m * np.asarray(M.get_com())
+    I_o = M.CalcRotationalInertia().CopyToFullMatrix3()
+    return np.array(
+        [m, *h, I_o[0, 0], I_o[0, 1], I_o[0, 2], I_o[1, 1], I_o[1, 2], I_o[2, 2]]
+    )
+
+
+def pseudo_inertia(phi) -> np.ndarray:
+    """The 4x4 pseudo-inertia J = [[tr(I)/2 1 - I, h], [h^T, m]] of one link's
+    [m, h, I_o]; phi is physically consistent iff J is positive semidefinite
+    (Wensing, Kim, Slotine 2017)."""
+    phi = np.asarray(phi, dtype=float)
+    m, h = phi[0], phi[1:4]
+    I = _inertia_matrix(phi[4:10])
+    J = np.empty((4, 4))
+    J[:3, :3] = 0.5 * np.trace(I) * np.eye(3) - I
+    J[:3, 3] = h
+    J[3, :3] = h
+    J[3, 3] = m
+    return J
+
+
+def _inertia_matrix(i6) -> np.ndarray:
+    xx, xy, xz, yy, yz, zz = i6
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+# ---- signals -----------------------------------------------------------------
+
+
+@njit(cache=True)
+def _cholesky_solve_inplace(G, R):  # pragma: no cover
+    """R <- G^-1 R for a small symmetric positive definite G (G is overwritten
+    with its Cholesky factor in the lower triangle)."""
+    m = G.shape[0]
+    for j in range(m):
+        s = G[j, j]
+        for k in range(j):
+            s -= G[j, k] * G[j, k]
+        d = np.sqrt(s)
+        G[j, j] = d
+        for i in range(j + 1, m):
+            s = G[i, j]
+            for k in range(j):
+                s -= G[i, k] * G[j, k]
+            G[i, j] = s / d
+    for c in range(R.shape[1]):
+        for i in range(m):
+            s = R[i, c]
+            for k in range(i):
+                s -= G[i, k] * R[k, c]
+            R[i, c] = s / G[i, i]
+        for i in range(m - 1, -1, -1):
+            s = R[i, c]
+            for k in range(i + 1, m):
+                s -= G[k, i] * R[k, c]
+            R[i, c] = s / G[i, i]
+
+
+@njit(cache=True)
+def _local_polynomial(t, Y, half_width, degree, out):  # pragma: no cover
+    """out[d, k, :] = d-th derivative (d = 0, 1, 2) at t[k] of the least-squares
+    polynomial of ``degree`` through the samples within +-half_width of t[k]."""
+    K, n = Y.shape
+    m = degree + 1
+    G = np.empty((m, m))
+    R = np.empty((m, n))
+    pw = np.empty(2 * m)
+    lo = 0
+    hi = 0
+    for k in range(K):
+        while t[k] - t[lo] > half_width:
+            lo += 1
+        while hi + 1 < K and t[hi + 1] - t[k] <= half_width:
+            hi += 1
+        a, b = lo, hi
+        while b - a + 1 < m + 2:  # too few samples (ends, gaps): widen
+            if a > 0:
+                a -= 1
+            if b - a + 1 < m + 2 and b + 1 < K:
+                b += 1
+            if a == 0 and b == K - 1:
+                break
+        G[:, :] = 0.0
+        R[:, :] = 0.0
+        s = half_width
+        for j in range(a, b + 1):
+            x = (t[j] - t[k]) / s
+            p = 1.0
+            for e in range(2 * m):
+                pw[e] = p
+                p *= x
+            for r in range(m):
+                for c in range(m):
+                    G[r, c] += pw[r + c]
+                for c in range(n):
+                    R[r, c] += pw[r] * Y[j, c]
+        _cholesky_solve_inplace(G, R)
+        coef = R
+        for c in range(n):
+            out[0, k, c] = coef[0, c]
+            out[1, k, c] = coef[1, c] / s if m > 1 else 0.0
+            out[2, k, c] = 2.0 * coef[2, c] / (s * s) if m > 2 else 0.0
+
+
+def local_polynomial(t, Y, half_width: float, degree: int = 3) -> np.ndarray:
+    """Zero-phase local polynomial smoothing on irregular stamps (a Savitzky-Golay
+    filter that uses the actual sample times).
+
+    Returns (3, K, n): the smoothed value, first and second derivative at every
+    t[k], from the least-squares polynomial of ``degree`` through the samples
+    within +-half_width (s) of t[k]. For a signal of frequency f the relative
+    error of the first derivative of a cubic fit is of order (2 pi f w)^4.
+    """
+    t = np.ascontiguousarray(t, dtype=float)
+    Y = np.ascontiguousarray(Y, dtype=float)
+    if Y.ndim == 1:
+        Y = Y[:, None]
+    if not (math.isfinite(half_width) and half_width > 0):
+        raise ValueError(f"half_width must be > 0 s, got {half_width}")
+    if not (1 <= int(degree) <= 5):
+        raise ValueError(f"degree must be in 1..5, got {degree}")
+    if Y.shape[0] != t.size or t.size < int(degree) + 3:
+        raise ValueError(f"need >= {degree + 3} samples of shape ({t.size}, n)")
+    out = np.empty((3, Y.shape[0], Y.shape[1]))
+    _local_polynomial(t, Y, float(half_width), int(degree), out)
+    return out
+
+
+def smoothed_states(log, half_width: float = 0.04):
+    """(q, v, a), each (K, N), of a JointLog by zero-phase local cubic smoothing:
+    q and v smoothed, a the derivative of the smoothed v (or, without a logged v,
+    v and a the first two derivatives of a local quartic through q)."""
+    q = local_polynomial(log.t, log.q, half_width, 3)[0]
+    if log.v is not None:
+        fit = local_polynomial(log.t, log.v, half_width, 3)
+        return q, fit[0], fit[1]
+    fit = local_polynomial(log.t, log.q, 1.5 * half_width, 4)
+    return q, fit[1], fit[2]
+
+
+@functools.cache
+def urdf_links(urdf: Path) -> tuple[str, ...]:
+    """Names of the links of a URDF file."""
+    return tuple(e.get("name") for e in ET.parse(urdf).getroot().findall("link"))

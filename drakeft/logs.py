@@ -1,0 +1,666 @@
+"""Recorded joint logs: one typed :class:`JointLog` and its readers and writers.
+
+Layer: numerics (no pydrake systems). Formats:
+
+- NPZ: keys ``t`` (K,), ``q`` (K, N), optional ``v`` (K, N), ``tau`` (K, N),
+  optional ``joint_names`` (N,) and ``x`` (K, 3) (end-effector position).
+- CSV: a header ``t, q_<joint>..., [v_<joint>...], tau_<joint>...`` (any column
+  order), or any header with a column-mapping YAML (:class:`CsvColumns`).
+- ROS bags with ``sensor_msgs/JointState`` messages (ROS 1 ``.bag``, ROS 2 sqlite3
+  ``.db3`` and MCAP, or a ROS 2 bag folder), through the pure-Python ``rosbags``
+  package (optional extra ``drakeft[logs]``). Stamps are the message headers'
+  (the bag's receive time where a header stamp is zero).
+
+Units: t in s, q in rad (m for prismatic joints), v in rad/s, tau in N m (N).
+Irregular time steps are normal and kept as they are. Rows with a non-finite
+entry, a duplicate stamp or a stamp that goes backwards are removed and counted
+(``JointLog.removed_rows``, ``JointLog.issues``): nothing is dropped silently.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "CsvColumns",
+    "JointLog",
+    "LogError",
+    "clean_rows",
+    "read_log",
+    "read_npz",
+    "read_csv",
+    "read_bag",
+    "write_npz",
+    "write_csv",
+    "write_bag",
+    "LOG_FORMATS",
+]
+
+#: Values of ``format`` accepted by :func:`read_log` (``None`` = from the suffix).
+LOG_FORMATS = ("npz", "csv", "bag")
+
+
+class LogError(ValueError):
+    """A log that cannot be read as asked; the message names the problem."""
+
+
+@dataclasses.dataclass(frozen=True)
+class JointLog:
+    """K samples of an N-joint arm, at strictly increasing (possibly irregular) t.
+
+    Attributes:
+        t: (K,) sample times (s), strictly increasing.
+        q: (K, N) joint positions (rad or m).
+        tau: (K, N) measured joint torques (N m or N).
+        v: (K, N) joint velocities (rad/s or m/s), or None when not recorded.
+        joint_names: the N joint names, in the column order of q, v, tau.
+        x: (K, 3) end-effector position (m, in the log's frame), or None.
+        removed_rows: rows removed while reading (see ``issues``).
+        issues: one line per kind of removed row, e.g. "3 rows with NaN".
+        source: where the log came from (file name), for reports.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    tau: np.ndarray
+    v: np.ndarray | None = None
+    joint_names: tuple[str, ...] = ()
+    x: np.ndarray | None = None
+    removed_rows: int = 0
+    issues: tuple[str, ...] = ()
+    source: str = ""
+
+    def __post_init__(self):
+        t = np.ascontiguousarray(self.t, dtype=float)
+        q = np.ascontiguousarray(self.q, dtype=float)
+        tau = np.ascontiguousarray(self.tau, dtype=float)
+        if t.ndim != 1 or t.size < 2:
+            raise LogError(f"t must be a vector of >= 2 samples, got shape {t.shape}")
+        k = t.size
+        if q.ndim != 2 or q.shape[0] != k or q.shape[1] < 1:
+            raise LogError(f"q must have shape ({k}, N), got {q.shape}")
+        n = q.shape[1]
+        if tau.shape != (k, n):
+            raise LogError(f"tau must have shape ({k}, {n}), got {tau.shape}")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "q", q)
+        object.__setattr__(self, "tau", tau)
+        if self.v is not None:
+            v = np.ascontiguousarray(self.v, dtype=float)
+            if v.shape != (k, n):
+                raise LogError(f"v must have shape ({k}, {n}), got {v.shape}")
+            object.__setattr__(self, "v", v)
+        if self.x is not None:
+            x = np.ascontiguousarray(self.x, dtype=float)
+            if x.shape != (k, 3):
+                raise LogError(f"x must have shape ({k}, 3), got {x.shape}")
+            object.__setattr__(self, "x", x)
+        names = tuple(str(s) for s in self.joint_names)
+        if not names:
+            names = tuple(f"joint{i + 1}" for i in range(n))
+        if len(names) != n:
+            raise LogError(f"{len(names)} joint names for {n} columns of q")
+        if len(set(names)) != n:
+            raise LogError(f"duplicate joint names {names}")
+        object.__setattr__(self, "joint_names", names)
+        object.__setattr__(self, "issues", tuple(self.issues))
+        arrays = [t, q, tau] + [a for a in (self.v, self.x) if a is not None]
+        if not all(np.isfinite(a).all() for a in arrays):
+            raise LogError("a JointLog must be finite (use clean_rows first)")
+        if np.any(np.diff(t) <= 0.0):
+            raise LogError("t must be strictly increasing (use clean_rows first)")
+
+    @property
+    def num_samples(self) -> int:
+        return self.t.size
+
+    @property
+    def num_joints(self) -> int:
+        return self.q.shape[1]
+
+    @property
+    def duration(self) -> float:
+        """t[-1] - t[0] (s)."""
+        return float(self.t[-1] - self.t[0])
+
+    def time_steps(self) -> np.ndarray:
+        """(K - 1,) the intervals between samples (s)."""
+        return np.diff(self.t)
+
+    def slice(self, start: int, stop: int) -> JointLog:
+        """Rows start:stop (>= 2 of them), everything else kept."""
+        rows = slice(start, stop)
+        return dataclasses.replace(
+            self,
+            t=self.t[rows],
+            q=self.q[rows],
+            tau=self.tau[rows],
+            v=None if self.v is None else self.v[rows],
+            x=None if self.x is None else self.x[rows],
+        )
+
+    def split(self, validate_fraction: float) -> tuple[JointLog, JointLog]:
+        """(first part, last part) split in time: the last ``validate_fraction``
+        of the duration validates. Both parts must keep >= 2 samples."""
+        if not (0.0 < validate_fraction < 1.0):
+            raise LogError(
+                f"validate_fraction must be in (0, 1), got {validate_fraction}"
+            )
+        t_split = self.t[0] + (1.0 - validate_fraction) * self.duration
+        k = int(np.searchsorted(self.t, t_split))
+        if k < 2 or self.num_samples - k < 2:
+            raise LogError(
+                f"validate_fraction {validate_fraction} leaves fewer than 2 samples "
+                "on one side"
+            )
+        return self.slice(0, k), self.slice(k, self.num_samples)
+
+    def reorder(self, joint_names: Sequence[str]) -> JointLog:
+        """The log with its columns in the order of ``joint_names`` (the robot's).
+
+        Raises:
+            LogError: naming the robot joints missing from the log. Extra joints
+                of the log (e.g. a gripper's) are dropped and listed in ``issues``.
+        """
+        joint_names = tuple(joint_names)
+        missing = [j for j in joint_names if j not in self.joint_names]
+        if missing:
+            raise LogError(
+                f"joint names do not match the robot: the log has "
+                f"{list(self.joint_names)}, missing {missing}"
+            )
+        if joint_names == self.joint_names:
+            return self
+        cols = [self.joint_names.index(j) for j in joint_names]
+        extra = [j for j in self.joint_names if j not in joint_names]
+        issues = self.issues + (
+            (f"ignored log columns of joints {extra} (not in the robot)",)
+            if extra
+            else ()
+        )
+        return dataclasses.replace(
+            self,
+            q=self.q[:, cols],
+            tau=self.tau[:, cols],
+            v=None if self.v is None else self.v[:, cols],
+            joint_names=joint_names,
+            issues=issues,
+        )
+
+
+def clean_rows(
+    t,
+    q,
+    tau,
+    v=None,
+    x=None,
+    joint_names: Sequence[str] = (),
+    source: str = "",
+    removed_rows: int = 0,
+    issues: Sequence[str] = (),
+) -> JointLog:
+    """A JointLog from raw columns, removing (and counting) the bad rows.
+
+    A row is removed if any of its entries (t, q, v, tau, x) is not finite, or if
+    its stamp is equal to (duplicate) or earlier than (going backwards) the last
+    kept stamp. ``removed_rows`` and ``issues`` add to counts made before (e.g.
+    messages a bag reader could not use).
+    """
+    t = np.asarray(t, dtype=float).reshape(-1)
+    k = t.size
+    q = np.asarray(q, dtype=float)
+    tau = np.asarray(tau, dtype=float)
+    if q.ndim != 2 or q.shape[0] != k:
+        raise LogError(f"q must have shape ({k}, N), got {q.shape}")
+    if tau.shape != q.shape:
+        raise LogError(f"tau must have the shape of q {q.shape}, got {tau.shape}")
+    arrays = {"t": t[:, None], "q": q, "tau": tau}
+    if v is not None:
+        v = np.asarray(v, dtype=float)
+        if v.shape != q.shape:
+            raise LogError(f"v must have the shape of q {q.shape}, got {v.shape}")
+        arrays["v"] = v
+    if x is not None:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (k, 3):
+            raise LogError(f"x must have shape ({k}, 3), got {x.shape}")
+        arrays["x"] = x
+    finite = np.ones(k, dtype=bool)
+    nan_cols = []
+    for name, a in arrays.items():
+        ok = np.isfinite(a).all(axis=1)
+        if not ok.all():
+            nan_cols.append(name)
+        finite &= ok
+    keep = finite.copy()
+    duplicate = 0
+    backwards = 0
+    last = -np.inf
+    for i in np.flatnonzero(finite):  # one pass: a stamp is kept if it advances
+        if t[i] > last:
+            last = t[i]
+        elif t[i] == last:
+            keep[i] = False
+            duplicate += 1
+        else:
+            keep[i] = False
+            backwards += 1
+    issues = list(issues)
+    num_nan = int(k - finite.sum())
+    if num_nan:
+        issues.append(
+            f"removed {num_nan} rows with NaN or Inf (in {', '.join(nan_cols)})"
+        )
+    if duplicate:
+        issues.append(f"removed {duplicate} rows with a duplicate time stamp")
+    if backwards:
+        issues.append(f"removed {backwards} rows whose time stamp goes backwards")
+    if keep.sum() < 2:
+        raise LogError(f"{source or 'log'}: fewer than 2 usable rows ({issues})")
+    return JointLog(
+        t=t[keep],
+        q=q[keep],
+        tau=tau[keep],
+        v=None if v is None else v[keep],
+        x=None if x is None else x[keep],
+        joint_names=tuple(joint_names),
+        removed_rows=int(removed_rows) + int(k - keep.sum()),
+        issues=tuple(issues),
+        source=source,
+    )
+
+
+# ---- NPZ ---------------------------------------------------------------------
+
+
+def read_npz(path: str | Path) -> JointLog:
+    """Reads keys t, q, tau (required), v, joint_names, x (optional)."""
+    path = Path(path)
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as err:
+        raise LogError(f"{path}: not a readable NPZ file ({err})") from err
+    with data:
+        missing = [key for key in ("t", "q", "tau") if key not in data.files]
+        if missing:
+            raise LogError(
+                f"{path}: missing keys {missing} (has {sorted(data.files)}; "
+                "needs t, q, tau, optional v, joint_names)"
+            )
+        get = {key: data[key] for key in data.files}
+    names = tuple(str(s) for s in get["joint_names"]) if "joint_names" in get else ()
+    return clean_rows(
+        get["t"],
+        get["q"],
+        get["tau"],
+        v=get.get("v"),
+        x=get.get("x"),
+        joint_names=names,
+        source=path.name,
+    )
+
+
+def write_npz(log: JointLog, path: str | Path) -> None:
+    """Writes ``log`` with the keys read_npz reads."""
+    data = dict(t=log.t, q=log.q, tau=log.tau, joint_names=np.array(log.joint_names))
+    if log.v is not None:
+        data["v"] = log.v
+    if log.x is not None:
+        data["x"] = log.x
+    np.savez(path, **data)
+
+
+# ---- CSV ---------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class CsvColumns:
+    """Which CSV columns hold what, for CSV files without drakeft's header.
+
+    Load with ``pydrake.common.yaml.yaml_load_typed``. Example::
+
+        t: stamp_ns
+        time_scale: 1e-9
+        joint_names: [j1, j2]
+        q: [pos1, pos2]
+        v: [vel1, vel2]
+        tau: [eff1, eff2]
+
+    Attributes:
+        t: the time column.
+        time_scale: seconds per unit of the time column (1e-9 for nanoseconds).
+        joint_names: the joint names, in the order of the lists below.
+        q: the position column of each joint.
+        v: the velocity column of each joint (empty: no velocities).
+        tau: the torque column of each joint.
+    """
+
+    t: str = "t"
+    time_scale: float = 1.0
+    joint_names: list[str] = dataclasses.field(default_factory=list)
+    q: list[str] = dataclasses.field(default_factory=list)
+    v: list[str] = dataclasses.field(default_factory=list)
+    tau: list[str] = dataclasses.field(default_factory=list)
+
+
+def _load_columns(mapping: str | Path | CsvColumns | None) -> CsvColumns | None:
+    if mapping is None or isinstance(mapping, CsvColumns):
+        return mapping
+    from pydrake.common.yaml import yaml_load_typed
+
+    path = Path(mapping)
+    if not path.is_file():
+        raise LogError(f"{path}: column-mapping file not found")
+    try:
+        return yaml_load_typed(schema=CsvColumns, filename=str(path))
+    except RuntimeError as err:
+        raise LogError(f"{path}: bad column mapping: {err}") from err
+
+
+def read_csv(path: str | Path, columns: str | Path | CsvColumns | None = None):
+    """Reads a CSV log; see the module docstring for the header or ``columns``."""
+    path = Path(path)
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            raise LogError(f"{path}: empty CSV file") from None
+        rows = list(reader)
+    cols = _load_columns(columns)
+    index = {h: i for i, h in enumerate(header)}
+    if cols is None:
+        names = [h[2:] for h in header if h.startswith("q_")]
+        if "t" not in index or not names:
+            raise LogError(
+                f"{path}: missing columns: needs a header 't, q_<joint>..., "
+                f"tau_<joint>...' (or a column-mapping YAML), got {header[:6]}"
+            )
+        has_v = any(h.startswith("v_") for h in header)
+        cols = CsvColumns(
+            t="t",
+            joint_names=names,
+            q=[f"q_{j}" for j in names],
+            v=[f"v_{j}" for j in names] if has_v else [],
+            tau=[f"tau_{j}" for j in names],
+        )
+    n = len(cols.q)
+    if n == 0 or len(cols.tau) != n or (cols.v and len(cols.v) != n):
+        raise LogError(
+            f"{path}: the mapping needs as many q, tau (and v) columns, got "
+            f"{len(cols.q)}, {len(cols.tau)}, {len(cols.v)}"
+        )
+    if cols.joint_names and len(cols.joint_names) != n:
+        raise LogError(f"{path}: {len(cols.joint_names)} joint names for {n} joints")
+    wanted = [cols.t, *cols.q, *cols.v, *cols.tau]
+    missing = [c for c in wanted if c not in index]
+    if missing:
+        raise LogError(f"{path}: missing columns {missing}")
+
+    def number(s: str) -> float:
+        try:
+            return float(s)
+        except ValueError:
+            return np.nan  # empty or garbled cells: the row is removed and counted
+
+    width = len(header)
+    short = sum(1 for r in rows if len(r) < width)
+    rows = [r + [""] * (width - len(r)) for r in rows]
+    take = np.array([index[c] for c in wanted])
+    data = np.array([[number(r[i]) for i in take] for r in rows], dtype=float)
+    if data.size == 0:
+        raise LogError(f"{path}: no data rows")
+    t = data[:, 0] * float(cols.time_scale)
+    q = data[:, 1 : 1 + n]
+    v = data[:, 1 + n : 1 + 2 * n] if cols.v else None
+    tau = data[:, -n:]
+    issues = [f"{short} rows had fewer cells than the header"] if short else []
+    return clean_rows(
+        t,
+        q,
+        tau,
+        v=v,
+        joint_names=cols.joint_names,
+        source=path.name,
+        issues=issues,
+    )
+
+
+def write_csv(log: JointLog, path: str | Path) -> None:
+    """Writes ``log`` with drakeft's header (``t, q_<j>..., v_<j>..., tau_<j>...``)."""
+    names = log.joint_names
+    header = ["t"] + [f"q_{j}" for j in names]
+    blocks = [log.t[:, None], log.q]
+    if log.v is not None:
+        header += [f"v_{j}" for j in names]
+        blocks.append(log.v)
+    header += [f"tau_{j}" for j in names]
+    blocks.append(log.tau)
+    np.savetxt(
+        path,
+        np.hstack(blocks),
+        delimiter=",",
+        header=",".join(header),
+        comments="",
+        fmt="%.17g",
+    )
+
+
+# ---- ROS bags ----------------------------------------------------------------
+
+_JOINT_STATE = ("sensor_msgs/msg/JointState", "sensor_msgs/JointState")
+
+
+def _rosbags():
+    try:
+        import rosbags  # noqa: F401
+    except ImportError as err:
+        raise LogError(
+            "reading ROS bags needs the 'rosbags' package: pip install drakeft[logs]"
+        ) from err
+
+
+def read_bag(
+    path: str | Path, topic: str | None = None, joint_names: Sequence[str] = ()
+) -> JointLog:
+    """Reads sensor_msgs/JointState messages of a ROS 1 or ROS 2 bag.
+
+    Args:
+        path: a ROS 1 ``.bag``, a ROS 2 bag folder, or its ``.db3`` / ``.mcap``.
+        topic: the JointState topic; default: the bag's only JointState topic.
+        joint_names: the joints to read, in this order; default: those of the
+            first message. Messages that lack one of them, or whose position or
+            effort has the wrong length, are removed and counted.
+    """
+    _rosbags()
+    from rosbags.highlevel import AnyReader
+
+    path = Path(path)
+    bag = path
+    if path.is_file() and path.suffix in (".db3", ".mcap"):
+        bag = path.parent  # rosbags opens the folder with metadata.yaml
+        if not (bag / "metadata.yaml").is_file():
+            raise LogError(f"{path}: a ROS 2 bag file without metadata.yaml beside")
+    try:
+        reader = AnyReader([bag])
+        reader.open()
+    except Exception as err:  # rosbags raises its own types per format
+        raise LogError(f"{path}: not a readable ROS bag ({err})") from err
+    try:
+        states = [c for c in reader.connections if c.msgtype in _JOINT_STATE]
+        if topic is not None:
+            states = [c for c in states if c.topic == topic]
+        topics = sorted({c.topic for c in states})
+        if len(topics) != 1:
+            have = sorted({(c.topic, c.msgtype) for c in reader.connections})
+            raise LogError(
+                f"{path}: needs exactly one sensor_msgs/JointState topic"
+                f"{'' if topic is None else f' named {topic}'}, found {topics} "
+                f"among {have}"
+            )
+        t, q, v, tau = [], [], [], []
+        names = tuple(joint_names)
+        bad = 0
+        no_velocity = 0
+        for conn, stamp, raw in reader.messages(connections=states):
+            msg = reader.deserialize(raw, conn.msgtype)
+            msg_names = list(msg.name)
+            if not names:
+                names = tuple(msg_names)
+            try:
+                cols = [msg_names.index(j) for j in names]
+            except ValueError:
+                bad += 1
+                continue
+            pos = np.asarray(msg.position, dtype=float)
+            eff = np.asarray(msg.effort, dtype=float)
+            vel = np.asarray(msg.velocity, dtype=float)
+            if pos.size != len(msg_names) or eff.size != len(msg_names):
+                bad += 1
+                continue
+            h = msg.header.stamp
+            s = h.sec + 1e-9 * h.nanosec
+            t.append(s if s > 0.0 else 1e-9 * stamp)
+            q.append(pos[cols])
+            tau.append(eff[cols])
+            if vel.size == len(msg_names):
+                v.append(vel[cols])
+            else:
+                v.append(np.full(len(cols), np.nan))
+                no_velocity += 1
+    finally:
+        reader.close()
+    if not t:
+        raise LogError(f"{path}: no usable JointState messages on {topics[0]}")
+    issues = []
+    if bad:
+        issues.append(
+            f"removed {bad} messages without all joints {list(names)} or with "
+            "position/effort of the wrong length"
+        )
+    velocity = np.array(v)
+    if no_velocity == len(t):
+        velocity = None  # no velocities recorded at all: not an error
+    elif no_velocity:
+        issues.append(f"{no_velocity} messages had no velocity (their rows removed)")
+    return clean_rows(
+        np.array(t),
+        np.array(q),
+        np.array(tau),
+        v=velocity,
+        joint_names=names,
+        source=path.name,
+        removed_rows=bad,
+        issues=issues,
+    )
+
+
+def write_bag(
+    log: JointLog,
+    path: str | Path,
+    topic: str = "/joint_states",
+    storage: str = "sqlite3",
+) -> None:
+    """Writes ``log`` as sensor_msgs/JointState messages.
+
+    Args:
+        path: a new ROS 2 bag folder (storage "sqlite3" or "mcap") or, with
+            storage "ros1", a new ``.bag`` file.
+        topic: the topic name.
+        storage: "sqlite3", "mcap" or "ros1".
+    """
+    _rosbags()
+    from rosbags.typesys import Stores, get_typestore
+
+    if storage not in ("sqlite3", "mcap", "ros1"):
+        raise LogError(f"storage must be sqlite3, mcap or ros1, got {storage!r}")
+    store = get_typestore(Stores.ROS1_NOETIC if storage == "ros1" else Stores.LATEST)
+    JointState = store.types["sensor_msgs/msg/JointState"]
+    Header = store.types["std_msgs/msg/Header"]
+    Time = store.types["builtin_interfaces/msg/Time"]
+    msgtype = "sensor_msgs/msg/JointState"
+    if storage == "ros1":
+        from rosbags.rosbag1 import Writer
+
+        writer = Writer(Path(path))
+    else:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        writer = Writer(Path(path), version=9, storage_plugin=plugin)
+    empty = np.zeros(0)
+    with writer:
+        conn = writer.add_connection(topic, msgtype, typestore=store)
+        for k in range(log.num_samples):
+            ns = int(round(log.t[k] * 1e9))
+            header_args = dict(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9))
+            header_args["frame_id"] = ""
+            if storage == "ros1":
+                header_args["seq"] = k
+            msg = JointState(
+                header=Header(**header_args),
+                name=list(log.joint_names),
+                position=log.q[k].copy(),
+                velocity=empty if log.v is None else log.v[k].copy(),
+                effort=log.tau[k].copy(),
+            )
+            data = (
+                store.serialize_ros1(msg, msgtype)
+                if storage == "ros1"
+                else store.serialize_cdr(msg, msgtype)
+            )
+            writer.write(conn, ns, data)
+
+
+# ---- dispatch ----------------------------------------------------------------
+
+
+def _format_of(path: Path) -> str:
+    if path.is_dir() or path.suffix in (".bag", ".db3", ".mcap"):
+        return "bag"
+    if path.suffix == ".npz":
+        return "npz"
+    if path.suffix == ".csv":
+        return "csv"
+    raise LogError(
+        f"{path}: unknown log format '{path.suffix}' (use --format with one of "
+        f"{', '.join(LOG_FORMATS)}: .npz, .csv, .bag/.db3/.mcap or a ROS 2 bag folder)"
+    )
+
+
+def read_log(
+    path: str | Path,
+    format: str | None = None,
+    *,
+    columns: str | Path | CsvColumns | None = None,
+    topic: str | None = None,
+    joint_names: Sequence[str] = (),
+) -> JointLog:
+    """Reads a log in any supported format (``format`` None: from the suffix).
+
+    Args:
+        columns: a CSV column mapping (CsvColumns or its YAML file).
+        topic: the JointState topic of a bag.
+        joint_names: for bags, the joints to read (default: the first message's).
+
+    Raises:
+        LogError (a ValueError): a missing file, an unknown format, missing
+            columns or keys, no usable rows; the message names the problem.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise LogError(f"{path}: no such file")
+    if format is None:
+        format = _format_of(path)
+    if format not in LOG_FORMATS:
+        raise LogError(f"unknown log format {format!r}; use one of {LOG_FORMATS}")
+    if format == "npz":
+        return read_npz(path)
+    if format == "csv":
+        return read_csv(path, columns)
+    return read_bag(path, topic=topic, joint_names=joint_names)
