@@ -27,7 +27,13 @@ import numpy as np
 
 from drakeft.identification.model import IdentificationModel, smoothed_states
 
-__all__ = ["ExcitationError", "LinearFit", "check_excitation", "fit_batch"]
+__all__ = [
+    "ExcitationError",
+    "LinearFit",
+    "check_excitation",
+    "fit_batch",
+    "fit_linear",
+]
 
 #: Smallest scaled singular value (relative to the largest) of an exciting log.
 MIN_SINGULAR_RATIO = 1e-5
@@ -107,9 +113,24 @@ def fit_batch(
     """OLS or WLS (see the module docstring) on a JointLog whose columns are in
     the model's joint order. half_width (s) is that of the zero-phase smoother."""
     q, v, a = smoothed_states(log, half_width)
-    Yr = model.base_regressor_batch(q, v, a)  # (K, N, P)
+    fit = fit_linear(model, model.base_regressor_batch(q, v, a), log.tau, weighted)
+    fit.extra["half_width_s"] = half_width
+    return fit
+
+
+def fit_linear(
+    model: IdentificationModel, Yr: np.ndarray, tau: np.ndarray, weighted: bool = True
+) -> LinearFit:
+    """OLS, then WLS if ``weighted``, of tau_k = Yr_k theta_r over K samples.
+
+    Args:
+        Yr: (K, N, P_r) base regressor at the smoothed states.
+        tau: (K, N) measured torques (N m).
+
+    Raises:
+        ExcitationError: Yr is numerically rank deficient (check_excitation).
+    """
     K, n, p = Yr.shape
-    tau = log.tau
     info = check_excitation(model, Yr.reshape(-1, p))
     sigma = np.ones(n)
     theta = _solve(Yr, tau, sigma)
@@ -125,7 +146,7 @@ def fit_batch(
     Yw = (Yr / sigma_hat[None, :, None]).reshape(-1, p)
     cov = np.linalg.inv(Yw.T @ Yw) * (K * n / max(K * n - p, 1))
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    info.update(weighted=weighted, half_width_s=half_width, samples=K)
+    info.update(weighted=weighted, samples=K)
     return LinearFit(model.base.names, theta, std, rms, info)
 
 

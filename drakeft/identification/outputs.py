@@ -1,0 +1,163 @@
+"""Files of an identification run: identification.json, identified.urdf,
+figures and report.md (built only from the result's numbers)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from drakeft.io import write_json
+
+__all__ = ["write_outputs"]
+
+
+def write_outputs(result, out: Path) -> None:
+    """Writes every output of ``result`` (an IdentificationResult) into ``out``."""
+    data = result.to_json()
+    urdf_written = False
+    if "physical" in result.methods:
+        from drakeft.identification.urdf import write_identified_urdf
+
+        write_identified_urdf(
+            result.model,
+            result.methods["physical"].theta,
+            out / "identified.urdf",
+            comment=(
+                f"drakeft identify: physically consistent inertias of "
+                f"{result.robot} from {result.log.source}"
+            ),
+        )
+        urdf_written = True
+    data["identified_urdf"] = "identified.urdf" if urdf_written else None
+    figures = _figures(result, out)
+    data["figures"] = figures
+    write_json(out / "identification.json", data)
+    (out / "report.md").write_text(_report(result, data, figures))
+
+
+def _figures(result, out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = []
+    val = result.validation_log
+    n = val.num_joints
+    fig, axes = plt.subplots(n, 1, figsize=(9, 1.6 * n + 1), sharex=True)
+    axes = np.atleast_1d(axes)
+    t = val.t - result.log.t[0]
+    for j, ax in enumerate(axes):
+        ax.plot(t, val.tau[:, j], color="0.6", lw=0.6, label="measured")
+        ax.plot(t, result.nominal_predicted[:, j], "k--", lw=0.8, label="nominal URDF")
+        for name, r in result.methods.items():
+            ax.plot(t, r.predicted[:, j], lw=0.8, label=name)
+        ax.set_ylabel(f"{val.joint_names[j]}\n(N m)", fontsize=7)
+        ax.tick_params(labelsize=7)
+    axes[0].legend(fontsize=7, ncol=5, loc="upper right")
+    axes[-1].set_xlabel("t (s), held-out part")
+    fig.suptitle("Measured vs predicted torque on the validation part", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "validation_torque.png", dpi=110)
+    plt.close(fig)
+    names.append("validation_torque.png")
+    online = result.methods.get("online")
+    if online is not None and online.history is not None:
+        h = online.history
+        est = h["estimate"]
+        final = online.fit.values
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        err = np.linalg.norm(est - final, axis=1) / max(np.linalg.norm(final), 1e-300)
+        ax.semilogy(h["t"] - result.log.t[0], np.maximum(err, 1e-16), label="to final")
+        if "batch" in result.methods:
+            b = result.methods["batch"].fit.values
+            eb = np.linalg.norm(est - b, axis=1) / max(np.linalg.norm(b), 1e-300)
+            ax.semilogy(h["t"] - result.log.t[0], np.maximum(eb, 1e-16), label="to batch")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("relative distance of the estimate")
+        ax.set_title("Online (finite-time) estimate converging", fontsize=9)
+        ax.legend(fontsize=8)
+        ax.grid(True, which="both", alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / "online_convergence.png", dpi=110)
+        plt.close(fig)
+        names.append("online_convergence.png")
+    return names
+
+
+def _report(result, data: dict, figures: list[str]) -> str:
+    lines = [f"# Identification of {result.robot}", ""]
+    log = data["log"]
+    ts = log["time_step_s"]
+    lines += [
+        f"Log: `{log['source']}`, {log['samples']} samples over "
+        f"{log['duration_s']:.3f} s; time steps {1e3 * ts['min']:.3g} / "
+        f"{1e3 * ts['median']:.3g} / {1e3 * ts['max']:.3g} ms (min / median / max); "
+        f"velocity {'logged' if log['has_velocity'] else 'from q'}.",
+        f"Removed rows: {data['removed_rows']}."
+        + ("" if not log["issues"] else " " + "; ".join(log["issues"]) + "."),
+        f"Identification: first {100 * (1 - result.validate_fraction):.0f} % "
+        f"({data['identification_samples']} samples); validation: last "
+        f"{100 * result.validate_fraction:.0f} % ({data['validation_samples']} "
+        "samples).",
+        f"Model: {data['model']['num_standard']} standard parameters "
+        f"(friction {'on' if data['model']['friction'] else 'off'}, armature "
+        f"{'on' if data['model']['armature'] else 'off'}), "
+        f"{data['model']['num_base']} base; excitation rank "
+        f"{data['excitation']['rank']}, condition "
+        f"{data['excitation']['condition']:.3g} (column-scaled).",
+        "",
+        "## Held-out torque RMSE (N m)",
+        "",
+    ]
+    joints = list(result.model.joint_names)
+    header = "| model | overall | vs nominal | " + " | ".join(joints) + " | time (s) |"
+    lines += [header, "|" + "---|" * (len(joints) + 4)]
+    nominal = data["nominal_validation"]
+    lines.append(
+        f"| nominal URDF | {nominal['torque_rmse_overall']:.4g} | 1 | "
+        + " | ".join(f"{x:.3g}" for x in nominal["torque_rmse"])
+        + " | - |"
+    )
+    for name, m in data["methods"].items():
+        v = m["validation"]
+        lines.append(
+            f"| {name} | {v['torque_rmse_overall']:.4g} | "
+            f"{v['improvement_over_nominal']:.3g}x better | "
+            + " | ".join(f"{x:.3g}" for x in v["torque_rmse"])
+            + f" | {m['wall_time_s']:.2f} |"
+        )
+    lines += [
+        "",
+        f"Shared smoothing and regressor evaluation: "
+        f"{data['preprocessing_wall_time_s']:.2f} s; total {data['wall_time_s']:.2f} s.",
+        "",
+    ]
+    if data.get("identified_urdf"):
+        lines += [
+            "`identified.urdf`: the robot's URDF with the physical fit's inertias "
+            "(pseudo-inertias positive definite) and joint damping/friction.",
+            "",
+        ]
+    for f in figures:
+        lines += [f"![{f}]({f})", ""]
+    lines += ["## Base parameters", ""]
+    names = list(data["methods"].values())[0]["base_parameters"]["names"] if data[
+        "methods"
+    ] else []
+    cols = list(data["methods"])
+    lines += [
+        "| parameter | " + " | ".join(cols) + " |",
+        "|" + "---|" * (len(cols) + 1),
+    ]
+    for k, pname in enumerate(names):
+        cells = []
+        for c in cols:
+            bp = data["methods"][c]["base_parameters"]
+            s = bp["std"][k]
+            cells.append(
+                f"{bp['values'][k]:.5g}" + ("" if s is None else f" ± {s:.2g}")
+            )
+        lines.append(f"| `{pname}` | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,285 @@
+"""``identify``: a log and a robot in, validated models out (the CLI's engine).
+
+The first (1 - validate_fraction) of the log's duration identifies, the rest
+validates: each method predicts the held-out torques from the held-out (smoothed)
+q, v, a, and the per-joint RMSE against the measured torques is reported next to
+the nominal URDF model's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+from drakeft.identification.batch import LinearFit, check_excitation, fit_linear
+from drakeft.identification.model import IdentificationModel, smoothed_states
+from drakeft.logs import JointLog, LogError, read_log
+
+__all__ = ["METHODS", "IdentificationResult", "MethodResult", "identify"]
+
+#: Identification methods, in the order they run.
+METHODS = ("batch", "physical", "online")
+
+#: Shortest log identify accepts (s).
+MIN_DURATION = 1.0
+
+
+@dataclasses.dataclass
+class MethodResult:
+    """One method's outcome.
+
+    Attributes:
+        fit: the base-parameter estimate (names, values, std).
+        torque_rmse: (N,) held-out torque RMSE per joint (N m).
+        torque_rmse_overall: sqrt of the mean of the squared per-joint RMSEs (N m).
+        wall_time_s: time of this method alone (s; the shared smoothing and
+            regressor evaluation are in IdentificationResult.preprocessing_time_s).
+        theta: all standard parameters (physical method only, else None).
+        predicted: (K_val, N) held-out torque prediction (N m).
+        history: online estimate over time {"t", "estimate"} (online only).
+    """
+
+    fit: LinearFit
+    torque_rmse: np.ndarray
+    torque_rmse_overall: float
+    wall_time_s: float
+    predicted: np.ndarray
+    theta: np.ndarray | None = None
+    history: dict | None = None
+
+
+@dataclasses.dataclass
+class IdentificationResult:
+    """What ``identify`` returns; ``write(out_dir)`` saves it (see the CLI)."""
+
+    robot: str
+    model: IdentificationModel
+    log: JointLog
+    identification_log: JointLog
+    validation_log: JointLog
+    methods: dict[str, MethodResult]
+    nominal_rmse: np.ndarray
+    nominal_predicted: np.ndarray
+    excitation: dict
+    preprocessing_time_s: float
+    wall_time_s: float
+    validate_fraction: float
+
+    @property
+    def nominal_rmse_overall(self) -> float:
+        return float(np.sqrt(np.mean(self.nominal_rmse**2)))
+
+    def to_json(self) -> dict:
+        """The identification.json content (keys of the issue's Interface)."""
+        log = self.log
+        steps = log.time_steps()
+        out = {
+            "robot": self.robot,
+            "joint_names": list(self.model.joint_names),
+            "log": {
+                "source": log.source,
+                "samples": log.num_samples,
+                "duration_s": log.duration,
+                "time_step_s": {
+                    "min": float(steps.min()),
+                    "median": float(np.median(steps)),
+                    "max": float(steps.max()),
+                },
+                "has_velocity": log.v is not None,
+                "issues": list(log.issues),
+            },
+            "removed_rows": int(log.removed_rows),
+            "validate_fraction": self.validate_fraction,
+            "identification_samples": self.identification_log.num_samples,
+            "validation_samples": self.validation_log.num_samples,
+            "model": {
+                "friction": self.model.friction,
+                "armature": self.model.armature,
+                "coulomb_velocity_rad_s": self.model.coulomb_velocity,
+                "num_standard": self.model.num_parameters,
+                "num_base": self.model.base.num_base,
+            },
+            "excitation": self.excitation,
+            "nominal_validation": {
+                "torque_rmse": self.nominal_rmse.tolist(),
+                "torque_rmse_overall": self.nominal_rmse_overall,
+            },
+            "methods": {},
+            "preprocessing_wall_time_s": self.preprocessing_time_s,
+            "wall_time_s": self.wall_time_s,
+        }
+        for name, r in self.methods.items():
+            entry = {
+                "base_parameters": {
+                    "names": list(r.fit.names),
+                    "values": r.fit.values.tolist(),
+                    "std": [None if not np.isfinite(s) else float(s) for s in r.fit.std],
+                },
+                "validation": {
+                    "torque_rmse": r.torque_rmse.tolist(),
+                    "torque_rmse_overall": r.torque_rmse_overall,
+                    "improvement_over_nominal": self.nominal_rmse_overall
+                    / max(r.torque_rmse_overall, 1e-300),
+                },
+                "wall_time_s": r.wall_time_s,
+                "details": r.fit.extra,
+            }
+            if r.theta is not None:
+                parts = self.model.split(r.theta)
+                entry["standard_parameters"] = {
+                    "names": list(self.model.parameter_names),
+                    "values": r.theta.tolist(),
+                }
+                entry["friction"] = {
+                    "viscous": parts["fv"].tolist(),
+                    "coulomb": parts["fc"].tolist(),
+                    "armature": parts["ia"].tolist(),
+                }
+            out["methods"][name] = entry
+        return out
+
+    def write(self, out_dir: str | Path) -> None:
+        """identification.json, identified.urdf (if the physical fit ran),
+        figures and report.md into the existing folder ``out_dir``."""
+        from drakeft.identification.outputs import write_outputs
+
+        write_outputs(self, Path(out_dir))
+
+
+def _rmse(tau: np.ndarray, predicted: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.mean((tau - predicted) ** 2, axis=0))
+
+
+def identify(
+    log: JointLog | str | Path,
+    robot,
+    *,
+    methods=METHODS,
+    validate_fraction: float = 0.3,
+    format: str | None = None,
+    friction: bool = True,
+    armature: bool = True,
+    half_width: float = 0.04,
+    online_time_constant: float = 0.05,
+    online_forgetting: float = 0.0,
+    model: IdentificationModel | None = None,
+) -> IdentificationResult:
+    """Identifies ``robot``'s dynamics from ``log`` with each of ``methods``.
+
+    Args:
+        log: a JointLog or a log file (read with drakeft.logs.read_log).
+        robot: a robot name ("baxter", "panda"), a robot YAML, or a RobotSource.
+        methods: any of "batch", "physical", "online" (or "all").
+        validate_fraction: the held-out last part of the duration, in (0, 1).
+        format: the log format for a file ("npz", "csv", "bag"; None: suffix).
+        friction, armature: include the viscous + Coulomb and armature columns.
+        half_width: of the zero-phase local cubic smoother (s).
+        online_time_constant: l of the online regressor's filter (s).
+        online_forgetting: delta of the online estimator (1/s).
+        model: a prebuilt IdentificationModel (overrides robot, friction, armature).
+
+    Raises:
+        LogError: unreadable log, wrong joints, shorter than 1 s.
+        ExcitationError: too little excitation (with the rank and the names).
+        SolverError: the physical fit's solver failed (with its status).
+    """
+    start = time.perf_counter()
+    if isinstance(methods, str):
+        methods = METHODS if methods == "all" else (methods,)
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown methods {unknown}; use {METHODS} or 'all'")
+    methods = [m for m in METHODS if m in methods]
+    if model is None:
+        model = IdentificationModel(robot, friction=friction, armature=armature)
+    if not isinstance(log, JointLog):
+        log = read_log(log, format, joint_names=model.joint_names)
+    log = log.reorder(model.joint_names)
+    if log.duration < MIN_DURATION:
+        raise LogError(
+            f"the log is {log.duration:.3g} s long; identification needs at least "
+            f"{MIN_DURATION:g} s"
+        )
+    ident, val = log.split(validate_fraction)
+    t0 = time.perf_counter()
+    q, v, a = smoothed_states(ident, half_width)
+    need_full = "physical" in methods
+    Y = model.regressor_batch(q, v, a)
+    Yr = model.base.reduce(Y)
+    if not need_full:
+        del Y
+    qv, vv, av = smoothed_states(val, half_width)
+    Yv = model.regressor_batch(qv, vv, av)
+    Yvr = model.base.reduce(Yv)
+    excitation = check_excitation(model, Yr.reshape(-1, model.base.num_base))
+    nominal_pred = Yv @ model.theta_nominal
+    preprocessing = time.perf_counter() - t0
+    results: dict[str, MethodResult] = {}
+    batch_fit = None
+    if "batch" in methods or "physical" in methods:
+        t0 = time.perf_counter()
+        batch_fit = fit_linear(model, Yr, ident.tau)
+        batch_fit.extra["half_width_s"] = half_width
+        if "batch" in methods:
+            pred = Yvr @ batch_fit.values
+            rmse = _rmse(val.tau, pred)
+            results["batch"] = MethodResult(
+                batch_fit,
+                rmse,
+                float(np.sqrt(np.mean(rmse**2))),
+                time.perf_counter() - t0,
+                pred,
+            )
+    if "physical" in methods:
+        from drakeft.identification.physical import fit_physical
+
+        t0 = time.perf_counter()
+        theta, fit = fit_physical(model, Y, ident.tau, batch_fit.residual_rms)
+        pred = Yv @ theta
+        rmse = _rmse(val.tau, pred)
+        results["physical"] = MethodResult(
+            fit,
+            rmse,
+            float(np.sqrt(np.mean(rmse**2))),
+            time.perf_counter() - t0,
+            pred,
+            theta=theta,
+        )
+    if "online" in methods:
+        from drakeft.identification.online import replay
+
+        t0 = time.perf_counter()
+        fit, history = replay(
+            model,
+            ident,
+            time_constant=online_time_constant,
+            forgetting=online_forgetting,
+        )
+        fit.residual_rms = _rmse(ident.tau, Yr @ fit.values)
+        pred = Yvr @ fit.values
+        rmse = _rmse(val.tau, pred)
+        results["online"] = MethodResult(
+            fit,
+            rmse,
+            float(np.sqrt(np.mean(rmse**2))),
+            time.perf_counter() - t0,
+            pred,
+            history=history,
+        )
+    return IdentificationResult(
+        robot=model.source.name,
+        model=model,
+        log=log,
+        identification_log=ident,
+        validation_log=val,
+        methods=results,
+        nominal_rmse=_rmse(val.tau, nominal_pred),
+        nominal_predicted=nominal_pred,
+        excitation=excitation,
+        preprocessing_time_s=preprocessing,
+        wall_time_s=time.perf_counter() - start,
+        validate_fraction=float(validate_fraction),
+    )
