@@ -7,3 +7,11 @@ Manipulators With Finite-Time Convergence", IEEE TIE 2018.
 """
 
 __version__ = "0.1.0"
+
+
+def identify(log, robot, **kwargs):
+    """Identifies ``robot``'s dynamics from ``log``: see
+    drakeft.identification.pipeline.identify (imported on first use)."""
+    from drakeft.identification.pipeline import identify as _identify
+
+    return _identify(log, robot, **kwargs)

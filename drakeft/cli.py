@@ -3,6 +3,7 @@
 drakeft reproduce [--out DIR] [--quick] [--meshcat] [--html FILE]
 drakeft run CONFIG.yaml [--out DIR] [--duration S] [--meshcat] [--html FILE]
 drakeft model
+drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR (see drakeft.identification)
 """
 
 from __future__ import annotations
@@ -218,7 +219,16 @@ def main(argv: list[str] | None = None) -> int:
             default=None,
             help="save a self-contained Meshcat replay (of the FT run for reproduce)",
         )
+    from drakeft.identification import command as identify_command
+
+    identify_command.add_parser(sub)
     args = parser.parse_args(argv)
+    if args.command == "identify":
+        try:
+            return identify_command.run(args)
+        except KeyboardInterrupt:
+            print("\ndrakeft: interrupted; no results were written", file=sys.stderr)
+            return 130
     from drakeft.configs import ConfigError
 
     try:

@@ -5,28 +5,32 @@ physically consistent (SDP) and the online (log replayed through Drake blocks)
 methods on the first part of a log and validates them on the rest; see
 drakeft.identification.pipeline. The pieces: model (regressor with friction and
 armature, smoothing), batch, physical, online, urdf, synthetic (logs with a known
-answer), outputs (files).
+answer), outputs (files), command (the CLI).
+
+The names below are imported on first use, so that ``drakeft --help`` does not
+load pydrake.
 """
 
-from drakeft.identification.batch import ExcitationError, LinearFit, fit_batch
-from drakeft.identification.model import IdentificationModel, resolve_robot
-from drakeft.identification.physical import SolverError
-from drakeft.identification.pipeline import (
-    METHODS,
-    IdentificationResult,
-    MethodResult,
-    identify,
-)
+import importlib
 
-__all__ = [
-    "METHODS",
-    "ExcitationError",
-    "IdentificationModel",
-    "IdentificationResult",
-    "LinearFit",
-    "MethodResult",
-    "SolverError",
-    "fit_batch",
-    "identify",
-    "resolve_robot",
-]
+_EXPORTS = {
+    "METHODS": "pipeline",
+    "IdentificationResult": "pipeline",
+    "MethodResult": "pipeline",
+    "identify": "pipeline",
+    "ExcitationError": "batch",
+    "LinearFit": "batch",
+    "fit_batch": "batch",
+    "IdentificationModel": "model",
+    "resolve_robot": "model",
+    "SolverError": "physical",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        module = importlib.import_module(f"drakeft.identification.{_EXPORTS[name]}")
+        return getattr(module, name)
+    raise AttributeError(f"module 'drakeft.identification' has no attribute {name!r}")

@@ -1,0 +1,105 @@
+"""The ``drakeft identify`` subcommand (registered by drakeft.cli).
+
+drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR [--validate-fraction 0.3]
+    [--method online|batch|physical|all] [--format npz|csv|bag]
+    [--columns MAP.yaml] [--topic /joint_states] [--no-friction] [--no-armature]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    """Adds the ``identify`` subparser to ``sub`` (argparse subparsers)."""
+    p = sub.add_parser(
+        "identify",
+        help="identify a robot's dynamics from a recorded log",
+        description=__doc__.splitlines()[0],
+    )
+    p.add_argument("log", type=Path, help="log file (.npz, .csv, ROS bag)")
+    p.add_argument(
+        "--robot", required=True, help="robot name (baxter, panda) or robot YAML"
+    )
+    p.add_argument("--out", type=Path, default=None, help="output folder")
+    p.add_argument(
+        "--validate-fraction",
+        type=float,
+        default=0.3,
+        help="held-out last fraction of the log (default 0.3)",
+    )
+    p.add_argument(
+        "--method",
+        choices=("online", "batch", "physical", "all"),
+        default="all",
+        help="identification method (default all)",
+    )
+    p.add_argument(
+        "--format",
+        choices=("npz", "csv", "bag"),
+        default=None,
+        help="log format (default: from the file name)",
+    )
+    p.add_argument("--columns", type=Path, default=None, help="CSV column map YAML")
+    p.add_argument("--topic", default=None, help="JointState topic of a bag")
+    p.add_argument(
+        "--no-friction", action="store_true", help="no viscous/Coulomb columns"
+    )
+    p.add_argument("--no-armature", action="store_true", help="no armature columns")
+    return p
+
+
+def run(args) -> int:
+    """Runs ``drakeft identify``; one-line errors, exit code 2 on bad input."""
+    from drakeft.identification import (
+        ExcitationError,
+        IdentificationModel,
+        SolverError,
+        identify,
+    )
+    from drakeft.io import atomic_output_dir
+    from drakeft.logs import LogError, read_log
+
+    start = time.perf_counter()
+    out = args.out or Path("results") / f"identify-{args.log.stem}"
+    try:
+        model = IdentificationModel(
+            args.robot, friction=not args.no_friction, armature=not args.no_armature
+        )
+        log = read_log(
+            args.log,
+            args.format,
+            columns=args.columns,
+            topic=args.topic,
+            joint_names=model.joint_names,
+        )
+        result = identify(
+            log,
+            args.robot,
+            methods=args.method,
+            validate_fraction=args.validate_fraction,
+            model=model,
+        )
+        with atomic_output_dir(out) as tmp:
+            result.write(tmp)
+    except (LogError, ExcitationError, SolverError, ValueError, OSError) as err:
+        print(f"drakeft identify: {err}", file=sys.stderr)
+        return 2
+    for name, m in result.methods.items():
+        print(
+            f"{name:>9}: held-out torque RMSE {m.torque_rmse_overall:.4g} N m "
+            f"({result.nominal_rmse_overall / m.torque_rmse_overall:.3g}x better than "
+            f"nominal), {m.wall_time_s:.2f} s",
+            file=sys.stderr,
+        )
+    print(
+        f"drakeft identify: wrote {out}/identification.json in "
+        f"{time.perf_counter() - start:.1f} s",
+        file=sys.stderr,
+    )
+    return 0
