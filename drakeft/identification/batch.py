@@ -25,7 +25,11 @@ import dataclasses
 
 import numpy as np
 
-from drakeft.identification.model import IdentificationModel, smoothed_states
+from drakeft.identification.model import (
+    IdentificationModel,
+    default_half_width,
+    smoothed_states,
+)
 
 __all__ = [
     "ExcitationError",
@@ -78,9 +82,13 @@ def check_excitation(
 ) -> dict:
     """Raises ExcitationError if the stacked base regressor Yr (rows x P_r) is
     numerically rank deficient; returns {"rank", "condition"} otherwise."""
-    Ys = Yr / (_column_scale(model) * np.sqrt(Yr.shape[0]))
-    G = Ys.T @ Ys
-    lam, vec = np.linalg.eigh(0.5 * (G + G.T))
+    return _check_gram(model, Yr.T @ Yr, Yr.shape[0], min_ratio)
+
+
+def _check_gram(model, G, rows, min_ratio=MIN_SINGULAR_RATIO) -> dict:
+    scale = _column_scale(model) * np.sqrt(rows)
+    Gs = G / scale[:, None] / scale[None, :]
+    lam, vec = np.linalg.eigh(0.5 * (Gs + Gs.T))
     sv = np.sqrt(np.clip(lam, 0.0, None))[::-1]
     vec = vec[:, ::-1]
     weak = sv < min_ratio * sv[0]
@@ -107,11 +115,14 @@ def fit_batch(
     model: IdentificationModel,
     log,
     *,
-    half_width: float = 0.04,
+    half_width: float | None = None,
     weighted: bool = True,
 ) -> LinearFit:
     """OLS or WLS (see the module docstring) on a JointLog whose columns are in
-    the model's joint order. half_width (s) is that of the zero-phase smoother."""
+    the model's joint order. half_width (s) is that of the zero-phase smoother
+    (None: model.default_half_width)."""
+    if half_width is None:
+        half_width = default_half_width(log.t)
     q, v, a = smoothed_states(log, half_width)
     fit = fit_linear(model, model.base_regressor_batch(q, v, a), log.tau, weighted)
     fit.extra["half_width_s"] = half_width
@@ -123,6 +134,10 @@ def fit_linear(
 ) -> LinearFit:
     """OLS, then WLS if ``weighted``, of tau_k = Yr_k theta_r over K samples.
 
+    Solved from the per-joint normal equations G_j = sum_k Yr_kj^T Yr_kj,
+    b_j = sum_k Yr_kj^T tau_kj (Jacobi-scaled Cholesky; the scaled condition is
+    checked by check_excitation first).
+
     Args:
         Yr: (K, N, P_r) base regressor at the smoothed states.
         tau: (K, N) measured torques (N m).
@@ -131,32 +146,38 @@ def fit_linear(
         ExcitationError: Yr is numerically rank deficient (check_excitation).
     """
     K, n, p = Yr.shape
-    info = check_excitation(model, Yr.reshape(-1, p))
+    G = np.empty((n, p, p))
+    b = np.empty((n, p))
+    for j in range(n):
+        Yj = np.ascontiguousarray(Yr[:, j, :])
+        G[j] = Yj.T @ Yj
+        b[j] = Yj.T @ tau[:, j]
+    info = _check_gram(model, G.sum(axis=0), K * n)
     sigma = np.ones(n)
-    theta = _solve(Yr, tau, sigma)
+    theta = _solve(G, b, sigma)
     res = tau - Yr @ theta
     rms = np.sqrt(np.mean(res * res, axis=0))
     if weighted:
         sigma = np.maximum(rms, 1e-9 * max(rms.max(), 1e-300))
-        theta = _solve(Yr, tau, sigma)
+        theta = _solve(G, b, sigma)
         res = tau - Yr @ theta
         rms = np.sqrt(np.mean(res * res, axis=0))
-    # cov = (sum Y^T Sigma^-1 Y)^-1 with Sigma from the final residuals
-    sigma_hat = np.maximum(rms, 1e-300)
-    Yw = (Yr / sigma_hat[None, :, None]).reshape(-1, p)
-    cov = np.linalg.inv(Yw.T @ Yw) * (K * n / max(K * n - p, 1))
+    # cov = (sum_j G_j / sigma_j^2)^-1 with sigma_j from the final residuals
+    w = 1.0 / np.maximum(rms, 1e-300) ** 2
+    cov = np.linalg.inv(np.tensordot(w, G, axes=1)) * (K * n / max(K * n - p, 1))
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     info.update(weighted=weighted, samples=K)
     return LinearFit(model.base.names, theta, std, rms, info)
 
 
-def _solve(Yr: np.ndarray, tau: np.ndarray, sigma: np.ndarray) -> np.ndarray:
-    """argmin sum_k ||diag(1/sigma) (Yr_k theta - tau_k)||^2 by a QR-based lstsq
-    on the column-scaled stacked system."""
-    p = Yr.shape[2]
-    A = (Yr / sigma[None, :, None]).reshape(-1, p)
-    b = (tau / sigma[None, :]).reshape(-1)
-    scale = np.linalg.norm(A, axis=0)
-    scale[scale == 0.0] = 1.0
-    x, *_ = np.linalg.lstsq(A / scale, b, rcond=None)
-    return x / scale
+def _solve(G: np.ndarray, b: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """argmin sum_k ||diag(1/sigma) (Yr_k theta - tau_k)||^2 from the per-joint
+    normal equations (G_j, b_j), Jacobi-scaled."""
+    w = 1.0 / sigma**2
+    A = np.tensordot(w, G, axes=1)
+    r = w @ b
+    d = np.sqrt(np.diag(A))
+    d[d == 0.0] = 1.0
+    L = np.linalg.cholesky(A / d[:, None] / d[None, :])
+    y = np.linalg.solve(L, r / d)
+    return np.linalg.solve(L.T, y) / d

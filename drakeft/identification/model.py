@@ -38,6 +38,7 @@ from drakeft.dynamics import BaseParameters, InertialRegressor
 __all__ = [
     "COULOMB_VELOCITY",
     "IdentificationModel",
+    "default_half_width",
     "RobotSource",
     "local_polynomial",
     "resolve_robot",
@@ -481,10 +482,21 @@ def local_polynomial(t, Y, half_width: float, degree: int = 3) -> np.ndarray:
     return out
 
 
-def smoothed_states(log, half_width: float = 0.04):
+def default_half_width(t) -> float:
+    """The smoother's default half-width (s) for stamps t: 40 ms at a median step
+    of 1 ms, scaled by the cube root of the median step (the variance of the
+    smoothed derivative goes as step / width^3), within [20, 100] ms."""
+    step = float(np.median(np.diff(np.asarray(t, dtype=float))))
+    return float(np.clip(0.04 * np.cbrt(step / 1e-3), 0.02, 0.1))
+
+
+def smoothed_states(log, half_width: float | None = None):
     """(q, v, a), each (K, N), of a JointLog by zero-phase local cubic smoothing:
     q and v smoothed, a the derivative of the smoothed v (or, without a logged v,
-    v and a the first two derivatives of a local quartic through q)."""
+    v and a the first two derivatives of a local quartic through q).
+    half_width None: default_half_width(log.t)."""
+    if half_width is None:
+        half_width = default_half_width(log.t)
     q = local_polynomial(log.t, log.q, half_width, 3)[0]
     if log.v is not None:
         fit = local_polynomial(log.t, log.v, half_width, 3)

@@ -26,6 +26,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
+from drakeft.dynamics import slotine_li_kernel
 from drakeft.identification.batch import LinearFit
 from drakeft.identification.model import IdentificationModel, local_polynomial
 
@@ -90,12 +91,47 @@ class JointLogSource(LeafSystem):
 
 
 @njit(cache=True)
-def _filter_step(Sf, tf, S, tau, alpha):  # pragma: no cover
+def _regressor_step(
+    x, q, v, tau, h, alpha, C, S_full, W, YW, cols, flags, vc, Y, qm, vm, am
+):  # pragma: no cover
+    """FilteredLogRegressor's update on its state x in place (see its docstring):
+    the midpoint base regressor Y_r (rigid columns from the Newton-Euler kernel,
+    then viscous, Coulomb and armature columns if flags[0], flags[1]), gathered
+    at ``cols``, and the filter step. Returns False (x unchanged) if the kernel
+    rejects the data (non-finite)."""
+    n = q.shape[0]
+    p = cols.shape[0]
+    for i in range(n):
+        qm[i] = 0.5 * (q[i] + x[2 + i])
+        vm[i] = 0.5 * (v[i] + x[2 + n + i])
+        am[i] = (v[i] - x[2 + n + i]) / h
+    if slotine_li_kernel(qm, vm, vm, am, C, S_full, W, YW) != 0:
+        return False
+    for i in range(n):
+        if not np.isfinite(tau[i]):
+            return False
+    m = 10 * n
+    for i in range(n):
+        for j in range(m, Y.shape[1]):
+            Y[i, j] = 0.0
+        for j in range(m):
+            Y[i, j] = S_full[i, j]
+        c = m
+        if flags[0]:
+            Y[i, c + i] = vm[i]
+            Y[i, c + n + i] = np.tanh(vm[i] / vc)
+            c += 2 * n
+        if flags[1]:
+            Y[i, c + i] = am[i]
     b = 1.0 - alpha
-    for i in range(Sf.shape[0]):
-        Sf[i] = alpha * Sf[i] + b * S[i]
-    for i in range(tf.shape[0]):
-        tf[i] = alpha * tf[i] + b * tau[i]
+    s0 = 2 + 3 * n
+    for i in range(n):
+        for j in range(p):
+            k = s0 + i * p + j
+            x[k] = alpha * x[k] + b * Y[i, cols[j]]
+        k = s0 + n * p + i
+        x[k] = alpha * x[k] + b * 0.5 * (tau[i] + x[2 + 2 * n + i])
+    return True
 
 
 class FilteredLogRegressor(LeafSystem):
@@ -141,8 +177,23 @@ class FilteredLogRegressor(LeafSystem):
         self._l = float(time_constant)
         n, p = model.num_joints, model.base.num_base
         self._n, self._p = n, p
-        # [t_prev, valid, q, v, tau (previous sample), S_f (N P), tau_f (N)]
-        self._size = 2 + 3 * n + n * p + n
+        C, W, YW = model.regressor.kernel_arguments()
+        self._kernel_data = (
+            C,
+            np.zeros((n, 10 * n)),
+            W,
+            YW,
+            np.ascontiguousarray(model.base.column_indices, dtype=np.intp),
+            np.array([model.friction, model.armature]),
+            float(model.coulomb_velocity),
+            np.zeros((n, model.num_parameters)),
+            np.zeros(n),
+            np.zeros(n),
+            np.zeros(n),
+        )
+        # [t_prev, valid, q, v, tau (previous sample), S_f (N P), tau_f (N),
+        #  rejected samples]
+        self._size = 2 + 3 * n + n * p + n + 1
         self._xd = self.DeclareDiscreteState(self._size)
         self.DeclarePerStepDiscreteUpdateEvent(self._update)
         self._state_in = self.DeclareVectorInputPort("estimated_state", 2 * n)
@@ -157,7 +208,7 @@ class FilteredLogRegressor(LeafSystem):
         self._torque = self.DeclareVectorOutputPort(
             "torque",
             BasicVector(n),
-            lambda c, o: o.SetFromVector(self._get(c)[s0 + n * p :]),
+            lambda c, o: o.SetFromVector(self._get(c)[s0 + n * p : s0 + n * p + n]),
             prerequisites_of_calc={self.xd_ticket()},
         )
 
@@ -173,19 +224,11 @@ class FilteredLogRegressor(LeafSystem):
         q, v = xs[:n], xs[n:]
         if x[1] > 0.0 and t > x[0]:
             h = t - x[0]
-            qm = 0.5 * (q + x[2 : 2 + n])
-            vm = 0.5 * (v + x[2 + n : 2 + 2 * n])
-            am = (v - x[2 + n : 2 + 2 * n]) / h
-            taum = 0.5 * (tau + x[2 + 2 * n : 2 + 3 * n])
-            S = self._model.base_regressor_batch(qm[None], vm[None], am[None])[0]
-            s0 = 2 + 3 * n
-            _filter_step(
-                x[s0 : s0 + n * p],
-                x[s0 + n * p :],
-                S.reshape(-1),
-                taum,
-                math.exp(-h / self._l),
-            )
+            if not _regressor_step(
+                x, q, v, tau, h, math.exp(-h / self._l), *self._kernel_data
+            ):
+                x[-1] += 1.0  # rejected: keep the last good sample as previous
+                return
         x[0] = t
         x[1] = 1.0
         x[2 : 2 + n] = q
@@ -203,6 +246,46 @@ class FilteredLogRegressor(LeafSystem):
 
     def get_output_port_torque(self):
         return self._torque
+
+
+@njit(cache=True)
+def _estimator_step(U, B, S, y, decay, h, shift, L, theta):  # pragma: no cover
+    """U <- decay U + h S^T S, B <- decay B + h S^T y (in place), then
+    theta = (U + shift I)^-1 B by Cholesky (L: workspace). Returns False, and
+    leaves theta unchanged, if S or y is not finite or U + shift I is not
+    numerically positive definite."""
+    n, p = S.shape
+    for i in range(n):
+        if not np.isfinite(y[i]):
+            return False
+        for j in range(p):
+            if not np.isfinite(S[i, j]):
+                return False
+    _information_update(U, B, S, y, decay, h)
+    for j in range(p):
+        acc = U[j, j] + shift
+        for k in range(j):
+            acc -= L[j, k] * L[j, k]
+        if not (acc > 0.0):
+            return False
+        d = np.sqrt(acc)
+        L[j, j] = d
+        for i in range(j + 1, p):
+            acc = U[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / d
+    for j in range(p):  # L z = B, then L^T theta = z
+        acc = B[j]
+        for k in range(j):
+            acc -= L[j, k] * theta[k]
+        theta[j] = acc / L[j, j]
+    for j in range(p - 1, -1, -1):
+        acc = theta[j]
+        for k in range(j + 1, p):
+            acc -= L[k, j] * theta[k]
+        theta[j] = acc / L[j, j]
+    return True
 
 
 @njit(cache=True)
@@ -277,6 +360,8 @@ class FiniteTimeLogEstimator(LeafSystem):
         # [t_prev, valid, rejected, updates, U (P^2), B (P)] and theta apart
         self._info = self.DeclareDiscreteState(4 + p * p + p)
         self._theta = self.DeclareDiscreteState(p)
+        self._L = np.zeros((p, p))  # Cholesky workspace
+        self._work = np.zeros(p)
         self.DeclarePerStepDiscreteUpdateEvent(self._update)
         self._regressor = self.DeclareVectorInputPort("regressor", n * p)
         self._torque = self.DeclareVectorInputPort("torque", n)
@@ -306,20 +391,23 @@ class FiniteTimeLogEstimator(LeafSystem):
             h = t - info[0]
             S = self._regressor.Eval(context).reshape(n, p)
             y = self._torque.Eval(context)
-            if np.isfinite(S).all() and np.isfinite(y).all():
-                U = info[4 : 4 + p * p].reshape(p, p)
-                B = info[4 + p * p :]
-                _information_update(U, B, S, y, math.exp(-self._delta * h), h)
-                shift = self._eta * math.exp(-self._delta * t)
-                try:
-                    L = np.linalg.cholesky(U + shift * np.eye(p))
-                    theta = np.linalg.solve(L.T, np.linalg.solve(L, B))
-                except np.linalg.LinAlgError:
-                    theta = None
-                if theta is not None and np.isfinite(theta).all():
-                    discrete_state.get_mutable_value(self._theta)[:] = theta
-                else:
-                    info[2] += 1.0
+            U = info[4 : 4 + p * p].reshape(p, p)
+            B = info[4 + p * p :]
+            theta = discrete_state.get_mutable_value(self._theta)
+            self._work[:] = theta
+            ok = _estimator_step(
+                U,
+                B,
+                S,
+                y,
+                math.exp(-self._delta * h),
+                h,
+                self._eta * math.exp(-self._delta * t),
+                self._L,
+                self._work,
+            )
+            if ok:
+                theta[:] = self._work
                 info[3] += 1.0
             else:
                 info[2] += 1.0

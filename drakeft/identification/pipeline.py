@@ -15,7 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from drakeft.identification.batch import LinearFit, check_excitation, fit_linear
-from drakeft.identification.model import IdentificationModel, smoothed_states
+from drakeft.identification.model import (
+    IdentificationModel,
+    default_half_width,
+    smoothed_states,
+)
 from drakeft.logs import JointLog, LogError, read_log
 
 __all__ = ["METHODS", "IdentificationResult", "MethodResult", "identify"]
@@ -162,7 +166,7 @@ def identify(
     format: str | None = None,
     friction: bool = True,
     armature: bool = True,
-    half_width: float = 0.04,
+    half_width: float | None = None,
     online_time_constant: float = 0.05,
     online_forgetting: float = 0.0,
     model: IdentificationModel | None = None,
@@ -176,7 +180,8 @@ def identify(
         validate_fraction: the held-out last part of the duration, in (0, 1).
         format: the log format for a file ("npz", "csv", "bag"; None: suffix).
         friction, armature: include the viscous + Coulomb and armature columns.
-        half_width: of the zero-phase local cubic smoother (s).
+        half_width: of the zero-phase local cubic smoother (s; None: 40 ms at
+            1 kHz, see model.default_half_width).
         online_time_constant: l of the online regressor's filter (s).
         online_forgetting: delta of the online estimator (1/s).
         model: a prebuilt IdentificationModel (overrides robot, friction, armature).
@@ -204,6 +209,8 @@ def identify(
             f"{MIN_DURATION:g} s"
         )
     ident, val = log.split(validate_fraction)
+    if half_width is None:
+        half_width = default_half_width(log.t)
     t0 = time.perf_counter()
     q, v, a = smoothed_states(ident, half_width)
     need_full = "physical" in methods
@@ -214,15 +221,17 @@ def identify(
     qv, vv, av = smoothed_states(val, half_width)
     Yv = model.regressor_batch(qv, vv, av)
     Yvr = model.base.reduce(Yv)
-    excitation = check_excitation(model, Yr.reshape(-1, model.base.num_base))
     nominal_pred = Yv @ model.theta_nominal
     preprocessing = time.perf_counter() - t0
     results: dict[str, MethodResult] = {}
     batch_fit = None
+    if methods == ["online"]:
+        excitation = check_excitation(model, Yr.reshape(-1, model.base.num_base))
     if "batch" in methods or "physical" in methods:
         t0 = time.perf_counter()
-        batch_fit = fit_linear(model, Yr, ident.tau)
+        batch_fit = fit_linear(model, Yr, ident.tau)  # checks the excitation
         batch_fit.extra["half_width_s"] = half_width
+        excitation = {k: batch_fit.extra[k] for k in ("rank", "condition")}
         if "batch" in methods:
             pred = Yvr @ batch_fit.values
             rmse = _rmse(val.tau, pred)
