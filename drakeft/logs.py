@@ -322,7 +322,7 @@ def write_npz(log: JointLog, path: str | Path) -> None:
 class CsvColumns:
     """Which CSV columns hold what, for CSV files without drakeft's header.
 
-    Load with ``pydrake.common.yaml.yaml_load_typed``. Example::
+    A YAML file with these keys (read_csv's ``columns``). Example::
 
         t: stamp_ns
         time_scale: 1e-9
@@ -351,14 +351,31 @@ class CsvColumns:
 def _load_columns(mapping: str | Path | CsvColumns | None) -> CsvColumns | None:
     if mapping is None or isinstance(mapping, CsvColumns):
         return mapping
-    from pydrake.common.yaml import yaml_load_typed
+    from pydrake.common.yaml import yaml_load
 
     path = Path(mapping)
     if not path.is_file():
         raise LogError(f"{path}: column-mapping file not found")
     try:
-        return yaml_load_typed(schema=CsvColumns, filename=str(path))
+        data = yaml_load(filename=str(path))
     except RuntimeError as err:
+        raise LogError(f"{path}: bad column mapping: {err}") from err
+    fields = {f.name for f in dataclasses.fields(CsvColumns)}
+    if not isinstance(data, dict) or set(data) - fields:
+        unknown = sorted(set(data) - fields) if isinstance(data, dict) else data
+        raise LogError(
+            f"{path}: bad column mapping: unknown keys {unknown} (use {sorted(fields)})"
+        )
+    try:
+        return CsvColumns(
+            t=str(data.get("t", "t")),
+            time_scale=float(data.get("time_scale", 1.0)),
+            joint_names=[str(x) for x in data.get("joint_names", [])],
+            q=[str(x) for x in data.get("q", [])],
+            v=[str(x) for x in data.get("v", [])],
+            tau=[str(x) for x in data.get("tau", [])],
+        )
+    except (TypeError, ValueError) as err:
         raise LogError(f"{path}: bad column mapping: {err}") from err
 
 

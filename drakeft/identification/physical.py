@@ -59,6 +59,7 @@ def fit_physical(
     regularization: float = 1e-10,
     margin: float = 1e-6,
     solver: str = "clarabel",
+    solver_options: dict | None = None,
 ) -> tuple[np.ndarray, LinearFit]:
     """Solves the SDP of the module docstring.
 
@@ -69,6 +70,7 @@ def fit_physical(
         regularization: lambda relative to the mean scaled data curvature.
         margin: eps_i = margin * m_i r^2, relative to each link's nominal scale.
         solver: "clarabel" or "scs".
+        solver_options: options passed to that solver (e.g. {"max_iter": 50}).
 
     Returns:
         (theta, fit): all standard parameters, and their base projection as a
@@ -122,6 +124,8 @@ def fit_physical(
     if not solver_obj.available():
         raise SolverError(f"{solver} is not available in this drake build")
     options = SolverOptions()
+    for key, value in (solver_options or {}).items():
+        options.SetOption(solver_obj.solver_id(), key, value)
     result = solver_obj.Solve(prog, None, options)
     status = result.get_solution_result()
     if not result.is_success():
