@@ -8,7 +8,9 @@ Layer: systems (and the small runner that builds and advances the diagram).
 Every block updates at the log's own (irregular) stamps: the runner advances the
 Simulator from stamp to stamp and the blocks use per-step discrete updates, each
 taking its step h from the context's time and the time of its previous update
-(kept in its state), never an assumed period.
+(kept in its state), never an assumed period. The diagram must hold no other
+timed events (a periodic publish would add Simulator steps between stamps, where
+the blocks would take the held sample for a new one).
 
 This module holds minimal versions of the acceleration-free regressor block and
 the finite-time estimator block that the shared signal blocks
@@ -24,7 +26,6 @@ import numpy as np
 from numba import njit
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import LogVectorOutput
 
 from drakeft.dynamics import slotine_li_kernel
 from drakeft.identification.batch import LinearFit
@@ -119,7 +120,9 @@ def _regressor_step(
         c = m
         if flags[0]:
             Y[i, c + i] = vm[i]
-            Y[i, c + n + i] = np.tanh(vm[i] / vc)
+            # the mean of the endpoint values, as tau_m: tanh is far from
+            # linear over one step near v = 0
+            Y[i, c + n + i] = 0.5 * (np.tanh(v[i] / vc) + np.tanh(x[2 + n + i] / vc))
             c += 2 * n
         if flags[1]:
             Y[i, c + i] = am[i]
@@ -142,7 +145,10 @@ class FilteredLogRegressor(LeafSystem):
 
         q_m = (q_k + q_{k-1})/2,  v_m = (v_k + v_{k-1})/2,  a_m = (v_k - v_{k-1})/h,
         tau_m = (tau_k + tau_{k-1})/2,
-        S_f <- e^{-h/l} S_f + (1 - e^{-h/l}) Y_r(q_m, v_m, a_m),
+        Y_r = Y_r(q_m, v_m, a_m) but with the Coulomb column
+              (tanh(v_k/v_c) + tanh(v_{k-1}/v_c))/2 (tanh is far from linear
+              over one step near v = 0),
+        S_f <- e^{-h/l} S_f + (1 - e^{-h/l}) Y_r,
         tau_f <- e^{-h/l} tau_f + (1 - e^{-h/l}) tau_m.
 
     Y_r theta_r = tau holds at every (q, v, a), and S_f, tau_f are the same
@@ -470,9 +476,9 @@ def replay(
         regressor.get_output_port_regressor(), estimator.get_input_port_regressor()
     )
     builder.Connect(regressor.get_output_port_torque(), estimator.get_input_port_torque())
-    sink = LogVectorOutput(
-        estimator.get_output_port_estimated_parameters(), builder, record_period
-    )
+    # No periodic events (a LogVectorOutput would add steps between the stamps,
+    # where the blocks would see a held sample as a new one): the estimate is
+    # recorded from the loop below.
     diagram = builder.Build()
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
@@ -482,13 +488,19 @@ def replay(
     # Two extra steps flush the last sample through the regressor's state.
     t = log.t
     tail = t[-1] + np.array([1e-6, 2e-6])
+    est_context = estimator.GetMyContextFromRoot(context)
+    estimate_port = estimator.get_output_port_estimated_parameters()
+    times, estimates = [], []
+    next_record = t[0]
     for tk in np.concatenate([t[1:], tail]):
         simulator.AdvanceTo(float(tk))
-    est_context = estimator.GetMyContextFromRoot(context)
+        if tk >= next_record:
+            times.append(float(tk))
+            estimates.append(estimate_port.Eval(est_context).copy())
+            next_record = tk + record_period
     theta = estimator.get_output_port_estimated_parameters().Eval(est_context)
     status = estimator.get_output_port_status().Eval(est_context)
     excitation = estimator.get_output_port_excitation().Eval(est_context)[0]
-    data = sink.FindLog(context)
     # residual on the fitted part, unfiltered, for reporting
     fit = LinearFit(
         model.base.names,
@@ -504,4 +516,4 @@ def replay(
             "excitation": float(excitation),
         },
     )
-    return fit, {"t": data.sample_times().copy(), "estimate": data.data().T.copy()}
+    return fit, {"t": np.array(times), "estimate": np.array(estimates)}

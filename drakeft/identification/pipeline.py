@@ -147,10 +147,13 @@ class IdentificationResult:
 
     def write(self, out_dir: str | Path) -> None:
         """identification.json, identified.urdf (if the physical fit ran),
-        figures and report.md into the existing folder ``out_dir``."""
+        figures and report.md into ``out_dir`` (created if needed; the CLI
+        writes through drakeft.io.atomic_output_dir)."""
         from drakeft.identification.outputs import write_outputs
 
-        write_outputs(self, Path(out_dir))
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_outputs(self, out_dir)
 
 
 def _rmse(tau: np.ndarray, predicted: np.ndarray) -> np.ndarray:
