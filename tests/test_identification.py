@@ -22,7 +22,7 @@ from pydrake.systems.framework import DiagramBuilder
 import drakeft
 from drakeft.cli import main
 from drakeft.dynamics import InertialRegressor
-from drakeft.identification import ExcitationError, IdentificationModel, SolverError
+from drakeft.identification import IdentificationModel, SolverError
 from drakeft.identification.model import local_polynomial, pseudo_inertia
 from drakeft.identification.online import FilteredLogRegressor, FiniteTimeLogEstimator
 from drakeft.identification.physical import fit_physical
@@ -108,7 +108,7 @@ def _advance(system, inputs, times):
     diagram = builder.Build()
     simulator = Simulator(diagram)
     context = dut.GetMyContextFromRoot(simulator.get_mutable_context())
-    for k, t in enumerate(times[:-1]):
+    for k in range(len(times) - 1):
         for port, value in inputs[k].items():
             getattr(dut, f"get_input_port_{port}")().FixValue(context, value)
         simulator.AdvanceTo(times[k + 1])  # per-step update at times[k]
@@ -157,7 +157,12 @@ def test_filtered_regressor_matches_midpoint_closed_form():
         qm = 0.5 * (x[k][:n] + x[k - 1][:n])
         vm = 0.5 * (x[k][n:] + x[k - 1][n:])
         am = (x[k][n:] - x[k - 1][n:]) / h
-        Y = model.base_regressor_batch(qm[None], vm[None], am[None])[0]
+        Y = model.regressor_batch(qm[None], vm[None], am[None])[0]
+        vc = model.coulomb_velocity  # Coulomb column: mean of the endpoint values
+        Y[np.arange(n), 11 * n + np.arange(n)] = 0.5 * (
+            np.tanh(x[k][n:] / vc) + np.tanh(x[k - 1][n:] / vc)
+        )
+        Y = model.base.reduce(Y)
         alpha = np.exp(-h / lc)
         Sf = alpha * Sf + (1 - alpha) * Y
         tf = alpha * tf + (1 - alpha) * 0.5 * (tau[k] + tau[k - 1])
@@ -227,11 +232,13 @@ def test_round_trip_npz_csv_bag(synthetic, tmp_path, capsys):
         assert max(m["validation"]["torque_rmse"]) < 1.2 * SIGMA, method
         assert m["wall_time_s"] > 0
     std = np.array(data["methods"]["batch"]["base_parameters"]["std"])
-    err = np.array(data["methods"]["batch"]["base_parameters"]["values"])
+    values = np.array(data["methods"]["batch"]["base_parameters"]["values"])
     assert np.all(std > 0)
-    assert np.median(np.abs(err - synthetic.theta_base) / std) < 3.0  # honest std
+    assert np.median(np.abs(values - synthetic.theta_base) / std) < 3.0  # honest std
     theta = np.array(data["methods"]["physical"]["standard_parameters"]["values"])
-    phi = theta[: 10 * log.num_joints].reshape(-1, 10) - synthetic.model.children_nominal
+    phi = (
+        theta[: 10 * log.num_joints].reshape(-1, 10) - synthetic.model.children_nominal
+    )
     for link in phi:
         assert np.linalg.eigvalsh(pseudo_inertia(link))[0] > 0.0
     assert np.all(theta[10 * log.num_joints :] >= -1e-12)  # friction, armature
@@ -376,7 +383,9 @@ def test_readme_identification_example_runs(tmp_path, monkeypatch, capsys):
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     assert "DURATION = 20.0" in code
     monkeypatch.chdir(tmp_path)
-    exec(compile(code.replace("DURATION = 20.0", "DURATION = 4.0"), "README", "exec"), {})
+    exec(
+        compile(code.replace("DURATION = 20.0", "DURATION = 4.0"), "README", "exec"), {}
+    )
     out = capsys.readouterr().out
     assert "online: held-out RMSE" in out and "nominal URDF" in out
     assert (tmp_path / "results/ident/identified.urdf").is_file()

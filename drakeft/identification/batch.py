@@ -98,9 +98,7 @@ def _check_gram(model, G, rows, min_ratio=MIN_SINGULAR_RATIO) -> dict:
         null = np.abs(vec[:, weak])
         bad = sorted({int(np.argmax(null[:, j])) for j in range(null.shape[1])})
         bad += [
-            int(i)
-            for i in np.flatnonzero(null.max(axis=1) > 0.3)
-            if int(i) not in bad
+            int(i) for i in np.flatnonzero(null.max(axis=1) > 0.3) if int(i) not in bad
         ]
         listed = ", ".join(names[i] for i in bad[:12])
         more = f" and {len(bad) - 12} more" if len(bad) > 12 else ""

@@ -124,12 +124,11 @@ def _lock_joint(plant: MultibodyPlant, joint, value: float) -> None:
     """Replaces a revolute or prismatic joint by a weld at ``value``."""
     X_PF = joint.frame_on_parent().GetFixedPoseInBodyFrame()
     X_CM = joint.frame_on_child().GetFixedPoseInBodyFrame()
-    axis = None
     if isinstance(joint, PrismaticJoint):
         X_FM = RigidTransform(np.asarray(joint.translation_axis()) * value)
     elif isinstance(joint, RevoluteJoint):
-        from pydrake.math import RotationMatrix
         from pydrake.common.eigen_geometry import AngleAxis
+        from pydrake.math import RotationMatrix
 
         axis = np.asarray(joint.revolute_axis())
         X_FM = RigidTransform(RotationMatrix(AngleAxis(value, axis)), np.zeros(3))
@@ -178,7 +177,8 @@ def resolve_robot(spec) -> RobotSource:
             if cfg.name:
                 return dataclasses.replace(
                     resolve_robot(cfg.name),
-                    lock=tuple(sorted(cfg.lock.items())) or resolve_robot(cfg.name).lock,
+                    lock=tuple(sorted(cfg.lock.items()))
+                    or resolve_robot(cfg.name).lock,
                 )
             raise ValueError(f"{path}: needs 'urdf' (a file) or 'name'")
         urdf = Path(cfg.urdf)

@@ -222,7 +222,7 @@ class FilteredLogRegressor(LeafSystem):
         return context.get_discrete_state(self._xd).get_value()
 
     def _update(self, context, discrete_state):
-        n, p = self._n, self._p
+        n = self._n
         x = discrete_state.get_mutable_value(self._xd)
         t = context.get_time()
         xs = self._state_in.Eval(context)
@@ -475,7 +475,9 @@ def replay(
     builder.Connect(
         regressor.get_output_port_regressor(), estimator.get_input_port_regressor()
     )
-    builder.Connect(regressor.get_output_port_torque(), estimator.get_input_port_torque())
+    builder.Connect(
+        regressor.get_output_port_torque(), estimator.get_input_port_torque()
+    )
     # No periodic events (a LogVectorOutput would add steps between the stamps,
     # where the blocks would see a held sample as a new one): the estimate is
     # recorded from the loop below.

@@ -73,7 +73,9 @@ def _figures(result, out: Path) -> list[str]:
         if "batch" in result.methods:
             b = result.methods["batch"].fit.values
             eb = np.linalg.norm(est - b, axis=1) / max(np.linalg.norm(b), 1e-300)
-            ax.semilogy(h["t"] - result.log.t[0], np.maximum(eb, 1e-16), label="to batch")
+            ax.semilogy(
+                h["t"] - result.log.t[0], np.maximum(eb, 1e-16), label="to batch"
+            )
         ax.set_xlabel("t (s)")
         ax.set_ylabel("relative distance of the estimate")
         ax.set_title("Online (finite-time) estimate converging", fontsize=9)
@@ -130,8 +132,9 @@ def _report(result, data: dict, figures: list[str]) -> str:
         )
     lines += [
         "",
-        f"Shared smoothing and regressor evaluation: "
-        f"{data['preprocessing_wall_time_s']:.2f} s; total {data['wall_time_s']:.2f} s.",
+        "Shared smoothing and regressor evaluation: "
+        f"{data['preprocessing_wall_time_s']:.2f} s; "
+        f"total {data['wall_time_s']:.2f} s.",
         "",
     ]
     if data.get("identified_urdf"):
@@ -143,9 +146,11 @@ def _report(result, data: dict, figures: list[str]) -> str:
     for f in figures:
         lines += [f"![{f}]({f})", ""]
     lines += ["## Base parameters", ""]
-    names = list(data["methods"].values())[0]["base_parameters"]["names"] if data[
-        "methods"
-    ] else []
+    names = (
+        list(data["methods"].values())[0]["base_parameters"]["names"]
+        if data["methods"]
+        else []
+    )
     cols = list(data["methods"])
     lines += [
         "| parameter | " + " | ".join(cols) + " |",

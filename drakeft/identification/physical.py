@@ -130,8 +130,7 @@ def fit_physical(
     status = result.get_solution_result()
     if not result.is_success():
         raise SolverError(
-            f"physical fit: {solver} failed with status {status.name} "
-            "(no URDF written)"
+            f"physical fit: {solver} failed with status {status.name} (no URDF written)"
         )
     theta = d * result.GetSolution(x)
     ok, worst = is_physically_consistent(model, theta)

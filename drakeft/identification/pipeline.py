@@ -120,7 +120,9 @@ class IdentificationResult:
                 "base_parameters": {
                     "names": list(r.fit.names),
                     "values": r.fit.values.tolist(),
-                    "std": [None if not np.isfinite(s) else float(s) for s in r.fit.std],
+                    "std": [
+                        None if not np.isfinite(s) else float(s) for s in r.fit.std
+                    ],
                 },
                 "validation": {
                     "torque_rmse": r.torque_rmse.tolist(),

@@ -15,8 +15,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.multibody.tree import MultibodyForces
-from pydrake.multibody.tree import RotationalInertia, SpatialInertia
+from pydrake.multibody.tree import MultibodyForces, RotationalInertia, SpatialInertia
 
 from drakeft.identification.model import (
     COULOMB_VELOCITY,
@@ -129,7 +128,8 @@ def _trajectory(model: IdentificationModel, config, rng):
     hi = np.where(np.isfinite(hi), hi, np.pi)
     vlim = np.array(
         [
-            j.velocity_upper_limits()[0] if np.isfinite(j.velocity_upper_limits()[0])
+            j.velocity_upper_limits()[0]
+            if np.isfinite(j.velocity_upper_limits()[0])
             else 2.0
             for j in model.regressor.joints
         ]
@@ -158,7 +158,9 @@ def _trajectory(model: IdentificationModel, config, rng):
 
 
 def simulate_log(
-    robot, config: SyntheticConfig | None = None, model: IdentificationModel | None = None
+    robot,
+    config: SyntheticConfig | None = None,
+    model: IdentificationModel | None = None,
 ) -> SyntheticLog:
     """A noisy log of ``robot`` (perturbed as the module docstring says)."""
     config = config or SyntheticConfig()
@@ -270,4 +272,3 @@ def _truth_plant(model: IdentificationModel, config: SyntheticConfig, rng):
         act.set_default_gear_ratio(1.0)
     plant.Finalize()
     return plant
-
