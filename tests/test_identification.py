@@ -23,7 +23,7 @@ import drakeft
 from drakeft.cli import main
 from drakeft.dynamics import InertialRegressor
 from drakeft.identification import IdentificationModel, SolverError
-from drakeft.identification.model import local_polynomial, pseudo_inertia
+from drakeft.identification.model import load_like, local_polynomial, pseudo_inertia
 from drakeft.identification.online import FilteredLogRegressor, FiniteTimeLogEstimator
 from drakeft.identification.physical import fit_physical
 from drakeft.identification.synthetic import SyntheticConfig, simulate_log
@@ -177,7 +177,7 @@ def test_filtered_regressor_matches_midpoint_closed_form():
 
 def _check_identified_urdf(model, theta, path):
     """Drake and Pinocchio load it; their inverse dynamics match Y theta."""
-    plant = model.source.make_plant(path)
+    plant = load_like(model.robot, path, joint_damping="keep").plant
     context = plant.CreateDefaultContext()
     parts = model.split(theta)
     np.testing.assert_allclose(
@@ -215,7 +215,7 @@ def test_round_trip_npz_csv_bag(synthetic, tmp_path, capsys):
     write_npz(log, tmp_path / "log.npz")
     write_csv(log, tmp_path / "log.csv")
     write_bag(log, tmp_path / "bag")
-    robot = synthetic.model.source.name
+    robot = synthetic.model.name
     out = tmp_path / "npz"
     assert main(["identify", str(tmp_path / "log.npz"), "--robot", robot,
                  "--out", str(out)]) == 0  # fmt: skip
@@ -330,7 +330,7 @@ def test_cli_bad_inputs(tmp_path, capsys):
     assert "needs at least 1 s" in err
     err = _cli_error(capsys, [str(tmp_path / "short.npz"), "--robot", "kuka",
                               "--out", out])  # fmt: skip
-    assert "unknown robot 'kuka'" in err
+    assert "unknown robot 'kuka'" in err and "panda" in err
     # the wrist roll held still: its parameters cannot be identified
     log = simulate_log("baxter", SyntheticConfig(duration=4.0), model=model).log
     q = log.q.copy()

@@ -20,26 +20,19 @@ axis is vertical, for example, combines with Izz of link 1).
 from __future__ import annotations
 
 import dataclasses
-import functools
-import logging
 import math
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 from numba import njit
-from pydrake.math import RigidTransform
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, WeldJoint
 
-from drakeft.dynamics import BaseParameters, InertialRegressor
+from drakeft.dynamics import BaseParameters
+from drakeft.robots import RobotModel, load_robot
 
 __all__ = [
     "COULOMB_VELOCITY",
     "IdentificationModel",
     "default_half_width",
-    "RobotSource",
     "local_polynomial",
     "resolve_robot",
     "smoothed_states",
@@ -52,165 +45,30 @@ COULOMB_VELOCITY = 0.01
 # ---- robots ------------------------------------------------------------------
 
 
-@dataclasses.dataclass
-class RobotFile:
-    """A robot given as a YAML file (the fields of drakeft.robots.RobotConfig that
-    identification needs). Paths are relative to the YAML file."""
-
-    name: str = ""
-    urdf: str = ""
-    base: str = ""
-    end_effector: str = ""
-    lock: dict[str, float] = dataclasses.field(default_factory=dict)
-
-
-def _example_robot_data_dir() -> Path | None:
-    import sys
-
-    for prefix in (Path(sys.prefix), Path(sys.base_prefix)):
-        for lib in prefix.glob("lib/python*/site-packages/cmeel.prefix/share"):
-            if (lib / "example-robot-data").is_dir():
-                return lib / "example-robot-data"
-    return None
-
-
-@dataclasses.dataclass(frozen=True)
-class RobotSource:
-    """Where a robot's URDF comes from and how it is welded and locked.
-
-    Attributes:
-        name: the robot's name (for reports).
-        urdf: the URDF file.
-        base: the link welded to the world ("" = the URDF's root, welded by the
-            URDF itself or by Drake's default).
-        lock: joint name -> value (rad or m) at which that joint is welded.
-        packages: (package name, folder) pairs for package:// URIs.
-    """
-
-    name: str
-    urdf: Path
-    base: str = ""
-    lock: tuple[tuple[str, float], ...] = ()
-    packages: tuple[tuple[str, str], ...] = ()
-
-    def make_plant(self, urdf: str | Path | None = None) -> MultibodyPlant:
-        """A finalized continuous MultibodyPlant of ``urdf`` (default: this robot's
-        URDF), welded and locked like the robot."""
-        plant = MultibodyPlant(0.0)
-        parser = Parser(plant)
-        for name, folder in self.packages:
-            if not parser.package_map().Contains(name):
-                parser.package_map().Add(name, folder)
-        drake_log = logging.getLogger("drake")
-        level = drake_log.level
-        drake_log.setLevel(logging.ERROR)  # unsupported-tag warnings of ROS URDFs
-        try:
-            (instance,) = parser.AddModels(str(urdf or self.urdf))
-        finally:
-            drake_log.setLevel(level)
-        if self.lock:  # mimic (coupler) constraints tie the joints that get locked
-            for cid in plant.GetConstraintIds():
-                plant.RemoveConstraint(cid)
-        if self.base:
-            body = plant.GetBodyByName(self.base, instance)
-            plant.WeldFrames(plant.world_frame(), body.body_frame())
-        for joint_name, value in self.lock:
-            _lock_joint(plant, plant.GetJointByName(joint_name, instance), value)
-        plant.Finalize()
-        return plant
-
-
-def _lock_joint(plant: MultibodyPlant, joint, value: float) -> None:
-    """Replaces a revolute or prismatic joint by a weld at ``value``."""
-    X_PF = joint.frame_on_parent().GetFixedPoseInBodyFrame()
-    X_CM = joint.frame_on_child().GetFixedPoseInBodyFrame()
-    if isinstance(joint, PrismaticJoint):
-        X_FM = RigidTransform(np.asarray(joint.translation_axis()) * value)
-    elif isinstance(joint, RevoluteJoint):
-        from pydrake.common.eigen_geometry import AngleAxis
-        from pydrake.math import RotationMatrix
-
-        axis = np.asarray(joint.revolute_axis())
-        X_FM = RigidTransform(RotationMatrix(AngleAxis(value, axis)), np.zeros(3))
-    else:
-        raise ValueError(f"cannot lock joint '{joint.name()}' ({joint.type_name()})")
-    parent = joint.parent_body()
-    child = joint.child_body()
-    name = joint.name()
-    plant.RemoveJoint(joint)
-    plant.AddJoint(
-        WeldJoint(
-            f"{name}_locked",
-            parent.body_frame(),
-            child.body_frame(),
-            X_PF @ X_FM @ X_CM.inverse(),
-        )
-    )
-
-
-def resolve_robot(spec) -> RobotSource:
-    """A RobotSource from a name ("baxter", "panda"), a RobotConfig-like YAML file,
-    a RobotFile, or a drakeft.robots.RobotConfig.
+def resolve_robot(spec) -> RobotModel:
+    """The drakeft.robots.RobotModel of a name, a RobotConfig YAML or URDF file, a
+    mapping or a RobotConfig (drakeft.robots.load_robot, cached); a RobotModel
+    is returned as it is.
 
     Raises:
-        ValueError: an unknown name or a YAML file that does not name a URDF.
+        ValueError (drakeft.robots.RobotError): unknown name, missing file, ...
     """
-    if isinstance(spec, RobotSource):
+    if isinstance(spec, RobotModel):
         return spec
-    try:  # the shared robot registry, once it is there
-        from drakeft import robots as _robots  # type: ignore[attr-defined]
-    except ImportError:
-        _robots = None
-    if _robots is not None and hasattr(_robots, "identification_source"):
-        return _robots.identification_source(spec)
-    if isinstance(spec, str | Path) and str(spec).endswith((".yaml", ".yml")):
-        from pydrake.common.yaml import yaml_load_typed
+    return load_robot(spec)
 
-        path = Path(spec)
-        if not path.is_file():
-            raise ValueError(f"{path}: robot file not found")
-        try:
-            cfg = yaml_load_typed(schema=RobotFile, filename=str(path))
-        except RuntimeError as err:
-            raise ValueError(f"{path}: bad robot file: {err}") from err
-        if not cfg.urdf:
-            if cfg.name:
-                return dataclasses.replace(
-                    resolve_robot(cfg.name),
-                    lock=tuple(sorted(cfg.lock.items()))
-                    or resolve_robot(cfg.name).lock,
-                )
-            raise ValueError(f"{path}: needs 'urdf' (a file) or 'name'")
-        urdf = Path(cfg.urdf)
-        if not urdf.is_absolute():
-            urdf = (path.parent / urdf).resolve()
-        if not urdf.is_file():
-            raise ValueError(f"{path}: URDF {urdf} not found")
-        return RobotSource(
-            name=cfg.name or urdf.stem,
-            urdf=urdf,
-            base=cfg.base,
-            lock=tuple(sorted(cfg.lock.items())),
-        )
-    name = str(spec).lower()
-    if name == "baxter":
-        from drakeft.models import baxter_urdf_path
 
-        return RobotSource(name="baxter", urdf=baxter_urdf_path())
-    if name == "panda":
-        erd = _example_robot_data_dir()
-        if erd is None:
-            raise ValueError("robot 'panda' needs the example-robot-data package")
-        return RobotSource(
-            name="panda",
-            urdf=erd / "robots/panda_description/urdf/panda.urdf",
-            base="panda_link0",
-            lock=(("panda_finger_joint1", 0.0), ("panda_finger_joint2", 0.0)),
-            packages=(("example-robot-data", str(erd)),),
-        )
-    raise ValueError(
-        f"unknown robot {spec!r}: use 'baxter', 'panda' or a robot YAML file"
+def load_like(robot: RobotModel, urdf: str | Path, **overrides) -> RobotModel:
+    """The RobotModel of another URDF of the same arm (e.g. identified.urdf),
+    mounted and locked as ``robot``; ``overrides`` replace RobotConfig fields
+    (e.g. joint_damping="keep")."""
+    config = dataclasses.replace(
+        robot.config,
+        urdf=str(Path(urdf).resolve()),
+        name=f"{robot.name}:{urdf}",
+        **overrides,
     )
+    return load_robot(config)
 
 
 # ---- the model ---------------------------------------------------------------
@@ -221,7 +79,8 @@ class IdentificationModel:
     parameters and its nominal (URDF) values. See the module docstring.
 
     Args:
-        source: the robot (RobotSource, or anything resolve_robot accepts).
+        robot: a drakeft.robots.RobotModel, or anything load_robot accepts
+            (a name such as "baxter" or "panda", a RobotConfig YAML, a URDF).
         friction: include the viscous and Coulomb columns (default True).
         armature: include the armature columns (default True).
         coulomb_velocity: v_c (rad/s), > 0.
@@ -229,16 +88,17 @@ class IdentificationModel:
 
     def __init__(
         self,
-        source,
+        robot,
         friction: bool = True,
         armature: bool = True,
         coulomb_velocity: float = COULOMB_VELOCITY,
     ):
         if not (math.isfinite(coulomb_velocity) and coulomb_velocity > 0):
             raise ValueError(f"coulomb_velocity must be > 0, got {coulomb_velocity}")
-        self.source = resolve_robot(source)
-        self.plant = self.source.make_plant()
-        self.regressor = InertialRegressor(self.plant)
+        self.robot = resolve_robot(robot)
+        self.name = self.robot.name
+        self.plant = self.robot.plant
+        self.regressor = self.robot.regressor
         self.friction = bool(friction)
         self.armature = bool(armature)
         self.coulomb_velocity = float(coulomb_velocity)
@@ -264,22 +124,17 @@ class IdentificationModel:
 
     def _nominal(self) -> np.ndarray:
         """theta of the URDF: its inertias, joint damping as fv, fc = 0, and the
-        actuators' reflected rotor inertia as ia."""
-        plant = self.plant
-        context = plant.CreateDefaultContext()
+        actuators' reflected rotor inertia as ia (drakeft.robots keeps the URDF
+        values on the RobotModel and removes them from its plant)."""
+        context = self.plant.CreateDefaultContext()
         parts = [self.regressor.parameters(context)]
-        joints = self.regressor.joints
+        n = self.num_joints
         if self.friction:
-            parts.append(np.array([float(j.default_damping()) for j in joints]))
-            parts.append(np.zeros(self.num_joints))
+            parts.append(np.asarray(self.robot.joint_damping, dtype=float))
+            parts.append(np.zeros(n))
         if self.armature:
-            ia = np.zeros(self.num_joints)
-            for k in plant.GetJointActuatorIndices():
-                act = plant.get_joint_actuator(k)
-                for i, j in enumerate(joints):
-                    if act.joint().index() == j.index():
-                        ia[i] = act.default_reflected_inertia()
-            parts.append(ia)
+            ia = np.asarray(self.robot.reflected_inertia, dtype=float)
+            parts.append(ia if ia.size == n else np.zeros(n))
         return np.concatenate(parts)
 
     def _children(self) -> np.ndarray:
@@ -503,9 +358,3 @@ def smoothed_states(log, half_width: float | None = None):
         return q, fit[0], fit[1]
     fit = local_polynomial(log.t, log.q, 1.5 * half_width, 4)
     return q, fit[1], fit[2]
-
-
-@functools.cache
-def urdf_links(urdf: Path) -> tuple[str, ...]:
-    """Names of the links of a URDF file."""
-    return tuple(e.get("name") for e in ET.parse(urdf).getroot().findall("link"))

@@ -284,7 +284,7 @@ def identify(
             history=history,
         )
     return IdentificationResult(
-        robot=model.source.name,
+        robot=model.name,
         model=model,
         log=log,
         identification_log=ident,

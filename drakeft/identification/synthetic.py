@@ -196,7 +196,7 @@ def simulate_log(
             [
                 plant.get_joint_actuator(k).calc_reflected_inertia(context)
                 for k in plant.GetJointActuatorIndices()
-            ],
+            ],  # drakeft.robots adds the actuators in chain order
         ]
     )
     noisy = JointLog(
@@ -207,7 +207,7 @@ def simulate_log(
         else None,
         tau=tau + config.tau_noise * rng.standard_normal(tau.shape),
         joint_names=model.joint_names,
-        source=f"synthetic {model.source.name} seed {config.seed}",
+        source=f"synthetic {model.name} seed {config.seed}",
     )
     return SyntheticLog(
         log=noisy,
@@ -231,44 +231,22 @@ def _true_phi(plant, context) -> np.ndarray:
 
 
 def _truth_plant(model: IdentificationModel, config: SyntheticConfig, rng):
-    """The robot with damping and an actuator (rotor inertia, gear ratio 1) per
-    chain joint, finalized."""
-    import logging
-
-    from pydrake.multibody.parsing import Parser
+    """The robot (drakeft.robots' plant factory) with random joint damping and
+    actuator rotor inertias (gear ratio 1), finalized."""
     from pydrake.multibody.plant import MultibodyPlant
 
-    source = model.source
     plant = MultibodyPlant(0.0)
-    parser = Parser(plant)
-    for name, folder in source.packages:
-        parser.package_map().Add(name, folder)
-    drake_log = logging.getLogger("drake")
-    level = drake_log.level
-    drake_log.setLevel(logging.ERROR)
-    try:
-        (instance,) = parser.AddModels(str(source.urdf))
-    finally:
-        drake_log.setLevel(level)
-    if source.base:
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(source.base))
-    if source.lock:
-        from drakeft.identification.model import _lock_joint
-
-        for cid in plant.GetConstraintIds():
-            plant.RemoveConstraint(cid)
-        for joint_name, value in source.lock:
-            _lock_joint(plant, plant.GetJointByName(joint_name, instance), value)
-    for k in list(plant.GetJointActuatorIndices()):
-        plant.RemoveJointActuator(plant.get_joint_actuator(k))
+    model.robot.add_to(plant)
     n = model.num_joints
     fv = rng.uniform(*config.viscous, n)
     ia = rng.uniform(*config.armature, n)
+    acts = {
+        plant.get_joint_actuator(k).joint().name(): plant.get_joint_actuator(k)
+        for k in plant.GetJointActuatorIndices()
+    }
     for i, name in enumerate(model.joint_names):
-        joint = plant.GetJointByName(name)
-        joint.set_default_damping(fv[i])
-        act = plant.AddJointActuator(f"{name}_actuator", joint)
-        act.set_default_rotor_inertia(ia[i])
-        act.set_default_gear_ratio(1.0)
+        plant.GetJointByName(name).set_default_damping(fv[i])
+        acts[name].set_default_rotor_inertia(ia[i])
+        acts[name].set_default_gear_ratio(1.0)
     plant.Finalize()
     return plant

@@ -54,7 +54,7 @@ def write_identified_urdf(
             f"refusing to write a URDF with non-physical inertias (smallest "
             f"pseudo-inertia eigenvalue {worst:.3g})"
         )
-    src = model.source.urdf
+    src = Path(model.robot.config.urdf)
     tree = ET.parse(src)
     root = tree.getroot()
     links = {e.get("name"): e for e in root.findall("link")}
