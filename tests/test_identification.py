@@ -24,11 +24,12 @@ from drakeft.cli import main
 from drakeft.dynamics import InertialRegressor
 from drakeft.identification import IdentificationModel, SolverError
 from drakeft.identification.model import load_like, local_polynomial, pseudo_inertia
-from drakeft.identification.online import FilteredLogRegressor, FiniteTimeLogEstimator
+from drakeft.identification.online import FilteredLogRegressor, LogEstimatorSystem
 from drakeft.identification.physical import fit_physical
 from drakeft.identification.synthetic import SyntheticConfig, simulate_log
 from drakeft.identification.urdf import write_identified_urdf
 from drakeft.logs import JointLog, write_bag, write_csv, write_npz
+from drakeft.online.estimators import FiniteTimeEstimator
 
 SIGMA = SyntheticConfig().tau_noise
 
@@ -124,14 +125,17 @@ def test_estimator_update_matches_closed_form():
     delta, eta = 0.7, 1e-3
     inputs = [dict(regressor=S[k].reshape(-1), torque=y[k]) for k in range(4)]
     inputs[2] = dict(regressor=np.full(n * p, np.nan), torque=y[2])  # rejected
-    dut, context = _advance(FiniteTimeLogEstimator(n, p, delta, eta), inputs, times)
+    estimator = FiniteTimeEstimator(p, n, forgetting=delta, initial_information=eta)
+    dut, context = _advance(LogEstimatorSystem(estimator), inputs, times)
     assert not dut.HasAnyDirectFeedthrough()
     U = np.zeros((p, p))
     B = np.zeros(p)
-    for k in (1, 3):  # the first update only records its time; the NaN is held
-        h = times[k] - times[k - 1] if k == 1 else times[3] - times[2]
-        U = np.exp(-delta * h) * U + h * S[k].T @ S[k]
-        B = np.exp(-delta * h) * B + h * S[k].T @ y[k]
+    # the first update only records its time; h = the time since the previous
+    for k in (1, 2, 3):
+        decay = np.exp(-delta * (times[k] - times[k - 1]))
+        h = times[k] - times[k - 1]
+        U = decay * U + (0 if k == 2 else h * S[k].T @ S[k])  # NaN: U, B decay
+        B = decay * B + (0 if k == 2 else h * S[k].T @ y[k])
     theta = np.linalg.solve(U + eta * np.exp(-delta * times[3]) * np.eye(p), B)
     np.testing.assert_allclose(
         dut.get_output_port_estimated_parameters().Eval(context), theta, rtol=1e-12

@@ -5,15 +5,16 @@ Layer: numerics (MultibodyPlant only for the model; no systems).
 
 Model of the measured joint torque (N m), per joint j, at each sample:
 
-    tau = S(q, v, a) Phi  +  fv * v  +  fc * tanh(v / v_c)  +  ia * a
-        = Y(q, v, a) theta,        theta = [Phi; fv; fc; ia]
+    tau = S(q, v, a) Phi  +  fv * v  +  fc * tanh(v / v_c)  +  Ia * a
+        = Y(q, v, a) theta,        theta = [Phi; fv; fc; Ia]
 
 with S the Newton-Euler regressor of drakeft.dynamics (eq. 6; Phi per link
 [m, m c, I about the body origin in the body frame]), fv the viscous friction
-(N m s/rad), fc the Coulomb friction (N m) smoothed over v_c (rad/s) and ia the
-armature (reflected rotor inertia, kg m^2). theta has 10 N + 3 N entries; its base
-parameters (the identifiable combinations, eqs. 13-16) come from
-drakeft.dynamics.BaseParameters over random states (armature ia_1 of a joint whose
+(N m s/rad), fc the Coulomb friction (N m) smoothed over v_c (rad/s) and Ia the
+armature (reflected rotor inertia, kg m^2): drakeft.dynamics.DynamicRegressor
+with a JointModel(viscous, coulomb, armature). theta has 10 N + 3 N entries; its
+base parameters (the identifiable combinations, eqs. 13-16) come from
+drakeft.dynamics.BaseParameters over random states (armature Ia_1 of a joint whose
 axis is vertical, for example, combines with Izz of link 1).
 """
 
@@ -26,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from drakeft.dynamics import BaseParameters
+from drakeft.dynamics import BaseParameters, DynamicRegressor, JointModel
 from drakeft.robots import RobotModel, load_robot
 
 __all__ = [
@@ -105,14 +106,18 @@ class IdentificationModel:
         n = self.regressor.num_joints
         self.num_joints = n
         self.joint_names = self.regressor.joint_names
-        names = list(self.regressor.parameter_names)
-        if self.friction:
-            names += [f"fv({j})" for j in self.joint_names]
-            names += [f"fc({j})" for j in self.joint_names]
-        if self.armature:
-            names += [f"ia({j})" for j in self.joint_names]
-        self.parameter_names = tuple(names)
-        self.num_parameters = len(names)
+        #: The regressor with joint terms (drakeft.dynamics.DynamicRegressor).
+        self.dynamic = DynamicRegressor(
+            self.regressor,
+            JointModel(
+                viscous=self.friction,
+                coulomb=self.friction,
+                armature=self.armature,
+                coulomb_velocity=self.coulomb_velocity,
+            ),
+        )
+        self.parameter_names = self.dynamic.parameter_names
+        self.num_parameters = self.dynamic.num_parameters
         self.num_rigid = 10 * n
         Q, V, A = self.regressor.sample_states(200, seed=1)
         W = self.regressor_batch(Q, V, A).reshape(-1, self.num_parameters)
@@ -178,23 +183,8 @@ class IdentificationModel:
 
     def regressor_batch(self, Q, V, A) -> np.ndarray:
         """Y(q, v, a) over K samples: (K, N) arrays in, (K, N, P) out (P = all
-        standard parameters, rigid first)."""
-        S = self.regressor.regressor_batch(Q, V, A)
-        if not (self.friction or self.armature):
-            return S
-        k, n = S.shape[0], self.num_joints
-        out = np.zeros((k, n, self.num_parameters))
-        out[:, :, : 10 * n] = S
-        idx = np.arange(n)
-        c = 10 * n
-        V = np.asarray(V, dtype=float)
-        if self.friction:
-            out[:, idx, c + idx] = V
-            out[:, idx, c + n + idx] = np.tanh(V / self.coulomb_velocity)
-            c += 2 * n
-        if self.armature:
-            out[:, idx, c + idx] = np.asarray(A, dtype=float)
-        return out
+        standard parameters, rigid first; DynamicRegressor.regressor_batch)."""
+        return self.dynamic.regressor_batch(Q, V, A)
 
     def base_regressor_batch(self, Q, V, A) -> np.ndarray:
         """(K, N, num_base): Y reduced to the base parameters."""

@@ -3,7 +3,8 @@
 Layer: systems (and the small runner that builds and advances the diagram).
 
     JointLogSource --estimated_state, actuation--> FilteredLogRegressor
-        --regressor, torque--> FiniteTimeLogEstimator --estimated_parameters-->
+        --regressor, torque--> LogEstimatorSystem(FiniteTimeEstimator)
+        --estimated_parameters-->
 
 Every block updates at the log's own (irregular) stamps: the runner advances the
 Simulator from stamp to stamp and the blocks use per-step discrete updates, each
@@ -12,10 +13,12 @@ taking its step h from the context's time and the time of its previous update
 timed events (a periodic publish would add Simulator steps between stamps, where
 the blocks would take the held sample for a new one).
 
-This module holds minimal versions of the acceleration-free regressor block and
-the finite-time estimator block that the shared signal blocks
-(drakeft/systems/regressors.py, drakeft/systems/estimators.py) will provide; the
-math is the paper's (eqs. 13, 18-19, 23) on filtered data.
+The estimator numerics are drakeft.online's (one implementation) and the
+regressor kernel is drakeft.dynamics.acceleration_kernel. The blocks are separate
+from drakeft.systems.regressors.FilteredRegressor / MomentumFilter and
+drakeft.systems.estimators.EstimatorSystem because those update at a fixed
+period (the momentum filter's discretization assumes one h), while a recorded
+log's steps jitter (0.7 to 9 ms on a real arm).
 """
 
 from __future__ import annotations
@@ -27,13 +30,14 @@ from numba import njit
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
-from drakeft.dynamics import slotine_li_kernel
+from drakeft.dynamics import acceleration_kernel
 from drakeft.identification.batch import LinearFit
 from drakeft.identification.model import IdentificationModel, local_polynomial
+from drakeft.online.estimators import FiniteTimeEstimator
 
 __all__ = [
     "FilteredLogRegressor",
-    "FiniteTimeLogEstimator",
+    "LogEstimatorSystem",
     "JointLogSource",
     "replay",
 ]
@@ -93,39 +97,30 @@ class JointLogSource(LeafSystem):
 
 @njit(cache=True)
 def _regressor_step(
-    x, q, v, tau, h, alpha, C, S_full, W, YW, cols, flags, vc, Y, qm, vm, am
+    x, q, v, tau, h, alpha, C, W, YW, jm, coulomb, cols, Y, qm, vm, am
 ):  # pragma: no cover
     """FilteredLogRegressor's update on its state x in place (see its docstring):
-    the midpoint base regressor Y_r (rigid columns from the Newton-Euler kernel,
-    then viscous, Coulomb and armature columns if flags[0], flags[1]), gathered
-    at ``cols``, and the filter step. Returns False (x unchanged) if the kernel
-    rejects the data (non-finite)."""
+    the midpoint regressor Y (drakeft.dynamics.acceleration_kernel), its Coulomb
+    columns (``coulomb``: their first index, or -1) replaced by the mean of the
+    endpoint values, gathered at the base columns ``cols``, then the filter step.
+    Returns False (x unchanged) if the data are not finite."""
     n = q.shape[0]
     p = cols.shape[0]
     for i in range(n):
         qm[i] = 0.5 * (q[i] + x[2 + i])
         vm[i] = 0.5 * (v[i] + x[2 + n + i])
         am[i] = (v[i] - x[2 + n + i]) / h
-    if slotine_li_kernel(qm, vm, vm, am, C, S_full, W, YW) != 0:
+    if acceleration_kernel(qm, vm, am, C, W, YW, jm, Y) != 0:
         return False
     for i in range(n):
         if not np.isfinite(tau[i]):
             return False
-    m = 10 * n
-    for i in range(n):
-        for j in range(m, Y.shape[1]):
-            Y[i, j] = 0.0
-        for j in range(m):
-            Y[i, j] = S_full[i, j]
-        c = m
-        if flags[0]:
-            Y[i, c + i] = vm[i]
-            # the mean of the endpoint values, as tau_m: tanh is far from
-            # linear over one step near v = 0
-            Y[i, c + n + i] = 0.5 * (np.tanh(v[i] / vc) + np.tanh(x[2 + n + i] / vc))
-            c += 2 * n
-        if flags[1]:
-            Y[i, c + i] = am[i]
+    if coulomb >= 0:
+        # the mean of the endpoint values, as tau_m: tanh(v / v_c) is far from
+        # linear over one step near v = 0
+        vs = jm[4]
+        for i in range(n):
+            Y[i, coulomb + i] = 0.5 * (np.tanh(v[i] / vs) + np.tanh(x[2 + n + i] / vs))
     b = 1.0 - alpha
     s0 = 2 + 3 * n
     for i in range(n):
@@ -183,15 +178,18 @@ class FilteredLogRegressor(LeafSystem):
         self._l = float(time_constant)
         n, p = model.num_joints, model.base.num_base
         self._n, self._p = n, p
-        C, W, YW = model.regressor.kernel_arguments()
+        dynamic = model.dynamic
+        coulomb = (
+            int(dynamic.term_indices("coulomb")[0])
+            if "coulomb" in dynamic.joint_model.terms
+            else -1
+        )
+        if coulomb >= 0 and dynamic.joint_model.coulomb_velocity <= 0:
+            raise ValueError("the Coulomb term needs a coulomb_velocity > 0")
         self._kernel_data = (
-            C,
-            np.zeros((n, 10 * n)),
-            W,
-            YW,
+            *dynamic.acceleration_arguments(),
+            coulomb,
             np.ascontiguousarray(model.base.column_indices, dtype=np.intp),
-            np.array([model.friction, model.armature]),
-            float(model.coulomb_velocity),
             np.zeros((n, model.num_parameters)),
             np.zeros(n),
             np.zeros(n),
@@ -254,79 +252,20 @@ class FilteredLogRegressor(LeafSystem):
         return self._torque
 
 
-@njit(cache=True)
-def _estimator_step(U, B, S, y, decay, h, shift, L, theta):  # pragma: no cover
-    """U <- decay U + h S^T S, B <- decay B + h S^T y (in place), then
-    theta = (U + shift I)^-1 B by Cholesky (L: workspace). Returns False, and
-    leaves theta unchanged, if S or y is not finite or U + shift I is not
-    numerically positive definite."""
-    n, p = S.shape
-    for i in range(n):
-        if not np.isfinite(y[i]):
-            return False
-        for j in range(p):
-            if not np.isfinite(S[i, j]):
-                return False
-    _information_update(U, B, S, y, decay, h)
-    for j in range(p):
-        acc = U[j, j] + shift
-        for k in range(j):
-            acc -= L[j, k] * L[j, k]
-        if not (acc > 0.0):
-            return False
-        d = np.sqrt(acc)
-        L[j, j] = d
-        for i in range(j + 1, p):
-            acc = U[i, j]
-            for k in range(j):
-                acc -= L[i, k] * L[j, k]
-            L[i, j] = acc / d
-    for j in range(p):  # L z = B, then L^T theta = z
-        acc = B[j]
-        for k in range(j):
-            acc -= L[j, k] * theta[k]
-        theta[j] = acc / L[j, j]
-    for j in range(p - 1, -1, -1):
-        acc = theta[j]
-        for k in range(j + 1, p):
-            acc -= L[k, j] * theta[k]
-        theta[j] = acc / L[j, j]
-    return True
+class LogEstimatorSystem(LeafSystem):
+    """Runs a Drake-free online estimator (drakeft.online protocol: ``step(state,
+    h, S, y)``) at the stamps of a replayed log, h being the time since the
+    previous update (per-step updates; the shared EstimatorSystem of
+    drakeft.systems.estimators updates at a fixed period instead).
 
-
-@njit(cache=True)
-def _information_update(U, B, S, y, decay, h):  # pragma: no cover
-    """U <- decay U + h S^T S, B <- decay B + h S^T y (in place)."""
-    n, p = S.shape
-    for i in range(p):
-        for j in range(i + 1):
-            s = 0.0
-            for k in range(n):
-                s += S[k, i] * S[k, j]
-            v = decay * U[i, j] + h * s
-            U[i, j] = v
-            U[j, i] = v
-        s = 0.0
-        for k in range(n):
-            s += S[k, i] * y[k]
-        B[i] = decay * B[i] + h * s
-
-
-class FiniteTimeLogEstimator(LeafSystem):
-    """The finite-time estimate Q B_c (eqs. 13, 18-19, 23) of y = S theta.
-
-    At every update, with h the time since the previous one,
-
-        U <- e^{-delta h} U + h S^T S,   B <- e^{-delta h} B + h S^T y,
-        theta = (U + e^{-delta t} eta I)^{-1} B     (Cholesky),
-
-    so theta = (I - F) theta_true -> theta_true in finite time once U is
-    positive definite (eq. 23). A sample with a non-finite entry, or a solve that
-    fails, leaves the estimate unchanged and is counted in ``status``.
+    With drakeft.online.FiniteTimeEstimator this is the FT estimate Q B_c of
+    eqs. (13), (18)-(19), (23): U <- e^{-delta h} U + h S^T S,
+    B <- e^{-delta h} B + h S^T y, theta = (U + e^{-delta t} eta I)^-1 B. A
+    sample the estimator rejects leaves the estimate unchanged and is counted.
 
     .. pydrake_system::
 
-        name: FiniteTimeLogEstimator
+        name: LogEstimatorSystem
         input_ports:
         - regressor
         - torque
@@ -336,94 +275,71 @@ class FiniteTimeLogEstimator(LeafSystem):
         - status
 
     - ``regressor``: S (N x P, row-major); ``torque``: y (N m).
-    - ``estimated_parameters``: theta (state). ``excitation``: lambda_min(U).
-    - ``status``: [rejected samples, updates].
+    - ``estimated_parameters``: the estimate (P); ``excitation``: the
+      estimator's excitation (e.g. lambda_min(U)); ``status``: [rejected
+      samples, updates]. All from state.
 
     Args:
-        num_outputs: N. num_parameters: P.
-        forgetting: delta (1/s), >= 0 (0: every sample weighs the same).
-        initial_information: eta (> 0), the weight of the prior theta = 0.
+        estimator: an object with num_outputs, num_parameters, state_size,
+            initial_state(), step(state, h, S, y) -> bool, estimate(state),
+            excitation(state), rejected(state).
     """
 
-    def __init__(
-        self,
-        num_outputs: int,
-        num_parameters: int,
-        forgetting: float = 0.0,
-        initial_information: float = 1e-6,
-    ):
+    def __init__(self, estimator):
         super().__init__()
-        if not (math.isfinite(forgetting) and forgetting >= 0):
-            raise ValueError(f"forgetting must be >= 0 (1/s), got {forgetting}")
-        if not (math.isfinite(initial_information) and initial_information > 0):
-            raise ValueError(
-                f"initial_information must be > 0, got {initial_information}"
-            )
-        n, p = int(num_outputs), int(num_parameters)
+        self._estimator = estimator
+        n, p = int(estimator.num_outputs), int(estimator.num_parameters)
         self._n, self._p = n, p
-        self._delta = float(forgetting)
-        self._eta = float(initial_information)
-        # [t_prev, valid, rejected, updates, U (P^2), B (P)] and theta apart
-        self._info = self.DeclareDiscreteState(4 + p * p + p)
-        self._theta = self.DeclareDiscreteState(p)
-        self._L = np.zeros((p, p))  # Cholesky workspace
-        self._work = np.zeros(p)
+        # [t_prev, valid, updates, estimator state]
+        x0 = np.concatenate([[0.0, 0.0, 0.0], estimator.initial_state()])
+        self._xd = self.DeclareDiscreteState(x0)
         self.DeclarePerStepDiscreteUpdateEvent(self._update)
         self._regressor = self.DeclareVectorInputPort("regressor", n * p)
         self._torque = self.DeclareVectorInputPort("torque", n)
-        self._estimate = self.DeclareStateOutputPort(
-            "estimated_parameters", self._theta
+        xd = {self.xd_ticket()}
+        self._estimate = self.DeclareVectorOutputPort(
+            "estimated_parameters",
+            BasicVector(p),
+            lambda c, o: o.SetFromVector(estimator.estimate(self._state(c))),
+            prerequisites_of_calc=xd,
         )
         self._excitation = self.DeclareVectorOutputPort(
             "excitation",
             BasicVector(1),
-            self._calc_excitation,
-            prerequisites_of_calc={self.xd_ticket()},
+            lambda c, o: o.SetFromVector([estimator.excitation(self._state(c))]),
+            prerequisites_of_calc=xd,
         )
         self._status = self.DeclareVectorOutputPort(
             "status",
             BasicVector(2),
             lambda c, o: o.SetFromVector(
-                c.get_discrete_state(self._info).get_value()[2:4]
+                [estimator.rejected(self._state(c)), self._x(c)[2]]
             ),
-            prerequisites_of_calc={self.xd_ticket()},
+            prerequisites_of_calc=xd,
         )
 
-    def _update(self, context, discrete_state):
-        n, p = self._n, self._p
-        info = discrete_state.get_mutable_value(self._info)
-        t = context.get_time()
-        if info[1] > 0.0 and t > info[0]:
-            h = t - info[0]
-            S = self._regressor.Eval(context).reshape(n, p)
-            y = self._torque.Eval(context)
-            U = info[4 : 4 + p * p].reshape(p, p)
-            B = info[4 + p * p :]
-            theta = discrete_state.get_mutable_value(self._theta)
-            self._work[:] = theta
-            ok = _estimator_step(
-                U,
-                B,
-                S,
-                y,
-                math.exp(-self._delta * h),
-                h,
-                self._eta * math.exp(-self._delta * t),
-                self._L,
-                self._work,
-            )
-            if ok:
-                theta[:] = self._work
-                info[3] += 1.0
-            else:
-                info[2] += 1.0
-        info[0] = t
-        info[1] = 1.0
+    @property
+    def estimator(self):
+        return self._estimator
 
-    def _calc_excitation(self, context, output):
-        p = self._p
-        U = context.get_discrete_state(self._info).get_value()[4 : 4 + p * p]
-        output.SetFromVector([float(np.linalg.eigvalsh(U.reshape(p, p))[0])])
+    def _x(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._xd).get_value()
+
+    def _state(self, context) -> np.ndarray:
+        return self._x(context)[3:]
+
+    def _update(self, context, discrete_state):
+        x = discrete_state.get_mutable_value(self._xd)
+        t = context.get_time()
+        if x[1] > 0.0 and t > x[0]:
+            S = np.ascontiguousarray(
+                self._regressor.Eval(context).reshape(self._n, self._p)
+            )
+            y = np.ascontiguousarray(self._torque.Eval(context))
+            if self._estimator.step(x[3:], t - x[0], S, y):
+                x[2] += 1.0
+        x[0] = t
+        x[1] = 1.0
 
     def get_input_port_regressor(self):
         return self._regressor
@@ -446,12 +362,14 @@ def replay(
     log,
     *,
     time_constant: float = 0.05,
-    forgetting: float = 0.0,
+    forgetting: float = 1e-3,
     initial_information: float = 1e-6,
     record_period: float = 0.05,
 ) -> tuple[LinearFit, dict]:
     """Replays ``log`` (columns in the model's joint order) through
-    JointLogSource -> FilteredLogRegressor -> FiniteTimeLogEstimator.
+    JointLogSource -> FilteredLogRegressor -> LogEstimatorSystem(
+    drakeft.online.FiniteTimeEstimator(forgetting, initial_information)).
+    The default forgetting (1e-3 1/s) weighs a 20-s log almost uniformly.
 
     Returns:
         (fit, history): the estimate at the end of the log as a LinearFit (std
@@ -463,7 +381,14 @@ def replay(
     source = builder.AddSystem(JointLogSource(log))
     regressor = builder.AddSystem(FilteredLogRegressor(model, time_constant))
     estimator = builder.AddSystem(
-        FiniteTimeLogEstimator(n, p, forgetting, initial_information)
+        LogEstimatorSystem(
+            FiniteTimeEstimator(
+                p,
+                n,
+                forgetting=forgetting,
+                initial_information=initial_information,
+            )
+        )
     )
     builder.Connect(
         source.get_output_port_estimated_state(),
@@ -491,6 +416,7 @@ def replay(
     t = log.t
     tail = t[-1] + np.array([1e-6, 2e-6])
     est_context = estimator.GetMyContextFromRoot(context)
+    reg_context = regressor.GetMyContextFromRoot(context)
     estimate_port = estimator.get_output_port_estimated_parameters()
     times, estimates = [], []
     next_record = t[0]
@@ -514,6 +440,9 @@ def replay(
             "forgetting_per_s": forgetting,
             "initial_information": initial_information,
             "rejected_samples": int(status[0]),
+            "regressor_rejected_samples": int(
+                reg_context.get_discrete_state(0).get_value()[-1]
+            ),
             "updates": int(status[1]),
             "excitation": float(excitation),
         },

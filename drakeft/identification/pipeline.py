@@ -173,7 +173,7 @@ def identify(
     armature: bool = True,
     half_width: float | None = None,
     online_time_constant: float = 0.05,
-    online_forgetting: float = 0.0,
+    online_forgetting: float = 1e-3,
     model: IdentificationModel | None = None,
 ) -> IdentificationResult:
     """Identifies ``robot``'s dynamics from ``log`` with each of ``methods``.
