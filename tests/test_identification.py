@@ -288,6 +288,29 @@ def test_jittery_stamps_without_acceleration():
     assert dut.nominal_rmse_overall > 10 * SIGMA
 
 
+def test_torque_offset_term():
+    model = IdentificationModel("baxter", offset=True)
+    config = SyntheticConfig(duration=20.0, offset=(-0.5, 0.5), seed=6)
+    synthetic = simulate_log("baxter", config, model=model)
+    fo = synthetic.theta[model.term_indices("offset")]
+    assert np.abs(fo).max() > 0.2
+    dut = drakeft.identify(
+        synthetic.log, "baxter", model=model, methods=("batch", "physical")
+    )
+    # 7 more base parameters, close to gravity's columns: condition ~1.7e3
+    # instead of ~3e2, so a larger statistical error than the round trip's
+    for name, m in dut.methods.items():
+        assert _relative_error(m.fit.values, synthetic.theta_base) < 0.03, name
+        assert m.torque_rmse_overall < 1.2 * SIGMA, name
+    batch = dut.methods["batch"].fit
+    for k, j in enumerate(model.joint_names):  # each offset is a base parameter
+        i = batch.names.index(f"fo({j})")
+        assert abs(batch.values[i] - fo[k]) < 4 * batch.std[i], j
+    # without the offset columns the same log fits clearly worse
+    plain = drakeft.identify(synthetic.log, "baxter", methods="batch")
+    assert plain.methods["batch"].torque_rmse_overall > 2 * SIGMA
+
+
 def test_log_without_velocity():
     model = IdentificationModel("panda")
     config = SyntheticConfig(duration=20.0, record_velocity=False, seed=5)

@@ -3,6 +3,7 @@
 drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR [--validate-fraction 0.3]
     [--method online|batch|physical|all] [--format npz|csv|bag]
     [--columns MAP.yaml] [--topic /joint_states] [--no-friction] [--no-armature]
+    [--offset]
 """
 
 from __future__ import annotations
@@ -51,6 +52,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "--no-friction", action="store_true", help="no viscous/Coulomb columns"
     )
     p.add_argument("--no-armature", action="store_true", help="no armature columns")
+    p.add_argument(
+        "--offset",
+        action="store_true",
+        help="a constant torque offset per joint (sensor bias, asymmetric friction)",
+    )
     return p
 
 
@@ -69,7 +75,10 @@ def run(args) -> int:
     out = args.out or Path("results") / f"identify-{args.log.stem}"
     try:
         model = IdentificationModel(
-            args.robot, friction=not args.no_friction, armature=not args.no_armature
+            args.robot,
+            friction=not args.no_friction,
+            armature=not args.no_armature,
+            offset=args.offset,
         )
         log = read_log(
             args.log,

@@ -42,6 +42,9 @@ __all__ = [
 #: v_c of tanh(v / v_c), the smoothed Coulomb friction (rad/s).
 COULOMB_VELOCITY = 0.01
 
+#: Keys of IdentificationModel.split for the joint terms of drakeft.dynamics.JointModel.
+TERM_KEYS = {"fv": "viscous", "fc": "coulomb", "fo": "offset", "ia": "armature"}
+
 
 # ---- robots ------------------------------------------------------------------
 
@@ -84,6 +87,8 @@ class IdentificationModel:
             (a name such as "baxter" or "panda", a RobotConfig YAML, a URDF).
         friction: include the viscous and Coulomb columns (default True).
         armature: include the armature columns (default True).
+        offset: include a constant torque offset per joint (sensor bias or
+            asymmetric friction; default False).
         coulomb_velocity: v_c (rad/s), > 0.
     """
 
@@ -93,6 +98,7 @@ class IdentificationModel:
         friction: bool = True,
         armature: bool = True,
         coulomb_velocity: float = COULOMB_VELOCITY,
+        offset: bool = False,
     ):
         if not (math.isfinite(coulomb_velocity) and coulomb_velocity > 0):
             raise ValueError(f"coulomb_velocity must be > 0, got {coulomb_velocity}")
@@ -102,6 +108,7 @@ class IdentificationModel:
         self.regressor = self.robot.regressor
         self.friction = bool(friction)
         self.armature = bool(armature)
+        self.offset = bool(offset)
         self.coulomb_velocity = float(coulomb_velocity)
         n = self.regressor.num_joints
         self.num_joints = n
@@ -113,6 +120,7 @@ class IdentificationModel:
                 viscous=self.friction,
                 coulomb=self.friction,
                 armature=self.armature,
+                offset=self.offset,
                 coulomb_velocity=self.coulomb_velocity,
             ),
         )
@@ -132,14 +140,16 @@ class IdentificationModel:
         actuators' reflected rotor inertia as ia (drakeft.robots keeps the URDF
         values on the RobotModel and removes them from its plant)."""
         context = self.plant.CreateDefaultContext()
-        parts = [self.regressor.parameters(context)]
         n = self.num_joints
-        if self.friction:
-            parts.append(np.asarray(self.robot.joint_damping, dtype=float))
-            parts.append(np.zeros(n))
-        if self.armature:
-            ia = np.asarray(self.robot.reflected_inertia, dtype=float)
-            parts.append(ia if ia.size == n else np.zeros(n))
+        ia = np.asarray(self.robot.reflected_inertia, dtype=float)
+        values = {
+            "viscous": np.asarray(self.robot.joint_damping, dtype=float),
+            "coulomb": np.zeros(n),
+            "offset": np.zeros(n),
+            "armature": ia if ia.size == n else np.zeros(n),
+        }
+        parts = [self.regressor.parameters(context)]
+        parts += [values[t] for t in self.dynamic.joint_model.terms]
         return np.concatenate(parts)
 
     def _children(self) -> np.ndarray:
@@ -168,16 +178,24 @@ class IdentificationModel:
         return np.asarray(theta)[..., : self.num_rigid]
 
     def split(self, theta) -> dict[str, np.ndarray]:
-        """theta as {"phi": (N, 10), "fv", "fc", "ia": (N,) (zeros if not modeled)}."""
+        """theta as {"phi": (N, 10), "fv", "fc", "fo", "ia": (N,)} (viscous,
+        Coulomb, offset, armature; zeros for a term not modeled)."""
         theta = np.asarray(theta, dtype=float)
         n = self.num_joints
         out = {"phi": theta[: 10 * n].reshape(n, 10)}
-        k = 10 * n
-        for key, on in (("fv", self.friction), ("fc", self.friction)):
-            out[key] = theta[k : k + n] if on else np.zeros(n)
-            k += n if on else 0
-        out["ia"] = theta[k : k + n] if self.armature else np.zeros(n)
+        terms = self.dynamic.joint_model.terms
+        for key, term in TERM_KEYS.items():
+            out[key] = (
+                theta[self.dynamic.term_indices(term)] if term in terms else np.zeros(n)
+            )
         return out
+
+    def term_indices(self, term: str) -> np.ndarray:
+        """Indices in theta of a joint term ("viscous", "coulomb", "offset",
+        "armature"); empty if not modeled."""
+        if term not in self.dynamic.joint_model.terms:
+            return np.zeros(0, dtype=int)
+        return self.dynamic.term_indices(term)
 
     # ---- regressors --------------------------------------------------------
 

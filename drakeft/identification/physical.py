@@ -6,7 +6,7 @@ parameters theta = [Phi_1..Phi_N; fv; fc; ia] (not only the base set), and
     minimize    (1/K) sum_k ||Sigma^-1/2 (Y(q_k, v_k, a_k) theta - tau_k)||^2
                 + lambda ||D^-1 (theta - theta_nominal)||^2
     subject to  J(Phi_i - Phi_i,welded) >= eps_i I    (4x4 pseudo-inertia, PSD)
-                fv >= 0, fc >= 0, ia >= 0
+                fv >= 0, fc >= 0, Ia >= 0 (an offset term is free)
 
 with Y, the smoothed (q, v, a) and Sigma = diag(sigma_j^2) as in the batch fit,
 J(phi) = [[tr(I)/2 1 - I, h], [h^T, m]] (Wensing, Kim and Slotine, "Linear Matrix
@@ -97,11 +97,7 @@ def fit_physical(
         d[10 * i] = ms
         d[10 * i + 1 : 10 * i + 4] = ms * r
         d[10 * i + 4 : 10 * i + 10] = ms * r * r
-    k = 10 * n
-    if model.friction:
-        k += 2 * n  # fv in N m s/rad and fc in N m: scale 1
-    if model.armature:
-        d[k : k + n] = 0.01  # kg m^2
+    d[model.term_indices("armature")] = 0.01  # kg m^2 (friction: N m s/rad, N m)
     Hx = d[:, None] * H * d[None, :]
     gx = d * g
     x0 = theta0 / d
@@ -118,8 +114,11 @@ def fit_physical(
         F0 = -pseudo_inertia(children[i]) - eps * np.eye(4)
         F = [F0] + [d[10 * i + j] * basis[j] for j in range(10)]
         prog.AddLinearMatrixInequalityConstraint(F, x[10 * i : 10 * i + 10])
-    if p > 10 * n:
-        prog.AddBoundingBoxConstraint(0.0, np.inf, x[10 * n :])
+    passive = np.concatenate(
+        [model.term_indices(t) for t in ("viscous", "coulomb", "armature")]
+    ).astype(int)
+    if passive.size:  # the offset, if modeled, has either sign
+        prog.AddBoundingBoxConstraint(0.0, np.inf, x[passive])
     solver_obj = ClarabelSolver() if solver == "clarabel" else ScsSolver()
     if not solver_obj.available():
         raise SolverError(f"{solver} is not available in this drake build")

@@ -102,6 +102,7 @@ class IdentificationResult:
             "model": {
                 "friction": self.model.friction,
                 "armature": self.model.armature,
+                "offset": self.model.offset,
                 "coulomb_velocity_rad_s": self.model.coulomb_velocity,
                 "num_standard": self.model.num_parameters,
                 "num_base": self.model.base.num_base,
@@ -143,6 +144,7 @@ class IdentificationResult:
                     "viscous": parts["fv"].tolist(),
                     "coulomb": parts["fc"].tolist(),
                     "armature": parts["ia"].tolist(),
+                    "offset": parts["fo"].tolist(),
                 }
             out["methods"][name] = entry
         return out
@@ -171,6 +173,7 @@ def identify(
     format: str | None = None,
     friction: bool = True,
     armature: bool = True,
+    offset: bool = False,
     half_width: float | None = None,
     online_time_constant: float = 0.05,
     online_forgetting: float = 1e-3,
@@ -184,7 +187,8 @@ def identify(
         methods: any of "batch", "physical", "online" (or "all").
         validate_fraction: the held-out last part of the duration, in (0, 1).
         format: the log format for a file ("npz", "csv", "bag"; None: suffix).
-        friction, armature: include the viscous + Coulomb and armature columns.
+        friction, armature, offset: include the viscous + Coulomb, armature and
+            torque-offset columns.
         half_width: of the zero-phase local cubic smoother (s; None: 40 ms at
             1 kHz, see model.default_half_width).
         online_time_constant: l of the online regressor's filter (s).
@@ -204,7 +208,9 @@ def identify(
         raise ValueError(f"unknown methods {unknown}; use {METHODS} or 'all'")
     methods = [m for m in METHODS if m in methods]
     if model is None:
-        model = IdentificationModel(robot, friction=friction, armature=armature)
+        model = IdentificationModel(
+            robot, friction=friction, armature=armature, offset=offset
+        )
     if not isinstance(log, JointLog):
         log = read_log(log, format, joint_names=model.joint_names)
     log = log.reorder(model.joint_names)

@@ -6,7 +6,8 @@ distribution moved by a random affine map and rescaled, so it stays physically
 consistent), with joint damping (viscous friction) as Drake force elements and
 actuators whose rotor inertia gives the armature; tau is
 ``MultibodyPlant.CalcInverseDynamics`` (gravity and damping included) plus the
-smoothed Coulomb friction fc tanh(v / v_c), along a multi-sine trajectory inside
+smoothed Coulomb friction fc tanh(v / v_c) (and an optional constant offset),
+along a multi-sine trajectory inside
 the joint limits. Samples come at jittery time steps; q, v, tau get white noise.
 """
 
@@ -18,7 +19,6 @@ import numpy as np
 from pydrake.multibody.tree import MultibodyForces, RotationalInertia, SpatialInertia
 
 from drakeft.identification.model import (
-    COULOMB_VELOCITY,
     IdentificationModel,
     pseudo_inertia,
     spatial_inertia_to_phi,
@@ -46,6 +46,7 @@ class SyntheticConfig:
         viscous: range of the true viscous friction (N m s/rad).
         coulomb: range of the true Coulomb friction (N m).
         armature: range of the true armature (kg m^2).
+        offset: range of a constant torque offset per joint (N m).
         amplitude: fraction of each joint range the trajectory sweeps.
         speed: fraction of each joint's velocity limit it may reach.
         seed: seed of every random choice.
@@ -64,6 +65,7 @@ class SyntheticConfig:
     viscous: tuple[float, float] = (0.05, 0.5)
     coulomb: tuple[float, float] = (0.1, 1.0)
     armature: tuple[float, float] = (0.01, 0.1)
+    offset: tuple[float, float] = (0.0, 0.0)
     amplitude: float = 0.35
     speed: float = 0.5
     seed: int = 0
@@ -187,17 +189,23 @@ def simulate_log(
         forces.SetZero()
         plant.CalcForceElementsContribution(context, forces)
         tau[k] = plant.CalcInverseDynamics(context, a[k], forces)
-    tau += fc * np.tanh(v / COULOMB_VELOCITY)
-    theta = np.concatenate(
-        [
-            _true_phi(plant, context),
-            [j.GetDamping(context) for j in _joints(plant, model)],
-            fc,
+    fo = rng.uniform(*config.offset, n) if config.offset != (0.0, 0.0) else 0 * fc
+    tau += fc * np.tanh(v / model.coulomb_velocity) + fo
+    values = {
+        "viscous": np.array([j.GetDamping(context) for j in _joints(plant, model)]),
+        "coulomb": fc,
+        "offset": fo,
+        # drakeft.robots adds the actuators in chain order
+        "armature": np.array(
             [
                 plant.get_joint_actuator(k).calc_reflected_inertia(context)
                 for k in plant.GetJointActuatorIndices()
-            ],  # drakeft.robots adds the actuators in chain order
-        ]
+            ]
+        ),
+    }
+    theta = np.concatenate(
+        [_true_phi(plant, context)]
+        + [values[t] for t in model.dynamic.joint_model.terms]
     )
     noisy = JointLog(
         t=t,
