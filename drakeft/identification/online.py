@@ -23,6 +23,7 @@ log's steps jitter (0.7 to 9 ms on a real arm).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -377,6 +378,9 @@ def replay(
         ``record_period`` s (for the convergence figure).
     """
     n, p = model.num_joints, model.base.num_base
+    # Simulator time from 0: stamps such as 1.7e9 s (epoch) keep only ~0.2 us.
+    t_origin = float(log.t[0])
+    log = dataclasses.replace(log, t=log.t - t_origin)
     builder = DiagramBuilder()
     source = builder.AddSystem(JointLogSource(log))
     regressor = builder.AddSystem(FilteredLogRegressor(model, time_constant))
@@ -447,4 +451,5 @@ def replay(
             "excitation": float(excitation),
         },
     )
-    return fit, {"t": np.array(times), "estimate": np.array(estimates)}
+    history = {"t": np.array(times) + t_origin, "estimate": np.array(estimates)}
+    return fit, history
