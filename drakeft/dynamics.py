@@ -23,7 +23,9 @@ Conventions (used everywhere in this module):
   Phi_i of the links base to tip (10 N entries).
 - tau = S(q, v, vdot) Phi = M(q) vdot + C(q, v) v + g(q), with gravity included
   (eq. 6). Joint friction, joint damping and rotor (reflected) inertia are not
-  part of this model.
+  part of InertialRegressor; DynamicRegressor appends them (JointModel) and gives
+  the acceleration-free momentum form, MomentumFilter its filtered, sampled
+  version (issue 11).
 
 The recursion is written with spatial vectors in body coordinates (Featherstone's
 notation, angular part first) and compiled with numba. Its Slotine-Li form is the
@@ -40,6 +42,8 @@ Newton-Euler recursion.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -394,6 +398,44 @@ def _moving_ancestor(plant: MultibodyPlant, body, moving_indices: set):
     return body
 
 
+def _reject_complex(name: str, x) -> None:
+    """ValueError if x holds complex numbers (numpy would drop the imaginary
+    part on a cast to float, with only a warning)."""
+    if np.iscomplexobj(x):
+        raise ValueError(f"{name} must be real, got a complex array")
+
+
+def _check_output(name: str, out: np.ndarray) -> np.ndarray:
+    """ValueError if a regressor came out non-finite (overflow of huge inputs)."""
+    if not math.isfinite(out.sum()):
+        raise ValueError(f"{name} is not finite: the inputs are too large (overflow)")
+    return out
+
+
+def check_regressor_and_base(regressor, base_parameters, allow_no_base=True) -> None:
+    """ValueError unless ``regressor`` is an InertialRegressor and
+    ``base_parameters`` a BaseParameters of its standard parameters (or None,
+    meaning all of them, when ``allow_no_base``)."""
+    if not isinstance(regressor, InertialRegressor):
+        raise ValueError(
+            f"regressor must be an InertialRegressor, got {type(regressor).__name__}"
+        )
+    if base_parameters is None:
+        if not allow_no_base:
+            raise ValueError("base_parameters must be a BaseParameters, got None")
+        return
+    if not isinstance(base_parameters, BaseParameters):
+        raise ValueError(
+            "base_parameters must be a BaseParameters or None, got "
+            f"{type(base_parameters).__name__}"
+        )
+    if base_parameters.num_standard != regressor.num_parameters:
+        raise ValueError(
+            f"base_parameters reduce {base_parameters.num_standard} standard "
+            f"parameters, the regressor has {regressor.num_parameters}"
+        )
+
+
 class InertialRegressor:
     """Newton-Euler regressors of a fixed-base serial MultibodyPlant (eqs. 4-6).
 
@@ -618,7 +660,7 @@ class InertialRegressor:
         vdot = self._vector("vdot", vdot)
         out = np.empty((self._n, 10 * self._n))
         self._run(("q", "v", "v", "vdot"), q, v, v, vdot, out)
-        return out
+        return _check_output("regressor(q, v, vdot)", out)
 
     def slotine_li(self, q, v, v_r, vdot_r) -> np.ndarray:
         """S_r (N x 10N) with S_r Phi = M(q) vdot_r + C(q, v) v_r + g(q).
@@ -639,7 +681,7 @@ class InertialRegressor:
         vdot_r = self._vector("vdot_r", vdot_r)
         out = np.empty((self._n, 10 * self._n))
         self._run(("q", "v", "v_r", "vdot_r"), q, v, v_r, vdot_r, out)
-        return out
+        return _check_output("slotine_li(q, v, v_r, vdot_r)", out)
 
     def slotine_li_unchecked(self, q, v, v_r, vdot_r, out=None) -> np.ndarray:
         """slotine_li without the shape and type checks: the control loop's path.
@@ -681,7 +723,7 @@ class InertialRegressor:
         Vdot = self._batch("Vdot", Vdot, k)
         out = np.empty((k, self._n, 10 * self._n))
         self._run_batch(("Q", "V", "V", "Vdot"), Q, V, V, Vdot, out)
-        return out
+        return _check_output("regressor_batch(Q, V, Vdot)", out)
 
     def slotine_li_batch(self, Q, V, Vr, Vdotr) -> np.ndarray:
         """slotine_li over K samples: (K, N) arrays in, (K, N, 10N) out."""
@@ -692,11 +734,12 @@ class InertialRegressor:
         Vdotr = self._batch("Vdotr", Vdotr, k)
         out = np.empty((k, self._n, 10 * self._n))
         self._run_batch(("Q", "V", "Vr", "Vdotr"), Q, V, Vr, Vdotr, out)
-        return out
+        return _check_output("slotine_li_batch(Q, V, Vr, Vdotr)", out)
 
     # ---- internals -------------------------------------------------------------
 
     def _vector(self, name: str, x) -> np.ndarray:
+        _reject_complex(name, x)
         try:
             x = np.ascontiguousarray(x, dtype=float)  # no copy if already so
         except (TypeError, ValueError) as err:
@@ -709,6 +752,7 @@ class InertialRegressor:
 
     def _batch(self, name: str, x, k: int | None) -> np.ndarray:
         n = self._n
+        _reject_complex(name, x)
         try:
             x = np.asarray(x, dtype=float)
         except (TypeError, ValueError) as err:
@@ -904,6 +948,48 @@ def _momentum_filter_step(
         state[o_t + i] = a * state[o_t + i] + (1.0 - a) * tau[i]
     state[0] = 2.0
     return _OK
+
+
+@njit(cache=True)
+def _momentum_filter_packed(state, q, v, tau, R, Z, cols):
+    """_momentum_filter_step with its constants and scratch packed in one real
+    and one complex buffer (numba's per-argument dispatch cost dominates a
+    20-argument call; see MomentumFilter._pack for the layout)."""
+    n = q.shape[0]
+    pa = int(R[0])
+    o = 1
+    consts = R[o : o + 3]
+    o += 3
+    jm = R[o : o + 5]
+    o += 5
+    m = (n + 1) * _C_WIDTH
+    C = R[o : o + m].reshape((n + 1, _C_WIDTH))
+    o += m
+    C0 = R[o : o + m].reshape((n + 1, _C_WIDTH))
+    o += m
+    m = (n + 1) * _W_WIDTH
+    W = R[o : o + m].reshape((n + 1, _W_WIDTH))
+    o += m
+    YW = R[o : o + 60 * n].reshape((n, 6, 10))
+    o += 60 * n
+    zr = R[o : o + n]
+    o += n
+    Yp = R[o : o + n * pa].reshape((n, pa))
+    o += n * pa
+    Yc = R[o : o + n * pa].reshape((n, pa))
+    Wc = Z[:m].reshape((n + 1, _W_WIDTH))
+    o = m
+    YWc = Z[o : o + 60 * n].reshape((n, 6, 10))
+    o += 60 * n
+    Sc = Z[o : o + 10 * n * n].reshape((n, 10 * n))
+    o += 10 * n * n
+    qc = Z[o : o + n]
+    zc = Z[o + n : o + 2 * n]
+    vc = Z[o + 2 * n : o + 3 * n]
+    return _momentum_filter_step(
+        state, q, v, tau, consts, cols, C, C0, W, YW, Wc, YWc, Sc, qc, zc, vc, zr,
+        jm, Yp, Yc,
+    )  # fmt: skip
 
 
 #: The compiled acceleration-form kernel with joint terms, for numba callers:
@@ -1299,9 +1385,7 @@ class MomentumFilter:
         a = np.exp(-h / tc)
         self._consts = np.array([a, (1.0 - a) / h, h])
         self.state_size = 2 + 3 * n * p + n
-        self._Yp = np.empty((n, regressor.num_parameters))
-        self._Yc = np.empty((n, regressor.num_parameters))
-        self._args = regressor.kernel_arguments()
+        self._R, self._Z = self._pack(regressor)
 
     @property
     def regressor_model(self) -> DynamicRegressor:
@@ -1317,17 +1401,27 @@ class MomentumFilter:
         place on ``state`` (C-contiguous float64 arrays; shapes not checked). The
         torque of the first sample is not used. Returns 0, or a nonzero code
         when the sample was skipped (1: q, 2: v, 3: tau not finite)."""
-        return _momentum_filter_step(
-            state,
-            q,
-            v,
-            tau_previous,
-            self._consts,
-            self._cols,
-            *self._args,
-            self._Yp,
-            self._Yc,
+        return _momentum_filter_packed(
+            state, q, v, tau_previous, self._R, self._Z, self._cols
         )
+
+    def _pack(self, model: DynamicRegressor):
+        """R = [P_all, consts (3), jm (5), C, C0, W, YW, zr, Y_p, Y_c] (real) and
+        Z = [Wc, YWc, Sc, qc, zc, vc] (complex), with this filter's own scratch."""
+        C, C0, W, YW, *_, jm = model.kernel_arguments()
+        n, pa = model.num_joints, model.num_parameters
+        R = np.concatenate(
+            [
+                [float(pa)],
+                self._consts,
+                jm,
+                C.ravel(),
+                C0.ravel(),
+                np.zeros(W.size + YW.size + n + 2 * n * pa),
+            ]
+        )
+        Z = np.zeros(W.size + YW.size + 10 * n * n + 3 * n, dtype=complex)
+        return R, Z
 
     def regressor(self, state: np.ndarray) -> np.ndarray:
         """S_f (N x P), a view of ``state``."""
@@ -1419,6 +1513,7 @@ class BaseParameters:
     ):
         """Reduction from any matrix W (rows x P) whose columns depend on each other
         as the regressor's do (e.g. stacked regressors)."""
+        _reject_complex("W", W)
         W = np.asarray(W, dtype=float)
         if W.ndim != 2 or W.shape[0] < 1 or W.shape[1] < 1:
             raise ValueError(f"W must be a non-empty 2-D array, got shape {W.shape}")
@@ -1532,16 +1627,34 @@ class BaseParameters:
 
         q is uniform within the joint limits, v and vdot standard normal
         (InertialRegressor.sample_states); num_samples * N rows.
+
+        Raises:
+            ValueError: not a regressor of these types, or too few samples:
+                when the rank found equals the number of rows, more rows could
+                raise it, so the base found may be incomplete (P / N samples
+                always rule that out: P rows for the P standard parameters).
         """
         if not isinstance(regressor, InertialRegressor | DynamicRegressor):
             raise ValueError(
                 "regressor must be an InertialRegressor or DynamicRegressor, got "
                 f"{type(regressor).__name__}"
             )
+        if isinstance(num_samples, bool) or not isinstance(
+            num_samples, int | np.integer
+        ):
+            raise ValueError(f"num_samples must be an integer, got {num_samples!r}")
         Q, V, Vdot = regressor.sample_states(num_samples, seed)
         S = regressor.regressor_batch(Q, V, Vdot)
         W = S.reshape(-1, regressor.num_parameters)
-        return cls(W, regressor.parameter_names, rtol)
+        dut = cls(W, regressor.parameter_names, rtol)
+        if dut.num_base >= W.shape[0] and W.shape[0] < W.shape[1]:
+            raise ValueError(
+                f"from_regressor: {num_samples} samples x {regressor.num_joints} "
+                f"joints = {W.shape[0]} rows reach rank {dut.num_base}, the row "
+                "count: too few samples to find the full rank (use at least "
+                f"{-(-regressor.num_parameters // regressor.num_joints)})"
+            )
+        return dut
 
     @classmethod
     def from_information(
@@ -1549,6 +1662,7 @@ class BaseParameters:
     ) -> BaseParameters:
         """From an information matrix U = sum_k S_k^T S_k (eq. 13) accumulated
         along a trajectory (10N x 10N, symmetric positive semidefinite)."""
+        _reject_complex("U", U)
         U = np.asarray(U, dtype=float)
         if U.ndim != 2 or U.shape[0] != U.shape[1]:
             raise ValueError(f"U must be square, got shape {U.shape}")
@@ -1649,7 +1763,8 @@ class BaseParameters:
     def reduce(self, S) -> np.ndarray:
         """S_r: the base columns of S (..., 10N) -> (..., num_base). No checks
         beyond the last dimension; cheap (one gather)."""
-        if type(S) is not np.ndarray:
+        if type(S) is not np.ndarray or S.dtype.kind == "c":
+            _reject_complex("S", S)
             S = np.asarray(S, dtype=float)
         if S.ndim < 1 or S.shape[-1] != self._columns_total:
             raise ValueError(
@@ -1659,8 +1774,9 @@ class BaseParameters:
 
     def project(self, Phi) -> np.ndarray:
         """Phi_r = [Phi_a, Phi_c + beta Phi_d] from standard parameters (..., 10N)."""
+        _reject_complex("Phi", Phi)
         Phi = np.asarray(Phi, dtype=float)
-        if Phi.shape[-1] != self.num_standard:
+        if Phi.ndim < 1 or Phi.shape[-1] != self.num_standard:
             raise ValueError(
                 f"Phi must have {self.num_standard} entries, got shape {Phi.shape}"
             )

@@ -50,12 +50,18 @@ __all__ = [
     "JointFrameChain",
     "PAPER_TABLE_II_THETA",
     "batch_least_squares",
+    "batch_ls_final_abs_error",
     "position_measurements",
 ]
 
 
 def _as_vector(name: str, value, n: int) -> np.ndarray:
-    v = np.asarray(value, dtype=float)
+    if np.iscomplexobj(value):
+        raise ValueError(f"{name} must be real, got a complex array")
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {n} numbers, got {str(value)[:80]}") from None
     if v.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
     if not np.all(np.isfinite(v)):
@@ -168,7 +174,20 @@ class DHChain:
             getattr(self, name).setflags(write=False)
         object.__setattr__(self, "tool", _as_vector("tool", self.tool, 3))
         self.tool.setflags(write=False)
-        unknown = tuple(int(i) for i in self.unknown)
+        try:
+            raw = tuple(self.unknown)
+        except TypeError:
+            raise ValueError(
+                f"unknown must be a sequence of indices, got {self.unknown!r}"
+            ) from None
+        bad = [
+            i
+            for i in raw
+            if isinstance(i, bool | np.bool_) or not isinstance(i, int | np.integer)
+        ]
+        if bad:
+            raise ValueError(f"unknown indices must be integers, got {bad}")
+        unknown = tuple(int(i) for i in raw)
         if len(set(unknown)) != len(unknown):
             raise ValueError(f"unknown has repeated indices: {unknown}")
         bad = [i for i in unknown if not 0 <= i < 2 * n]
@@ -777,6 +796,18 @@ def batch_least_squares(W, y) -> np.ndarray:
             f"the data do not excite every parameter: rank {rank} < {W.shape[1]}"
         )
     return theta
+
+
+def batch_ls_final_abs_error(chain, Q, X) -> np.ndarray:
+    """|theta_LS - theta| (h,), m: the kinematic runs' ``batch_ls_final_abs_error``.
+
+    theta_LS is :func:`batch_least_squares` on every logged sample of the run
+    (the joint positions Q (K, N) the regressor saw and the measured
+    end-effector positions X (K, 3) the estimator saw, noise included): the
+    statistical floor of any estimator fed the same measurements.
+    """
+    W, y = position_measurements(chain, Q, X)
+    return np.abs(batch_least_squares(W, y) - chain.theta)
 
 
 def position_measurements(chain, Q, X) -> tuple[np.ndarray, np.ndarray]:

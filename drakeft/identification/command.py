@@ -1,6 +1,7 @@
 """The ``drakeft identify`` subcommand (registered by drakeft.cli).
 
-drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR [--validate-fraction 0.3]
+drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR [--force]
+    [--validate-fraction 0.3]
     [--method online|batch|physical|all] [--format npz|csv|bag]
     [--columns MAP.yaml] [--topic /joint_states] [--no-friction] [--no-armature]
     [--offset]
@@ -28,6 +29,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "--robot", required=True, help="robot name (baxter, panda) or robot YAML"
     )
     p.add_argument("--out", type=Path, default=None, help="output folder")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace --out even if drakeft did not write it",
+    )
     p.add_argument(
         "--validate-fraction",
         type=float,
@@ -61,19 +67,22 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    """Runs ``drakeft identify``; one-line errors, exit code 2 on bad input."""
+    """Runs ``drakeft identify``; one-line errors, exit code 2 on bad input
+    (a bad --out included: drakeft.io's rules, checked before any work).
+    Ctrl-C and SIGTERM are handled by drakeft.cli.main (nothing is written)."""
     from drakeft.identification import (
         ExcitationError,
         IdentificationModel,
         SolverError,
         identify,
     )
-    from drakeft.io import atomic_output_dir
+    from drakeft.io import atomic_output_dir, check_output_dir
     from drakeft.logs import LogError, read_log
 
     start = time.perf_counter()
     out = args.out or Path("results") / f"identify-{args.log.stem}"
     try:
+        check_output_dir(out, args.force)  # before any work
         model = IdentificationModel(
             args.robot,
             friction=not args.no_friction,
@@ -94,7 +103,7 @@ def run(args) -> int:
             validate_fraction=args.validate_fraction,
             model=model,
         )
-        with atomic_output_dir(out) as tmp:
+        with atomic_output_dir(out, args.force, command="identify") as tmp:
             result.write(tmp)
     except (LogError, ExcitationError, SolverError, ValueError, OSError) as err:
         print(f"drakeft identify: {err}", file=sys.stderr)
