@@ -253,7 +253,7 @@ def test_round_trip_npz_csv_bag(synthetic, tmp_path, capsys):
     assert f"{m['validation']['torque_rmse_overall']:.4g}" in report
     # the same log as CSV and as a ROS 2 bag gives the same batch fit
     for name, path in (("csv", tmp_path / "log.csv"), ("bag", tmp_path / "bag")):
-        o = tmp_path / name
+        o = tmp_path / f"out_{name}"
         assert main(["identify", str(path), "--robot", robot, "--out", str(o),
                      "--method", "batch"]) == 0  # fmt: skip
         other = json.loads((o / "identification.json").read_text())
@@ -372,6 +372,13 @@ def test_cli_bad_inputs(tmp_path, capsys):
                               "--out", out])  # fmt: skip
     assert "too little excitation" in err and "rank " in err and "left_w2" in err
     assert not (tmp_path / "out").exists()
+    # a folder drakeft did not write is refused before any work
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    err = _cli_error(capsys, [str(tmp_path / "short.npz"), "--robot", "baxter",
+                              "--out", str(mine)])  # fmt: skip
+    assert "--force" in err and (mine / "notes.txt").read_text() == "keep"
 
 
 def test_solver_failure_reports_status_and_no_urdf(tmp_path):
