@@ -5,11 +5,16 @@ drakeft run CONFIG.yaml [--out DIR] [--force] [--duration S] [--seeds N]
             [--meshcat] [--html FILE]
 drakeft model [--robot NAME|FILE.yaml|FILE.urdf]
 drakeft design-excitation --robot NAME|FILE.yaml --out FILE.yaml [--time-step S] ...
+drakeft benchmark BENCH.yaml --out DIR [--workers N | --scheduler ADDRESS] [--resume]
+drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR [--force] [--method ...]
+    (see drakeft.identification.command)
 
 Exit status: 0 success; 2 bad config, bad flag or an --out that drakeft will not
 replace (a folder it did not write: see drakeft.io; --force replaces it); 3 a run
 diverged (results so far are written, metrics.json says when and why); 130 Ctrl-C,
-143 SIGTERM, 129 SIGHUP (nothing is written).
+143 SIGTERM, 129 SIGHUP (nothing is written). drakeft benchmark: 2 bad grid
+or an existing results.csv without --resume, 1 an unreachable scheduler, 130 Ctrl-C
+(finished cells stay in results.csv).
 """
 
 from __future__ import annotations
@@ -466,7 +471,14 @@ def main(argv: list[str] | None = None) -> int:
             default=None,
             help="save a self-contained Meshcat replay (of the FT run for reproduce)",
         )
+    from drakeft.campaigns import command as benchmark_command
+    from drakeft.identification import command as identify_command
+
+    benchmark_command.add_parser(sub)
+    identify_command.add_parser(sub)
     args = parser.parse_args(argv)
+    if args.command == "benchmark":
+        return benchmark_command.main(args)
     from drakeft.configs import ConfigError
     from drakeft.io import (
         OutputError,
@@ -479,6 +491,8 @@ def main(argv: list[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         previous = install_signal_handlers()
     try:
+        if args.command == "identify":
+            return identify_command.run(args)
         if args.command == "model":
             return _print_model(args.robot)
         if args.command == "design-excitation":
