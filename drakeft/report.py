@@ -160,7 +160,8 @@ def kinematic_section(m: dict, folder: str) -> list[str]:
         )
     lines += [
         "",
-        f"{len(runs)} runs of {runs['ft']['sim_time_s']:.1f} s simulated each; the group "
+        f"{len(runs)} runs of {runs['ft']['sim_time_s']:.1f} s simulated each; the "
+        "group "
         f"took {m['total_wall_time_s']:.1f} s of wall time. Realtime factor per run "
         "(simulated / wall): "
         + ", ".join(
