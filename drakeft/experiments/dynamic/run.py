@@ -144,6 +144,9 @@ def real_signal_metrics(diagram, parts, context) -> dict:
     truth = terms.phi_r if terms is not None else parts.phi_r
     log = parts.estimator_log if parts.estimator_log is not None else parts.estimate_log
     final = log.FindLog(context).data()[:, -1]
+    if final.size != truth.size:
+        # No model reduction: the estimator runs on the 10 N standard ones.
+        truth = terms.phi if terms is not None else parts.phi
     m["num_estimator_parameters"] = int(final.size)
     m["estimator_final_rel_error"], m["estimator_num_outside_tolerance"] = _errors(
         final, truth
