@@ -14,12 +14,14 @@ from drakeft.experiments.dynamic import (
     DynamicFiniteTime,
     Na2015,
     NoEstimator,
+    OnlineEstimator,
     Pid,
     SlotineLi,
     controller_kind,
     excitation_path,
     make_dynamic_diagram,
     repo_root,
+    run_dynamic_experiment,
 )
 from drakeft.experiments.kinematic import KinematicExperimentConfig
 
@@ -186,3 +188,20 @@ def test_excitation_file_next_to_the_config(tmp_path):
     # Not there: the source tree (the shipped configs' rule).
     dut = _load(tmp_path, "excitation_file: diagrams/dynamic_excitation.yaml\n")
     assert excitation_path(dut) == source
+
+
+def test_online_registry_estimator_plugs_into_the_chain(tmp_path):
+    """estimator: !OnlineEstimator {kind: ...}: any drakeft.online.registry kind
+    behind the same ports; the FT controller reads its estimate."""
+    dut = _load(
+        tmp_path,
+        "estimator: !OnlineEstimator {kind: rls, options: {forgetting: 0.5}}\n",
+    )
+    assert dut.estimator == OnlineEstimator(kind="rls", options={"forgetting": 0.5})
+    with pytest.raises(ConfigError, match="unknown estimator kind 'magic'"):
+        _load(tmp_path, "estimator: !OnlineEstimator {kind: magic}\n")
+    result = run_dynamic_experiment(dataclasses.replace(dut, duration=2.0))
+    # Exact data: RLS reaches the base parameters within 2 s (the paper's FT
+    # estimator with eta = 1 is still 0.28 off then).
+    assert result.metrics["final_qb_rel_error"] < 1e-3
+    assert result.metrics["estimator_holds"] == 0

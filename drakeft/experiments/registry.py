@@ -291,7 +291,7 @@ def _register_builtins() -> None:
             information=information,
         )
 
-    def add_split_ft(builder, c, ctx, ports) -> EstimatorPorts:
+    def add_split_ft(builder, c, ctx, ports, estimator=None) -> EstimatorPorts:
         # regressor -> estimator as two blocks, with the same outputs.
         if c.regressor == "acceleration":
             reg = builder.AddNamedSystem(
@@ -313,17 +313,15 @@ def _register_builtins() -> None:
         builder.Connect(ports["state"], reg.get_input_port_estimated_state())
         builder.Connect(ports["applied"], reg.get_input_port_actuation())
         n = ctx.regressor.num_joints
+        if estimator is None:
+            estimator = FiniteTimeEstimator(
+                reg.num_parameters,
+                n,
+                forgetting=c.forgetting,
+                initial_information=c.initial_information,
+            )
         est = builder.AddNamedSystem(
-            "estimator",
-            EstimatorSystem(
-                FiniteTimeEstimator(
-                    reg.num_parameters,
-                    n,
-                    forgetting=c.forgetting,
-                    initial_information=c.initial_information,
-                ),
-                c.time_step,
-            ),
+            "estimator", EstimatorSystem(estimator, c.time_step)
         )
         builder.Connect(reg.get_output_port_regressor(), est.get_input_port_regressor())
         builder.Connect(reg.get_output_port_torque(), est.get_input_port_torque())
@@ -335,15 +333,26 @@ def _register_builtins() -> None:
             b.Connect(est.get_output_port_information_vector(), mux.get_input_port(1))
             return mux.get_output_port()
 
+        has_information = hasattr(estimator, "information_matrix")
         return EstimatorPorts(
             system=est,
             estimated_parameters=est.get_output_port_estimated_parameters(),
             excitation=est.get_output_port_excitation(),
             status=est.get_output_port_status(),
-            information=information,
+            information=information if has_information else None,
         )
 
+    def add_online(builder, c, ctx, ports) -> EstimatorPorts:
+        from drakeft.online.registry import make_estimator
+
+        p = ctx.regressor.num_parameters if ctx.base is None else ctx.base.num_base
+        estimator = make_estimator(
+            {"kind": c.kind, **c.options}, p, ctx.regressor.num_joints
+        )
+        return add_split_ft(builder, c, ctx, ports, estimator)
+
     register_estimator(dyn.DynamicFiniteTime, add_dynamic_ft)
+    register_estimator(dyn.OnlineEstimator, add_online)
 
     register_kinematic_estimator(
         "ft",

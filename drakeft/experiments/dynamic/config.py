@@ -55,6 +55,7 @@ __all__ = [
     "DynamicFiniteTime",
     "Na2015",
     "NoEstimator",
+    "OnlineEstimator",
     "Pid",
     "SlotineLi",
     "check_flat_fields",
@@ -205,6 +206,28 @@ class DynamicFiniteTime:
 
 
 @dataclasses.dataclass
+class OnlineEstimator:
+    """Any estimator of drakeft.online.registry (rls, gradient, drem, composite,
+    concurrent, ft) as regressor -> EstimatorSystem blocks.
+
+    Attributes:
+        kind: the registry's kind.
+        options: its gains (the fields of the kind's config dataclass in
+            drakeft.online.registry, with their units); left out: defaults.
+        time_step: sample period of the estimator (s), > 0.
+        regressor: the measurement model, "acceleration" (AccelerationRegressor)
+            or "filtered" (FilteredRegressor, l = filter_time_constant).
+        filter_time_constant: l of the "filtered" form (s).
+    """
+
+    kind: str = "rls"
+    options: dict[str, float] = field(default_factory=dict)
+    time_step: float = 4e-3
+    regressor: str = "acceleration"
+    filter_time_constant: float = 0.01
+
+
+@dataclasses.dataclass
 class NoEstimator:
     """No estimator block (``estimator: none``; for PID and Slotine-Li)."""
 
@@ -250,7 +273,7 @@ FLAT_FIELDS = {
 }
 
 ControllerConfig = AdaptiveFiniteTime | SlotineLi | Na2015 | Pid
-EstimatorConfig = DynamicFiniteTime | NoEstimator
+EstimatorConfig = DynamicFiniteTime | OnlineEstimator | NoEstimator
 
 _KINDS = {
     AdaptiveFiniteTime: "ft",
@@ -558,6 +581,20 @@ def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> 
                 f"at least 2 time_step = {2 * config.time_step:g} s",
                 e.filter_time_constant,
             )
+    if isinstance(e, OnlineEstimator):
+        from drakeft.online.registry import estimator_config
+
+        v.positive("estimator.time_step", e.time_step)
+        v.choice("estimator.regressor", e.regressor, ("acceleration", "filtered"))
+        v.positive("estimator.filter_time_constant", e.filter_time_constant)
+        try:
+            estimator_config({"kind": e.kind, **e.options})
+        except ValueError as err:
+            raise v.FieldError(
+                "estimator",
+                "a kind and options of drakeft.online.registry",
+                found=str(err),
+            ) from err
     if isinstance(c, AdaptiveFiniteTime | Na2015) and isinstance(e, NoEstimator):
         raise v.FieldError(
             "estimator",
