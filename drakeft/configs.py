@@ -37,6 +37,7 @@ from drakeft.experiments import dynamic as _dynamic
 from drakeft.experiments import kinematic as _kinematic
 from drakeft.experiments.dynamic import DynamicExperimentConfig
 from drakeft.experiments.kinematic import KinematicExperimentConfig
+from drakeft.resources import diagrams_dir
 from drakeft.validation import FieldError, short_repr
 
 #: Experiment name -> config schema.
@@ -45,7 +46,7 @@ EXPERIMENTS: dict[str, type] = {
     "dynamic": DynamicExperimentConfig,
 }
 
-_DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
+_DIAGRAMS = diagrams_dir()
 #: The paper's experiments, as shipped under diagrams/.
 PAPER_CONFIGS: dict[str, Path] = {
     "kinematic": _DIAGRAMS / "kinematic_estimation.yaml",

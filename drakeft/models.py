@@ -1,6 +1,6 @@
 """Robot models: the Baxter left arm (the simulation truth) and DH-chain plants.
 
-Layer: models (bottom). Imports nothing else from drakeft.
+Layer: models (bottom). Imports only drakeft.resources (stdlib-only data paths).
 """
 
 from __future__ import annotations
@@ -24,6 +24,8 @@ from pydrake.multibody.tree import (
 )
 from pydrake.systems.framework import DiagramBuilder
 
+from drakeft.resources import models_dir
+
 #: Names of the seven actuated joints of the Baxter left arm, base to tip.
 BAXTER_JOINTS = (
     "left_s0",
@@ -39,22 +41,6 @@ BAXTER_MODEL_NAME = "baxter_left_arm"
 #: Frame names used by the DH description (paper Table II).
 DH_FRAME_0 = "dh_frame_0"
 END_EFFECTOR = "left_hand"
-
-_MODELS_DIR_CANDIDATES = (
-    Path(__file__).resolve().parents[1] / "models",
-    Path(__file__).resolve().parent / "models_data",
-)
-
-
-def models_dir() -> Path:
-    """The folder that holds the robot descriptions (the repository's models/)."""
-    for d in _MODELS_DIR_CANDIDATES:
-        if (d / "baxter_left_arm.urdf").is_file():
-            return d
-    raise FileNotFoundError(
-        "drakeft cannot find models/baxter_left_arm.urdf; install drakeft from its "
-        "source tree with `pip install -e .`"
-    )
 
 
 def baxter_urdf_path() -> Path:

@@ -59,7 +59,8 @@ from pydrake.multibody.tree import ModelInstanceIndex
 
 from drakeft.dynamics import BaseParameters, InertialRegressor
 from drakeft.models import END_EFFECTOR as BAXTER_END_EFFECTOR
-from drakeft.models import baxter_urdf_path, models_dir
+from drakeft.models import baxter_urdf_path
+from drakeft.resources import excitations_dir
 
 __all__ = [
     "ROBOTS",
@@ -968,7 +969,7 @@ class RobotModel:
         entry = ROBOTS.get(self.name)
         if entry is None or _key(self.config) != _key(robot_config(self.name)):
             return None
-        path = models_dir().parent / "diagrams" / "excitations" / f"{self.name}.yaml"
+        path = excitations_dir() / f"{self.name}.yaml"
         return path if path.is_file() else None
 
     def default_gains(self, time_step: float, trajectory=None):

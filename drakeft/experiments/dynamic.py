@@ -50,6 +50,7 @@ from drakeft.progress import (
     finite_check,
     port_value,
 )
+from drakeft.resources import data_root
 from drakeft.systems.controllers import (
     AdaptiveFiniteTimeController,
     Na2015Controller,
@@ -77,8 +78,9 @@ CONTROLLERS = ("ft", "slotine_li", "na2015", "pid", "ft_full")
 
 
 def repo_root() -> Path:
-    """The source tree holding diagrams/ and models/."""
-    return Path(__file__).resolve().parents[2]
+    """The folder holding diagrams/ and models/ (drakeft.resources.data_root():
+    the source tree, or the installed package data)."""
+    return data_root()
 
 
 @dataclasses.dataclass
