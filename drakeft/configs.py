@@ -37,7 +37,6 @@ from drakeft.experiments import dynamic as _dynamic
 from drakeft.experiments import kinematic as _kinematic
 from drakeft.experiments.dynamic import DynamicExperimentConfig
 from drakeft.experiments.kinematic import KinematicExperimentConfig
-from drakeft.resources import diagrams_dir
 from drakeft.validation import FieldError, short_repr
 
 #: Experiment name -> config schema.
@@ -46,7 +45,7 @@ EXPERIMENTS: dict[str, type] = {
     "dynamic": DynamicExperimentConfig,
 }
 
-_DIAGRAMS = diagrams_dir()
+_DIAGRAMS = _dynamic.repo_root() / "diagrams"  # = drakeft.resources.diagrams_dir()
 #: The paper's experiments, as shipped under diagrams/.
 PAPER_CONFIGS: dict[str, Path] = {
     "kinematic": _DIAGRAMS / "kinematic_estimation.yaml",
