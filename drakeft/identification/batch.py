@@ -1,0 +1,181 @@
+"""Batch least squares on the base parameters (offline, from a whole log).
+
+Layer: numerics. Steps:
+
+1. Zero-phase filtering on the actual (irregular) stamps: q and v are smoothed,
+   and a is the derivative of the smoothed v, by a local cubic least-squares fit
+   over +-w (model.local_polynomial; symmetric in time, so without phase lag).
+   The measured tau is used as it is (its noise stays white, so the residuals
+   give honest standard deviations).
+2. Y_r = the base regressor (rigid body + friction + armature) at (q, v, a).
+3. OLS: theta_r = argmin sum_k ||Y_r,k theta - tau_k||^2; then, with weighting,
+   WLS with each joint's rows scaled by 1 / sigma_j, sigma_j the RMS of its OLS
+   residual (joints with small torques are not drowned by the shoulder).
+4. Standard deviations from the residual covariance:
+   cov(theta_r) = (sum_k Y_r,k^T Sigma^-1 Y_r,k)^-1, Sigma = diag(sigma_j^2).
+
+Before solving, the excitation is checked: the columns of Y_r are scaled by their
+size over random states (BaseParameters' sampling), and a scaled singular value
+below ``min_singular_ratio`` times the largest means too little excitation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from drakeft.identification.model import (
+    IdentificationModel,
+    default_half_width,
+    smoothed_states,
+)
+
+__all__ = [
+    "ExcitationError",
+    "LinearFit",
+    "check_excitation",
+    "fit_batch",
+    "fit_linear",
+]
+
+#: Smallest scaled singular value (relative to the largest) of an exciting log.
+MIN_SINGULAR_RATIO = 1e-5
+
+
+class ExcitationError(ValueError):
+    """Too little excitation: the message gives the rank and the parameters that
+    cannot be identified from the log."""
+
+
+@dataclasses.dataclass
+class LinearFit:
+    """Base-parameter estimate of one method.
+
+    Attributes:
+        names: the base parameter names (model.base.names).
+        values: theta_r.
+        std: their standard deviations (NaN where not computed).
+        residual_rms: (N,) RMS of the fit residual per joint on the fitted part (N m).
+        extra: method-specific numbers (solver status, forgetting, ...).
+    """
+
+    names: tuple[str, ...]
+    values: np.ndarray
+    std: np.ndarray
+    residual_rms: np.ndarray
+    extra: dict = dataclasses.field(default_factory=dict)
+
+
+def _column_scale(model: IdentificationModel) -> np.ndarray:
+    scale = getattr(model, "_ident_column_scale", None)
+    if scale is None:
+        Q, V, A = model.regressor.sample_states(200, seed=2)
+        Y = model.base_regressor_batch(Q, V, A).reshape(-1, model.base.num_base)
+        scale = np.sqrt(np.mean(Y * Y, axis=0))
+        model._ident_column_scale = scale
+    return scale
+
+
+def check_excitation(
+    model: IdentificationModel, Yr: np.ndarray, min_ratio: float = MIN_SINGULAR_RATIO
+) -> dict:
+    """Raises ExcitationError if the stacked base regressor Yr (rows x P_r) is
+    numerically rank deficient; returns {"rank", "condition"} otherwise."""
+    return _check_gram(model, Yr.T @ Yr, Yr.shape[0], min_ratio)
+
+
+def _check_gram(model, G, rows, min_ratio=MIN_SINGULAR_RATIO) -> dict:
+    scale = _column_scale(model) * np.sqrt(rows)
+    Gs = G / scale[:, None] / scale[None, :]
+    lam, vec = np.linalg.eigh(0.5 * (Gs + Gs.T))
+    sv = np.sqrt(np.clip(lam, 0.0, None))[::-1]
+    vec = vec[:, ::-1]
+    weak = sv < min_ratio * sv[0]
+    rank = int(np.sum(~weak))
+    if rank < sv.size:
+        names = model.base.names
+        null = np.abs(vec[:, weak])
+        bad = sorted({int(np.argmax(null[:, j])) for j in range(null.shape[1])})
+        bad += [
+            int(i) for i in np.flatnonzero(null.max(axis=1) > 0.3) if int(i) not in bad
+        ]
+        listed = ", ".join(names[i] for i in bad[:12])
+        more = f" and {len(bad) - 12} more" if len(bad) > 12 else ""
+        raise ExcitationError(
+            f"too little excitation to identify the base parameters: rank {rank} of "
+            f"{sv.size}; unidentifiable from this log: {listed}{more}"
+        )
+    return {"rank": rank, "condition": float(sv[0] / sv[-1])}
+
+
+def fit_batch(
+    model: IdentificationModel,
+    log,
+    *,
+    half_width: float | None = None,
+    weighted: bool = True,
+) -> LinearFit:
+    """OLS or WLS (see the module docstring) on a JointLog whose columns are in
+    the model's joint order. half_width (s) is that of the zero-phase smoother
+    (None: model.default_half_width)."""
+    if half_width is None:
+        half_width = default_half_width(log.t)
+    q, v, a = smoothed_states(log, half_width)
+    fit = fit_linear(model, model.base_regressor_batch(q, v, a), log.tau, weighted)
+    fit.extra["half_width_s"] = half_width
+    return fit
+
+
+def fit_linear(
+    model: IdentificationModel, Yr: np.ndarray, tau: np.ndarray, weighted: bool = True
+) -> LinearFit:
+    """OLS, then WLS if ``weighted``, of tau_k = Yr_k theta_r over K samples.
+
+    Solved from the per-joint normal equations G_j = sum_k Yr_kj^T Yr_kj,
+    b_j = sum_k Yr_kj^T tau_kj (Jacobi-scaled Cholesky; the scaled condition is
+    checked by check_excitation first).
+
+    Args:
+        Yr: (K, N, P_r) base regressor at the smoothed states.
+        tau: (K, N) measured torques (N m).
+
+    Raises:
+        ExcitationError: Yr is numerically rank deficient (check_excitation).
+    """
+    K, n, p = Yr.shape
+    G = np.empty((n, p, p))
+    b = np.empty((n, p))
+    for j in range(n):
+        Yj = np.ascontiguousarray(Yr[:, j, :])
+        G[j] = Yj.T @ Yj
+        b[j] = Yj.T @ tau[:, j]
+    info = _check_gram(model, G.sum(axis=0), K * n)
+    sigma = np.ones(n)
+    theta = _solve(G, b, sigma)
+    res = tau - Yr @ theta
+    rms = np.sqrt(np.mean(res * res, axis=0))
+    if weighted:
+        sigma = np.maximum(rms, 1e-9 * max(rms.max(), 1e-300))
+        theta = _solve(G, b, sigma)
+        res = tau - Yr @ theta
+        rms = np.sqrt(np.mean(res * res, axis=0))
+    # cov = (sum_j G_j / sigma_j^2)^-1 with sigma_j from the final residuals
+    w = 1.0 / np.maximum(rms, 1e-300) ** 2
+    cov = np.linalg.inv(np.tensordot(w, G, axes=1)) * (K * n / max(K * n - p, 1))
+    std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    info.update(weighted=weighted, samples=K)
+    return LinearFit(model.base.names, theta, std, rms, info)
+
+
+def _solve(G: np.ndarray, b: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """argmin sum_k ||diag(1/sigma) (Yr_k theta - tau_k)||^2 from the per-joint
+    normal equations (G_j, b_j), Jacobi-scaled."""
+    w = 1.0 / sigma**2
+    A = np.tensordot(w, G, axes=1)
+    r = w @ b
+    d = np.sqrt(np.diag(A))
+    d[d == 0.0] = 1.0
+    L = np.linalg.cholesky(A / d[:, None] / d[None, :])
+    y = np.linalg.solve(L, r / d)
+    return np.linalg.solve(L.T, y) / d
