@@ -40,6 +40,7 @@ from pathlib import Path
 
 from drakeft import validation as v
 from drakeft.experiments.robot import RobotConfig, load_robot
+from drakeft.resources import data_root
 
 __all__ = [
     "CONTROLLERS",
@@ -72,8 +73,9 @@ PAPER_ADAPTATION_GAIN = 20.0
 
 
 def repo_root() -> Path:
-    """The source tree holding diagrams/ and models/."""
-    return Path(__file__).resolve().parents[3]
+    """The folder holding diagrams/ and models/: the installed package data, or
+    the source tree (see drakeft.resources)."""
+    return data_root()
 
 
 # ----------------------------------------------------------------- controllers
