@@ -56,7 +56,7 @@ EXPERIMENTS: dict[str, type] = {
     "dynamic": DynamicExperimentConfig,
 }
 
-_DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
+_DIAGRAMS = _dynamic.repo_root() / "diagrams"  # = drakeft.resources.diagrams_dir()
 #: The paper's experiments, as shipped under diagrams/.
 PAPER_CONFIGS: dict[str, Path] = {
     "kinematic": _DIAGRAMS / "kinematic_estimation.yaml",

@@ -52,8 +52,9 @@ from drakeft.campaigns.blocks import BatchLeastSquares
 from drakeft.campaigns.config import Cell
 from drakeft.dynamics import BaseParameters, InertialRegressor
 from drakeft.excitation import FourierExcitation
-from drakeft.models import make_baxter_plant, models_dir
+from drakeft.models import make_baxter_plant
 from drakeft.online.registry import make_estimator
+from drakeft.resources import data_path
 from drakeft.systems.estimators import EstimatorSystem
 from drakeft.systems.excitation import FourierTrajectorySource
 from drakeft.systems.regressors import AccelerationRegressor
@@ -78,9 +79,7 @@ def robot_data(robot: str):
     regressor = InertialRegressor(plant)
     base = BaseParameters.from_regressor(regressor)
     phi_r = base.project(regressor.parameters(plant.CreateDefaultContext()))
-    excitation = FourierExcitation.load(
-        models_dir().parent / "diagrams" / "dynamic_excitation.yaml"
-    )
+    excitation = FourierExcitation.load(data_path("diagrams/dynamic_excitation.yaml"))
     period = excitation.period / VALIDATION_SPEED
     t = np.arange(0.0, period, 5e-3) * VALIDATION_SPEED
     Q, V, A = excitation.evaluate_batch(t)
