@@ -6,7 +6,13 @@ Implements Yang et al., "Adaptive Parameter Estimation and Control Design for Ro
 Manipulators With Finite-Time Convergence", IEEE TIE 2018.
 """
 
+from drakeft import _kernel_cache
+
 __version__ = "0.1.0"
+
+# numba's cache, keyed by the kernels' sources (see drakeft._kernel_cache); before
+# any module that defines a kernel is imported.
+_kernel_cache.configure()
 
 
 def identify(log, robot, **kwargs):
