@@ -17,12 +17,17 @@ Yardsticks measured in the same process:
   (the floor of Drake's share);
 - MultibodyPlant.CalcInverseDynamics per call, against the regressor.
 
-Run: python benchmarks/bench_closed_loop.py [--rounds 3] [--duration 30]
+Run: python benchmarks/bench_closed_loop.py [--rounds 3] [--duration 30] [--json FILE]
+
+--json FILE writes the medians: realtime_factor, per_step_us,
+bare_plant_per_step_us, ratio_to_bare_plant, pid_per_step_us, ratio_to_pid,
+inverse_dynamics_call_us, load averages before/after.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 
@@ -101,8 +106,10 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--duration", type=float, default=30.0, help="simulated time per run (s)"
     )
+    parser.add_argument("--json", default=None, help="write the medians to FILE")
     args = parser.parse_args(argv)
     config = load_dynamic_config(duration=args.duration)
+    load_before = os.getloadavg()[0]
     steps = round(config.duration / config.time_step)
     print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
 
@@ -171,6 +178,24 @@ def main(argv=None) -> int:
         f"regressor/CalcInverseDynamics {reg_us * 1e-6 / t_id:.2f}"
     )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
+    if args.json:
+        summary = dict(
+            duration_s=config.duration,
+            time_step_s=config.time_step,
+            rounds=args.rounds,
+            realtime_factor=float(np.median(rtf)),
+            per_step_us=1e6 * ft_step,
+            bare_plant_per_step_us=1e6 * float(bare),
+            ratio_to_bare_plant=float(ft_step / bare),
+            pid_per_step_us=1e6 * float(pid_step),
+            ratio_to_pid=float(ft_step / pid_step),
+            inverse_dynamics_call_us=1e6 * t_id,
+            load_average_before=load_before,
+            load_average_after=os.getloadavg()[0],
+        )
+        with open(args.json, "w") as f:
+            json.dump(summary, f, indent=2)
+            f.write("\n")
     return 0
 
 
