@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 __all__ = [
+    "accumulate_information",
     "all_finite",
     "cholesky",
     "cholesky_solve",
@@ -31,17 +32,18 @@ def all_finite(x) -> bool:  # pragma: no cover
 
 
 @njit(cache=True)
-def cholesky(A, L) -> float:  # pragma: no cover
-    """Lower Cholesky factor of the symmetric (n, n) A (lower triangle read) into L.
+def cholesky(A, L, shift=0.0) -> float:  # pragma: no cover
+    """Lower Cholesky factor of A + shift I, for the symmetric (n, n) A (lower
+    triangle read), into L (A is not modified).
 
     Returns (min diag L / max diag L)^2 (a cheap reciprocal-condition proxy), or
-    -1.0 if A is not numerically positive definite (L is then garbage).
+    -1.0 if A + shift I is not numerically positive definite (L is then garbage).
     """
     n = A.shape[0]
     dmin = np.inf
     dmax = 0.0
     for j in range(n):
-        s = A[j, j]
+        s = A[j, j] + shift
         for k in range(j):
             s -= L[j, k] * L[j, k]
         if not (s > 0.0):
@@ -56,6 +58,26 @@ def cholesky(A, L) -> float:  # pragma: no cover
                 s -= L[i, k] * L[j, k]
             L[i, j] = s / d
     return (dmin / dmax) ** 2
+
+
+@njit(cache=True)
+def accumulate_information(U, B, S, y, decay, h) -> None:  # pragma: no cover
+    """In place: U <- decay U + h S^T S (both triangles written) and
+    B <- decay B + h S^T y, for the (n, p) S and (n,) y: one rectangle-rule step
+    of U = int e^{-delta (t - r)} S^T S dr, B = int e^{-delta (t - r)} S^T y dr."""
+    n, p = S.shape
+    for i in range(p):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += S[k, i] * S[k, j]
+            v = decay * U[i, j] + h * s
+            U[i, j] = v
+            U[j, i] = v
+        s = 0.0
+        for k in range(n):
+            s += S[k, i] * y[k]
+        B[i] = decay * B[i] + h * s
 
 
 @njit(cache=True)

@@ -40,7 +40,13 @@ import math
 import numpy as np
 from numba import njit
 
-from drakeft.online._linalg import all_finite, cholesky, cholesky_solve, min_eigenvalue
+from drakeft.online._linalg import (
+    accumulate_information,
+    all_finite,
+    cholesky,
+    cholesky_solve,
+    min_eigenvalue,
+)
 
 __all__ = [
     "CompositeEstimator",
@@ -638,18 +644,7 @@ def _drem_step(state, h, S, y, rate, gain, rcond_min, L, x):  # pragma: no cover
     off = p + 2
     Phi = state[off : off + p * p].reshape((p, p))
     Yv = state[off + p * p : off + p * p + p]
-    for j in range(p):
-        for k in range(j + 1):
-            s = 0.0
-            for i in range(n):
-                s += S[i, j] * S[i, k]
-            v = a * Phi[j, k] + h * s
-            Phi[j, k] = v
-            Phi[k, j] = v
-        s = 0.0
-        for i in range(n):
-            s += S[i, j] * y[i]
-        Yv[j] = a * Yv[j] + h * s
+    accumulate_information(Phi, Yv, S, y, a, h)
     if cholesky(Phi, L) < rcond_min:  # singular so far: Delta = 0, hold
         state[p + 1] = 0.0
         return True

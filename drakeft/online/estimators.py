@@ -18,6 +18,8 @@ import math
 import numba
 import numpy as np
 
+from drakeft.online._linalg import accumulate_information, cholesky, cholesky_solve
+
 __all__ = ["FiniteTimeEstimator", "information_step"]
 
 
@@ -26,53 +28,12 @@ def _information_step(U, B, S, tau, decay, h, shift, L, out):  # pragma: no cove
     """In place: U <- decay U + h S^T S, B <- decay B + h S^T tau; then
     out = (U + shift I)^-1 B by Cholesky (L is workspace). Returns
     (min diag L / max diag L)^2, or -1 if U + shift I is not positive definite."""
-    n, p = S.shape
-    for i in range(p):
-        for j in range(i + 1):
-            s = 0.0
-            for k in range(n):
-                s += S[k, i] * S[k, j]
-            v = decay * U[i, j] + h * s
-            U[i, j] = v
-            U[j, i] = v
-        s = 0.0
-        for k in range(n):
-            s += S[k, i] * tau[k]
-        B[i] = decay * B[i] + h * s
-    return _cholesky_solve(U, B, shift, L, out)
-
-
-@numba.njit(cache=True)
-def _cholesky_solve(U, B, shift, L, out):  # pragma: no cover
-    p = U.shape[0]
-    dmin = np.inf
-    dmax = 0.0
-    for j in range(p):
-        s = U[j, j] + shift
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not (s > 0.0):
-            return -1.0
-        d = np.sqrt(s)
-        L[j, j] = d
-        dmin = min(dmin, d)
-        dmax = max(dmax, d)
-        for i in range(j + 1, p):
-            s = U[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / d
-    for i in range(p):
-        s = B[i]
-        for k in range(i):
-            s -= L[i, k] * out[k]
-        out[i] = s / L[i, i]
-    for i in range(p - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, p):
-            s -= L[k, i] * out[k]
-        out[i] = s / L[i, i]
-    return (dmin / dmax) ** 2
+    accumulate_information(U, B, S, tau, decay, h)
+    rcond = cholesky(U, L, shift)
+    if rcond < 0.0:
+        return rcond
+    cholesky_solve(L, B, out)
+    return rcond
 
 
 @numba.njit(cache=True)
