@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drakeft.online import dynamic_estimators as _de
+from drakeft.online.estimators import FiniteTimeEstimator
 
 __all__ = [
     "ESTIMATORS",
@@ -91,96 +92,45 @@ class ConcurrentConfig:
     novelty: float = 0.05  # relative change of S to record
 
 
+def _keywords(config) -> dict:
+    """The constructor keywords of a config: its fields, max_trace = 0 meaning the
+    class's default (None)."""
+    keywords = dataclasses.asdict(config)
+    if "max_trace" in keywords:
+        keywords["max_trace"] = keywords["max_trace"] or None
+    return keywords
+
+
 def _ft(config: FiniteTimeConfig, num_parameters, num_outputs, initial_estimate=None):
-    try:
-        from drakeft.online.estimators import FiniteTimeEstimator
-    except ImportError as e:
-        raise ValueError(
-            f"needs drakeft.online.estimators.FiniteTimeEstimator ({e})"
-        ) from None
     if initial_estimate is not None and np.any(np.asarray(initial_estimate) != 0):
         raise ValueError(
             "the FT estimate starts at Q B_c = 0 (eq. 23): no initial_estimate"
         )
-    return FiniteTimeEstimator(
-        num_parameters,
-        num_outputs,
-        forgetting=config.forgetting,
-        initial_information=config.initial_information,
-        min_reciprocal_condition=config.min_reciprocal_condition,
-    )
+    return FiniteTimeEstimator(num_parameters, num_outputs, **_keywords(config))
 
 
-def _gradient(
-    config: GradientConfig, num_parameters, num_outputs, initial_estimate=None
-):
-    return _de.GradientEstimator(
-        num_parameters,
-        num_outputs,
-        gain=config.gain,
-        normalization=config.normalization,
-        initial_estimate=initial_estimate,
-    )
+def _factory(cls: type) -> Callable:
+    """factory(config, P, N, initial_estimate=None) -> cls(P, N, **config fields)."""
 
+    def factory(config, num_parameters, num_outputs, initial_estimate=None):
+        return cls(
+            num_parameters,
+            num_outputs,
+            **_keywords(config),
+            initial_estimate=initial_estimate,
+        )
 
-def _rls(config: RlsConfig, num_parameters, num_outputs, initial_estimate=None):
-    return _de.RlsEstimator(
-        num_parameters,
-        num_outputs,
-        forgetting=config.forgetting,
-        initial_covariance=config.initial_covariance,
-        max_trace=config.max_trace or None,
-        initial_estimate=initial_estimate,
-    )
-
-
-def _drem(config: DremConfig, num_parameters, num_outputs, initial_estimate=None):
-    return _de.DremEstimator(
-        num_parameters,
-        num_outputs,
-        forgetting=config.forgetting,
-        gain=config.gain,
-        min_reciprocal_condition=config.min_reciprocal_condition,
-        initial_estimate=initial_estimate,
-    )
-
-
-def _composite(
-    config: CompositeConfig, num_parameters, num_outputs, initial_estimate=None
-):
-    return _de.CompositeEstimator(
-        num_parameters,
-        num_outputs,
-        forgetting=config.forgetting,
-        initial_gain=config.initial_gain,
-        max_trace=config.max_trace or None,
-        initial_estimate=initial_estimate,
-    )
-
-
-def _concurrent(
-    config: ConcurrentConfig, num_parameters, num_outputs, initial_estimate=None
-):
-    return _de.ConcurrentLearningEstimator(
-        num_parameters,
-        num_outputs,
-        gain=config.gain,
-        normalization=config.normalization,
-        stack_size=config.stack_size,
-        record_interval=config.record_interval,
-        novelty=config.novelty,
-        initial_estimate=initial_estimate,
-    )
+    return factory
 
 
 #: kind -> (config dataclass, factory(config, P, N, initial_estimate=None)).
 ESTIMATORS: dict[str, tuple[type, Callable]] = {
     "ft": (FiniteTimeConfig, _ft),
-    "gradient": (GradientConfig, _gradient),
-    "rls": (RlsConfig, _rls),
-    "drem": (DremConfig, _drem),
-    "composite": (CompositeConfig, _composite),
-    "concurrent": (ConcurrentConfig, _concurrent),
+    "gradient": (GradientConfig, _factory(_de.GradientEstimator)),
+    "rls": (RlsConfig, _factory(_de.RlsEstimator)),
+    "drem": (DremConfig, _factory(_de.DremEstimator)),
+    "composite": (CompositeConfig, _factory(_de.CompositeEstimator)),
+    "concurrent": (ConcurrentConfig, _factory(_de.ConcurrentLearningEstimator)),
 }
 
 
