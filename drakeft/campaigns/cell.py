@@ -227,16 +227,6 @@ def run_cell(cell: Cell) -> tuple[dict, np.ndarray | None]:
     cell's labels and metrics (``error`` = the reason when it failed) and curve is
     [t; relative error] (2, K) at LOG_PERIOD, or None if it failed."""
     t0 = time.perf_counter()
-    labels = {
-        "robot": cell.robot,
-        "estimator": cell.estimator,
-        "kind": cell.spec.get("kind", ""),
-        "sensors": cell.sensors,
-        "torque_noise_sigma": cell.sensor_settings.torque_noise_sigma,
-        "initial_estimate": cell.initial_estimate,
-        "seed": cell.seed,
-        "duration": cell.duration,
-    }
     try:
         metrics, curve = _simulate(cell)
     except Exception as e:  # recorded as a failed cell; the campaign goes on
@@ -258,4 +248,4 @@ def run_cell(cell: Cell) -> tuple[dict, np.ndarray | None]:
             "wall_time_s": time.perf_counter() - t0,
         }
         curve = None
-    return {**labels, **metrics}, curve
+    return {**cell.labels, **metrics}, curve

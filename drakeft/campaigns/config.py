@@ -85,6 +85,20 @@ class Cell:
     time_step: float
 
     @property
+    def labels(self) -> dict:
+        """The cell's label columns of results.csv (robot ... duration)."""
+        return {
+            "robot": self.robot,
+            "estimator": self.estimator,
+            "kind": self.spec.get("kind", ""),
+            "sensors": self.sensors,
+            "torque_noise_sigma": self.sensor_settings.torque_noise_sigma,
+            "initial_estimate": self.initial_estimate,
+            "seed": self.seed,
+            "duration": self.duration,
+        }
+
+    @property
     def key(self) -> str:
         """Stable identity (used by --resume)."""
         return "|".join(

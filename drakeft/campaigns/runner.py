@@ -270,14 +270,7 @@ def _run_cells(client, todo: list[Cell], out: Path, csv_path: Path, progress):
 
 def _failed_row(cell: Cell, e: Exception) -> dict:
     return {
-        "robot": cell.robot,
-        "estimator": cell.estimator,
-        "kind": cell.spec.get("kind", ""),
-        "sensors": cell.sensors,
-        "torque_noise_sigma": cell.sensor_settings.torque_noise_sigma,
-        "initial_estimate": cell.initial_estimate,
-        "seed": cell.seed,
-        "duration": cell.duration,
+        **cell.labels,
         "diverged": False,
         "error": " ".join(f"{type(e).__name__}: {e}".split())[:300],
     }
