@@ -6,7 +6,7 @@ S = S_f and y = tau_f for the filtered (acceleration-free) form (see
 drakeft.dynamics.MomentumFilter). drakeft.systems.estimators.EstimatorSystem
 wraps any estimator of this protocol in a LeafSystem; the fused paper block
 drakeft.systems.dynamic_estimator.DynamicFiniteTimeEstimator runs the same kernels
-(its compiled _estimator_sample calls _estimator_update: after editing a kernel
+(its compiled _estimator_sample calls ft_update: after editing a kernel
 here, delete drakeft/systems/__pycache__/dynamic_estimator.*.nb[ic], numba's
 cache does not see the change).
 """
@@ -20,7 +20,7 @@ import numpy as np
 
 from drakeft.online._linalg import accumulate_information, cholesky, cholesky_solve
 
-__all__ = ["FiniteTimeEstimator", "information_step"]
+__all__ = ["FiniteTimeEstimator", "ft_update", "information_step"]
 
 
 @numba.njit(cache=True)
@@ -37,13 +37,10 @@ def _information_step(U, B, S, tau, decay, h, shift, L, out):  # pragma: no cove
 
 
 @numba.njit(cache=True)
-def _estimator_update(
-    info, S, tau, decay_step, h, eta, p, L, qb, out
-):  # pragma: no cover
-    """One update of the state vector info = [vec(U); B; held; decay] into
-    ``out`` (may be ``info``); writes Q B_c into ``qb`` if the solve succeeds.
-    Returns the diagonal ratio of the Cholesky factor (-1: not PD, -2:
-    non-finite data)."""
+def _estimator_update(info, S, tau, decay_step, h, eta, p, L, qb):  # pragma: no cover
+    """One update of the state vector info = [vec(U); B; held; decay] in place;
+    writes Q B_c into ``qb`` if the solve succeeds. Returns the diagonal ratio of
+    the Cholesky factor (-1: not PD, -2: non-finite data)."""
     n = S.shape[0]
     finite = True
     for i in range(n):
@@ -53,24 +50,49 @@ def _estimator_update(
             if not math.isfinite(S[i, j]):
                 finite = False
     m = p * p + p
-    for k in range(m):
-        out[k] = info[k]
     decay = info[m + 1] * decay_step
-    U = out[: p * p].reshape((p, p))
-    B = out[p * p : m]
+    U = info[: p * p].reshape((p, p))
+    B = info[p * p : m]
     held = info[m]
     if finite:
         rcond = _information_step(U, B, S, tau, decay_step, h, decay * eta, L, qb)
     else:
         for k in range(m):
-            out[k] *= decay_step
+            info[k] *= decay_step
         rcond = -2.0
         held += 1.0
     if rcond < 0.0 and finite:
         held += 1.0
-    out[m] = held
-    out[m + 1] = decay
+    info[m] = held
+    info[m + 1] = decay
     return rcond
+
+
+@numba.njit(cache=True)
+def ft_update(
+    info, S, y, decay_step, h, eta, rcond_min, L, solution, estimate
+):  # pragma: no cover
+    """One sample of the FT estimator, in place: (13) on info = [vec(U) (row-major);
+    B; held count; e^{-delta t}], then the solve of (18)-(19) into the workspace
+    ``solution`` (P,), copied into ``estimate`` (P,) if it is finite and its
+    Cholesky diagonal ratio squared is >= rcond_min; otherwise the estimate is held
+    and the sample counted in info's held entry. decay_step = e^{-delta h},
+    eta of Q0 = eta I, L (P, P) workspace.
+
+    Returns True if the estimate was updated. The kernel of both
+    FiniteTimeEstimator and drakeft.systems.dynamic_estimator's fused block."""
+    p = solution.shape[0]
+    rcond = _estimator_update(info, S, y, decay_step, h, eta, p, L, solution)
+    finite = True
+    for j in range(p):
+        finite = finite and math.isfinite(solution[j])
+    if rcond >= rcond_min and finite:
+        for j in range(p):
+            estimate[j] = solution[j]
+        return True
+    if rcond >= 0.0:
+        info[p * p + p] += 1.0  # ill-conditioned: keep the previous estimate, count it
+    return False
 
 
 @numba.njit(cache=True)
@@ -80,19 +102,10 @@ def _ft_step(
     """FiniteTimeEstimator.step on state = [vec(U); B; held; decay; estimate].
 
     Returns True if the estimate was updated."""
-    p = solution.shape[0]
-    m = p * p + p
-    rcond = _estimator_update(state, S, y, decay_step, h, eta, p, L, solution, state)
-    finite = True
-    for j in range(p):
-        finite = finite and math.isfinite(solution[j])
-    if rcond >= rcond_min and finite:
-        for j in range(p):
-            state[m + 2 + j] = solution[j]
-        return True
-    if rcond >= 0.0:
-        state[m] += 1.0  # ill-conditioned: keep the previous estimate, count it
-    return False
+    m = solution.shape[0] * (solution.shape[0] + 1)
+    return ft_update(
+        state[: m + 2], S, y, decay_step, h, eta, rcond_min, L, solution, state[m + 2 :]
+    )
 
 
 def information_step(U, B, S, tau, decay: float, h: float, shift: float):

@@ -17,7 +17,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drakeft.dynamics import check_regressor_and_base, slotine_li_kernel
-from drakeft.online.estimators import _estimator_update, information_step
+from drakeft.online.estimators import ft_update, information_step
 
 __all__ = ["DynamicFiniteTimeEstimator", "information_step"]
 
@@ -27,15 +27,15 @@ def _estimator_sample(
     x, vdot, tau, consts, cols, C, W, YW, S_full, S, L, solution, info, qb
 ):  # pragma: no cover
     """One update of DynamicFiniteTimeEstimator in place on its state: the
-    regressor S_k = S(q_k, qdot_k, qddot_k)[:, cols] (eq. 6), the step of (13)
-    and the solve of (18)-(19) (_estimator_update), and the hold logic.
+    regressor S_k = S(q_k, qdot_k, qddot_k)[:, cols] (eq. 6), then the step of (13),
+    the solve of (18)-(19) and the hold logic (drakeft.online.estimators.ft_update).
 
     x = [q; qdot]; consts = (e^{-delta h}, h, eta, min_reciprocal_condition);
     C, W, YW are InertialRegressor.kernel_arguments(), S_full (N, 10N), S (N, P),
     L (P, P) and ``solution`` (P,) workspaces. info is the state group [vec(U_c);
     B_c; held; e^{-delta t}], qb the Q B_c group: written only if the solve is
-    accepted (otherwise the previous Q B_c is held and counted). Returns the
-    diagonal ratio of the Cholesky factor (-1: not PD, -2: non-finite data).
+    accepted (otherwise the previous Q B_c is held and counted). Returns True if
+    Q B_c was updated.
     """
     n = tau.shape[0]
     p = cols.shape[0]
@@ -44,18 +44,10 @@ def _estimator_sample(
             for j in range(p):
                 S[i, j] = S_full[i, cols[j]]
     else:
-        S[:, :] = np.nan  # _estimator_update skips the sample and counts it
-    rcond = _estimator_update(
-        info, S, tau, consts[0], consts[1], consts[2], p, L, solution, info
+        S[:, :] = np.nan  # ft_update skips the sample and counts it
+    return ft_update(
+        info, S, tau, consts[0], consts[1], consts[2], consts[3], L, solution, qb
     )
-    finite = True
-    for j in range(p):
-        finite = finite and math.isfinite(solution[j])
-    if rcond >= consts[3] and finite:
-        qb[:] = solution
-    elif rcond >= 0.0:
-        info[p * p + p] += 1.0  # ill-conditioned: keep the previous Q B_c, count it
-    return rcond
 
 
 class DynamicFiniteTimeEstimator(LeafSystem):
