@@ -6,9 +6,8 @@ samples along the excitation trajectory with small tracking errors:
 
 - estimator update: S_r(q, qdot, qddot) (base columns) and one step of the FT
   dynamic estimator (eqs. 13, 17-23: accumulation and Cholesky solve of the
-  43 x 43 information matrix); drakeft.online.FiniteTimeEstimator when drakeft
-  has it, else the thin class over DynamicFiniteTimeEstimator's compiled kernel
-  (examples/online_from_log.py, ``KernelEstimator``);
+  43 x 43 information matrix), drakeft.online.FiniteTimeEstimator
+  (examples/online_from_log.py, ``ProtocolEstimator``);
 - controller call: ``drakeft.online.AdaptiveFiniteTimeController.torque`` with
   ``discretization="sample_rate_aware"`` (controller_call_*) and "explicit"
   (controller_explicit_call_*).
@@ -35,7 +34,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 
-from online_from_log import make_estimator  # noqa: E402
+from online_from_log import make_controller, make_estimator  # noqa: E402
 
 from drakeft.excitation import FourierExcitation  # noqa: E402
 from drakeft.experiments.dynamic import (  # noqa: E402
@@ -43,7 +42,6 @@ from drakeft.experiments.dynamic import (  # noqa: E402
     excitation_path,
     load_dynamic_config,
 )
-from drakeft.online import AdaptiveFiniteTimeController  # noqa: E402
 
 PERCENTILES = (50, 99, 99.9)
 
@@ -88,26 +86,9 @@ def main(argv=None) -> int:
     load_before = os.getloadavg()
     print(f"load average before: {load_before[0]:.2f} ({os.cpu_count()} cores)")
 
-    estimator, estimator_name = make_estimator(
-        regressor,
-        base,
-        forgetting=config.forgetting,
-        initial_information=config.initial_information,
-        time_step=h,
-    )
-    gains = dict(
-        K1=config.K1,
-        K2=config.K2,
-        adaptation_gain=config.adaptation_gain,
-        lambda_=config.lambda_,
-        time_step=h,
-        robust=config.robust_term,
-        boundary_layer=config.boundary_layer,
-    )
+    estimator, estimator_name = make_estimator(regressor, base, config, h)
     controllers = {
-        disc: AdaptiveFiniteTimeController(
-            regressor, base, discretization=disc, **gains
-        )
+        disc: make_controller(regressor, base, config, h, disc)
         for disc in ("sample_rate_aware", "explicit")
     }
     qb = np.ascontiguousarray(model.phi_r)

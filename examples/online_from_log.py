@@ -18,10 +18,8 @@ the script records one: the paper's FT closed loop simulated in Drake
 plant's forward dynamics at the logged (q, qdot, tau) (what an acceleration
 sensor would give).
 
-The estimator is drakeft.online.FiniteTimeEstimator (with the regressor formed
-per sample) when drakeft provides it; until then a thin class over the compiled
-kernel of drakeft.systems.dynamic_estimator.DynamicFiniteTimeEstimator
-(regressor, accumulation and solve in one call), ``KernelEstimator`` below.
+The estimator is drakeft.online.FiniteTimeEstimator, with the regressor formed
+per sample (``ProtocolEstimator`` below).
 
 Run: python examples/online_from_log.py [--log FILE] [--duration 10]
      [--discretization sample_rate_aware] [--save-log FILE]
@@ -30,7 +28,6 @@ Run: python examples/online_from_log.py [--log FILE] [--duration 10]
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np
@@ -43,59 +40,7 @@ from drakeft.experiments.dynamic import (
     load_dynamic_config,
     run_dynamic_experiment,
 )
-from drakeft.online import AdaptiveFiniteTimeController
-
-try:  # the signals developer's Drake-free estimator (handbook protocol)
-    from drakeft.online import FiniteTimeEstimator
-except ImportError:  # pragma: no cover - depends on the checkout
-    FiniteTimeEstimator = None
-
-
-class KernelEstimator:
-    """Drake-free FT dynamic estimator over DynamicFiniteTimeEstimator's kernel.
-
-    ``update(q, qdot, qddot, tau)`` forms S_r(q, qdot, qddot) (base columns),
-    advances U_c, B_c by (13) with period ``time_step`` and returns Q B_c (a
-    view), all in one compiled call; no allocation per call.
-    """
-
-    def __init__(self, regressor, base, *, forgetting=2.0, initial_information=1.0,
-                 time_step=1e-3, min_reciprocal_condition=1e-15):  # fmt: skip
-        from drakeft.systems.dynamic_estimator import _estimator_sample
-
-        self._kernel = _estimator_sample
-        n = regressor.num_joints
-        p = base.num_base
-        C, W, YW = regressor.kernel_arguments()
-        consts = np.array(
-            [math.exp(-forgetting * time_step), time_step, initial_information,
-             min_reciprocal_condition]
-        )  # fmt: skip
-        cols = np.ascontiguousarray(base.column_indices, dtype=np.intp)
-        self._data = (consts, cols, C, W, YW, np.empty((n, 10 * n)),
-                      np.empty((n, p)), np.zeros((p, p)), np.zeros(p))  # fmt: skip
-        self._info = np.zeros(p * p + p + 2)
-        self._info[-1] = 1.0
-        self._qb = np.zeros(p)
-        self._x = np.zeros(2 * n)
-        self._n = n
-        # compile (or load from numba's cache) now, not in the first callback
-        z = np.zeros(n)
-        self.update(z, z, z, z)
-        self._info[:] = 0.0
-        self._info[-1] = 1.0
-        self._qb[:] = 0.0
-
-    def update(self, q, qdot, qddot, tau) -> np.ndarray:
-        n = self._n
-        self._x[:n] = q
-        self._x[n:] = qdot
-        self._kernel(self._x, qddot, tau, *self._data, self._info, self._qb)
-        return self._qb
-
-    def rejected(self) -> int:
-        p = self._qb.shape[0]
-        return int(self._info[p * p + p])
+from drakeft.online import AdaptiveFiniteTimeController, FiniteTimeEstimator
 
 
 class ProtocolEstimator:
@@ -132,12 +77,34 @@ class ProtocolEstimator:
         return self._est.rejected(self._state)
 
 
-def make_estimator(regressor, base, **kwargs):
-    """The Drake-free FT estimator: FiniteTimeEstimator if drakeft has it, else
-    KernelEstimator. Returns (estimator, name)."""
-    if FiniteTimeEstimator is not None:
-        return ProtocolEstimator(regressor, base, **kwargs), "FiniteTimeEstimator"
-    return KernelEstimator(regressor, base, **kwargs), "KernelEstimator (fallback)"
+def make_estimator(regressor, base, config, time_step: float):
+    """The Drake-free FT estimator with the gains of the paper's DynamicConfig
+    ``config``, sampled every ``time_step`` (s). Returns (estimator, name)."""
+    estimator = ProtocolEstimator(
+        regressor,
+        base,
+        forgetting=config.forgetting,
+        initial_information=config.initial_information,
+        time_step=time_step,
+    )
+    return estimator, "FiniteTimeEstimator"
+
+
+def make_controller(regressor, base, config, time_step: float, discretization: str):
+    """drakeft.online.AdaptiveFiniteTimeController with the gains of the paper's
+    DynamicConfig ``config``, called every ``time_step`` (s)."""
+    return AdaptiveFiniteTimeController(
+        regressor,
+        base,
+        K1=config.K1,
+        K2=config.K2,
+        adaptation_gain=config.adaptation_gain,
+        lambda_=config.lambda_,
+        time_step=time_step,
+        robust=config.robust_term,
+        boundary_layer=config.boundary_layer,
+        discretization=discretization,
+    )
 
 
 def record_log(duration: float) -> dict:
@@ -183,25 +150,8 @@ def replay(log: dict, discretization: str = "sample_rate_aware") -> dict:
     regressor, base = model.regressor, model.base
     t = log["t"]
     h = float(np.median(np.diff(t)))
-    estimator, name = make_estimator(
-        regressor,
-        base,
-        forgetting=config.forgetting,
-        initial_information=config.initial_information,
-        time_step=h,
-    )
-    controller = AdaptiveFiniteTimeController(
-        regressor,
-        base,
-        K1=config.K1,
-        K2=config.K2,
-        adaptation_gain=config.adaptation_gain,
-        lambda_=config.lambda_,
-        time_step=h,
-        robust=config.robust_term,
-        boundary_layer=config.boundary_layer,
-        discretization=discretization,
-    )
+    estimator, name = make_estimator(regressor, base, config, h)
+    controller = make_controller(regressor, base, config, h, discretization)
     excitation = FourierExcitation.load(excitation_path(config))
     Qd, Vd, Ad = excitation.evaluate_batch(t)
     k_max = len(t)
