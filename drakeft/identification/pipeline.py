@@ -48,11 +48,14 @@ class MethodResult:
 
     fit: LinearFit
     torque_rmse: np.ndarray
-    torque_rmse_overall: float
     wall_time_s: float
     predicted: np.ndarray
     theta: np.ndarray | None = None
     history: dict | None = None
+
+    @property
+    def torque_rmse_overall(self) -> float:
+        return float(np.sqrt(np.mean(self.torque_rmse**2)))
 
 
 @dataclasses.dataclass
@@ -164,6 +167,18 @@ def _rmse(tau: np.ndarray, predicted: np.ndarray) -> np.ndarray:
     return np.sqrt(np.mean((tau - predicted) ** 2, axis=0))
 
 
+def _method_result(fit, predicted, validation, t0: float, **extra) -> MethodResult:
+    """A method's MethodResult: its held-out torque RMSE on the validation log,
+    and its wall time since t0 (time.perf_counter)."""
+    return MethodResult(
+        fit,
+        _rmse(validation.tau, predicted),
+        time.perf_counter() - t0,
+        predicted,
+        **extra,
+    )
+
+
 def identify(
     log: JointLog | str | Path,
     robot,
@@ -244,30 +259,15 @@ def identify(
         batch_fit.extra["half_width_s"] = half_width
         excitation = {k: batch_fit.extra[k] for k in ("rank", "condition")}
         if "batch" in methods:
-            pred = Yvr @ batch_fit.values
-            rmse = _rmse(val.tau, pred)
-            results["batch"] = MethodResult(
-                batch_fit,
-                rmse,
-                float(np.sqrt(np.mean(rmse**2))),
-                time.perf_counter() - t0,
-                pred,
+            results["batch"] = _method_result(
+                batch_fit, Yvr @ batch_fit.values, val, t0
             )
     if "physical" in methods:
         from drakeft.identification.physical import fit_physical
 
         t0 = time.perf_counter()
         theta, fit = fit_physical(model, Y, ident.tau, batch_fit.residual_rms)
-        pred = Yv @ theta
-        rmse = _rmse(val.tau, pred)
-        results["physical"] = MethodResult(
-            fit,
-            rmse,
-            float(np.sqrt(np.mean(rmse**2))),
-            time.perf_counter() - t0,
-            pred,
-            theta=theta,
-        )
+        results["physical"] = _method_result(fit, Yv @ theta, val, t0, theta=theta)
     if "online" in methods:
         from drakeft.identification.online import replay
 
@@ -279,15 +279,8 @@ def identify(
             forgetting=online_forgetting,
         )
         fit.residual_rms = _rmse(ident.tau, Yr @ fit.values)
-        pred = Yvr @ fit.values
-        rmse = _rmse(val.tau, pred)
-        results["online"] = MethodResult(
-            fit,
-            rmse,
-            float(np.sqrt(np.mean(rmse**2))),
-            time.perf_counter() - t0,
-            pred,
-            history=history,
+        results["online"] = _method_result(
+            fit, Yvr @ fit.values, val, t0, history=history
         )
     return IdentificationResult(
         robot=model.name,
