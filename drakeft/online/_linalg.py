@@ -1,8 +1,10 @@
 """Small numba linear-algebra kernels shared by the online estimators.
 
 Layer: numerics (no pydrake). Every kernel works in caller-provided workspaces and
-allocates nothing. numba's on-disk cache of the estimator kernels does not notice edits
-here: after editing, delete drakeft/online/__pycache__/*.nbi and *.nbc.
+allocates nothing. numba's on-disk cache of the kernels that call these does not notice
+edits here: after editing, delete drakeft/online/__pycache__/*.nb[ic] and
+drakeft/systems/__pycache__/dynamic_estimator.*.nb[ic] (its fused kernel calls
+drakeft.online.estimators.ft_update, which calls these).
 """
 
 from __future__ import annotations
