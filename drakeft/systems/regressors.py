@@ -97,6 +97,7 @@ class AccelerationRegressor(LeafSystem):
         self._cols = _columns(p_all, base_parameters)
         self._n, self._p = n, self._cols.size
         self._S_all = np.empty((n, p_all))
+        self._S = np.empty((n, self._p))  # its columns self._cols
         if self._dynamic is None:
             C, W, YW = inertial.kernel_arguments()
             self._args = (C, self._S_all, W, YW)
@@ -142,16 +143,15 @@ class AccelerationRegressor(LeafSystem):
         n = self._n
         q = np.ascontiguousarray(x[:n])
         v = np.ascontiguousarray(x[n:])
-        S = self._S_all
         if self._dynamic is None:
-            C, S, W, YW = self._args
-            code = slotine_li_kernel(q, v, v, a, C, S, W, YW)
+            code = slotine_li_kernel(q, v, v, a, *self._args)
         else:
-            code = acceleration_kernel(q, v, a, *self._args, S)
+            code = acceleration_kernel(q, v, a, *self._args, self._S_all)
         if code != 0:
             output.SetFromVector(np.full(n * self._p, np.nan))  # the estimator holds
             return
-        output.SetFromVector(S.take(self._cols, axis=1).ravel())
+        np.take(self._S_all, self._cols, axis=1, out=self._S)
+        output.SetFromVector(self._S.ravel())
 
 
 class FilteredRegressor(LeafSystem):
