@@ -38,9 +38,9 @@ from online_from_log import make_controller, make_estimator  # noqa: E402
 
 from drakeft.excitation import FourierExcitation  # noqa: E402
 from drakeft.experiments.dynamic import (  # noqa: E402
-    _model,
     excitation_path,
     load_dynamic_config,
+    robot_of,
 )
 
 PERCENTILES = (50, 99, 99.9)
@@ -49,7 +49,7 @@ PERCENTILES = (50, 99, 99.9)
 def samples(config, k: int, seed: int = 0):
     """k states along the excitation, with 1e-3 rad (rad/s) tracking errors, and
     torques tau = S(q, qdot, qddot) Phi (exact data)."""
-    model = _model(config)
+    model = robot_of(config)
     excitation = FourierExcitation.load(excitation_path(config))
     rng = np.random.default_rng(seed)
     t = np.sort(rng.uniform(0.0, excitation.period, k))
@@ -79,7 +79,7 @@ def main(argv=None) -> int:
     if args.rounds < 1 or args.calls < 10:
         raise SystemExit("--rounds must be >= 1 and --calls >= 10")
     config = load_dynamic_config()
-    model = _model(config)
+    model = robot_of(config)
     regressor, base = model.regressor, model.base
     h = 1e-3
     Q, V, A, tau, Qd, Vd = samples(config, args.calls)

@@ -35,9 +35,10 @@ import numpy as np
 from drakeft.dynamics import slotine_li_kernel
 from drakeft.excitation import FourierExcitation
 from drakeft.experiments.dynamic import (
-    _model,
     excitation_path,
+    flat_settings,
     load_dynamic_config,
+    robot_of,
     run_dynamic_experiment,
 )
 from drakeft.online import AdaptiveFiniteTimeController, FiniteTimeEstimator
@@ -78,31 +79,34 @@ class ProtocolEstimator:
 
 
 def make_estimator(regressor, base, config, time_step: float):
-    """The Drake-free FT estimator with the gains of the paper's DynamicConfig
-    ``config``, sampled every ``time_step`` (s). Returns (estimator, name)."""
+    """The Drake-free FT estimator with the FT gains of the dynamic experiment
+    ``config`` (flat_settings), sampled every ``time_step`` (s). Returns
+    (estimator, name)."""
+    settings = flat_settings(config)
     estimator = ProtocolEstimator(
         regressor,
         base,
-        forgetting=config.forgetting,
-        initial_information=config.initial_information,
+        forgetting=settings.forgetting,
+        initial_information=settings.initial_information,
         time_step=time_step,
     )
     return estimator, "FiniteTimeEstimator"
 
 
 def make_controller(regressor, base, config, time_step: float, discretization: str):
-    """drakeft.online.AdaptiveFiniteTimeController with the gains of the paper's
-    DynamicConfig ``config``, called every ``time_step`` (s)."""
+    """drakeft.online.AdaptiveFiniteTimeController with the FT gains of the
+    dynamic experiment ``config`` (flat_settings), called every ``time_step`` (s)."""
+    settings = flat_settings(config)
     return AdaptiveFiniteTimeController(
         regressor,
         base,
-        K1=config.K1,
-        K2=config.K2,
-        adaptation_gain=config.adaptation_gain,
-        lambda_=config.lambda_,
+        K1=settings.K1,
+        K2=settings.K2,
+        adaptation_gain=settings.adaptation_gain,
+        lambda_=settings.lambda_,
         time_step=time_step,
-        robust=config.robust_term,
-        boundary_layer=config.boundary_layer,
+        robust=settings.robust_term,
+        boundary_layer=settings.boundary_layer,
         discretization=discretization,
     )
 
@@ -111,7 +115,7 @@ def record_log(duration: float) -> dict:
     """A 1 kHz log of the paper's FT closed loop (Drake, 2 kHz control)."""
     config = load_dynamic_config(duration=duration, log_period=1e-3)
     result = run_dynamic_experiment(config)
-    model = _model(config)
+    model = robot_of(config)
     plant = model.plant
     context = plant.CreateDefaultContext()
     step = round(1e-3 / config.time_step)
@@ -146,7 +150,7 @@ def replay(log: dict, discretization: str = "sample_rate_aware") -> dict:
     """Runs estimator + controller over the log; returns per-call times (s) and
     the final estimates."""
     config = load_dynamic_config()
-    model = _model(config)
+    model = robot_of(config)
     regressor, base = model.regressor, model.base
     t = log["t"]
     h = float(np.median(np.diff(t)))

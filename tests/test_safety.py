@@ -410,6 +410,8 @@ def test_a_directory_as_config_is_reported_as_a_directory(tmp_path):
 
 
 def test_long_bad_values_are_cut_to_80_characters(tmp_path):
+    from drakeft.experiments.registry import kinematic_estimators
+
     value = "x" * 500
     path = tmp_path / "bad.yaml"
     path.write_text(f"estimator: {value}\n")
@@ -418,7 +420,7 @@ def test_long_bad_values_are_cut_to_80_characters(tmp_path):
     line = one_line(proc)
     head = (
         f"drakeft: bad config: {path}: estimator: "
-        "expected one of ['ft', 'gradient'], got "
+        f"expected one of {list(kinematic_estimators())}, got "
     )
     assert line.startswith(head), line
     shown = line[len(head) :]
@@ -771,7 +773,8 @@ def test_filter_rejections_reach_the_metrics(monkeypatch):
             if 0.02 - 1e-9 <= context.get_time() < 0.03 - 1e-9:
                 output.SetFromVector(np.full(3, np.nan))
 
-    monkeypatch.setattr(kinematic, "EndEffectorPositionSensor", Dropout)
+    # The builder's module (drakeft.experiments.kinematic.build) makes the sensor.
+    monkeypatch.setattr(kinematic.build, "EndEffectorPositionSensor", Dropout)
     config = kinematic.KinematicExperimentConfig(duration=0.1)
     dut = kinematic.run_kinematic_experiment(config)
     assert dut["rejected_samples"] == {"filter": 10, "estimator": 0}
