@@ -710,8 +710,8 @@ class InertialRegressor:
         k is not finite; nothing else is checked (see slotine_li_unchecked). W and
         YW are this object's shared scratch space.
 
-        numba's on-disk cache does not see edits to the kernel from a caller's
-        module: after changing it, delete the callers' ``__pycache__/*.nbi``.
+        Callers inline it; numba's cache is keyed by every kernel source
+        (drakeft._kernel_cache), so an edit to it recompiles them.
         """
         return self._C, self._work, self._ywork
 

@@ -1,10 +1,10 @@
 """Small numba linear-algebra kernels shared by the online estimators.
 
 Layer: numerics (no pydrake). Every kernel works in caller-provided workspaces and
-allocates nothing. numba's on-disk cache of the kernels that call these does not notice
-edits here: after editing, delete drakeft/online/__pycache__/*.nb[ic] and
-drakeft/systems/__pycache__/dynamic_estimator.*.nb[ic] (its fused kernel calls
-drakeft.online.estimators.ft_update, which calls these).
+allocates nothing. The kernels that call these (the online estimators, and through
+drakeft.online.estimators.ft_update the fused paper block) inline them; numba's
+cache is keyed by the source of every kernel file (drakeft._kernel_cache), so an
+edit here recompiles them.
 """
 
 from __future__ import annotations

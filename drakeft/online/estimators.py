@@ -6,9 +6,8 @@ S = S_f and y = tau_f for the filtered (acceleration-free) form (see
 drakeft.dynamics.MomentumFilter). drakeft.systems.estimators.EstimatorSystem
 wraps any estimator of this protocol in a LeafSystem; the fused paper block
 drakeft.systems.dynamic_estimator.DynamicFiniteTimeEstimator runs the same kernels
-(its compiled _estimator_sample calls ft_update: after editing a kernel
-here, delete drakeft/systems/__pycache__/dynamic_estimator.*.nb[ic], numba's
-cache does not see the change).
+(its compiled _estimator_sample calls ft_update; drakeft._kernel_cache keys numba's
+cache by every kernel source, so an edit here recompiles it).
 """
 
 from __future__ import annotations
