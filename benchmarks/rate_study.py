@@ -16,11 +16,12 @@ make_dynamic_diagram with dataclasses.replace(config, time_step=h). Parts:
   loop frozen at the states the run actually visits, with the M_hat the
   controller actually used (M(q; Q B_c) + floor), against the true M.
 
-The controller option is passed by wrapping the builder's controller class
-(until the experiment config carries ``discretization``).
+The controller options are fields of the experiment's AdaptiveFiniteTime
+config (``discretization``, ``inertia_floor``, ``nominal_inertia: urdf`` for
+the nominal prior), so every run is a plain DynamicExperimentConfig.
 
 Run: python benchmarks/rate_study.py [--parts runs,radius,sweep,transient]
-     [--json FILE] [--duration 30]
+     [--json FILE] [--duration 30] [--sweep-duration 10] [--transient-duration 0.1]
 """
 
 from __future__ import annotations
@@ -36,64 +37,74 @@ import numpy as np
 
 import drakeft.experiments.dynamic as dyn
 from drakeft.laws import ft_sampled_closed_loop_matrix
-from drakeft.systems.controllers import AdaptiveFiniteTimeController
-
-
-@contextlib.contextmanager
-def controller_options(**options):
-    """Builds the experiment's FT controller with extra constructor options."""
-    original = dyn.AdaptiveFiniteTimeController
-    made = []
-
-    def make(*args, **kwargs):
-        c = AdaptiveFiniteTimeController(*args, **{**kwargs, **options})
-        made.append(c)
-        return c
-
-    dyn.AdaptiveFiniteTimeController = make
-    try:
-        yield made
-    finally:
-        dyn.AdaptiveFiniteTimeController = original
+from drakeft.online.controllers import AdaptiveFiniteTimeController
 
 
 def config_at(h: float, duration: float, **overrides) -> dyn.DynamicExperimentConfig:
-    base = dyn.DynamicExperimentConfig()
-    est = base.estimator_time_step
+    """The paper config (diagrams/dynamic_estimation.yaml) at control period
+    ``h``; the estimator period stays 4 ms where it is a multiple of h, else 4 h."""
+    base = dyn.load_dynamic_config()
+    est = base.estimator.time_step
     if abs(est / h - round(est / h)) > 1e-9:
         est = 4 * h
     return dataclasses.replace(
-        base, time_step=h, duration=duration, estimator_time_step=est, **overrides
+        base,
+        time_step=h,
+        duration=duration,
+        estimator=dataclasses.replace(base.estimator, time_step=est),
+        **overrides,
     )
 
 
-def run(h, duration, discretization, prior=False, k1_scale=1.0, floor=None) -> dict:
-    """One run; ``prior``: M_hat from the URDF's inertias (nominal_parameters);
-    ``floor``: inertia_floor (None: the controller's default, 1/2)."""
-    config = config_at(h, duration)
-    if k1_scale != 1.0:
-        config = dataclasses.replace(config, K1=[k1_scale * k for k in config.K1])
+def ft_config(
+    config, discretization, prior=False, k1_scale=1.0, floor=None
+) -> dyn.DynamicExperimentConfig:
+    """``config`` with the FT controller's options: ``prior``: M_hat from the
+    URDF's inertias (nominal_inertia "urdf"); ``floor``: inertia_floor (None:
+    the config's, 1/2); K1 scaled by ``k1_scale``."""
     options = dict(discretization=discretization)
     if discretization == "sample_rate_aware" and floor is not None:
         options["inertia_floor"] = floor
     if prior:
-        options["nominal_parameters"] = dyn._model(config).phi_r
+        options["nominal_inertia"] = "urdf"
+    config = dataclasses.replace(
+        config, controller=dataclasses.replace(config.controller, **options)
+    )
+    if k1_scale != 1.0:
+        K1 = dyn.resolve_gains(config, dyn.robot_of(config)).K1
+        config = dataclasses.replace(config, K1=(k1_scale * K1).tolist())
+    return config
+
+
+def run(h, duration, discretization, prior=False, k1_scale=1.0, floor=None) -> dict:
+    """One run; see ft_config for the options."""
+    config = ft_config(config_at(h, duration), discretization, prior, k1_scale, floor)
+    simulators = []
     t0 = time.perf_counter()
-    with controller_options(**options) as made:
-        try:
-            m = dyn.run_dynamic_experiment(config).metrics
-            out = dict(
-                stable=bool(
-                    np.isfinite(m["tracking_rmse_overall"])
-                    and m["tracking_rmse_overall"] < 1e-2
-                ),  # fmt: skip
-                final_rel_error=m["final_rel_error"],
-                tracking_rmse=m["tracking_rmse_overall"],
-                saturation_clips=m["saturation_clips"],
-                num_outside_tolerance=m["num_outside_tolerance"],
-            )
-        except (RuntimeError, ValueError) as e:  # NaN actuation / state
-            out = dict(stable=False, error=str(e).splitlines()[0][:80])
+    try:
+        m = dyn.run_dynamic_experiment(config, monitor=simulators.append).metrics
+        rmse = m["tracking_rmse_overall"]
+        out = dict(
+            stable=bool(
+                "diverged" not in m
+                and rmse is not None
+                and np.isfinite(rmse)
+                and rmse < 1e-2
+            ),
+            final_rel_error=m["final_rel_error"],
+            tracking_rmse=rmse,
+            saturation_clips=m["saturation_clips"],
+            num_outside_tolerance=m["num_outside_tolerance"],
+        )
+        if "diverged" in m:  # stopped by the run's divergence monitor
+            out["diverged"] = str(m["diverged"])[:80]
+            out["diverged_at_s"] = m["sim_time_s"]
+    except (RuntimeError, ValueError) as e:  # NaN actuation / state
+        out = dict(stable=False, error=str(e).splitlines()[0][:80])
+    fallbacks = None
+    if simulators:
+        controller = simulators[0].get_system().GetSubsystemByName("controller")
+        fallbacks = controller.law.floor_fallbacks
     out.update(
         rate_hz=round(1 / h, 3),
         discretization=discretization,
@@ -101,7 +112,7 @@ def run(h, duration, discretization, prior=False, k1_scale=1.0, floor=None) -> d
         k1_scale=k1_scale,
         inertia_floor=floor,
         duration=duration,
-        floor_fallbacks=made[0].law.floor_fallbacks if made else None,
+        floor_fallbacks=fallbacks,
         wall_s=time.perf_counter() - t0,
     )
     print("  ", json.dumps(out), flush=True)
@@ -116,67 +127,63 @@ def part_runs(duration):
         sample_rate_aware_500Hz=run(2e-3, duration, "sample_rate_aware"),
         sample_rate_aware_500Hz_prior=run(2e-3, duration, "sample_rate_aware", True),
     )
-    base = r["explicit_2kHz"]["tracking_rmse"]
+    base = r["explicit_2kHz"].get("tracking_rmse")
     for v in r.values():
         if v.get("tracking_rmse") is not None and base:
             v["rmse_ratio_to_2kHz_explicit"] = v["tracking_rmse"] / base
     return r
 
 
-def part_radius():
+RADIUS_VARIANTS = (
+    ("explicit", dict()),
+    ("sample_rate_aware_exact_inertia", dict(discretization="sample_rate_aware")),
+    ("sample_rate_aware_exact_inertia_no_floor",
+     dict(discretization="sample_rate_aware", inertia_floor=0.0)),
+    ("sample_rate_aware_floor_only",
+     dict(discretization="sample_rate_aware", inertia="none")),
+)  # fmt: skip
+
+
+def part_radius(rates=(5e-4, 1e-3, 2e-3, 4e-3, 8e-3),
+                scales=(0.1, 0.5, 1, 1.25, 1.5, 2, 4, 8, 16), num=100):  # fmt: skip
     print("spectral radius along the trajectory:")
-    config = dyn.DynamicExperimentConfig()
+    config = dyn.load_dynamic_config()
+    K1 = dyn.resolve_gains(config, dyn.robot_of(config)).K1
     out = {}
-    for h in (5e-4, 1e-3, 2e-3, 4e-3, 8e-3):
-        row = dict(
-            explicit=dyn.closed_loop_spectral_radius(config, h),
-            sample_rate_aware_exact_inertia=dyn.closed_loop_spectral_radius(
-                config, h, discretization="sample_rate_aware"
-            ),
-            sample_rate_aware_exact_inertia_no_floor=dyn.closed_loop_spectral_radius(
-                config, h, discretization="sample_rate_aware", inertia_floor=0.0
-            ),
-            sample_rate_aware_floor_only=dyn.closed_loop_spectral_radius(
-                config, h, discretization="sample_rate_aware", inertia="none"
-            ),
-        )
+    for h in rates:
+        row = {
+            label: dyn.closed_loop_spectral_radius(config, h, num=num, **kw)
+            for label, kw in RADIUS_VARIANTS
+        }
         out[f"{1 / h:g}Hz"] = row
         print(f"   {1 / h:6g} Hz " + json.dumps(row))
-    for label, kw in (
-        ("explicit", dict()),
-        ("sample_rate_aware_exact_inertia",
-         dict(discretization="sample_rate_aware")),
-        ("sample_rate_aware_exact_inertia_no_floor",
-         dict(discretization="sample_rate_aware", inertia_floor=0.0)),
-        ("sample_rate_aware_floor_only",
-         dict(discretization="sample_rate_aware", inertia="none")),
-    ):  # fmt: skip
-        scales = {}
-        for s in (0.1, 0.5, 1, 1.25, 1.5, 2, 4, 8, 16):
-            c = dataclasses.replace(config, K1=[s * k for k in config.K1])
-            scales[s] = dyn.closed_loop_spectral_radius(c, 2e-3, **kw)
-        out[f"500Hz_{label}_by_K1_scale"] = scales
-        print(f"   500 Hz, {label}, by K1 scale: " + json.dumps(scales))
+    for label, kw in RADIUS_VARIANTS:
+        by_scale = {}
+        for s in scales:
+            c = dataclasses.replace(config, K1=(s * K1).tolist())
+            by_scale[s] = dyn.closed_loop_spectral_radius(c, 2e-3, num=num, **kw)
+        out[f"500Hz_{label}_by_K1_scale"] = by_scale
+        print(f"   500 Hz, {label}, by K1 scale: " + json.dumps(by_scale))
     return out
 
 
-def part_sweep():
-    print("rate and K1-scale sweeps (10-s runs):")
+def part_sweep(duration=10.0):
+    print(f"rate and K1-scale sweeps ({duration:g}-s runs):")
     out = dict(no_prior=[], prior=[], k1_scale_500Hz_prior=[], k1_scale_500Hz=[])
     for h in (1e-3, 1.25e-3, 1.4e-3, 1.5e-3, 2e-3):
-        out["no_prior"].append(run(h, 10.0, "sample_rate_aware"))
+        out["no_prior"].append(run(h, duration, "sample_rate_aware"))
     for h in (2e-3, 2.25e-3, 2.5e-3):
-        out["prior"].append(run(h, 10.0, "sample_rate_aware", True))
+        out["prior"].append(run(h, duration, "sample_rate_aware", True))
     for s in (0.5, 0.25, 0.1):
-        out["k1_scale_500Hz"].append(run(2e-3, 10.0, "sample_rate_aware", False, s))
+        out["k1_scale_500Hz"].append(run(2e-3, duration, "sample_rate_aware", False, s))
     for s in (1.25, 1.5, 2.0):
         out["k1_scale_500Hz_prior"].append(
-            run(2e-3, 10.0, "sample_rate_aware", True, s)
+            run(2e-3, duration, "sample_rate_aware", True, s)
         )
     out["k1_scale_500Hz_prior_no_floor"] = []
     for s in (1.0, 2.0, 4.0, 8.0):
         out["k1_scale_500Hz_prior_no_floor"].append(
-            run(2e-3, 10.0, "sample_rate_aware", True, s, floor=0.0)
+            run(2e-3, duration, "sample_rate_aware", True, s, floor=0.0)
         )
     return out
 
@@ -191,18 +198,14 @@ class SampledLoop:
     far from Phi_hat = Phi, the lagged robust gain, the integrator)."""
 
     def __init__(self, config, law):
-        from pydrake.multibody.plant import MultibodyPlant
         from pydrake.systems.analysis import (
             ApplySimulatorConfig,
             Simulator,
             SimulatorConfig,
         )
 
-        from drakeft.models import add_baxter
-
-        plant = MultibodyPlant(0.0)
-        add_baxter(plant)
-        plant.Finalize()
+        model = dyn.robot_of(config).model
+        plant = model.make_plant(0.0)
         self.plant, self.law, self.h = plant, law, config.time_step
         self.sim = Simulator(plant)
         ApplySimulatorConfig(
@@ -211,9 +214,7 @@ class SampledLoop:
                             publish_every_time_step=False), self.sim)  # fmt: skip
         self.context = self.sim.get_mutable_context()
         self.port = plant.get_actuation_input_port()
-        self.effort = np.array([
-            plant.get_joint_actuator(i).effort_limit()
-            for i in plant.GetJointActuatorIndices()])  # fmt: skip
+        self.effort = np.asarray(model.effort_limit, float)
         self.saturate = config.saturate
 
     def step(self, z, xd, qdd_d, qb):
@@ -246,37 +247,38 @@ def part_transient(h=2e-3, duration=0.1, prior=False):
     """Over the first ``duration`` s of the run: the spectral radius of the
     frozen linear analysis at the visited states with the controller's own
     M_hat, and that of the actual sampled loop linearized there (SampledLoop)."""
-    label = "with" if prior else "without"
-    print(f"transient at {1 / h:g} Hz {label} prior:")
-    config = config_at(h, duration, log_period=h)
-    model = dyn._model(config)
-    plant = model.plant
-    context = plant.CreateDefaultContext()
     from pydrake.systems.analysis import (
         ApplySimulatorConfig,
         Simulator,
         SimulatorConfig,
     )
 
-    options = dict(discretization="sample_rate_aware")
-    if prior:
-        options["nominal_parameters"] = model.phi_r
-    with controller_options(**options) as made:
-        diagram, parts = dyn.make_dynamic_diagram(config)
-        sim = Simulator(diagram)
-        ApplySimulatorConfig(
-            SimulatorConfig(integration_scheme=config.integration_scheme,
-                            max_step_size=h, use_error_control=False,
-                            publish_every_time_step=False), sim)  # fmt: skip
-        sim.Initialize()
-        with contextlib.suppress(RuntimeError, ValueError):
-            sim.AdvanceTo(duration)
-    fallbacks = made[0].law.floor_fallbacks
+    label = "with" if prior else "without"
+    print(f"transient at {1 / h:g} Hz {label} prior:")
+    config = ft_config(config_at(h, duration, log_period=h), "sample_rate_aware", prior)
+    robot = dyn.robot_of(config)
+    settings = dyn.flat_settings(config)
+    mu = config.controller.inertia_floor
+    diagram, parts = dyn.make_dynamic_diagram(config)
+    sim = Simulator(diagram)
+    ApplySimulatorConfig(
+        SimulatorConfig(integration_scheme=config.integration_scheme,
+                        max_step_size=h, use_error_control=False,
+                        publish_every_time_step=False), sim)  # fmt: skip
+    sim.Initialize()
+    with contextlib.suppress(RuntimeError, ValueError):
+        sim.AdvanceTo(duration)
+    fallbacks = parts.controller.law.floor_fallbacks
     law = AdaptiveFiniteTimeController(
-        model.regressor, model.base, K1=config.K1, K2=config.K2,
-        adaptation_gain=config.adaptation_gain, lambda_=config.lambda_,
-        time_step=h, boundary_layer=config.boundary_layer, **options).law  # fmt: skip
+        parts.regressor, parts.base, K1=settings.K1, K2=settings.K2,
+        adaptation_gain=settings.adaptation_gain, lambda_=settings.lambda_,
+        time_step=h, robust=settings.robust_term,
+        boundary_layer=settings.boundary_layer, leakage=settings.leakage,
+        discretization="sample_rate_aware", inertia_floor=mu,
+        nominal_parameters=robot.phi_r if prior else None)  # fmt: skip
     loop = SampledLoop(config, law)
+    plant = robot.model.plant
+    context = plant.CreateDefaultContext()
     ctx = sim.get_context()
 
     def log(name):
@@ -289,28 +291,26 @@ def part_transient(h=2e-3, duration=0.1, prior=False):
     _, phi = log("parameter_log")
     k = min(len(t), len(xd), len(qb), len(phi))
     n = plant.num_positions()
-    K1, K2 = np.asarray(config.K1), np.asarray(config.K2)
-    excitation = parts["excitation"]
+    K1, K2 = np.asarray(settings.K1), np.asarray(settings.K2)
     rows = []
     for i in range(0, k, 2):
         q, v = x[i, :n], x[i, n:]
         err = float(np.abs(q - xd[i, :n]).max())
         if not (np.all(np.isfinite(x[i])) and err < 1.0):
             break
-        _, _, qdd_d = excitation.evaluate(t[i])
+        _, _, qdd_d = parts.excitation.evaluate(t[i])
         _, v_r, vdot_r, e_s = law.errors(q, v, xd[i, :n], xd[i, n:], qdd_d)
         q_m, v_m, v_rm = q + h / 2 * v, v + h / 2 * vdot_r, v_r + h / 2 * vdot_r
-        S = model.base.reduce(model.regressor.slotine_li(q_m, v_m, v_rm, vdot_r))
+        S = parts.base.reduce(parts.regressor.slotine_li(q_m, v_m, v_rm, vdot_r))
         plant.SetPositions(context, q_m)
         M = plant.CalcMassMatrix(context)
-        M_hat = law.inertia(q_m, model.phi_r if prior else qb[i])
-        mu = 0.5  # the controller's default inertia_floor
+        M_hat = law.inertia(q_m, robot.phi_r if prior else qb[i])
         floor = mu * h * np.diag(K1)
         if np.linalg.eigvalsh(M_hat + floor)[0] <= 0:
             M_hat = np.zeros_like(M)  # the controller's fallback: floor alone
-        D = K1 + K2 / max(np.linalg.norm(e_s), config.boundary_layer)
+        D = K1 + K2 / max(np.linalg.norm(e_s), settings.boundary_layer)
         A = ft_sampled_closed_loop_matrix(
-            M, S, D, config.adaptation_gain, h, "sample_rate_aware",
+            M, S, D, settings.adaptation_gain, h, "sample_rate_aware",
             inertia_model=M_hat, inertia_floor=mu, floor_damping=K1)  # fmt: skip
         z = np.concatenate([x[i], phi[i]])
         rows.append(dict(
@@ -326,7 +326,10 @@ def part_transient(h=2e-3, duration=0.1, prior=False):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--parts", default="runs,radius,sweep,transient")
-    parser.add_argument("--duration", type=float, default=30.0)
+    parser.add_argument("--duration", type=float, default=30.0,
+                        help="length of the 'runs' part's runs (s)")  # fmt: skip
+    parser.add_argument("--sweep-duration", type=float, default=10.0)
+    parser.add_argument("--transient-duration", type=float, default=0.1)
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args(argv)
     parts = args.parts.split(",")
@@ -339,10 +342,11 @@ def main(argv=None) -> int:
     if "radius" in parts:
         results["radius"] = part_radius()
     if "sweep" in parts:
-        results["sweep"] = part_sweep()
+        results["sweep"] = part_sweep(args.sweep_duration)
     if "transient" in parts:
-        results["transient_500Hz_no_prior"] = part_transient(prior=False)
-        results["transient_500Hz_prior"] = part_transient(prior=True)
+        d = args.transient_duration
+        results["transient_500Hz_no_prior"] = part_transient(duration=d, prior=False)
+        results["transient_500Hz_prior"] = part_transient(duration=d, prior=True)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
     return 0

@@ -138,3 +138,65 @@ def test_config_swaps_controller_without_rewiring():
         r = run_dynamic_experiment(dataclasses.replace(base, controller=kind))
         assert np.isfinite(r.q).all()
         assert r.metrics["saturation_clips"] == 0
+
+
+def test_paper_ft_run_pins_the_reproduction():
+    # The full 30-s paper run (diagrams/dynamic_estimation.yaml: FT controller,
+    # FT estimator, 2 kHz): measured final_rel_error 1.68e-13, every base
+    # parameter inside max(1 %, 1e-4), tracking RMSE after 5 s 9.312e-6 rad.
+    config = load_dynamic_config(repo_root() / "diagrams" / "dynamic_estimation.yaml")
+    assert isinstance(config.controller, AdaptiveFiniteTime)
+    assert config.time_step == 5e-4 and config.duration == 30
+    dut = run_dynamic_experiment(config).metrics
+    assert dut["final_rel_error"] < 1e-12
+    assert dut["num_outside_tolerance"] == 0
+    assert dut["tracking_rmse_overall"] == pytest.approx(9.312e-6, rel=1e-2)
+
+
+def _ft_step(law, n, p):
+    # One control step from a fixed state with Q B_c = 0 (the estimator's start).
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(-1, 1, n), rng.uniform(-0.5, 0.5, n)])
+    xd = np.concatenate([rng.uniform(-1, 1, n), rng.uniform(-0.5, 0.5, n)])
+    qdd_d = rng.uniform(-1, 1, n)
+    phi, tau = np.zeros(p), np.empty(n)
+    law.step(x, xd, qdd_d, np.zeros(p), phi, tau, 2e-3)
+    return tau, phi
+
+
+def test_nominal_inertia_urdf_passes_the_models_base_parameters():
+    from drakeft.online.controllers import AdaptiveFiniteTimeController as Online
+
+    sra = AdaptiveFiniteTime(discretization="sample_rate_aware")
+    config = DynamicExperimentConfig(time_step=2e-3, duration=0.1)
+    _, parts = make_dynamic_diagram(
+        dataclasses.replace(
+            config, controller=dataclasses.replace(sra, nominal_inertia="urdf")
+        )
+    )
+    _, none = make_dynamic_diagram(dataclasses.replace(config, controller=sra))
+    g = parts.gains
+    # The oracle: the online controller given the model's Phi_r directly.
+    ref = Online(
+        parts.regressor, parts.base, K1=g.K1, K2=g.K2,
+        adaptation_gain=g.adaptation_gain, lambda_=config.lambda_, time_step=2e-3,
+        boundary_layer=sra.boundary_layer, discretization="sample_rate_aware",
+        nominal_parameters=parts.robot.base.project(parts.robot.phi),
+    )  # fmt: skip
+    n, p = parts.robot.model.num_joints, parts.base.num_base
+    dut, expected = _ft_step(parts.controller.law, n, p), _ft_step(ref, n, p)
+    assert np.array_equal(dut[0], expected[0]) and np.array_equal(dut[1], expected[1])
+    # Without the prior M_hat(Q B_c = 0) falls back to the floor: another torque.
+    assert not np.allclose(_ft_step(none.controller.law, n, p)[0], dut[0])
+    assert np.array_equal(parts.phi_r, parts.robot.base.project(parts.robot.phi))
+
+    with pytest.raises(ValueError, match="controller.nominal_inertia"):
+        make_dynamic_diagram(
+            DynamicExperimentConfig(controller=AdaptiveFiniteTime(nominal_inertia="x"))
+        )
+    with pytest.raises(ValueError, match="controller.nominal_inertia.*explicit"):
+        make_dynamic_diagram(
+            DynamicExperimentConfig(
+                controller=AdaptiveFiniteTime(nominal_inertia="urdf")
+            )
+        )

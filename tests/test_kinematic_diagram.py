@@ -181,3 +181,13 @@ def test_diagram_script_smoke(tmp_path):
     assert "fig07_lambda_min_D.png" in pngs
     assert len([p for p in pngs if "sigma" in p]) == 6
     assert not list(tmp_path.glob(".out.partial-*"))
+
+
+def test_paper_ft_run_pins_the_reproduction():
+    # The full 40-s paper run (diagrams/kinematic_estimation.yaml, FT law):
+    # measured max final |theta_hat - theta| 3.9e-11 m.
+    config = load_kinematic_config(YAML)
+    assert config.estimator == "ft" and config.duration == 40.0
+    dut = run_kinematic_experiment(config)["final_abs_error"]
+    assert dut.shape == (6,)
+    assert np.abs(dut).max() < 1e-10

@@ -27,6 +27,7 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
 from pydrake.systems.primitives import Multiplexer
 
@@ -61,6 +62,9 @@ class DynamicBlockContext:
         estimator_regressor, estimator_base: the estimator's model when it is
             not ``regressor``/``base`` (a DynamicRegressor with joint terms:
             friction, armature); None: the same as the controller's.
+        true_parameters: the robot model's own standard inertial parameters
+            (10 N, link inertias about the body origins, in the body frames),
+            for a nominal prior; None if not known.
     """
 
     regressor: Any
@@ -73,6 +77,7 @@ class DynamicBlockContext:
     time_step: float
     estimator_regressor: Any = None
     estimator_base: Any = None
+    true_parameters: Any = None
 
 
 @dataclasses.dataclass
@@ -193,6 +198,21 @@ def add_kinematic_estimator(builder: DiagramBuilder, config, num_parameters: int
 # ------------------------------------------------------------ the built-ins
 
 
+def _nominal_parameters(c, ctx: DynamicBlockContext):
+    """The FT controller's fixed M_hat parameters for ``c.nominal_inertia``:
+    None ("none"), or the model's true parameters in the controller's
+    coordinates ("urdf": Phi_r = base.project(phi), or phi without a base)."""
+    if c.nominal_inertia == "none":
+        return None
+    if ctx.true_parameters is None:
+        raise ValueError(
+            f"controller.nominal_inertia: {c.nominal_inertia!r} needs the robot "
+            "model's parameters, which this build does not pass"
+        )
+    phi = np.asarray(ctx.true_parameters, float)
+    return phi if ctx.base is None else ctx.base.project(phi)
+
+
 def _register_builtins() -> None:
     from drakeft.experiments.dynamic import config as dyn
     from drakeft.online.estimators import FiniteTimeEstimator
@@ -227,6 +247,7 @@ def _register_builtins() -> None:
             leakage=c.leakage,
             discretization=c.discretization,
             inertia_floor=c.inertia_floor,
+            nominal_parameters=_nominal_parameters(c, ctx),
             **feedback(ctx),
         ),
         reads="parameter_target",

@@ -418,6 +418,7 @@ def make_dynamic_diagram(
         pid_gains=(gains.kp, gains.ki, gains.kd),
         lambda_=config.lambda_,
         time_step=h,
+        true_parameters=robot.phi,
     )
     controller, entry = add_controller(builder, config.controller, context)
 

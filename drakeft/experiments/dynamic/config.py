@@ -109,6 +109,12 @@ class AdaptiveFiniteTime:
             gradient through the predicted errors; stable at 1 kHz with the
             paper's gains, see drakeft.online.controllers).
         inertia_floor: mu of the inertia floor of "sample_rate_aware", >= 0.
+        nominal_inertia: the inertia model M_hat of "sample_rate_aware":
+            "none" (default: M(q; Q B_c), the estimator's target, no prior
+            knowledge) or "urdf" (a nominal prior: M(q; Phi_r) with the
+            robot model's own inertial parameters, reduced as the controller's
+            parameters are; Phi_hat(0) = 0 still). Only read by
+            "sample_rate_aware".
     """
 
     K2: list[float] = field(default_factory=list)
@@ -118,6 +124,7 @@ class AdaptiveFiniteTime:
     leakage: str = "implicit"
     discretization: str = "explicit"
     inertia_floor: float = 0.5
+    nominal_inertia: str = "none"
 
 
 @dataclasses.dataclass
@@ -259,6 +266,8 @@ ROBUST_TERMS = ("boundary_layer", "sign", "none")
 LEAKAGES = ("implicit", "explicit")
 #: Sampled laws of the FT controller (AdaptiveFiniteTime.discretization).
 DISCRETIZATIONS = ("explicit", "sample_rate_aware")
+#: Inertia models of "sample_rate_aware" (AdaptiveFiniteTime.nominal_inertia).
+NOMINAL_INERTIAS = ("none", "urdf")
 #: Measurement models of DynamicFiniteTime.regressor ("" = resolved_regressor).
 ESTIMATOR_REGRESSORS = ("", "fused", "acceleration", "filtered")
 #: Estimator shorthands -> estimator config class (None: no estimator).
@@ -608,6 +617,14 @@ def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> 
         v.choice("controller.leakage", c.leakage, LEAKAGES)
         v.choice("controller.discretization", c.discretization, DISCRETIZATIONS)
         v.nonnegative("controller.inertia_floor", c.inertia_floor)
+        v.choice("controller.nominal_inertia", c.nominal_inertia, NOMINAL_INERTIAS)
+        if c.nominal_inertia != "none" and c.discretization != "sample_rate_aware":
+            raise v.FieldError(
+                "controller.nominal_inertia",
+                '"none" with discretization "explicit" (only "sample_rate_aware" '
+                "reads it)",
+                c.nominal_inertia,
+            )
     elif isinstance(c, SlotineLi):
         v.positive("controller.adaptation_gain", c.adaptation_gain)
     elif isinstance(c, Na2015):
