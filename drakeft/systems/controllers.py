@@ -42,12 +42,14 @@ from drakeft.online.controllers import (
 )
 from drakeft.online.controllers import leakage_step_kernel as _leakage_step
 from drakeft.online.controllers import sliding_errors as _errors
+from drakeft.online.dynamic_estimators import CompositeEstimator
 
 __all__ = [
     "AdaptiveFiniteTimeController",
     "SlotineLiController",
     "Na2015Controller",
     "PidBaseline",
+    "CompositeAdaptiveController",
     "robust_term",
     "DISCRETIZATIONS",
     "LEAKAGE_STEPS",
@@ -59,6 +61,11 @@ __all__ = [
 #: printed sign of (29) is -1; it pushes Phi_hat away (tests set it to -1 to
 #: check that they would catch it).
 LEAKAGE_SIGN = _online.LEAKAGE_SIGN
+
+#: Sign of the tracking term S_r^T e_s in CompositeAdaptiveController's law,
+#: read at every update: +1 is Slotine and Li's (Phi_hat_dot = -P (S_r^T e_s +
+#: ...)). Tests set it to -1 to check that they would catch a flipped sign.
+TRACKING_TERM_SIGN = 1.0
 
 
 def _positive_vector(name: str, value, n: int, allow_zero: bool = False) -> np.ndarray:
@@ -186,6 +193,7 @@ class _DiscreteJointController(LeafSystem):
         time_step: float,
         initial_parameters=None,
         num_extra_state: int = 0,
+        initial_extra_state=None,
     ):
         super().__init__()
         self._n = int(num_joints)
@@ -220,9 +228,14 @@ class _DiscreteJointController(LeafSystem):
         )
         self._tau_index = self.DeclareDiscreteState(n)
         self._phi_index = self.DeclareDiscreteState(phi0)
-        self._extra_index = (
-            self.DeclareDiscreteState(num_extra_state) if num_extra_state else None
-        )
+        if initial_extra_state is not None:
+            self._extra_index = self.DeclareDiscreteState(
+                np.asarray(initial_extra_state, dtype=float)
+            )
+        else:
+            self._extra_index = (
+                self.DeclareDiscreteState(num_extra_state) if num_extra_state else None
+            )
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=self._h, offset_sec=0.0, update=self._update
         )
@@ -303,6 +316,7 @@ class _RegressorController(_DiscreteJointController):
         boundary_layer: float,
         initial_parameters=None,
         num_extra_state: int = 0,
+        initial_extra_state=None,
     ):
         check_regressor_and_base(regressor, base_parameters)
         n = int(regressor.num_joints)
@@ -332,7 +346,9 @@ class _RegressorController(_DiscreteJointController):
             if robust == "boundary_layer"
             else float(boundary_layer)
         )
-        super().__init__(n, p, time_step, initial_parameters, num_extra_state)
+        super().__init__(
+            n, p, time_step, initial_parameters, num_extra_state, initial_extra_state
+        )
         _warm_up_kernels(n, p)
 
     def errors(self, q, v, q_d, v_d, qdd_d):
@@ -707,3 +723,167 @@ class PidBaseline(_DiscreteJointController):
         e_q = q - q_d
         tau = -self._kp * e_q - self._ki * integral - self._kd * (v - v_d)
         return tau, phi, integral + self._h * e_q
+
+
+class CompositeAdaptiveController(_RegressorController):
+    r"""Slotine and Li's composite adaptive controller (Slotine and Li 1989,
+    "Composite adaptive control of robot manipulators", Automatica 25(4)).
+
+        tau = -K1 e_s + S_r(qddot_r, qdot_r, qdot, q) Phi_hat_r + tau_r,    (27)
+        Phi_hat_r_dot = -P (S_r^T e_s + S_f^T (S_f Phi_hat_r - tau_f)),
+        d/dt P^-1 = -lambda(t) P^-1 + S_f^T S_f,
+        lambda(t) = lambda_0 (1 - trace(P) / k_0)   (bounded-gain forgetting),
+
+    with e_s, qdot_r, qddot_r of eq. (25) (corrected sign, see the module
+    docstring). The adaptation is driven by the tracking error (the Slotine-Li
+    term S_r^T e_s) *and* by the torque-prediction error S_f Phi_hat - tau_f of
+    a measurement model y = S Phi: the filtered (momentum-form) regressor and
+    torque of ``drakeft.systems.regressors.FilteredRegressor``, or the
+    acceleration form of ``AccelerationRegressor``, in this controller's
+    parameter coordinates (the same BaseParameters). The law is
+    ``drakeft.online.CompositeEstimator.step_composite`` (one implementation):
+    over one control period h, P first (Woodbury, exact forgetting factor
+    e^{-lambda h}), then Phi_hat by backward Euler on the prediction-error term
+    and forward Euler on the tracking term, with P_k+1. As in the other
+    controllers, the update at t_k advances Phi_hat_k -> Phi_hat_k+1 with the
+    inputs at t_k and then computes tau_k with Phi_hat_k+1, held over the
+    period (no direct feedthrough from any input).
+
+    Wiring: the prediction-error data come in on two extra inputs,
+    ``regressor`` (S, N x P row-major) and ``torque`` (y, N), named as the
+    regressor blocks' outputs (and EstimatorSystem's inputs), so a regressor
+    block connects to this controller exactly as to an estimator. The
+    ``estimator`` input (size P) is kept for port compatibility and is unused:
+    the composite controller is its own estimator. A FilteredRegressor
+    updating at the controller's instants gives at t_k the sample it formed at
+    t_k-1 (Drake evaluates an instant's updates on the pre-update state): a
+    consistent sample one period old, which the law only needs to satisfy
+    S Phi = y. A sample with a non-finite entry (or a non-finite tracking term)
+    is rejected: Phi_hat and P are held for that period, tau is computed with
+    the held Phi_hat, and ``rejected_count`` counts it.
+
+    .. pydrake_system::
+
+        name: CompositeAdaptiveController
+        input_ports:
+        - estimated_state
+        - desired_state
+        - desired_acceleration
+        - estimator
+        - regressor
+        - torque
+        output_ports:
+        - actuation
+        - estimated_parameters
+        - rejected_count
+
+    Args:
+        regressor: drakeft.dynamics.InertialRegressor (``slotine_li``).
+        base_parameters: drakeft.dynamics.BaseParameters, or None (full model);
+            the ``regressor``/``torque`` inputs must use the same coordinates.
+        K1: damping gains (N m s/rad), N positive numbers (or one).
+        K2: robust-term gains (N m), >= 0 (used only if ``robust`` != "none").
+        lambda_: lambda of (25) (1/s), > 0.
+        forgetting: lambda_0 of the bounded-gain forgetting (1/s), >= 0.
+        initial_gain: p_0 of P(0) = p_0 I (parameter units^2 per (N m)^2 s),
+            > 0. It is also the tracking term's gain until the data shrink P.
+        max_trace: k_0 > P p_0, the bound on trace(P) (default 10 P p_0).
+        time_step: h (s), > 0.
+        robust, boundary_layer: the robust term; "none" (classical) by default.
+        initial_parameters: Phi_hat_r(0); zeros by default.
+    """
+
+    def __init__(
+        self,
+        regressor,
+        base_parameters=None,
+        *,
+        K1,
+        K2=0.0,
+        lambda_: float,
+        forgetting: float = 0.5,
+        initial_gain: float = 1.0,
+        max_trace: float | None = None,
+        prediction_weight: float = 1.0,
+        time_step: float = 1e-3,
+        robust: str = "none",
+        boundary_layer: float = 1.0,
+        initial_parameters=None,
+    ):
+        check_regressor_and_base(regressor, base_parameters)
+        n = int(regressor.num_joints)
+        p = int(base_parameters.num_base) if base_parameters is not None else 10 * n
+        if initial_parameters is not None and np.iscomplexobj(initial_parameters):
+            raise ValueError("initial_parameters must be real, got complex")
+        self._weight = _positive_scalar("prediction_weight", prediction_weight)
+        self._sqrt_weight = math.sqrt(self._weight)
+        self._estimator_law = CompositeEstimator(
+            p,
+            n,
+            forgetting=forgetting,
+            initial_gain=initial_gain,
+            max_trace=max_trace,
+            initial_estimate=initial_parameters,
+        )
+        super().__init__(
+            regressor,
+            base_parameters,
+            K1=K1,
+            K2=K2,
+            lambda_=lambda_,
+            time_step=time_step,
+            robust=robust,
+            boundary_layer=boundary_layer,
+            initial_parameters=initial_parameters,
+            initial_extra_state=self._estimator_law.initial_state(),
+        )
+        self._measurement_regressor = self.DeclareVectorInputPort(
+            "regressor", BasicVector(n * p)
+        )
+        self._measurement_torque = self.DeclareVectorInputPort("torque", BasicVector(n))
+        self._rejected = self.DeclareVectorOutputPort(
+            "rejected_count",
+            BasicVector(1),
+            lambda c, out: out.SetAtIndex(
+                0, c.get_discrete_state(self._extra_index).GetAtIndex(p)
+            ),
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+        # compile (or load from numba's cache) now, not in the first update
+        law = self._estimator_law
+        law.step_composite(
+            law.initial_state(), self._h, np.zeros((n, p)), np.zeros(n), np.zeros(p)
+        )
+
+    @property
+    def law(self):
+        """The drakeft.online.CompositeEstimator whose step this block runs."""
+        return self._estimator_law
+
+    def get_input_port_regressor(self):
+        return self._measurement_regressor
+
+    def get_input_port_torque(self):
+        return self._measurement_torque
+
+    def get_output_port_rejected_count(self):
+        return self._rejected
+
+    def gain_matrix(self, context) -> np.ndarray:
+        """P (P x P) held in ``context`` (a copy)."""
+        x = context.get_discrete_state(self._extra_index).CopyToVector()
+        return self._estimator_law.gain_matrix(x).copy()
+
+    def _law(self, context, S_r, e_s, phi, extra):
+        n, p = self._n, self._p
+        S = self._measurement_regressor.Eval(context).reshape(n, p)
+        y = self._measurement_torque.Eval(context)
+        if self._weight != 1.0:  # R = r I: the law on (sqrt(r) S, sqrt(r) y)
+            S = self._sqrt_weight * S
+            y = self._sqrt_weight * y
+        extra[:p] = phi  # Phi_hat lives in both; the controller's is the truth
+        drive = S_r.T @ e_s
+        if TRACKING_TERM_SIGN != 1.0:
+            drive *= TRACKING_TERM_SIGN
+        self._estimator_law.step_composite(extra, self._h, S, y, drive)
+        return extra[:p].copy(), extra
