@@ -258,7 +258,7 @@ def main(argv=None) -> int:
             r = run_dynamic_experiment(
                 load_dynamic_config(duration=args.duration, controller=kind)
             )
-            rows.append((label, dict(r.metrics, wall_time_s=r.timing["wall_time_s"])))
+            rows.append((label, r.metrics))
     print(
         f"\nBaxter, {config.duration:g} s, control period {1e3 * config.time_step:g} "
         f"ms, K1 = {config.K1}, lambda = {config.lambda_:g}; composite: "

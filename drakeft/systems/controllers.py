@@ -762,6 +762,20 @@ class CompositeAdaptiveController(_RegressorController):
     is rejected: Phi_hat and P are held for that period, tau is computed with
     the held Phi_hat, and ``rejected_count`` counts it.
 
+    The prediction-error weight R = r I of Slotine and Li's law is applied by
+    running the kernel on (sqrt(r) S, sqrt(r) y). It sets the estimate's floor:
+    the sampled loop keeps a tracking error at the true parameters (ZOH torque),
+    so the law's equilibrium is biased by about (r S^T S)^-1 S_r^T e_s.
+    Measured on Baxter (paper's K1, lambda = 5, 2 kHz, acceleration regressor,
+    10 s, p_0 = 100, lambda_0 = 2): r = 1, 100, 1000 ended at relative
+    base-parameter errors 1.5e-5, 1.6e-7, 2.2e-8 (at 5 s: 3.1e-5, 8.3e-5,
+    3.3e-4: a larger r shrinks P, the tracking term's gain). 30-s runs with the
+    defaults (benchmarks/bench_composite_loop.py): tracking RMSE after 5 s
+    1.06e-5 rad and final relative error 1.2e-6 with the filtered regressor
+    (l = 0.02 s; its O(h^2) residual is the floor), 1.07e-5 rad and 3.0e-7
+    with the acceleration regressor; 1 % reached at 1.4 and 2.2 s (FT law:
+    3.8 s).
+
     .. pydrake_system::
 
         name: CompositeAdaptiveController
@@ -784,10 +798,14 @@ class CompositeAdaptiveController(_RegressorController):
         K1: damping gains (N m s/rad), N positive numbers (or one).
         K2: robust-term gains (N m), >= 0 (used only if ``robust`` != "none").
         lambda_: lambda of (25) (1/s), > 0.
-        forgetting: lambda_0 of the bounded-gain forgetting (1/s), >= 0.
+        forgetting: lambda_0 of the bounded-gain forgetting (1/s), >= 0: 5
+            (Baxter, 5-s runs, p_0 = 100, r = 1: lambda_0 = 0.5 ended at 5e-4,
+            2 at 1.8e-5; the prior P(0)^-1 fades as e^{-lambda_0 t}).
         initial_gain: p_0 of P(0) = p_0 I (parameter units^2 per (N m)^2 s),
-            > 0. It is also the tracking term's gain until the data shrink P.
+            > 0: 100. It is also the tracking term's gain until the data
+            shrink P (Baxter, r = 1: p_0 = 1000 clipped the torque).
         max_trace: k_0 > P p_0, the bound on trace(P) (default 10 P p_0).
+        prediction_weight: r of the prediction-error weight R = r I, > 0: 100.
         time_step: h (s), > 0.
         robust, boundary_layer: the robust term; "none" (classical) by default.
         initial_parameters: Phi_hat_r(0); zeros by default.
@@ -801,10 +819,10 @@ class CompositeAdaptiveController(_RegressorController):
         K1,
         K2=0.0,
         lambda_: float,
-        forgetting: float = 0.5,
-        initial_gain: float = 1.0,
+        forgetting: float = 5.0,
+        initial_gain: float = 100.0,
         max_trace: float | None = None,
-        prediction_weight: float = 1.0,
+        prediction_weight: float = 100.0,
         time_step: float = 1e-3,
         robust: str = "none",
         boundary_layer: float = 1.0,
