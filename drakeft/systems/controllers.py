@@ -867,6 +867,10 @@ class CompositeAdaptiveController(_RegressorController):
             ),
             prerequisites_of_calc={self.xd_ticket()},
         )
+        self._S_r = np.empty((n, p))
+        self._drive = np.empty(p)
+        self._S_weighted = np.empty((n, p))
+        self._y_weighted = np.empty(n)
         # compile (or load from numba's cache) now, not in the first update
         law = self._estimator_law
         law.step_composite(
@@ -892,16 +896,46 @@ class CompositeAdaptiveController(_RegressorController):
         x = context.get_discrete_state(self._extra_index).CopyToVector()
         return self._estimator_law.gain_matrix(x).copy()
 
-    def _law(self, context, S_r, e_s, phi, extra):
+    def _update(self, context, discrete_state):
+        # One pass over preallocated buffers (no allocation per step): eq. (25),
+        # S_r, the composite step (drakeft.online.CompositeEstimator) on the
+        # estimator state in place, then (27) with Phi_hat_k+1. Drake
+        # initializes discrete_state to the current values.
+        t0 = time.perf_counter()
         n, p = self._n, self._p
+        x = self._estimated_state.Eval(context)
+        xd = self._desired_state.Eval(context)
+        qdd_d = self._desired_acceleration.Eval(context)
         S = self._measurement_regressor.Eval(context).reshape(n, p)
         y = self._measurement_torque.Eval(context)
-        if self._weight != 1.0:  # R = r I: the law on (sqrt(r) S, sqrt(r) y)
-            S = self._sqrt_weight * S
-            y = self._sqrt_weight * y
-        extra[:p] = phi  # Phi_hat lives in both; the controller's is the truth
-        drive = S_r.T @ e_s
+        phi = discrete_state.get_mutable_value(self._phi_index)
+        state = discrete_state.get_mutable_value(self._extra_index)
+        v_r, vdot_r, e_s = self._buf
+        _errors(x[:n], x[n:], xd[:n], xd[n:], qdd_d, self._lambda, v_r, vdot_r, e_s)
+        t1 = time.perf_counter()
+        S_full = self._regressor.slotine_li_unchecked(
+            x[:n], x[n:], v_r, vdot_r, self._S_full
+        )
+        S_r = np.take(S_full, self._cols, axis=1, out=self._S_r)
+        self.timing["regressor"] += time.perf_counter() - t1
+        drive = np.dot(e_s, S_r, out=self._drive)  # S_r^T e_s
         if TRACKING_TERM_SIGN != 1.0:
             drive *= TRACKING_TERM_SIGN
-        self._estimator_law.step_composite(extra, self._h, S, y, drive)
-        return extra[:p].copy(), extra
+        if self._weight != 1.0:  # R = r I: the law on (sqrt(r) S, sqrt(r) y)
+            S = np.multiply(S, self._sqrt_weight, out=self._S_weighted)
+            y = np.multiply(y, self._sqrt_weight, out=self._y_weighted)
+        state[:p] = phi  # Phi_hat lives in both; the controller's is the truth
+        self._estimator_law.step_composite(state, self._h, S, y, drive)
+        phi[:] = state[:p]
+        _torque(
+            self._K1,
+            e_s,
+            S_r,
+            phi,
+            self._K2,
+            _ROBUST_CODE[self._robust],
+            self._boundary_layer,
+            discrete_state.get_mutable_value(self._tau_index),
+        )
+        self.timing["update"] += time.perf_counter() - t0
+        self.timing["calls"] += 1
