@@ -7,8 +7,6 @@ closed-loop matrix; the LeafSystem's discrete update (same law, one
 implementation); closed-loop runs of the dynamic experiment at 1 kHz.
 """
 
-import dataclasses
-import functools
 import tracemalloc
 
 import numpy as np
@@ -355,17 +353,14 @@ def test_spectral_radius_along_the_trajectory():
 def _run_ft(discretization, time_step, duration=4.0):
     import drakeft.experiments.dynamic as dyn
 
+    # The FT controller's sampled law is a field of its config.
     config = dyn.DynamicExperimentConfig(
-        duration=duration, initial_information=1e-4, time_step=time_step
+        duration=duration,
+        initial_information=1e-4,
+        time_step=time_step,
+        controller=dyn.AdaptiveFiniteTime(discretization=discretization),
     )
-    original = dyn.AdaptiveFiniteTimeController
-    dyn.AdaptiveFiniteTimeController = functools.partial(
-        original, discretization=discretization
-    )
-    try:
-        return dyn.run_dynamic_experiment(dataclasses.replace(config))
-    finally:
-        dyn.AdaptiveFiniteTimeController = original
+    return dyn.run_dynamic_experiment(config)
 
 
 def test_closed_loop_at_1khz_converges_only_with_the_sample_rate_aware_law():
