@@ -38,6 +38,8 @@ from drakeft.experiments.dynamic import (
     compute_metrics,
     excitation_path,
     load_dynamic_config,
+    resolve_gains,
+    robot_of,
     run_dynamic_experiment,
 )
 from drakeft.models import add_baxter
@@ -84,12 +86,15 @@ def make_composite_diagram(
 
     excitation = FourierExcitation.load(excitation_path(config))
     source = builder.AddNamedSystem("excitation", FourierTrajectorySource(excitation))
+    # The experiment's damping for its robot (K1 left empty there: Baxter's is
+    # the paper's).
+    K1 = resolve_gains(config, robot_of(config)).K1
     controller = builder.AddNamedSystem(
         "controller",
         CompositeAdaptiveController(
             inertial,
             base,
-            K1=config.K1,
+            K1=K1,
             lambda_=config.lambda_,
             forgetting=forgetting,
             initial_gain=initial_gain,
@@ -242,6 +247,7 @@ def main(argv=None) -> int:
     parser.add_argument("--no-baselines", action="store_true", help="composite only")
     args = parser.parse_args(argv)
     config = load_dynamic_config(duration=args.duration)
+    K1 = resolve_gains(config, robot_of(config)).K1
     print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     rows = []
     m = run_composite(
@@ -261,7 +267,7 @@ def main(argv=None) -> int:
             rows.append((label, r.metrics))
     print(
         f"\nBaxter, {config.duration:g} s, control period {1e3 * config.time_step:g} "
-        f"ms, K1 = {config.K1}, lambda = {config.lambda_:g}; composite: "
+        f"ms, K1 = {list(K1)}, lambda = {config.lambda_:g}; composite: "
         f"p_0 = {args.initial_gain:g}, lambda_0 = {args.forgetting:g} 1/s, "
         f"r = {args.prediction_weight:g}"
         + (f", l = {args.time_constant:g} s" if args.regressor == "filtered" else "")
