@@ -267,7 +267,7 @@ def main(argv=None) -> int:
             rows.append((label, r.metrics))
     print(
         f"\nBaxter, {config.duration:g} s, control period {1e3 * config.time_step:g} "
-        f"ms, K1 = {list(K1)}, lambda = {config.lambda_:g}; composite: "
+        f"ms, K1 = {[float(k) for k in K1]}, lambda = {config.lambda_:g}; composite: "
         f"p_0 = {args.initial_gain:g}, lambda_0 = {args.forgetting:g} 1/s, "
         f"r = {args.prediction_weight:g}"
         + (f", l = {args.time_constant:g} s" if args.regressor == "filtered" else "")
