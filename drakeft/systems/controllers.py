@@ -730,8 +730,8 @@ class CompositeAdaptiveController(_RegressorController):
     "Composite adaptive control of robot manipulators", Automatica 25(4)).
 
         tau = -K1 e_s + S_r(qddot_r, qdot_r, qdot, q) Phi_hat_r + tau_r,    (27)
-        Phi_hat_r_dot = -P (S_r^T e_s + S_f^T (S_f Phi_hat_r - tau_f)),
-        d/dt P^-1 = -lambda(t) P^-1 + S_f^T S_f,
+        Phi_hat_r_dot = -P (S_r^T e_s + r S_f^T (S_f Phi_hat_r - tau_f)),
+        d/dt P^-1 = -lambda(t) P^-1 + r S_f^T S_f,
         lambda(t) = lambda_0 (1 - trace(P) / k_0)   (bounded-gain forgetting),
 
     with e_s, qdot_r, qddot_r of eq. (25) (corrected sign, see the module
