@@ -62,6 +62,7 @@ KINEMATIC_RUN_KEYS = (
     "sim_time_s",
 )
 KINEMATIC_DIAGNOSTIC_KEYS = (
+    "batch_ls_final_abs_error",
     "max_abs_error_after_30s",
     "max_error_growth",
     "max_residual",
@@ -78,7 +79,9 @@ KINEMATIC_DIAGNOSTIC_KEYS = (
 def kinematic_run_configs(
     config: KinematicExperimentConfig,
 ) -> dict[str, KinematicExperimentConfig]:
-    """The five runs of the figure group, derived from one config."""
+    """The runs of the figure group, derived from one config: the paper's five
+    (ft, gradient, ft_sigma_S) and the position-level FT on each noise
+    (position_sigma_S)."""
     runs = {
         "ft": dataclasses.replace(config, estimator="ft", noise_sigma=0.0),
         "gradient": dataclasses.replace(config, estimator="gradient", noise_sigma=0.0),
@@ -86,6 +89,12 @@ def kinematic_run_configs(
     for sigma in SIGMAS:
         runs[f"ft_sigma_{sigma:g}"] = dataclasses.replace(
             config, estimator="ft", noise_sigma=sigma
+        )
+    # Issue 11: the position-level form of law (12) on the same noise (the
+    # same noise_seed, so the same draws), shown next to the paper's form.
+    for sigma in SIGMAS:
+        runs[f"position_sigma_{sigma:g}"] = dataclasses.replace(
+            config, estimator="position", noise_sigma=sigma
         )
     return runs
 
