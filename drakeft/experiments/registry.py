@@ -98,10 +98,14 @@ class EstimatorPorts:
 @dataclasses.dataclass(frozen=True)
 class ControllerEntry:
     """A registered controller: make(config, context) -> LeafSystem; ``reads``
-    is "parameter_target", "information" or None (no estimator input)."""
+    is "parameter_target", "information" or None (no estimator input);
+    ``wire``, if given, is wire(builder, system, config, context, ports) and
+    connects the controller's own extra inputs (``ports`` as for
+    register_estimator)."""
 
     make: Callable[[Any, DynamicBlockContext], LeafSystem]
     reads: str | None
+    wire: Callable | None = None
 
 
 _CONTROLLERS: dict[type, ControllerEntry] = {}
@@ -109,13 +113,14 @@ _ESTIMATORS: dict[type, Callable] = {}
 _KINEMATIC_ESTIMATORS: dict[str, Callable] = {}
 
 
-def register_controller(config_type: type, make, reads: str | None) -> None:
-    """Registers the block of a controller config dataclass."""
+def register_controller(config_type: type, make, reads: str | None, wire=None) -> None:
+    """Registers the block of a controller config dataclass (and, for a
+    controller with extra inputs, the function that wires them)."""
     if reads not in ("parameter_target", "information", None):
         raise ValueError(
             f"reads must be parameter_target, information or None, got {reads!r}"
         )
-    _CONTROLLERS[config_type] = ControllerEntry(make, reads)
+    _CONTROLLERS[config_type] = ControllerEntry(make, reads, wire)
 
 
 def register_estimator(config_type: type, add) -> None:
@@ -190,6 +195,38 @@ def add_kinematic_estimator(builder: DiagramBuilder, config, num_parameters: int
     return system, form
 
 
+def wire_measurement(
+    builder: DiagramBuilder, system, regressor: str, time_constant: float, ctx, ports
+):
+    """Adds the regressor block ("controller_regressor": a FilteredRegressor
+    with time constant ``time_constant`` (s), or an AccelerationRegressor) in
+    the controller's parameter coordinates and connects its ``regressor`` and
+    ``torque`` outputs to ``system``'s inputs of those names; returns it."""
+    from drakeft.systems.regressors import AccelerationRegressor, FilteredRegressor
+
+    if regressor == "filtered":
+        block = FilteredRegressor(
+            ctx.regressor,
+            ctx.base,
+            time_constant=time_constant,
+            time_step=ctx.time_step,
+        )
+    else:
+        block = AccelerationRegressor(ctx.regressor, ctx.base)
+    block = builder.AddNamedSystem("controller_regressor", block)
+    builder.Connect(ports["state"], block.get_input_port_estimated_state())
+    builder.Connect(ports["applied"], block.get_input_port_actuation())
+    if regressor == "acceleration":
+        builder.Connect(
+            ports["acceleration"], block.get_input_port_generalized_acceleration()
+        )
+    builder.Connect(
+        block.get_output_port_regressor(), system.get_input_port_regressor()
+    )
+    builder.Connect(block.get_output_port_torque(), system.get_input_port_torque())
+    return block
+
+
 # ------------------------------------------------------------ the built-ins
 
 
@@ -198,6 +235,7 @@ def _register_builtins() -> None:
     from drakeft.online.estimators import FiniteTimeEstimator
     from drakeft.systems.controllers import (
         AdaptiveFiniteTimeController,
+        CompositeAdaptiveController,
         Na2015Controller,
         PidBaseline,
         SlotineLiController,
@@ -258,6 +296,23 @@ def _register_builtins() -> None:
             time_step=ctx.time_step,
         ),
         reads=None,
+    )
+
+    register_controller(
+        dyn.Composite,
+        lambda c, ctx: CompositeAdaptiveController(
+            ctx.regressor,
+            ctx.base,
+            forgetting=c.forgetting,
+            initial_gain=c.initial_gain,
+            max_trace=c.max_trace,
+            prediction_weight=c.prediction_weight,
+            **feedback(ctx),
+        ),
+        reads=None,
+        wire=lambda b, system, c, ctx, ports: wire_measurement(
+            b, system, c.regressor, c.filter_time_constant, ctx, ports
+        ),
     )
 
     def add_dynamic_ft(builder, c, ctx, ports) -> EstimatorPorts:

@@ -521,6 +521,14 @@ def make_dynamic_diagram(
                 f"information matrix; {type(config.estimator).__name__} has none"
             )
         builder.Connect(est.information(builder), controller.get_input_port_estimator())
+    if entry.wire is not None:
+        if terms.model is not None:
+            raise ValueError(
+                f"controller {controller_kind(config)} identifies the inertial "
+                "base parameters only; run it without friction and armature"
+            )
+        ports = dict(state=state, acceleration=acceleration, applied=measured_torque)
+        entry.wire(builder, controller, config.controller, context, ports)
 
     lp = config.log_period
     diagram_parts = dict(

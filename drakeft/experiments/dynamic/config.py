@@ -53,6 +53,7 @@ __all__ = [
     "PAPER_K2",
     "PAPER_ADAPTATION_GAIN",
     "AdaptiveFiniteTime",
+    "Composite",
     "DynamicExperimentConfig",
     "DynamicFiniteTime",
     "FrictionConfig",
@@ -168,6 +169,37 @@ class Pid:
     kd: list[float] = field(default_factory=list)
 
 
+@dataclasses.dataclass
+class Composite:
+    """Slotine and Li's composite adaptive controller (1989): the tracking error
+    and the torque-prediction error of a regressor block drive Phi_hat, with a
+    bounded-gain-forgetting gain P. It is its own estimator (``estimator:
+    none``; an estimator, if given, runs beside it and is logged).
+
+    Attributes:
+        forgetting: lambda_0 of the bounded-gain forgetting (1/s): 5.
+        initial_gain: p_0 of P(0) = p_0 I: 100.
+        max_trace: k_0, the bound on trace(P); None: 10 P p_0.
+        prediction_weight: r of the prediction-error weight R = r I: 100. The
+            sampled tracking error biases the estimate by about
+            (r S^T S)^-1 S_r^T e_s; on Baxter (10-s runs, acceleration
+            regressor, p_0 = 100, lambda_0 = 2) r = 1, 100, 1000 ended at
+            relative errors 1.5e-5, 1.6e-7, 2.2e-8, converging more slowly
+            with r.
+        regressor: the prediction-error data: "filtered" (the momentum form
+            through 1/(l s + 1), no acceleration) or "acceleration" (reads the
+            plant's acceleration).
+        filter_time_constant: l of the filtered regressor (s), >= 2 time_step.
+    """
+
+    forgetting: float = 5.0
+    initial_gain: float = 100.0
+    max_trace: float | None = None
+    prediction_weight: float = 100.0
+    regressor: str = "filtered"
+    filter_time_constant: float = 0.02
+
+
 # ------------------------------------------------------------------ estimators
 
 
@@ -251,6 +283,7 @@ CONTROLLER_SHORTHANDS = {
     "slotine_li": (SlotineLi, None, True),
     "na2015": (Na2015, "default", True),
     "pid": (Pid, None, True),
+    "composite": (Composite, None, True),
 }
 #: The controllers the experiment can run, as shorthands.
 CONTROLLERS = tuple(CONTROLLER_SHORTHANDS)
@@ -259,6 +292,8 @@ ROBUST_TERMS = ("boundary_layer", "sign", "none")
 LEAKAGES = ("implicit", "explicit")
 #: Sampled laws of the FT controller (AdaptiveFiniteTime.discretization).
 DISCRETIZATIONS = ("explicit", "sample_rate_aware")
+#: Measurement models of Composite.regressor.
+COMPOSITE_REGRESSORS = ("filtered", "acceleration")
 #: Measurement models of DynamicFiniteTime.regressor ("" = resolved_regressor).
 ESTIMATOR_REGRESSORS = ("", "fused", "acceleration", "filtered")
 #: Estimator shorthands -> estimator config class (None: no estimator).
@@ -283,7 +318,7 @@ FLAT_FIELDS = {
     "estimator_time_step": ("estimator", "time_step"),
 }
 
-ControllerConfig = AdaptiveFiniteTime | SlotineLi | Na2015 | Pid
+ControllerConfig = AdaptiveFiniteTime | SlotineLi | Na2015 | Pid | Composite
 EstimatorConfig = DynamicFiniteTime | OnlineEstimator | NoEstimator
 
 _KINDS = {
@@ -291,6 +326,7 @@ _KINDS = {
     SlotineLi: "slotine_li",
     Na2015: "na2015",
     Pid: "pid",
+    Composite: "composite",
 }
 
 
@@ -618,6 +654,20 @@ def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> 
         _gains("controller.kp", c.kp, n, strict=True)
         _gains("controller.ki", c.ki, n, strict=False)
         _gains("controller.kd", c.kd, n, strict=True)
+    elif isinstance(c, Composite):
+        v.nonnegative("controller.forgetting", c.forgetting)
+        v.positive("controller.initial_gain", c.initial_gain)
+        if c.max_trace is not None:
+            v.positive("controller.max_trace", c.max_trace)
+        v.positive("controller.prediction_weight", c.prediction_weight)
+        v.choice("controller.regressor", c.regressor, COMPOSITE_REGRESSORS)
+        v.positive("controller.filter_time_constant", c.filter_time_constant)
+        if c.regressor == "filtered" and c.filter_time_constant < 2 * config.time_step:
+            raise v.FieldError(
+                "controller.filter_time_constant",
+                f"at least 2 time_step = {2 * config.time_step:g} s",
+                c.filter_time_constant,
+            )
     e = config.estimator
     if isinstance(e, DynamicFiniteTime):
         # Any period > 0 runs: when it is not a multiple of time_step, the
