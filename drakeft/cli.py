@@ -44,8 +44,9 @@ def _print_model(robot: str | None = None) -> int:
             return 2
     from drakeft import models
     from drakeft.kinematics import BAXTER_DH, PAPER_TABLE_II_THETA
+    from drakeft.robots import load_robot
 
-    plant = models.make_baxter_plant()
+    plant = load_robot("baxter").plant
     context = plant.CreateDefaultContext()
     print("Baxter left arm  (models/baxter_left_arm.urdf)")
     print(

@@ -50,11 +50,10 @@ from pydrake.systems.primitives import Adder, Gain, LogVectorOutput, RandomSourc
 
 from drakeft.campaigns.blocks import BatchLeastSquares
 from drakeft.campaigns.config import Cell
-from drakeft.dynamics import BaseParameters, InertialRegressor
 from drakeft.excitation import FourierExcitation
-from drakeft.models import make_baxter_plant
 from drakeft.online.registry import make_estimator
 from drakeft.resources import data_path
+from drakeft.robots import load_robot
 from drakeft.systems.estimators import EstimatorSystem
 from drakeft.systems.excitation import FourierTrajectorySource
 from drakeft.systems.regressors import AccelerationRegressor
@@ -72,20 +71,19 @@ VALIDATION_SPEED = 0.7
 
 @functools.lru_cache(maxsize=4)
 def robot_data(robot: str):
-    """(regressor, base, phi_r, excitation, S_validation), built once per worker."""
+    """(model, excitation, S_validation), built once per worker: the robot's
+    drakeft.robots.RobotModel (Baxter only for now, on the paper's excitation)."""
     if robot != "baxter":
         raise ValueError(f"unknown robot {robot!r}")
-    plant = make_baxter_plant()
-    regressor = InertialRegressor(plant)
-    base = BaseParameters.from_regressor(regressor)
-    phi_r = base.project(regressor.parameters(plant.CreateDefaultContext()))
+    model = load_robot(robot)
+    regressor, base = model.regressor, model.base
     excitation = FourierExcitation.load(data_path("diagrams/dynamic_excitation.yaml"))
     period = excitation.period / VALIDATION_SPEED
     t = np.arange(0.0, period, 5e-3) * VALIDATION_SPEED
     Q, V, A = excitation.evaluate_batch(t)
     V, A = V * VALIDATION_SPEED, A * VALIDATION_SPEED**2
     S_val = base.reduce(regressor.regressor_batch(Q, V, A))
-    return regressor, base, phi_r, excitation, S_val
+    return model, excitation, S_val
 
 
 def settling_time(times: np.ndarray, errors: np.ndarray, threshold: float) -> float:
@@ -100,7 +98,8 @@ def settling_time(times: np.ndarray, errors: np.ndarray, threshold: float) -> fl
 
 def _simulate(cell: Cell) -> dict:
     t_wall = time.perf_counter()
-    regressor, base, phi_r, excitation, S_val = robot_data(cell.robot)
+    model, excitation, S_val = robot_data(cell.robot)
+    regressor, base, phi_r = model.regressor, model.base, model.phi_r
     p = base.num_base
     h = cell.time_step
     estimator = make_estimator(
@@ -116,13 +115,13 @@ def _simulate(cell: Cell) -> dict:
     n_out = regressor.num_joints
     estimator.step(scratch, h, np.ones((n_out, p)), np.ones(n_out))
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", make_baxter_plant())
+    plant = builder.AddNamedSystem("plant", model.make_plant())
     n = plant.num_positions()
     source = builder.AddNamedSystem("reference", FourierTrajectorySource(excitation))
     controller = builder.AddNamedSystem(
         "controller",
         InverseDynamicsController(
-            make_baxter_plant(), np.full(n, KP), np.zeros(n), np.full(n, KD), True
+            model.make_plant(), np.full(n, KP), np.zeros(n), np.full(n, KD), True
         ),
     )
     builder.Connect(
