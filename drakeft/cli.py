@@ -46,7 +46,8 @@ def _print_model(robot: str | None = None) -> int:
     from drakeft.kinematics import BAXTER_DH, PAPER_TABLE_II_THETA
     from drakeft.robots import load_robot
 
-    plant = load_robot("baxter").plant
+    robot = load_robot("baxter")
+    plant = robot.plant
     context = plant.CreateDefaultContext()
     print("Baxter left arm  (models/baxter_left_arm.urdf)")
     print(
@@ -95,12 +96,7 @@ def _print_model(robot: str | None = None) -> int:
             f"{np.array2string(M.get_com(), precision=5)}"
         )
     print(f"  total moving mass {total:.5f} kg")
-    try:
-        from drakeft.dynamics import BaseParameters, InertialRegressor
-    except ImportError:
-        return 0
-    regressor = InertialRegressor(plant)
-    base = BaseParameters.from_regressor(regressor)
+    regressor, base = robot.regressor, robot.base
     print(
         f"\nInertial parameters: {regressor.num_parameters} standard -> "
         f"{base.num_base} "
