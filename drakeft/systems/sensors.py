@@ -5,6 +5,9 @@
 - EncoderQuantizer: joint encoders of finite resolution.
 - VelocityEstimator: joint velocity from differences of (quantized) positions,
   through a first-order low-pass filter.
+- DelayedVelocityEstimator (+ derivative_stencil): a lag-free velocity for
+  identification, from a symmetric window of positions, with the position and
+  the torque delayed to the window's centre.
 - GaussianNoiseSource (+ add_torque_noise): seeded white noise plus a bias, e.g.
   on the measured joint torque.
 - SampleDelay: a sampler whose output is the sample of a fixed plus a random
@@ -45,6 +48,7 @@ from pydrake.systems.primitives import (
 )
 
 __all__ = [
+    "DelayedVelocityEstimator",
     "EncoderQuantizer",
     "EndEffectorPositionSensor",
     "GaussianNoiseSource",
@@ -56,6 +60,7 @@ __all__ = [
     "add_position_noise",
     "add_sensors",
     "add_torque_noise",
+    "derivative_stencil",
     "seeded_normal",
     "seeded_uniform",
 ]
@@ -416,6 +421,221 @@ class VelocityEstimator(LeafSystem):
         return EventStatus.Succeeded()
 
 
+#: Velocity schemes of DelayedVelocityEstimator (derivative_stencil).
+STENCILS = ("central", "savitzky_golay")
+
+
+def derivative_stencil(scheme: str, half_window: int, degree: int = 1) -> np.ndarray:
+    r"""Weights w_-m..w_m (2m + 1) of a symmetric derivative stencil,
+    qdot(t_k) ~ sum_j w_j q_k+j / h, for m = ``half_window`` >= 1 samples.
+
+    - "central": w_-m = -1/(2m), w_m = 1/(2m) (else 0): the central
+      difference (q_k+m - q_k-m)/(2 m h) over d = m h, exactly the mean of
+      qdot over [t_k - d, t_k + d]. Truncation d^2/6 qdddot + O(d^4); white
+      position noise of standard deviation s gives s / (sqrt(2) d).
+    - "savitzky_golay": the slope at t_k of the least-squares polynomial of
+      ``degree`` through the 2m + 1 samples (Savitzky and Golay 1964; degree
+      2r has the slope of degree 2r - 1 on a symmetric window). Degree 1 (or 2):
+      w_j = 3 j / (m (m + 1) (2m + 1)), truncation
+      (3m^2 + 3m - 1)/(5 m^2) d^2/6 qdddot + O(d^4) (about d^2/10 qdddot), noise
+      s sqrt(3 / (m (m + 1) (2m + 1))) / h: sqrt((m + 1)(2m + 1)/(6m)) times
+      smaller than the central difference's over the same window. Degree 3
+      (or 4): exact for cubics, truncation O(d^4), more noise.
+
+    Every stencil is antisymmetric (w_-j = -w_j): sum w_j = 0 and
+    sum j w_j = 1, so it is exact for a line and has no lag at t_k.
+    """
+    if scheme not in STENCILS:
+        raise ValueError(f"scheme must be one of {STENCILS}, got {scheme!r}")
+    m = _steps("half_window", half_window)
+    if m < 1:
+        raise ValueError(f"half_window must be >= 1 sample, got {half_window}")
+    if scheme == "central":
+        w = np.zeros(2 * m + 1)
+        w[0], w[-1] = -0.5 / m, 0.5 / m
+        return w
+    degree = _steps("degree", degree)
+    if not 1 <= degree <= 2 * m:
+        raise ValueError(
+            f"degree must be in 1..{2 * m} (2 half_window) for a window of "
+            f"{2 * m + 1} samples, got {degree}"
+        )
+    j = np.arange(-m, m + 1, dtype=float) / m  # scaled: well conditioned
+    A = np.vander(j, degree + 1, increasing=True)
+    w = np.linalg.lstsq(A, np.eye(2 * m + 1), rcond=None)[0][1] / m
+    w = 0.5 * (w - w[::-1])  # exactly antisymmetric
+    return w
+
+
+class DelayedVelocityEstimator(LeafSystem):
+    r"""A lag-free velocity estimate for identification, at a delay of d + h.
+
+    Identification does not need the present: it may run d = m h late
+    (h = ``time_step``) and estimate the velocity at t - d from positions on
+    both sides of it, with no filter lag. At every sample t_j = j h the block
+    reads the position q_j and the torque u_j held over [t_j-1, t_j) (what an
+    ``actuation`` port holds when a discrete update runs at t_j), and sets
+
+        q_out = q_j-m,
+        v_out = sum_{i=-m..m} w_i q_j-m+i / h     (derivative_stencil),
+        u_out = u_j-m  (the torque held over [t_j-m-1, t_j-m)),
+
+    the ring buffers of the last 2m + 1 positions and m + 1 torques being
+    discrete state. The outputs depend on the state only, so a discrete block
+    updating at t_j+1 reads (q, qdot) at t_k = t_j-m and the torque held over
+    [t_k-1, t_k): exactly the (state at t_k, torque over the previous period)
+    pairing of FilteredRegressor, for the sample k = j - m, read (m + 1) h
+    late. The estimate's error at t_k is the stencil's truncation (O(d^2) for
+    "central" and Savitzky-Golay degree 1, O(d^4) for degree 3) plus its gain
+    on the position noise (quantization: s = delta / sqrt(12)); it has no lag.
+
+    Initialization: the arm is taken to be at rest before t = 0: both buffers
+    hold the first reading (q_0, u_0). A non-finite position or torque is
+    counted (``rejected_count``) and stored as NaN: every output whose window
+    holds it is NaN (2m + 1 state samples, 1 torque sample), so the block
+    downstream skips (and counts) exactly the samples it spoils instead of
+    reading a held or shifted value.
+
+    .. pydrake_system::
+
+        name: DelayedVelocityEstimator
+        input_ports:
+        - position
+        - torque
+        output_ports:
+        - estimated_state
+        - torque
+        - rejected_count
+
+    Args:
+        num_joints: N.
+        time_step: h (s), > 0: the sampling (control) period.
+        weights: w (2m + 1,), m >= 1, antisymmetric with sum j w_j = 1 (see
+            derivative_stencil).
+    """
+
+    def __init__(self, num_joints: int, time_step: float, weights):
+        super().__init__()
+        if (
+            isinstance(num_joints, bool)
+            or int(num_joints) != num_joints
+            or num_joints < 1
+        ):
+            raise ValueError(
+                f"num_joints must be a positive integer, got {num_joints!r}"
+            )
+        n = int(num_joints)
+        w = np.asarray(weights, dtype=float)
+        if w.ndim != 1 or w.size < 3 or w.size % 2 == 0:
+            raise ValueError(
+                f"weights must have 2m + 1 >= 3 entries, got shape {w.shape}"
+            )
+        m = (w.size - 1) // 2
+        j = np.arange(-m, m + 1)
+        if (
+            not np.all(np.isfinite(w))
+            or np.abs(w + w[::-1]).max() > 1e-12 * np.abs(w).max()
+            or abs(j @ w - 1.0) > 1e-9
+        ):
+            raise ValueError(
+                "weights must be a finite antisymmetric derivative stencil "
+                f"(w_-j = -w_j, sum j w_j = 1), got {w.tolist()}"
+            )
+        self._n, self._m = n, m
+        self._h = _time_step(time_step)
+        self._w = w.copy()
+        self._wh = w / self._h
+        self._position = self.DeclareVectorInputPort("position", n)
+        self._torque_in = self.DeclareVectorInputPort("torque", n)
+        # Groups: 0 [q_out; v_out], 1 u_out, 2 positions (2m + 1, N; oldest
+        # first), 3 torques (m + 1, N; oldest first), 4 rejected count.
+        self._g_x = self.DeclareDiscreteState(2 * n)
+        self._g_u = self.DeclareDiscreteState(n)
+        self._g_q = self.DeclareDiscreteState((2 * m + 1) * n)
+        self._g_t = self.DeclareDiscreteState((m + 1) * n)
+        self._g_count = self.DeclareDiscreteState(1)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
+        self._state = self.DeclareStateOutputPort("estimated_state", self._g_x)
+        self._torque = self.DeclareStateOutputPort("torque", self._g_u)
+        self._rejected = self.DeclareStateOutputPort("rejected_count", self._g_count)
+
+    @property
+    def time_step(self) -> float:
+        return self._h
+
+    @property
+    def half_window(self) -> int:
+        """m (samples): the stencil spans [t - m h, t + m h]."""
+        return self._m
+
+    @property
+    def delay(self) -> float:
+        """(m + 1) h (s): how late a block updating at t_j+1 reads sample t_j-m."""
+        return (self._m + 1) * self._h
+
+    @property
+    def weights(self) -> np.ndarray:
+        return self._w.copy()
+
+    def get_input_port_position(self):
+        return self._position
+
+    def get_input_port_torque(self):
+        return self._torque_in
+
+    def get_output_port_estimated_state(self):
+        return self._state
+
+    def get_output_port_torque(self):
+        return self._torque
+
+    def get_output_port_rejected_count(self):
+        return self._rejected
+
+    def _read(self, context):
+        q = np.array(self._position.Eval(context), dtype=float)
+        u = np.array(self._torque_in.Eval(context), dtype=float)
+        bad = 0
+        if not np.all(np.isfinite(q)):
+            q[:] = np.nan
+            bad = 1
+        if not np.all(np.isfinite(u)):
+            u[:] = np.nan
+            bad = 1
+        return q, u, bad
+
+    def _write(self, discrete_state, Q, T, count):
+        n, m = self._n, self._m
+        x = np.empty(2 * n)
+        x[:n] = Q[m]
+        x[n:] = self._wh @ Q
+        discrete_state.get_mutable_vector(self._g_x).SetFromVector(x)
+        discrete_state.get_mutable_vector(self._g_u).SetFromVector(T[0])
+        discrete_state.get_mutable_vector(self._g_q).SetFromVector(Q.ravel())
+        discrete_state.get_mutable_vector(self._g_t).SetFromVector(T.ravel())
+        discrete_state.get_mutable_vector(self._g_count).SetAtIndex(0, count)
+
+    def _initialize(self, context, discrete_state):
+        q, u, bad = self._read(context)
+        m = self._m
+        self._write(
+            discrete_state, np.tile(q, (2 * m + 1, 1)), np.tile(u, (m + 1, 1)), bad
+        )
+        return EventStatus.Succeeded()
+
+    def _update(self, context, discrete_state):
+        n, m = self._n, self._m
+        q, u, bad = self._read(context)
+        Q = context.get_discrete_state(self._g_q).value().reshape(2 * m + 1, n)
+        T = context.get_discrete_state(self._g_t).value().reshape(m + 1, n)
+        Q = np.vstack([Q[1:], q[None, :]])
+        T = np.vstack([T[1:], u[None, :]])
+        count = context.get_discrete_state(self._g_count).GetAtIndex(0) + bad
+        self._write(discrete_state, Q, T, count)
+        return EventStatus.Succeeded()
+
+
 # ----------------------------------------------------------------------- noise
 class GaussianNoiseSource(LeafSystem):
     r"""Seeded white Gaussian noise plus a constant bias, held between samples.
@@ -604,7 +824,7 @@ class SampleDelay(LeafSystem):
 
 # --------------------------------------------------------------- configuration
 #: Values of SensorsConfig.velocity.
-VELOCITY_SOURCES = (True, "difference")
+VELOCITY_SOURCES = (True, "difference") + STENCILS
 
 
 @dataclass
@@ -618,11 +838,24 @@ class SensorsConfig:
     #: Encoder resolution (rad or m per count) per joint, or one number for all;
     #: 0 = ideal. E.g. 2 pi / 2^17 = 4.79e-5 for a 17-bit encoder.
     encoder_resolution: list[float] | float = 0.0
-    #: Joint velocity the estimators and controllers read: true (the plant's) or
-    #: "difference" (differences of the measured positions, then a low-pass).
+    #: Joint velocity the estimators and controllers read: true (the plant's),
+    #: "difference" (differences of the measured positions, then a low-pass),
+    #: or, for the estimator only, a lag-free estimate at a delay
+    #: (DelayedVelocityEstimator): "central" (central difference over
+    #: ``velocity_window``) or "savitzky_golay" (slope of the local
+    #: least-squares polynomial of ``velocity_degree``); the estimator then
+    #: reads q, qdot and the torque (velocity_window/2 + one period) late, and
+    #: a controller that reads sensors (``controller_sensors``) reads the
+    #: "difference" estimate, filtered by ``velocity_time_constant``.
     velocity: bool | str = True
     #: tau of the velocity low-pass (s), >= 0; 0 = the plain difference.
     velocity_time_constant: float = 0.0
+    #: Span 2d of the central / Savitzky-Golay window (s): an even number
+    #: 2m >= 2 of sample periods (2m + 1 samples); the estimate is d late.
+    velocity_window: float = 0.005
+    #: Degree of the Savitzky-Golay polynomial (1 .. 2m); 1 (or 2): O(d^2)
+    #: truncation, least noise; 3 (or 4): O(d^4).
+    velocity_degree: int = 1
     #: Standard deviation of the white torque noise (N m), per joint or one number.
     torque_noise_sigma: list[float] | float = 0.0
     #: Constant torque bias (N m), per joint or one number.
@@ -645,16 +878,54 @@ class SensorsConfig:
             and self.jitter_steps == 0
         )
 
-    def validate(self, plant: MultibodyPlant | None = None) -> None:
+    def half_window(self, time_step: float) -> int:
+        """m = velocity_window / (2 time_step), the stencil's half-window in
+        samples; ValueError unless the window is 2m >= 2 periods."""
+        h = _time_step(time_step)
+        m = round(self.velocity_window / (2.0 * h))
+        if m < 1 or abs(self.velocity_window - 2.0 * m * h) > 1e-9 * h:
+            raise ValueError(
+                f"sensors.velocity_window = {self.velocity_window:g} s must be an "
+                f"even number >= 2 of time steps ({h:g} s)"
+            )
+        return int(m)
+
+    def validate(
+        self, plant: MultibodyPlant | None = None, time_step: float | None = None
+    ) -> None:
         """Raises ValueError with a one-line message naming the bad field.
 
         With a plant: sizes are checked against its positions and velocities,
         and an encoder resolution coarser than a joint's range is an error.
+        With the sample period ``time_step`` (s): the velocity window must be an
+        even number of periods (the stencil's half-window m, see
+        :meth:`half_window`).
         """
         if self.velocity not in VELOCITY_SOURCES or self.velocity is False:
             raise ValueError(
-                f"sensors.velocity must be true or 'difference', got {self.velocity!r}"
+                "sensors.velocity must be true, 'difference', 'central' or "
+                f"'savitzky_golay', got {self.velocity!r}"
             )
+        window = self.velocity_window
+        if isinstance(window, bool) or not (
+            isinstance(window, int | float) and math.isfinite(window) and window > 0
+        ):
+            raise ValueError(
+                f"sensors.velocity_window must be finite and > 0 (s), got {window!r}"
+            )
+        degree = self.velocity_degree
+        if isinstance(degree, bool) or not isinstance(degree, int) or degree < 1:
+            raise ValueError(
+                f"sensors.velocity_degree must be an integer >= 1, got {degree!r}"
+            )
+        if time_step is not None and self.velocity in STENCILS:
+            m = self.half_window(time_step)
+            if self.velocity == "savitzky_golay" and degree > 2 * m:
+                raise ValueError(
+                    f"sensors.velocity_degree = {degree} needs more than the "
+                    f"{2 * m + 1} samples of velocity_window = {window:g} s; "
+                    f"at most {2 * m}"
+                )
         tau = self.velocity_time_constant
         if not (math.isfinite(tau) and tau >= 0):
             raise ValueError(
@@ -700,16 +971,26 @@ def _position_name(plant: MultibodyPlant, i: int) -> str:
 class MeasuredSignals:
     """Output ports of add_sensors (use them where the plant's were used)."""
 
-    #: Measured state [q_m; v_m] (size nq + nv), as the plant's state port.
-    state: OutputPort
+    #: Measured state [q_m; v_m] (size nq + nv), as the plant's state port (the
+    #: controller's, with ``controller_sensors``); None when not built.
+    state: OutputPort | None
     #: Measured positions q_m (nq).
     position: OutputPort
-    #: Measured (or estimated) velocities v_m (nv).
-    velocity: OutputPort
+    #: Measured (or estimated) velocities v_m (nv); None when not built.
+    velocity: OutputPort | None
     #: Measured torque (nv), or None if no torque port was given.
     torque: OutputPort | None = None
     #: The blocks added, by name.
     systems: dict = field(default_factory=dict)
+    #: What the estimator reads: [q; qdot] (``state``, or for a "central" /
+    #: "savitzky_golay" velocity the DelayedVelocityEstimator's delayed
+    #: lag-free state) ...
+    estimator_state: OutputPort | None = None
+    #: ... and the torque paired with it (``torque``, or the same block's
+    #: delayed torque).
+    estimator_torque: OutputPort | None = None
+    #: How late the estimator's signals are (s): 0, or (m + 1) h.
+    estimator_delay: float = 0.0
 
 
 def add_sensors(
@@ -719,6 +1000,7 @@ def add_sensors(
     time_step: float,
     torque_port: OutputPort | None = None,
     prefix: str = "sensors",
+    measure_state: bool = True,
 ) -> MeasuredSignals:
     """Wires the sensor models of ``config`` on the plant's state (and torque).
 
@@ -726,11 +1008,18 @@ def add_sensors(
         q --[EncoderQuantizer]--> q_m --[VelocityEstimator]--> v_m (difference)
         [q_m; v_m] --> state
         torque_port --[SampleDelay]--> + GaussianNoiseSource (bias, sigma) --> torque
+        q_m, torque --[DelayedVelocityEstimator]--> estimator_state,
+                                                    estimator_torque
+                                                    (central, savitzky_golay)
 
     With ideal sensors ``state`` is the plant's own state port and
     ``torque`` is ``torque_port`` itself (only a Demultiplexer is added, for
     the position and velocity ports), so an ideal run is bitwise the same as
-    one without add_sensors.
+    one without add_sensors. For velocity "central" or "savitzky_golay" the
+    estimator's signals come from a DelayedVelocityEstimator (needs
+    ``torque_port``); ``state`` is then the "difference" estimate (low-pass
+    ``velocity_time_constant``) for a controller that reads sensors, built
+    only when ``measure_state`` (else ``state`` and ``velocity`` are None).
 
     Args:
         builder: the DiagramBuilder holding ``plant``.
@@ -740,11 +1029,12 @@ def add_sensors(
         torque_port: the applied joint torque (nv), e.g. the actuation after
             saturation; optional.
         prefix: name prefix of the added systems.
+        measure_state: build ``state`` for a lag-free-velocity config too.
 
     Returns:
         MeasuredSignals with the ports to use instead of the plant's.
     """
-    config.validate(plant)
+    config.validate(plant, time_step)
     h = _time_step(time_step)
     nq, nv = plant.num_positions(), plant.num_velocities()
     systems: dict = {}
@@ -772,18 +1062,29 @@ def add_sensors(
         encoder = add("encoder", EncoderQuantizer(resolution))
         builder.Connect(position, encoder.get_input_port_position())
         position = encoder.get_output_port_quantized_position()
-    if config.velocity == "difference":
-        if nq != nv:
-            raise ValueError(
-                f"sensors.velocity: difference needs nq = nv, the plant has {nq}, {nv}"
-            )
+    lag_free = config.velocity in STENCILS
+    if (config.velocity == "difference" or lag_free) and nq != nv:
+        raise ValueError(
+            f"sensors.velocity: {config.velocity} needs nq = nv, the plant has "
+            f"{nq}, {nv}"
+        )
+    if lag_free and torque_port is None:
+        raise ValueError(
+            f"sensors.velocity: {config.velocity} pairs the delayed state with "
+            "the torque: pass torque_port"
+        )
+    if config.velocity == "difference" or (lag_free and measure_state):
         estimator = add(
             "velocity", VelocityEstimator(nq, h, config.velocity_time_constant)
         )
         builder.Connect(position, estimator.get_input_port_position())
         velocity = estimator.get_output_port_estimated_velocity()
+    elif lag_free:
+        velocity = None
     if config.is_ideal():
         state = plant.get_state_output_port()
+    elif velocity is None:
+        state = None
     else:
         mux = add("mux", Multiplexer([nq, nv]))
         builder.Connect(position, mux.get_input_port(0))
@@ -812,4 +1113,15 @@ def add_sensors(
             torque = add_torque_noise(
                 builder, torque, sigma, bias, h, config.seed, f"{prefix}_torque_noise"
             )
-    return MeasuredSignals(state, position, velocity, torque, systems)
+    signals = MeasuredSignals(state, position, velocity, torque, systems)
+    signals.estimator_state, signals.estimator_torque = state, torque
+    if lag_free:
+        m = config.half_window(h)
+        weights = derivative_stencil(config.velocity, m, config.velocity_degree)
+        block = add("delayed_velocity", DelayedVelocityEstimator(nq, h, weights))
+        builder.Connect(position, block.get_input_port_position())
+        builder.Connect(torque, block.get_input_port_torque())
+        signals.estimator_state = block.get_output_port_estimated_state()
+        signals.estimator_torque = block.get_output_port_torque()
+        signals.estimator_delay = block.delay
+    return signals

@@ -456,17 +456,28 @@ def make_dynamic_diagram(
         builder.Connect(applied, plant.get_actuation_input_port(instance))
     # What the controller and the estimator read: the plant's exact signals, or
     # the sensor models' (encoders, velocity estimate, torque noise, delay).
+    # The estimator reads the estimator_* signals (for a lag-free velocity:
+    # q, qdot and the torque, delayed to the window's centre).
     measured = None
     measured_torque = applied
     plant_state = state
+    controller_state = state
     if not config.sensors.is_ideal():
         from drakeft.systems.sensors import add_sensors
 
-        measured = add_sensors(builder, plant, config.sensors, h, torque_port=applied)
-        state = measured.state
-        measured_torque = measured.torque
+        measured = add_sensors(
+            builder,
+            plant,
+            config.sensors,
+            h,
+            torque_port=applied,
+            measure_state=config.controller_sensors,
+        )
+        controller_state = measured.state
+        state = measured.estimator_state
+        measured_torque = measured.estimator_torque
     builder.Connect(
-        state if config.controller_sensors else plant_state,
+        controller_state if config.controller_sensors else plant_state,
         controller.get_input_port_estimated_state(),
     )
     builder.Connect(

@@ -775,14 +775,15 @@ def _check_joint_terms(config: DynamicExperimentConfig, n: int) -> None:
     s = config.sensors
     if not isinstance(s, SensorsConfig):
         raise v.FieldError("sensors", "a mapping of SensorsConfig fields", s)
-    check_sensors(s, load_robot(config.robot).plant)
+    check_sensors(s, load_robot(config.robot).plant, config.time_step)
 
 
-def check_sensors(sensors: SensorsConfig, plant) -> None:
+def check_sensors(sensors: SensorsConfig, plant, time_step=None) -> None:
     """SensorsConfig.validate as a FieldError (the CLI's one-line config error):
-    e.g. an encoder resolution coarser than a joint's range."""
+    e.g. an encoder resolution coarser than a joint's range, or a velocity
+    window that is not an even number of control periods ``time_step``."""
     try:
-        sensors.validate(plant)
+        sensors.validate(plant, time_step)
     except ValueError as e:
         text = str(e).splitlines()[0]
         field_name = text.split(" ", 1)[0].split("[", 1)[0].rstrip(":")
