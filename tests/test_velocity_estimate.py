@@ -290,3 +290,45 @@ def test_noise_free_run_with_the_lag_free_velocity_meets_the_acceptance():
     assert m["estimator_final_rel_error"] <= 1e-4
     assert m["num_outside_tolerance"] == 0
     assert m.get("diverged") is None
+
+
+@pytest.mark.parametrize(
+    "velocity, expected",
+    [
+        # VelocityEstimator holds on the bad reading; the regressor gets the
+        # NaN position through the mux and skips that one sample.
+        ("difference", {"sensors_velocity": 1, "dynamic_regressor": 1}),
+        # The delayed block stores it; its 2m + 1 = 11 windows are NaN and the
+        # regressor skips exactly those.
+        ("savitzky_golay", {"sensors_delayed_velocity": 1, "dynamic_regressor": 11}),
+    ],
+)
+def test_a_nan_measurement_is_counted_in_rejected_samples(
+    monkeypatch, velocity, expected
+):
+    """One NaN encoder reading (at t = 0.2 s) in the real-signals run: the
+    blocks that see it count it in metrics ``rejected_samples``, and the
+    estimate stays finite and next to the clean run's."""
+    from drakeft.systems.sensors import EncoderQuantizer
+
+    _, config = load_config(ROOT / "diagrams/real_signals_baxter.yaml", duration=0.5)
+    sensors = dataclasses.replace(config.sensors, velocity=velocity)
+    config = dataclasses.replace(config, sensors=sensors)
+    clean = run_dynamic_experiment(config)
+    calc = EncoderQuantizer._calc
+    bad_time = 0.2
+
+    def spoiled(self, context, output):
+        calc(self, context, output)
+        if abs(context.get_time() - bad_time) < 1e-9:
+            output.SetAtIndex(3, np.nan)
+
+    monkeypatch.setattr(EncoderQuantizer, "_calc", spoiled)
+    dut = run_dynamic_experiment(config)
+    rejected = dut.metrics["rejected_samples"]
+    assert rejected.pop("estimator") == 0
+    assert {k: v for k, v in rejected.items() if v} == expected
+    assert clean.metrics["rejected_samples"]["dynamic_regressor"] == 0
+    a = dut.metrics["estimator_final_rel_error"]
+    b = clean.metrics["estimator_final_rel_error"]
+    assert np.isfinite(a) and abs(a - b) < 0.01 * b

@@ -12,7 +12,12 @@ import numpy as np
 
 from drakeft.dynamics import InertialRegressor
 
-__all__ = ["compute_metrics", "regressor_call_time", "settling_time"]
+__all__ = [
+    "compute_metrics",
+    "regressor_call_time",
+    "rejected_counts",
+    "settling_time",
+]
 
 
 def settling_time(t, rel, threshold):
@@ -112,3 +117,19 @@ def regressor_call_time(regressor: InertialRegressor, q, v, num: int = 200) -> f
         regressor.regressor_batch(Q, V, np.zeros_like(V))
         rounds.append((time.perf_counter() - t0) / k)
     return float(np.median(rounds))
+
+
+def rejected_counts(diagram, context) -> dict:
+    """{system name: samples it rejected} of every subsystem of ``diagram`` with
+    a ``rejected_count`` output (FilteredRegressor, VelocityEstimator,
+    DelayedVelocityEstimator, ...), read from the root ``context``. A block
+    that rejects a sample holds (or, for the momentum filter, only decays) its
+    state and counts it, so a non-zero count says what was left out."""
+    counts = {}
+    for system in diagram.GetSystems():
+        getter = getattr(system, "get_output_port_rejected_count", None)
+        if getter is None:
+            continue
+        value = getter().Eval(system.GetMyContextFromRoot(context))
+        counts[system.get_name()] = int(value[0])
+    return counts

@@ -22,7 +22,11 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorC
 
 from drakeft.experiments.dynamic.build import make_dynamic_diagram, reads_acceleration
 from drakeft.experiments.dynamic.config import DynamicExperimentConfig
-from drakeft.experiments.dynamic.metrics import compute_metrics, regressor_call_time
+from drakeft.experiments.dynamic.metrics import (
+    compute_metrics,
+    regressor_call_time,
+    rejected_counts,
+)
 from drakeft.experiments.robot import robot_label
 from drakeft.progress import (
     DivergenceMonitor,
@@ -341,10 +345,12 @@ def run_dynamic_experiment(
         )
         metrics["estimator_holds"] = int(status[0])
         # Rejected samples of each block (issue 9): the estimator holds its
-        # estimate on a sample it rejects; the other blocks reject none.
+        # estimate on a sample it rejects; the regressor and sensor blocks
+        # (rejected_count ports) skip theirs.
         metrics["rejected_samples"] = {"estimator": int(status[0])}
     else:
         metrics["rejected_samples"] = {}
+    metrics["rejected_samples"].update(rejected_counts(diagram, context))
     if est_timing is not None:
         timing["estimator_update_s"] = est.timing["update"]
         timing["estimator_regressor_s"] = regressor_time(est)
