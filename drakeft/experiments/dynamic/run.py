@@ -128,7 +128,7 @@ def batch_least_squares(S: np.ndarray, y: np.ndarray) -> np.ndarray:
     return x / scale
 
 
-def real_signal_metrics(diagram, parts, context) -> dict:
+def real_signal_metrics(diagram, parts, context, settled_start: float = 0.0) -> dict:
     """Issue 11's metrics of a run.
 
     - reads_acceleration: whether any block reads the plant's
@@ -140,6 +140,11 @@ def real_signal_metrics(diagram, parts, context) -> dict:
       least-squares estimate on exactly the estimator's samples (S, y), the
       statistical floor; online_to_batch_ls_ratio: estimator / batch error.
       None for the fused estimator (its samples are not ports).
+    - batch_ls_settled_rel_error, online_to_batch_ls_settled_ratio: the same
+      least squares on the samples from ``settled_start`` (s) on (the run's
+      tracking window): the start-up transient (large accelerations, and a
+      delayed velocity estimate's at-rest history) biases a batch that
+      weighs it as much as the rest, while the online estimate forgets it.
     """
     m = {"reads_acceleration": reads_acceleration(diagram)}
     if parts.estimator is None:
@@ -169,6 +174,14 @@ def real_signal_metrics(diagram, parts, context) -> dict:
         m["online_to_batch_ls_ratio"] = (
             m["estimator_final_rel_error"] / rel if rel > 0 else None
         )
+        times = parts.sample_logs[1].FindLog(context).sample_times()
+        late = times >= settled_start - 1e-9
+        if late.sum() * y.shape[1] >= S.shape[1] // y.shape[1]:
+            rel, _ = _errors(batch_least_squares(S[late], y[late]), truth)
+            m["batch_ls_settled_rel_error"] = rel
+            m["online_to_batch_ls_settled_ratio"] = (
+                m["estimator_final_rel_error"] / rel if rel > 0 else None
+            )
     return m
 
 
@@ -299,7 +312,7 @@ def run_dynamic_experiment(
         tracking_start,
         None if guard.diverged is None else max(sim_time, config.time_step),
     )
-    metrics.update(real_signal_metrics(diagram, parts, context))
+    metrics.update(real_signal_metrics(diagram, parts, context, tracking_start))
     metrics["tracking_start_s"] = tracking_start
     metrics["sim_time_s"] = sim_time
     if guard.diverged is not None:
