@@ -547,18 +547,32 @@ class DelayedVelocityEstimator(LeafSystem):
         self._wh = w / self._h
         self._position = self.DeclareVectorInputPort("position", n)
         self._torque_in = self.DeclareVectorInputPort("torque", n)
-        # Groups: 0 [q_out; v_out], 1 u_out, 2 positions (2m + 1, N; oldest
-        # first), 3 torques (m + 1, N; oldest first), 4 rejected count.
-        self._g_x = self.DeclareDiscreteState(2 * n)
-        self._g_u = self.DeclareDiscreteState(n)
-        self._g_q = self.DeclareDiscreteState((2 * m + 1) * n)
-        self._g_t = self.DeclareDiscreteState((m + 1) * n)
-        self._g_count = self.DeclareDiscreteState(1)
+        # One group: [q_out; v_out (2N), u_out (N), rejected count (1),
+        # positions (2m + 1 rows of N, oldest first), torques (m + 1 rows)].
+        self._o_count = 3 * n
+        size = 3 * n + 1 + (2 * m + 1) * n + (m + 1) * n
+        self._index = self.DeclareDiscreteState(size)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
-        self._state = self.DeclareStateOutputPort("estimated_state", self._g_x)
-        self._torque = self.DeclareStateOutputPort("torque", self._g_u)
-        self._rejected = self.DeclareStateOutputPort("rejected_count", self._g_count)
+        xd = {self.xd_ticket()}
+        self._state = self.DeclareVectorOutputPort(
+            "estimated_state",
+            BasicVector(2 * n),
+            lambda c, out: out.SetFromVector(self._x(c)[: 2 * n]),
+            prerequisites_of_calc=xd,
+        )
+        self._torque = self.DeclareVectorOutputPort(
+            "torque",
+            BasicVector(n),
+            lambda c, out: out.SetFromVector(self._x(c)[2 * n : 3 * n]),
+            prerequisites_of_calc=xd,
+        )
+        self._rejected = self.DeclareVectorOutputPort(
+            "rejected_count",
+            BasicVector(1),
+            lambda c, out: out.SetAtIndex(0, self._x(c)[3 * n]),
+            prerequisites_of_calc=xd,
+        )
 
     @property
     def time_step(self) -> float:
@@ -593,47 +607,76 @@ class DelayedVelocityEstimator(LeafSystem):
     def get_output_port_rejected_count(self):
         return self._rejected
 
-    def _read(self, context):
-        q = np.array(self._position.Eval(context), dtype=float)
-        u = np.array(self._torque_in.Eval(context), dtype=float)
-        bad = 0
-        if not np.all(np.isfinite(q)):
-            q[:] = np.nan
-            bad = 1
-        if not np.all(np.isfinite(u)):
-            u[:] = np.nan
-            bad = 1
-        return q, u, bad
-
-    def _write(self, discrete_state, Q, T, count):
-        n, m = self._n, self._m
-        x = np.empty(2 * n)
-        x[:n] = Q[m]
-        x[n:] = self._wh @ Q
-        discrete_state.get_mutable_vector(self._g_x).SetFromVector(x)
-        discrete_state.get_mutable_vector(self._g_u).SetFromVector(T[0])
-        discrete_state.get_mutable_vector(self._g_q).SetFromVector(Q.ravel())
-        discrete_state.get_mutable_vector(self._g_t).SetFromVector(T.ravel())
-        discrete_state.get_mutable_vector(self._g_count).SetAtIndex(0, count)
+    def _x(self, context):
+        return context.get_discrete_state(self._index).get_value()
 
     def _initialize(self, context, discrete_state):
-        q, u, bad = self._read(context)
-        m = self._m
-        self._write(
-            discrete_state, np.tile(q, (2 * m + 1, 1)), np.tile(u, (m + 1, 1)), bad
+        x = discrete_state.get_mutable_value(self._index)
+        _delayed_velocity_step(
+            x,
+            np.asarray(self._position.Eval(context), dtype=float),
+            np.asarray(self._torque_in.Eval(context), dtype=float),
+            self._wh,
+            self._n,
+            self._m,
+            True,
         )
         return EventStatus.Succeeded()
 
     def _update(self, context, discrete_state):
-        n, m = self._n, self._m
-        q, u, bad = self._read(context)
-        Q = context.get_discrete_state(self._g_q).value().reshape(2 * m + 1, n)
-        T = context.get_discrete_state(self._g_t).value().reshape(m + 1, n)
-        Q = np.vstack([Q[1:], q[None, :]])
-        T = np.vstack([T[1:], u[None, :]])
-        count = context.get_discrete_state(self._g_count).GetAtIndex(0) + bad
-        self._write(discrete_state, Q, T, count)
+        _delayed_velocity_step(
+            discrete_state.get_mutable_value(self._index),
+            np.asarray(self._position.Eval(context), dtype=float),
+            np.asarray(self._torque_in.Eval(context), dtype=float),
+            self._wh,
+            self._n,
+            self._m,
+            False,
+        )
         return EventStatus.Succeeded()
+
+
+@njit(cache=True)
+def _delayed_velocity_step(x, q, u, wh, n, m, first):
+    """DelayedVelocityEstimator's update, in place on its state x (see the
+    class for the layout); ``first``: fill the history with (q, u) instead."""
+    o_count = 3 * n
+    o_q = o_count + 1
+    o_t = o_q + (2 * m + 1) * n
+    bad = 0.0
+    q_ok = True
+    u_ok = True
+    for i in range(n):
+        if not np.isfinite(q[i]):
+            q_ok = False
+        if not np.isfinite(u[i]):
+            u_ok = False
+    if not (q_ok and u_ok):
+        bad = 1.0
+    if first:
+        x[o_count] = bad
+        for r in range(2 * m + 1):
+            for i in range(n):
+                x[o_q + r * n + i] = q[i] if q_ok else np.nan
+        for r in range(m + 1):
+            for i in range(n):
+                x[o_t + r * n + i] = u[i] if u_ok else np.nan
+    else:
+        x[o_count] += bad
+        for k in range(2 * m * n):  # shift the history one row up (oldest out)
+            x[o_q + k] = x[o_q + n + k]
+        for k in range(m * n):
+            x[o_t + k] = x[o_t + n + k]
+        for i in range(n):
+            x[o_q + 2 * m * n + i] = q[i] if q_ok else np.nan
+            x[o_t + m * n + i] = u[i] if u_ok else np.nan
+    for i in range(n):
+        x[i] = x[o_q + m * n + i]  # q_j-m
+        v = 0.0
+        for r in range(2 * m + 1):
+            v += wh[r] * x[o_q + r * n + i]
+        x[n + i] = v
+        x[2 * n + i] = x[o_t + i]  # u_j-m
 
 
 # ----------------------------------------------------------------------- noise
