@@ -412,9 +412,11 @@ class DynamicExperimentConfig:
             armature column per joint); empty: off (the paper).
         sensors: the sensor models between the plant and the controller and
             estimator (drakeft.systems.sensors.SensorsConfig: encoder
-            resolution, velocity from differences, torque noise and bias,
-            delay, seed); default ideal (the paper). The estimator reads
-            them; the controller too when ``controller_sensors``.
+            resolution, velocity from differences or, for the estimator, a
+            lag-free central / Savitzky-Golay estimate at a delay, torque
+            noise and bias, delay, seed); default ideal (the paper). The
+            estimator reads them; the controller too when
+            ``controller_sensors`` (never the delayed signals).
         controller_sensors: the controller reads the measured state too (true)
             or the plant's exact state (false, default). With the paper's K1
             the sampled damping loop has little margin (h lambda_max(M^-1 K1)
