@@ -332,3 +332,38 @@ def test_a_nan_measurement_is_counted_in_rejected_samples(
     a = dut.metrics["estimator_final_rel_error"]
     b = clean.metrics["estimator_final_rel_error"]
     assert np.isfinite(a) and abs(a - b) < 0.01 * b
+
+
+def test_add_sensors_lag_free_ports():
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drakeft import models
+    from drakeft.systems.sensors import add_sensors
+
+    def build(measure_state, torque=True):
+        builder = DiagramBuilder()
+        plant = builder.AddNamedSystem("plant", MultibodyPlant(0.0))
+        models.add_baxter(plant)
+        plant.Finalize()
+        source = builder.AddSystem(ConstantVectorSource(np.zeros(7)))
+        config = SensorsConfig(velocity="central", velocity_window=0.002)
+        return add_sensors(
+            builder,
+            plant,
+            config,
+            H,
+            source.get_output_port() if torque else None,
+            measure_state=measure_state,
+        )
+
+    dut = build(True)
+    assert dut.state is not None and "velocity" in dut.systems
+    assert dut.estimator_state.get_system().get_name() == "sensors_delayed_velocity"
+    assert dut.estimator_torque.get_system() is dut.estimator_state.get_system()
+    assert dut.estimator_delay == pytest.approx(3 * H)
+    dut = build(False)
+    assert dut.state is None and dut.velocity is None and "velocity" not in dut.systems
+    with pytest.raises(ValueError, match="pass torque_port"):
+        build(False, torque=False)
