@@ -101,7 +101,8 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--duration", type=float, default=None)
     args = parser.parse_args(argv)
-    _, config = load_config(args.config, duration=args.duration)
+    overrides = {} if args.duration is None else {"duration": args.duration}
+    _, config = load_config(args.config, **overrides)
     robot = robot_of(config)
     terms = joint_terms(config, robot)
     e = config.estimator
