@@ -173,15 +173,24 @@ def _lag_free_config(**sensors):
     return dataclasses.replace(config, duration=0.05, sensors=SensorsConfig(**sensors))
 
 
-@pytest.mark.parametrize("scheme", ["central", "savitzky_golay"])
-def test_estimator_reads_the_state_and_the_held_torque_of_one_instant(scheme):
+@pytest.mark.parametrize(
+    "scheme, delay_steps",
+    [("central", 0), ("savitzky_golay", 0), ("savitzky_golay", 2)],
+)
+def test_estimator_reads_the_state_and_the_held_torque_of_one_instant(
+    scheme, delay_steps
+):
     """In the dynamic experiment's diagram (noise-free, unquantized), what the
     FilteredRegressor reads at its update t_j is exactly the undelayed pairing
     of t_k, k = j - m - 1: the plant's q(t_k), the stencil on the plant's q
     around t_k, and the applied torque held over [t_k-1, t_k) (bitwise); the
-    velocity is centred on t_k (no lag)."""
+    velocity is centred on t_k (no lag). A SampleDelay of D periods before
+    the sensors (``delay_steps``) shifts both alike, by D + 1."""
     m = 3
-    config = _lag_free_config(velocity=scheme, velocity_window=2 * m * H)
+    config = _lag_free_config(
+        velocity=scheme, velocity_window=2 * m * H, delay_steps=delay_steps
+    )
+    lag = m + 1 + (delay_steps + 1 if delay_steps else 0)
     diagram, parts = make_dynamic_diagram(config)
     block = diagram.GetSubsystemByName("sensors_delayed_velocity")
     regressor = diagram.GetSubsystemByName("dynamic_regressor")
@@ -215,8 +224,8 @@ def test_estimator_reads_the_state_and_the_held_torque_of_one_instant(scheme):
     assert np.abs(np.diff(applied, axis=0)).max() > 0.1  # the torque does change
     w = derivative_stencil(scheme, m)
     n = q.shape[1]
-    for j in range(3 * m + 2, len(rows)):
-        k = j - m - 1
+    for j in range(3 * m + 2 + lag, len(rows)):
+        k = j - lag
         np.testing.assert_array_equal(x[j, :n], q[k])
         np.testing.assert_array_equal(u[j], applied[k])
         np.testing.assert_allclose(
@@ -224,9 +233,9 @@ def test_estimator_reads_the_state_and_the_held_torque_of_one_instant(scheme):
         )
     # No lag: the estimate is centred on t_k (a one-sample lag would be
     # several times further from the plant's qdot).
-    ks = np.arange(3 * m + 2, len(rows)) - m - 1
-    centred = np.abs(x[ks + m + 1, n:] - v[ks]).mean()
-    lagged = np.abs(x[ks + m + 1, n:] - v[ks - 1]).mean()
+    ks = np.arange(3 * m + 2 + lag, len(rows)) - lag
+    centred = np.abs(x[ks + lag, n:] - v[ks]).mean()
+    lagged = np.abs(x[ks + lag, n:] - v[ks - 1]).mean()
     assert centred < 0.25 * lagged, (centred, lagged)
     # Before the window fills, the arm is taken at rest: (q_0, 0, the first
     # torque reading).

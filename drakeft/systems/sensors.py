@@ -489,11 +489,16 @@ class DelayedVelocityEstimator(LeafSystem):
     "central" and Savitzky-Golay degree 1, O(d^4) for degree 3) plus its gain
     on the position noise (quantization: s = delta / sqrt(12)); it has no lag.
 
-    Initialization: the arm is taken to be at rest before t = 0: both buffers
-    hold the first reading (q_0, u_0). A non-finite position or torque is
-    counted (``rejected_count``) and stored as NaN: every output whose window
-    holds it is NaN (2m + 1 state samples, 1 torque sample), so the block
-    downstream skips (and counts) exactly the samples it spoils instead of
+    Start: the arm is taken to be at rest before the first sample: the first
+    periodic update (at t = 0) fills both buffers with its reading (q_0, u_0);
+    the initialization event does the same with the values its inputs have
+    then (which, behind another discrete block such as a SampleDelay, are
+    that block's defaults) so that the outputs are defined before t = 0.
+
+    A non-finite position or torque is counted (``rejected_count``) and
+    stored as NaN: every output whose window holds it is NaN (2m + 1 state
+    samples, 1 torque sample), so the block downstream skips (and counts)
+    exactly the samples it spoils instead of
     reading a held or shifted value.
 
     .. pydrake_system::
@@ -548,9 +553,10 @@ class DelayedVelocityEstimator(LeafSystem):
         self._position = self.DeclareVectorInputPort("position", n)
         self._torque_in = self.DeclareVectorInputPort("torque", n)
         # One group: [q_out; v_out (2N), u_out (N), rejected count (1),
-        # positions (2m + 1 rows of N, oldest first), torques (m + 1 rows)].
-        self._o_count = 3 * n
-        size = 3 * n + 1 + (2 * m + 1) * n + (m + 1) * n
+        # history filled (1), positions (2m + 1 rows of N, oldest first),
+        # torques (m + 1 rows)].
+        self._o_filled = 3 * n + 1
+        size = 3 * n + 2 + (2 * m + 1) * n + (m + 1) * n
         self._index = self.DeclareDiscreteState(size)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
@@ -624,15 +630,17 @@ class DelayedVelocityEstimator(LeafSystem):
         return EventStatus.Succeeded()
 
     def _update(self, context, discrete_state):
+        x = discrete_state.get_mutable_value(self._index)
         _delayed_velocity_step(
-            discrete_state.get_mutable_value(self._index),
+            x,
             np.asarray(self._position.Eval(context), dtype=float),
             np.asarray(self._torque_in.Eval(context), dtype=float),
             self._wh,
             self._n,
             self._m,
-            False,
+            x[self._o_filled] == 0.0,
         )
+        x[self._o_filled] = 1.0
         return EventStatus.Succeeded()
 
 
@@ -641,7 +649,7 @@ def _delayed_velocity_step(x, q, u, wh, n, m, first):
     """DelayedVelocityEstimator's update, in place on its state x (see the
     class for the layout); ``first``: fill the history with (q, u) instead."""
     o_count = 3 * n
-    o_q = o_count + 1
+    o_q = o_count + 2
     o_t = o_q + (2 * m + 1) * n
     bad = 0.0
     q_ok = True
@@ -654,7 +662,7 @@ def _delayed_velocity_step(x, q, u, wh, n, m, first):
     if not (q_ok and u_ok):
         bad = 1.0
     if first:
-        x[o_count] = bad
+        x[o_count] += bad
         for r in range(2 * m + 1):
             for i in range(n):
                 x[o_q + r * n + i] = q[i] if q_ok else np.nan
