@@ -227,7 +227,13 @@ class _Meshcat:
 
 def _reproduce(args) -> int:
     from drakeft.configs import load_paper_config
-    from drakeft.experiments.paper import reproduce_dynamic, reproduce_kinematic
+    from drakeft.experiments.paper import (
+        RunPool,
+        dynamic_run_configs,
+        kinematic_run_configs,
+        reproduce_dynamic,
+        reproduce_kinematic,
+    )
     from drakeft.io import atomic_output_dir, check_output_dir, write_json
     from drakeft.report import diverged_runs, write_report
 
@@ -242,10 +248,32 @@ def _reproduce(args) -> int:
     check_output_dir(args.out, args.force)
     view = _Meshcat(args.meshcat, args.html)
     with atomic_output_dir(args.out, args.force, command="reproduce") as tmp:
-        kinematic = reproduce_kinematic(
-            kin, tmp / "kinematic", jobs=args.jobs, meshcat=None
-        )
-        dynamic = reproduce_dynamic(dyn, tmp / "dynamic", meshcat=view.meshcat)
+        if args.jobs > 1 and view.meshcat is None:
+            # One pool for both groups: the dynamic FT run first (its realtime
+            # factor is reported), then the kinematic runs, then the rest.
+            dyn_runs = dynamic_run_configs(dyn)
+            with RunPool(args.jobs) as pool:
+                started = time.perf_counter()
+                first = pool.submit({"ft": dyn_runs.pop("ft")}, "dynamic")
+                kin_runs = pool.submit(kinematic_run_configs(kin), "kinematic")
+                dyn_rest = pool.submit(dyn_runs, "dynamic")
+                kinematic = reproduce_kinematic(
+                    kin,
+                    tmp / "kinematic",
+                    results=pool.gather(kin_runs),
+                    started=started,
+                )
+                dynamic = reproduce_dynamic(
+                    dyn,
+                    tmp / "dynamic",
+                    results=pool.gather(first) | pool.gather(dyn_rest),
+                    started=started,
+                )
+        else:
+            kinematic = reproduce_kinematic(
+                kin, tmp / "kinematic", jobs=args.jobs, meshcat=None
+            )
+            dynamic = reproduce_dynamic(dyn, tmp / "dynamic", meshcat=view.meshcat)
         wall = time.perf_counter() - start
         diverged = diverged_runs(kinematic, dynamic)
         write_report(tmp, kinematic, dynamic, wall, quick)

@@ -7,7 +7,7 @@ import time
 from typing import TextIO
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import Simulator, SimulatorStatus
 from pydrake.systems.framework import EventStatus
 
 from drakeft.io import deferred_signals, termination_requested
@@ -88,6 +88,7 @@ class ProgressMonitor:
 
 
 _DID_NOTHING = EventStatus.DidNothing()
+_BOUNDARY = SimulatorStatus.ReturnReason.kReachedBoundaryTime
 
 
 class DivergenceMonitor:
@@ -116,9 +117,13 @@ class DivergenceMonitor:
         self.diverged: dict | None = None
         self._next = -float("inf")
         self._inner = None
+        self._simulator = None
 
     def attach(self, simulator: Simulator) -> DivergenceMonitor:
-        self._inner = simulator.get_monitor()
+        inner = simulator.get_monitor()
+        if self._simulator is not simulator:
+            self._inner = inner
+        self._simulator = simulator
         simulator.set_monitor(self)
         return self
 
@@ -186,23 +191,64 @@ def bound_check(label: str, unit: str, evaluate, bound):
     return check
 
 
-def advance_or_diverge(simulator: Simulator, end_time: float, guard) -> None:
+def advance_or_diverge(
+    simulator: Simulator, end_time: float, guard, time_step: float | None = None
+) -> None:
     """Initializes and advances ``simulator`` to ``end_time``, stopping early
     when ``guard`` (a :class:`DivergenceMonitor`) finds the run diverged. An
     error thrown by a block while the state is already bad (e.g. a non-finite
     input) counts as divergence too; any other error propagates.
 
+    With ``time_step`` (the period of the diagram's fastest periodic event, s)
+    and a guard with ``check_period`` > 0 attached to ``simulator``, the
+    simulator advances in chunks of ``check_period`` and the guard checks at
+    each chunk's end, instead of being called back after every step (a Python
+    call per step: 1.7 us of a 45-us step of the dynamic experiment). The chunk
+    ends are the event times ``(k m) * time_step`` with m = check_period /
+    time_step rounded, computed as Drake computes periodic event times, so the
+    steps and the results are the same as in one AdvanceTo. The guard's inner
+    monitor (a ProgressMonitor) is still called after every step.
+
     Stop signals (Ctrl-C, SIGTERM, SIGHUP, with drakeft.io's handlers) are
-    deferred during the simulation: the guard ends it at the next step and
-    :class:`drakeft.io.Terminated` is raised here.
+    deferred during the simulation: the guard ends it at the next step (or the
+    next chunk's end) and :class:`drakeft.io.Terminated` is raised here.
     """
+    chunks = (
+        time_step is not None
+        and guard.check_period > 0
+        and guard._simulator is simulator
+    )
+    if chunks:
+        stride = max(1, round(guard.check_period / time_step))
+        if guard._inner is not None:
+            simulator.set_monitor(guard._inner)
+        else:
+            simulator.clear_monitor()
     with deferred_signals():
         try:
             simulator.Initialize()
-            simulator.AdvanceTo(end_time)
+            if not chunks:
+                simulator.AdvanceTo(end_time)
+                return
+            context = simulator.get_context()
+            k = 0
+            while context.get_time() < end_time:
+                if termination_requested() is not None:
+                    return  # deferred_signals raises Terminated
+                if guard.check(context) is not None:
+                    return
+                k += 1
+                boundary = min(float(k * stride) * time_step, end_time)
+                status = simulator.AdvanceTo(boundary)
+                if status.reason() != _BOUNDARY:
+                    return  # a termination event or the inner monitor ended it
+            guard.check(context)
         except (RuntimeError, ValueError) as e:
             if termination_requested() is not None:
                 return  # deferred_signals raises Terminated
             if guard.check(simulator.get_context()) is None:
                 raise
             guard.diverged["reason"] += f" ({' '.join(str(e).split())[:120]})"
+        finally:
+            if chunks:
+                guard.attach(simulator)

@@ -41,6 +41,7 @@ from drakeft.experiments.dynamic import (
 from drakeft.experiments.kinematic import (
     KinematicExperimentConfig,
     gradient_gain_sweep,
+    run_kinematic_experiment,
     run_kinematic_experiments,
     write_kinematic_figures,
 )
@@ -162,9 +163,17 @@ def reproduce_kinematic(
     gradient_sweep: bool = False,
     progress: bool | None = None,
     meshcat=None,
+    results: dict | None = None,
+    started: float | None = None,
 ) -> dict:
-    """Runs Figs. 4-13 and writes figures, logs.npz, config.yaml, metrics.json."""
-    start = time.perf_counter()
+    """Runs Figs. 4-13 and writes figures, logs.npz, config.yaml, metrics.json.
+
+    ``results``: the runs of :func:`kinematic_run_configs` already made (e.g.
+    by a :class:`RunPool`); they are then not run again here. ``started``: the
+    time.perf_counter() at which the group's runs began (default: now), for
+    the group's wall time.
+    """
+    start = time.perf_counter() if started is None else started
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     sweep = None
@@ -172,9 +181,10 @@ def reproduce_kinematic(
         sweep = gradient_gain_sweep(config, SWEEP_GAINS, jobs)
         write_json(out_dir / "gradient_sweep.json", sweep)
     show = sys.stderr.isatty() if progress is None else progress
-    results = run_kinematic_experiments(
-        kinematic_run_configs(config), jobs, progress=show, meshcat=meshcat
-    )
+    if results is None:
+        results = run_kinematic_experiments(
+            kinematic_run_configs(config), jobs, progress=show, meshcat=meshcat
+        )
     figures = write_kinematic_figures(results, out_dir)
     (out_dir / "config.yaml").write_text(yaml_dump_typed(config))
     save_logs(out_dir / "logs.npz", {k: r["logs"] for k, r in results.items()})
@@ -252,22 +262,10 @@ def dynamic_logs(result) -> dict[str, np.ndarray]:
     )
 
 
-def reproduce_dynamic(
-    config: DynamicExperimentConfig,
-    out_dir: str | Path,
-    runs: list[str] | None = None,
-    progress: bool | None = None,
-    meshcat=None,
-) -> dict:
-    """Runs Figs. 16-25 / Table III; writes figures, tables, logs, metrics.json.
-
-    Args:
-        runs: subset of DYNAMIC_RUNS ("ft" is always run first).
-        meshcat: shows the FT run live (and records it, for a static replay).
-    """
-    start = time.perf_counter()
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+def dynamic_run_configs(
+    config: DynamicExperimentConfig, runs: list[str] | None = None
+) -> dict[str, DynamicExperimentConfig]:
+    """name -> config of the dynamic group's runs ("ft" first) from its FT config."""
     names = ["ft"] + [k for k in (runs or list(DYNAMIC_RUNS)) if k != "ft"]
     unknown = [k for k in names if k not in DYNAMIC_RUNS]
     if unknown:
@@ -278,19 +276,47 @@ def reproduce_dynamic(
         raise ValueError(
             "reproduce_dynamic runs the group from an FT config (controller: ft)"
         )
+    return {name: DYNAMIC_RUNS[name](config) for name in names}
+
+
+def reproduce_dynamic(
+    config: DynamicExperimentConfig,
+    out_dir: str | Path,
+    runs: list[str] | None = None,
+    progress: bool | None = None,
+    meshcat=None,
+    results: dict | None = None,
+    started: float | None = None,
+) -> dict:
+    """Runs Figs. 16-25 / Table III; writes figures, tables, logs, metrics.json.
+
+    Args:
+        runs: subset of DYNAMIC_RUNS ("ft" is always run first).
+        meshcat: shows the FT run live (and records it, for a static replay).
+        results: the runs of :func:`dynamic_run_configs` already made (e.g. by
+            a :class:`RunPool`); they are then not run again here.
+        started: the time.perf_counter() at which the group's runs began
+            (default: now), for the group's wall time.
+    """
+    start = time.perf_counter() if started is None else started
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    configs = dynamic_run_configs(config, runs)
+    names = list(configs)
     show = sys.stderr.isatty() if progress is None else progress
-    results = {}
-    for name in names:
-        cfg = DYNAMIC_RUNS[name](config)
-        monitor = ProgressMonitor(f"dynamic {name}", cfg.duration, force=show)
-        # A monitor is a Python call after every step: attach it only when it
-        # prints, so that timed runs do not pay for it.
-        results[name] = run_dynamic_experiment(
-            cfg,
-            monitor=monitor.attach if show else None,
-            meshcat=meshcat if name == "ft" else None,
-        )
-        monitor.finish()
+    if results is None:
+        results = {}
+        for name, cfg in configs.items():
+            monitor = ProgressMonitor(f"dynamic {name}", cfg.duration, force=show)
+            # A monitor is a Python call after every step: attach it only when
+            # it prints, so that timed runs do not pay for it.
+            results[name] = run_dynamic_experiment(
+                cfg,
+                monitor=monitor.attach if show else None,
+                meshcat=meshcat if name == "ft" else None,
+            )
+            monitor.finish()
+    results = {k: results[k] for k in names}
 
     ft = results["ft"]
     robot = robot_of(config)
@@ -359,3 +385,67 @@ def reproduce_dynamic(
     metrics["script_wall_time_s"] = time.perf_counter() - start
     write_json(out_dir / "metrics.json", metrics)
     return metrics
+
+
+# ------------------------------------------------------------------ both groups
+
+
+def _dynamic_worker(config: DynamicExperimentConfig):
+    return run_dynamic_experiment(config)
+
+
+def _kinematic_worker(config: KinematicExperimentConfig) -> dict:
+    return run_kinematic_experiment(config)
+
+
+class RunPool:
+    """The runs of both figure groups in one pool of ``jobs`` worker processes.
+
+    The kinematic group alone keeps two processes busy only until its last runs;
+    the dynamic group alone runs one after the other. Submitting both groups to
+    one pool keeps every process busy until the end. Each run's wall time and
+    realtime factor are measured in its own process. Use it as a context
+    manager; leaving it on an error (Ctrl-C, SIGTERM, a failed run) stops the
+    workers at once::
+
+        with RunPool(2) as pool:
+            dyn = pool.submit(dynamic_run_configs(d), kind="dynamic")
+            ...
+            results = pool.gather(dyn)
+    """
+
+    def __init__(self, jobs: int):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+            raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+        self._pool = ProcessPoolExecutor(
+            max_workers=jobs, mp_context=multiprocessing.get_context("spawn")
+        )
+
+    def submit(self, configs: dict, kind: str) -> dict:
+        """name -> Future of each run of ``configs`` (``kind``: "kinematic" or
+        "dynamic"), queued in the order given."""
+        worker = {"kinematic": _kinematic_worker, "dynamic": _dynamic_worker}[kind]
+        for config in configs.values():
+            if kind == "kinematic":
+                config.validate()  # fail before any process starts
+        return {name: self._pool.submit(worker, c) for name, c in configs.items()}
+
+    @staticmethod
+    def gather(futures: dict) -> dict:
+        """name -> result, waiting for each run."""
+        return {name: f.result() for name, f in futures.items()}
+
+    def __enter__(self) -> RunPool:
+        return self
+
+    def __exit__(self, kind, value, traceback) -> None:
+        if kind is not None:
+            # Stop the workers now instead of waiting for their runs to end.
+            for process in list(getattr(self._pool, "_processes", {}).values()):
+                process.terminate()
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        else:
+            self._pool.shutdown(wait=True)

@@ -246,7 +246,7 @@ def run_dynamic_experiment(
     guard = DivergenceMonitor(divergence_checks(parts), DIVERGENCE_CHECK_PERIOD)
     guard.attach(simulator)
     t0 = time.perf_counter()
-    advance_or_diverge(simulator, config.duration, guard)
+    advance_or_diverge(simulator, config.duration, guard, config.time_step)
     wall = time.perf_counter() - t0
     context = simulator.get_context()
 

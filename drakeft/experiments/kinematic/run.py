@@ -119,7 +119,7 @@ def run_kinematic_experiment(
     guard = DivergenceMonitor(divergence_checks(handles), DIVERGENCE_CHECK_PERIOD)
     guard.attach(simulator)
     sim_start = time.perf_counter()
-    advance_or_diverge(simulator, config.duration, guard)
+    advance_or_diverge(simulator, config.duration, guard, config.time_step)
     sim_time = time.perf_counter() - sim_start
 
     def log(name):
