@@ -15,12 +15,17 @@ Yardsticks measured in the same process:
 - the same diagram with the model-free PID controller and no estimator;
 - the bare plant under a constant torque with the same integrator and step
   (the floor of Drake's share);
+- the bare plant driven by a do-nothing Python LeafSystem (one periodic
+  discrete update per step that reads the plant state and writes the torque
+  into its state): the floor of any controller written in Python, i.e. what
+  pybind11's dispatch and Drake's per-event work cost before any law runs;
 - MultibodyPlant.CalcInverseDynamics per call, against the regressor.
 
 Run: python benchmarks/bench_closed_loop.py [--rounds 3] [--duration 30] [--json FILE]
 
 --json FILE writes the medians: realtime_factor, per_step_us,
 bare_plant_per_step_us, ratio_to_bare_plant, pid_per_step_us, ratio_to_pid,
+python_floor_per_step_us, ratio_python_floor_to_bare_plant,
 inverse_dynamics_call_us, load averages before/after.
 """
 
@@ -35,7 +40,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import MultibodyForces
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drakeft.experiments.dynamic import load_dynamic_config, run_dynamic_experiment
@@ -55,13 +60,35 @@ def _breakdown(m: dict) -> dict:
     }
 
 
-def _bare_plant_step(config, duration: float) -> float:
-    """Wall time (s) per step of the plant alone under a constant torque."""
+class _DoNothingController(LeafSystem):
+    """Reads the state and holds a zero torque, every period: the cost of a
+    Python controller before its law."""
+
+    def __init__(self, num_joints: int, period: float):
+        super().__init__()
+        self._x = self.DeclareVectorInputPort("x", BasicVector(2 * num_joints))
+        self._tau = self.DeclareDiscreteState(num_joints)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareStateOutputPort("tau", self._tau)
+
+    def _update(self, context, discrete_state):
+        self._x.Eval(context)
+        discrete_state.get_mutable_value(self._tau)[:] = 0.0
+
+
+def _bare_plant_step(config, duration: float, python_controller=False) -> float:
+    """Wall time (s) per step of the plant alone under a constant torque (or
+    under _DoNothingController)."""
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", MultibodyPlant(0.0))
     add_baxter(builder)
     plant.Finalize()
-    source = builder.AddSystem(ConstantVectorSource(np.zeros(plant.num_actuators())))
+    n = plant.num_actuators()
+    if python_controller:
+        source = builder.AddSystem(_DoNothingController(n, config.time_step))
+        builder.Connect(plant.get_state_output_port(), source.get_input_port())
+    else:
+        source = builder.AddSystem(ConstantVectorSource(np.zeros(n)))
     builder.Connect(source.get_output_port(), plant.get_actuation_input_port())
     simulator = Simulator(builder.Build())
     ApplySimulatorConfig(
@@ -160,7 +187,13 @@ def main(argv=None) -> int:
     pid_step = np.median([r.metrics["wall_time_s"] for r in pid]) / round(
         10.0 / config.time_step
     )
-    bare = np.median([_bare_plant_step(config, 5.0) for _ in range(args.rounds)])
+    bare, floor = np.median(
+        [
+            (_bare_plant_step(config, 5.0), _bare_plant_step(config, 5.0, True))
+            for _ in range(args.rounds)
+        ],
+        axis=0,
+    )
     ft_step = med["wall"] / steps
     print(
         f"  same diagram, PID controller, no estimator: {1e6 * pid_step:6.1f} "
@@ -171,6 +204,11 @@ def main(argv=None) -> int:
         f"  bare plant, {config.integration_scheme}, constant torque: "
         f"{1e6 * bare:6.1f} us/step ({config.time_step / bare:.2f}x realtime); "
         f"FT/bare {ft_step / bare:.2f}"
+    )
+    print(
+        f"  bare plant + do-nothing Python controller (floor of a Python law): "
+        f"{1e6 * floor:6.1f} us/step; floor/bare {floor / bare:.2f}, FT/floor "
+        f"{ft_step / floor:.2f}"
     )
     t_id = _inverse_dynamics_call(config, result.q[::50], result.v[::50])
     print(
@@ -187,6 +225,8 @@ def main(argv=None) -> int:
             per_step_us=1e6 * ft_step,
             bare_plant_per_step_us=1e6 * float(bare),
             ratio_to_bare_plant=float(ft_step / bare),
+            python_floor_per_step_us=1e6 * float(floor),
+            ratio_python_floor_to_bare_plant=float(floor / bare),
             pid_per_step_us=1e6 * float(pid_step),
             ratio_to_pid=float(ft_step / pid_step),
             inverse_dynamics_call_us=1e6 * t_id,
