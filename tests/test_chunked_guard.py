@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from drakeft.progress import DivergenceMonitor, advance_or_diverge, bound_check
 

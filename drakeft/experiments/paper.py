@@ -38,6 +38,7 @@ from drakeft.experiments.dynamic import (
     write_table3,
     write_tracking_figures,
 )
+from drakeft.experiments.dynamic import validate as validate_dynamic
 from drakeft.experiments.kinematic import (
     KinematicExperimentConfig,
     gradient_gain_sweep,
@@ -390,12 +391,28 @@ def reproduce_dynamic(
 # ------------------------------------------------------------------ both groups
 
 
+def _plain(error: Exception) -> Exception:
+    """``error`` as a ValueError or RuntimeError with the same message: drakeft's
+    error types take more than one argument, which the pool cannot unpickle
+    (it would report a broken pool instead of the message)."""
+    kind = ValueError if isinstance(error, ValueError) else RuntimeError
+    return kind(
+        str(error) if kind is ValueError else f"{type(error).__name__}: {error}"
+    )
+
+
 def _dynamic_worker(config: DynamicExperimentConfig):
-    return run_dynamic_experiment(config)
+    try:
+        return run_dynamic_experiment(config)
+    except Exception as e:  # noqa: BLE001 - re-raised with its message
+        raise _plain(e) from None
 
 
 def _kinematic_worker(config: KinematicExperimentConfig) -> dict:
-    return run_kinematic_experiment(config)
+    try:
+        return run_kinematic_experiment(config)
+    except Exception as e:  # noqa: BLE001 - re-raised with its message
+        raise _plain(e) from None
 
 
 class RunPool:
@@ -414,8 +431,9 @@ class RunPool:
             results = pool.gather(dyn)
     """
 
-    def __init__(self, jobs: int):
+    def __init__(self, jobs: int, progress: bool | None = None):
         import multiprocessing
+        import threading
         from concurrent.futures import ProcessPoolExecutor
 
         if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
@@ -423,15 +441,44 @@ class RunPool:
         self._pool = ProcessPoolExecutor(
             max_workers=jobs, mp_context=multiprocessing.get_context("spawn")
         )
+        self._jobs = jobs
+        self._futures: list = []
+        self._stop = threading.Event()
+        self._drawer = None
+        if sys.stderr.isatty() if progress is None else progress:
+            self._drawer = threading.Thread(target=self._draw, daemon=True)
+            self._drawer.start()
+
+    def _draw(self, stream=None) -> None:
+        """One live line: runs done, running, wall time (every 0.25 s)."""
+        stream = sys.stderr if stream is None else stream
+        start = time.perf_counter()
+        while True:
+            stopped = self._stop.wait(0.25)
+            done = sum(f.done() for f in self._futures)
+            total = len(self._futures)
+            stream.write(
+                f"\rreproduce: {done} / {total} runs done, {self._jobs} processes, "
+                f"{time.perf_counter() - start:5.1f} s\x1b[K"
+            )
+            stream.flush()
+            if stopped:
+                stream.write("\n")
+                stream.flush()
+                return
 
     def submit(self, configs: dict, kind: str) -> dict:
         """name -> Future of each run of ``configs`` (``kind``: "kinematic" or
         "dynamic"), queued in the order given."""
         worker = {"kinematic": _kinematic_worker, "dynamic": _dynamic_worker}[kind]
-        for config in configs.values():
+        for config in configs.values():  # fail before any process starts
             if kind == "kinematic":
-                config.validate()  # fail before any process starts
-        return {name: self._pool.submit(worker, c) for name, c in configs.items()}
+                config.validate()
+            else:
+                validate_dynamic(config)
+        futures = {name: self._pool.submit(worker, c) for name, c in configs.items()}
+        self._futures.extend(futures.values())
+        return futures
 
     @staticmethod
     def gather(futures: dict) -> dict:
@@ -442,6 +489,9 @@ class RunPool:
         return self
 
     def __exit__(self, kind, value, traceback) -> None:
+        self._stop.set()
+        if self._drawer is not None:
+            self._drawer.join()
         if kind is not None:
             # Stop the workers now instead of waiting for their runs to end.
             for process in list(getattr(self._pool, "_processes", {}).values()):
