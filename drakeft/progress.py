@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 import time
+import weakref
 from typing import TextIO
 
 import numpy as np
@@ -11,6 +12,10 @@ from pydrake.systems.analysis import Simulator, SimulatorStatus
 from pydrake.systems.framework import EventStatus
 
 from drakeft.io import deferred_signals, termination_requested
+
+#: simulator -> the ProgressMonitor last attached to it (pydrake's get_monitor
+#: returns a new wrapper, not the Python object that was set).
+_PROGRESS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 class ProgressMonitor:
@@ -51,6 +56,7 @@ class ProgressMonitor:
         self._start_wall = time.perf_counter()
         self._start_sim = simulator.get_context().get_time()
         simulator.set_monitor(self)
+        _PROGRESS[simulator] = self
         return self
 
     def line(self, sim_time: float, wall: float) -> str:
@@ -207,7 +213,9 @@ def advance_or_diverge(
     ends are the event times ``(k m) * time_step`` with m = check_period /
     time_step rounded, computed as Drake computes periodic event times, so the
     steps and the results are the same as in one AdvanceTo. The guard's inner
-    monitor (a ProgressMonitor) is still called after every step.
+    monitor is called after every step, or at the chunk ends if a
+    ProgressMonitor was attached to ``simulator`` (then it is taken to be the
+    inner monitor).
 
     Stop signals (Ctrl-C, SIGTERM, SIGHUP, with drakeft.io's handlers) are
     deferred during the simulation: the guard ends it at the next step (or the
@@ -218,9 +226,15 @@ def advance_or_diverge(
         and guard.check_period > 0
         and guard._simulator is simulator
     )
+    progress = None
     if chunks:
         stride = max(1, round(guard.check_period / time_step))
-        if guard._inner is not None:
+        if guard._inner is not None and _PROGRESS.get(simulator) is not None:
+            # It redraws at most every 0.25 s of wall time: the chunk ends
+            # are often enough, and spare a Python call per step.
+            progress = _PROGRESS[simulator]
+            simulator.clear_monitor()
+        elif guard._inner is not None:
             simulator.set_monitor(guard._inner)
         else:
             simulator.clear_monitor()
@@ -240,6 +254,8 @@ def advance_or_diverge(
                 k += 1
                 boundary = min(float(k * stride) * time_step, end_time)
                 status = simulator.AdvanceTo(boundary)
+                if progress is not None:
+                    progress(context)
                 if status.reason() != _BOUNDARY:
                     return  # a termination event or the inner monitor ended it
             guard.check(context)

@@ -82,3 +82,20 @@ def test_the_monitor_is_attached_again_after_the_chunks():
     simulator.AdvanceTo(0.5)
     assert len(calls) >= 5
     assert np.all(np.diff(calls) > 0)
+
+
+def test_a_progress_monitor_is_called_at_the_chunk_ends(tmp_path):
+    import io
+
+    from drakeft.progress import ProgressMonitor
+
+    system = _Sampled(-0.7, 1e-3)
+    simulator = Simulator(system)
+    stream = io.StringIO()
+    progress = ProgressMonitor("run", 1.0, stream=stream, interval=0.0, force=True)
+    progress.attach(simulator)
+    dut = DivergenceMonitor([lambda c: None], 0.05)
+    dut.attach(simulator)
+    advance_or_diverge(simulator, 1.0, dut, 1e-3)
+    assert progress.num_calls == 20  # one per 50-ms chunk, not one per step
+    assert "run:   1.00 / 1.00 s sim" in stream.getvalue()
