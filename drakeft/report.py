@@ -260,6 +260,17 @@ def dynamic_section(m: dict, folder: str) -> list[str]:
             f"{_fmt(r['torque_tv_per_s'], '.3g')} | {r['saturation_clips']} | "
             f"{r['wall_time_s']:.1f} | {r['realtime_factor']:.2f}x |"
         )
+    rates = [k for k in ("ft_1khz", "ft_500hz") if k in c]
+    if rates:
+        lines += [
+            "",
+            "ft_1khz and ft_500hz are the FT run at the control rates of real torque "
+            "interfaces (1 kHz: Franka FCI, the Baxter SDK; 500 Hz: UR RTDE) with "
+            "the paper's gains and the sample-rate-aware law "
+            "(`discretization: sample_rate_aware`); at 500 Hz with the URDF's "
+            "inertia as M_hat (`nominal_inertia: urdf`; from Phi_hat = 0 alone it "
+            "diverges). The paper's explicit law at 1 kHz diverges.",
+        ]
     b = m["ft_timing_breakdown_s"]
     lines += [
         "",

@@ -214,6 +214,23 @@ DYNAMIC_RUNS = {
     "ft_sign": lambda c: dataclasses.replace(
         c, controller=dataclasses.replace(c.controller, robust_term="sign")
     ),
+    # The robot's own control rates (issue 14): the paper's gains, with the
+    # sample-rate-aware law; at 500 Hz it needs the URDF's inertia as M_hat
+    # (without a prior it diverges: README "Rates").
+    "ft_1khz": lambda c: dataclasses.replace(
+        c,
+        time_step=1e-3,
+        controller=dataclasses.replace(
+            c.controller, discretization="sample_rate_aware"
+        ),
+    ),
+    "ft_500hz": lambda c: dataclasses.replace(
+        c,
+        time_step=2e-3,
+        controller=dataclasses.replace(
+            c.controller, discretization="sample_rate_aware", nominal_inertia="urdf"
+        ),
+    ),
 }
 #: Metrics copied per controller into metrics.json.
 DYNAMIC_KEYS = (

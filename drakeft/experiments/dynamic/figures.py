@@ -32,6 +32,8 @@ LABELS = {
     "slotine_li": "Slotine-Li",
     "pid": "PID",
     "ft_full": "FT, no MR (70 params)",
+    "ft_1khz": "FT, 1 kHz (sample-rate-aware)",
+    "ft_500hz": "FT, 500 Hz (sample-rate-aware, URDF inertia)",
 }
 
 
@@ -49,6 +51,8 @@ _STYLES = {
     "slotine_li": dict(color="C2", lw=1.0, ls=":"),
     "pid": dict(color="C3", lw=1.0, ls="-."),
     "ft_full": dict(color="C4", lw=1.0, ls="--"),
+    "ft_1khz": dict(color="C6", lw=1.0, ls="--"),
+    "ft_500hz": dict(color="C7", lw=1.0, ls=":"),
 }
 
 
@@ -95,7 +99,9 @@ def write_tracking_figures(
 
 
 def write_rmse_figure(
-    results: dict, out_dir: Path, keys=("ft", "na2015", "slotine_li", "pid", "ft_full")
+    results: dict,
+    out_dir: Path,
+    keys=("ft", "na2015", "slotine_li", "pid", "ft_full", "ft_1khz", "ft_500hz"),
 ) -> str:
     """Fig. 23: tracking RMSE per joint (after 5 s) and the running RMSE."""
     plt = _plt()
