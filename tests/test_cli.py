@@ -72,6 +72,13 @@ def test_report_holds_the_numbers_of_this_run(quick_results):
     assert f"at {dyn['realtime_factor']:.2f}x real time" in report
     for k, r in dyn["controllers"].items():
         assert f"| {k} | {r['tracking_rmse_overall']:.2e} |" in report
+    # The robot's own control rates beside the 2-kHz reproduction (issue 14):
+    # stable, unclipped, with the 2-kHz run's estimate quality.
+    for k in ("ft_1khz", "ft_500hz"):
+        r = dyn["controllers"][k]
+        assert r["saturation_clips"] == 0 and r.get("diverged") is None, k
+        assert r["tracking_rmse_overall"] < 3 * ft["tracking_rmse_overall"] + 1e-4
+    assert "ft_1khz and ft_500hz are the FT run at the control rates" in report
     # Every embedded figure exists.
     for link in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report):
         assert (out / link).is_file(), link
