@@ -23,6 +23,15 @@ plant_time_step: 0.001
 enforce_joint_limits: false
 reference_knot_spacing: 0.01
 log_period: 0.01
+# Ideal joint sensors (the paper's exact q, qdot). E.g. 17-bit encoders:
+#   encoder_resolution: 4.793689962142283e-05   # 2 pi / 2^17 rad
+sensors:
+  encoder_resolution: 0.0
+  velocity: true
+  velocity_time_constant: 0.0
+  delay_steps: 0
+  jitter_steps: 0
+  seed: 0
 trajectory:
   amplitude: []
   phase: []

@@ -2,9 +2,16 @@
 
     IntervalExcitationSource --desired_state, desired_acceleration-->
         InverseDynamicsController --generalized force--> MultibodyPlant (robot)
-    plant state --> KinematicRegressor --position_regressor--> KinematicFilter
+    plant state [--> sensors] --> KinematicRegressor --position_regressor-->
+        KinematicFilter
     plant state --> EndEffectorPositionSensor (+ RandomSource noise) --> KinematicFilter
     KinematicFilter --filtered_regressor, filtered_velocity--> estimator
+
+(the position form's estimator takes the filter's two inputs itself). With a
+non-ideal ``sensors:`` block, ``drakeft.systems.sensors.add_sensors`` (encoder
+quantization, velocity estimate, delay) sits between the plant state and the
+KinematicRegressor; the controller and the end-effector sensor read the
+plant's exact state.
 
 The robot comes from ``config.robot``; the chain (its kinematic regressor) is
 Baxter's DH model (the paper's lengths) or, on any other arm, the joint-frame
@@ -34,7 +41,11 @@ from drakeft.experiments.registry import add_kinematic_estimator
 from drakeft.experiments.robot import RobotConfig, load_robot, robot_key
 from drakeft.kinematics import BAXTER_DH
 from drakeft.systems.kinematic import KinematicFilter, KinematicRegressor
-from drakeft.systems.sensors import EndEffectorPositionSensor, add_position_noise
+from drakeft.systems.sensors import (
+    EndEffectorPositionSensor,
+    add_position_noise,
+    add_sensors,
+)
 from drakeft.systems.trajectories import (
     PAPER_INTERVAL_EXCITATION,
     IntervalExcitationSource,
@@ -136,7 +147,8 @@ def make_kinematic_diagram(
 
     Returns:
         (diagram, handles): handles holds the subsystems ("plant", "controller",
-        "sensor", "regressor", "filter", "estimator"), the exact reference
+        "sensor", "regressor", "filter", "estimator", "sensors": the
+        MeasuredSignals of add_sensors or None if ideal), the exact reference
         "source" (an IntervalExcitationSource, in the diagram only if
         reference_knot_spacing = 0), and the
         loggers ("log_state", "log_desired", "log_estimate", "log_excitation",
@@ -232,9 +244,16 @@ def make_kinematic_diagram(
             disturbance, builder, config.log_period
         )
 
+    # The joint state the estimation reads: the plant's (ideal sensors, the
+    # paper) or the sensor models' (config.sensors).
+    sensors = None
+    measured_state = state
+    if not config.sensors.is_ideal():
+        sensors = add_sensors(builder, plant, config.sensors, config.time_step)
+        measured_state = sensors.state
     h = chain.num_parameters
     regressor = builder.AddNamedSystem("regressor", KinematicRegressor(chain))
-    builder.Connect(state, regressor.get_input_port_estimated_state())
+    builder.Connect(measured_state, regressor.get_input_port_estimated_state())
     estimator, form = add_kinematic_estimator(builder, config, h)
     if form == "filtered":
         # The paper's velocity form: [W, x0] and x through one consistent filter.
@@ -271,7 +290,7 @@ def make_kinematic_diagram(
     from pydrake.systems.primitives import ZeroOrderHold
 
     for name, port in (
-        ("log_sampled_state", state),
+        ("log_sampled_state", measured_state),
         ("log_sampled_position", measured),
     ):
         zoh = builder.AddNamedSystem(
@@ -291,6 +310,7 @@ def make_kinematic_diagram(
         source=source,
         controller=controller,
         sensor=sensor,
+        sensors=sensors,
         regressor=regressor,
         filter=filt,
         estimator=estimator,

@@ -11,10 +11,12 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
 from drakeft import validation as v
 from drakeft.experiments.robot import RobotConfig, load_robot
+from drakeft.systems.sensors import SensorsConfig
 from drakeft.systems.trajectories import PAPER_INTERVAL_EXCITATION
 
 __all__ = [
@@ -22,13 +24,18 @@ __all__ = [
     "PAPER_INITIAL_ESTIMATE",
     "IntegratorConfig",
     "KinematicExperimentConfig",
+    "SENSOR_FIELDS_WITHOUT_EFFECT",
     "TrajectoryConfig",
+    "check_sensors",
     "load_kinematic_config",
     "validate",
 ]
 
 #: Names accepted by KinematicExperimentConfig.estimator (the built-ins).
 ESTIMATORS = ("ft", "gradient", "position", "rls")
+#: Fields of SensorsConfig that model the joint torque, which the kinematic
+#: experiment does not measure: anything but 0 is a config error.
+SENSOR_FIELDS_WITHOUT_EFFECT = ("torque_noise_sigma", "torque_bias")
 #: theta_hat(0) = [a1, a3, a5, d3, d5, d7] (m) of Section V-A.
 PAPER_INITIAL_ESTIMATE = (0.05, 0.05, 0.05, 0.2, 0.19, 0.1)
 
@@ -166,6 +173,23 @@ class KinematicExperimentConfig:
     reference_knot_spacing: float = 0.01
     #: Period of the decimated logs used for figures (s).
     log_period: float = 0.01
+    #: The joint sensors the estimation reads (drakeft.systems.sensors,
+    #: wired by ``add_sensors`` between the plant and the KinematicRegressor);
+    #: default ideal (the paper: exact q and qdot). ``encoder_resolution``
+    #: (rad per count, a number or one per joint; 0 = exact) quantizes the q
+    #: of W(q) and x0(q) while the measured x stays the true arm's, so the
+    #: regression sees the encoder error as x(q) - x(q_m); ``velocity``
+    #: (true | "difference", with ``velocity_time_constant`` s) is the qdot
+    #: of the KinematicRegressor's ``velocity_regressor`` R = dW/dt, which
+    #: no estimator of today reads (the filtered form takes R_f from
+    #: differences of W: drakeft/systems/kinematic.py), so it changes no
+    #: estimate; ``delay_steps`` / ``jitter_steps`` delay q (not x) by
+    #: whole control periods, ``seed`` draws the jitter (+ 1). The batch
+    #: floor is computed on the same measured q. The position noise keeps its
+    #: own fields (noise_sigma, noise_seed). The torque fields
+    #: (SENSOR_FIELDS_WITHOUT_EFFECT) must stay 0. The controller always
+    #: reads the plant's exact state (the robot's own servo loop).
+    sensors: SensorsConfig = field(default_factory=SensorsConfig)
     #: The reference trajectory.
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     #: Integrator of the continuous states (see IntegratorConfig).
@@ -176,6 +200,8 @@ class KinematicExperimentConfig:
             self.robot = RobotConfig(name=self.robot)
         elif isinstance(self.robot, dict):
             self.robot = RobotConfig(**self.robot)
+        if isinstance(self.sensors, dict):
+            self.sensors = SensorsConfig(**self.sensors)
 
     def validate(
         self, num_joints: int | None = None, num_parameters: int | None = None
@@ -263,6 +289,7 @@ def validate(
         if start < previous_end:
             raise v.FieldError(field_i, "to start after the previous end", list(pair))
         previous_end = end
+    check_sensors(config.sensors, load_robot(config.robot))
     integ = config.integrator
     schemes = [s for s in GetIntegrationSchemes() if s != "cenic"]
     v.choice("integrator.integration_scheme", integ.integration_scheme, schemes)
@@ -272,6 +299,57 @@ def validate(
         raise v.FieldError(
             "integrator.use_error_control", "true or false", integ.use_error_control
         )
+
+
+def check_sensors(sensors: SensorsConfig, model) -> None:
+    """Checks the ``sensors:`` block against the robot (a RobotModel).
+
+    Raises:
+        drakeft.validation.FieldError: the first bad field, e.g.
+            ``sensors.encoder_resolution[3]: expected at most the range of
+            joint 'left_e1' (2.67 rad), got 3.0`` (a quantization coarser than
+            a joint's range), or a torque field that is not 0.
+    """
+    if not isinstance(sensors, SensorsConfig):
+        raise v.FieldError("sensors", "a mapping of SensorsConfig fields", sensors)
+    n = int(model.num_joints)
+    for name in SENSOR_FIELDS_WITHOUT_EFFECT:
+        value = getattr(sensors, name)
+        values = value if isinstance(value, list | tuple) else [value]
+        if not all(isinstance(x, int | float) and x == 0 for x in values):
+            raise v.FieldError(
+                f"sensors.{name}",
+                "0 (the kinematic experiment measures no joint torque)",
+                value,
+            )
+    res = sensors.encoder_resolution
+    if isinstance(res, list | tuple):
+        res = v.vector(
+            "sensors.encoder_resolution", list(res), n, low=0.0, strict=False
+        )
+    else:
+        res = [v.nonnegative("sensors.encoder_resolution", res)] * n
+    span = np.asarray(model.position_upper, float) - np.asarray(
+        model.position_lower, float
+    )
+    for i, (r, s) in enumerate(zip(res, span, strict=True)):
+        if np.isfinite(s) and r > s:
+            field_i = (
+                f"sensors.encoder_resolution[{i}]"
+                if isinstance(sensors.encoder_resolution, list | tuple)
+                else "sensors.encoder_resolution"
+            )
+            raise v.FieldError(
+                field_i,
+                f"at most the range of joint '{model.joint_names[i]}' ({s:.3g})",
+                r,
+            )
+    if sensors.velocity is not True and sensors.velocity != "difference":
+        raise v.FieldError("sensors.velocity", "true or 'difference'", sensors.velocity)
+    v.nonnegative("sensors.velocity_time_constant", sensors.velocity_time_constant)
+    v.integer("sensors.delay_steps", sensors.delay_steps, low=0)
+    v.integer("sensors.jitter_steps", sensors.jitter_steps, low=0)
+    v.integer("sensors.seed", sensors.seed, low=0, high=2**63 - 1)
 
 
 def load_kinematic_config(
