@@ -13,6 +13,13 @@ every step.
 
 Prints one row per (estimator, sigma): mean and std over seeds of the final
 max |theta_hat - theta| and of the batch-LS floor (mm). --out writes a JSON.
+
+    PYTHONPATH=$PWD python benchmarks/kinematic_position_noise.py --floor-analysis
+
+prints the floor's statistics without simulating (floor_analysis): on the
+paper's reference at 1 ms, the covariance of plain least squares, the seed-0
+draw of NOTES.md (numpy default_rng, unit variance), and the expected final
+max |error| of the 1-dBW noise model over seeds.
 """
 
 from __future__ import annotations
@@ -270,6 +277,97 @@ def _job(args):
     )
 
 
+def floor_analysis(
+    sigmas=(0.005, 0.01, 0.02),
+    duration: float = 40.0,
+    time_step: float = 1e-3,
+    draws: int = 1_000_000,
+    seeds: int = 10,
+) -> dict:
+    """The batch-LS floor of the position form, from the regressor alone.
+
+    Plain least squares on K = duration / time_step samples of
+    y_k = W(q_k) theta + d_k, d_k white with std s per coordinate, has error
+    e ~ N(0, s^2 G^-1), G = sum_k W_k^T W_k, whatever the estimator. q_k is the
+    paper's reference q_d(t_k) (the simulated arm tracks it closely enough
+    that sqrt(diag G^-1) agrees to 4 digits). Returns G's condition number,
+    sqrt(diag G^-1) (m per m of noise std), corr(a1, d3), and per sigma: the
+    seed-0 draw of NOTES.md (numpy default_rng(0), unit variance: 0.24 mm at
+    0.005), the mean over seeds 0..seeds-1 of those draws, and with the 1-dBW
+    variance 10^0.1 the expected max_j |e_j| (Monte Carlo over ``draws``), the
+    standard deviation of a mean over ``seeds`` seeds, and the probability
+    that such a mean is at most the issue's target 0.1 sigma (0.5 mm at 0.005).
+    """
+    from drakeft.systems.sensors import NOISE_POWER_1DBW_VARIANCE
+    from drakeft.systems.trajectories import PAPER_INTERVAL_EXCITATION as P
+
+    source = IntervalExcitationSource(
+        P["amplitude"], P["phase"], P["offset"], P["frequency"], P["moving_intervals"]
+    )
+    K = int(round(duration / time_step))
+    h = BAXTER_DH.num_parameters
+    W = np.empty((K, 3, h))
+    for k in range(K):
+        q = np.ascontiguousarray(source.evaluate(k * time_step)[0])
+        W[k] = BAXTER_DH.position_regressor(q)[0]
+    A = W.reshape(-1, h)
+    G = A.T @ A
+    C = np.linalg.inv(G)
+    std = np.sqrt(np.diag(C))
+    rng = np.random.default_rng(12345)
+    unit = np.abs(rng.standard_normal((draws, h)) @ np.linalg.cholesky(C).T)
+    unit_max = unit.max(axis=1)
+    ten = unit_max[: draws // seeds * seeds].reshape(-1, seeds).mean(axis=1)
+    theta = BAXTER_DH.theta
+    rows = []
+    for sigma in sigmas:
+        notes = []
+        for seed in range(seeds):
+            noise = np.random.default_rng(seed).standard_normal((K, 3))
+            y = (W @ theta + sigma * noise).ravel()
+            notes.append(np.abs(np.linalg.lstsq(A, y, rcond=None)[0] - theta).max())
+        s = sigma * np.sqrt(NOISE_POWER_1DBW_VARIANCE)
+        rows.append(
+            dict(
+                sigma=sigma,
+                notes_seed0_unit_variance=float(notes[0]),
+                notes_mean_unit_variance=float(np.mean(notes)),
+                expected_max_abs_error=float(s * unit_max.mean()),
+                std_of_mean_over_seeds=float(s * unit_max.std() / np.sqrt(seeds)),
+                p_mean_below_target=float(np.mean(s * ten <= 0.1 * sigma)),
+            )
+        )
+    return dict(
+        samples=K,
+        cond=float(np.linalg.cond(G)),
+        std_per_unit_noise=std.tolist(),
+        corr_a1_d3=float(C[0, 3] / (std[0] * std[3])),
+        expected_max_per_unit_noise=float(unit_max.mean()),
+        rows=rows,
+    )
+
+
+def print_floor_analysis(result: dict) -> None:
+    print(
+        f"{result['samples']} samples, cond(sum W^T W) = {result['cond']:.3g}, "
+        f"corr(a1, d3) = {result['corr_a1_d3']:.4f}, sqrt(diag G^-1) = "
+        + ", ".join(f"{x:.4f}" for x in result["std_per_unit_noise"])
+        + " (m per m of noise std)"
+    )
+    print(
+        f"{'sigma':>6} {'NOTES seed 0 (var 1) mm':>24} {'mean 10 (var 1) mm':>19} "
+        f"{'E[max|e|] 1 dBW mm':>19} {'std of 10-mean':>15} {'P(10-mean<=target)':>19}"
+    )
+    for r in result["rows"]:
+        print(
+            f"{r['sigma']:6.3f} {1e3 * r['notes_seed0_unit_variance']:24.3f} "
+            f"{1e3 * r['notes_mean_unit_variance']:19.3f} "
+            f"{1e3 * r['expected_max_abs_error']:19.3f} "
+            f"{1e3 * r['std_of_mean_over_seeds']:15.3f} "
+            f"{r['p_mean_below_target']:19.4f}"
+        )
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--estimators", nargs="+", default=["position", "rls"])
@@ -284,7 +382,15 @@ def main(argv=None):
     )
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--out", default=None)
+    parser.add_argument(
+        "--floor-analysis",
+        action="store_true",
+        help="print the floor's statistics (floor_analysis) and exit",
+    )
     args = parser.parse_args(argv)
+    if args.floor_analysis:
+        print_floor_analysis(floor_analysis())
+        return
     jobs = []
     for estimator in args.estimators:
         for sigma in args.sigmas:

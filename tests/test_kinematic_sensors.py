@@ -3,6 +3,7 @@ estimator's floor: config errors, the samples the batch floor is computed on,
 17-bit encoders against a derived bound, and the noise-free 40-s run."""
 
 import dataclasses
+import importlib.util
 import math
 from pathlib import Path
 
@@ -237,9 +238,33 @@ def test_velocity_difference_feeds_the_regressor_but_changes_no_estimate():
 
 
 def test_noise_free_position_estimator_40_s():
-    """Acceptance (issue 11): noise-free, the position form ends within 1e-9 m
-    on the paper's 40-s trajectory (measured 1.2e-10 m)."""
-    config = KinematicExperimentConfig(estimator="position")
+    """Acceptance (issue 11): noise-free, the position form of the shipped
+    real-signals config ends within 1e-9 m on the paper's 40-s trajectory
+    (measured 9.3e-11 m; 1.2e-10 m with the paper's forgetting 0.015)."""
+    _, config = load_config(ROOT / "diagrams/real_signals_kinematic_sigma_0.01.yaml")
+    config = dataclasses.replace(config, noise_sigma=0.0)
+    assert config.estimator == "position" and config.duration == 40.0
     dut = run_kinematic_experiment(config)
     assert np.max(dut["final_abs_error"]) < 1e-9
     assert np.max(dut["batch_ls_final_abs_error"]) < 1e-9
+
+
+def test_floor_analysis_explains_the_notes_figure():
+    """NOTES.md's 0.24 mm (sigma = 0.005) is one lucky draw: numpy's
+    default_rng(0) with unit variance on the paper's reference. The 1-dBW noise
+    model's expected final max |error| of plain least squares, the floor of
+    any unbiased estimator on these samples, is 0.905 mm, above the issue's
+    0.5 mm target."""
+    spec = importlib.util.spec_from_file_location(
+        "kinematic_position_noise", ROOT / "benchmarks/kinematic_position_noise.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    dut = module.floor_analysis(sigmas=(0.005,), draws=40_000, seeds=10)
+    assert dut["samples"] == 40_000
+    assert dut["cond"] == pytest.approx(1.0e4, rel=0.01)
+    row = dut["rows"][0]
+    assert row["notes_seed0_unit_variance"] == pytest.approx(2.44e-4, rel=0.01)
+    # E[max |e|] = 0.1613 sqrt(10^0.1) sigma (Monte Carlo, 1e6 draws: 0.905 mm).
+    assert row["expected_max_abs_error"] == pytest.approx(9.05e-4, rel=0.03)
+    assert row["expected_max_abs_error"] > 0.5e-3
