@@ -828,7 +828,15 @@ class PositionKinematicEstimator(_KinematicEstimatorBase):
     T - D theta = int e^{-vartheta (t - r)} W^T d dr: the noise enters at its
     own size, where the filtered form's xdot_f = (x - x_f)/l1 multiplies it by
     1/l1 (100 in the paper). The fixed point D^-1 T is then the
-    exponentially weighted least-squares estimate of theta.
+    exponentially weighted least-squares estimate of theta, whose floor is
+    plain least squares on the same samples (the minimum-variance unbiased
+    estimate for white Gaussian d). Measured on the paper's 40-s trajectory
+    (1 ms samples, 1-dBW noise): the expected final max_j |theta_hat_j -
+    theta_j| of plain least squares is 0.181 sigma (0.905 mm at sigma =
+    0.005; a1 and d3 are correlated at -0.993 there), and the forgetting
+    raises it by 1.7 % at vartheta = 0.015 1/s (the paper's; a single seed's
+    ratio to the floor spreads by +-36 %) and by 0.02 % at 0.001 1/s
+    (benchmarks/kinematic_position_noise.py --floor-analysis).
 
     The state holds D and the residual P = T - D theta_hat itself, accumulated
     as P_k = e^{-vartheta h} P_k-1 + w W_k^T (y_k - W_k theta_hat_k-1) and moved
