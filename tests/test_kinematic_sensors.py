@@ -268,3 +268,21 @@ def test_floor_analysis_explains_the_notes_figure():
     # E[max |e|] = 0.1613 sqrt(10^0.1) sigma (Monte Carlo, 1e6 draws: 0.905 mm).
     assert row["expected_max_abs_error"] == pytest.approx(9.05e-4, rel=0.03)
     assert row["expected_max_abs_error"] > 0.5e-3
+
+
+def test_delay_reads_the_joint_positions_of_earlier_periods():
+    """delay_steps = d delays q (not x): the estimator's sample k pairs x_k with
+    q_k-1-d (SampleDelay's own sampling adds one period to d; without a delay
+    no sampler is added). The controller reads the exact state, so the motion
+    is the same; the mispairing shows in the batch floor on those samples."""
+    ideal = KinematicExperimentConfig(estimator="position", duration=3.0)
+    delayed = dataclasses.replace(ideal, sensors=SensorsConfig(delay_steps=1))
+    _, _, _, q, x = _simulate(ideal)
+    handles, _, _, q_delayed, x_delayed = _simulate(delayed)
+    assert "state_delay" in handles["sensors"].systems
+    np.testing.assert_array_equal(x_delayed, x)
+    np.testing.assert_array_equal(q_delayed[2:], q[:-2])
+    exact = batch_least_squares(*position_measurements(BAXTER_DH, q, x))
+    mispaired = batch_least_squares(*position_measurements(BAXTER_DH, q_delayed, x))
+    assert np.abs(exact - BAXTER_DH.theta).max() < 1e-9
+    assert np.abs(mispaired - BAXTER_DH.theta).max() > 1e-6

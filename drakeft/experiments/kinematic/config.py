@@ -183,8 +183,10 @@ class KinematicExperimentConfig:
     #: of the KinematicRegressor's ``velocity_regressor`` R = dW/dt, which
     #: no estimator of today reads (the filtered form takes R_f from
     #: differences of W: drakeft/systems/kinematic.py), so it changes no
-    #: estimate; ``delay_steps`` / ``jitter_steps`` delay q (not x) by
-    #: whole control periods, ``seed`` draws the jitter (+ 1). The batch
+    #: estimate; ``delay_steps`` = d (+ ``jitter_steps``) delays q, not x:
+    #: the estimator's sample k pairs x_k with q_k-1-d (SampleDelay's own
+    #: sampling adds a period; d = 0 without jitter adds no sampler), and
+    #: ``seed`` draws the jitter (+ 1). The batch
     #: floor is computed on the same measured q. The position noise keeps its
     #: own fields (noise_sigma, noise_seed). The torque fields
     #: (SENSOR_FIELDS_WITHOUT_EFFECT) must stay 0. The controller always
