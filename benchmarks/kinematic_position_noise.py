@@ -283,6 +283,8 @@ def floor_analysis(
     time_step: float = 1e-3,
     draws: int = 1_000_000,
     seeds: int = 10,
+    forgettings=(0.015, 0.001),
+    ratio_draws: int = 2000,
 ) -> dict:
     """The batch-LS floor of the position form, from the regressor alone.
 
@@ -297,6 +299,11 @@ def floor_analysis(
     variance 10^0.1 the expected max_j |e_j| (Monte Carlo over ``draws``), the
     standard deviation of a mean over ``seeds`` seeds, and the probability
     that such a mean is at most the issue's target 0.1 sigma (0.5 mm at 0.005).
+    Per forgetting vartheta: the exponentially weighted least squares (the
+    online estimate's fixed point) against plain least squares on the same
+    noise, as the ratio of their expected max |e| (covariance
+    D^-1 (sum w_k^2 W_k^T W_k) D^-1 against G^-1) and the mean and standard
+    deviation of the per-draw ratio over ``ratio_draws`` joint draws.
     """
     from drakeft.systems.sensors import NOISE_POWER_1DBW_VARIANCE
     from drakeft.systems.trajectories import PAPER_INTERVAL_EXCITATION as P
@@ -315,7 +322,8 @@ def floor_analysis(
     C = np.linalg.inv(G)
     std = np.sqrt(np.diag(C))
     rng = np.random.default_rng(12345)
-    unit = np.abs(rng.standard_normal((draws, h)) @ np.linalg.cholesky(C).T)
+    Z = rng.standard_normal((draws, h))
+    unit = np.abs(Z @ np.linalg.cholesky(C).T)
     unit_max = unit.max(axis=1)
     ten = unit_max[: draws // seeds * seeds].reshape(-1, seeds).mean(axis=1)
     theta = BAXTER_DH.theta
@@ -337,8 +345,34 @@ def floor_analysis(
                 p_mean_below_target=float(np.mean(s * ten <= 0.1 * sigma)),
             )
         )
+    plain = np.linalg.solve(G, A.T)
+    forgetting_rows = []
+    for vartheta in forgettings:
+        w = np.repeat(np.exp(-vartheta * time_step * np.arange(K - 1, -1, -1)), 3)
+        Aw = A * w[:, None]
+        weighted = np.linalg.solve(Aw.T @ A, Aw.T)
+        Cw = weighted @ weighted.T
+        # The same draws Z as for plain least squares: the ratio's Monte Carlo
+        # error is much smaller than either mean's.
+        e_w = np.abs(Z @ np.linalg.cholesky(Cw).T)
+        ratio = []
+        for start in range(0, ratio_draws, 250):
+            noise = rng.standard_normal((3 * K, min(250, ratio_draws - start)))
+            ratio.append(
+                np.abs(weighted @ noise).max(axis=0) / np.abs(plain @ noise).max(axis=0)
+            )
+        ratio = np.concatenate(ratio)
+        forgetting_rows.append(
+            dict(
+                forgetting=vartheta,
+                expected_ratio=float(e_w.max(axis=1).mean() / unit_max.mean()),
+                ratio_mean=float(ratio.mean()),
+                ratio_std=float(ratio.std()),
+            )
+        )
     return dict(
         samples=K,
+        forgetting=forgetting_rows,
         cond=float(np.linalg.cond(G)),
         std_per_unit_noise=std.tolist(),
         corr_a1_d3=float(C[0, 3] / (std[0] * std[3])),
@@ -365,6 +399,12 @@ def print_floor_analysis(result: dict) -> None:
             f"{1e3 * r['expected_max_abs_error']:19.3f} "
             f"{1e3 * r['std_of_mean_over_seeds']:15.3f} "
             f"{r['p_mean_below_target']:19.4f}"
+        )
+    for r in result["forgetting"]:
+        print(
+            f"forgetting {r['forgetting']:g} 1/s: E[max|e|] / plain LS's "
+            f"{r['expected_ratio']:.4f}; per-draw ratio {r['ratio_mean']:.4f} "
+            f"+- {r['ratio_std']:.4f}"
         )
 
 

@@ -260,7 +260,9 @@ def test_floor_analysis_explains_the_notes_figure():
     )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    dut = module.floor_analysis(sigmas=(0.005,), draws=40_000, seeds=10)
+    dut = module.floor_analysis(
+        sigmas=(0.005,), draws=40_000, seeds=10, forgettings=(0.015,), ratio_draws=50
+    )
     assert dut["samples"] == 40_000
     assert dut["cond"] == pytest.approx(1.0e4, rel=0.01)
     row = dut["rows"][0]
@@ -268,6 +270,8 @@ def test_floor_analysis_explains_the_notes_figure():
     # E[max |e|] = 0.1613 sqrt(10^0.1) sigma (Monte Carlo, 1e6 draws: 0.905 mm).
     assert row["expected_max_abs_error"] == pytest.approx(9.05e-4, rel=0.03)
     assert row["expected_max_abs_error"] > 0.5e-3
+    # The paper's forgetting costs 0.8 % in expectation (1e6 draws: 1.0082).
+    assert 1.0 < dut["forgetting"][0]["expected_ratio"] < 1.02
 
 
 def test_delay_reads_the_joint_positions_of_earlier_periods():

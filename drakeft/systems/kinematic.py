@@ -833,10 +833,11 @@ class PositionKinematicEstimator(_KinematicEstimatorBase):
     estimate for white Gaussian d). Measured on the paper's 40-s trajectory
     (1 ms samples, 1-dBW noise): the expected final max_j |theta_hat_j -
     theta_j| of plain least squares is 0.181 sigma (0.905 mm at sigma =
-    0.005; a1 and d3 are correlated at -0.993 there), and the forgetting
-    raises it by 1.7 % at vartheta = 0.015 1/s (the paper's; a single seed's
-    ratio to the floor spreads by +-36 %) and by 0.02 % at 0.001 1/s
-    (benchmarks/kinematic_position_noise.py --floor-analysis).
+    0.005; a1 and d3 are correlated at -0.993 there). The forgetting raises
+    it by 0.8 % at vartheta = 0.015 1/s (the paper's), but a single seed's
+    ratio to its floor is then 1.04 +- 0.31; at 0.001 1/s by < 0.01 %, and
+    the ratio is 1.001 +- 0.022 (benchmarks/kinematic_position_noise.py
+    --floor-analysis).
 
     The state holds D and the residual P = T - D theta_hat itself, accumulated
     as P_k = e^{-vartheta h} P_k-1 + w W_k^T (y_k - W_k theta_hat_k-1) and moved

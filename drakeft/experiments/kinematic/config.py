@@ -309,7 +309,7 @@ def check_sensors(sensors: SensorsConfig, model) -> None:
     Raises:
         drakeft.validation.FieldError: the first bad field, e.g.
             ``sensors.encoder_resolution[3]: expected at most the range of
-            joint 'left_e1' (2.67 rad), got 3.0`` (a quantization coarser than
+            joint 'left_e1' (2.67), got 3.0`` (a quantization coarser than
             a joint's range), or a torque field that is not 0.
     """
     if not isinstance(sensors, SensorsConfig):
