@@ -33,6 +33,8 @@ sensors:
   delay_steps: 0
   jitter_steps: 0
   seed: 0
+# The controller reads the plant's exact state (true: the sensors' too).
+controller_sensors: false
 trajectory:
   amplitude: []
   phase: []

@@ -290,3 +290,21 @@ def test_delay_reads_the_joint_positions_of_earlier_periods():
     mispaired = batch_least_squares(*position_measurements(BAXTER_DH, q_delayed, x))
     assert np.abs(exact - BAXTER_DH.theta).max() < 1e-9
     assert np.abs(mispaired - BAXTER_DH.theta).max() > 1e-6
+
+
+def test_controller_sensors_changes_the_motion_not_the_consistency():
+    """controller_sensors: the InverseDynamicsController reads the differenced
+    velocity too, so the arm moves differently; the estimation (exact q) stays
+    consistent: the batch floor on its samples is rounding."""
+    sensors = SensorsConfig(velocity="difference", velocity_time_constant=0.005)
+    ideal = KinematicExperimentConfig(estimator="position", duration=3.0)
+    dut = run_kinematic_experiment(
+        dataclasses.replace(ideal, sensors=sensors, controller_sensors=True)
+    )
+    reference = run_kinematic_experiment(dataclasses.replace(ideal, sensors=sensors))
+    q_ideal = run_kinematic_experiment(ideal)["logs"]["q"]
+    np.testing.assert_array_equal(reference["logs"]["q"], q_ideal)
+    assert np.abs(dut["logs"]["q"] - q_ideal).max() > 1e-6
+    assert np.max(dut["batch_ls_final_abs_error"]) < 1e-9
+    with pytest.raises(FieldError, match="controller_sensors"):
+        dataclasses.replace(ideal, controller_sensors="yes").validate()

@@ -10,8 +10,8 @@
 (the position form's estimator takes the filter's two inputs itself). With a
 non-ideal ``sensors:`` block, ``drakeft.systems.sensors.add_sensors`` (encoder
 quantization, velocity estimate, delay) sits between the plant state and the
-KinematicRegressor; the controller and the end-effector sensor read the
-plant's exact state.
+KinematicRegressor; the end-effector sensor reads the plant's exact state, and
+so does the controller unless ``controller_sensors``.
 
 The robot comes from ``config.robot``; the chain (its kinematic regressor) is
 Baxter's DH model (the paper's lengths) or, on any other arm, the joint-frame
@@ -220,7 +220,6 @@ def make_kinematic_diagram(
         desired_state = source.get_output_port_desired_state()
         desired_acceleration = source.get_output_port_desired_acceleration()
     state = plant.get_state_output_port(instance)
-    builder.Connect(state, controller.get_input_port_estimated_state())
     builder.Connect(desired_state, controller.get_input_port_desired_state())
     builder.Connect(
         desired_acceleration, controller.get_input_port_desired_acceleration()
@@ -251,6 +250,10 @@ def make_kinematic_diagram(
     if not config.sensors.is_ideal():
         sensors = add_sensors(builder, plant, config.sensors, config.time_step)
         measured_state = sensors.state
+    builder.Connect(
+        measured_state if config.controller_sensors else state,
+        controller.get_input_port_estimated_state(),
+    )
     h = chain.num_parameters
     regressor = builder.AddNamedSystem("regressor", KinematicRegressor(chain))
     builder.Connect(measured_state, regressor.get_input_port_estimated_state())

@@ -183,15 +183,21 @@ class KinematicExperimentConfig:
     #: of the KinematicRegressor's ``velocity_regressor`` R = dW/dt, which
     #: no estimator of today reads (the filtered form takes R_f from
     #: differences of W: drakeft/systems/kinematic.py), so it changes no
-    #: estimate; ``delay_steps`` = d (+ ``jitter_steps``) delays q, not x:
+    #: estimate unless the controller reads it too (controller_sensors);
+    #: ``delay_steps`` = d (+ ``jitter_steps``) delays q, not x:
     #: the estimator's sample k pairs x_k with q_k-1-d (SampleDelay's own
     #: sampling adds a period; d = 0 without jitter adds no sampler), and
     #: ``seed`` draws the jitter (+ 1). The batch
     #: floor is computed on the same measured q. The position noise keeps its
     #: own fields (noise_sigma, noise_seed). The torque fields
-    #: (SENSOR_FIELDS_WITHOUT_EFFECT) must stay 0. The controller always
-    #: reads the plant's exact state (the robot's own servo loop).
+    #: (SENSOR_FIELDS_WITHOUT_EFFECT) must stay 0. The controller reads the
+    #: plant's exact state unless ``controller_sensors``.
     sensors: SensorsConfig = field(default_factory=SensorsConfig)
+    #: The InverseDynamicsController reads the measured state of ``sensors``
+    #: too (true), so quantized q and a differenced velocity change the
+    #: motion, or the plant's exact state (false, default: the robot's own
+    #: servo loop, as in the paper).
+    controller_sensors: bool = False
     #: The reference trajectory.
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     #: Integrator of the continuous states (see IntegratorConfig).
@@ -292,6 +298,10 @@ def validate(
             raise v.FieldError(field_i, "to start after the previous end", list(pair))
         previous_end = end
     check_sensors(config.sensors, load_robot(config.robot))
+    if not isinstance(config.controller_sensors, bool):
+        raise v.FieldError(
+            "controller_sensors", "true or false", config.controller_sensors
+        )
     integ = config.integrator
     schemes = [s for s in GetIntegrationSchemes() if s != "cenic"]
     v.choice("integrator.integration_scheme", integ.integration_scheme, schemes)
