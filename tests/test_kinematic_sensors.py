@@ -308,3 +308,14 @@ def test_controller_sensors_changes_the_motion_not_the_consistency():
     assert np.max(dut["batch_ls_final_abs_error"]) < 1e-9
     with pytest.raises(FieldError, match="controller_sensors"):
         dataclasses.replace(ideal, controller_sensors="yes").validate()
+
+
+def test_seeds_offset_the_kinematic_sensor_seed_too():
+    from drakeft.configs import load_paper_config
+    from drakeft.experiments.seeds import seed_config
+
+    config = load_paper_config("kinematic")
+    dut = seed_config("kinematic", config, 3)
+    assert dut.noise_seed == config.noise_seed + 3
+    assert dut.sensors.seed == config.sensors.seed + 3
+    assert seed_config("kinematic", config, 0) is config

@@ -1,8 +1,8 @@
 """Monte Carlo over seeds (``drakeft run CONFIG --seeds N``, issue 11).
 
 Run i (i = 0..N-1) is the config with every noise seed offset by i: the
-dynamic experiment's ``sensors.seed`` (torque noise, jitter); the kinematic
-experiment's ``noise_seed`` (the position noise). Everything else, including
+``sensors.seed`` of both experiments (torque noise, jitter); the kinematic
+experiment's ``noise_seed`` too (the position noise). Everything else, including
 the base-parameter seed, is the same in every run, so the spread is the noise's.
 
 The per-seed table (seeds.csv) holds every scalar metric of a run (lists are
@@ -36,10 +36,13 @@ def seed_config(name: str, config, offset: int):
     """``config`` with its noise seeds offset by ``offset`` (see the module)."""
     if offset == 0:
         return config
+    sensors = getattr(config, "sensors", None)
+    if sensors is not None:
+        sensors = dataclasses.replace(sensors, seed=sensors.seed + offset)
+        config = dataclasses.replace(config, sensors=sensors)
     if name == "kinematic":
         return dataclasses.replace(config, noise_seed=config.noise_seed + offset)
-    sensors = dataclasses.replace(config.sensors, seed=config.sensors.seed + offset)
-    return dataclasses.replace(config, sensors=sensors)
+    return config
 
 
 def _scalar(x) -> bool:
