@@ -34,6 +34,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
+
+# Single-threaded BLAS (a user's setting is kept): numpy's OpenBLAS threads
+# spin after each small call and would count as this process's CPU time.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import time
 
 import numpy as np

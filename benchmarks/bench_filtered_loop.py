@@ -23,6 +23,10 @@ import argparse
 import os
 import time
 
+# Single-threaded BLAS (a user's setting is kept): numpy's OpenBLAS threads
+# spin after each small call and would count as this process's CPU time.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig

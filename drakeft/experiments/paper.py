@@ -13,6 +13,7 @@ into a folder it is given. Callers that want all-or-nothing output wrap it in
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 import time
 from pathlib import Path
@@ -455,6 +456,10 @@ class RunPool:
 
         if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
             raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+        # The workers inherit the environment: a multi-threaded OpenBLAS in
+        # each would spin on the cores the other workers simulate on (the runs
+        # call BLAS only on small matrices). A user's own setting is kept.
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
         self._pool = ProcessPoolExecutor(
             max_workers=jobs, mp_context=multiprocessing.get_context("spawn")
         )

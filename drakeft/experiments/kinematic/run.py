@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import multiprocessing
+import os
 import sys
 import threading
 import time
@@ -291,6 +292,8 @@ def run_kinematic_experiments(
             )
             monitor.finish()
         return results
+    # Single-threaded BLAS in the workers (see drakeft.experiments.paper.RunPool).
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     context = multiprocessing.get_context("spawn")
     shared = context.Array("d", len(configs), lock=False) if progress else None
     stop = threading.Event()
