@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import time
+from time import perf_counter as _clock
 
 import numba
 import numpy as np
@@ -39,6 +40,7 @@ from drakeft.online.controllers import (
     DISCRETIZATIONS,
     LEAKAGE_STEPS,
     ROBUST_TERMS,
+    _ft_control_step,
 )
 from drakeft.online.controllers import leakage_step_kernel as _leakage_step
 from drakeft.online.controllers import sliding_errors as _errors
@@ -500,6 +502,12 @@ class AdaptiveFiniteTimeController(_DiscreteJointController):
             law.num_joints, law.num_parameters, time_step, law.initial_parameters
         )
         self.timing["regressor"] = None  # inside the kernel, not timed apart
+        # _ft_control_step's arguments between the inputs and the state, as
+        # law._kernel passes them (LEAKAGE_SIGN read now: tests patch it).
+        self._constants = (
+            law._gains, self._h, law._cols, LEAKAGE_SIGN, law._C, law._W,
+            law._YW, law._S, law._work, law._mats, law._d,
+        )  # fmt: skip
 
     @property
     def law(self):
@@ -509,25 +517,27 @@ class AdaptiveFiniteTimeController(_DiscreteJointController):
     def _update(self, context, discrete_state):
         # The whole step in one kernel (eqs. 25, 27, 29), on the discrete state
         # in place: Drake initializes discrete_state to the current values, so it
-        # holds Phi_hat_k on entry. Each input is read once.
-        t0 = time.perf_counter()
+        # holds Phi_hat_k on entry. Each input is read once. The law's constant
+        # arguments are bound once (self._constants): this runs every step.
+        t0 = _clock()
         x = self._estimated_state.Eval(context)
         xd = self._desired_state.Eval(context)
         qdd_d = self._desired_acceleration.Eval(context)
-        code = self._law._kernel(
+        code = _ft_control_step(
             x,
             xd,
             qdd_d,
             self._estimator.Eval(context),
+            *self._constants,
             discrete_state.get_mutable_value(self._phi_index),
             discrete_state.get_mutable_value(self._tau_index),
-            self._h,
-            LEAKAGE_SIGN,
         )
-        if code > 0:
-            self._law._raise_not_finite(code, x, xd, qdd_d)
+        if code:
+            if code > 0:
+                self._law._raise_not_finite(code, x, xd, qdd_d)
+            self._law.floor_fallbacks += 1
         timing = self.timing
-        timing["update"] += time.perf_counter() - t0
+        timing["update"] += _clock() - t0
         timing["calls"] += 1
 
 
