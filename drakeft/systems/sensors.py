@@ -241,6 +241,13 @@ def _vector(name: str, value, size: int, nonnegative: bool = True) -> np.ndarray
     return v
 
 
+def _num_joints(value) -> int:
+    """N, a positive integer (ValueError otherwise)."""
+    if isinstance(value, bool) or int(value) != value or value < 1:
+        raise ValueError(f"num_joints must be a positive integer, got {value!r}")
+    return int(value)
+
+
 def _time_step(value) -> float:
     value = float(value)
     if not (math.isfinite(value) and value > 0):
@@ -351,15 +358,7 @@ class VelocityEstimator(LeafSystem):
 
     def __init__(self, num_joints: int, time_step: float, time_constant: float = 0.0):
         super().__init__()
-        if (
-            isinstance(num_joints, bool)
-            or int(num_joints) != num_joints
-            or num_joints < 1
-        ):
-            raise ValueError(
-                f"num_joints must be a positive integer, got {num_joints!r}"
-            )
-        n = int(num_joints)
+        n = _num_joints(num_joints)
         self._n = n
         self._h = _time_step(time_step)
         tau = float(time_constant)
@@ -521,15 +520,7 @@ class DelayedVelocityEstimator(LeafSystem):
 
     def __init__(self, num_joints: int, time_step: float, weights):
         super().__init__()
-        if (
-            isinstance(num_joints, bool)
-            or int(num_joints) != num_joints
-            or num_joints < 1
-        ):
-            raise ValueError(
-                f"num_joints must be a positive integer, got {num_joints!r}"
-            )
-        n = int(num_joints)
+        n = _num_joints(num_joints)
         w = np.asarray(weights, dtype=float)
         if w.ndim != 1 or w.size < 3 or w.size % 2 == 0:
             raise ValueError(
