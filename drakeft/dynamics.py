@@ -868,7 +868,7 @@ def _acceleration_core(q, v, vdot, C, W, YW, jm, Y):
 
 
 @njit(cache=True)
-def _momentum_core(q, v, C, Cn, W, YW, Wc, YWc, Sc, qc, zc, vc, zr, jm, Yp, Yc):
+def _momentum_core(q, v, Cn, Wc, YWc, Sc, qc, zc, vc, jm, Yp, Yc):
     """Y_p, Y_c (N x P) with Y_p Phi = (M + I_a) v and Y_c Phi = C^T v - g - f(v).
 
     One complex call of the identification kernel, with gravity negated (Cn:
@@ -889,7 +889,7 @@ def _momentum_core(q, v, C, Cn, W, YW, Wc, YWc, Sc, qc, zc, vc, zr, jm, Yp, Yc):
     complex one (M(q + i eps v) v), 30 % less time (measured on Baxter: Y_c
     equal to the two-call form to 9.5e-16 relative, Y_p to rounding).
 
-    zr is unused; qc, zc, vc complex (N,) scratch, Wc, YWc, Sc the complex
+    qc, zc, vc are complex (N,) scratch, Wc, YWc, Sc the complex
     scratch of the kernel. Returns 0, 1 (q not finite) or 2 (v not finite).
     """
     n = q.shape[0]
@@ -915,8 +915,7 @@ def _momentum_core(q, v, C, Cn, W, YW, Wc, YWc, Sc, qc, zc, vc, zr, jm, Yp, Yc):
 
 @njit(cache=True)
 def _momentum_filter_step(
-    state, q, v, tau, consts, cols, C, C0, W, YW, Wc, YWc, Sc, qc, zc, vc, zr, jm,
-    Yp, Yc,
+    state, q, v, tau, consts, cols, Cn, Wc, YWc, Sc, qc, zc, vc, jm, Yp, Yc
 ):  # fmt: skip
     """MomentumFilter.step in place on state = [samples, rejected, vec(S_f), tau_f,
     vec(E), vec(F)]; consts = (a, (1 - a)/h, h). Returns 0, or 1/2 (q/v not
@@ -930,7 +929,7 @@ def _momentum_filter_step(
     o_t = 2 + n * p
     o_e = o_t + n
     o_f = o_e + n * p
-    code = _momentum_core(q, v, C, C0, W, YW, Wc, YWc, Sc, qc, zc, vc, zr, jm, Yp, Yc)
+    code = _momentum_core(q, v, Cn, Wc, YWc, Sc, qc, zc, vc, jm, Yp, Yc)
     if code == _OK and not _all_finite(tau):
         code = 3
     if code != _OK:
@@ -977,20 +976,12 @@ def _momentum_filter_packed(state, q, v, tau, R, Z, cols):
     jm = R[o : o + 5]
     o += 5
     m = (n + 1) * _C_WIDTH
-    C = R[o : o + m].reshape((n + 1, _C_WIDTH))
+    Cn = R[o : o + m].reshape((n + 1, _C_WIDTH))
     o += m
-    C0 = R[o : o + m].reshape((n + 1, _C_WIDTH))
-    o += m
-    m = (n + 1) * _W_WIDTH
-    W = R[o : o + m].reshape((n + 1, _W_WIDTH))
-    o += m
-    YW = R[o : o + 60 * n].reshape((n, 6, 10))
-    o += 60 * n
-    zr = R[o : o + n]
-    o += n
     Yp = R[o : o + n * pa].reshape((n, pa))
     o += n * pa
     Yc = R[o : o + n * pa].reshape((n, pa))
+    m = (n + 1) * _W_WIDTH
     Wc = Z[:m].reshape((n + 1, _W_WIDTH))
     o = m
     YWc = Z[o : o + 60 * n].reshape((n, 6, 10))
@@ -1001,8 +992,7 @@ def _momentum_filter_packed(state, q, v, tau, R, Z, cols):
     zc = Z[o + n : o + 2 * n]
     vc = Z[o + 2 * n : o + 3 * n]
     return _momentum_filter_step(
-        state, q, v, tau, consts, cols, C, C0, W, YW, Wc, YWc, Sc, qc, zc, vc, zr,
-        jm, Yp, Yc,
+        state, q, v, tau, consts, cols, Cn, Wc, YWc, Sc, qc, zc, vc, jm, Yp, Yc
     )  # fmt: skip
 
 
@@ -1133,18 +1123,16 @@ class DynamicRegressor:
         self._jm = jm.flags()
         self._jm.setflags(write=False)
         C, W, YW = regressor.kernel_arguments()
-        C0 = C.copy()  # gravity negated: see _momentum_core
-        C0.setflags(write=True)
-        C0[n, :] = -C[n, :]
-        C0.setflags(write=False)
-        self._C, self._C0, self._W, self._YW = C, C0, W, YW
+        Cn = C.copy()  # gravity negated: see _momentum_core
+        Cn[n, :] = -C[n, :]
+        Cn.setflags(write=False)
+        self._C, self._Cn, self._W, self._YW = C, Cn, W, YW
         self._Wc = np.zeros(W.shape, dtype=complex)
         self._YWc = np.zeros(YW.shape, dtype=complex)
         self._Sc = np.zeros((n, 10 * n), dtype=complex)
         self._qc = np.zeros(n, dtype=complex)
         self._zc = np.zeros(n, dtype=complex)
         self._vc = np.zeros(n, dtype=complex)
-        self._zr = np.zeros(n)
         names = list(regressor.parameter_names)
         for t in jm.terms:
             names += [
@@ -1251,12 +1239,12 @@ class DynamicRegressor:
         return Yp, Yc
 
     def kernel_arguments(self) -> tuple:
-        """(C, C0, W, YW, Wc, YWc, Sc, qc, zc, vc, zr, jm): the constant data (C0:
-        C with its gravity row negated, for _momentum_core) and
-        shared scratch of the compiled momentum kernel (see MomentumFilter)."""
+        """(Cn, Wc, YWc, Sc, qc, zc, vc, jm): the constant data (Cn: the
+        chain's C with its gravity row negated, see _momentum_core) and shared
+        complex scratch of the compiled momentum kernel (see MomentumFilter)."""
         return (
-            self._C, self._C0, self._W, self._YW, self._Wc, self._YWc, self._Sc,
-            self._qc, self._zc, self._vc, self._zr, self._jm,
+            self._Cn, self._Wc, self._YWc, self._Sc, self._qc, self._zc, self._vc,
+            self._jm,
         )  # fmt: skip
 
     def acceleration_arguments(self) -> tuple:
@@ -1434,21 +1422,14 @@ class MomentumFilter:
         )
 
     def _pack(self, model: DynamicRegressor):
-        """R = [P_all, consts (3), jm (5), C, C0, W, YW, zr, Y_p, Y_c] (real) and
+        """R = [P_all, consts (3), jm (5), Cn, Y_p, Y_c] (real) and
         Z = [Wc, YWc, Sc, qc, zc, vc] (complex), with this filter's own scratch."""
-        C, C0, W, YW, *_, jm = model.kernel_arguments()
+        Cn, Wc, YWc, *_, jm = model.kernel_arguments()
         n, pa = model.num_joints, model.num_parameters
         R = np.concatenate(
-            [
-                [float(pa)],
-                self._consts,
-                jm,
-                C.ravel(),
-                C0.ravel(),
-                np.zeros(W.size + YW.size + n + 2 * n * pa),
-            ]
+            [[float(pa)], self._consts, jm, Cn.ravel(), np.zeros(2 * n * pa)]
         )
-        Z = np.zeros(W.size + YW.size + 10 * n * n + 3 * n, dtype=complex)
+        Z = np.zeros(Wc.size + YWc.size + 10 * n * n + 3 * n, dtype=complex)
         return R, Z
 
     def regressor(self, state: np.ndarray) -> np.ndarray:
