@@ -84,7 +84,7 @@ def test_the_monitor_is_attached_again_after_the_chunks():
     assert np.all(np.diff(calls) > 0)
 
 
-def test_a_progress_monitor_is_called_at_the_chunk_ends(tmp_path):
+def test_a_progress_monitor_is_called_at_the_chunk_ends():
     import io
 
     from drakeft.progress import ProgressMonitor

@@ -704,26 +704,19 @@ class AdaptiveFiniteTimeController:
             self._raise_not_finite(code, x, xd, qddot_d)
         return code
 
+    def kernel_constants(self, h=None, sign=LEAKAGE_SIGN) -> tuple:
+        """The arguments of _ft_control_step between its inputs (x, xd, qdd_d,
+        qb) and its state (phi, tau): gains, step h, columns, leakage sign,
+        chain data and workspaces (bind them once on a hot path)."""
+        return (
+            self._gains, self._h if h is None else h, self._cols, sign, self._C,
+            self._W, self._YW, self._S, self._work, self._mats, self._d,
+        )  # fmt: skip
+
     def _kernel(self, x, xd, qdd_d, qb, phi, tau, h=None, sign=LEAKAGE_SIGN) -> int:
         """The kernel call (no checks); returns its code (see _ft_control_step)."""
         code = _ft_control_step(
-            x,
-            xd,
-            qdd_d,
-            qb,
-            self._gains,
-            self._h if h is None else h,
-            self._cols,
-            sign,
-            self._C,
-            self._W,
-            self._YW,
-            self._S,
-            self._work,
-            self._mats,
-            self._d,
-            phi,
-            tau,
+            x, xd, qdd_d, qb, *self.kernel_constants(h, sign), phi, tau
         )
         if code < 0:
             self.floor_fallbacks += 1

@@ -502,12 +502,8 @@ class AdaptiveFiniteTimeController(_DiscreteJointController):
             law.num_joints, law.num_parameters, time_step, law.initial_parameters
         )
         self.timing["regressor"] = None  # inside the kernel, not timed apart
-        # _ft_control_step's arguments between the inputs and the state, as
-        # law._kernel passes them (LEAKAGE_SIGN read now: tests patch it).
-        self._constants = (
-            law._gains, self._h, law._cols, LEAKAGE_SIGN, law._C, law._W,
-            law._YW, law._S, law._work, law._mats, law._d,
-        )  # fmt: skip
+        # LEAKAGE_SIGN read now: tests patch it before building a block.
+        self._constants = law.kernel_constants(self._h, LEAKAGE_SIGN)
 
     @property
     def law(self):
