@@ -320,6 +320,104 @@ def _swap(tmp: Path, out_dir: Path) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
+_FORBIDDEN_ROOTS = ("/proc", "/sys", "/dev")
+
+
+def check_output_file(
+    path: str | Path, force: bool = False, flag: str = "--out"
+) -> Path:
+    """Checks, before any work, that the single file ``path`` may be written;
+    returns it resolved.
+
+    The file rules of every command that writes one file (``--html``,
+    ``design-excitation --out``): an existing file is refused unless ``force``;
+    a folder, a path under a file, a special file system (/proc, /sys, /dev) or
+    a folder that cannot be created or written are refused always.
+
+    Raises:
+        OutputError: the reason, naming ``flag`` and the path (one line).
+    """
+    raw = Path(path).expanduser()
+    try:
+        out = raw.resolve()
+    except (OSError, RuntimeError) as e:
+        raise OutputError(f"{flag} {raw}: cannot resolve the path ({e})") from None
+    for root in _FORBIDDEN_ROOTS:
+        if out == Path(root) or Path(root) in out.parents:
+            raise OutputError(f"{flag} {raw}: {root} is not a place for results")
+    if out.is_dir():
+        raise OutputError(f"{flag} {raw} is a folder; name a file")
+    if out.exists() or out.is_symlink():
+        if not out.is_file():
+            raise OutputError(f"{flag} {raw} exists and is not a regular file")
+        if not force:
+            raise OutputError(
+                f"{flag} {raw} exists; choose another name, or pass --force to "
+                "replace it"
+            )
+    for parent in out.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise OutputError(f"{flag} {raw}: {parent} is a file, not a folder")
+            break
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(
+            f"{flag} {raw}: cannot create {out.parent}: {e.strerror}"
+        ) from None
+    if not os.access(out.parent, os.W_OK | os.X_OK):
+        raise OutputError(
+            f"{flag} {raw}: cannot write in {out.parent} (permission denied)"
+        )
+    return out
+
+
+@contextlib.contextmanager
+def atomic_output_file(path: str | Path, force: bool = False, flag: str = "--out"):
+    """Yields a hidden temporary path beside ``path``; renames it into place on
+    success.
+
+    :func:`check_output_file` runs before yielding and again before the rename
+    (the place may have changed during the work). On any exception (Ctrl-C and
+    :class:`Terminated` included) the temporary file is removed and ``path`` is
+    left as it was. The file gets the user's umask (0666 & ~umask).
+
+    Raises:
+        OutputError: see check_output_file; raised before yielding.
+    """
+    out = check_output_file(path, force, flag)
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{out.name}.partial-", dir=out.parent)
+    except OSError as e:
+        raise OutputError(
+            f"{flag} {path}: cannot write in {out.parent}: {e.strerror}"
+        ) from None
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        raise_if_terminated()
+        if not tmp.is_file():
+            raise OutputError(f"{flag} {path}: nothing was written")
+        os.chmod(tmp, 0o666 & ~current_umask())
+        check_output_file(out, force, flag)
+        signals = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+        try:
+            os.replace(tmp, out)
+        except OSError as e:
+            raise OutputError(
+                f"{flag} {path}: cannot write {out}: {e.strerror}"
+            ) from None
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
 def _to_jsonable(x):
     if isinstance(x, dict):
         return {str(k): _to_jsonable(v) for k, v in x.items()}
