@@ -4,24 +4,48 @@ Layer: numerics (no pydrake systems). Formats:
 
 - NPZ: keys ``t`` (K,), ``q`` (K, N), optional ``v`` (K, N), ``tau`` (K, N),
   optional ``joint_names`` (N,) and ``x`` (K, 3) (end-effector position).
-- CSV: a header ``t, q_<joint>..., [v_<joint>...], tau_<joint>...`` (any column
-  order), or any header with a column-mapping YAML (:class:`CsvColumns`).
+  Real numbers only: complex, object (pickled) and text arrays are refused.
+- CSV: UTF-8 text (a byte-order mark is skipped), a header
+  ``t, q_<joint>..., [v_<joint>...], tau_<joint>...`` (any column order), or any
+  header with a column-mapping YAML (:class:`CsvColumns`).
 - ROS bags with ``sensor_msgs/JointState`` messages (ROS 1 ``.bag``, ROS 2 sqlite3
   ``.db3`` and MCAP, or a ROS 2 bag folder), through the pure-Python ``rosbags``
   package (optional extra ``drakeft[logs]``). Stamps are the message headers'
   (the bag's receive time where a header stamp is zero).
 
 Units: t in s, q in rad (m for prismatic joints), v in rad/s, tau in N m (N).
-Irregular time steps are normal and kept as they are. Rows with a non-finite
-entry, a duplicate stamp or a stamp that goes backwards are removed and counted
-(``JointLog.removed_rows``, ``JointLog.issues``): nothing is dropped silently.
+Irregular time steps are normal and kept as they are. Bad rows are removed and
+counted (``JointLog.removed_rows``, one line per kind in ``JointLog.issues``):
+nothing is dropped silently, and nothing is read shifted.
+
+- A CSV row whose cell count differs from the header's (e.g. a decimal comma);
+  blank lines are skipped.
+- A row with a non-finite entry (a CSV cell that is not a number reads as NaN).
+- A duplicate stamp, or one out of order: the rows kept are the longest strictly
+  increasing run of stamps (the earliest rows where there is a tie), so one
+  stamp in the future removes that row, not every row after it.
+- With a robot (:func:`remove_out_of_range`, which ``drakeft identify`` applies):
+  q outside the joint range widened by ``POSITION_MARGIN`` (10 %) of its width
+  on each side, |v| above ``VELOCITY_FACTOR`` (2) times the velocity limit,
+  |tau| above ``EFFORT_FACTOR`` (3) times the effort limit. A joint without a
+  limit (infinite) gets no bound.
+
+Refused with a LogError naming the file (and the key or line): an empty,
+truncated or corrupt NPZ, a file that is not one, non-UTF-8 text, a CSV cell
+longer than the csv module's limit (131,072 characters), and stamps whose median
+step is above ``MAX_MEDIAN_STEP`` (0.5 s): they look like ms, us or ns
+(:func:`check_time_unit`; give seconds, e.g. ``time_scale: 1e-9`` in a CSV
+column map). Nothing is converted behind the user's back.
 """
 
 from __future__ import annotations
 
+import bisect
+import contextlib
 import csv
 import dataclasses
-from collections.abc import Sequence
+import io
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -39,14 +63,49 @@ __all__ = [
     "write_csv",
     "write_bag",
     "LOG_FORMATS",
+    "POSITION_MARGIN",
+    "VELOCITY_FACTOR",
+    "EFFORT_FACTOR",
+    "MAX_MEDIAN_STEP",
+    "check_time_unit",
+    "remove_out_of_range",
 ]
 
 #: Values of ``format`` accepted by :func:`read_log` (``None`` = from the suffix).
 LOG_FORMATS = ("npz", "csv", "bag")
 
 
+#: q may leave its joint range by this fraction of the range's width, each side.
+POSITION_MARGIN = 0.1
+
+#: |v| may reach this multiple of the joint's velocity limit.
+VELOCITY_FACTOR = 2.0
+
+#: |tau| may reach this multiple of the joint's effort limit.
+EFFORT_FACTOR = 3.0
+
+#: Largest median time step (s) of a log in seconds (below 2 Hz: ms, us or ns).
+MAX_MEDIAN_STEP = 0.5
+
+
 class LogError(ValueError):
     """A log that cannot be read as asked; the message names the problem."""
+
+
+def _real(a, name: str, where: str = "") -> np.ndarray:
+    """``a`` as a float array; LogError for complex, object or text data."""
+    arr = np.asarray(a)
+    if arr.dtype.kind == "c":
+        raise LogError(
+            f"{where}{name} holds complex numbers ({arr.dtype}); a log needs real "
+            "numbers"
+        )
+    if arr.dtype.kind not in "biuf":
+        raise LogError(
+            f"{where}{name} holds {arr.dtype} data, not numbers (a log needs real "
+            "numbers)"
+        )
+    return np.asarray(arr, dtype=float)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,9 +135,9 @@ class JointLog:
     source: str = ""
 
     def __post_init__(self):
-        t = np.ascontiguousarray(self.t, dtype=float)
-        q = np.ascontiguousarray(self.q, dtype=float)
-        tau = np.ascontiguousarray(self.tau, dtype=float)
+        t = np.ascontiguousarray(_real(self.t, "t"))
+        q = np.ascontiguousarray(_real(self.q, "q"))
+        tau = np.ascontiguousarray(_real(self.tau, "tau"))
         if t.ndim != 1 or t.size < 2:
             raise LogError(f"t must be a vector of >= 2 samples, got shape {t.shape}")
         k = t.size
@@ -91,12 +150,12 @@ class JointLog:
         object.__setattr__(self, "q", q)
         object.__setattr__(self, "tau", tau)
         if self.v is not None:
-            v = np.ascontiguousarray(self.v, dtype=float)
+            v = np.ascontiguousarray(_real(self.v, "v"))
             if v.shape != (k, n):
                 raise LogError(f"v must have shape ({k}, {n}), got {v.shape}")
             object.__setattr__(self, "v", v)
         if self.x is not None:
-            x = np.ascontiguousarray(self.x, dtype=float)
+            x = np.ascontiguousarray(_real(self.x, "x"))
             if x.shape != (k, 3):
                 raise LogError(f"x must have shape ({k}, 3), got {x.shape}")
             object.__setattr__(self, "x", x)
@@ -154,9 +213,20 @@ class JointLog:
         t_split = self.t[0] + (1.0 - validate_fraction) * self.duration
         k = int(np.searchsorted(self.t, t_split))
         if k < 2 or self.num_samples - k < 2:
+            steps = self.time_steps()
+            j = int(np.argmax(steps))
+            median = float(np.median(steps))
+            why = ""
+            if steps[j] > 100.0 * median:
+                why = (
+                    f": the stamps jump by {steps[j]:.6g} s from t = {self.t[j]:.9g} "
+                    f"to {self.t[j + 1]:.9g} s (median step {median:.3g} s); is one "
+                    "stamp wrong?"
+                )
             raise LogError(
-                f"validate_fraction {validate_fraction} leaves fewer than 2 samples "
-                "on one side"
+                f"{self.source or 'log'}: validate_fraction {validate_fraction} "
+                f"leaves {k} identification and {self.num_samples - k} validation "
+                f"samples (fewer than 2 on one side){why}"
             )
         return self.slice(0, k), self.slice(k, self.num_samples)
 
@@ -203,32 +273,45 @@ def clean_rows(
     source: str = "",
     removed_rows: int = 0,
     issues: Sequence[str] = (),
+    row_name: Callable[[int], str] | None = None,
 ) -> JointLog:
     """A JointLog from raw columns, removing (and counting) the bad rows.
 
     A row is removed if any of its entries (t, q, v, tau, x) is not finite, or if
-    its stamp is equal to (duplicate) or earlier than (going backwards) the last
-    kept stamp. ``removed_rows`` and ``issues`` add to counts made before (e.g.
-    messages a bag reader could not use).
+    its stamp is not in the longest strictly increasing run of stamps (the
+    earliest rows where there is a tie): a duplicate stamp, one that goes
+    backwards, or one that jumps ahead of the rows after it. ``removed_rows`` and
+    ``issues`` add to counts made before (e.g. messages a bag reader could not
+    use). ``row_name(i)`` names input row i in the issues (default "row i").
     """
-    t = np.asarray(t, dtype=float).reshape(-1)
+    where = f"{source}: " if source else ""
+    if row_name is None:
+
+        def row_name(i: int) -> str:
+            return f"row {i}"
+
+    t = _real(t, "t", where).reshape(-1)
     k = t.size
-    q = np.asarray(q, dtype=float)
-    tau = np.asarray(tau, dtype=float)
+    q = _real(q, "q", where)
+    tau = _real(tau, "tau", where)
     if q.ndim != 2 or q.shape[0] != k:
-        raise LogError(f"q must have shape ({k}, N), got {q.shape}")
+        raise LogError(f"{where}q must have shape ({k}, N), got {q.shape}")
     if tau.shape != q.shape:
-        raise LogError(f"tau must have the shape of q {q.shape}, got {tau.shape}")
+        raise LogError(
+            f"{where}tau must have the shape of q {q.shape}, got {tau.shape}"
+        )
     arrays = {"t": t[:, None], "q": q, "tau": tau}
     if v is not None:
-        v = np.asarray(v, dtype=float)
+        v = _real(v, "v", where)
         if v.shape != q.shape:
-            raise LogError(f"v must have the shape of q {q.shape}, got {v.shape}")
+            raise LogError(
+                f"{where}v must have the shape of q {q.shape}, got {v.shape}"
+            )
         arrays["v"] = v
     if x is not None:
-        x = np.asarray(x, dtype=float)
+        x = _real(x, "x", where)
         if x.shape != (k, 3):
-            raise LogError(f"x must have shape ({k}, 3), got {x.shape}")
+            raise LogError(f"{where}x must have shape ({k}, 3), got {x.shape}")
         arrays["x"] = x
     finite = np.ones(k, dtype=bool)
     nan_cols = []
@@ -237,31 +320,20 @@ def clean_rows(
         if not ok.all():
             nan_cols.append(name)
         finite &= ok
+    rows = np.flatnonzero(finite)
     keep = finite.copy()
-    duplicate = 0
-    backwards = 0
-    last = -np.inf
-    for i in np.flatnonzero(finite):  # one pass: a stamp is kept if it advances
-        if t[i] > last:
-            last = t[i]
-        elif t[i] == last:
-            keep[i] = False
-            duplicate += 1
-        else:
-            keep[i] = False
-            backwards += 1
+    keep[rows] = _longest_increasing(t[rows])
     issues = list(issues)
     num_nan = int(k - finite.sum())
     if num_nan:
+        first = int(np.flatnonzero(~finite)[0])
         issues.append(
-            f"removed {num_nan} rows with NaN or Inf (in {', '.join(nan_cols)})"
+            f"removed {num_nan} rows with NaN or Inf (in {', '.join(nan_cols)}), "
+            f"the first at {row_name(first)}"
         )
-    if duplicate:
-        issues.append(f"removed {duplicate} rows with a duplicate time stamp")
-    if backwards:
-        issues.append(f"removed {backwards} rows whose time stamp goes backwards")
+    issues += _stamp_issues(t, rows, keep, row_name)
     if keep.sum() < 2:
-        raise LogError(f"{source or 'log'}: fewer than 2 usable rows ({issues})")
+        raise LogError(f"{where}fewer than 2 usable rows ({issues})")
     return JointLog(
         t=t[keep],
         q=q[keep],
@@ -275,16 +347,213 @@ def clean_rows(
     )
 
 
+def _longest_increasing(x: np.ndarray) -> np.ndarray:
+    """Mask of the lexicographically first longest strictly increasing
+    subsequence of ``x`` (O(K log K); O(K) when x already increases)."""
+    n = x.size
+    if n < 2 or np.all(np.diff(x) > 0.0):
+        return np.ones(n, dtype=bool)
+    # length[i]: the longest strictly increasing subsequence starting at i
+    length = np.empty(n, dtype=np.int64)
+    tails: list[float] = []  # of -x, right to left: smallest tail per length
+    for i in range(n - 1, -1, -1):
+        y = -float(x[i])
+        pos = bisect.bisect_left(tails, y)
+        if pos == len(tails):
+            tails.append(y)
+        else:
+            tails[pos] = y
+        length[i] = pos + 1
+    keep = np.zeros(n, dtype=bool)
+    need = len(tails)
+    last = -np.inf
+    for i in range(n):  # the earliest row that still completes a longest run
+        if need and length[i] == need and x[i] > last:
+            keep[i] = True
+            last = x[i]
+            need -= 1
+    return keep
+
+
+def _stamp_issues(t, rows, keep, row_name) -> list[str]:
+    """One issue line per kind of stamp removed by clean_rows (rows: the finite
+    rows, keep: the kept mask of all rows)."""
+    dropped = rows[~keep[rows]]
+    if dropped.size == 0:
+        return []
+    kept = np.flatnonzero(keep)
+    kept_t = t[kept]
+    after = np.searchsorted(kept, dropped)  # the first kept row after each
+    nxt = kept_t[np.minimum(after, kept.size - 1)]
+    ahead_of = np.where(after < kept.size, nxt, np.inf)
+    duplicate = np.isin(t[dropped], kept_t)
+    ahead = ~duplicate & (t[dropped] > ahead_of)
+    backwards = ~duplicate & ~ahead
+    out = []
+    for mask, what in (
+        (duplicate, "with a duplicate time stamp"),
+        (backwards, "whose time stamp goes backwards"),
+        (ahead, "whose time stamp jumps ahead of the rows after it"),
+    ):
+        if mask.any():
+            i = int(dropped[mask][0])
+            out.append(
+                f"removed {int(mask.sum())} rows {what} (first: {row_name(i)}, "
+                f"t = {t[i]:.9g})"
+            )
+    return out
+
+
+def _rows(log: JointLog, keep: np.ndarray, removed: int, issues) -> JointLog:
+    """``log`` with only the rows ``keep``, ``removed`` more rows counted."""
+    return dataclasses.replace(
+        log,
+        t=log.t[keep],
+        q=log.q[keep],
+        tau=log.tau[keep],
+        v=None if log.v is None else log.v[keep],
+        x=None if log.x is None else log.x[keep],
+        removed_rows=log.removed_rows + int(removed),
+        issues=log.issues + tuple(issues),
+    )
+
+
+def remove_out_of_range(
+    log: JointLog,
+    position_lower,
+    position_upper,
+    velocity_limit,
+    effort_limit,
+) -> JointLog:
+    """``log`` without the rows whose samples are out of range (counted).
+
+    The bounds (module docstring): q in [lower - m, upper + m] with
+    m = POSITION_MARGIN (upper - lower), |v| <= VELOCITY_FACTOR velocity_limit,
+    |tau| <= EFFORT_FACTOR effort_limit. An infinite limit gives no bound.
+
+    Args:
+        log: a JointLog whose columns are in the order of the limits.
+        position_lower, position_upper: (N,) joint ranges (rad or m; +-inf).
+        velocity_limit, effort_limit: (N,) (rad/s or m/s, N m or N; inf: none).
+
+    Raises:
+        LogError: fewer than 2 rows are left.
+    """
+    lower = np.asarray(position_lower, dtype=float)
+    upper = np.asarray(position_upper, dtype=float)
+    n = log.num_joints
+    for a in (lower, upper, velocity_limit, effort_limit):
+        if np.shape(a) != (n,):
+            raise LogError(f"limits must have shape ({n},), got {np.shape(a)}")
+    with np.errstate(invalid="ignore"):  # inf - inf where a range is unbounded
+        margin = np.where(
+            np.isfinite(upper - lower), POSITION_MARGIN * (upper - lower), np.inf
+        )
+    lo = np.where(np.isfinite(lower), lower - margin, -np.inf)
+    hi = np.where(np.isfinite(upper), upper + margin, np.inf)
+    vmax = VELOCITY_FACTOR * np.asarray(velocity_limit, dtype=float)
+    emax = EFFORT_FACTOR * np.asarray(effort_limit, dtype=float)
+    checks = [
+        ("q", log.q, (log.q < lo) | (log.q > hi), lo, hi,
+         f"the joint range widened by {POSITION_MARGIN:.0%} on each side"),
+        ("tau", log.tau, np.abs(log.tau) > emax, -emax, emax,
+         f"{EFFORT_FACTOR:g} x the effort limit"),
+    ]  # fmt: skip
+    if log.v is not None:
+        checks.insert(
+            1,
+            ("v", log.v, np.abs(log.v) > vmax, -vmax, vmax,
+             f"{VELOCITY_FACTOR:g} x the velocity limit"),
+        )  # fmt: skip
+    bad = np.zeros(log.num_samples, dtype=bool)
+    issues = []
+    for name, a, out, a_lo, a_hi, rule in checks:
+        rows = out.any(axis=1)
+        if not rows.any():
+            continue
+        i = int(np.flatnonzero(rows)[0])
+        j = int(np.flatnonzero(out[i])[0])
+        issues.append(
+            f"removed {int(rows.sum())} rows out of range in {name} (first: "
+            f"{name} of {log.joint_names[j]} = {a[i, j]:.6g} at t = {log.t[i]:.9g}, "
+            f"outside [{a_lo[j]:.4g}, {a_hi[j]:.4g}]: {rule})"
+        )
+        bad |= rows
+    if not bad.any():
+        return log
+    if np.count_nonzero(~bad) < 2:
+        raise LogError(
+            f"{log.source or 'log'}: fewer than 2 rows within range ({issues})"
+        )
+    return _rows(log, ~bad, int(bad.sum()), issues)
+
+
+_TIME_UNITS = (("milliseconds", 1e-3), ("microseconds", 1e-6), ("nanoseconds", 1e-9))
+
+
+def check_time_unit(log: JointLog) -> None:
+    """Raises LogError if the stamps do not look like seconds: a median step
+    above MAX_MEDIAN_STEP. The message names the likeliest unit (the one that
+    makes the median step closest to 1 ms); nothing is converted."""
+    median = float(np.median(log.time_steps()))
+    if median <= MAX_MEDIAN_STEP:
+        return
+    unit, scale = min(
+        _TIME_UNITS, key=lambda u: abs(np.log10(median * u[1]) - np.log10(1e-3))
+    )
+    raise LogError(
+        f"{log.source or 'log'}: the stamps look like {unit}, not seconds: median "
+        f"step {median:.3g} per row ({median * scale * 1e3:.3g} ms if {unit}); "
+        f"give t in seconds (a CSV --columns map can say time_scale: {scale:g})"
+    )
+
+
 # ---- NPZ ---------------------------------------------------------------------
 
 
+_NPZ_KEYS = ("t", "q", "tau", "v", "x", "joint_names")
+
+
+@contextlib.contextmanager
+def _naming(path: Path):
+    """Re-raises a LogError of clean_rows / JointLog with the full path in front."""
+    try:
+        yield
+    except LogError as err:
+        text = str(err).removeprefix(f"{path.name}: ")
+        raise LogError(f"{path}: {text}") from None
+
+
 def read_npz(path: str | Path) -> JointLog:
-    """Reads keys t, q, tau (required), v, joint_names, x (optional)."""
+    """Reads keys t, q, tau (required), v, joint_names, x (optional).
+
+    Raises:
+        LogError: naming the file (and the key): not an NPZ archive (empty, text,
+            a lone .npy), truncated or corrupt, an object (pickled), complex or
+            text array, missing keys.
+    """
     path = Path(path)
     try:
+        with path.open("rb") as f:
+            magic = f.read(4)
+    except OSError as err:
+        raise LogError(f"{path}: cannot read ({err.strerror or err})") from err
+    if not magic:
+        raise LogError(f"{path}: empty file (0 bytes), not an NPZ archive")
+    if magic[:2] != b"PK":
+        what = "a single .npy array" if magic == b"\x93NUM" else f"it starts {magic!r}"
+        raise LogError(
+            f"{path}: not an NPZ archive (a zip of .npy arrays; {what}); "
+            "use np.savez with keys t, q, tau"
+        )
+    try:
         data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as err:
-        raise LogError(f"{path}: not a readable NPZ file ({err})") from err
+    except Exception as err:  # zipfile, zlib and numpy raise their own types
+        raise LogError(
+            f"{path}: not a readable NPZ archive, truncated or corrupt "
+            f"({type(err).__name__}: {err})"
+        ) from err
+    get = {}
     with data:
         missing = [key for key in ("t", "q", "tau") if key not in data.files]
         if missing:
@@ -292,17 +561,46 @@ def read_npz(path: str | Path) -> JointLog:
                 f"{path}: missing keys {missing} (has {sorted(data.files)}; "
                 "needs t, q, tau, optional v, joint_names)"
             )
-        get = {key: data[key] for key in data.files}
-    names = tuple(str(s) for s in get["joint_names"]) if "joint_names" in get else ()
-    return clean_rows(
-        get["t"],
-        get["q"],
-        get["tau"],
-        v=get.get("v"),
-        x=get.get("x"),
-        joint_names=names,
-        source=path.name,
-    )
+        for key in _NPZ_KEYS:
+            if key not in data.files:
+                continue
+            try:
+                get[key] = data[key]
+            except ValueError as err:
+                if "Object arrays" in str(err) or "pickle" in str(err):
+                    raise LogError(
+                        f"{path}: key '{key}' is an object (pickled) array, which "
+                        "drakeft does not load; save numbers (and names as strings)"
+                    ) from err
+                raise LogError(f"{path}: key '{key}' cannot be read ({err})") from err
+            except Exception as err:  # a damaged member: BadZipFile, zlib.error, ...
+                raise LogError(
+                    f"{path}: key '{key}' is truncated or corrupt "
+                    f"({type(err).__name__}: {err})"
+                ) from err
+    where = f"{path}: key "
+    for key in ("t", "q", "tau", "v", "x"):
+        if key in get:
+            get[key] = _real(get[key], f"'{key}'", where)
+    names = ()
+    if "joint_names" in get:
+        arr = get["joint_names"]
+        if arr.dtype.kind not in "US":
+            raise LogError(
+                f"{path}: key 'joint_names' holds {arr.dtype} data, not strings"
+            )
+        names = tuple(str(s) for s in arr.reshape(-1))
+    with _naming(path):
+        return clean_rows(
+            get["t"],
+            get["q"],
+            get["tau"],
+            v=get.get("v"),
+            x=get.get("x"),
+            joint_names=names,
+            source=path.name,
+            row_name=lambda i: f"t[{i}]",
+        )
 
 
 def write_npz(log: JointLog, path: str | Path) -> None:
@@ -351,6 +649,7 @@ class CsvColumns:
 def _load_columns(mapping: str | Path | CsvColumns | None) -> CsvColumns | None:
     if mapping is None or isinstance(mapping, CsvColumns):
         return mapping
+    import yaml
     from pydrake.common.yaml import yaml_load
 
     path = Path(mapping)
@@ -358,7 +657,19 @@ def _load_columns(mapping: str | Path | CsvColumns | None) -> CsvColumns | None:
         raise LogError(f"{path}: column-mapping file not found")
     try:
         data = yaml_load(filename=str(path))
-    except RuntimeError as err:
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise LogError(
+            f"{path}: bad column mapping: invalid YAML{at} ({problem})"
+        ) from err
+    except UnicodeDecodeError as err:
+        raise LogError(
+            f"{path}: bad column mapping: not UTF-8 text (byte "
+            f"0x{err.object[err.start]:02x} at offset {err.start})"
+        ) from err
+    except (RuntimeError, OSError) as err:
         raise LogError(f"{path}: bad column mapping: {err}") from err
     fields = {f.name for f in dataclasses.fields(CsvColumns)}
     if not isinstance(data, dict) or set(data) - fields:
@@ -366,30 +677,84 @@ def _load_columns(mapping: str | Path | CsvColumns | None) -> CsvColumns | None:
         raise LogError(
             f"{path}: bad column mapping: unknown keys {unknown} (use {sorted(fields)})"
         )
-    try:
-        return CsvColumns(
-            t=str(data.get("t", "t")),
-            time_scale=float(data.get("time_scale", 1.0)),
-            joint_names=[str(x) for x in data.get("joint_names", [])],
-            q=[str(x) for x in data.get("q", [])],
-            v=[str(x) for x in data.get("v", [])],
-            tau=[str(x) for x in data.get("tau", [])],
+    for key in ("joint_names", "q", "v", "tau"):
+        value = data.get(key, [])
+        if not isinstance(value, list) or not all(
+            isinstance(x, (str, int, float)) for x in value
+        ):
+            raise LogError(
+                f"{path}: bad column mapping: '{key}' must be a list of column "
+                f"names, got {value!r}"
+            )
+    if not isinstance(data.get("t", "t"), (str, int, float)):
+        raise LogError(
+            f"{path}: bad column mapping: 't' must be a column name, got {data['t']!r}"
         )
-    except (TypeError, ValueError) as err:
-        raise LogError(f"{path}: bad column mapping: {err}") from err
+    try:
+        time_scale = float(data.get("time_scale", 1.0))
+    except (TypeError, ValueError):
+        time_scale = np.nan
+    if not (np.isfinite(time_scale) and time_scale > 0.0):
+        raise LogError(
+            f"{path}: bad column mapping: 'time_scale' must be a number > 0 (seconds "
+            f"per unit of t), got {data.get('time_scale')!r}"
+        )
+    return CsvColumns(
+        t=str(data.get("t", "t")),
+        time_scale=time_scale,
+        joint_names=[str(x) for x in data.get("joint_names", [])],
+        q=[str(x) for x in data.get("q", [])],
+        v=[str(x) for x in data.get("v", [])],
+        tau=[str(x) for x in data.get("tau", [])],
+    )
+
+
+def _csv_rows(path: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
+    """(header, [(line number, cells), ...]) of a UTF-8 CSV file (a byte-order
+    mark skipped, blank lines left out); LogError naming the file otherwise."""
+    try:
+        raw = path.read_bytes()
+    except OSError as err:
+        raise LogError(f"{path}: cannot read ({err.strerror or err})") from err
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = raw[: err.start].count(b"\n") + 1
+        raise LogError(
+            f"{path}: not UTF-8 text (byte 0x{raw[err.start]:02x} on line {line}); "
+            "save the CSV as UTF-8"
+        ) from None
+    reader = csv.reader(io.StringIO(text, newline=""))
+    rows = []
+    try:
+        for cells in reader:
+            if cells:
+                rows.append((reader.line_num, cells))
+    except csv.Error as err:
+        limit = csv.field_size_limit()
+        what = (
+            f"a cell longer than {limit} characters"
+            if "field larger" in str(err)
+            else str(err)
+        )
+        raise LogError(
+            f"{path}: line {reader.line_num}: {what}; not a CSV log?"
+        ) from None
+    if not rows:
+        raise LogError(f"{path}: empty CSV file")
+    header = [h.strip() for h in rows[0][1]]
+    return header, rows[1:]
 
 
 def read_csv(path: str | Path, columns: str | Path | CsvColumns | None = None):
-    """Reads a CSV log; see the module docstring for the header or ``columns``."""
+    """Reads a CSV log; see the module docstring for the header or ``columns``.
+
+    Rows whose cell count differs from the header's are removed and counted
+    (never read shifted), like rows with a cell that is not a number.
+    """
     path = Path(path)
-    with path.open(newline="") as f:
-        reader = csv.reader(f)
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            raise LogError(f"{path}: empty CSV file") from None
-        rows = list(reader)
     cols = _load_columns(columns)
+    header, rows = _csv_rows(path)
     index = {h: i for i, h in enumerate(header)}
     if cols is None:
         names = [h[2:] for h in header if h.startswith("q_")]
@@ -418,6 +783,9 @@ def read_csv(path: str | Path, columns: str | Path | CsvColumns | None = None):
     missing = [c for c in wanted if c not in index]
     if missing:
         raise LogError(f"{path}: missing columns {missing}")
+    twice = sorted({h for h in header if header.count(h) > 1 and h in wanted})
+    if twice:
+        raise LogError(f"{path}: columns {twice} appear more than once in the header")
 
     def number(s: str) -> float:
         try:
@@ -426,26 +794,39 @@ def read_csv(path: str | Path, columns: str | Path | CsvColumns | None = None):
             return np.nan  # empty or garbled cells: the row is removed and counted
 
     width = len(header)
-    short = sum(1 for r in rows if len(r) < width)
-    rows = [r + [""] * (width - len(r)) for r in rows]
-    take = np.array([index[c] for c in wanted])
-    data = np.array([[number(r[i]) for i in take] for r in rows], dtype=float)
-    if data.size == 0:
-        raise LogError(f"{path}: no data rows")
+    wrong = [(line, len(r)) for line, r in rows if len(r) != width]
+    rows = [(line, r) for line, r in rows if len(r) == width]
+    if not rows:
+        raise LogError(
+            f"{path}: no data rows"
+            + (f" with the header's {width} cells" if wrong else "")
+        )
+    take = [index[c] for c in wanted]
+    data = np.array([[number(r[i]) for i in take] for _, r in rows], dtype=float)
+    lines = [line for line, _ in rows]
     t = data[:, 0] * float(cols.time_scale)
     q = data[:, 1 : 1 + n]
     v = data[:, 1 + n : 1 + 2 * n] if cols.v else None
     tau = data[:, -n:]
-    issues = [f"{short} rows had fewer cells than the header"] if short else []
-    return clean_rows(
-        t,
-        q,
-        tau,
-        v=v,
-        joint_names=cols.joint_names,
-        source=path.name,
-        issues=issues,
-    )
+    issues = []
+    if wrong:
+        line, cells = wrong[0]
+        issues.append(
+            f"removed {len(wrong)} rows whose cell count differs from the header's "
+            f"{width} (first: line {line}, {cells} cells; a decimal comma?)"
+        )
+    with _naming(path):
+        return clean_rows(
+            t,
+            q,
+            tau,
+            v=v,
+            joint_names=cols.joint_names,
+            source=path.name,
+            removed_rows=len(wrong),
+            issues=issues,
+            row_name=lambda i: f"line {lines[i]}",
+        )
 
 
 def write_csv(log: JointLog, path: str | Path) -> None:

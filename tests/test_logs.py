@@ -94,7 +94,7 @@ def test_csv_bad_cells_and_mapping(tmp_path):
         "0,1,2,3,4,x\n"
         "1000000,1,2,,4,x\n"  # empty cell: removed and counted
         "2000000,1,2,3,4,x\n"
-        "3000000,1,2,3,4\n"
+        "3000000,1,2,3,4\n"  # a cell short: removed and counted, never shifted
     )
     mapping = tmp_path / "map.yaml"
     mapping.write_text(
@@ -102,10 +102,10 @@ def test_csv_bad_cells_and_mapping(tmp_path):
         "q: [p_a, p_b]\ntau: [e_a, e_b]\n"
     )
     dut = read_log(path, columns=mapping)
-    np.testing.assert_allclose(dut.t, [0.0, 0.002, 0.003])
+    np.testing.assert_allclose(dut.t, [0.0, 0.002])
     assert dut.joint_names == ("a", "b") and dut.v is None
-    assert dut.removed_rows == 1
-    assert any("fewer cells" in s for s in dut.issues)
+    assert dut.removed_rows == 2
+    assert any("cell count differs" in s and "line 5" in s for s in dut.issues)
 
 
 def test_bad_inputs_name_the_problem(tmp_path):

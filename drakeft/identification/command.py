@@ -108,6 +108,14 @@ def run(args) -> int:
     except (LogError, ExcitationError, SolverError, ValueError, OSError) as err:
         print(f"drakeft identify: {err}", file=sys.stderr)
         return 2
+    log = result.log
+    if log.removed_rows or log.issues:
+        total = log.num_samples + log.removed_rows
+        print(
+            f"drakeft identify: {args.log}: removed {log.removed_rows} of {total} "
+            f"rows" + "".join(f"; {s}" for s in log.issues),
+            file=sys.stderr,
+        )
     for name, m in result.methods.items():
         print(
             f"{name:>9}: held-out torque RMSE {m.torque_rmse_overall:.4g} N m "

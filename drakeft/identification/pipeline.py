@@ -4,6 +4,11 @@ The first (1 - validate_fraction) of the log's duration identifies, the rest
 validates: each method predicts the held-out torques from the held-out (smoothed)
 q, v, a, and the per-joint RMSE against the measured torques is reported next to
 the nominal URDF model's.
+
+Before that, the rows with a sample out of the robot's range are removed and
+counted (drakeft.logs.remove_out_of_range: q beyond the joint range widened by
+10 % on each side, |v| above 2x the velocity limit, |tau| above 3x the effort
+limit; no bound where the robot gives no limit).
 """
 
 from __future__ import annotations
@@ -20,7 +25,13 @@ from drakeft.identification.model import (
     default_half_width,
     smoothed_states,
 )
-from drakeft.logs import JointLog, LogError, read_log
+from drakeft.logs import (
+    JointLog,
+    LogError,
+    check_time_unit,
+    read_log,
+    remove_out_of_range,
+)
 
 __all__ = ["METHODS", "IdentificationResult", "MethodResult", "identify"]
 
@@ -163,6 +174,27 @@ class IdentificationResult:
         write_outputs(self, out_dir)
 
 
+#: Largest |q|, |v|, |tau| identify works with: their squares stay finite.
+MAX_MAGNITUDE = 1e100
+
+
+def _check_magnitude(log: JointLog) -> None:
+    """LogError for a sample too large to fit (a joint without the limit that
+    remove_out_of_range would have removed it by), before any overflow."""
+    for name, a in (("q", log.q), ("v", log.v), ("tau", log.tau)):
+        if a is None:
+            continue
+        big = np.abs(a) > MAX_MAGNITUDE
+        if big.any():
+            i, j = (int(x[0]) for x in np.nonzero(big))
+            raise LogError(
+                f"{log.source or 'log'}: {name} of {log.joint_names[j]} is "
+                f"{a[i, j]:.3g} at t = {log.t[i]:.9g} ({int(big.any(axis=1).sum())} "
+                f"rows above {MAX_MAGNITUDE:g}): too large to identify from, and "
+                "the robot has no limit to remove such rows by"
+            )
+
+
 def _rmse(tau: np.ndarray, predicted: np.ndarray) -> np.ndarray:
     return np.sqrt(np.mean((tau - predicted) ** 2, axis=0))
 
@@ -211,7 +243,9 @@ def identify(
         model: a prebuilt IdentificationModel (overrides robot, friction, armature).
 
     Raises:
-        LogError: unreadable log, wrong joints, shorter than 1 s.
+        LogError: unreadable log, wrong joints, stamps that are not in seconds
+            (drakeft.logs.check_time_unit), shorter than 1 s, a sample too large
+            to fit on a joint without limits.
         ExcitationError: too little excitation (with the rank and the names).
         SolverError: the physical fit's solver failed (with its status).
     """
@@ -229,6 +263,16 @@ def identify(
     if not isinstance(log, JointLog):
         log = read_log(log, format, joint_names=model.joint_names)
     log = log.reorder(model.joint_names)
+    check_time_unit(log)
+    robot = model.robot
+    log = remove_out_of_range(
+        log,
+        robot.position_lower,
+        robot.position_upper,
+        robot.velocity_limit,
+        robot.effort_limit,
+    )
+    _check_magnitude(log)
     if log.duration < MIN_DURATION:
         raise LogError(
             f"the log is {log.duration:.3g} s long; identification needs at least "
