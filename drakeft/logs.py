@@ -28,7 +28,8 @@ nothing is dropped silently, and nothing is read shifted.
   q outside the joint range widened by ``POSITION_MARGIN`` (10 %) of its width
   on each side, |v| above ``VELOCITY_FACTOR`` (2) times the velocity limit,
   |tau| above ``EFFORT_FACTOR`` (3) times the effort limit. A joint without a
-  limit (infinite) gets no bound.
+  limit (infinite) gets no bound. More than half of the rows out of range is
+  refused (``MAX_OUT_OF_RANGE_FRACTION``): another robot's log, or degrees.
 
 Refused with a LogError naming the file (and the key or line): an empty,
 truncated or corrupt NPZ, a file that is not one, non-UTF-8 text, a CSV cell
@@ -67,6 +68,7 @@ __all__ = [
     "VELOCITY_FACTOR",
     "EFFORT_FACTOR",
     "MAX_MEDIAN_STEP",
+    "MAX_OUT_OF_RANGE_FRACTION",
     "check_time_unit",
     "remove_out_of_range",
 ]
@@ -83,6 +85,10 @@ VELOCITY_FACTOR = 2.0
 
 #: |tau| may reach this multiple of the joint's effort limit.
 EFFORT_FACTOR = 3.0
+
+#: Largest fraction of out-of-range rows remove_out_of_range removes; above it
+#: the log is refused (another robot's, or in other units).
+MAX_OUT_OF_RANGE_FRACTION = 0.5
 
 #: Largest median time step (s) of a log in seconds (below 2 Hz: ms, us or ns).
 MAX_MEDIAN_STEP = 0.5
@@ -437,7 +443,8 @@ def remove_out_of_range(
         velocity_limit, effort_limit: (N,) (rad/s or m/s, N m or N; inf: none).
 
     Raises:
-        LogError: fewer than 2 rows are left.
+        LogError: more than MAX_OUT_OF_RANGE_FRACTION (half) of the rows are out
+            of range: the log is another robot's or in other units (degrees).
     """
     lower = np.asarray(position_lower, dtype=float)
     upper = np.asarray(position_upper, dtype=float)
@@ -481,14 +488,20 @@ def remove_out_of_range(
         bad |= rows
     if not bad.any():
         return log
-    if np.count_nonzero(~bad) < 2:
+    if bad.mean() > MAX_OUT_OF_RANGE_FRACTION or np.count_nonzero(~bad) < 2:
         raise LogError(
-            f"{log.source or 'log'}: fewer than 2 rows within range ({issues})"
+            f"{log.source or 'log'}: {bad.mean():.0%} of the rows are out of the "
+            f"robot's range, so the log does not fit this robot (units? degrees "
+            f"instead of radians?): {'; '.join(issues)}"
         )
     return _rows(log, ~bad, int(bad.sum()), issues)
 
 
-_TIME_UNITS = (("milliseconds", 1e-3), ("microseconds", 1e-6), ("nanoseconds", 1e-9))
+_TIME_UNITS = (
+    ("milliseconds", "1e-3"),
+    ("microseconds", "1e-6"),
+    ("nanoseconds", "1e-9"),
+)
 
 
 def check_time_unit(log: JointLog) -> None:
@@ -499,12 +512,13 @@ def check_time_unit(log: JointLog) -> None:
     if median <= MAX_MEDIAN_STEP:
         return
     unit, scale = min(
-        _TIME_UNITS, key=lambda u: abs(np.log10(median * u[1]) - np.log10(1e-3))
+        _TIME_UNITS,
+        key=lambda u: abs(np.log10(median * float(u[1])) - np.log10(1e-3)),
     )
     raise LogError(
         f"{log.source or 'log'}: the stamps look like {unit}, not seconds: median "
-        f"step {median:.3g} per row ({median * scale * 1e3:.3g} ms if {unit}); "
-        f"give t in seconds (a CSV --columns map can say time_scale: {scale:g})"
+        f"step {median:.3g} per row ({median * float(scale) * 1e3:.3g} ms if {unit}); "
+        f"give t in seconds (a CSV --columns map can say time_scale: {scale})"
     )
 
 

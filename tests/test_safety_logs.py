@@ -118,6 +118,13 @@ def test_12_out_of_range_sample_is_removed_and_counted(
     assert _rmse(data) < data["nominal_validation"]["torque_rmse_overall"] / 5
 
 
+def test_12_a_log_mostly_out_of_range_is_refused(capsys, tmp_path, log):
+    path = _npz(tmp_path, log, q=np.degrees(log.q), v=np.degrees(log.v))
+    line = _error(capsys, tmp_path, path)
+    assert str(path) in line and "of the rows are out of the robot's range" in line
+    assert "degrees" in line
+
+
 # ---- 13: complex data is refused ----------------------------------------------
 
 
@@ -223,6 +230,7 @@ def test_22_a_future_last_stamp_is_named(capsys, tmp_path, log):
     t[-1] += 1000.0
     path = _npz(tmp_path, log, t=t)
     line = _error(capsys, tmp_path, path)
+    assert str(path) in line
     assert "the stamps jump by 1000 s" in line and "is one stamp wrong?" in line
 
 
@@ -274,5 +282,5 @@ def test_24_csv_with_byte_order_mark_is_read(capsys, tmp_path, log):
 def test_27_stamps_not_in_seconds_are_named(capsys, tmp_path, log, unit, scale):
     path = _npz(tmp_path, log, t=np.round(log.t * scale))
     line = _error(capsys, tmp_path, path)
-    assert f"the stamps look like {unit}, not seconds" in line
+    assert str(path) in line and f"the stamps look like {unit}, not seconds" in line
     assert "too little excitation" not in line

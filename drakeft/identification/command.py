@@ -96,13 +96,20 @@ def run(args) -> int:
             topic=args.topic,
             joint_names=model.joint_names,
         )
-        result = identify(
-            log,
-            args.robot,
-            methods=args.method,
-            validate_fraction=args.validate_fraction,
-            model=model,
-        )
+        try:
+            result = identify(
+                log,
+                args.robot,
+                methods=args.method,
+                validate_fraction=args.validate_fraction,
+                model=model,
+            )
+        except LogError as err:  # name the file as the user gave it
+            text = str(err)
+            if not text.startswith(f"{args.log}: "):
+                text = text.removeprefix(f"{log.source}: ")
+                raise LogError(f"{args.log}: {text}") from None
+            raise
         with atomic_output_dir(out, args.force, command="identify") as tmp:
             result.write(tmp)
     except (LogError, ExcitationError, SolverError, ValueError, OSError) as err:
