@@ -284,3 +284,27 @@ def test_27_stamps_not_in_seconds_are_named(capsys, tmp_path, log, unit, scale):
     line = _error(capsys, tmp_path, path)
     assert str(path) in line and f"the stamps look like {unit}, not seconds" in line
     assert "too little excitation" not in line
+
+
+def test_22_kept_stamps_are_the_first_longest_increasing_run():
+    """clean_rows against a brute force over every subset of 9 stamps."""
+    from itertools import combinations
+
+    from drakeft.logs import clean_rows
+
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        t = rng.integers(0, 6, 9).astype(float)
+        expected = None
+        for size in range(9, 0, -1):  # combinations come in lexicographic order
+            for rows in combinations(range(9), size):
+                if np.all(np.diff(t[list(rows)]) > 0):
+                    expected = t[list(rows)]
+                    break
+            if expected is not None:
+                break
+        if expected.size < 2:
+            continue
+        dut = clean_rows(t, np.zeros((9, 1)), np.zeros((9, 1)))
+        np.testing.assert_array_equal(dut.t, expected)
+        assert dut.removed_rows == 9 - expected.size
