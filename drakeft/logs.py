@@ -492,7 +492,8 @@ def remove_out_of_range(
         raise LogError(
             f"{log.source or 'log'}: {bad.mean():.0%} of the rows are out of the "
             f"robot's range, so the log does not fit this robot (units? degrees "
-            f"instead of radians?): {'; '.join(issues)}"
+            f"instead of radians?): "
+            + "; ".join(s.removeprefix("removed ") for s in issues)
         )
     return _rows(log, ~bad, int(bad.sum()), issues)
 
