@@ -4,7 +4,8 @@ drakeft reproduce [--out DIR] [--force] [--quick] [--jobs N] [--meshcat] [--html
 drakeft run CONFIG.yaml [--out DIR] [--force] [--duration S] [--seeds N]
             [--meshcat] [--html FILE]
 drakeft model [--robot NAME|FILE.yaml|FILE.urdf]
-drakeft design-excitation --robot NAME|FILE.yaml --out FILE.yaml [--time-step S] ...
+drakeft design-excitation --robot NAME|FILE.yaml --out FILE.yaml [--force]
+            [--time-step S] ...
 drakeft benchmark BENCH.yaml --out DIR [--workers N | --scheduler ADDRESS] [--resume]
 drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR [--force] [--method ...]
     (see drakeft.identification.command)
@@ -156,12 +157,35 @@ def _print_robot(spec: str) -> int:
 
 def _design_excitation(args) -> int:
     """Designs a Fourier excitation for any robot (drakeft.excitation) and writes
-    it, with its condition number and closed-loop spectral radius, as YAML."""
-    from drakeft.excitation import design_excitation
+    it, with its condition number and closed-loop spectral radius, as YAML.
+
+    --out follows drakeft.io's file rules (an existing file only with --force,
+    no folder, /proc, /sys or path under a file), checked before the search and
+    written atomically."""
+    from drakeft.excitation import check_time_step, design_excitation, minimum_samples
+    from drakeft.io import OutputError, atomic_output_file, check_output_file
     from drakeft.robots import RobotError, load_robot
 
+    def fail(message: str) -> int:
+        print(f"drakeft: design-excitation: {message}", file=sys.stderr)
+        return 2
+
     try:
+        check_output_file(args.out, args.force, "--out")
         model = load_robot(args.robot)
+    except (OutputError, RobotError) as e:
+        return fail(str(e).splitlines()[0])
+    if args.samples < minimum_samples(model):
+        return fail(
+            f"--samples {args.samples}: expected >= {minimum_samples(model)} for "
+            f"{model.name} ({model.base.num_base} base parameters, "
+            f"{model.num_joints} joints)"
+        )
+    try:
+        check_time_step(model, args.time_step)
+    except ValueError as e:
+        return fail(f"--time-step {args.time_step:g}: {e}")
+    try:
         design = design_excitation(
             model,
             time_step=args.time_step,
@@ -172,13 +196,10 @@ def _design_excitation(args) -> int:
             num_samples=args.samples,
             seed=args.seed,
         )
-    except (RobotError, ValueError, RuntimeError) as e:
-        print(f"drakeft: design-excitation: {e}", file=sys.stderr)
-        return 2
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_name(f".{args.out.name}.partial")
-    design.save(tmp)
-    tmp.replace(args.out)
+        with atomic_output_file(args.out, args.force, "--out") as tmp:
+            design.save(tmp)
+    except (OutputError, RobotError, ValueError, RuntimeError) as e:
+        return fail(str(e).splitlines()[0])
     d = design
     print(
         f"{model.name}: cond(S_r stacked) = {d.cond_fine:.4g} (2000 samples), "
@@ -203,11 +224,30 @@ QUICK_DURATIONS = {"kinematic": 4.0, "dynamic": 2.0}
 
 
 class _Meshcat:
-    """Starts Meshcat on localhost when asked; saves a static replay on exit."""
+    """Starts Meshcat on localhost when asked, and saves a static replay.
 
-    def __init__(self, live: bool, html: Path | None):
+    ``--html`` follows drakeft.io's file rules, checked here, before any
+    simulation: an existing file is replaced only with ``--force``; a folder,
+    a path under a file, /proc, /sys or /dev are refused. A file inside
+    ``--out`` is written into the output folder (and listed in its manifest).
+    """
+
+    def __init__(self, live: bool, html: Path | None, out: Path, force: bool):
+        from drakeft.io import OutputError, check_output_file
+
         self.meshcat = None
         self.html = html
+        self.force = force
+        self.inside = None  # the replay's path inside --out, if it is there
+        if html is not None:
+            target = Path(html).expanduser().resolve()
+            out_dir = Path(out).expanduser().resolve()
+            if target == out_dir:
+                raise OutputError(f"--html {html} is the --out folder; name a file")
+            if out_dir in target.parents:
+                self.inside = target.relative_to(out_dir)
+            else:
+                check_output_file(html, force, "--html")
         if live or html is not None:
             from pydrake.geometry import StartMeshcat
 
@@ -217,11 +257,40 @@ class _Meshcat:
             if html is not None:
                 self.meshcat.StartRecording()
 
-    def finish(self) -> None:
-        if self.meshcat is not None and self.html is not None:
-            from drakeft.visualization import save_static_html
+    def output(self):
+        """A context for the replay file outside --out: yields its temporary
+        path, renamed into place when the block ends without an error (enter
+        it before the output folder's block, so that it ends after it)."""
+        import contextlib
 
-            save_static_html(self.meshcat, self.html)
+        from drakeft.io import atomic_output_file
+
+        if self.html is None or self.inside is not None:
+            return contextlib.nullcontext(None)
+        return atomic_output_file(self.html, self.force, "--html")
+
+    def save(self, html_tmp: Path | None, out_tmp: Path) -> None:
+        """Writes the replay: to ``html_tmp`` (from :meth:`output`), or into
+        the output folder's temporary ``out_tmp`` if --html is inside --out."""
+        if self.meshcat is None or self.html is None:
+            return
+        from drakeft.io import OutputError
+        from drakeft.visualization import static_html
+
+        if self.inside is not None:
+            path = out_tmp / self.inside
+            if path.exists() or any(p.is_file() for p in path.parents):
+                raise OutputError(
+                    f"--html {self.html}: drakeft writes {self.inside} in --out "
+                    "itself; name another file"
+                )
+            path.parent.mkdir(parents=True, exist_ok=True)
+        else:
+            path = html_tmp
+        path.write_text(static_html(self.meshcat))
+
+    def report(self) -> None:
+        if self.meshcat is not None and self.html is not None:
             print(f"wrote {self.html}", file=sys.stderr)
 
 
@@ -246,8 +315,11 @@ def _reproduce(args) -> int:
         "dynamic", **({"duration": QUICK_DURATIONS["dynamic"]} if quick else {})
     )
     check_output_dir(args.out, args.force)
-    view = _Meshcat(args.meshcat, args.html)
-    with atomic_output_dir(args.out, args.force, command="reproduce") as tmp:
+    view = _Meshcat(args.meshcat, args.html, args.out, args.force)
+    with (
+        view.output() as html_tmp,
+        atomic_output_dir(args.out, args.force, command="reproduce") as tmp,
+    ):
         if args.jobs > 1 and view.meshcat is None:
             # One pool for both groups: the dynamic FT run first (its realtime
             # factor is reported), then the kinematic runs, then the rest.
@@ -288,7 +360,8 @@ def _reproduce(args) -> int:
                 diverged=diverged,
             ),
         )
-    view.finish()
+        view.save(html_tmp, tmp)
+    view.report()
     if diverged:
         print(
             f"drakeft: {len(diverged)} run(s) diverged ({diverged[0]}); "
@@ -322,11 +395,14 @@ def _run(args) -> int:
     overrides = {} if args.duration is None else {"duration": args.duration}
     name, config = load_config(args.config, **overrides)
     check_output_dir(args.out, args.force)
-    view = _Meshcat(args.meshcat, args.html)
+    view = _Meshcat(args.meshcat, args.html, args.out, args.force)
     monitor = ProgressMonitor(f"{name} {args.config.name}", config.duration)
     attach = monitor.attach if monitor.enabled else None
     seeds = args.seeds or 1
-    with atomic_output_dir(args.out, args.force, command="run") as tmp:
+    with (
+        view.output() as html_tmp,
+        atomic_output_dir(args.out, args.force, command="run") as tmp,
+    ):
         (tmp / "config.yaml").write_text(yaml_dump_typed(config))
         rows, curves, per_seed, diverged = [], [], [], None
         for i in range(seeds):
@@ -391,7 +467,8 @@ def _run(args) -> int:
         metrics["config_file"] = str(args.config)
         metrics["diverged"] = diverged
         write_json(tmp / "metrics.json", metrics)
-    view.finish()
+        view.save(html_tmp, tmp)
+    view.report()
     if diverged:
         print(
             f"drakeft: run diverged at t = {diverged['time']:.3g} s: "
@@ -422,14 +499,24 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return value
+def _int_at_least(least: int):
+    """An argparse type: an integer >= ``least``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < least:
+            raise argparse.ArgumentTypeError(
+                f"expected an integer >= {least}, got {text!r}"
+            )
+        return value
+
+    return parse
+
+
+_positive_int = _int_at_least(1)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -453,13 +540,24 @@ def main(argv: list[str] | None = None) -> int:
     )
     des.add_argument("--robot", required=True, help="name, RobotConfig YAML or URDF")
     des.add_argument("--out", type=Path, required=True, help="YAML file to write")
-    des.add_argument("--time-step", type=float, default=5e-4, help="control h (s)")
-    des.add_argument("--period", type=float, default=5.0, help="T_f (s)")
-    des.add_argument("--harmonics", type=int, default=5)
-    des.add_argument("--random", type=int, default=200, help="random candidates")
-    des.add_argument("--refine", type=int, default=600, help="refinement steps")
-    des.add_argument("--samples", type=int, default=200, help="samples per period")
-    des.add_argument("--seed", type=int, default=0)
+    des.add_argument("--force", action="store_true", help="replace --out if it exists")
+    des.add_argument(
+        "--time-step", type=_positive_float, default=5e-4, help="control h (s)"
+    )
+    des.add_argument("--period", type=_positive_float, default=5.0, help="T_f (s)")
+    des.add_argument(
+        "--harmonics", type=_int_at_least(2), default=5, help="L (at least 2)"
+    )
+    des.add_argument(
+        "--random", type=_positive_int, default=200, help="random candidates"
+    )
+    des.add_argument(
+        "--refine", type=_int_at_least(0), default=600, help="refinement steps"
+    )
+    des.add_argument(
+        "--samples", type=_positive_int, default=200, help="samples per period"
+    )
+    des.add_argument("--seed", type=_int_at_least(0), default=0, help="search seed")
     rep = sub.add_parser("reproduce", help="run every experiment of the paper")
     rep.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     rep.add_argument(
@@ -531,7 +629,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"drakeft: bad config: {e}", file=sys.stderr)
         return 2
     except OutputError as e:
-        print(f"drakeft: --out: {e}", file=sys.stderr)
+        # The file rules' messages name their flag (--html, --out) already.
+        text = str(e)
+        print(
+            f"drakeft: {text}" if text.startswith("--") else f"drakeft: --out: {text}",
+            file=sys.stderr,
+        )
         return 2
     except Terminated as e:
         what = "interrupted" if e.signum == signal.SIGINT else f"terminated ({e})"

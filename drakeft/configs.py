@@ -47,7 +47,13 @@ from drakeft.experiments.dynamic import config as _dynamic
 from drakeft.experiments.dynamic.config import DynamicExperimentConfig
 from drakeft.experiments.kinematic import config as _kinematic
 from drakeft.experiments.kinematic.config import KinematicExperimentConfig
-from drakeft.robots import RobotConfig, RobotError, load_robot, robot_config
+from drakeft.robots import (
+    RobotConfig,
+    RobotError,
+    load_robot,
+    robot_config,
+    yaml_error_line,
+)
 from drakeft.validation import FieldError, short_repr
 
 #: Experiment name -> config schema.
@@ -250,10 +256,12 @@ def read_yaml(path: str | Path):
             path, str(e.key), f"given twice (line {e.mark.line + 1})"
         ) from None
     except yaml.YAMLError as e:
-        text = " ".join(str(e).split())
-        raise ConfigError(path, None, f"not valid YAML ({text[:120]})") from e
+        text = yaml_error_line(e)
+        raise ConfigError(path, None, f"not valid YAML at {text[:160]}") from None
     except UnicodeDecodeError as e:
-        raise ConfigError(path, None, f"not a text file ({e.reason})") from e
+        raise ConfigError(path, None, f"not a text file ({e.reason})") from None
+    except OSError as e:
+        raise ConfigError(path, None, f"cannot read it ({e.strerror})") from None
 
 
 def _robot_shorthand(raw: dict, filename) -> dict:

@@ -44,6 +44,8 @@ __all__ = [
     "search_excitation",
     "design_excitation",
     "ExcitationDesign",
+    "check_time_step",
+    "minimum_samples",
 ]
 
 
@@ -437,6 +439,43 @@ class ExcitationDesign:
         )
 
 
+def minimum_samples(model) -> int:
+    """The fewest samples per period for which cond(S_r stacked) can be finite:
+    the stacked base regressor (samples x N rows) needs as many rows as base
+    parameters."""
+    return max(1, math.ceil(model.base.num_base / model.num_joints))
+
+
+def check_time_step(model, time_step: float) -> None:
+    """Checks, before any search, that the sampled loop with the default gains
+    at ``time_step`` (s) can be stable at all: at rest at ``model.q_ready``,
+    with the smallest adaptation gain (drakeft.stability.stable_adaptation_gain).
+
+    Raises:
+        ValueError: not finite or > 0, or unstable there (says why).
+    """
+    gains = stability.default_gains(model, time_step)
+    rest = np.asarray(model.q_ready, dtype=float)[None, :]
+    zero = np.zeros_like(rest)
+    stability.stable_adaptation_gain(model, gains, time_step, rest, zero, zero)
+
+
+def _check_search(num_harmonics, num_random, num_refine, num_samples, seed, period):
+    for name, value, least in (
+        ("num_harmonics", num_harmonics, 2),
+        ("num_random", num_random, 1),
+        ("num_refine", num_refine, 0),
+        ("num_samples", num_samples, 1),
+        ("seed", seed, 0),
+    ):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+        if value < least:
+            raise ValueError(f"{name} must be >= {least}, got {value}")
+    if not (math.isfinite(period) and period > 0):
+        raise ValueError(f"period must be finite and > 0, got {period}")
+
+
 def design_excitation(
     model,
     *,
@@ -496,8 +535,22 @@ def design_excitation(
 
     Returns:
         ExcitationDesign (``.save(path)`` writes the YAML).
+
+    Raises:
+        ValueError: a bad argument (checked before the search: harmonics >= 2,
+            num_random >= 1, num_refine >= 0, num_samples >= minimum_samples,
+            seed >= 0, period > 0, a time step for which the loop can be
+            stable, see check_time_step).
     """
     t_start = time.perf_counter()
+    _check_search(num_harmonics, num_random, num_refine, num_samples, seed, period)
+    if num_samples < minimum_samples(model):
+        raise ValueError(
+            f"num_samples must be >= {minimum_samples(model)} for {model.name} "
+            f"({model.base.num_base} base parameters, {model.num_joints} joints), "
+            f"got {num_samples}"
+        )
+    check_time_step(model, time_step)
     if alignment_tolerance is None:
         from drakeft.robots import ALIGNMENT_TOLERANCE as alignment_tolerance
     n = model.num_joints

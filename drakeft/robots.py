@@ -51,6 +51,7 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
+import yaml  # PyYAML, which pydrake's yaml_load uses
 from pydrake.common.yaml import yaml_load, yaml_load_typed
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
@@ -233,8 +234,10 @@ _MODES = ("remove", "keep")
 def robot_config(spec, base_dir: str | Path | None = None) -> RobotConfig:
     """A complete RobotConfig from a name, a YAML or URDF file, a mapping or a
     RobotConfig: the registered entry fills the empty fields, the URDF path is
-    made absolute (relative paths against ``base_dir``, default: the YAML
-    file's folder, else the working directory).
+    made absolute. A relative YAML or URDF path ``spec`` (or a mapping's
+    ``urdf``) is relative to ``base_dir`` (e.g. the folder of the experiment
+    YAML that names it; default: the working directory); the ``urdf`` inside a
+    robot YAML file is relative to that file's folder.
 
     Raises:
         RobotError: unknown name (lists the known ones), unknown keys, bad types,
@@ -248,18 +251,21 @@ def robot_config(spec, base_dir: str | Path | None = None) -> RobotConfig:
         s = str(spec)
         if s.endswith((".yaml", ".yml")):
             path = Path(s).expanduser()
+            if not path.is_absolute() and base_dir is not None:
+                path = Path(base_dir) / path
             if not path.is_file():
-                raise RobotError(f"robot config file {s} does not exist")
-            data = yaml_load(filename=str(path))
+                raise RobotError(f"robot config file {path} does not exist")
+            data = read_robot_yaml(path)
             if not isinstance(data, dict):
                 raise RobotError(f"{s}: expected a mapping of RobotConfig fields")
+            # Paths inside a robot YAML are relative to that file.
+            here = path.parent.resolve()
             if set(data) == {"robot"}:
                 data = data["robot"]
                 if isinstance(data, str):
-                    return robot_config(data, base_dir or path.parent)
+                    return robot_config(data, here)
             config = _config_from_mapping(data, s)
-            if base_dir is None:
-                base_dir = path.parent.resolve()
+            base_dir = here
         elif s.endswith(".urdf"):
             config = RobotConfig(urdf=s)
         else:
@@ -270,6 +276,32 @@ def robot_config(spec, base_dir: str | Path | None = None) -> RobotConfig:
             f"got {type(spec).__name__}"
         )
     return _complete(config, base_dir)
+
+
+def yaml_error_line(err: Exception) -> str:
+    """One line for a PyYAML error: where (line, column) and what."""
+    mark = getattr(err, "problem_mark", None)
+    problem = getattr(err, "problem", None) or _one_line(err)
+    context = getattr(err, "context", None)
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+    return f"{where}{problem}" + (f" ({context})" if context else "")
+
+
+def read_robot_yaml(path: str | Path):
+    """The raw content of a robot YAML file (pydrake's yaml_load).
+
+    Raises:
+        RobotError: unreadable, not text, or not valid YAML (names the file and
+            the line).
+    """
+    try:
+        return yaml_load(filename=str(path))
+    except yaml.YAMLError as err:
+        raise RobotError(f"{path}: not valid YAML at {yaml_error_line(err)}") from None
+    except UnicodeDecodeError as err:
+        raise RobotError(f"{path}: not a text file ({err.reason})") from None
+    except OSError as err:
+        raise RobotError(f"{path}: cannot read it ({err.strerror})") from None
 
 
 def _config_from_mapping(data: dict, where: str) -> RobotConfig:
@@ -434,6 +466,75 @@ def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
     return v
 
 
+#: Relative tolerance of the inertia checks (of the largest principal moment):
+#: URDFs print 6 or more significant digits.
+INERTIA_TOLERANCE = 1e-6
+_INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+
+def _check_inertial(link, urdf: Path) -> None:
+    """Refuses a link whose <inertial> no real body has: a negative or
+    non-finite mass, a zero mass with a non-zero inertia, or a rotational
+    inertia that is not positive semidefinite or whose principal moments break
+    the triangle inequality (each at most the sum of the other two). Drake
+    would only warn and use 1 kg (or keep the bad inertia)."""
+    inertial = link.find("inertial")
+    if inertial is None:
+        return
+    where = f"{urdf.name}: link {link.get('name')!r}"
+    mass = inertial.find("mass")
+    try:
+        m = float(mass.get("value", "0")) if mass is not None else 0.0
+    except ValueError:
+        raise RobotError(
+            f"{where}: the mass {mass.get('value')!r} is not a number"
+        ) from None
+    element = inertial.find("inertia")
+    values = {}
+    for key in _INERTIA_KEYS:
+        text = element.get(key, "0") if element is not None else "0"
+        try:
+            values[key] = float(text)
+        except ValueError:
+            raise RobotError(
+                f"{where}: inertia {key}={text!r} is not a number"
+            ) from None
+    if not math.isfinite(m):
+        raise RobotError(f"{where}: the mass is {m} kg (must be finite)")
+    if m < 0:
+        raise RobotError(f"{where}: negative mass {m:g} kg")
+    inertia = np.array(
+        [
+            [values["ixx"], values["ixy"], values["ixz"]],
+            [values["ixy"], values["iyy"], values["iyz"]],
+            [values["ixz"], values["iyz"], values["izz"]],
+        ]
+    )
+    if not np.all(np.isfinite(inertia)):
+        raise RobotError(f"{where}: the inertia is not finite")
+    if m == 0:
+        if np.any(inertia != 0):
+            raise RobotError(
+                f"{where}: zero mass with a non-zero inertia (a massless link "
+                "must have a zero inertia)"
+            )
+        return
+    moments = np.linalg.eigvalsh(inertia)
+    tol = INERTIA_TOLERANCE * max(float(np.abs(moments).max()), 1e-300)
+    text = ", ".join(f"{x:.6g}" for x in moments)
+    if moments[0] < -tol:
+        raise RobotError(
+            f"{where}: the inertia is not positive semidefinite (principal "
+            f"moments {text} kg m^2)"
+        )
+    if moments[0] + moments[1] < moments[2] - tol:
+        raise RobotError(
+            f"{where}: the principal moments of inertia {text} kg m^2 break the "
+            f"triangle inequality ({moments[0]:.6g} + {moments[1]:.6g} < "
+            f"{moments[2]:.6g}); no real body has them"
+        )
+
+
 def _origin(joint) -> RigidTransform:
     o = joint.find("origin")
     if o is None:
@@ -488,6 +589,8 @@ def _prepare(config: RobotConfig) -> _Prepared:
         raise RobotError(f"{urdf}: the root element is <{robot.tag}>, not <robot>")
     changed = False
     links = {e.get("name") for e in robot.findall("link")}
+    for link in robot.findall("link"):
+        _check_inertial(link, urdf)
     joints = {e.get("name"): e for e in robot.findall("joint")}
 
     # Locks.

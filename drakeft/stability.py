@@ -274,10 +274,22 @@ def stable_adaptation_gain(
     if not stable(lower):
         K = loop_damping(gains)
         ratio = damping_step_ratio(plant_or_model, K, Q, time_step).max()
+        where = f"the sampled loop is unstable at h = {time_step:g} s even with "
+        where += f"Gamma_d = {lower:g}"
+        if ratio >= 2:
+            raise ValueError(
+                f"{where}: the damping step ratio h lambda_max(M^-1 K) reaches "
+                f"{ratio:.3g} along the trajectory (must stay below 2; lower K1 or "
+                "the time step)"
+            )
+        adaptation = adaptation_step_ratio(
+            plant_or_model, regressor, base, lower, time_step, Q, V, A
+        ).max()
         raise ValueError(
-            f"the sampled loop is unstable even with Gamma_d = {lower:g}: the "
-            f"damping step ratio h lambda_max(M^-1 K) reaches {ratio:.3g} along the "
-            "trajectory (must stay below 2; lower K1 or the time step)"
+            f"{where}: the damping is stable (h lambda_max(M^-1 K) = {ratio:.3g}, "
+            "below 2), but the adaptation step ratio h^2 Gamma_d lambda_max(S_r^T "
+            f"M^-1 S_r) reaches {adaptation:.3g} along the trajectory; lower the "
+            "time step"
         )
     lo, hi = math.log(lower), math.log(upper)
     for _ in range(iterations):

@@ -24,16 +24,29 @@ def add_meshcat_visualizer(
     return MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
 
 
-def save_static_html(meshcat: Meshcat, path: str | Path) -> Path:
-    """Publishes the recording (if any) and writes ``meshcat.StaticHtml()`` to path."""
+def static_html(meshcat: Meshcat) -> str:
+    """Publishes the recording (if any) and returns ``meshcat.StaticHtml()``."""
     meshcat.StopRecording()
     meshcat.PublishRecording()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".partial")
-    tmp.write_text(meshcat.StaticHtml())
-    tmp.replace(path)
-    return path
+    return meshcat.StaticHtml()
+
+
+def save_static_html(
+    meshcat: Meshcat, path: str | Path, force: bool = False, flag: str = "--html"
+) -> Path:
+    """Writes :func:`static_html` to ``path`` by drakeft.io's file rules: an
+    existing file is replaced only if ``force``, the file appears whole or not
+    at all (no partial file is left behind, on any error or signal).
+
+    Raises:
+        drakeft.io.OutputError: the place cannot or must not be written (one
+            line naming ``flag`` and the path).
+    """
+    from drakeft.io import atomic_output_file
+
+    with atomic_output_file(path, force, flag) as tmp:
+        tmp.write_text(static_html(meshcat))
+    return Path(path)
 
 
 def find_chromium() -> str | None:

@@ -246,7 +246,7 @@ LINK = """
     <inertial>
       <origin xyz="{com}" rpy="0 0 0"/>
       <mass value="{mass}"/>
-      <inertia ixx="0.02" ixy="0.001" ixz="0" iyy="0.03" iyz="0.002" izz="0.01"/>
+      <inertia ixx="0.02" ixy="0.001" ixz="0" iyy="0.03" iyz="0.002" izz="0.02"/>
     </inertial>
     {geometry}
   </link>"""
