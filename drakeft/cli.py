@@ -171,8 +171,8 @@ def _design_excitation(args) -> int:
         return 2
 
     try:
-        check_output_file(args.out, args.force, "--out")
         model = load_robot(args.robot)
+        check_output_file(args.out, args.force, "--out")
     except (OutputError, RobotError) as e:
         return fail(str(e).splitlines()[0])
     if args.samples < minimum_samples(model):
