@@ -15,8 +15,10 @@ exist in the kinematic one, ``controller`` and ``K1`` only in the dynamic one;
 Fields left out take the dataclass default.
 
 Both take ``robot:`` as a registered name (``robot: panda``), a URDF or
-RobotConfig YAML file (relative to the config file), or a mapping with the
-fields of RobotConfig. The dynamic ``controller:`` and ``estimator:`` are
+RobotConfig YAML file (relative to the config file, not to the working folder;
+the ``urdf:`` inside a RobotConfig YAML is relative to that YAML file), or a
+mapping with the fields of RobotConfig (its ``urdf:`` relative to the config
+file). The dynamic ``controller:`` and ``estimator:`` are
 tagged unions (``controller: !Pid {kp: [...]}``); the first layout's strings
 (``controller: pid``) and flat gain fields (``pid_kp``, ``slotine_li_gain``,
 ``forgetting``, ...) are rewritten into them before typed loading
