@@ -12,7 +12,7 @@ order (base to tip; the actuators are in the same order).
 What loading does to a URDF, so that the plant is exactly what the regressor
 models (tau = S(q, v, vdot) Phi = M vdot + C v + g, nothing else):
 
-- every link's ``<inertial>`` must be one of a real body: a negative or zero
+- every link's ``<inertial>`` must be one of a real body: a negative mass, a zero
   mass with a non-zero inertia, or a rotational inertia that is not positive
   semidefinite or breaks the triangle inequality, is a :class:`RobotError`
   naming the link (Drake would warn and use 1 kg, or keep it);
