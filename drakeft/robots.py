@@ -268,6 +268,11 @@ def robot_config(spec, base_dir: str | Path | None = None) -> RobotConfig:
                 data = data["robot"]
                 if isinstance(data, str):
                     return robot_config(data, here)
+                if not isinstance(data, dict):
+                    raise RobotError(
+                        f"{s}: robot: expected a name, a file or a mapping of "
+                        f"RobotConfig fields, got {data!r}"
+                    )
             config = _config_from_mapping(data, s)
             base_dir = here
         elif s.endswith(".urdf"):
@@ -317,6 +322,13 @@ def _config_from_mapping(data: dict, where: str) -> RobotConfig:
         )
     data = dict(data)
     ready = data.pop("ready", [])
+    lock = data.get("lock", {})
+    if not isinstance(lock, dict) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in lock.values()
+    ):
+        raise RobotError(
+            f"{where}: lock must map joint names to numbers (rad or m), got {lock!r}"
+        )
     try:
         config = yaml_load_typed(schema=RobotConfig, data=_dump(data))
     except Exception as err:
@@ -583,6 +595,20 @@ def _resolve_mesh(filename: str, urdf: Path, packages: dict) -> Path | None:
 
 
 def _prepare(config: RobotConfig) -> _Prepared:
+    """The URDF as drakeft gives it to Drake (see the module docstring).
+
+    Raises:
+        RobotError: one line naming the file (a bad value of any element).
+    """
+    try:
+        return _prepare_xml(config)
+    except RobotError:
+        raise
+    except (ValueError, TypeError, AttributeError) as err:
+        raise RobotError(f"{Path(config.urdf).name}: {_one_line(err)}") from None
+
+
+def _prepare_xml(config: RobotConfig) -> _Prepared:
     urdf = Path(config.urdf)
     try:
         tree = ET.parse(urdf)
@@ -993,7 +1019,7 @@ class RobotModel:
                     (instance,) = parser.AddModels(self.config.urdf)
                 else:
                     (instance,) = parser.AddModelsFromString(prep.xml, "urdf")
-            except RuntimeError as err:
+            except (RuntimeError, ValueError) as err:
                 raise RobotError(
                     f"{Path(self.config.urdf).name}: Drake cannot parse it: "
                     f"{_one_line(err)[:300]}"

@@ -591,3 +591,26 @@ def test_case16_invalid_experiment_yaml_is_one_line(tmp_path):
     assert proc.returncode == 2
     line = one_line(proc.stderr)
     assert "exp.yaml" in line and "not valid YAML" in line and "line 3" in line
+
+
+@pytest.mark.parametrize(
+    "name, text, expected",
+    [
+        ("r.yaml", "robot: 5\n", "robot: expected a name"),
+        ("r.yaml", "lock: 5\n", "lock must map joint names to numbers"),
+        ("r.yaml", "lock: {j1: abc}\n", "lock must map joint names to numbers"),
+        ("e.urdf", ("effort", 'effort="40"', 'effort="abc"'), "e.urdf"),
+        ("e.urdf", ("origin", 'xyz="0 0 0.2"', 'xyz="0 0.2"'), "e.urdf"),
+    ],
+)
+def test_other_bad_robot_files_are_one_line(tmp_path, capsys, name, text, expected):
+    path = tmp_path / name
+    if isinstance(text, tuple):
+        good = write_urdf(tmp_path / "good.urdf").read_text()
+        path.write_text(good.replace(text[1], text[2], 1))
+    else:
+        path.write_text(text)
+    code, err = main(["model", "--robot", path], capsys)
+    assert code == 2
+    line = one_line(err)
+    assert name in line and expected in line, line
