@@ -470,12 +470,16 @@ def test_case6_run_from_another_folder_uses_the_robot_yamls_urdf(tmp_path):
         "experiment: dynamic\nrobot: ../robots/arm.yaml\n"
         "excitation_file: excitation.yaml\n"
     )
-    proc = drakeft_cmd(
-        "run", "../exp/exp.yaml", "--duration", "0.05", "--out", "out", cwd=elsewhere
-    )
-    assert proc.returncode == 0, proc.stderr
-    written = yaml.safe_load((elsewhere / "out" / "config.yaml").read_text())
-    assert written["robot"]["urdf"] == str(real.resolve())
+    # From the experiment's folder (the old code took exp/arm.urdf and exited
+    # 0), and from a third one (the old code looked for ../robots/arm.yaml
+    # there).
+    for cwd in (tmp_path / "exp", elsewhere):
+        proc = drakeft_cmd(
+            "run", "../exp/exp.yaml", "--duration", "0.05", "--out", "out", cwd=cwd
+        )
+        assert proc.returncode == 0, proc.stderr
+        written = yaml.safe_load((cwd / "out" / "config.yaml").read_text())
+        assert written["robot"]["urdf"] == str(real.resolve()), cwd
 
 
 def test_case6_registered_names_keep_working(tmp_path, monkeypatch):
