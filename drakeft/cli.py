@@ -240,11 +240,14 @@ class _Meshcat:
         self.force = force
         self.inside = None  # the replay's path inside --out, if it is there
         if html is not None:
-            target = Path(html).expanduser().resolve()
-            out_dir = Path(out).expanduser().resolve()
-            if target == out_dir:
+            try:
+                target = Path(html).expanduser().resolve()
+                out_dir = Path(out).expanduser().resolve()
+            except (OSError, RuntimeError):
+                target = out_dir = None  # check_output_file says why
+            if target is not None and target == out_dir:
                 raise OutputError(f"--html {html} is the --out folder; name a file")
-            if out_dir in target.parents:
+            if target is not None and out_dir in target.parents:
                 self.inside = target.relative_to(out_dir)
             else:
                 check_output_file(html, force, "--html")

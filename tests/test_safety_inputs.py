@@ -313,6 +313,13 @@ def test_case5_bad_html_is_one_line_before_the_simulation(tmp_path, where, expec
         assert sorted(p.name for p in html.iterdir()) == ["inside.txt"]
 
 
+def test_case5_html_naming_the_out_folder_is_one_line(tmp_path):
+    proc = _run(tmp_path, "--html", tmp_path / "out")
+    assert proc.returncode == 2, proc.stderr
+    assert "is the --out folder" in one_line(proc.stderr)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_html_force_replaces_and_leaves_no_partial(tmp_path):
     mine = user_file(tmp_path, "mine.html")
     proc = _run(tmp_path, "--html", mine, "--force")
