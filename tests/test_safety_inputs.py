@@ -489,7 +489,7 @@ def test_case6_run_from_another_folder_uses_the_robot_yamls_urdf(tmp_path):
         assert written["robot"]["urdf"] == str(real.resolve()), cwd
 
 
-def test_case6_registered_names_keep_working(tmp_path, monkeypatch):
+def test_registered_robot_names_keep_working(tmp_path, monkeypatch):
     from drakeft.robots import robot_config
 
     (tmp_path / "named.yaml").write_text("robot: baxter\n")
