@@ -15,8 +15,10 @@ exist in the kinematic one, ``controller`` and ``K1`` only in the dynamic one;
 Fields left out take the dataclass default.
 
 Both take ``robot:`` as a registered name (``robot: panda``), a URDF or
-RobotConfig YAML file (relative to the config file), or a mapping with the
-fields of RobotConfig. The dynamic ``controller:`` and ``estimator:`` are
+RobotConfig YAML file (relative to the config file, not to the working folder;
+the ``urdf:`` inside a RobotConfig YAML is relative to that YAML file), or a
+mapping with the fields of RobotConfig (its ``urdf:`` relative to the config
+file). The dynamic ``controller:`` and ``estimator:`` are
 tagged unions (``controller: !Pid {kp: [...]}``); the first layout's strings
 (``controller: pid``) and flat gain fields (``pid_kp``, ``slotine_li_gain``,
 ``forgetting``, ...) are rewritten into them before typed loading
@@ -47,7 +49,13 @@ from drakeft.experiments.dynamic import config as _dynamic
 from drakeft.experiments.dynamic.config import DynamicExperimentConfig
 from drakeft.experiments.kinematic import config as _kinematic
 from drakeft.experiments.kinematic.config import KinematicExperimentConfig
-from drakeft.robots import RobotConfig, RobotError, load_robot, robot_config
+from drakeft.robots import (
+    RobotConfig,
+    RobotError,
+    load_robot,
+    robot_config,
+    yaml_error_line,
+)
 from drakeft.validation import FieldError, short_repr
 
 #: Experiment name -> config schema.
@@ -250,10 +258,12 @@ def read_yaml(path: str | Path):
             path, str(e.key), f"given twice (line {e.mark.line + 1})"
         ) from None
     except yaml.YAMLError as e:
-        text = " ".join(str(e).split())
-        raise ConfigError(path, None, f"not valid YAML ({text[:120]})") from e
+        text = yaml_error_line(e)
+        raise ConfigError(path, None, f"not valid YAML at {text[:160]}") from None
     except UnicodeDecodeError as e:
-        raise ConfigError(path, None, f"not a text file ({e.reason})") from e
+        raise ConfigError(path, None, f"not a text file ({e.reason})") from None
+    except OSError as e:
+        raise ConfigError(path, None, f"cannot read it ({e.strerror})") from None
 
 
 def _robot_shorthand(raw: dict, filename) -> dict:
