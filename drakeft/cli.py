@@ -500,10 +500,15 @@ def main(argv: list[str] | None = None) -> int:
     from drakeft.identification import command as identify_command
 
     benchmark_command.add_parser(sub)
+    from drakeft.drive import command as drive_command
+
+    drive_command.add_parser(sub)
     identify_command.add_parser(sub)
     args = parser.parse_args(argv)
     if args.command == "benchmark":
         return benchmark_command.main(args)
+    if args.command in drive_command.COMMANDS:
+        return drive_command.main(args)
     from drakeft.configs import ConfigError
     from drakeft.io import (
         OutputError,

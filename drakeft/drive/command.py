@@ -1,0 +1,333 @@
+"""``drakeft drive`` and ``drakeft sim-driver``: the subcommands' parsers and
+handlers (registered by drakeft.cli).
+
+drakeft drive CONFIG --lcm URL --out DIR [--force] [--channels PREFIX]
+    [--duration S] [--watchdog S] [--start-timeout S] [--gravity robot|command]
+    [--blend S] [--torque-rate NMS]
+drakeft sim-driver --robot panda --lcm URL [CONFIG] [--duration S]
+    [--drop-status P] [--delay-ms D] [--jitter-ms J] [--stall-at T]
+    [--expire-sec S] [--remove-gravity-compensation] [--seed N]
+
+Exit status of drive: 0 the duration was reached; 2 bad input (config, flag,
+--out, URL, robot, a status of the wrong size or none within --start-timeout;
+nothing was commanded); 3 stopped by the watchdog, the limit guard or the
+divergence monitor; 130 / 143 / 129 Ctrl-C, SIGTERM, SIGHUP. In every case
+after the first command, a final command (zero torque above gravity) is sent
+and DIR holds log.npz and metrics.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import signal
+import sys
+from pathlib import Path
+
+__all__ = ["COMMANDS", "add_parser", "main", "open_lcm"]
+
+#: The subcommands this module handles.
+COMMANDS = ("drive", "sim-driver")
+
+_UDPM = re.compile(
+    r"udpm://(\d{1,3})\.(\d{1,3})\.(\d{1,3})\.(\d{1,3}):(\d{1,5})(\?ttl=\d+)?"
+)
+
+
+class _BadInput(ValueError):
+    pass
+
+
+def open_lcm(url: str):
+    """A DrakeLcm on ``url`` (memq:// or udpm://GROUP:PORT[?ttl=N]), or
+    _BadInput. DrakeLcm itself accepts an unknown provider with a message on
+    stderr and no error, so the URL is checked here first."""
+    from pydrake.lcm import DrakeLcm
+
+    ok = url == "memq://"
+    m = _UDPM.fullmatch(url)
+    if m:
+        octets = [int(x) for x in m.groups()[:4]]
+        port = int(m.group(5))
+        ok = 224 <= octets[0] <= 239 and max(octets) <= 255 and 0 < port < 65536
+    if not ok:
+        raise _BadInput(
+            f"--lcm {url!r}: expected memq:// or udpm://GROUP:PORT[?ttl=N] with a "
+            "multicast GROUP (224.0.0.0-239.255.255.255)"
+        )
+    try:
+        return DrakeLcm(url)
+    except RuntimeError as e:
+        raise _BadInput(f"--lcm {url!r}: {str(e).splitlines()[0]}") from None
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(
+            f"expected a finite number of seconds > 0, got {text!r}"
+        )
+    return value
+
+
+def _nonnegative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return value
+
+
+def _probability(text: str) -> float:
+    value = _nonnegative(text)
+    if value >= 1:
+        raise argparse.ArgumentTypeError(f"expected 0 <= P < 1, got {text!r}")
+    return value
+
+
+def add_parser(sub) -> None:
+    """Adds ``drive`` and ``sim-driver`` to an argparse subparsers object."""
+    drive = sub.add_parser(
+        "drive", help="run a config's estimator and controller on an LCM robot driver"
+    )
+    drive.add_argument("config", type=Path, help="a dynamic experiment config")
+    drive.add_argument("--lcm", required=True, help="LCM URL (udpm://... or memq://)")
+    drive.add_argument("--out", type=Path, required=True, help="output folder")
+    drive.add_argument("--force", action="store_true", help="replace --out")
+    drive.add_argument(
+        "--channels", default=None, help="channel prefix (default: PANDA)"
+    )
+    drive.add_argument(
+        "--duration", type=_seconds, default=None, help="robot seconds to drive"
+    )
+    drive.add_argument(
+        "--watchdog",
+        type=_seconds,
+        default=None,
+        help="stop after this long without a new status (default 10 periods)",
+    )
+    drive.add_argument(
+        "--start-timeout",
+        type=_seconds,
+        default=5.0,
+        help="seconds to wait for the first status (default 5)",
+    )
+    drive.add_argument(
+        "--gravity",
+        choices=("robot", "command"),
+        default="robot",
+        help="robot: libfranka adds gravity, drakeft subtracts its model's "
+        "(the driver's default); command: the command carries gravity (a "
+        "driver run with --remove_gravity_compensation)",
+    )
+    drive.add_argument(
+        "--blend", type=_nonnegative, default=2.0, help="reference blend (s)"
+    )
+    drive.add_argument(
+        "--torque-rate",
+        type=_seconds,
+        default=None,
+        help="torque-rate limit, N m/s (default: libfranka's 1000)",
+    )
+    drive.set_defaults(handler=main)
+    sim = sub.add_parser(
+        "sim-driver", help="a simulated robot driver on LCM (drake-franka-driver)"
+    )
+    sim.add_argument("config", type=Path, nargs="?", default=None)
+    sim.add_argument("--robot", required=True, help="the robot (panda)")
+    sim.add_argument("--lcm", required=True, help="LCM URL")
+    sim.add_argument("--channels", default=None, help="channel prefix")
+    sim.add_argument("--duration", type=_seconds, default=None)
+    sim.add_argument("--drop-status", type=_probability, default=0.0)
+    sim.add_argument("--delay-ms", type=_nonnegative, default=0.0)
+    sim.add_argument("--jitter-ms", type=_nonnegative, default=0.0)
+    sim.add_argument("--stall-at", type=_nonnegative, default=None)
+    sim.add_argument("--expire-sec", type=_seconds, default=0.1)
+    sim.add_argument("--remove-gravity-compensation", action="store_true")
+    sim.add_argument("--seed", type=int, default=0)
+    sim.set_defaults(handler=main)
+
+
+class _StopFlag:
+    """SIGINT, SIGTERM and SIGHUP only record themselves: the loop then sends
+    the final command and saves the log before exiting 128 + signum."""
+
+    def __init__(self):
+        self.signum: int | None = None
+        self._previous = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            self._previous[sig] = signal.signal(sig, self._record)
+        return self
+
+    def _record(self, signum, frame):
+        self.signum = signum
+
+    def __exit__(self, *exc):
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
+def _load(path: Path, duration):
+    from drakeft.configs import ConfigError, load_config
+
+    try:
+        name, config = load_config(path)
+    except ConfigError as e:
+        raise _BadInput(f"bad config: {e}") from None
+    if name != "dynamic":
+        raise _BadInput(f"bad config: {path}: a {name} experiment, drive needs dynamic")
+    return config
+
+
+def main(args) -> int:
+    """Runs ``drakeft drive`` or ``drakeft sim-driver`` (see the module doc)."""
+    prog = f"drakeft {args.command}"
+    try:
+        if args.command == "drive":
+            return _drive(args, prog)
+        return _sim_driver(args, prog)
+    except _BadInput as e:
+        print(f"{prog}: {e}", file=sys.stderr)
+        return 2
+
+
+def _drive(args, prog: str) -> int:
+    from drakeft.drive.loop import Drive, DriveError, check_drivable
+    from drakeft.io import (
+        OutputError,
+        Terminated,
+        atomic_output_dir,
+        check_output_dir,
+        install_signal_handlers,
+        restore_signal_handlers,
+        write_json,
+    )
+
+    config = _load(args.config, args.duration)
+    try:
+        check_drivable(config)
+    except DriveError as e:
+        raise _BadInput(f"bad config {args.config}: {e}") from None
+    try:
+        check_output_dir(args.out, args.force)
+    except OutputError as e:
+        raise _BadInput(f"--out: {e}") from None
+    lcm = open_lcm(args.lcm)
+    previous = install_signal_handlers()
+    try:
+        drive = Drive(
+            config,
+            lcm,
+            prefix=args.channels,
+            gravity=args.gravity,
+            watchdog=args.watchdog,
+            blend=args.blend,
+            torque_rate=args.torque_rate,
+            duration=args.duration,
+        )
+        restore_signal_handlers(previous)
+        previous = {}
+        with _StopFlag() as flag:
+            status = drive.wait_for_status(args.start_timeout)
+            drive.start(status)
+            while not drive.done:
+                if flag.signum is not None:
+                    drive.stop("signal", signal.Signals(flag.signum).name)
+                    break
+                lcm.HandleSubscriptions(1)
+                drive.poll()
+            drive.finish()
+            with atomic_output_dir(args.out, args.force, command="drive") as tmp:
+                import numpy as np
+
+                np.savez(tmp / "log.npz", **drive.log_arrays())
+                metrics = drive.metrics()
+                metrics["config_file"] = str(args.config)
+                write_json(tmp / "metrics.json", metrics)
+            signum = flag.signum
+    except DriveError as e:
+        raise _BadInput(str(e)) from None
+    except (ValueError, OutputError) as e:
+        raise _BadInput(f"bad config {args.config}: {str(e).splitlines()[0]}") from None
+    except Terminated as e:
+        what = "interrupted" if e.signum == signal.SIGINT else f"terminated ({e})"
+        print(
+            f"{prog}: {what} before the first command; nothing was written",
+            file=sys.stderr,
+        )
+        return 128 + e.signum
+    finally:
+        restore_signal_handlers(previous)
+    by = drive.stopped_by
+    err = metrics.get("final_rel_error")
+    summary = (
+        f"{drive.commands} commands, {metrics['dropped']} dropped, "
+        f"{metrics['stale']} stale"
+        + (f", final relative error {err:.3g}" if err is not None else "")
+    )
+    if by == "signal":
+        print(f"{prog}: {drive.stop_reason}: final command sent; {summary}; log in "
+              f"{args.out}", file=sys.stderr)  # fmt: skip
+        return 128 + signum
+    if by is not None:
+        print(f"{prog}: stopped by the {by}: {drive.stop_reason}; final command sent; "
+              f"log in {args.out}", file=sys.stderr)  # fmt: skip
+        return 3
+    print(f"{prog}: {summary}; wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+def _sim_driver(args, prog: str) -> int:
+    from drakeft.drive.protocol import protocol_for_robot
+    from drakeft.drive.sim_driver import Faults, SimDriver
+
+    try:
+        protocol_for_robot(args.robot)
+    except KeyError as e:
+        raise _BadInput(f"--robot: {e.args[0]}") from None
+    config = None
+    if args.config is not None:
+        config = _load(args.config, None)
+        if config.robot.name != args.robot:
+            raise _BadInput(
+                f"bad config {args.config}: robot {config.robot.name!r}, "
+                f"--robot {args.robot!r}"
+            )
+    lcm = open_lcm(args.lcm)
+    faults = Faults(
+        drop_status=args.drop_status,
+        delay_ms=args.delay_ms,
+        jitter_ms=args.jitter_ms,
+        stall_at=args.stall_at,
+        seed=args.seed,
+    )
+    try:
+        driver = SimDriver(
+            lcm,
+            args.robot,
+            config,
+            prefix=args.channels,
+            faults=faults,
+            expire_sec=args.expire_sec,
+            remove_gravity_compensation=args.remove_gravity_compensation,
+        )
+    except ValueError as e:
+        raise _BadInput(f"bad config {args.config}: {str(e).splitlines()[0]}") from None
+    with _StopFlag() as flag:
+        driver.run(args.duration, stop=lambda: flag.signum is not None)
+    summary = (
+        f"{driver.context.get_time():.3f} s simulated, {driver.published} status "
+        f"published, {driver.dropped} dropped, {driver.commands_received} commands, "
+        f"{driver.expired} expired, {driver.overruns} overruns"
+    )
+    print(f"{prog}: {summary}", file=sys.stderr)
+    return 128 + flag.signum if flag.signum is not None else 0

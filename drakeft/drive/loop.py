@@ -1,0 +1,665 @@
+"""``Drive``: drakeft's controller and estimator on a robot driver's LCM status.
+
+The controller, the estimator chain and the joint-term selection are the blocks
+``drakeft run`` builds from the same config (drakeft.experiments.registry,
+resolve_gains, joint_terms); the plant, the sensors and the excitation source
+are replaced by four diagram inputs fed from each status message:
+
+    status (q, v, tau_measured) --> estimated_state, measured_torque
+    reference(t_robot)          --> desired_state, desired_acceleration
+    controller --actuation--> clip + rate limit --(- g(q))--> command
+
+The law steps on each new status message: every accepted status advances the
+diagram by exactly one control period (its periodic updates run once, with that
+status as input); a dropped status is a skipped period, never a repeated
+sample. The reference is evaluated at the robot's stamp (time since the first
+status), blended from the measured first pose into the excitation with a
+quintic over ``blend`` seconds (position, velocity and acceleration are
+continuous, so the reference never steps). The estimator reads the driver's
+measured joint torque (the status's ``joint_torque``), gravity included.
+
+What a real run reads that ``drakeft run`` does not: the sensors are the
+driver's (the sim-driver applies the config's ``sensors`` block), so the
+estimator reads the status's q and v directly (no delayed, window-centred
+velocity), and a config whose estimator or controller needs the plant's exact
+acceleration cannot be driven (DriveError).
+
+Layer: builders (a diagram of drakeft's systems, stepped from Python).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import PassThrough
+
+from drakeft.drive.protocol import protocol_for_robot
+from drakeft.drive.safety import (
+    FixedVector,
+    LimitGuard,
+    StampFilter,
+    TorqueShaper,
+    Watchdog,
+)
+
+__all__ = [
+    "DEFAULT_WATCHDOG_PERIODS",
+    "Drive",
+    "DriveError",
+    "GRAVITY_MODES",
+    "check_drivable",
+]
+
+#: Watchdog default: this many status periods without an accepted status.
+DEFAULT_WATCHDOG_PERIODS = 10
+#: Who compensates gravity: "robot" (libfranka adds it; drakeft subtracts its
+#: model's g(q) from the command) or "command" (the command carries it; for a
+#: driver run with --remove_gravity_compensation).
+GRAVITY_MODES = ("robot", "command")
+
+
+class DriveError(ValueError):
+    """Bad input for a drive (one line; exit 2; nothing was commanded)."""
+
+
+def _smoothstep(x: float) -> tuple[float, float, float]:
+    """Quintic s(x) = 10x^3 - 15x^4 + 6x^5 on [0, 1] and its two derivatives."""
+    if x >= 1.0:
+        return 1.0, 0.0, 0.0
+    x = max(x, 0.0)
+    return (
+        x**3 * (10 - 15 * x + 6 * x * x),
+        30 * x * x * (1 - x) ** 2,
+        60 * x * (1 - x) * (1 - 2 * x),
+    )
+
+
+def check_drivable(config) -> None:
+    """Raises DriveError for a config the drive cannot run: a robot no driver
+    protocol drives, a control period other than the driver's, or a block that
+    reads the plant's exact acceleration."""
+    from drakeft.experiments.dynamic.config import (
+        Composite,
+        DynamicFiniteTime,
+        OnlineEstimator,
+        resolved_regressor,
+    )
+
+    name = config.robot.name
+    try:
+        protocol = protocol_for_robot(name)
+    except KeyError as e:
+        raise DriveError(e.args[0]) from None
+    if not math.isclose(config.time_step, protocol.period, rel_tol=1e-9):
+        raise DriveError(
+            f"time_step {config.time_step:g} s: the {protocol.name} driver's status "
+            f"period is {protocol.period:g} s; set time_step: {protocol.period:g}"
+        )
+    e, c = config.estimator, config.controller
+    needs = None
+    if isinstance(e, DynamicFiniteTime) and resolved_regressor(config) != "filtered":
+        needs = f"estimator.regressor {resolved_regressor(config)!r}"
+    elif isinstance(e, OnlineEstimator) and e.regressor != "filtered":
+        needs = f"estimator.regressor {e.regressor!r}"
+    elif isinstance(c, Composite) and c.regressor != "filtered":
+        needs = f"controller.regressor {c.regressor!r}"
+    if needs:
+        raise DriveError(
+            f"{needs} reads the plant's exact acceleration, which a robot does not "
+            "report; use regressor: filtered"
+        )
+
+
+@dataclasses.dataclass
+class _Log:
+    t: list = dataclasses.field(default_factory=list)
+    stamp: list = dataclasses.field(default_factory=list)
+    q: list = dataclasses.field(default_factory=list)
+    v: list = dataclasses.field(default_factory=list)
+    tau: list = dataclasses.field(default_factory=list)
+    tau_cmd: list = dataclasses.field(default_factory=list)
+    q_d: list = dataclasses.field(default_factory=list)
+    latency: list = dataclasses.field(default_factory=list)
+    t_estimate: list = dataclasses.field(default_factory=list)
+    estimate: list = dataclasses.field(default_factory=list)
+
+
+class Drive:
+    """The drive loop: one command per accepted status message.
+
+    Use: ``drive = Drive(config, lcm)`` (builds and warms every kernel), then
+    ``status = drive.wait_for_status(timeout)`` or ``drive.pending_status()``,
+    ``drive.start(status)``, then ``drive.poll(now)`` after each
+    ``lcm.HandleSubscriptions``, until ``drive.stopped_by`` is set (or stop
+    with ``drive.stop(reason)``); ``drive.finish()`` sends the final command.
+
+    Args:
+        config: a DynamicExperimentConfig (checked with check_drivable).
+        lcm: a pydrake.lcm.DrakeLcm.
+        prefix: channel prefix (default: the protocol's, e.g. PANDA).
+        gravity: one of GRAVITY_MODES.
+        watchdog: seconds without an accepted status before stopping
+            (default DEFAULT_WATCHDOG_PERIODS periods).
+        blend: duration of the reference's blend from the first pose (s).
+        torque_rate: torque-rate limit (N m/s; default the protocol's).
+        duration: stop after this much robot time (s); None: until stopped.
+        clock: seconds, monotonic (the watchdog's time base).
+    """
+
+    def __init__(
+        self,
+        config,
+        lcm,
+        *,
+        prefix: str | None = None,
+        gravity: str = "robot",
+        watchdog: float | None = None,
+        blend: float = 2.0,
+        torque_rate: float | None = None,
+        duration: float | None = None,
+        clock=time.monotonic,
+    ):
+        check_drivable(config)
+        if gravity not in GRAVITY_MODES:
+            raise DriveError(f"--gravity {gravity!r}: use one of {GRAVITY_MODES}")
+        self.config = config
+        self.protocol = protocol_for_robot(config.robot.name)
+        self.lcm = lcm
+        self.gravity = gravity
+        self.period = self.protocol.period
+        self.blend = float(blend)
+        self.duration = duration
+        self.clock = clock
+        self.status_channel, self.command_channel = self.protocol.channels(prefix)
+        self.watchdog = Watchdog(
+            watchdog
+            if watchdog is not None
+            else DEFAULT_WATCHDOG_PERIODS * self.protocol.period
+        )
+        self._build()
+        n = self.num_joints
+        model = self.robot.model
+        self.shaper = TorqueShaper(
+            model.effort_limit,
+            torque_rate if torque_rate is not None else self.protocol.torque_rate_limit,
+            self.period,
+        )
+        self.limits = LimitGuard(
+            model.position_lower, model.position_upper, model.velocity_limit
+        )
+        self.stamps = StampFilter(round(self.period * 1e6))
+        self._gravity_plant = model.plant
+        self._gravity_context = model.plant.CreateDefaultContext()
+        self._nq = model.plant.num_positions()
+        self._warm_up()
+        self._pending: bytes | None = None
+        self._pending_time = 0.0
+        self.received = 0
+        self.superseded = 0
+        self.bad_messages = 0
+        self.commands = 0
+        self.stopped_by: str | None = None
+        self.stop_reason: str | None = None
+        self.log = _Log()
+        self._last_q = np.zeros(n)
+        self._started = False
+        self._sub = lcm.Subscribe(self.status_channel, self._on_message)
+
+    # ---------------------------------------------------------------- building
+
+    def _build(self) -> None:
+        from drakeft.excitation import FourierExcitation
+        from drakeft.experiments.dynamic.build import (
+            joint_terms,
+            resolve_gains,
+            robot_of,
+        )
+        from drakeft.experiments.dynamic.config import NoEstimator, excitation_path
+        from drakeft.experiments.registry import (
+            DynamicBlockContext,
+            add_controller,
+            add_estimator,
+        )
+
+        config = self.config
+        robot = robot_of(config)
+        self.robot = robot
+        n = self.num_joints = robot.num_joints
+        gains = resolve_gains(config, robot)
+        self.gains = gains
+        self.excitation = FourierExcitation.load(excitation_path(config))
+        if self.excitation.num_joints != n:
+            raise DriveError(
+                f"excitation_file {excitation_path(config)} has "
+                f"{self.excitation.num_joints} joints, robot {robot.model.name} {n}"
+            )
+        terms = joint_terms(config, robot)
+        self.terms = terms
+        base = robot.base if config.model_reduction else None
+        builder = DiagramBuilder()
+        inputs = {}
+        for name, size in (
+            ("estimated_state", 2 * n),
+            ("measured_torque", n),
+            ("desired_state", 2 * n),
+            ("desired_acceleration", n),
+        ):
+            block = builder.AddNamedSystem(name, PassThrough(size))
+            builder.ExportInput(block.get_input_port(), name)
+            inputs[name] = block.get_output_port()
+        context = DynamicBlockContext(
+            regressor=robot.model.regressor,
+            base=base,
+            K1=gains.K1,
+            K2=gains.K2,
+            adaptation_gain=gains.adaptation_gain,
+            pid_gains=(gains.kp, gains.ki, gains.kd),
+            lambda_=config.lambda_,
+            time_step=config.time_step,
+            true_parameters=robot.phi,
+        )
+        controller, entry = add_controller(builder, config.controller, context)
+        builder.Connect(
+            inputs["estimated_state"], controller.get_input_port_estimated_state()
+        )
+        builder.Connect(
+            inputs["desired_state"], controller.get_input_port_desired_state()
+        )
+        builder.Connect(
+            inputs["desired_acceleration"],
+            controller.get_input_port_desired_acceleration(),
+        )
+        ports = dict(
+            state=inputs["estimated_state"],
+            acceleration=None,
+            applied=inputs["measured_torque"],
+        )
+        target = est = None
+        if not isinstance(config.estimator, NoEstimator):
+            e = config.estimator
+            if terms.model is not None:
+                context = dataclasses.replace(
+                    context,
+                    estimator_regressor=terms.model,
+                    estimator_base=terms.base,
+                )
+            est = add_estimator(builder, e, context, ports)
+            target = est.estimated_parameters
+            builder.ExportOutput(target, "estimator_estimate")
+            if terms.selection is not None:
+                from pydrake.systems.primitives import MatrixGain
+
+                gain = builder.AddNamedSystem(
+                    "target_selection", MatrixGain(terms.selection)
+                )
+                builder.Connect(target, gain.get_input_port())
+                target = gain.get_output_port()
+        if entry.reads == "parameter_target":
+            builder.Connect(target, controller.get_input_port_estimator())
+        elif entry.reads == "information":
+            if est is None or est.information is None or terms.selection is not None:
+                raise DriveError(
+                    "this controller reads the estimator's information matrix: "
+                    "drive it with an FT estimator and no friction or armature"
+                )
+            builder.Connect(
+                est.information(builder), controller.get_input_port_estimator()
+            )
+        if entry.wire is not None:
+            entry.wire(builder, controller, config.controller, context, ports)
+        builder.ExportOutput(controller.get_output_port_actuation(), "actuation")
+        if target is not None:
+            builder.ExportOutput(target, "estimate")
+        self.controller = controller
+        self.has_estimate = target is not None
+        self.diagram = builder.Build()
+        self.diagram.set_name("drive")
+        # The controller's truth (as drakeft run's phi_r) and the estimator's.
+        if terms.selection is None or not config.model_reduction:
+            self.phi_r = np.asarray(robot.phi_r, float)
+        else:
+            self.phi_r = terms.selection @ terms.phi_r
+        self.estimator_phi_r = np.asarray(terms.phi_r, float)
+
+    def _new_simulator(self):
+        diagram = self.diagram
+        simulator = Simulator(diagram)
+        context = simulator.get_mutable_context()
+        fixed = {}
+        n = self.num_joints
+        for name, size in (
+            ("estimated_state", 2 * n),
+            ("measured_torque", n),
+            ("desired_state", 2 * n),
+            ("desired_acceleration", n),
+        ):
+            fixed[name] = FixedVector(diagram.GetInputPort(name), context, size)
+        simulator.Initialize()
+        return simulator, context, fixed
+
+    def _warm_up(self) -> None:
+        """Steps a throwaway copy past the estimator's first updates, so that
+        every numba kernel is compiled and called before the first command."""
+        simulator, context, fixed = self._new_simulator()
+        q = np.asarray(self.robot.model.q_ready, float)
+        n = self.num_joints
+        steps = 2 + round(0.02 / self.period)
+        for k in range(steps):
+            fixed["estimated_state"].SetFromVector(np.concatenate([q, np.zeros(n)]))
+            fixed["measured_torque"].SetFromVector(np.zeros(n))
+            fixed["desired_state"].SetFromVector(np.concatenate([q, np.zeros(n)]))
+            fixed["desired_acceleration"].SetFromVector(np.zeros(n))
+            simulator.AdvanceTo((k + 1) * self.period)
+            self.diagram.GetOutputPort("actuation").Eval(context)
+        self._gravity(q)
+        self.protocol.encode_command(0, np.zeros(n))
+        self.excitation.evaluate(0.0)
+        self.simulator, self.context, self.fixed = self._new_simulator()
+        self._actuation = self.diagram.GetOutputPort("actuation")
+        self._estimate = (
+            self.diagram.GetOutputPort("estimate") if self.has_estimate else None
+        )
+
+    def _gravity(self, q) -> np.ndarray:
+        """g(q) = -tau_g(q): the torque that holds the arm (N m)."""
+        plant, context = self._gravity_plant, self._gravity_context
+        plant.SetPositions(context, q)
+        return -plant.CalcGravityGeneralizedForces(context)
+
+    # ------------------------------------------------------------- messages
+
+    def _on_message(self, data: bytes) -> None:
+        if self._pending is not None:
+            self.superseded += 1
+        self._pending = data
+        self._pending_time = time.perf_counter()
+        self.received += 1
+
+    def pending_status(self):
+        """Decodes and returns the newest unprocessed status (or None)."""
+        data, self._pending = self._pending, None
+        if data is None:
+            return None
+        try:
+            return self.protocol.decode_status(data)
+        except (ValueError, RuntimeError):
+            self.bad_messages += 1
+            return None
+
+    def wait_for_status(self, timeout: float):
+        """The first status within ``timeout`` s, or DriveError."""
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise DriveError(
+                    f"no status on {self.status_channel} within the start timeout "
+                    f"{timeout:g} s (is the driver running on this --lcm URL?)"
+                )
+            self.lcm.HandleSubscriptions(max(1, min(100, int(left * 1000))))
+            status = self.pending_status()
+            if status is not None:
+                return status
+
+    def _check_size(self, status) -> None:
+        n = self.num_joints
+        for label, x in (("position", status.q), ("velocity", status.v)):
+            if x.shape != (n,):
+                raise DriveError(
+                    f"status on {self.status_channel} has {x.size} joint {label}s, "
+                    f"robot {self.robot.model.name} has {n}"
+                )
+        if status.tau.shape != (n,):
+            raise DriveError(
+                f"status on {self.status_channel} has {status.tau.size} joint "
+                f"torques, robot {self.robot.model.name} has {n}"
+            )
+
+    # ----------------------------------------------------------------- loop
+
+    def start(self, status) -> None:
+        """Checks the first status and takes its pose as the blend's start.
+        Raises DriveError (before anything is commanded) on a size mismatch or
+        a pose outside the joint limits."""
+        self._check_size(status)
+        reason = self.limits.check(status.q, status.v)
+        if reason is not None:
+            raise DriveError(f"first status: {reason}")
+        self.q0 = status.q.copy()
+        # The rate limit starts from what the arm applies now (it holds itself).
+        self.shaper.reset(status.tau)
+        self.stamp0 = status.stamp_us
+        e0 = self.excitation.evaluate(0.0)[0]
+        self._offset = self.q0 - np.asarray(e0, float)
+        self._started = True
+        self._step = 0
+        self._status = status
+        self._process(status, self._pending_time or time.perf_counter())
+
+    def reference(self, t: float):
+        """(q_d, v_d, a_d) at robot time t: the excitation plus the fading
+        offset (1 - s(t / blend)) (q0 - q_exc(0))."""
+        qd, vd, ad = (np.asarray(x, float) for x in self.excitation.evaluate(t))
+        if self.blend > 0:
+            s, ds, dds = _smoothstep(t / self.blend)
+            qd = qd + (1 - s) * self._offset
+            vd = vd - ds / self.blend * self._offset
+            ad = ad - dds / self.blend**2 * self._offset
+        return qd, vd, ad
+
+    def poll(self, now: float | None = None) -> None:
+        """Processes the newest status, if any; checks the watchdog."""
+        if self.done:
+            return
+        now = self.clock() if now is None else now
+        received = self._pending_time
+        status = self.pending_status()
+        if status is not None and self.stamps.accept(status.stamp_us):
+            if status.q.shape != (self.num_joints,):
+                self.bad_messages += 1
+            else:
+                self.watchdog.feed(now)
+                self._process(status, received)
+                return
+        if self.watchdog.expired(now):
+            self.stop(
+                "watchdog",
+                f"no new status on {self.status_channel} for "
+                f"{now - self.watchdog.last:.3g} s (watchdog {self.watchdog.timeout:g}"
+                " s)",
+            )
+
+    def _process(self, status, received: float) -> None:
+        if self._step == 0:
+            self.stamps.accept(status.stamp_us)
+            self.watchdog.feed(self.clock())
+        t = (status.stamp_us - self.stamp0) * 1e-6
+        q, v = status.q, status.v
+        reason = self.limits.check(q, v)
+        if reason is not None:
+            self.stop("limit", reason)
+            return
+        qd, vd, ad = self.reference(t)
+        f = self.fixed
+        f["estimated_state"].SetFromVector(np.concatenate([q, v]))
+        f["measured_torque"].SetFromVector(status.tau)
+        f["desired_state"].SetFromVector(np.concatenate([qd, vd]))
+        f["desired_acceleration"].SetFromVector(ad)
+        self._step += 1
+        self.simulator.AdvanceTo(self._step * self.period)
+        raw = self._actuation.Eval(self.context)
+        reason = self._divergence(q, v, qd, raw)
+        if reason is not None:
+            self.stop("diverged", reason)
+            return
+        tau = self.shaper(raw)
+        sent = tau - self._gravity(q) if self.gravity == "robot" else tau
+        self.lcm.Publish(
+            self.command_channel, self.protocol.encode_command(status.utime, sent)
+        )
+        self.commands += 1
+        latency = time.perf_counter() - received
+        self._last_q = q
+        log = self.log
+        log.t.append(t)
+        log.stamp.append(status.stamp_us)
+        log.q.append(q)
+        log.v.append(v)
+        log.tau.append(status.tau)
+        log.tau_cmd.append(tau)
+        log.q_d.append(qd)
+        log.latency.append(latency)
+        if self._estimate is not None and (
+            self._step % max(1, round(self.config.log_period / self.period)) == 1
+        ):
+            log.t_estimate.append(t)
+            log.estimate.append(self._estimate.Eval(self.context).copy())
+        if self.duration is not None and t >= self.duration:
+            self.stop(None, None)
+
+    def _divergence(self, q, v, qd, raw) -> str | None:
+        """drakeft run's divergence checks (drakeft.experiments.dynamic.run):
+        finite state and torque, |q - q_d| and |tau| bounds."""
+        from drakeft.experiments.dynamic.run import (
+            DIVERGENCE_TORQUE_FACTOR,
+            DIVERGENCE_TRACKING_ERROR,
+        )
+
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            return "measured state is not finite"
+        if not np.all(np.isfinite(raw)):
+            return "commanded torque is not finite"
+        err = np.abs(q - qd)
+        if np.any(err > DIVERGENCE_TRACKING_ERROR):
+            i = int(np.argmax(err))
+            bound = DIVERGENCE_TRACKING_ERROR
+            return f"|q - q_d|_{i + 1} = {err[i]:.3g} rad > {bound:.3g} rad"
+        bound = DIVERGENCE_TORQUE_FACTOR * self.shaper.effort
+        if np.any(np.abs(raw) > bound):
+            i = int(np.argmax(np.abs(raw) / bound))
+            return f"|tau_{i + 1}| = {abs(raw[i]):.3g} N m > {bound[i]:.3g} N m"
+        return None
+
+    def stop(self, by: str | None, reason: str | None) -> None:
+        """Ends the drive: ``by`` is None (duration reached), "watchdog",
+        "signal", "limit" or "diverged"."""
+        if not self.done:
+            self._stopped = True
+            self.stopped_by = by
+            self.stop_reason = reason
+
+    @property
+    def done(self) -> bool:
+        return getattr(self, "_stopped", False)
+
+    def finish(self) -> None:
+        """Sends the final command: zero torque above gravity (zero with
+        --gravity robot, the model's g(q) at the last pose with --gravity
+        command), answering the last status's stamp."""
+        if not self._started:
+            return
+        n = self.num_joints
+        final = np.zeros(n) if self.gravity == "robot" else self._gravity(self._last_q)
+        self.lcm.Publish(
+            self.command_channel,
+            self.protocol.encode_command(self._status.utime, final),
+        )
+
+    # -------------------------------------------------------------- results
+
+    def log_arrays(self) -> dict:
+        """The NPZ log: t (robot time, s), q, v, tau (measured), tau_cmd
+        (commanded, gravity included), q_d, stamp_us, latency_s, t_estimate,
+        estimate, joint_names (``drakeft identify`` reads t, q, v, tau)."""
+        n = self.num_joints
+        lg = self.log
+
+        def arr(x, width):
+            return np.array(x, float).reshape(-1, width) if width else np.array(x)
+
+        out = dict(
+            t=np.array(lg.t, float),
+            q=arr(lg.q, n),
+            v=arr(lg.v, n),
+            tau=arr(lg.tau, n),
+            tau_cmd=arr(lg.tau_cmd, n),
+            q_d=arr(lg.q_d, n),
+            stamp_us=np.array(lg.stamp, np.int64),
+            latency_s=np.array(lg.latency, float),
+            joint_names=np.array(self.robot.model.joint_names),
+        )
+        if self.has_estimate:
+            p = self.phi_r.size
+            out["t_estimate"] = np.array(lg.t_estimate, float)
+            out["estimate"] = arr(lg.estimate, p)
+        return out
+
+    def metrics(self) -> dict:
+        lat = np.array(self.log.latency, float) * 1e6
+        if lat.size:
+            latency = {
+                "p50": float(np.percentile(lat, 50)),
+                "p99": float(np.percentile(lat, 99)),
+                "p999": float(np.percentile(lat, 99.9)),
+                "max": float(lat.max()),
+            }
+            late = float(np.mean(lat > self.period * 1e6))
+        else:
+            latency = {"p50": None, "p99": None, "p999": None, "max": None}
+            late = None
+        m = {
+            "latency_us": latency,
+            "late_fraction": late,
+            "dropped": self.stamps.dropped,
+            "stale": self.stamps.stale,
+            "superseded": self.superseded,
+            "bad_messages": self.bad_messages,
+            "stopped_by": self.stopped_by,
+            "stop_reason": self.stop_reason,
+            "commands": self.commands,
+            "statuses_received": self.received,
+            "torque_clipped": self.shaper.clipped,
+            "torque_rate_limited": self.shaper.rate_limited,
+            "robot": self.robot.model.name,
+            "protocol": self.protocol.name,
+            "gravity": self.gravity,
+            "duration_s": float(self.log.t[-1]) if self.log.t else 0.0,
+            "gains": {
+                "source": self.gains.source,
+                "K1": self.gains.K1,
+                "K2": self.gains.K2,
+                "adaptation_gain": self.gains.adaptation_gain,
+            },
+        }
+        if self.log.q:
+            q = np.array(self.log.q)
+            qd = np.array(self.log.q_d)
+            t = np.array(self.log.t)
+            after = t >= min(self.blend, t[-1] / 2)
+            m["tracking_rmse_overall"] = float(
+                np.sqrt(np.mean((q[after] - qd[after]) ** 2))
+            )
+        if self.has_estimate and self._started:
+            qb = np.asarray(self._estimate.Eval(self.context), float)
+            e = np.abs(qb - self.phi_r)
+            tol = np.maximum(0.01 * np.abs(self.phi_r), 1e-4)
+            m["final_rel_error"] = float(
+                np.linalg.norm(qb - self.phi_r) / np.linalg.norm(self.phi_r)
+            )
+            m["num_outside_tolerance"] = int(np.sum(e > tol))
+            m["num_base"] = int(self.phi_r.size)
+            m["final_estimate"] = qb
+            if self.terms.selection is not None:
+                own = self.diagram.GetOutputPort("estimator_estimate").Eval(
+                    self.context
+                )
+                m["estimator_final_rel_error"] = float(
+                    np.linalg.norm(own - self.estimator_phi_r)
+                    / np.linalg.norm(self.estimator_phi_r)
+                )
+        return m

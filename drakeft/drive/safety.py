@@ -1,0 +1,141 @@
+"""The guards between drakeft's law and a real arm, as plain classes.
+
+- :class:`StampFilter`: accepts a status only if its robot stamp is newer than
+  the last accepted one; counts the stale (repeated or older) stamps and the
+  periods missing between accepted ones (dropped).
+- :class:`TorqueShaper`: clips the torque to the effort limits and limits its
+  rate of change (N m/s), in that order, so the result is within both.
+- :class:`LimitGuard`: a joint outside its position range or above its velocity
+  limit stops the drive.
+- :class:`Watchdog`: no accepted status within ``timeout`` stops the drive.
+
+Layer: numerics (no Drake).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["FixedVector", "LimitGuard", "StampFilter", "TorqueShaper", "Watchdog"]
+
+
+class StampFilter:
+    """Orders status messages by the robot's stamp (us).
+
+    Args:
+        period_us: the driver's status period (us), for the dropped count.
+    """
+
+    def __init__(self, period_us: int):
+        if period_us <= 0:
+            raise ValueError(f"period_us must be > 0, got {period_us}")
+        self.period_us = int(period_us)
+        self.last: int | None = None
+        self.stale = 0
+        self.dropped = 0
+
+    def accept(self, stamp_us: int) -> bool:
+        """True for a new stamp; False (and counted) for a stale one."""
+        if self.last is not None:
+            if stamp_us <= self.last:
+                self.stale += 1
+                return False
+            missing = round((stamp_us - self.last) / self.period_us) - 1
+            if missing > 0:
+                self.dropped += missing
+        self.last = int(stamp_us)
+        return True
+
+
+class TorqueShaper:
+    """tau -> clip(tau, +-effort), then |tau - tau_prev| <= rate h per joint.
+
+    Args:
+        effort_limit: (N,) N m, > 0.
+        rate_limit: N m/s per joint, > 0 (inf: no rate limit).
+        time_step: the command period h (s).
+    """
+
+    def __init__(self, effort_limit, rate_limit: float, time_step: float):
+        self.effort = np.asarray(effort_limit, dtype=float)
+        if not np.all(self.effort > 0):
+            raise ValueError(f"effort limits must be > 0, got {self.effort}")
+        if not rate_limit > 0:
+            raise ValueError(f"rate_limit must be > 0, got {rate_limit}")
+        self.max_step = float(rate_limit) * float(time_step)
+        self.previous = np.zeros_like(self.effort)
+        self.clipped = 0
+        self.rate_limited = 0
+
+    def reset(self, torque) -> None:
+        self.previous[:] = torque
+
+    def __call__(self, tau) -> np.ndarray:
+        out = np.clip(tau, -self.effort, self.effort)
+        if not np.array_equal(out, tau):
+            self.clipped += 1
+        if math.isfinite(self.max_step):
+            step = np.clip(out - self.previous, -self.max_step, self.max_step)
+            limited = self.previous + step
+            if not np.array_equal(limited, out):
+                self.rate_limited += 1
+            out = np.clip(limited, -self.effort, self.effort)
+        self.previous[:] = out
+        return out
+
+
+class LimitGuard:
+    """Position range and velocity limit check.
+
+    Args:
+        lower, upper: joint ranges (rad); velocity: |v| limits (rad/s).
+    """
+
+    def __init__(self, lower, upper, velocity):
+        self.lower = np.asarray(lower, float)
+        self.upper = np.asarray(upper, float)
+        self.velocity = np.asarray(velocity, float)
+
+    def check(self, q, v) -> str | None:
+        """None, or one line naming the first joint out of its limits."""
+        for i in range(self.lower.size):
+            if not self.lower[i] <= q[i] <= self.upper[i]:
+                return (
+                    f"joint {i + 1} position {q[i]:.4g} rad outside "
+                    f"[{self.lower[i]:.4g}, {self.upper[i]:.4g}]"
+                )
+            if not abs(v[i]) <= self.velocity[i]:
+                return (
+                    f"joint {i + 1} velocity {v[i]:.4g} rad/s above its limit "
+                    f"{self.velocity[i]:.4g}"
+                )
+        return None
+
+
+class Watchdog:
+    """Expires when ``feed`` was not called within ``timeout`` (s) of ``now``."""
+
+    def __init__(self, timeout: float):
+        if not (timeout > 0 and math.isfinite(timeout)):
+            raise ValueError(f"watchdog timeout must be finite and > 0: {timeout}")
+        self.timeout = float(timeout)
+        self.last: float | None = None
+
+    def feed(self, now: float) -> None:
+        self.last = now
+
+    def expired(self, now: float) -> bool:
+        return self.last is not None and now - self.last > self.timeout
+
+
+class FixedVector:
+    """A fixed vector input whose value is set in place each step (the cache
+    is told through GetMutableData, as FixValue would, without reallocating)."""
+
+    def __init__(self, port, context, size: int):
+        self._fixed = port.FixValue(context, np.zeros(size))
+
+    def SetFromVector(self, value) -> None:
+        self._fixed.GetMutableData().get_mutable_value().SetFromVector(value)
