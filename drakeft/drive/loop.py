@@ -197,7 +197,7 @@ class Drive:
         self._gravity_context = model.plant.CreateDefaultContext()
         self._nq = model.plant.num_positions()
         self._warm_up()
-        self._pending: bytes | None = None
+        self._pending = None
         self._pending_time = 0.0
         self.received = 0
         self.superseded = 0
@@ -374,22 +374,28 @@ class Drive:
     # ------------------------------------------------------------- messages
 
     def _on_message(self, data: bytes) -> None:
-        if self._pending is not None:
-            self.superseded += 1
-        self._pending = data
-        self._pending_time = time.perf_counter()
+        """Keeps the status with the newest robot stamp; an older or repeated
+        stamp is counted as stale and dropped here (never processed)."""
         self.received += 1
-
-    def pending_status(self):
-        """Decodes and returns the newest unprocessed status (or None)."""
-        data, self._pending = self._pending, None
-        if data is None:
-            return None
         try:
-            return self.protocol.decode_status(data)
+            status = self.protocol.decode_status(data)
         except (ValueError, RuntimeError):
             self.bad_messages += 1
-            return None
+            return
+        pending = self._pending
+        newest = pending.stamp_us if pending is not None else self.stamps.last
+        if newest is not None and status.stamp_us <= newest:
+            self.stamps.stale += 1
+            return
+        if pending is not None:
+            self.superseded += 1
+        self._pending = status
+        self._pending_time = time.perf_counter()
+
+    def pending_status(self):
+        """The newest unprocessed status (or None), taken."""
+        status, self._pending = self._pending, None
+        return status
 
     def wait_for_status(self, timeout: float):
         """The first status within ``timeout`` s, or DriveError."""
@@ -490,7 +496,10 @@ class Drive:
         f["measured_torque"].SetFromVector(status.tau)
         f["desired_state"].SetFromVector(np.concatenate([qd, vd]))
         f["desired_acceleration"].SetFromVector(ad)
-        self._step += 1
+        # The diagram's time follows the robot's: after a gap of m missing
+        # periods its periodic updates run m + 1 times on this status, held
+        # (the filters keep their time constants; no stale message is used).
+        self._step = max(self._step + 1, round(t / self.period) + 1)
         self.simulator.AdvanceTo(self._step * self.period)
         raw = self._actuation.Eval(self.context)
         reason = self._divergence(q, v, qd, raw)
