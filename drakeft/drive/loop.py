@@ -574,6 +574,7 @@ class Drive:
             return
         n = self.num_joints
         final = np.zeros(n) if self.gravity == "robot" else self._gravity(self._last_q)
+        self.final_command = final
         self.lcm.Publish(
             self.command_channel,
             self.protocol.encode_command(self._status.utime, final),
@@ -631,6 +632,7 @@ class Drive:
             "stopped_by": self.stopped_by,
             "stop_reason": self.stop_reason,
             "commands": self.commands,
+            "final_command": getattr(self, "final_command", None),
             "statuses_received": self.received,
             "torque_clipped": self.shaper.clipped,
             "torque_rate_limited": self.shaper.rate_limited,

@@ -1,0 +1,566 @@
+"""drakeft drive and drakeft sim-driver (issue 22): the LCM Panda loop, its
+safety guards and its bad-input checks.
+
+The closed loops run in one process on a memq:// DrakeLcm, stepped
+deterministically (one sim-driver period, then the drive's answer) on a fake
+clock, so they do not depend on the machine's load. The two-process tests over
+udpm:// are skipped, with the reason printed, where multicast does not work.
+No latency figure is asserted (benchmarks/bench_drive.py measures them).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("drake")
+
+from pydrake.lcm import DrakeLcm  # noqa: E402
+
+from drakeft import cli  # noqa: E402
+
+PANDA_CONFIG = """\
+robot:
+  name: panda
+controller: !AdaptiveFiniteTime {}
+estimator: !DynamicFiniteTime
+  regressor: filtered
+  filter_time_constant: 0.02
+duration: 5.0
+time_step: 0.001
+"""
+
+UDPM = "udpm://239.255.76.67:{port}?ttl=0"
+
+
+@pytest.fixture(scope="module")
+def config_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("drive") / "panda.yaml"
+    path.write_text(PANDA_CONFIG)
+    return path
+
+
+@pytest.fixture(scope="module")
+def config(config_file):
+    from drakeft.configs import load_config
+
+    return load_config(config_file)[1]
+
+
+class Clock:
+    def __init__(self):
+        self.t = 0.0
+
+    def s(self) -> float:
+        return self.t
+
+    def us(self) -> int:
+        return int(round(self.t * 1e6))
+
+
+def make_loop(config, faults=None, drive_options=None, driver_options=None):
+    from drakeft.drive.loop import Drive
+    from drakeft.drive.sim_driver import SimDriver
+
+    lcm = DrakeLcm("memq://")
+    clock = Clock()
+    driver = SimDriver(
+        lcm, "panda", config, faults=faults, clock_us=clock.us, **(driver_options or {})
+    )
+    dut = Drive(config, lcm, clock=clock.s, **(drive_options or {}))
+    return lcm, clock, driver, dut
+
+
+def start_loop(lcm, clock, driver, dut):
+    driver.start()
+    lcm.HandleSubscriptions(0)
+    status = dut.pending_status()
+    while status is None:
+        driver.step()
+        clock.t += driver.period
+        lcm.HandleSubscriptions(0)
+        status = dut.pending_status()
+    dut.start(status)
+
+
+def step_loop(lcm, clock, driver, dut, seconds: float) -> None:
+    for _ in range(round(seconds / driver.period)):
+        driver.step()
+        clock.t += driver.period
+        lcm.HandleSubscriptions(0)
+        dut.poll()
+        if dut.done:
+            return
+
+
+def run_loop(config, seconds, **kw):
+    lcm, clock, driver, dut = make_loop(config, **kw)
+    start_loop(lcm, clock, driver, dut)
+    step_loop(lcm, clock, driver, dut, seconds)
+    return lcm, clock, driver, dut
+
+
+def one_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+# ----------------------------------------------------------------- the loop
+
+
+def test_memq_loop_converges_and_logs(config, tmp_path):
+    """The in-process memq:// variant of the loop: one command per status, the
+    estimate converges, the log is readable by drakeft identify's reader."""
+    from drakeft.logs import read_npz
+
+    lcm, clock, driver, dut = run_loop(config, 4.0)
+    assert dut.stopped_by is None and not dut.done
+    m = dut.metrics()
+    assert m["commands"] == 4001
+    assert m["dropped"] == 0 and m["stale"] == 0
+    assert m["final_rel_error"] < 0.05, m["final_rel_error"]
+    assert m["tracking_rmse_overall"] < 0.02
+    assert driver.commands_received >= 4000 and driver.expired == 0
+    assert not driver.holding
+    path = tmp_path / "log.npz"
+    np.savez(path, **dut.log_arrays())
+    log = read_npz(path)
+    assert log.q.shape == (4001, 7) and log.v is not None
+    assert np.allclose(np.diff(log.t), 1e-3)
+    assert len(log.joint_names) == 7
+    data = np.load(path)
+    assert data["estimate"].shape[1] == 43 and "tau_cmd" in data.files
+
+
+def test_reference_blends_from_the_measured_pose(config):
+    lcm, clock, driver, dut = make_loop(
+        config, driver_options=dict(q0=np.array([0.1, -0.5, 0.2, -2.0, 0.1, 1.8, 0.3]))
+    )
+    start_loop(lcm, clock, driver, dut)
+    q0 = dut.q0
+    qd, vd, ad = dut.reference(0.0)
+    np.testing.assert_allclose(qd, q0, atol=1e-12)
+    exc = dut.excitation.evaluate(0.0)
+    np.testing.assert_allclose(vd, exc[1], atol=1e-12)
+    np.testing.assert_allclose(ad, exc[2], atol=1e-12)
+    qd2 = dut.reference(dut.blend)[0]
+    np.testing.assert_allclose(qd2, dut.excitation.evaluate(dut.blend)[0], atol=1e-12)
+    # Small steps everywhere: continuous.
+    t = np.linspace(0, dut.blend, 2001)
+    q = np.array([dut.reference(x)[0] for x in t])
+    assert np.abs(np.diff(q, axis=0)).max() < 5e-3
+
+
+def test_kernels_warm_before_the_first_command(config):
+    """The first answer does not compile anything (a numba compile is
+    seconds; the bound is loose on purpose: no latency is asserted)."""
+    lcm, clock, driver, dut = run_loop(config, 0.01)
+    assert dut.log.latency[0] < 1.0
+
+
+def test_drops_counted_and_the_estimate_still_converges(config):
+    from drakeft.drive.sim_driver import Faults
+
+    lcm, clock, driver, dut = run_loop(
+        config, 4.0, faults=Faults(drop_status=0.05, seed=3)
+    )
+    m = dut.metrics()
+    assert m["stopped_by"] is None
+    assert driver.dropped > 100
+    assert m["dropped"] == driver.dropped
+    assert m["final_rel_error"] < 0.05, m["final_rel_error"]
+
+
+# ----------------------------------------------------------------- safety
+
+
+def test_watchdog_stops_when_the_status_stops(config):
+    from drakeft.drive.sim_driver import Faults
+
+    lcm, clock, driver, dut = run_loop(
+        config, 1.0, faults=Faults(stall_at=0.3), drive_options=dict(watchdog=0.01)
+    )
+    assert dut.stopped_by == "watchdog"
+    assert 0.3 < clock.t <= 0.3 + 0.01 + 3e-3
+    assert "watchdog" in dut.stop_reason
+    # The log so far is kept.
+    assert dut.log_arrays()["t"][-1] == pytest.approx(0.299, abs=2e-3)
+    dut.finish()  # the final zero command goes out
+    driver.lcm.HandleSubscriptions(0)
+
+
+def test_watchdog_default_is_ten_periods(config):
+    lcm, clock, driver, dut = make_loop(config)
+    assert dut.watchdog.timeout == pytest.approx(10 * 1e-3)
+
+
+def test_stale_and_repeated_stamps_are_rejected_and_counted(config):
+    lcm, clock, driver, dut = make_loop(config)
+    seen = []
+    lcm.Subscribe(dut.status_channel, seen.append)
+    start_loop(lcm, clock, driver, dut)
+    step_loop(lcm, clock, driver, dut, 0.05)
+    commands, t_diagram = dut.commands, dut.context.get_time()
+    estimate = dut._estimate.Eval(dut.context).copy()
+    lcm.Publish(dut.status_channel, seen[-1])  # repeated
+    lcm.Publish(dut.status_channel, seen[-5])  # older
+    lcm.HandleSubscriptions(0)
+    dut.poll(clock.t)
+    assert dut.stamps.stale == 2
+    # Nothing was stepped or commanded on them: the estimator never saw them.
+    assert dut.commands == commands
+    assert dut.context.get_time() == t_diagram
+    np.testing.assert_array_equal(dut._estimate.Eval(dut.context), estimate)
+    step_loop(lcm, clock, driver, dut, 0.01)
+    assert dut.commands == commands + 10
+
+
+def test_torque_is_clipped_and_rate_limited(config):
+    from drakeft.drive.safety import TorqueShaper
+
+    dut = TorqueShaper([10.0, 5.0], rate_limit=1000.0, time_step=1e-3)
+    out = dut(np.array([100.0, -3.0]))
+    np.testing.assert_allclose(out, [1.0, -1.0])
+    for _ in range(20):
+        out = dut(np.array([100.0, -3.0]))
+    np.testing.assert_allclose(out, [10.0, -3.0])
+    assert dut.clipped == 21 and dut.rate_limited >= 9
+    # In the loop: every command within the effort limits and the rate.
+    lcm, clock, driver, loop = run_loop(
+        config, 0.3, drive_options=dict(torque_rate=200.0)
+    )
+    tau = np.array(loop.log.tau_cmd)
+    effort = loop.robot.model.effort_limit
+    assert np.all(np.abs(tau) <= effort + 1e-12)
+    assert np.abs(np.diff(tau, axis=0)).max() <= 200.0 * 1e-3 + 1e-9
+    assert loop.shaper.rate_limited > 0
+
+
+def test_limit_guard_stops_the_drive(config):
+    from drakeft.drive.safety import LimitGuard
+
+    dut = LimitGuard([-1.0, -1.0], [1.0, 1.0], [2.0, 2.0])
+    assert dut.check(np.zeros(2), np.zeros(2)) is None
+    assert "joint 2 position" in dut.check(np.array([0.0, 1.5]), np.zeros(2))
+    assert "joint 1 velocity" in dut.check(np.zeros(2), np.array([-3.0, 0.0]))
+    # In the loop: a velocity limit below the excitation's stops it.
+    lcm, clock, driver, loop = make_loop(config)
+    loop.limits.velocity[:] = 0.05
+    start_loop(lcm, clock, driver, loop)
+    step_loop(lcm, clock, driver, loop, 3.0)
+    assert loop.stopped_by == "limit"
+    assert "velocity" in loop.stop_reason
+
+
+def test_divergence_monitor_stops_the_drive(config):
+    lcm, clock, driver, dut = make_loop(config)
+    start_loop(lcm, clock, driver, dut)
+    step_loop(lcm, clock, driver, dut, 0.02)
+    # A non-finite measurement is the monitor's first check.
+    reason = dut._divergence(np.full(7, np.nan), np.zeros(7), np.zeros(7), np.zeros(7))
+    assert "not finite" in reason
+    big = np.zeros(7)
+    big[2] = 1e6
+    assert "tau_3" in dut._divergence(np.zeros(7), np.zeros(7), np.zeros(7), big)
+
+
+def test_sim_driver_expires_the_command_and_holds(config):
+    """The drive stops answering (killed): the sim-driver drops the command
+    after expire_sec and holds the arm (gravity compensation + damping)."""
+    lcm, clock, driver, dut = run_loop(
+        config, 0.5, driver_options=dict(expire_sec=0.05)
+    )
+    assert not driver.holding and driver.expired == 0
+    for _ in range(300):  # the drive is gone
+        driver.step()
+        clock.t += driver.period
+    assert driver.expired == 1 and driver.holding
+    v = driver.state()[7:]
+    assert np.abs(v).max() < 0.05, v
+
+
+def test_invalid_commands_are_ignored_by_the_sim_driver(config):
+    from drakeft.drive.protocol import PandaProtocol
+
+    lcm, clock, driver, dut = make_loop(config)
+    driver.start()
+    msg = PandaProtocol().command_message(
+        PandaProtocol().encode_command(0, np.zeros(7))
+    )
+    msg.control_mode_expected = 0  # not torque mode
+    lcm.Publish(driver.command_channel, msg.encode())
+    driver.step()
+    assert driver.commands_invalid == 1 and driver.holding
+
+
+# ------------------------------------------------- bad input: one line, exit 2
+
+
+def test_unknown_robot_for_the_protocol(tmp_path, capsys):
+    assert cli.main(["sim-driver", "--robot", "baxter", "--lcm", "memq://"]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert "--robot" in line and "baxter" in line
+    config = tmp_path / "baxter.yaml"
+    config.write_text(PANDA_CONFIG.replace("panda", "baxter"))
+    out = tmp_path / "out"
+    code = cli.main(["drive", str(config), "--lcm", "memq://", "--out", str(out)])
+    assert code == 2
+    line = one_line(capsys.readouterr().err)
+    assert str(config) in line and "baxter" in line
+    assert not out.exists()
+
+
+def test_bad_url(config_file, tmp_path, capsys):
+    out = tmp_path / "out"
+    for url in ("bogus://x", "udpm://10.0.0.1:7667", "udpm://239.255.76.67"):
+        code = cli.main(["drive", str(config_file), "--lcm", url, "--out", str(out)])
+        assert code == 2
+        line = one_line(capsys.readouterr().err)
+        assert "--lcm" in line and url in line
+    assert cli.main(["sim-driver", "--robot", "panda", "--lcm", "bogus://"]) == 2
+    assert "--lcm" in one_line(capsys.readouterr().err)
+    assert not out.exists()
+
+
+def test_config_that_needs_the_exact_acceleration(tmp_path, capsys):
+    config = tmp_path / "accel.yaml"
+    config.write_text(PANDA_CONFIG.replace("regressor: filtered", "regressor: fused"))
+    out = tmp_path / "out"
+    code = cli.main(["drive", str(config), "--lcm", "memq://", "--out", str(out)])
+    assert code == 2
+    line = one_line(capsys.readouterr().err)
+    assert "estimator.regressor" in line and "acceleration" in line
+    assert not out.exists()
+
+
+def test_control_period_other_than_the_drivers(tmp_path, capsys):
+    config = tmp_path / "fast.yaml"
+    config.write_text(PANDA_CONFIG.replace("time_step: 0.001", "time_step: 0.0005"))
+    code = cli.main(
+        ["drive", str(config), "--lcm", "memq://", "--out", str(tmp_path / "o")]
+    )
+    assert code == 2
+    assert "time_step" in one_line(capsys.readouterr().err)
+
+
+def test_no_status_within_the_start_timeout(config_file, tmp_path, capsys):
+    """memq:// of its own: no driver; nothing is commanded or written."""
+    out = tmp_path / "out"
+    code = cli.main(
+        [
+            "drive",
+            str(config_file),
+            "--lcm",
+            "memq://",
+            "--out",
+            str(out),
+            "--start-timeout",
+            "0.3",
+        ]
+    )
+    assert code == 2
+    line = one_line(capsys.readouterr().err)
+    assert "start timeout" in line and "PANDA_STATUS" in line
+    assert not out.exists()
+
+
+def test_existing_user_folder_is_not_replaced(config_file, tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_bytes(b"my notes\n")
+    code = cli.main(["drive", str(config_file), "--lcm", "memq://", "--out", str(out)])
+    assert code == 2
+    assert "--out" in one_line(capsys.readouterr().err)
+    assert (out / "notes.txt").read_bytes() == b"my notes\n"
+
+
+def test_joint_count_mismatch_commands_nothing(config):
+    """A 6-joint status: DriveError before any command is published."""
+    from drakeft.drive.loop import Drive, DriveError
+
+    lcm = DrakeLcm("memq://")
+    dut = Drive(config, lcm)
+    commands = []
+    lcm.Subscribe(dut.command_channel, commands.append)
+    msg = dut.protocol.status_type()
+    msg.num_joints = 6
+    for name in (
+        "joint_position",
+        "joint_position_desired",
+        "joint_velocity",
+        "joint_velocity_desired",
+        "joint_acceleration_desired",
+        "joint_torque",
+        "joint_torque_desired",
+        "joint_torque_external",
+    ):
+        setattr(msg, name, [0.0] * 6)
+    lcm.Publish(dut.status_channel, msg.encode())
+    status = dut.wait_for_status(1.0)
+    with pytest.raises(DriveError, match="6 joint positions"):
+        dut.start(status)
+    lcm.HandleSubscriptions(0)
+    assert commands == [] and dut.commands == 0
+
+
+# ------------------------------------------------- two processes over udpm://
+
+
+def _multicast_reason() -> str | None:
+    """None if two DrakeLcm udpm:// instances exchange messages here."""
+    try:
+        url = UDPM.format(port=7693)
+        a, b = DrakeLcm(url), DrakeLcm(url)
+    except RuntimeError as e:
+        return f"udpm:// unavailable: {e}"
+    got = []
+    b.Subscribe("DRAKEFT_PROBE", got.append)
+    for _ in range(20):
+        a.Publish("DRAKEFT_PROBE", b"x")
+        b.HandleSubscriptions(10)
+        if got:
+            return None
+    return "udpm:// multicast over loopback delivered no message"
+
+
+@pytest.fixture(scope="module")
+def multicast():
+    reason = _multicast_reason()
+    if reason is not None:
+        print(f"skipping the two-process drive tests: {reason}")
+        pytest.skip(reason)
+
+
+def _spawn(args, **kw):
+    env = dict(os.environ)
+    return subprocess.Popen(
+        [sys.executable, "-m", "drakeft.cli", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        **kw,
+    )
+
+
+def test_two_process_watchdog_when_the_sim_driver_is_killed(
+    multicast, config_file, tmp_path
+):
+    url = UDPM.format(port=7694)
+    out = tmp_path / "run"
+    sim = _spawn(["sim-driver", "--robot", "panda", "--lcm", url, str(config_file)])
+    drive = _spawn(
+        [
+            "drive",
+            str(config_file),
+            "--lcm",
+            url,
+            "--out",
+            str(out),
+            "--start-timeout",
+            "120",
+            "--watchdog",
+            "0.2",
+            "--duration",
+            "60",
+        ]
+    )
+    try:
+        time.sleep(1.0)
+        _wait_for_commands(url)
+        sim.kill()
+        sim.wait()
+        _, err = drive.communicate(timeout=60)
+    finally:
+        for p in (sim, drive):
+            if p.poll() is None:
+                p.kill()
+    line = one_line(err)
+    assert drive.returncode == 3, err
+    assert "watchdog" in line and str(out) in line
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["stopped_by"] == "watchdog"
+    assert set(metrics["latency_us"]) == {"p50", "p99", "p999", "max"}
+    assert (out / "log.npz").exists()
+
+
+def _wait_for_commands(url, timeout=120.0):
+    """Blocks until a command is seen on PANDA_COMMAND (the drive is live)."""
+    lcm = DrakeLcm(url)
+    got = []
+    lcm.Subscribe("PANDA_COMMAND", got.append)
+    deadline = time.monotonic() + timeout
+    while not got and time.monotonic() < deadline:
+        lcm.HandleSubscriptions(50)
+    assert got, "the drive sent no command"
+    # Let it run a little.
+    t_end = time.monotonic() + 0.5
+    while time.monotonic() < t_end:
+        lcm.HandleSubscriptions(10)
+    return got
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_two_process_signal_sends_zero_torque_and_saves(
+    multicast, config_file, tmp_path, sig, code
+):
+    url = UDPM.format(port=7695 + code % 7)
+    out = tmp_path / "run"
+    sim = _spawn(["sim-driver", "--robot", "panda", "--lcm", url, str(config_file)])
+    drive = _spawn(
+        [
+            "drive",
+            str(config_file),
+            "--lcm",
+            url,
+            "--out",
+            str(out),
+            "--start-timeout",
+            "120",
+            "--watchdog",
+            "5",
+            "--duration",
+            "60",
+        ]
+    )
+    try:
+        lcm = DrakeLcm(url)
+        got = []
+        lcm.Subscribe("PANDA_COMMAND", got.append)
+        deadline = time.monotonic() + 120
+        while not got and time.monotonic() < deadline:
+            lcm.HandleSubscriptions(50)
+        assert got, "the drive sent no command"
+        drive.send_signal(sig)
+        end = time.monotonic() + 30
+        while drive.poll() is None and time.monotonic() < end:
+            lcm.HandleSubscriptions(10)
+        _, err = drive.communicate(timeout=60)
+        lcm.HandleSubscriptions(100)
+    finally:
+        for p in (sim, drive):
+            if p.poll() is None:
+                p.kill()
+            p.wait()
+    assert drive.returncode == code, err
+    line = one_line(err)
+    assert "final command sent" in line
+    from drakeft.drive.protocol import PandaProtocol
+
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["final_command"] == [0.0] * 7
+    # It went out on the channel (udpm:// may lose a datagram: the last few).
+    tail = [PandaProtocol().decode_command(d) for d in got[-3:]]
+    assert any(c.valid and np.all(c.torque == 0.0) for c in tail)
+    assert metrics["stopped_by"] == "signal"
+    assert (out / "log.npz").exists()
