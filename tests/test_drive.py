@@ -161,6 +161,54 @@ def test_reference_blends_from_the_measured_pose(config):
     assert np.abs(np.diff(q, axis=0)).max() < 5e-3
 
 
+def test_drops_and_jitter_counted_and_the_estimate_converges(tmp_path):
+    """Issue 22's fault case: 5 % of the status dropped plus 2 ms of jitter
+    (out-of-order arrivals: stale stamps). The sample-rate-aware FT law with
+    the URDF's inertia (the drive config the README recommends) converges;
+    the explicit law does not survive delays of 2 ms or more on the Panda's
+    wrist (see the README)."""
+    from drakeft.configs import load_config
+    from drakeft.drive.sim_driver import Faults
+
+    path = tmp_path / "sra.yaml"
+    path.write_text(
+        PANDA_CONFIG.replace(
+            "!AdaptiveFiniteTime {}",
+            "!AdaptiveFiniteTime\n  discretization: sample_rate_aware\n"
+            "  nominal_inertia: urdf",
+        )
+    )
+    config = load_config(path)[1]
+    lcm, clock, driver, dut = run_loop(
+        config, 5.0, faults=Faults(drop_status=0.05, jitter_ms=2.0, seed=1)
+    )
+    m = dut.metrics()
+    assert m["stopped_by"] is None, m["stop_reason"]
+    assert driver.dropped > 150
+    assert m["stale"] > 100 and m["dropped"] >= driver.dropped
+    assert m["final_rel_error"] < 0.03, m["final_rel_error"]
+
+
+def test_gravity_modes_match_the_drivers_flag(config):
+    """The torque the arm gets (the status's measured torque, one period
+    later) is the drive's torque, gravity included, for both matching pairs
+    of --gravity and the driver's --remove_gravity_compensation; a mismatched
+    pair is off by the gravity torque."""
+    gap = {}
+    for gravity, remove in (("robot", False), ("command", True), ("command", False)):
+        lcm, clock, driver, dut = run_loop(
+            config,
+            0.2,
+            drive_options=dict(gravity=gravity),
+            driver_options=dict(remove_gravity_compensation=remove),
+        )
+        tau_cmd, tau_arm = np.array(dut.log.tau_cmd), np.array(dut.log.tau)
+        gap[gravity, remove] = np.abs(tau_arm[1:] - tau_cmd[:-1]).max()
+    assert gap["robot", False] < 1e-6
+    assert gap["command", True] < 1e-6
+    assert gap["command", False] > 1.0  # g(q) of the shoulder: tens of N m
+
+
 def test_kernels_warm_before_the_first_command(config):
     """The first answer does not compile anything (a numba compile is
     seconds; the bound is loose on purpose: no latency is asserted)."""
