@@ -524,8 +524,7 @@ def test_two_process_watchdog_when_the_sim_driver_is_killed(
         ]
     )
     try:
-        time.sleep(1.0)
-        _wait_for_commands(url)
+        _wait_for_commands(url, drive)
         sim.kill()
         sim.wait()
         _, err = drive.communicate(timeout=60)
@@ -542,17 +541,17 @@ def test_two_process_watchdog_when_the_sim_driver_is_killed(
     assert (out / "log.npz").exists()
 
 
-def _wait_for_commands(url, timeout=120.0):
+def _wait_for_commands(url, drive, timeout=120.0):
     """Blocks until a command is seen on PANDA_COMMAND (the drive is live)."""
     lcm = DrakeLcm(url)
     got = []
     lcm.Subscribe("PANDA_COMMAND", got.append)
     deadline = time.monotonic() + timeout
-    while not got and time.monotonic() < deadline:
+    while not got and time.monotonic() < deadline and drive.poll() is None:
         lcm.HandleSubscriptions(50)
-    assert got, "the drive sent no command"
+    assert got, f"the drive sent no command: {drive.communicate()[1]}"
     # Let it run a little.
-    t_end = time.monotonic() + 0.5
+    t_end = time.monotonic() + 0.2
     while time.monotonic() < t_end:
         lcm.HandleSubscriptions(10)
     return got
@@ -586,9 +585,9 @@ def test_two_process_signal_sends_zero_torque_and_saves(
         got = []
         lcm.Subscribe("PANDA_COMMAND", got.append)
         deadline = time.monotonic() + 120
-        while not got and time.monotonic() < deadline:
+        while not got and time.monotonic() < deadline and drive.poll() is None:
             lcm.HandleSubscriptions(50)
-        assert got, "the drive sent no command"
+        assert got, f"the drive sent no command: {drive.communicate()[1]}"
         drive.send_signal(sig)
         end = time.monotonic() + 30
         while drive.poll() is None and time.monotonic() < end:
