@@ -209,6 +209,39 @@ def test_gravity_modes_match_the_drivers_flag(config):
     assert gap["command", False] > 1.0  # g(q) of the shoulder: tens of N m
 
 
+def test_sim_driver_friction_and_sensors_from_the_config(tmp_path):
+    """The sim-driver's plant has the config's friction and armature and its
+    status goes through the config's sensors (17-bit encoders, torque noise);
+    the drive's estimator (joint-term columns too) still converges."""
+    from drakeft.configs import load_config
+
+    path = tmp_path / "real.yaml"
+    path.write_text(
+        PANDA_CONFIG.replace(
+            "!AdaptiveFiniteTime {}",
+            "!AdaptiveFiniteTime\n  discretization: sample_rate_aware\n"
+            "  nominal_inertia: urdf",
+        )
+        + "friction:\n  viscous: [0.5, 0.5, 0.5, 0.5, 0.2, 0.2, 0.05]\n"
+        "  coulomb: [0.3, 0.3, 0.3, 0.3, 0.1, 0.1, 0.05]\n"
+        "  coulomb_velocity: 0.05\n"
+        "sensors:\n  encoder_resolution: 4.7936899621426287e-05\n"
+        "  torque_noise_sigma: 0.05\n  seed: 0\n"
+    )
+    config = load_config(path)[1]
+    lcm, clock, driver, dut = run_loop(config, 3.0)
+    q = np.array(dut.log.q)
+    steps = q / 4.7936899621426287e-05
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
+    assert "coulomb_friction" in [s.get_name() for s in driver.diagram.GetSystems()]
+    m = dut.metrics()
+    assert m["stopped_by"] is None
+    assert dut.estimator_phi_r.size > dut.phi_r.size  # friction columns
+    # 3 s is short for 62 parameters (0.13 measured; 10 s of a slower-forgetting
+    # estimator: 9e-4, README).
+    assert m["final_rel_error"] < 0.25, m["final_rel_error"]
+
+
 def test_kernels_warm_before_the_first_command(config):
     """The first answer does not compile anything (a numba compile is
     seconds; the bound is loose on purpose: no latency is asserted)."""
