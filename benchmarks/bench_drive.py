@@ -24,6 +24,7 @@ Run: python benchmarks/bench_drive.py [--mode udpm|memq] [--duration 30]
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import subprocess
@@ -60,12 +61,19 @@ def _memq(config_path: Path, duration: float) -> dict:
     drive = Drive(config, lcm, clock=lambda: now[0], duration=duration)
     driver.start()
     lcm.HandleSubscriptions(0)
-    drive.start(drive.pending_status())
-    while not drive.done:
-        driver.step()
-        now[0] += driver.period
-        lcm.HandleSubscriptions(0)
-        drive.poll()
+    gc.collect()
+    gc.freeze()
+    gc.disable()  # as drakeft drive does
+    try:
+        drive.start(drive.pending_status())
+        while not drive.done:
+            driver.step()
+            now[0] += driver.period
+            lcm.HandleSubscriptions(0)
+            drive.poll()
+    finally:
+        gc.enable()
+        gc.unfreeze()
     return drive.metrics()
 
 

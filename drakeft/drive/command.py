@@ -19,6 +19,7 @@ and DIR holds log.npz and metrics.json.
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import re
 import signal
@@ -238,14 +239,24 @@ def _drive(args, prog: str) -> int:
         previous = {}
         with _StopFlag() as flag:
             status = drive.wait_for_status(args.start_timeout)
-            drive.start(status)
-            while not drive.done:
-                if flag.signum is not None:
-                    drive.stop("signal", signal.Signals(flag.signum).name)
-                    break
-                lcm.HandleSubscriptions(1)
-                drive.poll()
-            drive.finish()
+            # No garbage-collector pause inside the loop (a full collection
+            # over the growing log takes milliseconds); nothing it allocates
+            # per status is cyclic, so reference counting frees it.
+            gc.collect()
+            gc.freeze()
+            gc.disable()
+            try:
+                drive.start(status)
+                while not drive.done:
+                    if flag.signum is not None:
+                        drive.stop("signal", signal.Signals(flag.signum).name)
+                        break
+                    lcm.HandleSubscriptions(1)
+                    drive.poll()
+                drive.finish()
+            finally:
+                gc.enable()
+                gc.unfreeze()
             with atomic_output_dir(args.out, args.force, command="drive") as tmp:
                 import numpy as np
 
