@@ -590,11 +590,13 @@ def _wait_for_commands(url, drive, timeout=120.0):
     return got
 
 
-@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+@pytest.mark.parametrize(
+    "sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130), (signal.SIGHUP, 129)]
+)
 def test_two_process_signal_sends_zero_torque_and_saves(
     multicast, config_file, tmp_path, sig, code
 ):
-    url = UDPM.format(port=7695 + code % 7)
+    url = UDPM.format(port=7700 + code % 10)
     out = tmp_path / "run"
     sim = _spawn(["sim-driver", "--robot", "panda", "--lcm", url, str(config_file)])
     drive = _spawn(
@@ -644,3 +646,35 @@ def test_two_process_signal_sends_zero_torque_and_saves(
     assert any(c.valid and np.all(c.torque == 0.0) for c in tail)
     assert metrics["stopped_by"] == "signal"
     assert (out / "log.npz").exists()
+
+
+def test_two_process_killed_drive_the_sim_driver_expires_and_holds(
+    multicast, config_file, tmp_path
+):
+    url = UDPM.format(port=7697)
+    sim = _spawn(
+        ["sim-driver", "--robot", "panda", "--lcm", url, str(config_file),
+         "--expire-sec", "0.05"]
+    )  # fmt: skip
+    drive = _spawn(
+        ["drive", str(config_file), "--lcm", url, "--out", str(tmp_path / "run"),
+         "--start-timeout", "120", "--watchdog", "5", "--duration", "60"]
+    )  # fmt: skip
+    try:
+        _wait_for_commands(url, drive)
+        drive.kill()
+        drive.wait()
+        time.sleep(0.5)
+        sim.send_signal(signal.SIGINT)
+        _, err = sim.communicate(timeout=60)
+    finally:
+        for p in (sim, drive):
+            if p.poll() is None:
+                p.kill()
+            p.wait()
+    assert sim.returncode == 130, err
+    line = one_line(err)
+    # The command expired (also any answer later than 50 ms on this loaded
+    # machine) and the arm is held (gravity compensation + damping).
+    assert " 0 expired" not in line and "holding at the end" in line, line
+    assert not (tmp_path / "run").exists()  # killed by SIGKILL: nothing written

@@ -338,7 +338,9 @@ def _sim_driver(args, prog: str) -> int:
     summary = (
         f"{driver.context.get_time():.3f} s simulated, {driver.published} status "
         f"published, {driver.dropped} dropped, {driver.commands_received} commands, "
-        f"{driver.expired} expired, {driver.overruns} overruns"
+        f"{driver.expired} expired, {driver.overruns} overruns; "
+        + ("holding" if driver.holding else "commanded")
+        + " at the end"
     )
     print(f"{prog}: {summary}", file=sys.stderr)
     return 128 + flag.signum if flag.signum is not None else 0
