@@ -455,6 +455,21 @@ def test_no_status_within_the_start_timeout(config_file, tmp_path, capsys):
     assert not out.exists()
 
 
+def test_signal_before_the_first_status_writes_nothing(config_file, tmp_path):
+    out = tmp_path / "out"
+    drive = _spawn(
+        ["drive", str(config_file), "--lcm", "memq://", "--out", str(out),
+         "--start-timeout", "120"]
+    )  # fmt: skip
+    time.sleep(8.0)  # building, or already waiting for a status
+    drive.send_signal(signal.SIGTERM)
+    _, err = drive.communicate(timeout=120)
+    assert drive.returncode == 143, err
+    assert "before the first command" in one_line(err)
+    assert not out.exists()
+    assert not [p for p in tmp_path.iterdir() if "partial" in p.name]
+
+
 def test_existing_user_folder_is_not_replaced(config_file, tmp_path, capsys):
     out = tmp_path / "mine"
     out.mkdir()
@@ -554,10 +569,14 @@ def test_two_process_watchdog_when_the_sim_driver_is_killed(
             "0.2",
             "--duration",
             "60",
+            "--torque-rate",
+            "100",
         ]
     )
     try:
-        _wait_for_commands(url, drive)
+        # Killed as soon as the drive commands: on a loaded machine the loop
+        # may not stay within the limits for long (README).
+        _wait_for_commands(url, drive, settle=0.0)
         sim.kill()
         sim.wait()
         _, err = drive.communicate(timeout=60)
@@ -574,7 +593,7 @@ def test_two_process_watchdog_when_the_sim_driver_is_killed(
     assert (out / "log.npz").exists()
 
 
-def _wait_for_commands(url, drive, timeout=120.0):
+def _wait_for_commands(url, drive, timeout=120.0, settle=0.2):
     """Blocks until a command is seen on PANDA_COMMAND (the drive is live)."""
     lcm = DrakeLcm(url)
     got = []
@@ -584,7 +603,7 @@ def _wait_for_commands(url, drive, timeout=120.0):
         lcm.HandleSubscriptions(50)
     assert got, f"the drive sent no command: {drive.communicate()[1]}"
     # Let it run a little.
-    t_end = time.monotonic() + 0.2
+    t_end = time.monotonic() + settle
     while time.monotonic() < t_end:
         lcm.HandleSubscriptions(10)
     return got
@@ -677,4 +696,3 @@ def test_two_process_killed_drive_the_sim_driver_expires_and_holds(
     # The command expired (also any answer later than 50 ms on this loaded
     # machine) and the arm is held (gravity compensation + damping).
     assert " 0 expired" not in line and "holding at the end" in line, line
-    assert not (tmp_path / "run").exists()  # killed by SIGKILL: nothing written

@@ -177,7 +177,7 @@ class _StopFlag:
         return False
 
 
-def _load(path: Path, duration):
+def _load(path: Path):
     from drakeft.configs import ConfigError, load_config
 
     try:
@@ -202,6 +202,8 @@ def main(args) -> int:
 
 
 def _drive(args, prog: str) -> int:
+    import numpy as np
+
     from drakeft.drive.loop import Drive, DriveError, check_drivable
     from drakeft.io import (
         OutputError,
@@ -213,7 +215,7 @@ def _drive(args, prog: str) -> int:
         write_json,
     )
 
-    config = _load(args.config, args.duration)
+    config = _load(args.config)
     try:
         check_drivable(config)
     except DriveError as e:
@@ -235,39 +237,9 @@ def _drive(args, prog: str) -> int:
             torque_rate=args.torque_rate,
             duration=args.duration,
         )
-        restore_signal_handlers(previous)
-        previous = {}
-        with _StopFlag() as flag:
-            status = drive.wait_for_status(args.start_timeout)
-            # No garbage-collector pause inside the loop (a full collection
-            # over the growing log takes milliseconds); nothing it allocates
-            # per status is cyclic, so reference counting frees it.
-            gc.collect()
-            gc.freeze()
-            gc.disable()
-            try:
-                drive.start(status)
-                while not drive.done:
-                    if flag.signum is not None:
-                        drive.stop("signal", signal.Signals(flag.signum).name)
-                        break
-                    lcm.HandleSubscriptions(1)
-                    drive.poll()
-                drive.finish()
-            finally:
-                gc.enable()
-                gc.unfreeze()
-            with atomic_output_dir(args.out, args.force, command="drive") as tmp:
-                import numpy as np
-
-                np.savez(tmp / "log.npz", **drive.log_arrays())
-                metrics = drive.metrics()
-                metrics["config_file"] = str(args.config)
-                write_json(tmp / "metrics.json", metrics)
-            signum = flag.signum
     except DriveError as e:
         raise _BadInput(str(e)) from None
-    except (ValueError, OutputError) as e:
+    except ValueError as e:
         raise _BadInput(f"bad config {args.config}: {str(e).splitlines()[0]}") from None
     except Terminated as e:
         what = "interrupted" if e.signum == signal.SIGINT else f"terminated ({e})"
@@ -278,6 +250,53 @@ def _drive(args, prog: str) -> int:
         return 128 + e.signum
     finally:
         restore_signal_handlers(previous)
+    with _StopFlag() as flag:
+        try:
+            status = drive.wait_for_status(
+                args.start_timeout, stop=lambda: flag.signum is not None
+            )
+            if status is None:
+                name = signal.Signals(flag.signum).name
+                print(
+                    f"{prog}: {name} before the first command; nothing was written",
+                    file=sys.stderr,
+                )
+                return 128 + flag.signum
+            drive.start(status)  # checks it; its answer is the first command
+        except DriveError as e:
+            raise _BadInput(str(e)) from None
+        # No garbage-collector pause inside the loop (a full collection over
+        # the growing log takes milliseconds); nothing it allocates per status
+        # is cyclic, so reference counting frees it.
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        crashed = None
+        try:
+            while not drive.done:
+                if flag.signum is not None:
+                    drive.stop("signal", signal.Signals(flag.signum).name)
+                    break
+                lcm.HandleSubscriptions(1)
+                drive.poll()
+        except Exception as e:  # a bug: still stop the arm and keep the log
+            drive.stop("error", f"{type(e).__name__}: {e}")
+            crashed = e
+        finally:
+            gc.enable()
+            gc.unfreeze()
+        drive.finish()
+        try:
+            with atomic_output_dir(args.out, args.force, command="drive") as tmp:
+                np.savez(tmp / "log.npz", **drive.log_arrays())
+                metrics = drive.metrics()
+                metrics["config_file"] = str(args.config)
+                write_json(tmp / "metrics.json", metrics)
+        except OutputError as e:
+            raise _BadInput(f"--out: {e}") from None
+        if crashed is not None:
+            raise crashed
+        signum = flag.signum
     by = drive.stopped_by
     err = metrics.get("final_rel_error")
     summary = (
@@ -307,7 +326,7 @@ def _sim_driver(args, prog: str) -> int:
         raise _BadInput(f"--robot: {e.args[0]}") from None
     config = None
     if args.config is not None:
-        config = _load(args.config, None)
+        config = _load(args.config)
         if config.robot.name != args.robot:
             raise _BadInput(
                 f"bad config {args.config}: robot {config.robot.name!r}, "

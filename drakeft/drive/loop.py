@@ -397,10 +397,11 @@ class Drive:
         status, self._pending = self._pending, None
         return status
 
-    def wait_for_status(self, timeout: float):
-        """The first status within ``timeout`` s, or DriveError."""
+    def wait_for_status(self, timeout: float, stop=lambda: False):
+        """The first status within ``timeout`` s, or DriveError; None as soon
+        as ``stop()`` is true."""
         deadline = time.monotonic() + timeout
-        while True:
+        while not stop():
             left = deadline - time.monotonic()
             if left <= 0:
                 raise DriveError(
@@ -411,6 +412,7 @@ class Drive:
             status = self.pending_status()
             if status is not None:
                 return status
+        return None
 
     def _check_size(self, status) -> None:
         n = self.num_joints
