@@ -497,11 +497,10 @@ def main(argv: list[str] | None = None) -> int:
             help="save a self-contained Meshcat replay (of the FT run for reproduce)",
         )
     from drakeft.campaigns import command as benchmark_command
+    from drakeft.drive import command as drive_command
     from drakeft.identification import command as identify_command
 
     benchmark_command.add_parser(sub)
-    from drakeft.drive import command as drive_command
-
     drive_command.add_parser(sub)
     identify_command.add_parser(sub)
     args = parser.parse_args(argv)
