@@ -370,6 +370,45 @@ def test_sim_driver_expires_the_command_and_holds(config):
     assert np.abs(v).max() < 0.05, v
 
 
+def test_command_bytes_equal_drakes_panda_command_sender():
+    """drakeft's per-status mapping encodes exactly what Drake's
+    PandaCommandSender (torque mode) publishes for the same utime."""
+    from pydrake.manipulation import PandaCommandSender, PandaControlMode
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.lcm import LcmPublisherSystem
+
+    from drakeft.drive.protocol import PandaProtocol
+
+    dut = PandaProtocol()
+    lcm = DrakeLcm("memq://")
+    builder = DiagramBuilder()
+    sender = builder.AddSystem(PandaCommandSender(7, PandaControlMode.kTorque))
+    pub = builder.AddSystem(
+        LcmPublisherSystem.Make(
+            channel="C",
+            lcm_type=dut.command_type,
+            lcm=lcm,
+            publish_period=0.0,
+            use_cpp_serializer=True,
+        )
+    )
+    builder.Connect(sender.get_output_port(), pub.get_input_port())
+    builder.ExportInput(sender.GetInputPort("torque"), "torque")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    context.SetTime(0.123456)
+    tau = np.linspace(-3.0, 3.0, 7)
+    diagram.GetInputPort("torque").FixValue(context, tau)
+    got = []
+    lcm.Subscribe("C", got.append)
+    pub.ForcedPublish(pub.GetMyContextFromRoot(context))
+    lcm.HandleSubscriptions(0)
+    assert got[0] == dut.encode_command(123456, tau)
+    command = dut.decode_command(got[0])
+    assert command.valid and command.utime == 123456
+    np.testing.assert_array_equal(command.torque, tau)
+
+
 def test_invalid_commands_are_ignored_by_the_sim_driver(config):
     from drakeft.drive.protocol import PandaProtocol
 
