@@ -502,8 +502,6 @@ def main(argv: list[str] | None = None) -> int:
     benchmark_command.add_parser(sub)
     identify_command.add_parser(sub)
     args = parser.parse_args(argv)
-    if args.command == "benchmark":
-        return benchmark_command.main(args)
     from drakeft.configs import ConfigError
     from drakeft.io import (
         OutputError,
@@ -516,6 +514,8 @@ def main(argv: list[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         previous = install_signal_handlers()
     try:
+        if args.command == "benchmark":
+            return benchmark_command.main(args)
         if args.command == "identify":
             return identify_command.run(args)
         if args.command == "model":

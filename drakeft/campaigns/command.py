@@ -1,13 +1,25 @@
 """``drakeft benchmark BENCH.yaml --out DIR [--workers N | --scheduler ADDRESS]
-[--resume]``: the subcommand's parser and handler (registered by drakeft.cli)."""
+[--resume] [--force]``: the subcommand's parser and handler (registered by
+drakeft.cli).
+
+Exit status: 0 success; 2 a bad grid or flag, Dask distributed not installed, an
+--out that the campaign may not write (see drakeft.campaigns.runner), an existing
+results.csv without --resume, a results.csv or a line of it that drakeft did not
+write, or DIR in use by another campaign; 1 an unreachable scheduler; 130 Ctrl-C,
+143 SIGTERM, 129 SIGHUP (the finished cells stay in results.csv).
+"""
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
 __all__ = ["add_parser", "main"]
+
+#: What to install when Dask distributed is missing.
+DASK_EXTRA = "pip install 'drakeft[dask]'"
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -28,54 +40,95 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "--scheduler", default=None, help="address of an existing Dask scheduler"
     )
     bench.add_argument(
-        "--resume", action="store_true", help="skip the cells already in results.csv"
+        "--resume",
+        action="store_true",
+        help="skip the cells of the grid already in results.csv (same parameters)",
+    )
+    bench.add_argument(
+        "--force",
+        action="store_true",
+        help="write into --out even if drakeft did not write it (replaces the "
+        "benchmark's files there), or start an existing campaign over",
     )
     bench.set_defaults(handler=main)
     return bench
 
 
-def main(args) -> int:
-    """Runs the benchmark; one-line errors: bad grid or an existing results.csv
-    without --resume (exit 2), unreachable scheduler (exit 1), Ctrl-C (130)."""
-    from drakeft.campaigns.config import BenchmarkConfigError, load_benchmark
-    from drakeft.campaigns.runner import BenchmarkError, run_benchmark
+def _stopped(signum: int) -> str:
+    if signum == signal.SIGINT:
+        return "interrupted"
+    return f"terminated ({signal.Signals(signum).name})"
 
+
+def main(args) -> int:
+    """Runs the benchmark; every error is one line on stderr (see the module
+    docstring for the exit status)."""
+    from drakeft.campaigns.config import BenchmarkConfigError, load_benchmark
+    from drakeft.campaigns.runner import (
+        BenchmarkError,
+        BenchmarkInterrupted,
+        BenchmarkRefused,
+        run_benchmark,
+    )
+    from drakeft.io import OutputError, Terminated
+
+    # Off a live progress line (a terminal) before a final message.
+    nl = "\n" if getattr(sys.stderr, "isatty", lambda: False)() else ""
     try:
-        config = load_benchmark(args.config)
-    except BenchmarkConfigError as e:
-        print(f"drakeft benchmark: bad grid {args.config}: {e}", file=sys.stderr)
-        return 2
-    if (args.out / "results.csv").exists() and not args.resume:
-        print(
-            f"drakeft benchmark: {args.out / 'results.csv'} exists: pass --resume, "
-            "or another --out",
-            file=sys.stderr,
-        )
-        return 2
-    if args.workers is not None and args.workers < 1:
-        print(
-            f"drakeft benchmark: --workers must be >= 1, got {args.workers}",
-            file=sys.stderr,
-        )
-        return 2
-    try:
+        try:
+            config = load_benchmark(args.config)
+        except BenchmarkConfigError as e:
+            print(f"drakeft benchmark: bad grid {args.config}: {e}", file=sys.stderr)
+            return 2
+        if args.workers is not None and args.workers < 1:
+            print(
+                f"drakeft benchmark: --workers must be >= 1, got {args.workers}",
+                file=sys.stderr,
+            )
+            return 2
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            print(
+                "drakeft benchmark: needs Dask distributed, which is not installed: "
+                f"{DASK_EXTRA}",
+                file=sys.stderr,
+            )
+            return 2
         summary = run_benchmark(
             config,
             args.out,
             workers=args.workers,
             scheduler=args.scheduler,
             resume=args.resume,
+            force=args.force,
         )
+    except OutputError as e:
+        print(f"drakeft benchmark: --out: {e}", file=sys.stderr)
+        return 2
+    except BenchmarkRefused as e:
+        print(f"drakeft benchmark: {e}", file=sys.stderr)
+        return 2
     except BenchmarkError as e:
         print(f"drakeft benchmark: {e}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
+    except BenchmarkInterrupted as e:
+        if e.results is None:
+            kept = "no cell had finished; nothing was written"
+        else:
+            kept = (
+                f"the {e.finished} finished cells of this grid are in {e.results} "
+                "(continue with --resume)"
+            )
+        print(f"{nl}drakeft benchmark: {_stopped(e.signum)}; {kept}", file=sys.stderr)
+        return 128 + e.signum
+    except KeyboardInterrupt as e:  # before the campaign started
+        signum = e.signum if isinstance(e, Terminated) else signal.SIGINT
         print(
-            f"\ndrakeft benchmark: interrupted; the finished cells are in "
-            f"{args.out}/results.csv (continue with --resume)",
+            f"{nl}drakeft benchmark: {_stopped(signum)}; nothing was written",
             file=sys.stderr,
         )
-        return 130
+        return 128 + signum
     print(
         f"drakeft benchmark: {summary['run']} cells run, {summary['skipped']} "
         f"skipped, {summary['failed']} failed, in {summary['wall_time_s']:.1f} s; "

@@ -21,6 +21,8 @@ raised before anything runs.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 import re
 from dataclasses import dataclass, field
@@ -99,8 +101,34 @@ class Cell:
         }
 
     @property
+    def parameters(self) -> dict:
+        """Every setting that determines the cell's result (integers that are gains
+        become floats, so that ``gain: 50`` and ``gain: 50.0`` are one cell)."""
+        return {
+            "version": CELL_KEY_VERSION,
+            "robot": self.robot,
+            "estimator": self.estimator,
+            "spec": _canonical(self.spec),
+            "sensors": self.sensors,
+            "sensor_settings": _canonical(dataclasses.asdict(self.sensor_settings)),
+            "initial_estimate": self.initial_estimate,
+            "initial_fraction": float(self.initial_fraction),
+            "seed": int(self.seed),
+            "duration": float(self.duration),
+            "time_step": float(self.time_step),
+        }
+
+    @property
+    def parameter_hash(self) -> str:
+        """A stable hash (16 hex digits) of :attr:`parameters`."""
+        text = json.dumps(self.parameters, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:KEY_HASH_DIGITS]
+
+    @property
     def key(self) -> str:
-        """Stable identity (used by --resume)."""
+        """Stable identity (used by --resume): the labels, the seed and the hash of
+        every parameter, so that a cell whose duration, gains, noise or time step
+        changed is a new cell."""
         return "|".join(
             [
                 self.robot,
@@ -108,8 +136,26 @@ class Cell:
                 self.sensors,
                 self.initial_estimate,
                 str(self.seed),
+                self.parameter_hash,
             ]
         )
+
+
+#: Bumped when the meaning of a cell's parameters changes (old rows then rerun).
+CELL_KEY_VERSION = 1
+#: Hex digits of the parameter hash at the end of a cell key.
+KEY_HASH_DIGITS = 16
+
+
+def _canonical(value):
+    """``value`` with numbers as floats (bools and strings kept), dicts sorted."""
+    if isinstance(value, dict):
+        return {str(k): _canonical(v) for k, v in sorted(value.items())}
+    if isinstance(value, list | tuple):
+        return [_canonical(v) for v in value]
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        return float(value)
+    return value
 
 
 @dataclass

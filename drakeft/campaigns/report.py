@@ -1,5 +1,7 @@
 """DIR/report.md of a benchmark: medians and IQRs, box plots, convergence bands, and
-the "finite time under noise" section. Built only from results.csv and the curves."""
+the "finite time under noise" section. Built only from the rows of the grid's cells
+in results.csv and their curves. Each file is replaced atomically
+(drakeft.io.atomic_output_file), so an interrupted report leaves the old one."""
 
 from __future__ import annotations
 
@@ -9,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from drakeft.campaigns.config import BenchmarkConfig
+from drakeft.io import atomic_output_file
 
 __all__ = ["headline", "write_report"]
 
@@ -116,7 +119,8 @@ def _figures(rows, config: BenchmarkConfig, out: Path) -> list[str]:
         ax.tick_params(axis="x", rotation=45)
     axes[0][0].set_ylabel("final relative parameter error")
     fig.tight_layout()
-    fig.savefig(out / "box_final_error.png", dpi=110)
+    with atomic_output_file(out / "box_final_error.png", force=True) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     names.append("box_final_error.png")
 
@@ -147,14 +151,16 @@ def _figures(rows, config: BenchmarkConfig, out: Path) -> list[str]:
     axes[0][0].set_ylabel("relative parameter error (median, IQR band)")
     axes[0][-1].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "convergence.png", dpi=110)
+    with atomic_output_file(out / "convergence.png", force=True) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     names.append("convergence.png")
     return names
 
 
 def write_report(config: BenchmarkConfig, rows: list[dict], out: str | Path) -> Path:
-    """Writes DIR/report.md (and its PNG figures); returns its path."""
+    """Writes DIR/report.md (and its PNG figures) of ``rows``, the rows of the
+    grid's cells (one each); returns its path."""
     out = Path(out)
     groups = _groups(rows, config)
     failed = [r for r in rows if r["error"]]
@@ -269,5 +275,6 @@ def write_report(config: BenchmarkConfig, rows: list[dict], out: str | Path) -> 
         lines += [f"- `{r['cell']}`: {r['error']}" for r in failed]
         lines.append("")
     path = out / "report.md"
-    path.write_text("\n".join(lines))
+    with atomic_output_file(path, force=True) as tmp:
+        tmp.write_text("\n".join(lines))
     return path
