@@ -115,6 +115,8 @@ def main(args) -> int:
     except BenchmarkInterrupted as e:
         if e.results is None:
             kept = "no cell had finished; nothing was written"
+        elif e.finished is None:
+            kept = f"{e.results} keeps every row it held (continue with --resume)"
         else:
             kept = (
                 f"the {e.finished} finished cells of this grid are in {e.results} "

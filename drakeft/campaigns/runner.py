@@ -127,10 +127,11 @@ class BenchmarkInterrupted(KeyboardInterrupt):
 
     Attributes:
         signum: the signal. finished: how many cells of the grid results.csv
-        holds. results: results.csv, or None if nothing was kept.
+        holds (None: not counted yet; the file holds every row it held).
+        results: results.csv, or None if there is none.
     """
 
-    def __init__(self, signum: int, finished: int, results: Path | None):
+    def __init__(self, signum: int, finished: int | None, results: Path | None):
         super().__init__(signal.Signals(signum).name)
         self.signum, self.finished, self.results = signum, finished, results
 
@@ -558,21 +559,26 @@ def _only_header(csv_path: Path) -> bool:
     return HEADER.startswith(head) or head.rstrip(b"\r\n") == HEADER.rstrip(b"\r\n")
 
 
-def _prepare_results(csv_path: Path, resume: bool, force: bool) -> ResultsScan:
-    """results.csv ready to append to; returns the rows it keeps."""
+def _prepare_results(
+    csv_path: Path, resume: bool, force: bool
+) -> tuple[ResultsScan, bool]:
+    """results.csv ready to append to; returns the rows it keeps and whether it
+    was (re)written."""
     if not csv_path.exists():
         _replace_results(csv_path)
-        return ResultsScan()
+        return ResultsScan(), True
     if resume:
         scan = scan_results(csv_path)
         if not scan.header:
             _replace_results(csv_path)
         elif scan.torn:
             _replace_results(csv_path, scan.complete_bytes)
-        return scan
+        return scan, not scan.header or bool(scan.torn)
+    if csv_path.stat().st_size == len(HEADER) and csv_path.read_bytes() == HEADER:
+        return ResultsScan(header=True, complete_bytes=len(HEADER)), False
     if force or _only_header(csv_path):
         _replace_results(csv_path)
-        return ResultsScan()
+        return ResultsScan(), True
     raise BenchmarkRefused(
         f"{csv_path} exists: pass --resume to continue the campaign, --force to "
         "start it over, or choose another --out"
@@ -627,16 +633,42 @@ def _split(
     return current, other, duplicates
 
 
-def _remove_new(out: Path, created: bool) -> None:
-    """Removes what a campaign that kept no cell wrote into a new or empty DIR."""
-    for name in (*OUTPUTS, MANIFEST, LOCK):
-        with contextlib.suppress(FileNotFoundError):
-            (out / name).unlink()
-    with contextlib.suppress(OSError):
-        (out / "curves").rmdir()
-    if created:
-        with contextlib.suppress(OSError):
-            out.rmdir()
+@dataclass
+class _Before:
+    """What DIR held before the campaign: what to remove if it keeps nothing."""
+
+    folder: bool
+    results: bool
+    manifest: bool
+    lock: bool
+    curves: bool
+
+    @classmethod
+    def of(cls, out: Path) -> _Before:
+        return cls(
+            folder=out.exists(),
+            results=(out / "results.csv").exists(),
+            manifest=(out / MANIFEST).exists(),
+            lock=(out / LOCK).exists(),
+            curves=(out / "curves").exists(),
+        )
+
+    def restore(self, out: Path) -> None:
+        """Removes the files a campaign that kept nothing created."""
+        for name, had in (
+            ("results.csv", self.results),
+            (MANIFEST, self.manifest),
+            (LOCK, self.lock),
+        ):
+            if not had:
+                with contextlib.suppress(FileNotFoundError):
+                    (out / name).unlink()
+        if not self.curves:
+            with contextlib.suppress(OSError):
+                (out / "curves").rmdir()
+        if not self.folder:
+            with contextlib.suppress(OSError):
+                out.rmdir()
 
 
 def run_benchmark(
@@ -670,8 +702,7 @@ def run_benchmark(
     out = check_benchmark_out(out, force)
     cells = expand_cells(config)
     by_key = {c.key: c for c in cells}
-    created = not out.exists()
-    fresh = created or not any(out.iterdir())
+    before = _Before.of(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -679,18 +710,19 @@ def run_benchmark(
     csv_path = out / "results.csv"
     progress = _Progress(len(cells), 0, stream)
     current: dict[str, dict] = {}
+    counted = rewritten = False
     try:
-        manifest = read_manifest(out)
-        if manifest is None or manifest.get("command") != "benchmark":
+        if not before.manifest:
             # Marks the folder as a campaign's before the lock file appears.
             _write_manifest(out, complete=False)
         with _locked(out):
             _check_listed(out, force)
             _remove_stale_partials(out)
-            scan = _prepare_results(csv_path, resume, force)
+            scan, rewritten = _prepare_results(csv_path, resume, force)
             _write_manifest(out, complete=False)
             (out / "curves").mkdir(exist_ok=True)
             current, other, duplicates = _split(scan, by_key, csv_path)
+            counted = True
             if resume:
                 line = _resume_line(csv_path, scan, current, other, duplicates)
                 print(line, file=stream)
@@ -716,14 +748,16 @@ def run_benchmark(
             write_report(config, rows, out)
             _write_manifest(out, complete=True)
     except BaseException as e:
-        kept = True
-        if fresh and not current and not isinstance(e, BenchmarkRefused):
-            _remove_new(out, created)
-            kept = False
+        # Nothing to keep: no row was written and results.csv is as it was.
+        keep = progress.done > 0 or (before.results and rewritten)
+        if not keep:
+            before.restore(out)
         if isinstance(e, KeyboardInterrupt):
             signum = e.signum if isinstance(e, Terminated) else signal.SIGINT
             raise BenchmarkInterrupted(
-                signum, len(current), csv_path if kept else None
+                signum,
+                len(current) if counted else None,
+                csv_path if csv_path.exists() else None,
             ) from None
         raise
     return {
