@@ -701,7 +701,7 @@ def run_benchmark(
         raise BenchmarkError(f"workers must be >= 1, got {workers}")
     out = check_benchmark_out(out, force)
     cells = expand_cells(config)
-    by_key = {c.key: c for c in cells}
+    by_key = {c.key: c for c in cells}  # (a key hashes the cell: computed once)
     before = _Before.of(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -726,7 +726,7 @@ def run_benchmark(
             if resume:
                 line = _resume_line(csv_path, scan, current, other, duplicates)
                 print(line, file=stream)
-            todo = [c for c in cells if c.key not in current]
+            todo = [(k, c) for k, c in by_key.items() if k not in current]
             progress.skipped = len(cells) - len(todo)
             t0 = time.perf_counter()
             if todo:
@@ -741,7 +741,7 @@ def run_benchmark(
                     if cluster is not None:
                         cluster.close()
             progress.finish()
-            rows = [current[c.key] for c in cells]
+            rows = [current[k] for k in by_key]
             _write_parquet(rows, out / "results.parquet")
             from drakeft.campaigns.report import write_report
 
@@ -795,7 +795,7 @@ def _save_curve(path: Path, curve: np.ndarray) -> None:
 
 def _run_cells(
     client,
-    todo: list[Cell],
+    todo: list[tuple[str, Cell]],
     out: Path,
     csv_path: Path,
     progress: _Progress,
@@ -807,28 +807,28 @@ def _run_cells(
     from distributed import as_completed
 
     futures = {}
-    for cell in todo:
+    for key, cell in todo:
         future = client.submit(run_cell, cell, pure=False)
-        futures[future] = cell
+        futures[future] = key, cell
     left = len(futures)
     with csv_path.open("a", newline="", encoding="utf-8") as f:
         writer = csv.writer(f)
         for future in as_completed(futures):
-            cell = futures[future]
+            key, cell = futures[future]
             try:
                 row, curve = future.result()
             except Exception as e:  # the worker died (KilledWorker) or similar
                 row, curve = _failed_row(cell, e), None
-            row["cell"] = cell.key
+            row["cell"] = key
             values = [_format(row.get(c, "")) for c in COLUMNS]
             typed = parse_row(values)
             with deferred_signals():
                 if curve is not None:
-                    _save_curve(out / "curves" / curve_name(cell.key), curve)
+                    _save_curve(out / "curves" / curve_name(key), curve)
                 writer.writerow(values)
                 f.flush()
                 os.fsync(f.fileno())
-                current[cell.key] = typed
+                current[key] = typed
                 left -= 1
                 progress.done += 1
                 progress.failed += bool(row["error"])
