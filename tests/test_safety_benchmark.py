@@ -397,6 +397,19 @@ def test_9_a_second_campaign_on_the_same_out_is_refused(tmp_path, capsys):
     assert code == 0 and "0 cells run, 1 skipped" in err, err
 
 
+def test_9_duplicated_rows_of_two_old_campaigns_are_counted_once(copy, capsys):
+    path = copy / "results.csv"
+    header, *rows = path.read_bytes().splitlines(keepends=True)
+    path.write_bytes(header + b"".join(rows) + b"".join(rows))  # 4 rows, 2 cells
+    before = path.read_bytes()
+    code, err = run_in_process(capsys, grid(copy.parent), "--out", copy, "--resume")
+    assert code == 0, err
+    report = (copy / "report.md").read_text()
+    assert "\n2 cells" in report, report[:200]
+    assert "0 cells run, 2 skipped" in err and "2 duplicate rows" in err, err
+    assert path.read_bytes() == before
+
+
 # ---------------------------------------------- 20, 26. no distributed, no scheduler
 
 

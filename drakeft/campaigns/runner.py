@@ -499,6 +499,8 @@ def _locked(out: Path):
                 f"{out} is in use by another drakeft benchmark{who}; wait for it "
                 "to finish, or choose another --out"
             ) from None
+        except OSError as e:  # a file system without locks
+            raise OutputError(f"cannot lock {path}: {e.strerror}") from None
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         yield
