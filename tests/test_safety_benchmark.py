@@ -309,6 +309,18 @@ def test_19_a_line_with_the_wrong_number_of_fields_is_refused(copy, capsys):
     assert listing(copy) == before
 
 
+def test_19_every_bad_line_is_counted(copy, capsys):
+    path = copy / "results.csv"
+    text = path.read_text()
+    path.write_text(re.sub(r",zero,(1|10),", r",zero,x\1,", text), newline="")
+    before = listing(copy)
+    code, err = run_in_process(capsys, grid(copy.parent), "--out", copy, "--resume")
+    assert code == 2
+    line = one_line(err)
+    assert "results.csv line 2" in line and "2 such lines in all" in line, line
+    assert listing(copy) == before
+
+
 # ----------------------------------------- 7. a row torn inside its cell field
 
 
@@ -557,7 +569,7 @@ def test_3_a_signal_during_resume_keeps_every_finished_row(
     assert said in last and "continue with --resume" in last, last
     counted = re.search(r"the (\d+) finished cells of this grid are in", last)
     if counted:  # the message is true
-        assert int(counted.group(1)) == len(after.splitlines()) - 1, last
+        assert int(counted.group(1)) == after.count(b"\n") - 1, last
     else:
         assert "keeps every row it held" in last, last
     assert not [n for n in os.listdir(out) if ".partial" in n]

@@ -251,6 +251,7 @@ def scan_results(path: str | Path) -> ResultsScan:
     scan = ResultsScan()
     if not path.is_file():
         return scan
+    first_bad, bad = None, 0
     with path.open("rb") as f:
         offset = 0
         for lineno, raw in enumerate(f, start=1):
@@ -270,14 +271,17 @@ def scan_results(path: str | Path) -> ResultsScan:
                 text = raw.decode("utf-8")
                 values = next(csv.reader([text]), [])
                 row = parse_row(values)
-            except UnicodeDecodeError:
-                reason = _bad_line(path, lineno, "not UTF-8 text")
-                raise BenchmarkRefused(reason) from None
-            except (ValueError, csv.Error) as e:
-                raise BenchmarkRefused(_bad_line(path, lineno, str(e))) from None
+            except (ValueError, csv.Error) as e:  # UnicodeDecodeError included
+                bad += 1
+                if first_bad is None:
+                    why = "not UTF-8 text" if isinstance(e, UnicodeError) else str(e)
+                    first_bad = (lineno, why)
+                continue
             scan.rows.append(row)
             scan.lines.append(lineno)
             scan.complete_bytes = offset
+    if first_bad is not None:
+        raise BenchmarkRefused(_bad_line(path, *first_bad, bad))
     return scan
 
 
@@ -289,10 +293,12 @@ def _foreign_header(path: Path, raw: bytes) -> str:
     )
 
 
-def _bad_line(path: Path, lineno: int, reason: str) -> str:
+def _bad_line(path: Path, lineno: int, reason: str, count: int = 1) -> str:
+    more = "" if count == 1 else f"; {count} such lines in all"
+    lines = "that line" if count == 1 else f"those {count} lines"
     return (
-        f"{path} line {lineno} is not a row drakeft wrote ({reason}); the file is "
-        "left as it is: fix or delete that line, or choose another --out"
+        f"{path} line {lineno} is not a row drakeft wrote ({reason}{more}); the "
+        f"file is left as it is: fix or delete {lines}, or choose another --out"
     )
 
 
@@ -486,7 +492,8 @@ def _locked(out: Path):
     """Holds the campaign lock of ``out`` (non-blocking flock on LOCK)."""
     path = out / LOCK
     try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+        flags = os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW
+        fd = os.open(path, flags, 0o666)
     except OSError as e:
         raise OutputError(f"cannot write in {out}: {e.strerror}") from None
     try:
@@ -562,41 +569,42 @@ def _only_header(csv_path: Path) -> bool:
 
 
 def _prepare_results(
-    csv_path: Path, resume: bool, force: bool
-) -> tuple[ResultsScan, bool]:
-    """results.csv ready to append to; returns the rows it keeps and whether it
-    was (re)written."""
+    csv_path: Path, resume: bool, force: bool, scan: ResultsScan
+) -> bool:
+    """results.csv ready to append to (``scan``: its rows, read if ``resume``);
+    returns whether it was (re)written."""
     if not csv_path.exists():
         _replace_results(csv_path)
-        return ResultsScan(), True
+        return True
     if resume:
-        scan = scan_results(csv_path)
         if not scan.header:
             _replace_results(csv_path)
         elif scan.torn:
             _replace_results(csv_path, scan.complete_bytes)
-        return scan, not scan.header or bool(scan.torn)
+        return not scan.header or bool(scan.torn)
     if csv_path.stat().st_size == len(HEADER) and csv_path.read_bytes() == HEADER:
-        return ResultsScan(header=True, complete_bytes=len(HEADER)), False
+        return False
     if force or _only_header(csv_path):
         _replace_results(csv_path)
-        return ResultsScan(), True
+        return True
     raise BenchmarkRefused(
         f"{csv_path} exists: pass --resume to continue the campaign, --force to "
         "start it over, or choose another --out"
     )
 
 
-def _write_manifest(out: Path, complete: bool) -> None:
+def _write_manifest(out: Path, complete: bool, also: tuple[str, ...] = ()) -> None:
     """The benchmark manifest: written when the campaign starts (the files it
-    kept and will write) and completed at the end (every file it wrote)."""
+    kept, results.csv and ``also``: the files it is about to write) and
+    completed at the end (every file it wrote)."""
     present = set(_tree(out))
     if complete:
         files = {f for f in present if _is_ours(f)} | {LOCK}
     else:
         previous = read_manifest(out)
         listed = set(previous["files"]) if previous is not None else set()
-        files = {f for f in listed & present if _is_ours(f)} | {"results.csv", LOCK}
+        files = {f for f in listed & present if _is_ours(f)}
+        files |= {"results.csv", LOCK, *also}
     data = {
         "written_by": "drakeft",
         "command": "benchmark",
@@ -612,26 +620,30 @@ def _split(
 ) -> tuple[dict[str, dict], int, int]:
     """(rows of the grid's cells by key, rows of other cells, duplicate rows)."""
     current, other, duplicates = {}, 0, 0
+    first_bad, bad = None, 0
     for row, lineno in zip(scan.rows, scan.lines, strict=True):
         cell = cells.get(row["cell"])
         if cell is None:
             other += 1
             continue
         labels = cell.labels
-        for k in _LABEL_COLUMNS:
-            if row[k] != labels[k]:
-                raise BenchmarkRefused(
-                    _bad_line(
-                        csv_path,
-                        lineno,
-                        f"column {k!r} holds {_show(str(row[k]))} but its cell "
-                        f"has {_show(str(labels[k]))}",
-                    )
+        wrong = [k for k in _LABEL_COLUMNS if row[k] != labels[k]]
+        if wrong:
+            bad += 1
+            if first_bad is None:
+                k = wrong[0]
+                first_bad = (
+                    lineno,
+                    f"column {k!r} holds {_show(str(row[k]))} but its cell has "
+                    f"{_show(str(labels[k]))}",
                 )
+            continue
         if row["cell"] in current:
             duplicates += 1
             continue
         current[row["cell"]] = row
+    if first_bad is not None:
+        raise BenchmarkRefused(_bad_line(csv_path, *first_bad, bad))
     return current, other, duplicates
 
 
@@ -720,11 +732,12 @@ def run_benchmark(
         with _locked(out):
             _check_listed(out, force)
             _remove_stale_partials(out)
-            scan, rewritten = _prepare_results(csv_path, resume, force)
-            _write_manifest(out, complete=False)
-            (out / "curves").mkdir(exist_ok=True)
+            scan = scan_results(csv_path) if resume else ResultsScan()
             current, other, duplicates = _split(scan, by_key, csv_path)
             counted = True
+            rewritten = _prepare_results(csv_path, resume, force, scan)
+            _write_manifest(out, complete=False)
+            (out / "curves").mkdir(exist_ok=True)
             if resume:
                 line = _resume_line(csv_path, scan, current, other, duplicates)
                 print(line, file=stream)
@@ -744,6 +757,7 @@ def run_benchmark(
                         cluster.close()
             progress.finish()
             rows = [current[k] for k in by_key]
+            _write_manifest(out, complete=False, also=OUTPUTS)
             _write_parquet(rows, out / "results.parquet")
             from drakeft.campaigns.report import write_report
 
