@@ -541,8 +541,9 @@ def _fsync_dir(folder: Path) -> None:
 
 def _replace_results(csv_path: Path, keep: int = 0) -> None:
     """Atomically replaces results.csv by its first ``keep`` bytes (0: by the
-    header alone): a temporary file in DIR, fsync, os.replace."""
-    with atomic_output_file(csv_path, force=True) as tmp:
+    header alone): a temporary file in DIR, fsync, os.replace. A stop signal
+    waits until it is done (no temporary file is left behind)."""
+    with deferred_signals(), atomic_output_file(csv_path, force=True) as tmp:
         with tmp.open("wb") as f:
             if keep:
                 with csv_path.open("rb") as src:
@@ -611,7 +612,7 @@ def _write_manifest(out: Path, complete: bool, also: tuple[str, ...] = ()) -> No
         "complete": complete,
         "files": sorted(files),
     }
-    with atomic_output_file(out / MANIFEST, force=True) as tmp:
+    with deferred_signals(), atomic_output_file(out / MANIFEST, force=True) as tmp:
         tmp.write_text(json.dumps(data, indent=2) + "\n")
 
 
@@ -757,12 +758,14 @@ def run_benchmark(
                         cluster.close()
             progress.finish()
             rows = [current[k] for k in by_key]
-            _write_manifest(out, complete=False, also=OUTPUTS)
-            _write_parquet(rows, out / "results.parquet")
             from drakeft.campaigns.report import write_report
 
-            write_report(config, rows, out)
-            _write_manifest(out, complete=True)
+            # A stop signal waits for the report (a few seconds at most).
+            with deferred_signals():
+                _write_manifest(out, complete=False, also=OUTPUTS)
+                _write_parquet(rows, out / "results.parquet")
+                write_report(config, rows, out)
+                _write_manifest(out, complete=True)
     except BaseException as e:
         # Nothing to keep: no row was written and results.csv is as it was.
         keep = progress.done > 0 or (before.results and rewritten)
