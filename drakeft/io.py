@@ -387,22 +387,28 @@ def atomic_output_file(path: str | Path, force: bool = False, flag: str = "--out
         OutputError: see check_output_file; raised before yielding.
     """
     out = check_output_file(path, force, flag)
+    signals = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+    tmp = None
     try:
-        fd, name = tempfile.mkstemp(prefix=f".{out.name}.partial-", dir=out.parent)
-    except OSError as e:
-        raise OutputError(
-            f"{flag} {path}: cannot write in {out.parent}: {e.strerror}"
-        ) from None
-    os.close(fd)
-    tmp = Path(name)
-    try:
+        # Made with the stop signals blocked until ``tmp`` is bound, so that a
+        # signal at any point removes it below.
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+        try:
+            fd, name = tempfile.mkstemp(prefix=f".{out.name}.partial-", dir=out.parent)
+            tmp = Path(name)
+            os.close(fd)
+        except OSError as e:
+            raise OutputError(
+                f"{flag} {path}: cannot write in {out.parent}: {e.strerror}"
+            ) from None
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
         yield tmp
         raise_if_terminated()
         if not tmp.is_file():
             raise OutputError(f"{flag} {path}: nothing was written")
         os.chmod(tmp, 0o666 & ~current_umask())
         check_output_file(out, force, flag)
-        signals = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
         previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
         try:
             os.replace(tmp, out)
@@ -413,8 +419,9 @@ def atomic_output_file(path: str | Path, force: bool = False, flag: str = "--out
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, previous)
     except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
         raise
 
 
