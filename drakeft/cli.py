@@ -6,16 +6,24 @@ drakeft run CONFIG.yaml [--out DIR] [--force] [--duration S] [--seeds N]
 drakeft model [--robot NAME|FILE.yaml|FILE.urdf]
 drakeft design-excitation --robot NAME|FILE.yaml --out FILE.yaml [--force]
             [--time-step S] ...
-drakeft benchmark BENCH.yaml --out DIR [--workers N | --scheduler ADDRESS] [--resume]
+drakeft benchmark BENCH.yaml --out DIR [--force] [--workers N | --scheduler ADDRESS]
+            [--resume]
 drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR [--force] [--method ...]
     (see drakeft.identification.command)
+drakeft drive / sim-driver (see drakeft.drive.command)
 
-Exit status: 0 success; 2 bad config, bad flag or an --out that drakeft will not
-replace (a folder it did not write: see drakeft.io; --force replaces it); 3 a run
-diverged (results so far are written, metrics.json says when and why); 130 Ctrl-C,
-143 SIGTERM, 129 SIGHUP (nothing is written). drakeft benchmark: 2 bad grid
-or an existing results.csv without --resume, 1 an unreachable scheduler, 130 Ctrl-C
-(finished cells stay in results.csv).
+Every file or folder a command writes follows one discipline (drakeft.io): an
+output folder is replaced only if drakeft wrote it (its manifest), a single file
+(--html, design-excitation --out) only with --force; both are checked before the
+work starts and written atomically, and no signal leaves half-written results.
+
+Exit status: 0 success; 2 bad config, bad flag, bad log or robot, or an output
+that drakeft will not replace; 3 a run diverged (results so far are written,
+metrics.json says when and why); 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP (nothing is
+written). drakeft benchmark: 2 bad grid, a foreign or damaged results.csv, an
+existing results.csv without --resume, or a campaign already running on --out;
+1 an unreachable scheduler; 130/143/129 on a signal (the finished cells stay in
+results.csv; continue with --resume).
 """
 
 from __future__ import annotations
