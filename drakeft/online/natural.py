@@ -1,0 +1,582 @@
+"""The natural adaptive law on per-link pseudo-inertias (Lee, Kwon, Park 2018).
+
+Layer: numerics. numpy, math and numba only: no pydrake, and nothing of
+drakeft that imports it (tests/test_natural_law.py checks this in a subprocess
+that blocks pydrake's import), so a robot's torque callback can use it.
+
+Pseudo-inertia
+--------------
+Link i's 10 parameters (drakeft.dynamics' order, inertia about the body origin
+Bo, in the body frame B)
+
+    phi = [m, m cx, m cy, m cz, Ixx, Ixy, Ixz, Iyy, Iyz, Izz]
+
+map one to one and linearly onto the symmetric 4 x 4 pseudo-inertia
+
+    P = [[Sigma, h], [h^T, m]],  h = m c,  Sigma = tr(I_o)/2 1 - I_o,
+    (I_o = tr(Sigma) 1 - Sigma),
+
+the second moment P = int [r; 1][r; 1]^T dm of the mass density (Wensing,
+Kim and Slotine, RA-L 2017). P is positive definite exactly when the link is
+physically consistent: m > 0 and the principal moments I_1, I_2, I_3 of the
+inertia about the centre of mass obey the strict triangle inequalities
+I_j + I_k > I_l (the Schur complement Sigma - h h^T/m = Sigma_c has the
+eigenvalues (I_j + I_k - I_l)/2); ``is_physically_consistent`` is that closed
+form. A rigid change of the link frame, r' = R r + p, and a change of length
+unit, r' = k r, are both P' = T P T^T with T = [[R, p], [0, 1]] or
+diag(k, k, k, 1).
+
+The law
+-------
+With the Slotine-Li regressor S_r (N x 10N, S_r Phi = M qddot_r + C qdot_r + g)
+and the sliding error s = qdot - qdot_r, the tracking part of the Lyapunov
+function V = s^T M s / 2 + sum_i gamma_i d(P_i || P_hat_i) has the rate
+-s^T K s + sum_i y_i^T (phi_hat_i - phi_i), y_i = S_r,i^T s (the link's 10
+columns). B_i = ``regressor_dual(y_i)`` is the symmetric 4 x 4 matrix with
+<B_i, P(phi)> = y_i^T phi for every phi. With the Bregman divergence of
+-log det,
+
+    d(P || P_hat) = log det P_hat - log det P + tr(P_hat^-1 P) - 4,
+
+the law
+
+    dP_hat/dt = -(1/gamma) P_hat B P_hat,  i.e.  d(P_hat^-1)/dt = B / gamma,
+
+makes gamma d/dt d(P || P_hat) = -<B, P_hat - P>, so dV/dt = -s^T K s
+(Lee, Kwon and Park, IROS 2018, eqs. 20-24). It is the Euclidean law
+dphi_hat/dt = -Gamma y with the gradient taken in the affine-invariant metric
+of the positive definite cone instead of a fixed gain.
+
+Two discrete steps (c = h / gamma, h the step in s):
+
+- ``exponential``: P+ = P^1/2 expm(-c P^1/2 B P^1/2) P^1/2, computed as
+  L expm(-c L^T B L) L^T with the Cholesky factor P = L L^T (the same matrix:
+  L = P^1/2 U with U orthogonal), the exponential by a Jacobi
+  eigendecomposition of the 4 x 4 symmetric L^T B L. Positive definite for
+  every c in exact arithmetic. In floating point a step that scales an
+  eigenvalue by more than e^``max_log_step`` is shortened along the same
+  geodesic (c -> max_log_step / max|lambda|; the eigenvalues of L^T B L are
+  those of P B, invariant under P -> T P T^T, so this keeps the invariance),
+  and a step whose result fails its Cholesky factorization is halved (at most
+  ``_HALVINGS`` times, then the link is held) and counted.
+- ``mirror``: P+^-1 = P^-1 + c B, the exact solution for B constant over the
+  step, kept when the Cholesky factorization of P^-1 + c B succeeds, else the
+  exponential step is taken (counted as a fallback).
+
+Both are invariant: with P' = T P T^T and B' = T^-T B T^-1 (the dual of the
+transformed regressor), P'+ = T P+ T^T exactly, while the Euclidean step
+phi+ = phi - c y with a fixed gain is not (``euclidean_step``; compare in
+tests/test_natural_law.py).
+
+Latency (benchmarks/bench_natural.py, 7 links, 2-core VM shared with other
+jobs): see the numbers printed there and docs in the benchmark's docstring.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "NaturalAdaptiveLaw",
+    "STEPS",
+    "euclidean_step",
+    "is_physically_consistent",
+    "log_det_divergence",
+    "natural_rate",
+    "phi_from_pseudo_inertia",
+    "pseudo_inertia",
+    "regressor_dual",
+]
+
+STEPS = ("exponential", "mirror")
+_HALVINGS = 30
+
+
+# ---- the 10 parameters <-> P map (plain numpy) ------------------------------------
+
+
+def pseudo_inertia(phi) -> np.ndarray:
+    """P (..., 4, 4) from link parameters phi (..., 10) (drakeft.dynamics order:
+    m, m c, I_o about the body origin in the body frame)."""
+    phi = np.asarray(phi, dtype=float)
+    if phi.shape[-1] != 10:
+        raise ValueError(f"phi must have 10 entries per link, got shape {phi.shape}")
+    m, h = phi[..., 0], phi[..., 1:4]
+    ixx, ixy, ixz, iyy, iyz, izz = (phi[..., k] for k in range(4, 10))
+    half_trace = 0.5 * (ixx + iyy + izz)
+    P = np.zeros(phi.shape[:-1] + (4, 4))
+    P[..., 0, 0] = half_trace - ixx
+    P[..., 1, 1] = half_trace - iyy
+    P[..., 2, 2] = half_trace - izz
+    P[..., 0, 1] = P[..., 1, 0] = -ixy
+    P[..., 0, 2] = P[..., 2, 0] = -ixz
+    P[..., 1, 2] = P[..., 2, 1] = -iyz
+    P[..., :3, 3] = h
+    P[..., 3, :3] = h
+    P[..., 3, 3] = m
+    return P
+
+
+def phi_from_pseudo_inertia(P) -> np.ndarray:
+    """The inverse of ``pseudo_inertia``: phi (..., 10) from P (..., 4, 4)
+    (its symmetric part)."""
+    P = np.asarray(P, dtype=float)
+    if P.shape[-2:] != (4, 4):
+        raise ValueError(f"P must be 4 x 4 per link, got shape {P.shape}")
+    P = 0.5 * (P + np.swapaxes(P, -1, -2))
+    S = P[..., :3, :3]
+    tr = S[..., 0, 0] + S[..., 1, 1] + S[..., 2, 2]
+    out = np.empty(P.shape[:-2] + (10,))
+    out[..., 0] = P[..., 3, 3]
+    out[..., 1:4] = P[..., :3, 3]
+    out[..., 4] = tr - S[..., 0, 0]
+    out[..., 5] = -S[..., 0, 1]
+    out[..., 6] = -S[..., 0, 2]
+    out[..., 7] = tr - S[..., 1, 1]
+    out[..., 8] = -S[..., 1, 2]
+    out[..., 9] = tr - S[..., 2, 2]
+    return out
+
+
+def regressor_dual(y) -> np.ndarray:
+    """B (..., 4, 4) symmetric with <B, pseudo_inertia(phi)> = y . phi for
+    every phi, from the regressor row combination y (..., 10) (N m per
+    parameter unit, e.g. a link's columns of S_r^T s)."""
+    y = np.asarray(y, dtype=float)
+    if y.shape[-1] != 10:
+        raise ValueError(f"y must have 10 entries per link, got shape {y.shape}")
+    B = np.zeros(y.shape[:-1] + (4, 4))
+    _dual_into(y.reshape(-1, 10), B.reshape(-1, 4, 4))
+    return B
+
+
+@njit(cache=True)
+def _dual_into(y, B):  # pragma: no cover
+    for i in range(y.shape[0]):
+        _dual_link(y[i], B[i])
+
+
+@njit(cache=True, inline="always")
+def _dual_link(y, B):  # pragma: no cover
+    # y . phi = y0 m + y1:4 . h + y4 (Syy + Szz) - y5 Sxy - y6 Sxz
+    #           + y7 (Sxx + Szz) - y8 Syz + y9 (Sxx + Syy)
+    B[0, 0] = y[7] + y[9]
+    B[1, 1] = y[4] + y[9]
+    B[2, 2] = y[4] + y[7]
+    B[0, 1] = B[1, 0] = -0.5 * y[5]
+    B[0, 2] = B[2, 0] = -0.5 * y[6]
+    B[1, 2] = B[2, 1] = -0.5 * y[8]
+    for a in range(3):
+        B[a, 3] = B[3, a] = 0.5 * y[1 + a]
+    B[3, 3] = y[0]
+
+
+def is_physically_consistent(phi, tol: float = 0.0) -> np.ndarray:
+    """Closed form (no 4 x 4 eigenvalues): m > tol and the principal moments of
+    the inertia about the centre of mass satisfy I_j + I_k - I_l > tol (strict
+    triangle inequalities, kg m^2). phi (..., 10) -> bool (...)."""
+    phi = np.asarray(phi, dtype=float)
+    m = phi[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = phi[..., 1:4] / m[..., None]
+    I_o = np.zeros(phi.shape[:-1] + (3, 3))
+    for (a, b), k in zip(
+        ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)), range(4, 10), strict=True
+    ):
+        I_o[..., a, b] = I_o[..., b, a] = phi[..., k]
+    # parallel axis: I_c = I_o - m (|c|^2 1 - c c^T)
+    cc = np.einsum("...i,...j->...ij", c, c)
+    c2 = np.einsum("...i,...i->...", c, c)
+    I_c = I_o - m[..., None, None] * (c2[..., None, None] * np.eye(3) - cc)
+    ok = np.isfinite(I_c).all(axis=(-1, -2)) & (m > tol)
+    moments = np.linalg.eigvalsh(np.where(ok[..., None, None], I_c, np.eye(3)))
+    total = moments.sum(axis=-1)
+    # I_j + I_k - I_l = total - 2 I_l, smallest for the largest I_l
+    return ok & (total - 2.0 * moments[..., -1] > tol)
+
+
+def log_det_divergence(P_true, P_hat) -> np.ndarray:
+    """d(P || P_hat) = log det P_hat - log det P + tr(P_hat^-1 P) - 4, per link
+    (..., 4, 4) -> (...); the Bregman divergence of -log det (>= 0, 0 iff
+    equal). P_true must be positive definite."""
+    P_true = np.asarray(P_true, dtype=float)
+    P_hat = np.asarray(P_hat, dtype=float)
+    _, ld_hat = np.linalg.slogdet(P_hat)
+    _, ld_true = np.linalg.slogdet(P_true)
+    tr = np.trace(np.linalg.solve(P_hat, P_true), axis1=-2, axis2=-1)
+    return ld_hat - ld_true + tr - 4.0
+
+
+def natural_rate(P, B, gamma) -> np.ndarray:
+    """dP/dt = -(1/gamma) P B P (continuous-time law), (..., 4, 4)."""
+    P = np.asarray(P, dtype=float)
+    g = np.asarray(gamma, dtype=float)
+    if g.ndim:
+        g = g[..., None, None]
+    return -(P @ np.asarray(B, dtype=float) @ P) / g
+
+
+def euclidean_step(phi, y, c) -> np.ndarray:
+    """The Euclidean gradient step phi+ = phi - c y with a fixed (identity)
+    gain, the law that the natural law replaces (not invariant, and free to
+    leave the physical set). phi, y (..., 10), c = h / gamma (s per gain unit)."""
+    c = np.asarray(c, dtype=float)
+    if c.ndim:
+        c = c[..., None]
+    return np.asarray(phi, dtype=float) - c * np.asarray(y, dtype=float)
+
+
+# ---- numba kernels (4 x 4, in place, no allocation) ------------------------------
+
+
+@njit(cache=True, inline="always")
+def _chol4(A, L):  # pragma: no cover
+    """Lower Cholesky factor of the symmetric 4 x 4 A into L; False if A is not
+    numerically positive definite (a pivot <= 0 or not finite)."""
+    for i in range(4):
+        for j in range(4):
+            L[i, j] = 0.0
+    for j in range(4):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not (s > 0.0) or not math.isfinite(s):
+            return False
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, 4):
+            t = A[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / d
+    return True
+
+
+@njit(cache=True, inline="always")
+def _jacobi_eigh4(A, w, V):  # pragma: no cover
+    """Eigen-decomposition of the symmetric 4 x 4 A (destroyed): A = V diag(w) V^T
+    by cyclic Jacobi rotations (converges quadratically; at most 12 sweeps)."""
+    for i in range(4):
+        for j in range(4):
+            V[i, j] = 1.0 if i == j else 0.0
+    for _sweep in range(12):
+        off = 0.0
+        diag = 0.0
+        for p in range(4):
+            diag += A[p, p] * A[p, p]
+            for q in range(p + 1, 4):
+                off += A[p, q] * A[p, q]
+        if off <= 1e-32 * diag or off == 0.0:
+            break
+        for p in range(3):
+            for q in range(p + 1, 4):
+                apq = A[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (A[q, q] - A[p, p]) / (2.0 * apq)
+                t = (1.0 if theta >= 0.0 else -1.0) / (
+                    abs(theta) + math.sqrt(theta * theta + 1.0)
+                )
+                cs = 1.0 / math.sqrt(t * t + 1.0)
+                sn = t * cs
+                for k in range(4):
+                    akp = A[k, p]
+                    akq = A[k, q]
+                    A[k, p] = cs * akp - sn * akq
+                    A[k, q] = sn * akp + cs * akq
+                for k in range(4):
+                    apk = A[p, k]
+                    aqk = A[q, k]
+                    A[p, k] = cs * apk - sn * aqk
+                    A[q, k] = sn * apk + cs * aqk
+                for k in range(4):
+                    vkp = V[k, p]
+                    vkq = V[k, q]
+                    V[k, p] = cs * vkp - sn * vkq
+                    V[k, q] = sn * vkp + cs * vkq
+    for i in range(4):
+        w[i] = A[i, i]
+
+
+@njit(cache=True, inline="always")
+def _exp_step_link(P, B, c, max_log, L, A, V, E, w, out):  # pragma: no cover
+    """out = L expm(-c L^T B L) L^T for P = L L^T; returns 0, or 1 if the step
+    was shortened by max_log, or -1 if P is not positive definite."""
+    if not _chol4(P, L):
+        return -1
+    # A = L^T B L
+    for i in range(4):
+        for j in range(4):
+            s = 0.0
+            for k in range(4):
+                s += B[i, k] * L[k, j]
+            E[i, j] = s  # B L
+    for i in range(4):
+        for j in range(i, 4):
+            s = 0.0
+            for k in range(4):
+                s += L[k, i] * E[k, j]
+            A[i, j] = s
+            A[j, i] = s
+    _jacobi_eigh4(A, w, V)
+    big = 0.0
+    for i in range(4):
+        big = max(big, abs(w[i]))
+    status = 0
+    if c * big > max_log:
+        c = max_log / big
+        status = 1
+    for i in range(4):
+        w[i] = math.exp(-c * w[i])
+    # E = V diag(w) V^T, then out = L E L^T
+    for i in range(4):
+        for j in range(i, 4):
+            s = 0.0
+            for k in range(4):
+                s += V[i, k] * w[k] * V[j, k]
+            E[i, j] = s
+            E[j, i] = s
+    for i in range(4):
+        for j in range(4):
+            s = 0.0
+            for k in range(i + 1):
+                s += L[i, k] * E[k, j]
+            A[i, j] = s  # L E
+    for i in range(4):
+        for j in range(i, 4):
+            s = 0.0
+            for k in range(j + 1):
+                s += A[i, k] * L[j, k]
+            out[i, j] = s
+            out[j, i] = s
+    return status
+
+
+@njit(cache=True, inline="always")
+def _inverse_from_chol4(L, out, tmp):  # pragma: no cover
+    """out = (L L^T)^-1 from the lower Cholesky factor L; tmp (4, 4) scratch."""
+    # tmp = L^-1 (lower triangular)
+    for j in range(4):
+        for i in range(4):
+            tmp[i, j] = 0.0
+        tmp[j, j] = 1.0 / L[j, j]
+        for i in range(j + 1, 4):
+            s = 0.0
+            for k in range(j, i):
+                s -= L[i, k] * tmp[k, j]
+            tmp[i, j] = s / L[i, i]
+    for i in range(4):
+        for j in range(i, 4):
+            s = 0.0
+            for k in range(j, 4):
+                s += tmp[k, i] * tmp[k, j]
+            out[i, j] = s
+            out[j, i] = s
+
+
+@njit(cache=True)
+def natural_step_kernel(P, B, c, max_log, mirror, work, status):  # pragma: no cover
+    """One step of the natural law for every link, in place on P (N, 4, 4).
+
+    B (N, 4, 4) the duals of the links' regressor terms, c (N,) = h / gamma_i,
+    max_log the step-length cap, mirror 1 for the mirror step (exponential
+    otherwise), work (8, 4, 4) scratch, status (3,) counters incremented by
+    [shortened steps, halvings or mirror fallbacks, held links]. A link whose P
+    is not positive definite on entry is held. Returns the number of held links.
+    """
+    L, A, V, E = work[0], work[1], work[2], work[3]
+    Q, T, out = work[4], work[5], work[6]
+    w = work[7, 0]
+    held = 0
+    for i in range(P.shape[0]):
+        Pi = P[i]
+        Bi = B[i]
+        if mirror:
+            if _chol4(Pi, L):
+                _inverse_from_chol4(L, Q, T)  # Q = P^-1
+                for a in range(4):
+                    for b in range(4):
+                        Q[a, b] += c[i] * Bi[a, b]
+                if _chol4(Q, L):
+                    _inverse_from_chol4(L, out, T)
+                    if _chol4(out, T):
+                        for a in range(4):
+                            for b in range(4):
+                                Pi[a, b] = out[a, b]
+                        continue
+            status[1] += 1
+        ci = c[i]
+        done = False
+        for _k in range(_HALVINGS + 1):
+            code = _exp_step_link(Pi, Bi, ci, max_log, L, A, V, E, w, out)
+            if code < 0:
+                break
+            if code == 1:
+                status[0] += 1
+            if _chol4(out, T):
+                for a in range(4):
+                    for b in range(4):
+                        Pi[a, b] = out[a, b]
+                done = True
+                break
+            status[1] += 1
+            ci *= 0.5
+        if not done:
+            status[2] += 1
+            held += 1
+    return held
+
+
+@njit(cache=True)
+def _link_duals(S, s, cols_per_link, y, B):  # pragma: no cover
+    """y (N, 10) = per link, S[:, 10 i: 10 i + 10]^T s; B (N, 4, 4) its duals.
+    S (n_joints, 10 N) the Slotine-Li regressor, s (n_joints,)."""
+    n = S.shape[0]
+    for i in range(y.shape[0]):
+        for k in range(10):
+            acc = 0.0
+            col = cols_per_link * i + k
+            for r in range(n):
+                acc += S[r, col] * s[r]
+            y[i, k] = acc
+        _dual_link(y[i], B[i])
+
+
+@njit(cache=True)
+def natural_update_kernel(
+    S, s, P, c, max_log, mirror, y, B, work, status
+):  # pragma: no cover
+    """The whole per-sample update: y_i = S_i^T s, B_i = dual(y_i), then
+    natural_step_kernel. Returns the number of held links."""
+    _link_duals(S, s, 10, y, B)
+    return natural_step_kernel(P, B, c, max_log, mirror, work, status)
+
+
+# ---- the law as a class ---------------------------------------------------------
+
+
+def _gains(name: str, value, n: int) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numbers, got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have 1 or {n} entries, got shape {arr.shape}")
+    if not (np.all(np.isfinite(arr)) and np.all(arr > 0)):
+        raise ValueError(f"{name} must be finite and > 0, got {arr.tolist()}")
+    return np.ascontiguousarray(arr)
+
+
+class NaturalAdaptiveLaw:
+    r"""The natural adaptive law for N links: P_hat_i+ from (S_r, s, h).
+
+        dP_hat_i/dt = -(1/gamma_i) P_hat_i B_i P_hat_i,  B_i = dual(S_r,i^T s),
+
+    discretized by the exponential-map step (default) or the mirror step (see
+    the module docstring). ``update(P, S_r, s, h)`` works in place on
+    caller-owned P (N, 4, 4) and allocates nothing; ``parameters(P)`` gives the
+    10 N standard parameters for the controller's torque S_r Phi_hat.
+
+    Args:
+        num_links: N.
+        adaptation_gain: gamma (one, or N), > 0, in the units of
+            (N m) (rad/s) s per pseudo-inertia unit; the step is c = h/gamma.
+        step: "exponential" or "mirror".
+        max_log_step: the largest |log| of an eigenvalue change in one step
+            (see the module docstring), > 0.
+
+    Raises:
+        ValueError: a gain that is not positive (naming adaptation_gain), an
+            unknown step.
+    """
+
+    def __init__(
+        self,
+        num_links: int,
+        adaptation_gain,
+        *,
+        step: str = "exponential",
+        max_log_step: float = 10.0,
+    ):
+        if isinstance(num_links, bool) or not isinstance(num_links, int | np.integer):
+            raise ValueError(f"num_links must be an integer >= 1, got {num_links!r}")
+        if num_links < 1:
+            raise ValueError(f"num_links must be an integer >= 1, got {num_links!r}")
+        self.num_links = n = int(num_links)
+        self.gamma = _gains("adaptation_gain (gamma)", adaptation_gain, n)
+        if step not in STEPS:
+            raise ValueError(f"step must be one of {STEPS}, got {step!r}")
+        self.step_kind = step
+        self.max_log_step = float(
+            _gains("max_log_step", max_log_step, 1)[0]
+        )  # one positive number
+        self._mirror = step == "mirror"
+        self._inv_gamma = 1.0 / self.gamma
+        self._c = np.empty(n)
+        self._y = np.zeros((n, 10))
+        self._B = np.zeros((n, 4, 4))
+        self._work = np.zeros((8, 4, 4))
+        #: [shortened steps, halvings / mirror fallbacks, held links] so far.
+        self.status = np.zeros(3, dtype=np.int64)
+        self._warm_up()
+
+    def initial_state(self, phi) -> np.ndarray:
+        """P (N, 4, 4) from 10 N standard parameters; ValueError naming the
+        first link that is not physically consistent."""
+        phi = np.asarray(phi, dtype=float).reshape(-1)
+        if phi.shape != (10 * self.num_links,):
+            raise ValueError(
+                f"initial parameters must have {10 * self.num_links} entries, got "
+                f"{phi.shape[0]}"
+            )
+        P = np.ascontiguousarray(pseudo_inertia(phi.reshape(self.num_links, 10)))
+        ok = np.linalg.eigvalsh(P)[:, 0] > 0
+        if not ok.all():
+            i = int(np.argmin(ok))
+            raise ValueError(
+                f"initial parameters of link {i} are not physically consistent "
+                "(pseudo-inertia not positive definite)"
+            )
+        return P
+
+    def update(self, P, S, s, h: float) -> int:
+        """One step in place: P (N, 4, 4) C-contiguous, S (n, 10 N) the
+        Slotine-Li regressor, s (n,) the sliding error (rad/s), h (s) > 0.
+        Returns the number of links held this step (0 normally)."""
+        c = self._c
+        for i in range(self.num_links):
+            c[i] = h * self._inv_gamma[i]
+        return natural_update_kernel(
+            S, s, P, c, self.max_log_step, self._mirror, self._y, self._B,
+            self._work, self.status,
+        )  # fmt: skip
+
+    def step_duals(self, P, B, h: float) -> int:
+        """The step for given duals B (N, 4, 4), in place on P."""
+        self._c[:] = h * self._inv_gamma
+        return natural_step_kernel(
+            P, np.ascontiguousarray(B, dtype=float), self._c, self.max_log_step,
+            self._mirror, self._work, self.status,
+        )  # fmt: skip
+
+    @staticmethod
+    def parameters(P) -> np.ndarray:
+        """Phi_hat (10 N) from P (N, 4, 4)."""
+        return phi_from_pseudo_inertia(P).reshape(-1)
+
+    @staticmethod
+    def min_eigenvalues(P) -> np.ndarray:
+        """The smallest eigenvalue of each link's P (N,)."""
+        return np.linalg.eigvalsh(np.asarray(P))[..., 0]
+
+    def _warm_up(self) -> None:
+        n = self.num_links
+        P = np.zeros((n, 4, 4))
+        P[:] = np.eye(4)
+        self.update(P, np.zeros((1, 10 * n)), np.zeros(1), 1e-3)
+        self.status[:] = 0

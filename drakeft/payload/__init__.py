@@ -1,0 +1,9 @@
+"""drakeft.payload: payload identification and the natural adaptive law's systems.
+
+- drakeft.payload.systems: ``NaturalAdaptiveController``, the natural adaptive
+  law (drakeft.online.natural) as a continuous-time LeafSystem controller.
+- drakeft.payload.estimator: the payload's 10 parameters from the end link's
+  regressor columns with the known arm moved to the measured side (FT law with
+  forgetting, optionally projected on the pseudo-inertia cone, or the natural
+  law).
+"""
