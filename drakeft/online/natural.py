@@ -68,8 +68,15 @@ transformed regressor), P'+ = T P+ T^T exactly, while the Euclidean step
 phi+ = phi - c y with a fixed gain is not (``euclidean_step``; compare in
 tests/test_natural_law.py).
 
-Latency (benchmarks/bench_natural.py, 7 links, 2-core VM shared with other
-jobs): see the numbers printed there and docs in the benchmark's docstring.
+Latency per call (benchmarks/bench_natural.py, Baxter, 7 links, 3 rounds of
+3000 calls, the 2-core VM shared with other jobs, load average 5.9): the
+update alone (y, duals, step) exponential p50 10.1 us, p99 14.9 us; mirror
+p50 4.4 us, p99 6.9 us; with the Newton-Euler pass for S_r, 12.0 / 18.3 us
+(exponential) and 6.0 / 10.0 us (mirror), against 17.6 / 31.5 us for the FT
+estimator's update (43 base parameters) in the same run. The mirror step is
+the cheaper (two 4 x 4 Cholesky factorizations and inverses per link instead
+of a Cholesky factorization and a Jacobi eigendecomposition); it fell back to
+the exponential step on none of those samples.
 """
 
 from __future__ import annotations
