@@ -1,0 +1,225 @@
+"""Payload identification from the end link's regressor columns (issue 23, item 1).
+
+Layer: numerics (imports drakeft.dynamics and drakeft.online; no systems).
+
+The arm's model is known: Phi_arm, its 10 N standard parameters without the
+payload (the URDF's, or an identified_robot.yaml's). A payload rigidly held by
+the last link adds its 10 parameters phi_p to the last link's, so with the
+acceleration-free filtered regressor S_f and torque tau_f of
+drakeft.dynamics.MomentumFilter (tau_f = S_f Phi, exactly, for the held torque)
+
+    y = tau_f - S_f Phi_arm = S_f,N phi_p,
+
+with S_f,N the last link's 10 columns: the known arm is moved to the measured
+side and only 10 parameters are estimated. phi_p is in the last link's body
+frame B (inertia about Bo); the vendors' form (mass, centre of mass in the
+flange frame F, 3 x 3 inertia about the centre of mass in F) is
+``payload_from_parameters``, with the flange pose X_BF.
+
+The law (``PayloadEstimator``):
+
+``finite_time``: the FT estimator of eqs. (13), (17)-(23) with forgetting
+  (drakeft.online.FiniteTimeEstimator) on (S_f,N, y): U = int e^-delta(t-r)
+  S^T S, b = int e^-delta(t-r) S^T y, phi_hat = (e^-delta t eta 1 + U)^-1 b; it
+  forgets a payload that was swapped with the time constant 1/delta. With
+  ``consistent=True`` the output is projected on the pseudo-inertia cone
+  {P >= 0} (the nearest P in the Frobenius norm: negative eigenvalues set to 0;
+  a released payload, P = 0, is on it).
+
+Measured (tests/test_payload.py, drakeft.payload.simulate): the natural law
+driven by the same information, dP/dt = -(1/gamma) P dual(U phi_hat - b) P,
+kept P_hat positive definite but did not reach the bounds (Panda, 2-kg box,
+2.5 s after the pick-up: mass 9 % off, centre of mass 5 cm off, for gamma 0.3
+and 3), because its rate in the centre-of-mass directions scales with the
+small second moments of the guess; it is not offered here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from drakeft.dynamics import MomentumFilter
+from drakeft.online.estimators import FiniteTimeEstimator
+from drakeft.online.natural import phi_from_pseudo_inertia, pseudo_inertia
+
+__all__ = [
+    "LAWS",
+    "PayloadEstimator",
+    "check_payload",
+    "payload_from_parameters",
+    "payload_parameters",
+    "project_to_cone",
+]
+
+LAWS = ("finite_time",)
+
+
+def _numbers(key: str, value, n: int) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{key} must be {n} numbers, got {value!r}") from None
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{key} must be {n} finite numbers, got {value!r}")
+    return arr
+
+
+def _inertia_matrix(six: np.ndarray) -> np.ndarray:
+    ixx, iyy, izz, ixy, ixz, iyz = six
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+def check_payload(mass, com, inertia, where: str = "payload"):
+    """(mass, com (3,), I_c (3, 3)) after checks; ValueError naming the key.
+
+    mass (kg) >= 0 (0: no payload), com (m, flange frame), inertia [ixx, iyy,
+    izz, ixy, ixz, iyz] (kg m^2) about the centre of mass in the flange frame:
+    zero for a point mass, else its principal moments >= 0 with the triangle
+    inequalities I_j + I_k >= I_l (the physical set)."""
+    try:
+        m = float(mass)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: mass must be a number, got {mass!r}") from None
+    if not math.isfinite(m) or m < 0:
+        raise ValueError(f"{where}: mass must be finite and >= 0 kg, got {mass!r}")
+    c = _numbers(f"{where}: com", com, 3)
+    I = _inertia_matrix(_numbers(f"{where}: inertia", inertia, 6))
+    moments = np.linalg.eigvalsh(I)
+    tol = 1e-12 * max(1.0, float(np.abs(moments).max()))
+    if moments[0] < -tol or moments.sum() - 2.0 * moments[-1] < -tol:
+        raise ValueError(
+            f"{where}: inertia {np.asarray(inertia, float).tolist()} is outside the "
+            "physical set (principal moments must be >= 0 and satisfy "
+            "I1 + I2 >= I3)"
+        )
+    if m == 0.0 and np.any(I != 0.0):
+        raise ValueError(f"{where}: inertia must be 0 when mass is 0 (a release)")
+    return m, c, I
+
+
+def _T(X_BF) -> np.ndarray:
+    R, p = X_BF
+    T = np.eye(4)
+    T[:3, :3] = np.asarray(R, float)
+    T[:3, 3] = np.asarray(p, float)
+    return T
+
+
+def payload_parameters(mass, com, inertia_c, X_BF) -> np.ndarray:
+    """phi_p (10) in the last link's frame B from (mass, com_F, I_c (3, 3) in F)
+    and X_BF = (R_BF (3, 3), p_BF (3,)), via P_B = T_BF P_F T_BF^T."""
+    m = float(mass)
+    c = np.asarray(com, float)
+    I_c = np.asarray(inertia_c, float)
+    S_c = 0.5 * np.trace(I_c) * np.eye(3) - I_c
+    P_F = np.zeros((4, 4))
+    P_F[:3, :3] = S_c + m * np.outer(c, c)
+    P_F[:3, 3] = P_F[3, :3] = m * c
+    P_F[3, 3] = m
+    T = _T(X_BF)
+    return phi_from_pseudo_inertia(T @ P_F @ T.T)
+
+
+def payload_from_parameters(phi_p, X_BF) -> tuple[float, np.ndarray, np.ndarray]:
+    """(mass (kg), com in F (m), I_c (3, 3) about the centre of mass in F,
+    kg m^2) from phi_p in B; com and I_c are NaN when the mass is not > 0."""
+    Tinv = np.linalg.inv(_T(X_BF))
+    P_F = Tinv @ pseudo_inertia(np.asarray(phi_p, float)) @ Tinv.T
+    m = float(P_F[3, 3])
+    if not m > 0:
+        return m, np.full(3, np.nan), np.full((3, 3), np.nan)
+    c = P_F[:3, 3] / m
+    S_c = P_F[:3, :3] - m * np.outer(c, c)
+    return m, c, np.trace(S_c) * np.eye(3) - S_c
+
+
+def project_to_cone(phi) -> tuple[np.ndarray, bool]:
+    """(phi on {P >= 0}, whether it moved): the negative eigenvalues of the
+    pseudo-inertia set to 0 (the nearest P >= 0 in the Frobenius norm)."""
+    P = pseudo_inertia(phi)
+    w, V = np.linalg.eigh(P)
+    if w[0] >= 0.0:
+        return np.asarray(phi, float), False
+    return phi_from_pseudo_inertia((V * np.maximum(w, 0.0)) @ V.T), True
+
+
+class PayloadEstimator:
+    """The payload's 10 parameters, sample by sample, from (q, qdot, tau).
+
+    Args:
+        regressor: drakeft.dynamics.InertialRegressor of the arm (N links); the
+            payload rides on the last link.
+        arm_parameters: Phi_arm (10 N), the known arm without the payload.
+        time_step: h (s), the sampling period.
+        time_constant: l (s) of the momentum filter, >= 2 h.
+        forgetting: delta (1/s) of the FT estimator, > 0.
+        initial_information: eta of Q0 = eta 1, > 0.
+        law: "finite_time".
+        consistent: project the FT estimate on the pseudo-inertia cone.
+    """
+
+    def __init__(
+        self,
+        regressor,
+        arm_parameters,
+        *,
+        time_step: float,
+        time_constant: float = 0.005,
+        forgetting: float = 8.0,
+        initial_information: float = 1e-3,
+        law: str = "finite_time",
+        consistent: bool = True,
+    ):
+        if law not in LAWS:
+            raise ValueError(f"law must be one of {LAWS}, got {law!r}")
+        n = int(regressor.num_joints)
+        self._n = n
+        self._arm = _numbers("arm_parameters", arm_parameters, 10 * n)
+        self._filter = MomentumFilter(
+            regressor, time_constant=time_constant, time_step=time_step
+        )
+        self._fstate = self._filter.initial_state()
+        self._ft = FiniteTimeEstimator(
+            10, n, forgetting=forgetting, initial_information=initial_information
+        )
+        self._ftstate = self._ft.initial_state()
+        self.h = float(time_step)
+        self.law = law
+        self.consistent = bool(consistent)
+        self._S = np.zeros((n, 10))
+        self._y = np.zeros(n)
+        #: samples whose FT estimate was projected on the cone
+        self.projected = 0
+        self._estimate = np.zeros(10)
+
+    def update(self, q, v, tau_previous) -> np.ndarray:
+        """One sample: q, v (N,) and the torque (N m) held since the previous
+        sample (measured). Returns phi_p_hat (10,) (a view; copy to keep)."""
+        q = np.ascontiguousarray(q, float)
+        v = np.ascontiguousarray(v, float)
+        tau = np.ascontiguousarray(tau_previous, float)
+        code = self._filter.step(self._fstate, q, v, tau)
+        if code != 0 or self._fstate[0] < 2:
+            return self._estimate
+        Sf = self._filter.regressor(self._fstate)
+        self._S[:] = Sf[:, 10 * (self._n - 1) :]
+        self._y[:] = self._filter.torque(self._fstate) - Sf @ self._arm
+        self._ft.step(self._ftstate, self.h, self._S, self._y)
+        raw = self._ft.estimate(self._ftstate)
+        if self.consistent:
+            out, moved = project_to_cone(raw)
+            self.projected += int(moved)
+            self._estimate[:] = out
+        else:
+            self._estimate[:] = raw
+        return self._estimate
+
+    def estimate(self) -> np.ndarray:
+        """phi_p_hat (10,), the output (projected if ``consistent``)."""
+        return self._estimate
+
+    def raw_estimate(self) -> np.ndarray:
+        """The FT estimate before the projection (10,)."""
+        return self._ft.estimate(self._ftstate)
