@@ -15,6 +15,16 @@ noise on the measured q and qdot. Per law and level: the fraction of control
 steps at which any link's smallest pseudo-inertia eigenvalue is <= 0, the
 tracking RMSE and the final relative parameter error (median over runs).
 
+Measured (``--runs 10 --duration 0.5 --gamma 20``, load average 5.4, wall
+15 s): at both noise levels (0 and 1e-3) the natural law had 0 % of steps
+with a non-positive pseudo-inertia (0/10 runs), the Euclidean law 98.4 %
+(10/10 runs); tracking RMSE median 0.215 rad (natural) and 0.053 rad
+(Euclidean), final parameter error 0.19 for both. The tracking of this loop
+is poor for both laws: with the parameters frozen at a guess 10 % off, the
+default gains (K1 of the wrist 0.02 N m s/rad) already give 0.13 rad, so
+these runs compare consistency, not tracking; the 100-run, two-level table of
+the issue with a loop that tracks is still to be made.
+
 Run: python benchmarks/natural_monte_carlo.py [--runs 100] [--duration 1.0]
 """
 
