@@ -43,7 +43,7 @@ the law
     dP_hat/dt = -(1/gamma) P_hat B P_hat,  i.e.  d(P_hat^-1)/dt = B / gamma,
 
 makes gamma d/dt d(P || P_hat) = -<B, P_hat - P>, so dV/dt = -s^T K s
-(Lee, Kwon and Park, IROS 2018, eqs. 20-24). It is the Euclidean law
+(Lee, Kwon and Park, IROS 2018). It is the Euclidean law
 dphi_hat/dt = -Gamma y with the gradient taken in the affine-invariant metric
 of the positive definite cone instead of a fixed gain.
 
