@@ -26,12 +26,18 @@ The law (``PayloadEstimator``):
   {P >= 0} (the nearest P in the Frobenius norm: negative eigenvalues set to 0;
   a released payload, P = 0, is on it).
 
-Measured (tests/test_payload.py, drakeft.payload.simulate): the natural law
-driven by the same information, dP/dt = -(1/gamma) P dual(U phi_hat - b) P,
-kept P_hat positive definite but did not reach the bounds (Panda, 2-kg box,
-2.5 s after the pick-up: mass 9 % off, centre of mass 5 cm off, for gamma 0.3
-and 3), because its rate in the centre-of-mass directions scales with the
-small second moments of the guess; it is not offered here.
+Defaults delta = 8/s, l = 5 ms: on Panda and Baxter with 0.05 N m torque
+noise, mass within 2 % about 0.46 s and centre of mass within 5 mm 0.8-1.6 s
+after a pick-up or swap (benchmarks/payload_table.py prints the table;
+tests/test_payload.py asserts the 2-s bounds on Baxter). With delta = 2/s,
+l = 20 ms the centre of mass did not reach 5 mm within 2.5 s.
+
+Tried and left out (ad-hoc runs of drakeft.payload.simulate, Panda, no
+noise): the natural law driven by the same information, dP/dt = -(1/gamma)
+P dual(U phi_hat - b) P, kept P_hat positive definite but did not converge
+(2.5 s after the pick-up of the 2-kg box: mass 9 % and centre of mass 5 cm
+off, for gamma 0.3 and 3): its rate in the centre-of-mass directions scales
+with the small second moments of the guess.
 """
 
 from __future__ import annotations
