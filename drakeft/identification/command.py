@@ -4,7 +4,7 @@ drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR [--force]
     [--validate-fraction 0.3]
     [--method online|batch|physical|all] [--format npz|csv|bag]
     [--columns MAP.yaml] [--topic /joint_states] [--no-friction] [--no-armature]
-    [--offset]
+    [--offset] [--joint-names A,B,...|MAP.yaml]
 """
 
 from __future__ import annotations
@@ -55,6 +55,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--columns", type=Path, default=None, help="CSV column map YAML")
     p.add_argument("--topic", default=None, help="JointState topic of a bag")
     p.add_argument(
+        "--joint-names",
+        default=None,
+        metavar="A,B,...|MAP.yaml",
+        help="the robot joint of each log column (log order), or a YAML mapping "
+        "'log name: robot name' (default: the log's names; a log without names "
+        "is read in the robot's order; a common prefix/suffix is mapped)",
+    )
+    p.add_argument(
         "--no-friction", action="store_true", help="no viscous/Coulomb columns"
     )
     p.add_argument("--no-armature", action="store_true", help="no armature columns")
@@ -77,12 +85,15 @@ def run(args) -> int:
         identify,
     )
     from drakeft.io import atomic_output_dir, check_output_dir
-    from drakeft.logs import LogError, read_log
+    from drakeft.logs import LogError, map_joint_names, parse_joint_names, read_log
 
     start = time.perf_counter()
     out = args.out or Path("results") / f"identify-{args.log.stem}"
     try:
         check_output_dir(out, args.force)  # before any work
+        given = None
+        if args.joint_names is not None:
+            given = parse_joint_names(args.joint_names)
         model = IdentificationModel(
             args.robot,
             friction=not args.no_friction,
@@ -97,6 +108,15 @@ def run(args) -> int:
             joint_names=model.joint_names,
         )
         try:
+            log, notes = map_joint_names(
+                log, model.joint_names, given, robot=model.name
+            )
+        except LogError as err:
+            raise LogError(_named(err, args.log, log)) from None
+        for i, line in enumerate(notes):  # a line, or a table's title and rows
+            print(f"drakeft identify: {args.log}: {line}" if i == 0 else line,
+                  file=sys.stderr)  # fmt: skip
+        try:
             result = identify(
                 log,
                 args.robot,
@@ -105,11 +125,7 @@ def run(args) -> int:
                 model=model,
             )
         except LogError as err:  # name the file as the user gave it
-            text = str(err)
-            if not text.startswith(f"{args.log}: "):
-                text = text.removeprefix(f"{log.source}: ")
-                raise LogError(f"{args.log}: {text}") from None
-            raise
+            raise LogError(_named(err, args.log, log)) from None
         with atomic_output_dir(out, args.force, command="identify") as tmp:
             result.write(tmp)
     except (LogError, ExcitationError, SolverError, ValueError, OSError) as err:
@@ -136,3 +152,12 @@ def run(args) -> int:
         file=sys.stderr,
     )
     return 0
+
+
+def _named(err, path, log) -> str:
+    """The message of a LogError about ``log``, naming the file as the user
+    gave it (``path``) instead of its base name."""
+    text = str(err)
+    if text.startswith(f"{path}: "):
+        return text
+    return f"{path}: {text.removeprefix(f'{log.source}: ')}"

@@ -29,6 +29,7 @@ from drakeft.logs import (
     JointLog,
     LogError,
     check_time_unit,
+    map_joint_names,
     read_log,
     remove_out_of_range,
 )
@@ -225,6 +226,7 @@ def identify(
     online_time_constant: float = 0.05,
     online_forgetting: float = 1e-3,
     model: IdentificationModel | None = None,
+    joint_names=None,
 ) -> IdentificationResult:
     """Identifies ``robot``'s dynamics from ``log`` with each of ``methods``.
 
@@ -241,6 +243,9 @@ def identify(
         online_time_constant: l of the online regressor's filter (s).
         online_forgetting: delta of the online estimator (1/s).
         model: a prebuilt IdentificationModel (overrides robot, friction, armature).
+        joint_names: the robot joint of each log column (a list, log order) or
+            {log name: robot name}; None: drakeft.logs.map_joint_names' rules
+            (a log without names in the robot's order, common prefix/suffix).
 
     Raises:
         LogError: unreadable log, wrong joints, stamps that are not in seconds
@@ -262,7 +267,9 @@ def identify(
         )
     if not isinstance(log, JointLog):
         log = read_log(log, format, joint_names=model.joint_names)
-    log = log.reorder(model.joint_names)
+    log, joint_notes = map_joint_names(
+        log, model.joint_names, joint_names, robot=model.name
+    )
     check_time_unit(log)
     robot = model.robot
     log = remove_out_of_range(
