@@ -128,7 +128,11 @@ def fit_batch(
 
 
 def fit_linear(
-    model: IdentificationModel, Yr: np.ndarray, tau: np.ndarray, weighted: bool = True
+    model: IdentificationModel,
+    Yr: np.ndarray,
+    tau: np.ndarray,
+    weighted: bool = True,
+    correlation_lags: int = 0,
 ) -> LinearFit:
     """OLS, then WLS if ``weighted``, of tau_k = Yr_k theta_r over K samples.
 
@@ -139,6 +143,10 @@ def fit_linear(
     Args:
         Yr: (K, N, P_r) base regressor at the smoothed states.
         tau: (K, N) measured torques (N m).
+        correlation_lags: 0 for white residuals; L > 0 for rows whose
+            residuals are correlated over about L rows (filtered, decimated
+            rows): the covariance is then the Newey-West (Bartlett-weighted)
+            sandwich A^-1 S A^-1 over lags -L..L, so the std stay honest.
 
     Raises:
         ExcitationError: Yr is numerically rank deficient (check_excitation).
@@ -162,9 +170,19 @@ def fit_linear(
         rms = np.sqrt(np.mean(res * res, axis=0))
     # cov = (sum_j G_j / sigma_j^2)^-1 with sigma_j from the final residuals
     w = 1.0 / np.maximum(rms, 1e-300) ** 2
-    cov = np.linalg.inv(np.tensordot(w, G, axes=1)) * (K * n / max(K * n - p, 1))
+    A_inv = np.linalg.inv(np.tensordot(w, G, axes=1))
+    if correlation_lags > 0:
+        U = np.einsum("kjp,kj->kp", Yr, res * w)  # per-row scores
+        S = U.T @ U
+        for lag in range(1, min(int(correlation_lags), K - 1) + 1):
+            C = U[lag:].T @ U[:-lag]
+            S += (1.0 - lag / (correlation_lags + 1.0)) * (C + C.T)
+        cov = A_inv @ S @ A_inv
+    else:
+        cov = A_inv
+    cov = cov * (K * n / max(K * n - p, 1))
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    info.update(weighted=weighted, samples=K)
+    info.update(weighted=weighted, samples=K, correlation_lags=int(correlation_lags))
     return LinearFit(model.base.names, theta, std, rms, info)
 
 

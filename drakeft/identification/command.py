@@ -4,7 +4,7 @@ drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR [--force]
     [--validate-fraction 0.3]
     [--method online|batch|physical|all] [--format npz|csv|bag]
     [--columns MAP.yaml] [--topic /joint_states] [--no-friction] [--no-armature]
-    [--offset] [--joint-names A,B,...|MAP.yaml]
+    [--offset] [--joint-names A,B,...|MAP.yaml] [--cutoff HZ] [--robust huber]
 """
 
 from __future__ import annotations
@@ -54,6 +54,20 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     p.add_argument("--columns", type=Path, default=None, help="CSV column map YAML")
     p.add_argument("--topic", default=None, help="JointState topic of a bag")
+    p.add_argument(
+        "--cutoff",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="cut-off of the parallel zero-phase filter (default: chosen by "
+        "blocked cross-validation on the identification part)",
+    )
+    p.add_argument(
+        "--robust",
+        choices=("huber",),
+        default=None,
+        help="a Huber loss for the batch and physical fits (torque spikes)",
+    )
     p.add_argument(
         "--joint-names",
         default=None,
@@ -123,6 +137,8 @@ def run(args) -> int:
                 methods=args.method,
                 validate_fraction=args.validate_fraction,
                 model=model,
+                cutoff=args.cutoff,
+                robust=args.robust,
             )
         except LogError as err:  # name the file as the user gave it
             raise LogError(_named(err, args.log, log)) from None

@@ -62,6 +62,27 @@ def _figures(result, out: Path) -> list[str]:
     fig.savefig(out / "validation_torque.png", dpi=110)
     plt.close(fig)
     names.append("validation_torque.png")
+    curve = (result.smoothing or {}).get("cv_curve")
+    if curve:
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        ax.semilogx(curve["cutoff_hz"], curve["cv_torque_rmse"], "o-", lw=1)
+        best = result.smoothing["cutoff_hz"]
+        k = curve["cutoff_hz"].index(best)
+        ax.semilogx([best], [curve["cv_torque_rmse"][k]], "r*", ms=12,
+                    label=f"chosen: {best:g} Hz")  # fmt: skip
+        ax.set_xlabel("cut-off of the parallel zero-phase filter (Hz)")
+        ax.set_ylabel("blocked CV torque RMSE (N m)")
+        ax.set_title(
+            f"Cut-off chosen by {curve['folds']}-fold blocked cross-validation "
+            "(identification part)",
+            fontsize=8,
+        )
+        ax.legend(fontsize=8)
+        ax.grid(True, which="both", alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / "cv_curve.png", dpi=110)
+        plt.close(fig)
+        names.append("cv_curve.png")
     online = result.methods.get("online")
     if online is not None and online.history is not None:
         h = online.history
@@ -130,6 +151,33 @@ def _report(result, data: dict, figures: list[str]) -> str:
             + " | ".join(f"{x:.3g}" for x in v["torque_rmse"])
             + f" | {m['wall_time_s']:.2f} |"
         )
+    sm = data.get("smoothing") or {}
+    if sm.get("cutoff_hz") is not None:
+        how = sm.get("chosen_by", "")
+        lines += [
+            "",
+            f"Smoothing: {sm['method']}, order {sm['order']}, cut-off "
+            f"{sm['cutoff_hz']:g} Hz ({how}; Nyquist {sm['nyquist_hz']:.4g} Hz).",
+            "",
+            "Held-out torque RMSE against the filtered torque (N m; the filtered "
+            "prediction):",
+            "",
+            "| model | overall | " + " | ".join(joints) + " |",
+            "|" + "---|" * (len(joints) + 2),
+        ]
+        nf = data["nominal_validation_filtered"]
+        lines.append(
+            f"| nominal URDF | {nf['torque_rmse_overall']:.4g} | "
+            + " | ".join(f"{x:.3g}" for x in nf["torque_rmse"])
+            + " |"
+        )
+        for name, m in data["methods"].items():
+            v = m["validation_filtered"]
+            lines.append(
+                f"| {name} | {v['torque_rmse_overall']:.4g} | "
+                + " | ".join(f"{x:.3g}" for x in v["torque_rmse"])
+                + " |"
+            )
     lines += [
         "",
         "Shared smoothing and regressor evaluation: "

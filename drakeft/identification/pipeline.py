@@ -14,6 +14,7 @@ limit; no bound where the robot gives no limit).
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from pathlib import Path
 
@@ -22,8 +23,18 @@ import numpy as np
 from drakeft.identification.batch import LinearFit, check_excitation, fit_linear
 from drakeft.identification.model import (
     IdentificationModel,
-    default_half_width,
+    local_polynomial,
     smoothed_states,
+)
+from drakeft.identification.smoothing import (
+    CUTOFF_GRID_HZ,
+    CV_CHUNKS,
+    CV_FOLDS,
+    FILTER_ORDER,
+    ROWS_PER_CUTOFF,
+    choose_cutoff,
+    nyquist_hz,
+    parallel_filter,
 )
 from drakeft.logs import (
     JointLog,
@@ -56,6 +67,8 @@ class MethodResult:
         theta: all standard parameters (physical method only, else None).
         predicted: (K_val, N) held-out torque prediction (N m).
         history: online estimate over time {"t", "estimate"} (online only).
+        torque_rmse_filtered: (N,) held-out RMSE against the filtered torque.
+        validation_log: the score on another log (--validate-log), or None.
     """
 
     fit: LinearFit
@@ -64,6 +77,12 @@ class MethodResult:
     predicted: np.ndarray
     theta: np.ndarray | None = None
     history: dict | None = None
+    torque_rmse_filtered: np.ndarray | None = None
+    validation_log: dict | None = None
+
+    @property
+    def torque_rmse_filtered_overall(self) -> float:
+        return float(np.sqrt(np.mean(self.torque_rmse_filtered**2)))
 
     @property
     def torque_rmse_overall(self) -> float:
@@ -86,6 +105,9 @@ class IdentificationResult:
     preprocessing_time_s: float
     wall_time_s: float
     validate_fraction: float
+    smoothing: dict = dataclasses.field(default_factory=dict)
+    nominal_rmse_filtered: np.ndarray | None = None
+    other_log: dict | None = None
 
     @property
     def nominal_rmse_overall(self) -> float:
@@ -123,9 +145,16 @@ class IdentificationResult:
                 "num_base": self.model.base.num_base,
             },
             "excitation": self.excitation,
+            "smoothing": self.smoothing,
             "nominal_validation": {
                 "torque_rmse": self.nominal_rmse.tolist(),
                 "torque_rmse_overall": self.nominal_rmse_overall,
+            },
+            "nominal_validation_filtered": {
+                "torque_rmse": self.nominal_rmse_filtered.tolist(),
+                "torque_rmse_overall": float(
+                    np.sqrt(np.mean(self.nominal_rmse_filtered**2))
+                ),
             },
             "methods": {},
             "preprocessing_wall_time_s": self.preprocessing_time_s,
@@ -146,9 +175,15 @@ class IdentificationResult:
                     "improvement_over_nominal": self.nominal_rmse_overall
                     / max(r.torque_rmse_overall, 1e-300),
                 },
+                "validation_filtered": {
+                    "torque_rmse": r.torque_rmse_filtered.tolist(),
+                    "torque_rmse_overall": r.torque_rmse_filtered_overall,
+                },
                 "wall_time_s": r.wall_time_s,
                 "details": r.fit.extra,
             }
+            if r.validation_log is not None:
+                entry["validation_log"] = r.validation_log
             if r.theta is not None:
                 parts = self.model.split(r.theta)
                 entry["standard_parameters"] = {
@@ -200,16 +235,123 @@ def _rmse(tau: np.ndarray, predicted: np.ndarray) -> np.ndarray:
     return np.sqrt(np.mean((tau - predicted) ** 2, axis=0))
 
 
-def _method_result(fit, predicted, validation, t0: float, **extra) -> MethodResult:
-    """A method's MethodResult: its held-out torque RMSE on the validation log,
-    and its wall time since t0 (time.perf_counter)."""
+def _method_result(
+    fit, predicted, validation, t0: float, filtered, **extra
+) -> MethodResult:
+    """A method's MethodResult: its held-out torque RMSE on the validation log
+    against the measured torque and, ``filtered`` = (filtered torque, filtered
+    prediction), against the filtered one; its wall time since t0
+    (time.perf_counter)."""
     return MethodResult(
         fit,
         _rmse(validation.tau, predicted),
         time.perf_counter() - t0,
         predicted,
+        torque_rmse_filtered=_rmse(*filtered),
         **extra,
     )
+
+
+def filtered_validation(model, log: JointLog, smoothing: dict, full: bool):
+    """(F(tau), F(Y_r), F(Y) or None) of a validation log: the torque and the
+    regressor's columns through the same filter (parallel filtering), at the
+    decimated rows; with the local cubic smoother, the smoothed torque and the
+    regressor at the log's stamps."""
+    if smoothing["method"] == LOCAL_CUBIC:
+        q, v, a, tau_f = states_at_stamps(log, smoothing)
+        Y = model.regressor_batch(q, v, a)
+        return tau_f, model.base.reduce(Y), Y
+    rows = parallel_filter(log, smoothing["cutoff_hz"], model=model, full=full)
+    return rows.tau, rows.Yr, rows.Y
+
+
+#: smoothing["method"] of the two smoothers.
+PARALLEL = "butterworth zero-phase parallel filtering"
+LOCAL_CUBIC = "local cubic (q, v only)"
+
+#: Huber's tuning constant (95 % efficiency under Gaussian noise) and the
+#: pseudo-observation iterations of the robust fit.
+HUBER_C = 1.345
+HUBER_ITERATIONS = 6
+
+
+def _smoothing(model, ident: JointLog, cutoff, half_width) -> dict:
+    """The smoothing of identify (its identification.json entry): the cut-off
+    checked against the Nyquist frequency, or chosen by cross-validation on
+    the identification part only."""
+    if half_width is not None:
+        return {"method": LOCAL_CUBIC, "half_width_s": float(half_width),
+                "cutoff_hz": None, "cv_curve": None}  # fmt: skip
+    nyquist = nyquist_hz(ident.t)
+    out = {"method": PARALLEL, "order": FILTER_ORDER, "nyquist_hz": nyquist}
+    if cutoff is not None:
+        cutoff = float(cutoff)
+        if not (math.isfinite(cutoff) and 0.0 < cutoff < nyquist):
+            raise LogError(
+                f"--cutoff {cutoff:g} Hz: must be above 0 and below the log's "
+                f"Nyquist frequency {nyquist:.4g} Hz (median step "
+                f"{0.5e3 / nyquist:.3g} ms)"
+            )
+        out.update(cutoff_hz=cutoff, chosen_by="--cutoff", cv_curve=None)
+        return out
+    best, curve = choose_cutoff(model, ident)
+    curve.update(folds=CV_FOLDS, chunks=CV_CHUNKS, grid_hz=list(CUTOFF_GRID_HZ))
+    out.update(
+        cutoff_hz=best,
+        chosen_by="blocked cross-validation on the identification part",
+        cv_curve=curve,
+    )
+    return out
+
+
+def states_at_stamps(log: JointLog, smoothing: dict):
+    """(q, v, a, filtered tau), each (K, N), at the log's own stamps, smoothed
+    as ``smoothing`` (an identification.json "smoothing" entry) says."""
+    if smoothing["method"] == LOCAL_CUBIC:
+        w = smoothing["half_width_s"]
+        q, v, a = smoothed_states(log, w)
+        return q, v, a, local_polynomial(log.t, log.tau, w, 3)[0]
+    return parallel_filter(log, smoothing["cutoff_hz"]).at(log.t)
+
+
+def _huber(model, ident, rows, Yr, fit, lags: int):
+    """The batch fit with Huber's loss on the measured torque, by iteratively
+    reweighted least squares in its pseudo-observation form (Huber, Robust
+    Statistics, 1981, sec. 7.8): the residual r of the measured torque about
+    the fit's prediction (at the log's stamps) is clipped to +-c s (c =
+    HUBER_C, s = 1.4826 MAD of r per joint), tau* = prediction + clipped r is
+    filtered like tau, and the fit repeated. A torque spike then weighs as a
+    c s residual, before the filter spreads it. Returns (fit, filtered tau*
+    at the rows, tau* at the log's stamps)."""
+    clipped = 0.0
+    for _ in range(HUBER_ITERATIONS):
+        if rows is None:
+            pred = Yr @ fit.values
+        else:
+            pred_rows = rows.Yr_states @ fit.values
+            pred = np.column_stack(
+                [np.interp(ident.t, rows.t, pred_rows[:, j]) for j in
+                 range(pred_rows.shape[1])]
+            )  # fmt: skip
+        r = ident.tau - pred
+        s = 1.4826 * np.median(np.abs(r - np.median(r, axis=0)), axis=0)
+        c = HUBER_C * np.maximum(s, 1e-12)
+        clipped = float(np.mean(np.abs(r) > c))
+        tau_star = pred + np.clip(r, -c, c)
+        if rows is None:
+            tau_fit = tau_star
+        else:
+            tau_fit = parallel_filter(
+                ident, rows.cutoff_hz, rows.stride, tau=tau_star
+            ).tau
+        fit = fit_linear(model, Yr, tau_fit, correlation_lags=lags)
+    fit.extra["robust"] = {
+        "loss": "huber",
+        "c": HUBER_C,
+        "iterations": HUBER_ITERATIONS,
+        "clipped_fraction": clipped,
+    }
+    return fit, tau_fit, tau_star
 
 
 def identify(
@@ -227,6 +369,8 @@ def identify(
     online_forgetting: float = 1e-3,
     model: IdentificationModel | None = None,
     joint_names=None,
+    cutoff: float | None = None,
+    robust: str | None = None,
 ) -> IdentificationResult:
     """Identifies ``robot``'s dynamics from ``log`` with each of ``methods``.
 
@@ -238,8 +382,15 @@ def identify(
         format: the log format for a file ("npz", "csv", "bag"; None: suffix).
         friction, armature, offset: include the viscous + Coulomb, armature and
             torque-offset columns.
-        half_width: of the zero-phase local cubic smoother (s; None: 40 ms at
-            1 kHz, see model.default_half_width).
+        half_width: None (default): parallel filtering (drakeft.identification.
+            smoothing); a number: the older zero-phase local cubic smoother of
+            that half-width (s) on q and v only (model.default_half_width gives
+            40 ms at 1 kHz).
+        cutoff: the parallel filter's cut-off (Hz), below the log's Nyquist
+            frequency; None: chosen by blocked cross-validation on the
+            identification part (smoothing.choose_cutoff).
+        robust: None, or "huber": a Huber loss on the measured torque for the
+            batch and physical fits (see _huber), for torque spikes.
         online_time_constant: l of the online regressor's filter (s).
         online_forgetting: delta of the online estimator (1/s).
         model: a prebuilt IdentificationModel (overrides robot, friction, armature).
@@ -261,6 +412,8 @@ def identify(
     if unknown:
         raise ValueError(f"unknown methods {unknown}; use {METHODS} or 'all'")
     methods = [m for m in METHODS if m in methods]
+    if robust not in (None, "huber"):
+        raise ValueError(f"unknown robust loss {robust!r}; use None or 'huber'")
     if model is None:
         model = IdentificationModel(
             robot, friction=friction, armature=armature, offset=offset
@@ -286,53 +439,90 @@ def identify(
             f"{MIN_DURATION:g} s"
         )
     ident, val = log.split(validate_fraction)
-    if half_width is None:
-        half_width = default_half_width(log.t)
     t0 = time.perf_counter()
-    q, v, a = smoothed_states(ident, half_width)
-    need_full = "physical" in methods
-    Y = model.regressor_batch(q, v, a)
-    Yr = model.base.reduce(Y)
-    if not need_full:
-        del Y
-    qv, vv, av = smoothed_states(val, half_width)
+    smoothing = _smoothing(model, ident, cutoff, half_width)
+    if smoothing["method"] == LOCAL_CUBIC:
+        q, v, a = smoothed_states(ident, half_width)
+        tau_fit = ident.tau
+        rows = None
+    else:
+        rows = parallel_filter(
+            ident, smoothing["cutoff_hz"], model=model, full="physical" in methods
+        )
+        tau_fit = rows.tau
+        smoothing.update(time_step_s=rows.time_step, stride=rows.stride)
+    if rows is None:
+        Y = model.regressor_batch(q, v, a)
+        Yr = model.base.reduce(Y)
+    else:
+        Y, Yr = rows.Y, rows.Yr
+    qv, vv, av, _ = states_at_stamps(val, smoothing)
+    tau_vf, Yvr_f, Yv_f = filtered_validation(model, val, smoothing, full=True)
     Yv = model.regressor_batch(qv, vv, av)
     Yvr = model.base.reduce(Yv)
     nominal_pred = Yv @ model.theta_nominal
     preprocessing = time.perf_counter() - t0
     results: dict[str, MethodResult] = {}
     batch_fit = None
+    tau_online = None if rows is None else rows.tau_measured
     if methods == ["online"]:
         excitation = check_excitation(model, Yr.reshape(-1, model.base.num_base))
     if "batch" in methods or "physical" in methods:
         t0 = time.perf_counter()
-        batch_fit = fit_linear(model, Yr, ident.tau)  # checks the excitation
-        batch_fit.extra["half_width_s"] = half_width
+        lags = 0 if rows is None else ROWS_PER_CUTOFF
+        batch_fit = fit_linear(model, Yr, tau_fit, correlation_lags=lags)
+        if robust is not None:
+            batch_fit, tau_fit, tau_star = _huber(
+                model, ident, rows, Yr, batch_fit, lags
+            )
+            if rows is not None:
+                tau_online = np.column_stack(
+                    [np.interp(rows.t, ident.t, tau_star[:, j]) for j in
+                     range(model.num_joints)]
+                )  # fmt: skip
+        batch_fit.extra["smoothing"] = smoothing["method"]
+        if half_width is not None:
+            batch_fit.extra["half_width_s"] = half_width
         excitation = {k: batch_fit.extra[k] for k in ("rank", "condition")}
         if "batch" in methods:
             results["batch"] = _method_result(
-                batch_fit, Yvr @ batch_fit.values, val, t0
-            )
+                batch_fit, Yvr @ batch_fit.values, val, t0,
+                (tau_vf, Yvr_f @ batch_fit.values),
+            )  # fmt: skip
     if "physical" in methods:
         from drakeft.identification.physical import fit_physical
 
         t0 = time.perf_counter()
-        theta, fit = fit_physical(model, Y, ident.tau, batch_fit.residual_rms)
-        results["physical"] = _method_result(fit, Yv @ theta, val, t0, theta=theta)
+        theta, fit = fit_physical(model, Y, tau_fit, batch_fit.residual_rms)
+        if robust is not None:
+            fit.extra["robust"] = batch_fit.extra["robust"]
+        results["physical"] = _method_result(
+            fit, Yv @ theta, val, t0, (tau_vf, Yv_f @ theta), theta=theta
+        )
     if "online" in methods:
         from drakeft.identification.online import replay
 
         t0 = time.perf_counter()
+        replayed = ident
+        if rows is not None:  # the filtered states at the decimated rows, and
+            # the measured torque: the online regressor filters both itself
+            replayed = dataclasses.replace(
+                ident, t=rows.t, q=rows.q, v=rows.v, tau=tau_online, x=None
+            )
         fit, history = replay(
             model,
-            ident,
+            replayed,
             time_constant=online_time_constant,
             forgetting=online_forgetting,
         )
-        fit.residual_rms = _rmse(ident.tau, Yr @ fit.values)
-        results["online"] = _method_result(
-            fit, Yvr @ fit.values, val, t0, history=history
+        fit.extra["replayed"] = (
+            "the parallel-filtered rows" if rows is not None else "the log"
         )
+        fit.residual_rms = _rmse(tau_fit, Yr @ fit.values)  # filtered rows
+        results["online"] = _method_result(
+            fit, Yvr @ fit.values, val, t0, (tau_vf, Yvr_f @ fit.values),
+            history=history,
+        )  # fmt: skip
     return IdentificationResult(
         robot=model.name,
         model=model,
@@ -346,4 +536,6 @@ def identify(
         preprocessing_time_s=preprocessing,
         wall_time_s=time.perf_counter() - start,
         validate_fraction=float(validate_fraction),
+        smoothing=smoothing,
+        nominal_rmse_filtered=_rmse(tau_vf, Yv_f @ model.theta_nominal),
     )

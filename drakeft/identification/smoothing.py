@@ -1,0 +1,416 @@
+"""Parallel filtering (Gautier): the same zero-phase low-pass on the torque and
+on the regressor's inputs, then decimation; the cut-off chosen from the data.
+
+Layer: numerics (numpy + numba; no scipy, no systems).
+
+1. The log's (irregular) samples are interpolated linearly onto a uniform grid
+   of step h = the median time step (rounded to 4 significant digits).
+2. q, v and tau are filtered forward and backward by the same Butterworth
+   low-pass of order ``FILTER_ORDER`` (4) and cut-off f_c (bilinear transform
+   with pre-warping, second-order sections; odd extension at both ends). The
+   forward-backward filter has zero phase and the gain
+
+       |H(f)|^2 = 1 / (1 + (tan(pi f h) / tan(pi f_c h))^(2 FILTER_ORDER)),
+
+   so 1/2 at f_c. a is the central difference of the filtered v (without a
+   logged v, v is first the derivative of a local quartic through q at the
+   log's stamps, model.local_polynomial: one-sided at the ends, where the odd
+   extension would flip the curvature of q).
+3. Decimation: every ``stride``-th grid sample, with stride such that the rows
+   come at >= ``ROWS_PER_CUTOFF`` (10) times the highest cut-off in use. Rows
+   inside a gap of the log (more than ``GAP_STEPS`` median steps without a
+   sample) are left out, with a margin of 1 / (4 f_c).
+
+The cut-off is chosen by blocked cross-validation on the identification part
+only (:func:`choose_cutoff`): its decimated rows are cut into ``CV_CHUNKS``
+consecutive chunks; each of the ``CV_FOLDS`` folds holds out a run of chunks,
+drops one chunk on each side of it (so that the filter cannot carry the
+held-out torque into the training rows), fits the base parameters by weighted
+least squares on the filtered torque of the other rows, and scores the
+prediction on the held-out rows against the *measured* (unfiltered) torque. The
+score of a cut-off is the RMSE over all folds and joints; the grid is
+``CUTOFF_GRID_HZ`` below 0.4 times the log's Nyquist frequency. A low cut-off
+removes real dynamics from q, v, a (the prediction misses them); a high one
+lets the noise of a (and of tau) into the fit: the curve has a minimum.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numba import njit
+
+from drakeft.identification.model import default_half_width, local_polynomial
+
+__all__ = [
+    "CUTOFF_GRID_HZ",
+    "FILTER_ORDER",
+    "FilteredRows",
+    "butterworth_sos",
+    "choose_cutoff",
+    "filtfilt",
+    "nyquist_hz",
+    "parallel_filter",
+    "zero_phase_gain",
+]
+
+#: Cut-offs (Hz) the cross-validation tries (those below 0.4 x Nyquist).
+CUTOFF_GRID_HZ = (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 7.0, 10.0, 14.0, 20.0, 28.0, 40.0)
+
+#: Order of the Butterworth low-pass (applied forward and backward).
+FILTER_ORDER = 4
+
+#: Decimated rows per period of the highest cut-off in use.
+ROWS_PER_CUTOFF = 16
+
+#: A gap of the log: more than this many median steps without a sample.
+GAP_STEPS = 10
+
+#: The cross-validation scores every cut-off at the log's stamps this far apart (s).
+SCORE_STEP = 0.01
+
+#: Chunks and folds of the blocked cross-validation.
+CV_CHUNKS = 20
+CV_FOLDS = 5
+
+
+def nyquist_hz(t) -> float:
+    """The Nyquist frequency (Hz) of stamps t: 1 / (2 median step)."""
+    return 0.5 / float(np.median(np.diff(np.asarray(t, dtype=float))))
+
+
+def butterworth_sos(order: int, cutoff_hz: float, time_step: float) -> np.ndarray:
+    """(order / 2, 6) second-order sections [b0 b1 b2 1 a1 a2] of the digital
+    Butterworth low-pass of even ``order`` and cut-off ``cutoff_hz`` at sample
+    period ``time_step`` (s), by the bilinear transform with pre-warping: each
+    analog factor 1 / (s'^2 + 2 sin((2k - 1) pi / (2 order)) s' + 1),
+    s' = s / omega_c, becomes a biquad with K = tan(pi f_c h)."""
+    if order < 2 or order % 2:
+        raise ValueError(f"order must be even and >= 2, got {order}")
+    if not (0.0 < cutoff_hz * time_step < 0.5):
+        raise ValueError(
+            f"cutoff {cutoff_hz} Hz must be in (0, {0.5 / time_step:g}) Hz (Nyquist)"
+        )
+    K = math.tan(math.pi * cutoff_hz * time_step)
+    sos = np.empty((order // 2, 6))
+    for k in range(1, order // 2 + 1):
+        c = 2.0 * math.sin((2 * k - 1) * math.pi / (2 * order))
+        d0 = 1.0 + c * K + K * K
+        sos[k - 1] = [
+            K * K / d0,
+            2.0 * K * K / d0,
+            K * K / d0,
+            1.0,
+            (2.0 * K * K - 2.0) / d0,
+            (1.0 - c * K + K * K) / d0,
+        ]
+    return sos
+
+
+def zero_phase_gain(f_hz, cutoff_hz: float, time_step: float, order=FILTER_ORDER):
+    """The closed-form gain of :func:`filtfilt` with butterworth_sos at f_hz."""
+    r = np.tan(np.pi * np.asarray(f_hz) * time_step) / math.tan(
+        math.pi * cutoff_hz * time_step
+    )
+    return 1.0 / (1.0 + r ** (2 * order))
+
+
+@njit(cache=True)
+def _sosfilt_inplace(sos, x, backward):  # pragma: no cover
+    """x (K, C) <- the cascade of biquads (direct form II transposed) run
+    forward (or backward) along K, each section started in its steady state
+    for the first sample it sees (DC gain 1)."""
+    K, C = x.shape
+    z1 = np.empty(C)
+    z2 = np.empty(C)
+    for s in range(sos.shape[0]):
+        b0, b1, b2 = sos[s, 0], sos[s, 1], sos[s, 2]
+        a1, a2 = sos[s, 4], sos[s, 5]
+        g = (b0 + b1 + b2) / (1.0 + a1 + a2)
+        k0 = K - 1 if backward else 0
+        for c in range(C):
+            x0 = x[k0, c]
+            z2[c] = (b2 - a2 * g) * x0
+            z1[c] = (b1 - a1 * g) * x0 + z2[c]
+        for i in range(K):
+            k = K - 1 - i if backward else i
+            for c in range(C):
+                xi = x[k, c]
+                y = b0 * xi + z1[c]
+                z1[c] = b1 * xi - a1 * y + z2[c]
+                z2[c] = b2 * xi - a2 * y
+                x[k, c] = y
+
+
+def filtfilt(sos: np.ndarray, x, pad: int) -> np.ndarray:
+    """Zero-phase filtering of x (K,) or (K, C) along axis 0: odd extension by
+    ``pad`` samples at each end (at most K - 1), the sections forward, then
+    backward. Its gain is zero_phase_gain (squared magnitude, no phase)."""
+    x = np.asarray(x, dtype=float)
+    one = x.ndim == 1
+    X = x[:, None] if one else x
+    K = X.shape[0]
+    pad = int(min(max(pad, 0), K - 1))
+    if pad:
+        head = 2.0 * X[0] - X[pad:0:-1]  # odd extension: value and slope kept
+        tail = 2.0 * X[-1] - X[-2 : -pad - 2 : -1]
+        Y = np.concatenate([head, X, tail])
+    else:
+        Y = np.array(X, order="C")
+    _sosfilt_inplace(sos, Y, False)
+    _sosfilt_inplace(sos, Y, True)
+    Y = Y[pad : pad + K]
+    return Y[:, 0].copy() if one else Y
+
+
+@dataclasses.dataclass
+class FilteredRows:
+    """Decimated rows of a parallel-filtered log part (see the module docstring).
+
+    Attributes:
+        t: (R,) row times (s).
+        q, v, a: (R, N) filtered states (rad, rad/s, rad/s^2).
+        tau: (R, N) filtered torque F(tau) (N m).
+        tau_measured: (R, N) the measured torque interpolated at t (N m).
+        Yr: (R, N, P_r) the filtered base regressor F(Y_r(q, v, a)), or None.
+        Yr_states: (R, N, P_r) Y_r(q, v, a) at the rows, unfiltered, or None.
+        Y: (R, N, P) the filtered standard regressor, if asked for, else None.
+        cutoff_hz, time_step, stride: the filter's cut-off, the grid step (s)
+            and the decimation.
+        grid: (t, q, v, a, tau) on the whole uniform grid (for interpolation
+            back to the log's stamps).
+        measured: (t, tau) of the log (the torque filtered, as measured).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    tau: np.ndarray
+    tau_measured: np.ndarray
+    cutoff_hz: float
+    time_step: float
+    stride: int
+    grid: tuple
+    Yr: np.ndarray | None = None
+    Yr_states: np.ndarray | None = None
+    Y: np.ndarray | None = None
+    measured: tuple = ()
+
+    def tau_at(self, t) -> np.ndarray:
+        """The measured torque interpolated at stamps t (N m)."""
+        t_log, tau = self.measured
+        return np.column_stack(
+            [np.interp(t, t_log, tau[:, j]) for j in range(tau.shape[1])]
+        )
+
+    def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(q, v, a, tau) of the filtered grid interpolated at stamps t."""
+        tg = self.grid[0]
+        return tuple(
+            np.column_stack([np.interp(t, tg, g[:, j]) for j in range(g.shape[1])])
+            for g in self.grid[1:]
+        )
+
+
+def grid_step(t) -> float:
+    """The uniform grid's step (s): the median step of stamps t rounded to 4
+    significant digits (so that the same log with stamps rounded to ns, as
+    in a bag, gets the same grid)."""
+    return float(f"{float(np.median(np.diff(t))):.4g}")
+
+
+def stride_for(cutoff_hz: float, time_step: float) -> int:
+    """Decimation keeping >= ROWS_PER_CUTOFF rows per period of cutoff_hz."""
+    return max(1, int(1.0 / (ROWS_PER_CUTOFF * cutoff_hz * time_step)))
+
+
+def parallel_filter(
+    log,
+    cutoff_hz: float,
+    stride: int | None = None,
+    tau=None,
+    model=None,
+    full: bool = False,
+) -> FilteredRows:
+    """The parallel filtering of a JointLog (module docstring, steps 1-3).
+
+    Args:
+        log: a JointLog (columns in the model's joint order).
+        cutoff_hz: the low-pass cut-off (Hz), below the Nyquist frequency.
+        stride: the decimation (None: stride_for(cutoff_hz, h)).
+        tau: (K, N) torque to filter instead of log.tau (e.g. winsorized).
+        model: an IdentificationModel: also the regressor at the filtered
+            states on the whole grid, its columns filtered by the same filter
+            (``Yr``; ``Y`` too if ``full``).
+    """
+    t = log.t
+    h = grid_step(t)
+    steps = max(int(round((t[-1] - t[0]) / h)), 1)
+    tg = t[0] + h * np.arange(steps + 1)
+    tg[-1] = min(tg[-1], t[-1])
+    tau = log.tau if tau is None else tau
+
+    def grid(x):
+        return np.column_stack([np.interp(tg, t, x[:, j]) for j in range(x.shape[1])])
+
+    sos = butterworth_sos(FILTER_ORDER, cutoff_hz, h)
+    pad = int(math.ceil(2.0 / (cutoff_hz * h)))
+    n = log.num_joints
+    v_log = log.v
+    if v_log is None:  # v of a local quartic through q at the stamps (one-sided
+        # at the ends, where the odd extension would flip the curvature of q)
+        w = 1.5 * default_half_width(t)
+        v_log = local_polynomial(t, log.q, w, 4)[1]
+    F = filtfilt(sos, np.hstack([grid(x) for x in (log.q, tau, v_log)]), pad)
+    q, tau_f, v = F[:, :n], F[:, n : 2 * n], F[:, 2 * n :]
+    a = np.gradient(v, h, axis=0)
+    stride = stride_for(cutoff_hz, h) if stride is None else int(stride)
+    rows = np.arange(0, tg.size, stride)
+    keep = np.ones(rows.size, dtype=bool)
+    # rows inside a gap of the log (and a margin) are left out
+    gaps = np.flatnonzero(np.diff(t) > GAP_STEPS * h)
+    if gaps.size:
+        margin = 0.25 / cutoff_hz
+        for g in gaps:
+            keep &= ~(
+                (tg[rows] > t[g] + h - margin) & (tg[rows] < t[g + 1] - h + margin)
+            )
+    kept = rows[keep]
+    tau_measured = np.column_stack(
+        [np.interp(tg[kept], t, tau[:, j]) for j in range(n)]
+    )
+    out = FilteredRows(
+        t=tg[kept],
+        q=q[kept],
+        v=v[kept],
+        a=a[kept],
+        tau=tau_f[kept],
+        tau_measured=tau_measured,
+        cutoff_hz=float(cutoff_hz),
+        time_step=h,
+        stride=stride,
+        grid=(tg, q, v, a, tau_f),
+        measured=(t, tau),
+    )
+    if model is not None:
+        # the regressor at the decimated states, its columns filtered by the
+        # same low-pass at the decimated rate (Y_r theta_r = tau holds row by
+        # row, so F(Y_r) theta_r = F(tau): the filter cannot bias the fit)
+        Y = model.regressor_batch(q[rows], v[rows], a[rows])
+        Yr = model.base.reduce(Y)
+        sos_r = butterworth_sos(FILTER_ORDER, cutoff_hz, h * stride)
+        pad_r = int(math.ceil(2.0 / (cutoff_hz * h * stride)))
+        out.Yr_states = Yr[keep]
+        out.Yr = filter_columns(sos_r, pad_r, Yr)[keep]
+        # tau on the same decimated grid, filtered at the same rate (after an
+        # anti-aliasing low-pass at 4 f_c, which leaves the band below f_c)
+        tau_g = grid(tau)
+        if stride > 1:
+            f_aa = min(4.0 * cutoff_hz, 0.2 / h)
+            sos_aa = butterworth_sos(FILTER_ORDER, f_aa, h)
+            tau_g = filtfilt(sos_aa, tau_g, int(math.ceil(2.0 / (f_aa * h))))
+        out.tau = filtfilt(sos_r, tau_g[rows], pad_r)[keep]
+        if full:
+            out.Y = filter_columns(sos_r, pad_r, Y)[keep]
+    return out
+
+
+def filter_columns(sos, pad: int, Y: np.ndarray) -> np.ndarray:
+    """filtfilt of every column of a (K, N, P) regressor along K."""
+    K = Y.shape[0]
+    return filtfilt(sos, Y.reshape(K, -1), pad).reshape(Y.shape)
+
+
+def _grams(Yr: np.ndarray, y: np.ndarray, chunks: np.ndarray, count: int):
+    """Per chunk and joint: G[c, j] = sum Yr^T Yr, b[c, j] = sum Yr^T y."""
+    _, n, p = Yr.shape
+    G = np.zeros((count, n, p, p))
+    b = np.zeros((count, n, p))
+    for c in range(count):
+        rows = chunks == c
+        Yc = Yr[rows]
+        yc = y[rows]
+        for j in range(n):
+            Yj = np.ascontiguousarray(Yc[:, j, :])
+            G[c, j] = Yj.T @ Yj
+            b[c, j] = Yj.T @ yc[:, j]
+    return G, b
+
+
+def _solve(G: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """argmin sum_j w_j ||Y_j theta - y_j||^2 from per-joint normal equations,
+    Jacobi-scaled, with a tiny ridge (cross-validation folds may lack the
+    excitation of some direction; their score then shows it)."""
+    A = np.tensordot(w, G, axes=1)
+    r = w @ b
+    d = np.sqrt(np.diag(A))
+    d[d == 0.0] = 1.0
+    As = A / d[:, None] / d[None, :]
+    As[np.diag_indices_from(As)] += 1e-10
+    return np.linalg.solve(As, r / d) / d
+
+
+def cv_score(model, rows: FilteredRows, score_t: np.ndarray) -> float:
+    """The blocked cross-validation RMSE (N m) of one cut-off's rows (see the
+    module docstring): WLS on the filtered torque and regressor, scored at the
+    stamps ``score_t`` (the same for every cut-off) against the measured torque
+    with the unfiltered regressor at the filtered states."""
+    Yr = rows.Yr
+    t0, t1 = rows.grid[0][0], rows.grid[0][-1]
+    count = CV_CHUNKS
+
+    def chunk_of(t):
+        return np.minimum(((t - t0) / (t1 - t0) * count).astype(int), count - 1)
+
+    chunks = chunk_of(rows.t)
+    G, b = _grams(Yr, rows.tau, chunks, count)
+    Gt, bt = G.sum(axis=0), b.sum(axis=0)
+    theta = _solve(Gt, bt, np.ones(Yr.shape[1]))
+    res = rows.tau - Yr @ theta
+    w = 1.0 / np.maximum(np.mean(res * res, axis=0), 1e-300)
+    q, v, a, _ = rows.at(score_t)
+    Ys = model.base_regressor_batch(q, v, a)
+    tau_s = rows.tau_at(score_t)
+    score_chunks = chunk_of(score_t)
+    sq = np.zeros(Yr.shape[1])
+    used = 0
+    bounds = np.linspace(0, count, CV_FOLDS + 1).round().astype(int)
+    for f in range(CV_FOLDS):
+        lo, hi = bounds[f], bounds[f + 1]
+        drop = list(range(max(lo - 1, 0), min(hi + 1, count)))
+        Gf = Gt - G[drop].sum(axis=0)
+        bf = bt - b[drop].sum(axis=0)
+        theta_f = _solve(Gf, bf, w)
+        test = (score_chunks >= lo) & (score_chunks < hi)
+        e = tau_s[test] - Ys[test] @ theta_f
+        sq += (e * e).sum(axis=0)
+        used += int(test.sum())
+    return float(np.sqrt(np.mean(sq / max(used, 1))))
+
+
+def cutoff_grid(t) -> list[float]:
+    """The cut-offs of CUTOFF_GRID_HZ that the stamps t allow (< 0.4 Nyquist)."""
+    nyq = nyquist_hz(t)
+    return [f for f in CUTOFF_GRID_HZ if f < 0.4 * nyq]
+
+
+def choose_cutoff(model, log, grid=None) -> tuple[float, dict]:
+    """(the cut-off of least blocked-CV RMSE, the curve {"cutoff_hz",
+    "cv_torque_rmse"}) on ``log`` (the identification part only). Every cut-off
+    uses the decimation of the highest one, so all are scored on the same rows."""
+    grid = cutoff_grid(log.t) if grid is None else list(grid)
+    if not grid:
+        raise ValueError(
+            f"the log's Nyquist frequency {nyquist_hz(log.t):.3g} Hz is below every "
+            f"cut-off of the grid {CUTOFF_GRID_HZ}"
+        )
+    h = grid_step(log.t)
+    score_t = log.t[:: max(1, int(round(SCORE_STEP / h)))]
+    scores = [
+        cv_score(model, parallel_filter(log, f, model=model), score_t) for f in grid
+    ]
+    best = grid[int(np.argmin(scores))]
+    return best, {"cutoff_hz": list(grid), "cv_torque_rmse": scores}
