@@ -6,12 +6,15 @@ The CLI is driven in-process (drakeft.cli.main) on short synthetic logs
 commits: on those, the new flags and outputs are missing and the tests fail.
 """
 
+import dataclasses
 import json
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import drakeft
 from drakeft.cli import main
 from drakeft.identification import IdentificationModel
 from drakeft.identification.synthetic import SyntheticConfig, simulate_log
@@ -185,3 +188,169 @@ def test_bad_joint_names_flag_is_one_line(capsys, tmp_path, log, value, words):
     assert "--joint-names" in line
     for w in words:
         assert w in line, line
+
+
+# ---- 2. smoothing chosen from the data ------------------------------------------
+
+
+def test_zero_phase_butterworth_matches_its_closed_form_gain():
+    from drakeft.identification.smoothing import (
+        butterworth_sos,
+        filtfilt,
+        zero_phase_gain,
+    )
+
+    h, cutoff = 1e-3, 5.0
+    dut = butterworth_sos(4, cutoff, h)
+    t = h * np.arange(20000)
+    mid = slice(5000, 15000)
+    for f in (1.0, 3.0, 5.0, 8.0, 20.0):
+        x = np.sin(2 * np.pi * f * t + 0.3)
+        y = filtfilt(dut, x, 400)
+        # zero phase: the output is the input scaled by the closed-form gain
+        # 1 / (1 + (tan(pi f h) / tan(pi f_c h))^8), 1/2 at the cut-off
+        g = 1.0 / (1.0 + (np.tan(np.pi * f * h) / np.tan(np.pi * cutoff * h)) ** 8)
+        assert zero_phase_gain(f, cutoff, h) == pytest.approx(g, rel=1e-12)
+        np.testing.assert_allclose(y[mid], g * x[mid], atol=1e-9)
+    assert zero_phase_gain(cutoff, cutoff, h) == pytest.approx(0.5)
+
+
+def test_cutoff_is_chosen_by_cross_validation_and_recorded(capsys, tmp_path, log):
+    path = _npz(tmp_path, log)
+    code, err, data = _identify(capsys, tmp_path, path, method="all")
+    assert code == 0, err
+    sm = data["smoothing"]
+    curve = sm["cv_curve"]
+    assert "parallel" in sm["method"] and "cross-validation" in sm["chosen_by"]
+    assert len(curve["cutoff_hz"]) == len(curve["cv_torque_rmse"]) >= 8
+    best = int(np.argmin(curve["cv_torque_rmse"]))
+    assert sm["cutoff_hz"] == curve["cutoff_hz"][best]
+    assert 0.0 < sm["cutoff_hz"] < sm["nyquist_hz"]
+    assert (tmp_path / "out" / "cv_curve.png").stat().st_size > 0
+    for name in ("batch", "physical", "online"):
+        m = data["methods"][name]
+        assert len(m["validation_filtered"]["torque_rmse"]) == 7
+        assert m["validation_filtered"]["torque_rmse_overall"] > 0.0
+        assert m["validation"]["torque_rmse_overall"] < GOOD_RMSE, name
+    assert "against the filtered torque" in (tmp_path / "out/report.md").read_text()
+
+
+def test_cutoff_choice_follows_the_noise(model):
+    """Noisier velocities (so a noisier acceleration) get a lower cut-off."""
+    from drakeft.identification import identify
+
+    chosen = []
+    for v_noise in (5e-4, 3e-2):
+        config = SyntheticConfig(duration=3.0, v_noise=v_noise)
+        synthetic = simulate_log(ROBOT, config, model=model)
+        dut = identify(synthetic.log, ROBOT, model=model, methods="batch")
+        chosen.append(dut.smoothing["cutoff_hz"])
+    assert chosen[1] < chosen[0] / 2, chosen
+
+
+def test_cutoff_flag_overrides_the_choice(capsys, tmp_path, log):
+    path = _npz(tmp_path, log)
+    code, err, data = _identify(capsys, tmp_path, path, "--cutoff", "7.5")
+    assert code == 0, err
+    assert data["smoothing"]["cutoff_hz"] == 7.5
+    assert data["smoothing"]["chosen_by"] == "--cutoff"
+    assert data["smoothing"]["cv_curve"] is None
+    assert _rmse(data) < GOOD_RMSE
+
+
+@pytest.mark.parametrize("value", ["600", "0", "-3", "nan"])
+def test_cutoff_at_or_above_nyquist_is_one_line(capsys, tmp_path, log, value):
+    path = _npz(tmp_path, log)
+    args = ["identify", path, "--robot", ROBOT, "--cutoff", value]
+    line = _error(capsys, tmp_path, args)
+    assert str(path) in line and "--cutoff" in line and "Nyquist" in line
+
+
+def test_huber_loss_resists_torque_spikes(model):
+    """1 % of the torque samples 20 sigma too high (sensor glitches): the Huber
+    fits predict the clean held-out torque better than least squares."""
+    from drakeft.identification import identify
+
+    synthetic = simulate_log(ROBOT, SyntheticConfig(duration=6.0), model=model)
+    log = synthetic.log
+    rng = np.random.default_rng(1)
+    tau = log.tau.copy()
+    spikes = rng.random(tau.shape) < 0.01
+    tau[spikes] += 20 * SyntheticConfig().tau_noise
+    spiky = dataclasses.replace(log, tau=tau)
+    clean = {}
+    for robust in (None, "huber"):
+        dut = identify(spiky, ROBOT, model=model, methods=("batch", "physical"),
+                       robust=robust, cutoff=14.0)  # fmt: skip
+        truth = synthetic.exact[3][-dut.validation_log.num_samples :]
+        for name, m in dut.methods.items():
+            clean[robust, name] = np.sqrt(np.mean((m.predicted - truth) ** 2))
+            if robust:
+                assert m.fit.extra["robust"]["clipped_fraction"] > 0.01
+    for name in ("batch", "physical"):
+        assert clean["huber", name] < 0.9 * clean[None, name], clean
+
+
+# ---- 4. the identified model as a robot -----------------------------------------
+
+
+@pytest.fixture(scope="module")
+def identified(tmp_path_factory, log):
+    """An identify run (all methods) on the 3-s log: its output folder."""
+    from drakeft.logs import write_npz
+
+    root = tmp_path_factory.mktemp("identified")
+    write_npz(log, root / "log.npz")
+    out = root / "out"
+    args = ["identify", root / "log.npz", "--robot", ROBOT, "--out", out]
+    assert main([str(a) for a in args]) == 0
+    return out
+
+
+def test_identified_urdf_loads_in_drake_without_warnings(identified):
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    dut = identified / "identified.urdf"
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    parser.SetStrictParsing()  # any parser warning raises
+    parser.AddModels(str(dut))
+    text = dut.read_text()
+    assert "friction=" not in text
+    data = json.loads((identified / "identification.json").read_text())
+    armature = data["methods"]["physical"]["friction"]["armature"]
+    viscous = data["methods"]["physical"]["friction"]["viscous"]
+    assert text.count("drake:rotor_inertia") == 7
+    assert text.count("drake:gear_ratio") == 7
+    from drakeft.robots import load_robot
+
+    robot = load_robot(identified / "identified_robot.yaml")
+    assert robot.parser_warnings == ()
+    np.testing.assert_allclose(robot.reflected_inertia, armature, rtol=1e-12)
+    np.testing.assert_allclose(robot.joint_damping, viscous, rtol=1e-12)
+
+
+def test_identified_robot_yaml_is_a_robot_of_drakeft_run(identified, tmp_path):
+    """identified_robot.yaml as `robot:` of an experiment YAML (what drakeft run
+    loads; a 0.5-s `drakeft run` of it is in the report); the Coulomb friction
+    is in it as a comment."""
+    from drakeft.configs import load_config
+    from drakeft.identification.outputs import read_coulomb_friction
+
+    robot_yaml = identified / "identified_robot.yaml"
+    data = json.loads((identified / "identification.json").read_text())
+    assert data["identified_robot"] == "identified_robot.yaml"
+    coulomb = data["methods"]["physical"]["friction"]["coulomb"]
+    np.testing.assert_allclose(read_coulomb_friction(robot_yaml), coulomb)
+    experiment = tmp_path / "run.yaml"
+    excitation = Path(drakeft.__file__).parents[1] / "diagrams/dynamic_excitation.yaml"
+    experiment.write_text(
+        f"robot: {robot_yaml}\nduration: 0.5\nexcitation_file: {excitation}\n"
+    )
+    kind, config = load_config(experiment, "dynamic")
+    assert kind == "dynamic"
+    assert config.robot.name == f"{ROBOT}_identified"
+    assert config.robot.urdf == str(identified / "identified.urdf")
+    assert config.robot.joint_damping == "keep"
+    assert config.robot.rotor_inertia == "keep"

@@ -143,7 +143,7 @@ def run(args) -> int:
         except LogError as err:  # name the file as the user gave it
             raise LogError(_named(err, args.log, log)) from None
         with atomic_output_dir(out, args.force, command="identify") as tmp:
-            result.write(tmp)
+            result.write(tmp, final_dir=out)
     except (LogError, ExcitationError, SolverError, ValueError, OSError) as err:
         print(f"drakeft identify: {err}", file=sys.stderr)
         return 2

@@ -12,8 +12,9 @@ from drakeft.io import write_json
 __all__ = ["write_outputs"]
 
 
-def write_outputs(result, out: Path) -> None:
-    """Writes every output of ``result`` (an IdentificationResult) into ``out``."""
+def write_outputs(result, out: Path, final_dir: Path | None = None) -> None:
+    """Writes every output of ``result`` (an IdentificationResult) into ``out``
+    (``final_dir``: where ``out`` will be renamed to, for absolute paths)."""
     data = result.to_json()
     urdf_written = False
     if "physical" in result.methods:
@@ -30,10 +31,67 @@ def write_outputs(result, out: Path) -> None:
         )
         urdf_written = True
     data["identified_urdf"] = "identified.urdf" if urdf_written else None
+    data["identified_robot"] = None
+    if urdf_written:
+        urdf = Path(final_dir or out).resolve() / "identified.urdf"
+        write_identified_robot(result, out / "identified_robot.yaml", urdf)
+        data["identified_robot"] = "identified_robot.yaml"
     figures = _figures(result, out)
     data["figures"] = figures
     write_json(out / "identification.json", data)
     (out / "report.md").write_text(_report(result, data, figures))
+
+
+def write_identified_robot(result, path: Path, urdf: Path) -> None:
+    """identified_robot.yaml: a drakeft.robots.RobotConfig of identified.urdf
+    (``urdf``, an absolute path: an experiment YAML that names this file
+    resolves a relative one against its own folder), mounted as the identified
+    robot, with the URDF's damping (viscous friction) and rotor inertia
+    (armature) kept in the plant. Coulomb friction has no RobotConfig field
+    (and Drake no URDF one): it is written as a comment (and is in
+    identification.json, methods.physical.friction)."""
+    config = result.model.robot.config
+    parts = result.model.split(result.methods["physical"].theta)
+
+    def flow(values) -> str:
+        return "[" + ", ".join(repr(float(x)) for x in values) + "]"
+
+    lock = "{" + ", ".join(f"{k}: {float(v)!r}" for k, v in config.lock.items()) + "}"
+    ready = config.ready
+    if isinstance(ready, dict):
+        ready = "{" + ", ".join(f"{k}: {float(v)!r}" for k, v in ready.items()) + "}"
+    else:
+        ready = flow(ready)
+    joints = ", ".join(result.model.joint_names)
+    text = f"""\
+# drakeft identify: {result.robot} identified from {result.log.source}
+# (physically consistent fit). A drakeft.robots.RobotConfig: give this file's
+# path as `robot:` of an experiment YAML, or as --robot of drakeft identify and
+# drakeft validate. identified.urdf holds the inertias, the viscous friction
+# (joint damping, N m s/rad) and the armature (drake:rotor_inertia, kg m^2).
+# Joints (chain order): {joints}
+# Coulomb friction (N m; no RobotConfig or URDF field for it in Drake):
+# coulomb_friction: {flow(parts["fc"])}
+# torque_offset: {flow(parts["fo"])}
+name: {result.robot}_identified
+urdf: {str(urdf)!r}
+base: {config.base!r}
+end_effector: {config.end_effector!r}
+lock: {lock}
+ready: {ready}
+joint_damping: keep
+rotor_inertia: keep
+"""
+    path.write_text(text)
+
+
+def read_coulomb_friction(path: Path) -> list[float] | None:
+    """The ``# coulomb_friction: [...]`` comment of an identified_robot.yaml."""
+    for line in Path(path).read_text().splitlines():
+        if line.startswith("# coulomb_friction: ["):
+            body = line.split("[", 1)[1].rstrip("]")
+            return [float(x) for x in body.split(",") if x.strip()]
+    return None
 
 
 def _figures(result, out: Path) -> list[str]:
@@ -188,7 +246,10 @@ def _report(result, data: dict, figures: list[str]) -> str:
     if data.get("identified_urdf"):
         lines += [
             "`identified.urdf`: the robot's URDF with the physical fit's inertias "
-            "(pseudo-inertias positive definite) and joint damping/friction.",
+            "(pseudo-inertias positive definite), joint damping (viscous "
+            "friction) and drake:rotor_inertia (armature); "
+            "`identified_robot.yaml`: the robot config of it (Coulomb friction "
+            "as a comment).",
             "",
         ]
     for f in figures:

@@ -5,10 +5,13 @@ parameters (Phi_i minus the URDF values of the bodies welded to it, which are
 left as they are) become its ``<inertial>``: mass m, origin at the centre of mass
 c = h/m in the link frame (rpy 0), and the inertia about the centre of mass,
 I_cm = I_o - m ((c.c) 1 - c c^T). Each chain joint gets
-``<dynamics damping="fv" friction="fc"/>`` (Drake reads the damping as a force
-element; Coulomb friction and armature are not URDF physics in Drake and stay in
-identification.json). Relative mesh paths become absolute so the file loads
-from any folder; ``package://`` URIs are kept.
+``<dynamics damping="fv"/>`` (Drake reads the damping as a force element) and a
+``<transmission>`` whose actuator has ``drake:rotor_inertia`` = the armature and
+``drake:gear_ratio`` = 1 (Drake's reflected inertia, rotor_inertia gear_ratio^2).
+Coulomb friction is not URDF physics in Drake (it warns that it ignores the
+joint ``friction`` attribute), so it is not written here: it is in
+identification.json and identified_robot.yaml. Relative mesh paths become
+absolute so the file loads from any folder; ``package://`` URIs are kept.
 """
 
 from __future__ import annotations
@@ -22,6 +25,11 @@ from drakeft.identification.model import IdentificationModel
 from drakeft.identification.physical import is_physically_consistent
 
 __all__ = ["write_identified_urdf", "link_inertial"]
+
+
+#: The namespace of Drake's URDF extensions (drake:rotor_inertia, ...).
+DRAKE_NS = "http://drake.mit.edu"
+ET.register_namespace("drake", DRAKE_NS)
 
 
 def link_inertial(phi) -> tuple[float, np.ndarray, np.ndarray]:
@@ -91,13 +99,26 @@ def write_identified_urdf(
             joint = joints[name]
             for old in joint.findall("dynamics"):
                 joint.remove(old)
-            dyn = ET.SubElement(
-                joint,
-                "dynamics",
-                damping=_fmt(parts["fv"][i]),
-                friction=_fmt(parts["fc"][i]),
-            )
+            dyn = ET.SubElement(joint, "dynamics", damping=_fmt(parts["fv"][i]))
             dyn.tail = "\n  "
+    if model.armature:
+        chain = set(model.joint_names)
+        for tr in root.findall("transmission"):
+            j = tr.find("joint")
+            if j is not None and j.get("name") in chain:
+                root.remove(tr)
+        for i, name in enumerate(model.joint_names):
+            tr = ET.SubElement(root, "transmission", name=f"{name}_transmission")
+            ET.SubElement(tr, "type").text = "transmission_interface/SimpleTransmission"
+            j = ET.SubElement(tr, "joint", name=name)
+            ET.SubElement(
+                j, "hardwareInterface"
+            ).text = "hardware_interface/EffortJointInterface"
+            act = ET.SubElement(tr, "actuator", name=f"{name}_motor")
+            ET.SubElement(act, f"{{{DRAKE_NS}}}rotor_inertia",
+                          value=_fmt(parts["ia"][i]))  # fmt: skip
+            ET.SubElement(act, f"{{{DRAKE_NS}}}gear_ratio", value="1.0")
+            tr.tail = "\n  "
     for mesh in root.iter("mesh"):
         f = mesh.get("filename", "")
         if f and "://" not in f and not Path(f).is_absolute():
