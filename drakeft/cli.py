@@ -498,9 +498,11 @@ def main(argv: list[str] | None = None) -> int:
         )
     from drakeft.campaigns import command as benchmark_command
     from drakeft.identification import command as identify_command
+    from drakeft.identification import validate as validate_command
 
     benchmark_command.add_parser(sub)
     identify_command.add_parser(sub)
+    validate_command.add_parser(sub)
     args = parser.parse_args(argv)
     if args.command == "benchmark":
         return benchmark_command.main(args)
@@ -518,6 +520,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "identify":
             return identify_command.run(args)
+        if args.command == "validate":
+            return validate_command.run(args)
         if args.command == "model":
             return _print_model(args.robot)
         if args.command == "design-excitation":

@@ -354,3 +354,98 @@ def test_identified_robot_yaml_is_a_robot_of_drakeft_run(identified, tmp_path):
     assert config.robot.urdf == str(identified / "identified.urdf")
     assert config.robot.joint_damping == "keep"
     assert config.robot.rotor_inertia == "keep"
+
+
+# ---- 3. validation on another log -----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def other_log(model):
+    """The same arm as ``log``'s on another trajectory (other stamps, noise)."""
+    config = SyntheticConfig(duration=3.0, trajectory_seed=1)
+    return simulate_log(ROBOT, config, model=model).log
+
+
+def test_validate_log_scores_every_method_on_another_log(
+    capsys, tmp_path, log, other_log
+):
+    assert not np.allclose(other_log.q[:100], log.q[:100])
+    path, path2 = _npz(tmp_path, log), _npz(tmp_path, other_log, "other.npz")
+    code, err, data = _identify(
+        capsys, tmp_path, path, "--validate-log", path2, method="all"
+    )
+    assert code == 0, err
+    sigma = SyntheticConfig().tau_noise
+    nominal = data["validation_log"]["nominal"]["torque_rmse_overall"]
+    assert data["validation_log"]["source"] == "other.npz"
+    # 2.1 s identify here; the online estimate (started at 0) needs more
+    # (20-s logs: benchmarks/bench_identify_real.py)
+    bound = {"batch": 1.6 * sigma, "physical": 1.6 * sigma, "online": 2.5 * sigma}
+    for name in ("batch", "physical", "online"):
+        other = data["methods"][name]["validation_log"]
+        assert len(other["torque_rmse"]) == 7
+        assert other["torque_rmse_overall"] < bound[name], name
+        assert other["torque_rmse_overall"] < nominal / 10, name
+        assert f"{name:>9}: {path2}: torque RMSE" in err
+
+
+def test_validate_log_of_another_robot_is_one_line(capsys, tmp_path, log):
+    path = _npz(tmp_path, log)
+    panda = [f"panda_joint{i + 1}" for i in range(7)]
+    path2 = _npz(tmp_path, log, "panda.npz", names=panda)
+    args = ["identify", path, "--robot", ROBOT, "--validate-log", path2]
+    line = _error(capsys, tmp_path, args)
+    assert str(path2) in line and "panda_joint1" in line and "left_s0" in line
+
+
+def test_validate_log_with_another_joint_count_is_one_line(capsys, tmp_path, log):
+    path = _npz(tmp_path, log)
+    path2 = _npz(
+        tmp_path, log, "six.npz", names=(), q=log.q[:, :6], v=log.v[:, :6],
+        tau=log.tau[:, :6],
+    )  # fmt: skip
+    args = ["identify", path, "--robot", ROBOT, "--validate-log", path2]
+    line = _error(capsys, tmp_path, args)
+    assert str(path2) in line and "6 joint columns" in line
+
+
+def test_validate_scores_a_model_next_to_the_nominal_urdf(
+    capsys, tmp_path, identified, other_log
+):
+    path2 = _npz(tmp_path, other_log, "other.npz")
+    sigma = SyntheticConfig().tau_noise
+    scores = {}
+    for name in ("identification.json", "identified_robot.yaml", "identified.urdf"):
+        args = ["validate", identified / name, path2, "--robot", ROBOT]
+        code, err, data = _run(capsys, tmp_path, args, out=f"v-{name}")
+        assert code == 0, err
+        assert data["nominal"]["torque_rmse_overall"] > 10 * sigma
+        scores[name] = data["torque_rmse_overall"]
+    assert scores["identification.json"] < 1.6 * sigma
+    # the robot YAML has the physical fit's parameters, Coulomb friction included
+    assert scores["identified_robot.yaml"] == pytest.approx(
+        scores["identification.json"], rel=1e-6
+    )
+    # the URDF alone lacks the Coulomb friction (Drake has no URDF field for it)
+    assert scores["identification.json"] < scores["identified.urdf"]
+
+
+@pytest.mark.parametrize("kind", ["npz", "other json", "other robot"])
+def test_validate_bad_model_is_one_line(capsys, tmp_path, identified, log, kind):
+    path2 = _npz(tmp_path, log)
+    if kind == "npz":
+        model, words = path2, ["unknown model kind '.npz'"]
+    elif kind == "other json":
+        model = tmp_path / "metrics.json"
+        model.write_text('{"rmse": 1}')
+        words = ["not an identification.json"]
+    else:
+        data = json.loads((identified / "identification.json").read_text())
+        data["robot"] = "panda"
+        model = tmp_path / "identification.json"
+        model.write_text(json.dumps(data))
+        words = ["identified for panda", "not for baxter"]
+    line = _error(capsys, tmp_path, ["validate", model, path2, "--robot", ROBOT])
+    assert str(model) in line
+    for w in words:
+        assert w in line, line

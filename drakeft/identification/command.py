@@ -5,6 +5,7 @@ drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR [--force]
     [--method online|batch|physical|all] [--format npz|csv|bag]
     [--columns MAP.yaml] [--topic /joint_states] [--no-friction] [--no-armature]
     [--offset] [--joint-names A,B,...|MAP.yaml] [--cutoff HZ] [--robust huber]
+    [--validate-log LOG2]
 """
 
 from __future__ import annotations
@@ -54,6 +55,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     p.add_argument("--columns", type=Path, default=None, help="CSV column map YAML")
     p.add_argument("--topic", default=None, help="JointState topic of a bag")
+    p.add_argument(
+        "--validate-log",
+        type=Path,
+        default=None,
+        metavar="LOG2",
+        help="another log of the robot (e.g. the task motion) to validate on too",
+    )
     p.add_argument(
         "--cutoff",
         type=float,
@@ -130,6 +138,9 @@ def run(args) -> int:
         for i, line in enumerate(notes):  # a line, or a table's title and rows
             print(f"drakeft identify: {args.log}: {line}" if i == 0 else line,
                   file=sys.stderr)  # fmt: skip
+        other = None
+        if args.validate_log is not None:
+            other = _validation_log(args, model, given)
         try:
             result = identify(
                 log,
@@ -139,8 +150,11 @@ def run(args) -> int:
                 model=model,
                 cutoff=args.cutoff,
                 robust=args.robust,
+                validate_log=other,
             )
         except LogError as err:  # name the file as the user gave it
+            if other is not None and str(err).startswith(f"{other.source}: "):
+                raise LogError(_named(err, args.validate_log, other)) from None
             raise LogError(_named(err, args.log, log)) from None
         with atomic_output_dir(out, args.force, command="identify") as tmp:
             result.write(tmp, final_dir=out)
@@ -162,6 +176,15 @@ def run(args) -> int:
             f"nominal), {m.wall_time_s:.2f} s",
             file=sys.stderr,
         )
+    if result.other_log is not None:
+        nominal = result.other_log["nominal"]["torque_rmse_overall"]
+        for name, m in result.methods.items():
+            rmse = m.validation_log["torque_rmse_overall"]
+            print(
+                f"{name:>9}: {args.validate_log}: torque RMSE {rmse:.4g} N m "
+                f"(nominal {nominal:.4g})",
+                file=sys.stderr,
+            )
     print(
         f"drakeft identify: wrote {out}/identification.json in "
         f"{time.perf_counter() - start:.1f} s",
@@ -177,3 +200,29 @@ def _named(err, path, log) -> str:
     if text.startswith(f"{path}: "):
         return text
     return f"{path}: {text.removeprefix(f'{log.source}: ')}"
+
+
+def _validation_log(args, model, given):
+    """The --validate-log log, read and checked as identify checks its log
+    (joint names mapped, stamps, ranges, --cutoff below its Nyquist frequency),
+    before the work; LogError naming that file otherwise."""
+    from drakeft.identification.pipeline import check_cutoff, prepare_log
+    from drakeft.logs import LogError, read_log
+
+    path = args.validate_log
+    other = read_log(
+        path,
+        args.format,
+        columns=args.columns,
+        topic=args.topic,
+        joint_names=model.joint_names,
+    )
+    if set(model.joint_names) <= set(other.joint_names):
+        given = None  # named as the robot: --joint-names is the first log's
+    try:
+        other = prepare_log(other, model, given)
+        if args.cutoff is not None:
+            check_cutoff(other, args.cutoff)
+    except LogError as err:
+        raise LogError(_named(err, path, other)) from None
+    return other

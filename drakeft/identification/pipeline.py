@@ -157,6 +157,9 @@ class IdentificationResult:
                 ),
             },
             "methods": {},
+            "validation_log": None
+            if self.other_log is None
+            else {k: v for k, v in self.other_log.items() if k != "methods"},
             "preprocessing_wall_time_s": self.preprocessing_time_s,
             "wall_time_s": self.wall_time_s,
         }
@@ -285,13 +288,8 @@ def _smoothing(model, ident: JointLog, cutoff, half_width) -> dict:
     nyquist = nyquist_hz(ident.t)
     out = {"method": PARALLEL, "order": FILTER_ORDER, "nyquist_hz": nyquist}
     if cutoff is not None:
+        check_cutoff(ident, cutoff)
         cutoff = float(cutoff)
-        if not (math.isfinite(cutoff) and 0.0 < cutoff < nyquist):
-            raise LogError(
-                f"--cutoff {cutoff:g} Hz: must be above 0 and below the log's "
-                f"Nyquist frequency {nyquist:.4g} Hz (median step "
-                f"{0.5e3 / nyquist:.3g} ms)"
-            )
         out.update(cutoff_hz=cutoff, chosen_by="--cutoff", cv_curve=None)
         return out
     best, curve = choose_cutoff(model, ident)
@@ -302,6 +300,83 @@ def _smoothing(model, ident: JointLog, cutoff, half_width) -> dict:
         cv_curve=curve,
     )
     return out
+
+
+def prepare_log(log: JointLog, model: IdentificationModel, joint_names=None):
+    """The log as identify uses it: joint names mapped to the robot's
+    (drakeft.logs.map_joint_names), stamps checked to be seconds, rows out of
+    the robot's range removed, magnitudes checked. LogError otherwise."""
+    log, _ = map_joint_names(log, model.joint_names, joint_names, robot=model.name)
+    check_time_unit(log)
+    robot = model.robot
+    log = remove_out_of_range(
+        log,
+        robot.position_lower,
+        robot.position_upper,
+        robot.velocity_limit,
+        robot.effort_limit,
+    )
+    _check_magnitude(log)
+    return log
+
+
+def check_cutoff(log: JointLog, cutoff: float) -> None:
+    """LogError unless 0 < cutoff (Hz) < the log's Nyquist frequency."""
+    nyquist = nyquist_hz(log.t)
+    cutoff = float(cutoff)
+    if not (math.isfinite(cutoff) and 0.0 < cutoff < nyquist):
+        raise LogError(
+            f"{log.source or 'log'}: --cutoff {cutoff:g} Hz: must be above 0 and "
+            f"below the log's Nyquist frequency {nyquist:.4g} Hz (median step "
+            f"{0.5e3 / nyquist:.3g} ms)"
+        )
+
+
+def score_log(model, log: JointLog, smoothing: dict, predictors: dict) -> dict:
+    """The torque RMSE on a whole log (no split) of each predictor and of the
+    nominal URDF, against the measured and the filtered torque.
+
+    Args:
+        predictors: name -> (theta, standard): standard parameters (all of
+            model.parameter_names) if ``standard``, else base parameters.
+
+    Returns:
+        {"source", "samples", "duration_s", "removed_rows", "issues",
+        "nominal": {...}, "methods": {name: {"torque_rmse",
+        "torque_rmse_overall", "filtered": {...}}}}.
+    """
+    q, v, a, _ = states_at_stamps(log, smoothing)
+    Y = model.regressor_batch(q, v, a)
+    Yr = model.base.reduce(Y)
+    tau_f, Yr_f, Y_f = filtered_validation(model, log, smoothing, full=True)
+
+    def entry(pred, pred_f):
+        rmse, rmse_f = _rmse(log.tau, pred), _rmse(tau_f, pred_f)
+        return {
+            "torque_rmse": rmse.tolist(),
+            "torque_rmse_overall": float(np.sqrt(np.mean(rmse**2))),
+            "filtered": {
+                "torque_rmse": rmse_f.tolist(),
+                "torque_rmse_overall": float(np.sqrt(np.mean(rmse_f**2))),
+            },
+        }
+
+    methods = {}
+    for name, (theta, standard) in predictors.items():
+        theta = np.asarray(theta, dtype=float)
+        if standard:
+            methods[name] = entry(Y @ theta, Y_f @ theta)
+        else:
+            methods[name] = entry(Yr @ theta, Yr_f @ theta)
+    return {
+        "source": log.source,
+        "samples": log.num_samples,
+        "duration_s": log.duration,
+        "removed_rows": int(log.removed_rows),
+        "issues": list(log.issues),
+        "nominal": entry(Y @ model.theta_nominal, Y_f @ model.theta_nominal),
+        "methods": methods,
+    }
 
 
 def states_at_stamps(log: JointLog, smoothing: dict):
@@ -371,6 +446,7 @@ def identify(
     joint_names=None,
     cutoff: float | None = None,
     robust: str | None = None,
+    validate_log: JointLog | str | Path | None = None,
 ) -> IdentificationResult:
     """Identifies ``robot``'s dynamics from ``log`` with each of ``methods``.
 
@@ -391,6 +467,9 @@ def identify(
             identification part (smoothing.choose_cutoff).
         robust: None, or "huber": a Huber loss on the measured torque for the
             batch and physical fits (see _huber), for torque spikes.
+        validate_log: another log of the same robot (e.g. the task motion):
+            every method is also scored on it (MethodResult.validation_log),
+            next to the nominal URDF (IdentificationResult.other_log).
         online_time_constant: l of the online regressor's filter (s).
         online_forgetting: delta of the online estimator (1/s).
         model: a prebuilt IdentificationModel (overrides robot, friction, armature).
@@ -420,27 +499,24 @@ def identify(
         )
     if not isinstance(log, JointLog):
         log = read_log(log, format, joint_names=model.joint_names)
-    log, joint_notes = map_joint_names(
-        log, model.joint_names, joint_names, robot=model.name
-    )
-    check_time_unit(log)
-    robot = model.robot
-    log = remove_out_of_range(
-        log,
-        robot.position_lower,
-        robot.position_upper,
-        robot.velocity_limit,
-        robot.effort_limit,
-    )
-    _check_magnitude(log)
+    log = prepare_log(log, model, joint_names)
     if log.duration < MIN_DURATION:
         raise LogError(
             f"the log is {log.duration:.3g} s long; identification needs at least "
             f"{MIN_DURATION:g} s"
         )
+    other = None
+    if validate_log is not None:
+        if not isinstance(validate_log, JointLog):
+            validate_log = read_log(validate_log, joint_names=model.joint_names)
+        other = prepare_log(validate_log, model, joint_names)
     ident, val = log.split(validate_fraction)
     t0 = time.perf_counter()
+    if other is not None and cutoff is not None:
+        check_cutoff(other, cutoff)
     smoothing = _smoothing(model, ident, cutoff, half_width)
+    if other is not None and smoothing["cutoff_hz"] is not None:
+        check_cutoff(other, smoothing["cutoff_hz"])
     if smoothing["method"] == LOCAL_CUBIC:
         q, v, a = smoothed_states(ident, half_width)
         tau_fit = ident.tau
@@ -523,7 +599,17 @@ def identify(
             fit, Yvr @ fit.values, val, t0, (tau_vf, Yvr_f @ fit.values),
             history=history,
         )  # fmt: skip
+    other_log = None
+    if other is not None:
+        predictors = {
+            name: (r.theta, True) if r.theta is not None else (r.fit.values, False)
+            for name, r in results.items()
+        }
+        other_log = score_log(model, other, smoothing, predictors)
+        for name, r in results.items():
+            r.validation_log = other_log["methods"][name]
     return IdentificationResult(
+        other_log=other_log,
         robot=model.name,
         model=model,
         log=log,

@@ -51,6 +51,9 @@ class SyntheticConfig:
         speed: fraction of each joint's velocity limit it may reach.
         seed: seed of every random choice.
         record_velocity: write v into the log (else only q).
+        trajectory_seed: None: from ``seed``; else the seed of the stamps, the
+            trajectory and the noise only (the same arm as ``seed``'s, moving
+            another way: a log to validate on).
     """
 
     duration: float = 20.0
@@ -70,6 +73,7 @@ class SyntheticConfig:
     speed: float = 0.5
     seed: int = 0
     record_velocity: bool = True
+    trajectory_seed: int | None = None
 
 
 @dataclasses.dataclass
@@ -179,6 +183,9 @@ def simulate_log(
             context, _perturbed(M, config.perturbation, rng)
         )
     fc = rng.uniform(*config.coulomb, n)
+    fo = rng.uniform(*config.offset, n) if config.offset != (0.0, 0.0) else 0 * fc
+    if config.trajectory_seed is not None:
+        rng = np.random.default_rng([config.seed, config.trajectory_seed])
     t = jittery_times(config, rng)
     q, v, a = _trajectory(model, config, rng)(t)
     tau = np.empty_like(q)
@@ -189,7 +196,6 @@ def simulate_log(
         forces.SetZero()
         plant.CalcForceElementsContribution(context, forces)
         tau[k] = plant.CalcInverseDynamics(context, a[k], forces)
-    fo = rng.uniform(*config.offset, n) if config.offset != (0.0, 0.0) else 0 * fc
     tau += fc * np.tanh(v / model.coulomb_velocity) + fo
     values = {
         "viscous": np.array([j.GetDamping(context) for j in _joints(plant, model)]),
