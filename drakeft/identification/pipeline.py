@@ -397,8 +397,9 @@ def _huber(model, ident, rows, Yr, fit, lags: int):
     HUBER_C, s = 1.4826 MAD of r per joint), tau* = prediction + clipped r is
     filtered like tau, and the fit repeated. A torque spike then weighs as a
     c s residual, before the filter spreads it. Returns (fit, filtered tau*
-    at the rows, tau* at the log's stamps)."""
+    at the rows, the FilteredRows of tau* or None)."""
     clipped = 0.0
+    filtered = rows
     for _ in range(HUBER_ITERATIONS):
         if rows is None:
             pred = Yr @ fit.values
@@ -416,9 +417,10 @@ def _huber(model, ident, rows, Yr, fit, lags: int):
         if rows is None:
             tau_fit = tau_star
         else:
-            tau_fit = parallel_filter(
-                ident, rows.cutoff_hz, rows.stride, tau=tau_star
-            ).tau
+            filtered = parallel_filter(
+                ident, rows.cutoff_hz, rows.stride, tau=tau_star, model=model
+            )
+            tau_fit = filtered.tau
         fit = fit_linear(model, Yr, tau_fit, correlation_lags=lags)
     fit.extra["robust"] = {
         "loss": "huber",
@@ -426,7 +428,7 @@ def _huber(model, ident, rows, Yr, fit, lags: int):
         "iterations": HUBER_ITERATIONS,
         "clipped_fraction": clipped,
     }
-    return fit, tau_fit, tau_star
+    return fit, tau_fit, filtered
 
 
 def identify(
@@ -540,7 +542,7 @@ def identify(
     preprocessing = time.perf_counter() - t0
     results: dict[str, MethodResult] = {}
     batch_fit = None
-    tau_online = None if rows is None else rows.tau_measured
+    online_rows = rows
     if methods == ["online"]:
         excitation = check_excitation(model, Yr.reshape(-1, model.base.num_base))
     if "batch" in methods or "physical" in methods:
@@ -548,14 +550,9 @@ def identify(
         lags = 0 if rows is None else ROWS_PER_CUTOFF
         batch_fit = fit_linear(model, Yr, tau_fit, correlation_lags=lags)
         if robust is not None:
-            batch_fit, tau_fit, tau_star = _huber(
+            batch_fit, tau_fit, online_rows = _huber(
                 model, ident, rows, Yr, batch_fit, lags
             )
-            if rows is not None:
-                tau_online = np.column_stack(
-                    [np.interp(rows.t, ident.t, tau_star[:, j]) for j in
-                     range(model.num_joints)]
-                )  # fmt: skip
         batch_fit.extra["smoothing"] = smoothing["method"]
         if half_width is not None:
             batch_fit.extra["half_width_s"] = half_width
@@ -580,11 +577,8 @@ def identify(
 
         t0 = time.perf_counter()
         replayed = ident
-        if rows is not None:  # the filtered states at the decimated rows, and
-            # the measured torque: the online regressor filters both itself
-            replayed = dataclasses.replace(
-                ident, t=rows.t, q=rows.q, v=rows.v, tau=tau_online, x=None
-            )
+        if online_rows is not None:  # filtered states, decimated stamps
+            replayed = online_rows.replay_log(ident)
         fit, history = replay(
             model,
             replayed,

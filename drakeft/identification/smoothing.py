@@ -19,7 +19,9 @@ Layer: numerics (numpy + numba; no scipy, no systems).
 3. Decimation: every ``stride``-th grid sample, with stride such that the rows
    come at >= ``ROWS_PER_CUTOFF`` (10) times the highest cut-off in use. Rows
    inside a gap of the log (more than ``GAP_STEPS`` median steps without a
-   sample) are left out, with a margin of 1 / (4 f_c).
+   sample) are left out, with a margin of ``GAP_MARGIN`` / f_c (the states
+   are interpolated across a gap by cubic Hermite segments, q with v and v
+   with its local slope, and tau linearly).
 
 The cut-off is chosen by blocked cross-validation on the identification part
 only (:func:`choose_cutoff`): its decimated rows are cut into ``CV_CHUNKS``
@@ -67,6 +69,9 @@ ROWS_PER_CUTOFF = 16
 
 #: A gap of the log: more than this many median steps without a sample.
 GAP_STEPS = 10
+
+#: Rows within GAP_MARGIN / f_c (s) of a gap are left out of the fit too.
+GAP_MARGIN = 0.25
 
 #: The cross-validation scores every cut-off at the log's stamps this far apart (s).
 SCORE_STEP = 0.01
@@ -198,6 +203,21 @@ class FilteredRows:
     Yr_states: np.ndarray | None = None
     Y: np.ndarray | None = None
     measured: tuple = ()
+    tau_antialiased: np.ndarray | None = None
+
+    def replay_log(self, log):
+        """``log`` (the part these rows filter) as the online method replays
+        it: every ``stride``-th stamp, the filtered q and v there, and the
+        torque through the anti-aliasing low-pass only (the online regressor
+        filters S and tau itself)."""
+        t = log.t[:: self.stride]
+        q, v, _, _ = self.at(t)
+        tg = self.grid[0]
+        tau = np.column_stack(
+            [np.interp(t, tg, self.tau_antialiased[:, j])
+             for j in range(q.shape[1])]
+        )  # fmt: skip
+        return dataclasses.replace(log, t=t, q=q, v=v, tau=tau, x=None)
 
     def tau_at(self, t) -> np.ndarray:
         """The measured torque interpolated at stamps t (N m)."""
@@ -257,14 +277,17 @@ def parallel_filter(
         return np.column_stack([np.interp(tg, t, x[:, j]) for j in range(x.shape[1])])
 
     sos = butterworth_sos(FILTER_ORDER, cutoff_hz, h)
-    pad = int(math.ceil(2.0 / (cutoff_hz * h)))
-    n = log.num_joints
     v_log = log.v
     if v_log is None:  # v of a local quartic through q at the stamps (one-sided
         # at the ends, where the odd extension would flip the curvature of q)
         w = 1.5 * default_half_width(t)
         v_log = local_polynomial(t, log.q, w, 4)[1]
-    F = filtfilt(sos, np.hstack([grid(x) for x in (log.q, tau, v_log)]), pad)
+    a_log = _slopes(t, v_log, GAP_STEPS * h)
+    q_grid = _hermite(tg, t, log.q, v_log)
+    v_grid = _hermite(tg, t, v_log, a_log)
+    pad = int(math.ceil(2.0 / (cutoff_hz * h)))
+    n = log.num_joints
+    F = filtfilt(sos, np.hstack([q_grid, grid(tau), v_grid]), pad)
     q, tau_f, v = F[:, :n], F[:, n : 2 * n], F[:, 2 * n :]
     a = np.gradient(v, h, axis=0)
     stride = stride_for(cutoff_hz, h) if stride is None else int(stride)
@@ -273,7 +296,7 @@ def parallel_filter(
     # rows inside a gap of the log (and a margin) are left out
     gaps = np.flatnonzero(np.diff(t) > GAP_STEPS * h)
     if gaps.size:
-        margin = 0.25 / cutoff_hz
+        margin = GAP_MARGIN / cutoff_hz
         for g in gaps:
             keep &= ~(
                 (tg[rows] > t[g] + h - margin) & (tg[rows] < t[g + 1] - h + margin)
@@ -312,10 +335,33 @@ def parallel_filter(
             f_aa = min(4.0 * cutoff_hz, 0.2 / h)
             sos_aa = butterworth_sos(FILTER_ORDER, f_aa, h)
             tau_g = filtfilt(sos_aa, tau_g, int(math.ceil(2.0 / (f_aa * h))))
+        out.tau_antialiased = tau_g
         out.tau = filtfilt(sos_r, tau_g[rows], pad_r)[keep]
         if full:
             out.Y = filter_columns(sos_r, pad_r, Y)[keep]
     return out
+
+
+def _hermite(tg, t, x, dx) -> np.ndarray:
+    """x (K, N) at stamps t interpolated at tg by cubic Hermite segments with
+    the derivatives dx: across a gap of the log (a dropped burst), q follows
+    v and v follows a, instead of a straight line."""
+    k = np.clip(np.searchsorted(t, tg, side="right") - 1, 0, t.size - 2)
+    d = (t[k + 1] - t[k])[:, None]
+    s = ((tg - t[k])[:, None] / d).clip(0.0, 1.0)
+    s2, s3 = s * s, s * s * s
+    return (
+        (2 * s3 - 3 * s2 + 1) * x[k]
+        + (s3 - 2 * s2 + s) * d * dx[k]
+        + (-2 * s3 + 3 * s2) * x[k + 1]
+        + (s3 - s2) * d * dx[k + 1]
+    )
+
+
+def _slopes(t, x, width: float) -> np.ndarray:
+    """dx/dt (K, N) at the stamps: the slope of the line through the samples
+    within +-width / 2 (a local linear fit; noise averaged over ~width)."""
+    return local_polynomial(t, x, 0.5 * width, 1)[1]
 
 
 def filter_columns(sos, pad: int, Y: np.ndarray) -> np.ndarray:

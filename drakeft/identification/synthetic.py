@@ -51,6 +51,18 @@ class SyntheticConfig:
         speed: fraction of each joint's velocity limit it may reach.
         seed: seed of every random choice.
         record_velocity: write v into the log (else only q).
+        tau_noise_cutoff: 0: white torque noise; > 0: colored noise, white
+            noise through a first-order low-pass of this cut-off (Hz) on the
+            stamps, scaled to the standard deviation ``tau_noise``.
+        spike_fraction: fraction of the torque samples (per joint) that get a
+            spike of +-``spike_size`` tau_noise (sensor glitches).
+        spike_size: the spikes' size, in units of tau_noise.
+        stick_slip: static friction above the Coulomb level, as a fraction of
+            fc: tau += stick_slip fc tanh(v / v_c) exp(-(v / stribeck_velocity)^2)
+            (a Stribeck curve, which the model's tanh cannot represent).
+        stribeck_velocity: v_s of the stick-slip term (rad/s).
+        drop_fraction: fraction of the samples removed, in bursts.
+        burst: mean length of a burst of dropped samples (s).
         trajectory_seed: None: from ``seed``; else the seed of the stamps, the
             trajectory and the noise only (the same arm as ``seed``'s, moving
             another way: a log to validate on).
@@ -73,6 +85,13 @@ class SyntheticConfig:
     speed: float = 0.5
     seed: int = 0
     record_velocity: bool = True
+    tau_noise_cutoff: float = 0.0
+    spike_fraction: float = 0.0
+    spike_size: float = 20.0
+    stick_slip: float = 0.0
+    stribeck_velocity: float = 0.05
+    drop_fraction: float = 0.0
+    burst: float = 0.05
     trajectory_seed: int | None = None
 
 
@@ -183,11 +202,16 @@ def simulate_log(
             context, _perturbed(M, config.perturbation, rng)
         )
     fc = rng.uniform(*config.coulomb, n)
-    fo = rng.uniform(*config.offset, n) if config.offset != (0.0, 0.0) else 0 * fc
     if config.trajectory_seed is not None:
+        # the draws of seed's own log, for its offset (drawn after them)
+        jittery_times(config, rng)
+        _trajectory(model, config, rng)
+        fo = _offset(config, rng, fc)
         rng = np.random.default_rng([config.seed, config.trajectory_seed])
     t = jittery_times(config, rng)
     q, v, a = _trajectory(model, config, rng)(t)
+    if config.trajectory_seed is None:
+        fo = _offset(config, rng, fc)
     tau = np.empty_like(q)
     forces = MultibodyForces(plant)
     for k in range(t.size):
@@ -223,14 +247,80 @@ def simulate_log(
         joint_names=model.joint_names,
         source=f"synthetic {model.name} seed {config.seed}",
     )
+    exact = (q, v, a, tau)
+    noisy, exact = _disturbed(noisy, exact, fc, model, config)
     return SyntheticLog(
         log=noisy,
         theta=theta,
         theta_base=model.base.project(theta),
         model=model,
         config=config,
-        exact=(q, v, a, tau),
+        exact=exact,
     )
+
+
+def _offset(config: SyntheticConfig, rng, fc) -> np.ndarray:
+    """The constant torque offset per joint (zeros for the default range)."""
+    if config.offset == (0.0, 0.0):
+        return 0 * fc
+    return rng.uniform(*config.offset, fc.size)
+
+
+def _disturbed(log: JointLog, exact, fc, model, config: SyntheticConfig):
+    """The log (and its exact signals) with the disturbances of real logs that
+    ``config`` asks for: stick-slip friction, colored torque noise, spikes,
+    samples dropped in bursts. Their own random stream: a default config's
+    log is unchanged."""
+    wanted = (
+        config.stick_slip,
+        config.tau_noise_cutoff,
+        config.spike_fraction,
+        config.drop_fraction,
+    )
+    if not any(wanted):
+        return log, exact
+    rng = np.random.default_rng([config.seed, 21])
+    q, v, a, tau = (x.copy() for x in exact)
+    noisy = log.tau - tau  # the white noise drawn above
+    if config.stick_slip:
+        tau += (
+            config.stick_slip
+            * fc
+            * np.tanh(v / model.coulomb_velocity)
+            * np.exp(-((v / config.stribeck_velocity) ** 2))
+        )
+    if config.tau_noise_cutoff > 0.0:
+        white = rng.standard_normal(tau.shape)
+        h = np.diff(log.t, prepend=log.t[0])
+        alpha = np.exp(-2 * np.pi * config.tau_noise_cutoff * h)
+        colored = np.empty_like(white)
+        state = white[0]
+        for k in range(white.shape[0]):
+            state = alpha[k] * state + (1.0 - alpha[k]) * white[k]
+            colored[k] = state
+        colored -= colored.mean(axis=0)
+        noisy = config.tau_noise * colored / colored.std(axis=0)
+    if config.spike_fraction > 0.0:
+        spikes = rng.random(tau.shape) < config.spike_fraction
+        signs = rng.choice([-1.0, 1.0], size=tau.shape)
+        noisy = noisy + spikes * signs * config.spike_size * config.tau_noise
+    keep = np.ones(log.num_samples, dtype=bool)
+    if config.drop_fraction > 0.0:
+        step = float(np.median(np.diff(log.t)))
+        length = max(int(round(config.burst / step)), 1)
+        while (~keep).mean() < config.drop_fraction:
+            start = int(rng.integers(0, log.num_samples))
+            n = int(rng.integers(1, 2 * length))
+            keep[start : start + n] = False
+        keep[[0, -1]] = True
+    out = dataclasses.replace(
+        log,
+        t=log.t[keep],
+        q=log.q[keep],
+        v=None if log.v is None else log.v[keep],
+        tau=(tau + noisy)[keep],
+    )
+    return out, tuple(x[keep] for x in (q, v, a, tau))
 
 
 def _joints(plant, model):
