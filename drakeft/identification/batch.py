@@ -2,17 +2,20 @@
 
 Layer: numerics. Steps:
 
-1. Zero-phase filtering on the actual (irregular) stamps: q and v are smoothed,
-   and a is the derivative of the smoothed v, by a local cubic least-squares fit
-   over +-w (model.local_polynomial; symmetric in time, so without phase lag).
-   The measured tau is used as it is (its noise stays white, so the residuals
-   give honest standard deviations).
+1. Smoothing: by default (drakeft.identification.pipeline) the parallel
+   filtering of drakeft.identification.smoothing (the same zero-phase low-pass
+   on tau and on the regressor's columns, then decimation); ``fit_batch`` and
+   ``identify(half_width=...)`` keep the older zero-phase local cubic smoother
+   on the actual (irregular) stamps (model.local_polynomial): q and v smoothed,
+   a the derivative of the smoothed v, the measured tau used as it is.
 2. Y_r = the base regressor (rigid body + friction + armature) at (q, v, a).
 3. OLS: theta_r = argmin sum_k ||Y_r,k theta - tau_k||^2; then, with weighting,
    WLS with each joint's rows scaled by 1 / sigma_j, sigma_j the RMS of its OLS
    residual (joints with small torques are not drowned by the shoulder).
 4. Standard deviations from the residual covariance:
-   cov(theta_r) = (sum_k Y_r,k^T Sigma^-1 Y_r,k)^-1, Sigma = diag(sigma_j^2).
+   cov(theta_r) = (sum_k Y_r,k^T Sigma^-1 Y_r,k)^-1, Sigma = diag(sigma_j^2)
+   (for filtered rows, whose residuals are correlated, the Newey-West sandwich:
+   fit_linear's correlation_lags).
 
 Before solving, the excitation is checked: the columns of Y_r are scaled by their
 size over random states (BaseParameters' sampling), and a scaled singular value

@@ -169,6 +169,13 @@ def run(args) -> int:
             f"rows" + "".join(f"; {s}" for s in log.issues),
             file=sys.stderr,
         )
+    sm = result.smoothing
+    if sm.get("cutoff_hz") is not None:
+        print(
+            f"drakeft identify: parallel filtering at {sm['cutoff_hz']:g} Hz "
+            f"({sm['chosen_by']})",
+            file=sys.stderr,
+        )
     for name, m in result.methods.items():
         print(
             f"{name:>9}: held-out torque RMSE {m.torque_rmse_overall:.4g} N m "

@@ -1,14 +1,21 @@
 """``identify``: a log and a robot in, validated models out (the CLI's engine).
 
-The first (1 - validate_fraction) of the log's duration identifies, the rest
-validates: each method predicts the held-out torques from the held-out (smoothed)
-q, v, a, and the per-joint RMSE against the measured torques is reported next to
-the nominal URDF model's.
-
-Before that, the rows with a sample out of the robot's range are removed and
-counted (drakeft.logs.remove_out_of_range: q beyond the joint range widened by
-10 % on each side, |v| above 2x the velocity limit, |tau| above 3x the effort
+The log's joint names are mapped to the robot's (drakeft.logs.map_joint_names:
+a log without names in the robot's order, a common prefix or suffix, or
+``joint_names``). The rows with a sample out of the robot's range are removed
+and counted (drakeft.logs.remove_out_of_range: q beyond the joint range widened
+by 10 % on each side, |v| above 2x the velocity limit, |tau| above 3x the effort
 limit; no bound where the robot gives no limit).
+
+The first (1 - validate_fraction) of the log's duration identifies, the rest
+validates. Smoothing (drakeft.identification.smoothing): parallel filtering, the
+same zero-phase Butterworth low-pass on q, v, tau and on the regressor's
+columns, then decimation, with the cut-off chosen by blocked cross-validation on
+the identification part only (or given). Each method predicts the held-out
+torques from the held-out filtered q, v, a; the per-joint RMSE against the
+measured torque (``validation``) and, filtered prediction against filtered
+torque (``validation_filtered``), is reported next to the nominal URDF
+model's; with ``validate_log``, on a whole other log too.
 """
 
 from __future__ import annotations
