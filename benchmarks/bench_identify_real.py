@@ -37,6 +37,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", default="baxter,panda")
     parser.add_argument("--duration", type=float, default=20.0)
+    parser.add_argument("--cases", default="", help="substring of the cases to run")
     args = parser.parse_args()
     print("| robot | case | cut-off (Hz) | method | base error | RMSE / sigma "
           "(measured) | RMSE / sigma (noise-free) | time (s) |")  # fmt: skip
@@ -44,6 +45,8 @@ def main():
     for robot in args.robots.split(","):
         model = IdentificationModel(robot)
         for case, change in CASES.items():
+            if args.cases not in case:
+                continue
             config = SyntheticConfig(duration=args.duration, **change)
             synthetic = simulate_log(robot, config, model=model)
             sigma = config.tau_noise

@@ -38,6 +38,7 @@ from drakeft.identification.smoothing import (
     CV_CHUNKS,
     CV_FOLDS,
     FILTER_ORDER,
+    GAP_STEPS,
     ROWS_PER_CUTOFF,
     choose_cutoff,
     nyquist_hz,
@@ -396,6 +397,53 @@ def states_at_stamps(log: JointLog, smoothing: dict):
     return parallel_filter(log, smoothing["cutoff_hz"]).at(log.t)
 
 
+#: Iterations of the gap filling (_fill_gaps).
+GAP_ITERATIONS = 2
+
+
+def _fill_gaps(model, ident: JointLog, rows, full: bool):
+    """(log, rows, number of samples filled): the identification part with its
+    gaps (more than smoothing.GAP_STEPS median steps without a sample, e.g.
+    dropped bursts) filled at the grid's stamps, then filtered again. In a gap
+    q and v are the filtered grid's (Hermite segments across the gap) and tau
+    the current batch fit's prediction there (refitted GAP_ITERATIONS times):
+    a gap then adds no residual, and the filter no longer spreads a straight
+    line of tau across it into the rows around it."""
+    t = ident.t
+    h = rows.time_step
+    gaps = np.flatnonzero(np.diff(t) > GAP_STEPS * h)
+    if gaps.size == 0:
+        return ident, rows, 0
+    tg = rows.grid[0]
+    inside = np.zeros(tg.size, dtype=bool)
+    for g in gaps:
+        inside |= (tg > t[g] + 0.5 * h) & (tg < t[g + 1] - 0.5 * h)
+    idx = np.flatnonzero(inside)
+    q, v, a = (x[idx] for x in rows.grid[1:4])
+    Yg = model.base_regressor_batch(q, v, a)
+    order = np.argsort(np.concatenate([t, tg[idx]]), kind="stable")
+    filled = ident
+    for _ in range(GAP_ITERATIONS):
+        fit = fit_linear(model, rows.Yr, rows.tau)
+        tau = Yg @ fit.values
+
+        def merged(x, y):
+            return np.concatenate([x, y])[order]
+
+        filled = dataclasses.replace(
+            ident,
+            t=merged(t, tg[idx]),
+            q=merged(ident.q, q),
+            v=merged(ident.v if ident.v is not None else rows.at(t)[1], v),
+            tau=merged(ident.tau, tau),
+            x=None,
+        )
+        rows = parallel_filter(
+            filled, rows.cutoff_hz, rows.stride, model=model, full=full
+        )
+    return filled, rows, int(idx.size)
+
+
 def _huber(model, ident, rows, Yr, fit, lags: int):
     """The batch fit with Huber's loss on the measured torque, by iteratively
     reweighted least squares in its pseudo-observation form (Huber, Robust
@@ -534,8 +582,11 @@ def identify(
         rows = parallel_filter(
             ident, smoothing["cutoff_hz"], model=model, full="physical" in methods
         )
+        ident, rows, filled = _fill_gaps(model, ident, rows, "physical" in methods)
         tau_fit = rows.tau
-        smoothing.update(time_step_s=rows.time_step, stride=rows.stride)
+        smoothing.update(
+            time_step_s=rows.time_step, stride=rows.stride, gap_samples_filled=filled
+        )
     if rows is None:
         Y = model.regressor_batch(q, v, a)
         Yr = model.base.reduce(Y)
