@@ -608,10 +608,12 @@ def main(argv: list[str] | None = None) -> int:
     from drakeft.campaigns import command as benchmark_command
     from drakeft.drive import command as drive_command
     from drakeft.identification import command as identify_command
+    from drakeft.identification import validate as validate_command
 
     benchmark_command.add_parser(sub)
     drive_command.add_parser(sub)
     identify_command.add_parser(sub)
+    validate_command.add_parser(sub)
     args = parser.parse_args(argv)
     if args.command in drive_command.COMMANDS:
         # The drive installs its own handlers (a final zero-torque command).
@@ -632,6 +634,8 @@ def main(argv: list[str] | None = None) -> int:
             return benchmark_command.main(args)
         if args.command == "identify":
             return identify_command.run(args)
+        if args.command == "validate":
+            return validate_command.run(args)
         if args.command == "model":
             return _print_model(args.robot)
         if args.command == "design-excitation":

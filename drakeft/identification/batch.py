@@ -2,17 +2,20 @@
 
 Layer: numerics. Steps:
 
-1. Zero-phase filtering on the actual (irregular) stamps: q and v are smoothed,
-   and a is the derivative of the smoothed v, by a local cubic least-squares fit
-   over +-w (model.local_polynomial; symmetric in time, so without phase lag).
-   The measured tau is used as it is (its noise stays white, so the residuals
-   give honest standard deviations).
+1. Smoothing: by default (drakeft.identification.pipeline) the parallel
+   filtering of drakeft.identification.smoothing (the same zero-phase low-pass
+   on tau and on the regressor's columns, then decimation); ``fit_batch`` and
+   ``identify(half_width=...)`` keep the older zero-phase local cubic smoother
+   on the actual (irregular) stamps (model.local_polynomial): q and v smoothed,
+   a the derivative of the smoothed v, the measured tau used as it is.
 2. Y_r = the base regressor (rigid body + friction + armature) at (q, v, a).
 3. OLS: theta_r = argmin sum_k ||Y_r,k theta - tau_k||^2; then, with weighting,
    WLS with each joint's rows scaled by 1 / sigma_j, sigma_j the RMS of its OLS
    residual (joints with small torques are not drowned by the shoulder).
 4. Standard deviations from the residual covariance:
-   cov(theta_r) = (sum_k Y_r,k^T Sigma^-1 Y_r,k)^-1, Sigma = diag(sigma_j^2).
+   cov(theta_r) = (sum_k Y_r,k^T Sigma^-1 Y_r,k)^-1, Sigma = diag(sigma_j^2)
+   (for filtered rows, whose residuals are correlated, the Newey-West sandwich:
+   fit_linear's correlation_lags).
 
 Before solving, the excitation is checked: the columns of Y_r are scaled by their
 size over random states (BaseParameters' sampling), and a scaled singular value
@@ -128,7 +131,11 @@ def fit_batch(
 
 
 def fit_linear(
-    model: IdentificationModel, Yr: np.ndarray, tau: np.ndarray, weighted: bool = True
+    model: IdentificationModel,
+    Yr: np.ndarray,
+    tau: np.ndarray,
+    weighted: bool = True,
+    correlation_lags: int = 0,
 ) -> LinearFit:
     """OLS, then WLS if ``weighted``, of tau_k = Yr_k theta_r over K samples.
 
@@ -139,6 +146,10 @@ def fit_linear(
     Args:
         Yr: (K, N, P_r) base regressor at the smoothed states.
         tau: (K, N) measured torques (N m).
+        correlation_lags: 0 for white residuals; L > 0 for rows whose
+            residuals are correlated over about L rows (filtered, decimated
+            rows): the covariance is then the Newey-West (Bartlett-weighted)
+            sandwich A^-1 S A^-1 over lags -L..L, so the std stay honest.
 
     Raises:
         ExcitationError: Yr is numerically rank deficient (check_excitation).
@@ -162,9 +173,19 @@ def fit_linear(
         rms = np.sqrt(np.mean(res * res, axis=0))
     # cov = (sum_j G_j / sigma_j^2)^-1 with sigma_j from the final residuals
     w = 1.0 / np.maximum(rms, 1e-300) ** 2
-    cov = np.linalg.inv(np.tensordot(w, G, axes=1)) * (K * n / max(K * n - p, 1))
+    A_inv = np.linalg.inv(np.tensordot(w, G, axes=1))
+    if correlation_lags > 0:
+        U = np.einsum("kjp,kj->kp", Yr, res * w)  # per-row scores
+        S = U.T @ U
+        for lag in range(1, min(int(correlation_lags), K - 1) + 1):
+            C = U[lag:].T @ U[:-lag]
+            S += (1.0 - lag / (correlation_lags + 1.0)) * (C + C.T)
+        cov = A_inv @ S @ A_inv
+    else:
+        cov = A_inv
+    cov = cov * (K * n / max(K * n - p, 1))
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    info.update(weighted=weighted, samples=K)
+    info.update(weighted=weighted, samples=K, correlation_lags=int(correlation_lags))
     return LinearFit(model.base.names, theta, std, rms, info)
 
 

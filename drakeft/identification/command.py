@@ -4,7 +4,8 @@ drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR [--force]
     [--validate-fraction 0.3]
     [--method online|batch|physical|all] [--format npz|csv|bag]
     [--columns MAP.yaml] [--topic /joint_states] [--no-friction] [--no-armature]
-    [--offset]
+    [--offset] [--joint-names A,B,...|MAP.yaml] [--cutoff HZ] [--robust huber]
+    [--validate-log LOG2]
 """
 
 from __future__ import annotations
@@ -55,6 +56,35 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--columns", type=Path, default=None, help="CSV column map YAML")
     p.add_argument("--topic", default=None, help="JointState topic of a bag")
     p.add_argument(
+        "--validate-log",
+        type=Path,
+        default=None,
+        metavar="LOG2",
+        help="another log of the robot (e.g. the task motion) to validate on too",
+    )
+    p.add_argument(
+        "--cutoff",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="cut-off of the parallel zero-phase filter (default: chosen by "
+        "blocked cross-validation on the identification part)",
+    )
+    p.add_argument(
+        "--robust",
+        choices=("huber",),
+        default=None,
+        help="a Huber loss for the batch and physical fits (torque spikes)",
+    )
+    p.add_argument(
+        "--joint-names",
+        default=None,
+        metavar="A,B,...|MAP.yaml",
+        help="the robot joint of each log column (log order), or a YAML mapping "
+        "'log name: robot name' (default: the log's names; a log without names "
+        "is read in the robot's order; a common prefix/suffix is mapped)",
+    )
+    p.add_argument(
         "--no-friction", action="store_true", help="no viscous/Coulomb columns"
     )
     p.add_argument("--no-armature", action="store_true", help="no armature columns")
@@ -77,12 +107,15 @@ def run(args) -> int:
         identify,
     )
     from drakeft.io import atomic_output_dir, check_output_dir
-    from drakeft.logs import LogError, read_log
+    from drakeft.logs import LogError, map_joint_names, parse_joint_names, read_log
 
     start = time.perf_counter()
     out = args.out or Path("results") / f"identify-{args.log.stem}"
     try:
         check_output_dir(out, args.force)  # before any work
+        given = None
+        if args.joint_names is not None:
+            given = parse_joint_names(args.joint_names)
         model = IdentificationModel(
             args.robot,
             friction=not args.no_friction,
@@ -97,21 +130,34 @@ def run(args) -> int:
             joint_names=model.joint_names,
         )
         try:
+            log, notes = map_joint_names(
+                log, model.joint_names, given, robot=model.name
+            )
+        except LogError as err:
+            raise LogError(_named(err, args.log, log)) from None
+        for i, line in enumerate(notes):  # a line, or a table's title and rows
+            print(f"drakeft identify: {args.log}: {line}" if i == 0 else line,
+                  file=sys.stderr)  # fmt: skip
+        other = None
+        if args.validate_log is not None:
+            other = _validation_log(args, model, given)
+        try:
             result = identify(
                 log,
                 args.robot,
                 methods=args.method,
                 validate_fraction=args.validate_fraction,
                 model=model,
+                cutoff=args.cutoff,
+                robust=args.robust,
+                validate_log=other,
             )
         except LogError as err:  # name the file as the user gave it
-            text = str(err)
-            if not text.startswith(f"{args.log}: "):
-                text = text.removeprefix(f"{log.source}: ")
-                raise LogError(f"{args.log}: {text}") from None
-            raise
+            if other is not None and str(err).startswith(f"{other.source}: "):
+                raise LogError(_named(err, args.validate_log, other)) from None
+            raise LogError(_named(err, args.log, log)) from None
         with atomic_output_dir(out, args.force, command="identify") as tmp:
-            result.write(tmp)
+            result.write(tmp, final_dir=out)
     except (LogError, ExcitationError, SolverError, ValueError, OSError) as err:
         print(f"drakeft identify: {err}", file=sys.stderr)
         return 2
@@ -123,6 +169,13 @@ def run(args) -> int:
             f"rows" + "".join(f"; {s}" for s in log.issues),
             file=sys.stderr,
         )
+    sm = result.smoothing
+    if sm.get("cutoff_hz") is not None:
+        print(
+            f"drakeft identify: parallel filtering at {sm['cutoff_hz']:g} Hz "
+            f"({sm['chosen_by']})",
+            file=sys.stderr,
+        )
     for name, m in result.methods.items():
         print(
             f"{name:>9}: held-out torque RMSE {m.torque_rmse_overall:.4g} N m "
@@ -130,9 +183,53 @@ def run(args) -> int:
             f"nominal), {m.wall_time_s:.2f} s",
             file=sys.stderr,
         )
+    if result.other_log is not None:
+        nominal = result.other_log["nominal"]["torque_rmse_overall"]
+        for name, m in result.methods.items():
+            rmse = m.validation_log["torque_rmse_overall"]
+            print(
+                f"{name:>9}: {args.validate_log}: torque RMSE {rmse:.4g} N m "
+                f"(nominal {nominal:.4g})",
+                file=sys.stderr,
+            )
     print(
         f"drakeft identify: wrote {out}/identification.json in "
         f"{time.perf_counter() - start:.1f} s",
         file=sys.stderr,
     )
     return 0
+
+
+def _named(err, path, log) -> str:
+    """The message of a LogError about ``log``, naming the file as the user
+    gave it (``path``) instead of its base name."""
+    text = str(err)
+    if text.startswith(f"{path}: "):
+        return text
+    return f"{path}: {text.removeprefix(f'{log.source}: ')}"
+
+
+def _validation_log(args, model, given):
+    """The --validate-log log, read and checked as identify checks its log
+    (joint names mapped, stamps, ranges, --cutoff below its Nyquist frequency),
+    before the work; LogError naming that file otherwise."""
+    from drakeft.identification.pipeline import check_cutoff, prepare_log
+    from drakeft.logs import LogError, read_log
+
+    path = args.validate_log
+    other = read_log(
+        path,
+        args.format,
+        columns=args.columns,
+        topic=args.topic,
+        joint_names=model.joint_names,
+    )
+    if set(model.joint_names) <= set(other.joint_names):
+        given = None  # named as the robot: --joint-names is the first log's
+    try:
+        other = prepare_log(other, model, given)
+        if args.cutoff is not None:
+            check_cutoff(other, args.cutoff)
+    except LogError as err:
+        raise LogError(_named(err, path, other)) from None
+    return other

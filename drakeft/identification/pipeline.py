@@ -1,19 +1,27 @@
 """``identify``: a log and a robot in, validated models out (the CLI's engine).
 
-The first (1 - validate_fraction) of the log's duration identifies, the rest
-validates: each method predicts the held-out torques from the held-out (smoothed)
-q, v, a, and the per-joint RMSE against the measured torques is reported next to
-the nominal URDF model's.
-
-Before that, the rows with a sample out of the robot's range are removed and
-counted (drakeft.logs.remove_out_of_range: q beyond the joint range widened by
-10 % on each side, |v| above 2x the velocity limit, |tau| above 3x the effort
+The log's joint names are mapped to the robot's (drakeft.logs.map_joint_names:
+a log without names in the robot's order, a common prefix or suffix, or
+``joint_names``). The rows with a sample out of the robot's range are removed
+and counted (drakeft.logs.remove_out_of_range: q beyond the joint range widened
+by 10 % on each side, |v| above 2x the velocity limit, |tau| above 3x the effort
 limit; no bound where the robot gives no limit).
+
+The first (1 - validate_fraction) of the log's duration identifies, the rest
+validates. Smoothing (drakeft.identification.smoothing): parallel filtering, the
+same zero-phase Butterworth low-pass on q, v, tau and on the regressor's
+columns, then decimation, with the cut-off chosen by blocked cross-validation on
+the identification part only (or given). Each method predicts the held-out
+torques from the held-out filtered q, v, a; the per-joint RMSE against the
+measured torque (``validation``) and, filtered prediction against filtered
+torque (``validation_filtered``), is reported next to the nominal URDF
+model's; with ``validate_log``, on a whole other log too.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from pathlib import Path
 
@@ -22,13 +30,25 @@ import numpy as np
 from drakeft.identification.batch import LinearFit, check_excitation, fit_linear
 from drakeft.identification.model import (
     IdentificationModel,
-    default_half_width,
+    local_polynomial,
     smoothed_states,
+)
+from drakeft.identification.smoothing import (
+    CUTOFF_GRID_HZ,
+    CV_CHUNKS,
+    CV_FOLDS,
+    FILTER_ORDER,
+    GAP_STEPS,
+    ROWS_PER_CUTOFF,
+    choose_cutoff,
+    nyquist_hz,
+    parallel_filter,
 )
 from drakeft.logs import (
     JointLog,
     LogError,
     check_time_unit,
+    map_joint_names,
     read_log,
     remove_out_of_range,
 )
@@ -55,6 +75,8 @@ class MethodResult:
         theta: all standard parameters (physical method only, else None).
         predicted: (K_val, N) held-out torque prediction (N m).
         history: online estimate over time {"t", "estimate"} (online only).
+        torque_rmse_filtered: (N,) held-out RMSE against the filtered torque.
+        validation_log: the score on another log (--validate-log), or None.
     """
 
     fit: LinearFit
@@ -63,6 +85,12 @@ class MethodResult:
     predicted: np.ndarray
     theta: np.ndarray | None = None
     history: dict | None = None
+    torque_rmse_filtered: np.ndarray | None = None
+    validation_log: dict | None = None
+
+    @property
+    def torque_rmse_filtered_overall(self) -> float:
+        return float(np.sqrt(np.mean(self.torque_rmse_filtered**2)))
 
     @property
     def torque_rmse_overall(self) -> float:
@@ -85,6 +113,9 @@ class IdentificationResult:
     preprocessing_time_s: float
     wall_time_s: float
     validate_fraction: float
+    smoothing: dict = dataclasses.field(default_factory=dict)
+    nominal_rmse_filtered: np.ndarray | None = None
+    other_log: dict | None = None
 
     @property
     def nominal_rmse_overall(self) -> float:
@@ -122,11 +153,21 @@ class IdentificationResult:
                 "num_base": self.model.base.num_base,
             },
             "excitation": self.excitation,
+            "smoothing": self.smoothing,
             "nominal_validation": {
                 "torque_rmse": self.nominal_rmse.tolist(),
                 "torque_rmse_overall": self.nominal_rmse_overall,
             },
+            "nominal_validation_filtered": {
+                "torque_rmse": self.nominal_rmse_filtered.tolist(),
+                "torque_rmse_overall": float(
+                    np.sqrt(np.mean(self.nominal_rmse_filtered**2))
+                ),
+            },
             "methods": {},
+            "validation_log": None
+            if self.other_log is None
+            else {k: v for k, v in self.other_log.items() if k != "methods"},
             "preprocessing_wall_time_s": self.preprocessing_time_s,
             "wall_time_s": self.wall_time_s,
         }
@@ -145,9 +186,15 @@ class IdentificationResult:
                     "improvement_over_nominal": self.nominal_rmse_overall
                     / max(r.torque_rmse_overall, 1e-300),
                 },
+                "validation_filtered": {
+                    "torque_rmse": r.torque_rmse_filtered.tolist(),
+                    "torque_rmse_overall": r.torque_rmse_filtered_overall,
+                },
                 "wall_time_s": r.wall_time_s,
                 "details": r.fit.extra,
             }
+            if r.validation_log is not None:
+                entry["validation_log"] = r.validation_log
             if r.theta is not None:
                 parts = self.model.split(r.theta)
                 entry["standard_parameters"] = {
@@ -163,7 +210,7 @@ class IdentificationResult:
             out["methods"][name] = entry
         return out
 
-    def write(self, out_dir: str | Path) -> None:
+    def write(self, out_dir: str | Path, final_dir: str | Path | None = None) -> None:
         """identification.json, identified.urdf (if the physical fit ran),
         figures and report.md into ``out_dir`` (created if needed; the CLI
         writes through drakeft.io.atomic_output_dir)."""
@@ -171,7 +218,7 @@ class IdentificationResult:
 
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        write_outputs(self, out_dir)
+        write_outputs(self, out_dir, None if final_dir is None else Path(final_dir))
 
 
 #: Largest |q|, |v|, |tau| identify works with: their squares stay finite.
@@ -199,16 +246,244 @@ def _rmse(tau: np.ndarray, predicted: np.ndarray) -> np.ndarray:
     return np.sqrt(np.mean((tau - predicted) ** 2, axis=0))
 
 
-def _method_result(fit, predicted, validation, t0: float, **extra) -> MethodResult:
-    """A method's MethodResult: its held-out torque RMSE on the validation log,
-    and its wall time since t0 (time.perf_counter)."""
+def _method_result(
+    fit, predicted, validation, t0: float, filtered, **extra
+) -> MethodResult:
+    """A method's MethodResult: its held-out torque RMSE on the validation log
+    against the measured torque and, ``filtered`` = (filtered torque, filtered
+    prediction), against the filtered one; its wall time since t0
+    (time.perf_counter)."""
     return MethodResult(
         fit,
         _rmse(validation.tau, predicted),
         time.perf_counter() - t0,
         predicted,
+        torque_rmse_filtered=_rmse(*filtered),
         **extra,
     )
+
+
+def filtered_validation(model, log: JointLog, smoothing: dict, full: bool):
+    """(F(tau), F(Y_r), F(Y) or None) of a validation log: the torque and the
+    regressor's columns through the same filter (parallel filtering), at the
+    decimated rows; with the local cubic smoother, the smoothed torque and the
+    regressor at the log's stamps."""
+    if smoothing["method"] == LOCAL_CUBIC:
+        q, v, a, tau_f = states_at_stamps(log, smoothing)
+        Y = model.regressor_batch(q, v, a)
+        return tau_f, model.base.reduce(Y), Y
+    rows = parallel_filter(log, smoothing["cutoff_hz"], model=model, full=full)
+    return rows.tau, rows.Yr, rows.Y
+
+
+#: smoothing["method"] of the two smoothers.
+PARALLEL = "butterworth zero-phase parallel filtering"
+LOCAL_CUBIC = "local cubic (q, v only)"
+
+#: Huber's tuning constant (95 % efficiency under Gaussian noise) and the
+#: pseudo-observation iterations of the robust fit.
+HUBER_C = 1.345
+HUBER_ITERATIONS = 6
+
+
+def _smoothing(model, ident: JointLog, cutoff, half_width) -> dict:
+    """The smoothing of identify (its identification.json entry): the cut-off
+    checked against the Nyquist frequency, or chosen by cross-validation on
+    the identification part only."""
+    if half_width is not None:
+        return {"method": LOCAL_CUBIC, "half_width_s": float(half_width),
+                "cutoff_hz": None, "cv_curve": None}  # fmt: skip
+    nyquist = nyquist_hz(ident.t)
+    out = {"method": PARALLEL, "order": FILTER_ORDER, "nyquist_hz": nyquist}
+    if cutoff is not None:
+        check_cutoff(ident, cutoff)
+        cutoff = float(cutoff)
+        out.update(cutoff_hz=cutoff, chosen_by="--cutoff", cv_curve=None)
+        return out
+    best, curve = choose_cutoff(model, ident)
+    curve.update(folds=CV_FOLDS, chunks=CV_CHUNKS, grid_hz=list(CUTOFF_GRID_HZ))
+    out.update(
+        cutoff_hz=best,
+        chosen_by="blocked cross-validation on the identification part",
+        cv_curve=curve,
+    )
+    return out
+
+
+def prepare_log(log: JointLog, model: IdentificationModel, joint_names=None):
+    """The log as identify uses it: joint names mapped to the robot's
+    (drakeft.logs.map_joint_names), stamps checked to be seconds, rows out of
+    the robot's range removed, magnitudes checked. LogError otherwise."""
+    log, _ = map_joint_names(log, model.joint_names, joint_names, robot=model.name)
+    check_time_unit(log)
+    robot = model.robot
+    log = remove_out_of_range(
+        log,
+        robot.position_lower,
+        robot.position_upper,
+        robot.velocity_limit,
+        robot.effort_limit,
+    )
+    _check_magnitude(log)
+    return log
+
+
+def check_cutoff(log: JointLog, cutoff: float) -> None:
+    """LogError unless 0 < cutoff (Hz) < the log's Nyquist frequency."""
+    nyquist = nyquist_hz(log.t)
+    cutoff = float(cutoff)
+    if not (math.isfinite(cutoff) and 0.0 < cutoff < nyquist):
+        raise LogError(
+            f"{log.source or 'log'}: --cutoff {cutoff:g} Hz: must be above 0 and "
+            f"below the log's Nyquist frequency {nyquist:.4g} Hz (median step "
+            f"{0.5e3 / nyquist:.3g} ms)"
+        )
+
+
+def score_log(model, log: JointLog, smoothing: dict, predictors: dict) -> dict:
+    """The torque RMSE on a whole log (no split) of each predictor and of the
+    nominal URDF, against the measured and the filtered torque.
+
+    Args:
+        predictors: name -> (theta, standard): standard parameters (all of
+            model.parameter_names) if ``standard``, else base parameters.
+
+    Returns:
+        {"source", "samples", "duration_s", "removed_rows", "issues",
+        "nominal": {...}, "methods": {name: {"torque_rmse",
+        "torque_rmse_overall", "filtered": {...}}}}.
+    """
+    q, v, a, _ = states_at_stamps(log, smoothing)
+    Y = model.regressor_batch(q, v, a)
+    Yr = model.base.reduce(Y)
+    tau_f, Yr_f, Y_f = filtered_validation(model, log, smoothing, full=True)
+
+    def entry(pred, pred_f):
+        rmse, rmse_f = _rmse(log.tau, pred), _rmse(tau_f, pred_f)
+        return {
+            "torque_rmse": rmse.tolist(),
+            "torque_rmse_overall": float(np.sqrt(np.mean(rmse**2))),
+            "filtered": {
+                "torque_rmse": rmse_f.tolist(),
+                "torque_rmse_overall": float(np.sqrt(np.mean(rmse_f**2))),
+            },
+        }
+
+    methods = {}
+    for name, (theta, standard) in predictors.items():
+        theta = np.asarray(theta, dtype=float)
+        if standard:
+            methods[name] = entry(Y @ theta, Y_f @ theta)
+        else:
+            methods[name] = entry(Yr @ theta, Yr_f @ theta)
+    return {
+        "source": log.source,
+        "samples": log.num_samples,
+        "duration_s": log.duration,
+        "removed_rows": int(log.removed_rows),
+        "issues": list(log.issues),
+        "nominal": entry(Y @ model.theta_nominal, Y_f @ model.theta_nominal),
+        "methods": methods,
+    }
+
+
+def states_at_stamps(log: JointLog, smoothing: dict):
+    """(q, v, a, filtered tau), each (K, N), at the log's own stamps, smoothed
+    as ``smoothing`` (an identification.json "smoothing" entry) says."""
+    if smoothing["method"] == LOCAL_CUBIC:
+        w = smoothing["half_width_s"]
+        q, v, a = smoothed_states(log, w)
+        return q, v, a, local_polynomial(log.t, log.tau, w, 3)[0]
+    return parallel_filter(log, smoothing["cutoff_hz"]).at(log.t)
+
+
+#: Iterations of the gap filling (_fill_gaps).
+GAP_ITERATIONS = 2
+
+
+def _fill_gaps(model, ident: JointLog, rows, full: bool):
+    """(log, rows, number of samples filled): the identification part with its
+    gaps (more than smoothing.GAP_STEPS median steps without a sample, e.g.
+    dropped bursts) filled at the grid's stamps, then filtered again. In a gap
+    q and v are the filtered grid's (Hermite segments across the gap) and tau
+    the current batch fit's prediction there (refitted GAP_ITERATIONS times):
+    a gap then adds no residual, and the filter no longer spreads a straight
+    line of tau across it into the rows around it."""
+    t = ident.t
+    h = rows.time_step
+    gaps = np.flatnonzero(np.diff(t) > GAP_STEPS * h)
+    if gaps.size == 0:
+        return ident, rows, 0
+    tg = rows.grid[0]
+    inside = np.zeros(tg.size, dtype=bool)
+    for g in gaps:
+        inside |= (tg > t[g] + 0.5 * h) & (tg < t[g + 1] - 0.5 * h)
+    idx = np.flatnonzero(inside)
+    q, v, a = (x[idx] for x in rows.grid[1:4])
+    Yg = model.base_regressor_batch(q, v, a)
+    order = np.argsort(np.concatenate([t, tg[idx]]), kind="stable")
+    filled = ident
+    for _ in range(GAP_ITERATIONS):
+        fit = fit_linear(model, rows.Yr, rows.tau)
+        tau = Yg @ fit.values
+
+        def merged(x, y):
+            return np.concatenate([x, y])[order]
+
+        filled = dataclasses.replace(
+            ident,
+            t=merged(t, tg[idx]),
+            q=merged(ident.q, q),
+            v=merged(ident.v if ident.v is not None else rows.at(t)[1], v),
+            tau=merged(ident.tau, tau),
+            x=None,
+        )
+        rows = parallel_filter(
+            filled, rows.cutoff_hz, rows.stride, model=model, full=full
+        )
+    return filled, rows, int(idx.size)
+
+
+def _huber(model, ident, rows, Yr, fit, lags: int):
+    """The batch fit with Huber's loss on the measured torque, by iteratively
+    reweighted least squares in its pseudo-observation form (Huber, Robust
+    Statistics, 1981, sec. 7.8): the residual r of the measured torque about
+    the fit's prediction (at the log's stamps) is clipped to +-c s (c =
+    HUBER_C, s = 1.4826 MAD of r per joint), tau* = prediction + clipped r is
+    filtered like tau, and the fit repeated. A torque spike then weighs as a
+    c s residual, before the filter spreads it. Returns (fit, filtered tau*
+    at the rows, the FilteredRows of tau* or None)."""
+    clipped = 0.0
+    filtered = rows
+    for _ in range(HUBER_ITERATIONS):
+        if rows is None:
+            pred = Yr @ fit.values
+        else:
+            pred_rows = rows.Yr_states @ fit.values
+            pred = np.column_stack(
+                [np.interp(ident.t, rows.t, pred_rows[:, j]) for j in
+                 range(pred_rows.shape[1])]
+            )  # fmt: skip
+        r = ident.tau - pred
+        s = 1.4826 * np.median(np.abs(r - np.median(r, axis=0)), axis=0)
+        c = HUBER_C * np.maximum(s, 1e-12)
+        clipped = float(np.mean(np.abs(r) > c))
+        tau_star = pred + np.clip(r, -c, c)
+        if rows is None:
+            tau_fit = tau_star
+        else:
+            filtered = parallel_filter(
+                ident, rows.cutoff_hz, rows.stride, tau=tau_star, model=model
+            )
+            tau_fit = filtered.tau
+        fit = fit_linear(model, Yr, tau_fit, correlation_lags=lags)
+    fit.extra["robust"] = {
+        "loss": "huber",
+        "c": HUBER_C,
+        "iterations": HUBER_ITERATIONS,
+        "clipped_fraction": clipped,
+    }
+    return fit, tau_fit, filtered
 
 
 def identify(
@@ -225,6 +500,10 @@ def identify(
     online_time_constant: float = 0.05,
     online_forgetting: float = 1e-3,
     model: IdentificationModel | None = None,
+    joint_names=None,
+    cutoff: float | None = None,
+    robust: str | None = None,
+    validate_log: JointLog | str | Path | None = None,
 ) -> IdentificationResult:
     """Identifies ``robot``'s dynamics from ``log`` with each of ``methods``.
 
@@ -236,11 +515,24 @@ def identify(
         format: the log format for a file ("npz", "csv", "bag"; None: suffix).
         friction, armature, offset: include the viscous + Coulomb, armature and
             torque-offset columns.
-        half_width: of the zero-phase local cubic smoother (s; None: 40 ms at
-            1 kHz, see model.default_half_width).
+        half_width: None (default): parallel filtering (drakeft.identification.
+            smoothing); a number: the older zero-phase local cubic smoother of
+            that half-width (s) on q and v only (model.default_half_width gives
+            40 ms at 1 kHz).
+        cutoff: the parallel filter's cut-off (Hz), below the log's Nyquist
+            frequency; None: chosen by blocked cross-validation on the
+            identification part (smoothing.choose_cutoff).
+        robust: None, or "huber": a Huber loss on the measured torque for the
+            batch and physical fits (see _huber), for torque spikes.
+        validate_log: another log of the same robot (e.g. the task motion):
+            every method is also scored on it (MethodResult.validation_log),
+            next to the nominal URDF (IdentificationResult.other_log).
         online_time_constant: l of the online regressor's filter (s).
         online_forgetting: delta of the online estimator (1/s).
         model: a prebuilt IdentificationModel (overrides robot, friction, armature).
+        joint_names: the robot joint of each log column (a list, log order) or
+            {log name: robot name}; None: drakeft.logs.map_joint_names' rules
+            (a log without names in the robot's order, common prefix/suffix).
 
     Raises:
         LogError: unreadable log, wrong joints, stamps that are not in seconds
@@ -256,77 +548,120 @@ def identify(
     if unknown:
         raise ValueError(f"unknown methods {unknown}; use {METHODS} or 'all'")
     methods = [m for m in METHODS if m in methods]
+    if robust not in (None, "huber"):
+        raise ValueError(f"unknown robust loss {robust!r}; use None or 'huber'")
     if model is None:
         model = IdentificationModel(
             robot, friction=friction, armature=armature, offset=offset
         )
     if not isinstance(log, JointLog):
         log = read_log(log, format, joint_names=model.joint_names)
-    log = log.reorder(model.joint_names)
-    check_time_unit(log)
-    robot = model.robot
-    log = remove_out_of_range(
-        log,
-        robot.position_lower,
-        robot.position_upper,
-        robot.velocity_limit,
-        robot.effort_limit,
-    )
-    _check_magnitude(log)
+    log = prepare_log(log, model, joint_names)
     if log.duration < MIN_DURATION:
         raise LogError(
             f"the log is {log.duration:.3g} s long; identification needs at least "
             f"{MIN_DURATION:g} s"
         )
+    other = None
+    if validate_log is not None:
+        if not isinstance(validate_log, JointLog):
+            validate_log = read_log(validate_log, joint_names=model.joint_names)
+        other = prepare_log(validate_log, model, joint_names)
     ident, val = log.split(validate_fraction)
-    if half_width is None:
-        half_width = default_half_width(log.t)
     t0 = time.perf_counter()
-    q, v, a = smoothed_states(ident, half_width)
-    need_full = "physical" in methods
-    Y = model.regressor_batch(q, v, a)
-    Yr = model.base.reduce(Y)
-    if not need_full:
-        del Y
-    qv, vv, av = smoothed_states(val, half_width)
+    if other is not None and cutoff is not None:
+        check_cutoff(other, cutoff)
+    smoothing = _smoothing(model, ident, cutoff, half_width)
+    if other is not None and smoothing["cutoff_hz"] is not None:
+        check_cutoff(other, smoothing["cutoff_hz"])
+    if smoothing["method"] == LOCAL_CUBIC:
+        q, v, a = smoothed_states(ident, half_width)
+        tau_fit = ident.tau
+        rows = None
+    else:
+        rows = parallel_filter(
+            ident, smoothing["cutoff_hz"], model=model, full="physical" in methods
+        )
+        ident, rows, filled = _fill_gaps(model, ident, rows, "physical" in methods)
+        tau_fit = rows.tau
+        smoothing.update(
+            time_step_s=rows.time_step, stride=rows.stride, gap_samples_filled=filled
+        )
+    if rows is None:
+        Y = model.regressor_batch(q, v, a)
+        Yr = model.base.reduce(Y)
+    else:
+        Y, Yr = rows.Y, rows.Yr
+    qv, vv, av, _ = states_at_stamps(val, smoothing)
+    tau_vf, Yvr_f, Yv_f = filtered_validation(model, val, smoothing, full=True)
     Yv = model.regressor_batch(qv, vv, av)
     Yvr = model.base.reduce(Yv)
     nominal_pred = Yv @ model.theta_nominal
     preprocessing = time.perf_counter() - t0
     results: dict[str, MethodResult] = {}
     batch_fit = None
+    online_rows = rows
     if methods == ["online"]:
         excitation = check_excitation(model, Yr.reshape(-1, model.base.num_base))
     if "batch" in methods or "physical" in methods:
         t0 = time.perf_counter()
-        batch_fit = fit_linear(model, Yr, ident.tau)  # checks the excitation
-        batch_fit.extra["half_width_s"] = half_width
+        lags = 0 if rows is None else ROWS_PER_CUTOFF
+        batch_fit = fit_linear(model, Yr, tau_fit, correlation_lags=lags)
+        if robust is not None:
+            batch_fit, tau_fit, online_rows = _huber(
+                model, ident, rows, Yr, batch_fit, lags
+            )
+        batch_fit.extra["smoothing"] = smoothing["method"]
+        if half_width is not None:
+            batch_fit.extra["half_width_s"] = half_width
         excitation = {k: batch_fit.extra[k] for k in ("rank", "condition")}
         if "batch" in methods:
             results["batch"] = _method_result(
-                batch_fit, Yvr @ batch_fit.values, val, t0
-            )
+                batch_fit, Yvr @ batch_fit.values, val, t0,
+                (tau_vf, Yvr_f @ batch_fit.values),
+            )  # fmt: skip
     if "physical" in methods:
         from drakeft.identification.physical import fit_physical
 
         t0 = time.perf_counter()
-        theta, fit = fit_physical(model, Y, ident.tau, batch_fit.residual_rms)
-        results["physical"] = _method_result(fit, Yv @ theta, val, t0, theta=theta)
+        theta, fit = fit_physical(model, Y, tau_fit, batch_fit.residual_rms)
+        if robust is not None:
+            fit.extra["robust"] = batch_fit.extra["robust"]
+        results["physical"] = _method_result(
+            fit, Yv @ theta, val, t0, (tau_vf, Yv_f @ theta), theta=theta
+        )
     if "online" in methods:
         from drakeft.identification.online import replay
 
         t0 = time.perf_counter()
+        replayed = ident
+        if online_rows is not None:  # filtered states, decimated stamps
+            replayed = online_rows.replay_log(ident)
         fit, history = replay(
             model,
-            ident,
+            replayed,
             time_constant=online_time_constant,
             forgetting=online_forgetting,
         )
-        fit.residual_rms = _rmse(ident.tau, Yr @ fit.values)
-        results["online"] = _method_result(
-            fit, Yvr @ fit.values, val, t0, history=history
+        fit.extra["replayed"] = (
+            "the parallel-filtered rows" if rows is not None else "the log"
         )
+        fit.residual_rms = _rmse(tau_fit, Yr @ fit.values)  # filtered rows
+        results["online"] = _method_result(
+            fit, Yvr @ fit.values, val, t0, (tau_vf, Yvr_f @ fit.values),
+            history=history,
+        )  # fmt: skip
+    other_log = None
+    if other is not None:
+        predictors = {
+            name: (r.theta, True) if r.theta is not None else (r.fit.values, False)
+            for name, r in results.items()
+        }
+        other_log = score_log(model, other, smoothing, predictors)
+        for name, r in results.items():
+            r.validation_log = other_log["methods"][name]
     return IdentificationResult(
+        other_log=other_log,
         robot=model.name,
         model=model,
         log=log,
@@ -339,4 +674,6 @@ def identify(
         preprocessing_time_s=preprocessing,
         wall_time_s=time.perf_counter() - start,
         validate_fraction=float(validate_fraction),
+        smoothing=smoothing,
+        nominal_rmse_filtered=_rmse(tau_vf, Yv_f @ model.theta_nominal),
     )
