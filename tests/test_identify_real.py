@@ -8,6 +8,7 @@ commits: on those, the new flags and outputs are missing and the tests fail.
 
 import dataclasses
 import json
+import shutil
 import warnings
 from pathlib import Path
 
@@ -354,6 +355,15 @@ def test_identified_robot_yaml_is_a_robot_of_drakeft_run(identified, tmp_path):
     assert config.robot.urdf == str(identified / "identified.urdf")
     assert config.robot.joint_damping == "keep"
     assert config.robot.rotor_inertia == "keep"
+    # The folder can be moved: the robot YAML names its URDF relative to itself.
+    moved = tmp_path / "moved"
+    shutil.copytree(identified, moved)
+    experiment.write_text(
+        f"robot: moved/identified_robot.yaml\nduration: 0.5\n"
+        f"excitation_file: {excitation}\n"
+    )
+    _, config = load_config(experiment, "dynamic")
+    assert config.robot.urdf == str(moved / "identified.urdf")
 
 
 # ---- 3. validation on another log -----------------------------------------------

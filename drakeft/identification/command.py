@@ -157,7 +157,7 @@ def run(args) -> int:
                 raise LogError(_named(err, args.validate_log, other)) from None
             raise LogError(_named(err, args.log, log)) from None
         with atomic_output_dir(out, args.force, command="identify") as tmp:
-            result.write(tmp, final_dir=out)
+            result.write(tmp)
     except (LogError, ExcitationError, SolverError, ValueError, OSError) as err:
         print(f"drakeft identify: {err}", file=sys.stderr)
         return 2

@@ -12,9 +12,8 @@ from drakeft.io import write_json
 __all__ = ["write_outputs"]
 
 
-def write_outputs(result, out: Path, final_dir: Path | None = None) -> None:
-    """Writes every output of ``result`` (an IdentificationResult) into ``out``
-    (``final_dir``: where ``out`` will be renamed to, for absolute paths)."""
+def write_outputs(result, out: Path) -> None:
+    """Writes every output of ``result`` (an IdentificationResult) into ``out``."""
     data = result.to_json()
     urdf_written = False
     if "physical" in result.methods:
@@ -33,8 +32,9 @@ def write_outputs(result, out: Path, final_dir: Path | None = None) -> None:
     data["identified_urdf"] = "identified.urdf" if urdf_written else None
     data["identified_robot"] = None
     if urdf_written:
-        urdf = Path(final_dir or out).resolve() / "identified.urdf"
-        write_identified_robot(result, out / "identified_robot.yaml", urdf)
+        write_identified_robot(
+            result, out / "identified_robot.yaml", Path("identified.urdf")
+        )
         data["identified_robot"] = "identified_robot.yaml"
     figures = _figures(result, out)
     data["figures"] = figures
@@ -44,8 +44,8 @@ def write_outputs(result, out: Path, final_dir: Path | None = None) -> None:
 
 def write_identified_robot(result, path: Path, urdf: Path) -> None:
     """identified_robot.yaml: a drakeft.robots.RobotConfig of identified.urdf
-    (``urdf``, an absolute path: an experiment YAML that names this file
-    resolves a relative one against its own folder), mounted as the identified
+    (``urdf``, relative to the YAML's folder, as every path of a robot YAML
+    is, so the output folder can be moved), mounted as the identified
     robot, with the URDF's damping (viscous friction) and rotor inertia
     (armature) kept in the plant. Coulomb friction has no RobotConfig field
     (and Drake no URDF one): it is written as a comment (and is in

@@ -210,15 +210,16 @@ class IdentificationResult:
             out["methods"][name] = entry
         return out
 
-    def write(self, out_dir: str | Path, final_dir: str | Path | None = None) -> None:
-        """identification.json, identified.urdf (if the physical fit ran),
-        figures and report.md into ``out_dir`` (created if needed; the CLI
-        writes through drakeft.io.atomic_output_dir)."""
+    def write(self, out_dir: str | Path) -> None:
+        """identification.json, identified.urdf and identified_robot.yaml (if
+        the physical fit ran), figures and report.md into ``out_dir`` (created
+        if needed; the CLI writes through drakeft.io.atomic_output_dir). The
+        files hold no absolute path: the folder can be moved."""
         from drakeft.identification.outputs import write_outputs
 
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        write_outputs(self, out_dir, None if final_dir is None else Path(final_dir))
+        write_outputs(self, out_dir)
 
 
 #: Largest |q|, |v|, |tau| identify works with: their squares stay finite.
