@@ -341,6 +341,8 @@ def test_limit_guard_stops_the_drive(config):
     step_loop(lcm, clock, driver, loop, 3.0)
     assert loop.stopped_by == "limit"
     assert "velocity" in loop.stop_reason
+    # The guard holds copies: the shared (cached) robot model keeps its limits.
+    assert np.all(loop.robot.model.velocity_limit > 1.0)
 
 
 def test_divergence_monitor_stops_the_drive(config):

@@ -59,7 +59,7 @@ class TorqueShaper:
     """
 
     def __init__(self, effort_limit, rate_limit: float, time_step: float):
-        self.effort = np.asarray(effort_limit, dtype=float)
+        self.effort = np.array(effort_limit, dtype=float)  # a copy: the model is shared
         if not np.all(self.effort > 0):
             raise ValueError(f"effort limits must be > 0, got {self.effort}")
         if not rate_limit > 0:
@@ -94,9 +94,9 @@ class LimitGuard:
     """
 
     def __init__(self, lower, upper, velocity):
-        self.lower = np.asarray(lower, float)
-        self.upper = np.asarray(upper, float)
-        self.velocity = np.asarray(velocity, float)
+        self.lower = np.array(lower, float)  # copies: the model is shared
+        self.upper = np.array(upper, float)
+        self.velocity = np.array(velocity, float)
 
     def check(self, q, v) -> str | None:
         """None, or one line naming the first joint out of its limits."""
