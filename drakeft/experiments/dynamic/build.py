@@ -362,6 +362,7 @@ class DynamicParts:
     estimator_log: object | None = None
     sample_logs: tuple | None = None
     estimator_time_step: float = 0.0
+    feedforward: object | None = None
 
     def __getitem__(self, key: str):
         return getattr(self, key)
@@ -421,17 +422,20 @@ def make_dynamic_diagram(
         true_parameters=robot.phi,
     )
     controller, entry = add_controller(builder, config.controller, context)
+    command = controller.get_output_port_actuation()
+    feedforward = _add_joint_term_feedforward(builder, config, terms, entry, command)
+    if feedforward is not None:
+        command = feedforward[1]
+        feedforward = feedforward[0]
 
     effort = np.asarray(model.effort_limit, float)
     if config.saturate:
         saturation = builder.AddNamedSystem("saturation", Saturation(-effort, effort))
-        builder.Connect(
-            controller.get_output_port_actuation(), saturation.get_input_port()
-        )
+        builder.Connect(command, saturation.get_input_port())
         applied = saturation.get_output_port()
     else:
         saturation = None
-        applied = controller.get_output_port_actuation()
+        applied = command
     if terms.coulomb is not None:
         from drakeft.systems.friction import CoulombFriction
 
@@ -476,18 +480,21 @@ def make_dynamic_diagram(
         controller_state = measured.state
         state = measured.estimator_state
         measured_torque = measured.estimator_torque
-    builder.Connect(
-        controller_state if config.controller_sensors else plant_state,
-        controller.get_input_port_estimated_state(),
-    )
-    builder.Connect(
-        source.get_output_port_desired_state(),
-        controller.get_input_port_desired_state(),
-    )
-    builder.Connect(
-        source.get_output_port_desired_acceleration(),
-        controller.get_input_port_desired_acceleration(),
-    )
+    for block in (controller, feedforward):
+        if block is None:
+            continue
+        builder.Connect(
+            controller_state if config.controller_sensors else plant_state,
+            block.get_input_port_estimated_state(),
+        )
+        builder.Connect(
+            source.get_output_port_desired_state(),
+            block.get_input_port_desired_state(),
+        )
+        builder.Connect(
+            source.get_output_port_desired_acceleration(),
+            block.get_input_port_desired_acceleration(),
+        )
 
     estimator = None
     est = None
@@ -510,6 +517,8 @@ def make_dynamic_diagram(
         )
         estimator = est.system
         target = est.estimated_parameters
+        if feedforward is not None:
+            builder.Connect(target, feedforward.get_input_port_estimator())
         if terms.selection is not None:
             from pydrake.systems.primitives import MatrixGain
 
@@ -570,9 +579,7 @@ def make_dynamic_diagram(
         desired_log=LogVectorOutput(
             source.get_output_port_desired_state(), builder, lp
         ),
-        actuation_log=LogVectorOutput(
-            controller.get_output_port_actuation(), builder, h
-        ),
+        actuation_log=LogVectorOutput(command, builder, h),
         parameter_log=(
             LogVectorOutput(
                 controller.get_output_port_estimated_parameters(), builder, lp
@@ -585,6 +592,7 @@ def make_dynamic_diagram(
         status_port=None,
     )
     diagram_parts["joint_terms"] = terms
+    diagram_parts["feedforward"] = feedforward
     diagram_parts["sensors"] = measured
     if est is not None:
         diagram_parts["estimate_log"] = LogVectorOutput(target, builder, lp)
@@ -601,6 +609,41 @@ def make_dynamic_diagram(
     diagram = builder.Build()
     diagram.set_name(f"dynamic_{controller_kind(config)}")
     return diagram, DynamicParts(**diagram_parts)
+
+
+def _add_joint_term_feedforward(builder, config, terms: JointTerms, entry, command):
+    """(JointTermFeedforward, the summed command port), or None.
+
+    Added when the estimator's model has joint-term parameters (friction,
+    armature) of its own, the controller reads the estimator's estimate
+    (``reads == "parameter_target"``) and does not opt out
+    (``controller.compensate_joint_terms``). Its estimator input is connected
+    once the estimator is built; its other inputs with the controller's."""
+    if (
+        terms.model is None
+        or entry.reads != "parameter_target"
+        or isinstance(config.estimator, NoEstimator)
+        or not getattr(config.controller, "compensate_joint_terms", False)
+    ):
+        return None
+    from pydrake.systems.primitives import Adder
+
+    from drakeft.systems.controllers import JointTermFeedforward
+
+    block = JointTermFeedforward(
+        terms.model,
+        terms.base,
+        lambda_=config.lambda_,
+        time_step=config.time_step,
+    )
+    if not block.law.parameter_names:
+        return None
+    block = builder.AddNamedSystem("joint_term_feedforward", block)
+    n = block.law.num_joints
+    adder = builder.AddNamedSystem("command", Adder(2, n))
+    builder.Connect(command, adder.get_input_port(0))
+    builder.Connect(block.get_output_port_actuation(), adder.get_input_port(1))
+    return block, adder.get_output_port()
 
 
 def _set_joint_terms(plant, model, config: DynamicExperimentConfig) -> None:

@@ -116,6 +116,12 @@ class AdaptiveFiniteTime:
             robot model's own inertial parameters, reduced as the controller's
             parameters are; Phi_hat(0) = 0 still). Only read by
             "sample_rate_aware".
+        compensate_joint_terms: when the estimator's model has friction or
+            armature columns, add their estimated torque at the reference,
+            f_v qdot_r + f_c phi(qdot_r) + I_a qddot_r, to (27) (the block
+            drakeft.systems.controllers.JointTermFeedforward; the stability
+            argument is in drakeft.online.controllers.JointTermFeedforward).
+            false: the inertial feedforward only (the behaviour before issue 20).
     """
 
     K2: list[float] = field(default_factory=list)
@@ -126,6 +132,7 @@ class AdaptiveFiniteTime:
     discretization: str = "explicit"
     inertia_floor: float = 0.5
     nominal_inertia: str = "none"
+    compensate_joint_terms: bool = True
 
 
 @dataclasses.dataclass
