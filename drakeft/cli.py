@@ -402,6 +402,8 @@ def _run(args) -> int:
     monitor = ProgressMonitor(f"{name} {args.config.name}", config.duration)
     attach = monitor.attach if monitor.enabled else None
     seeds = args.seeds or 1
+    for line in _chosen_settings(name, config):
+        print(f"drakeft run: {line}", file=sys.stderr)
     with (
         view.output() as html_tmp,
         atomic_output_dir(args.out, args.force, command="run") as tmp,
@@ -420,9 +422,15 @@ def _run(args) -> int:
                 metrics = kinematic_metrics({"run": result}, result["wall_time_s"])
                 metrics["rejected_samples"] = result["rejected_samples"]
                 metrics["batch_ls_final_abs_error"] = result["batch_ls_final_abs_error"]
+                metrics["auto_settings"] = result["auto_settings"]
+                metrics["unidentifiable"] = result["unidentifiable"]
                 run_diverged = result["diverged"]
                 logs = result["logs"]
-                err = np.abs(logs["theta_hat"] - result["theta_true"]).max(axis=1)
+                seen = [
+                    k not in result["unidentifiable"] for k in result["parameter_names"]
+                ]
+                err = np.abs(logs["theta_hat"] - result["theta_true"])[:, seen]
+                err = err.max(axis=1)
                 curve = (logs["t_estimate"][::10], err[::10])
                 row = seed_row(name, result, cfg.noise_seed)
             else:
@@ -481,6 +489,37 @@ def _run(args) -> int:
         return 3
     print(f"drakeft run: wrote {args.out}", file=sys.stderr)
     return 0
+
+
+def _chosen_settings(name: str, config) -> list[str]:
+    """One line per setting drakeft chose for a field left unset, then the
+    parameters the run cannot identify (printed before the run)."""
+    hidden = ()
+    if name == "kinematic":
+        from drakeft.experiments.kinematic.build import (
+            kinematic_chain,
+            resolve_estimator,
+            unidentifiable,
+        )
+
+        chain = kinematic_chain(config.robot)
+        resolved, auto = resolve_estimator(config, chain)
+        hidden = unidentifiable(resolved.estimator, chain)
+        estimator = resolved.estimator
+    else:
+        from drakeft.experiments.dynamic.auto import auto_settings
+
+        auto = auto_settings(config)
+    lines = [
+        f"{field} = {chosen['value']} (unset; {chosen['reason']})"
+        for field, chosen in auto.items()
+    ]
+    if hidden:
+        lines.append(
+            f"estimator {estimator} cannot identify {', '.join(hidden)}; they are "
+            "left out of final_abs_error (metrics.json: unidentifiable)"
+        )
+    return lines
 
 
 class _Parser(argparse.ArgumentParser):

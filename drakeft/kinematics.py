@@ -52,6 +52,7 @@ __all__ = [
     "batch_least_squares",
     "batch_ls_final_abs_error",
     "position_measurements",
+    "velocity_unidentifiable",
 ]
 
 
@@ -815,6 +816,41 @@ def batch_ls_final_abs_error(chain, Q, X) -> np.ndarray:
     """
     W, y = position_measurements(chain, Q, X)
     return np.abs(batch_least_squares(W, y) - chain.theta)
+
+
+def velocity_unidentifiable(
+    chain, num_samples: int = 100, seed: int = 0, rtol: float = 1e-8
+) -> tuple[str, ...]:
+    """Names of the parameters that no velocity measurement can identify.
+
+    The filtered (velocity) form of law (12) sees theta only through
+    pdot_0E = R(q, qdot) theta + v0 = d/dt (W(q) theta + x0), i.e. through the
+    differences W(q) theta - W(q') theta. Its unidentifiable directions are the
+    null space of the stacked W(q_k) - W(q_0) over random q_k (uniform in
+    [-pi, pi]): on a JointFrameChain the translations that no joint moves (the
+    base translation and, along the first joint's axis, the sum of the first
+    offsets). A parameter is named when that null space has a component on it
+    larger than ``rtol`` (relative to the largest singular value, as for the
+    rank). Baxter's DH lengths: none.
+
+    Args:
+        chain: a DHChain or a JointFrameChain.
+        num_samples: random joint positions stacked.
+        seed: of those samples.
+        rtol: singular values below rtol times the largest count as zero.
+    """
+    rng = np.random.default_rng(seed)
+    Q = rng.uniform(-np.pi, np.pi, (num_samples + 1, chain.num_joints))
+    W0 = chain.position_regressor(Q[0])[0]
+    D = np.vstack([chain.position_regressor(q)[0] - W0 for q in Q[1:]])
+    _, sv, Vt = np.linalg.svd(D)
+    sv = np.concatenate([sv, np.zeros(Vt.shape[0] - sv.size)])
+    null = Vt[sv <= rtol * sv[0]]
+    if null.size == 0:
+        return ()
+    weight = np.linalg.norm(null, axis=0)
+    names = chain.parameter_names
+    return tuple(names[k] for k in np.flatnonzero(weight > math.sqrt(rtol)))
 
 
 def position_measurements(chain, Q, X) -> tuple[np.ndarray, np.ndarray]:

@@ -69,7 +69,9 @@ def nominal(short_config):
 
 def test_yaml_holds_the_paper_defaults():
     loaded = yaml_load_typed(schema=KinematicExperimentConfig, filename=str(YAML))
-    assert loaded == KinematicExperimentConfig()
+    # The file sets the estimator; left unset it resolves to the same on Baxter.
+    assert loaded == dataclasses.replace(KinematicExperimentConfig(), estimator="ft")
+    assert resolve_config(KinematicExperimentConfig(), BAXTER_DH).estimator == "ft"
     assert loaded.gain == 0.025 and loaded.forgetting == 0.015
     assert loaded.filter_time_constant == 0.01
     resolved = resolve_config(loaded, kinematic_chain(loaded.robot))

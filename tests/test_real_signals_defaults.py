@@ -2,9 +2,12 @@
 
 - the controller compensates what the estimator identifies (friction and
   armature feedforward from the estimate, JointTermFeedforward);
+- kinematic defaults on any arm: the position form where the filtered form
+  cannot identify every parameter, and the unidentifiable ones named;
 """
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +22,7 @@ from drakeft.systems.controllers import JointTermFeedforward
 VISCOUS = [1.0, 1.0, 0.5, 0.5, 0.2, 0.2, 0.05]
 COULOMB = [0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05]
 ARMATURE = [0.05, 0.05, 0.02, 0.02, 0.005, 0.005, 0.005]
+ROOT = Path(__file__).resolve().parents[1]
 FRICTION = FrictionConfig(viscous=VISCOUS, coulomb=COULOMB, coulomb_velocity=0.05)
 
 
@@ -105,3 +109,72 @@ def test_friction_is_compensated_in_closed_loop(tmp_path, capsys):
     m = json.loads((out / "metrics.json").read_text())
     assert m["tracking_rmse_overall"] < 5e-5
     assert m["estimator_final_rel_error"] < 1e-3
+
+
+# ---------------------------------------------------------------- item 2
+
+
+def test_velocity_unidentifiable_names_the_base_translation():
+    from drakeft.experiments.kinematic.build import kinematic_chain
+    from drakeft.experiments.robot import RobotConfig
+    from drakeft.kinematics import velocity_unidentifiable
+
+    assert velocity_unidentifiable(kinematic_chain(RobotConfig(name="baxter"))) == ()
+    chain = kinematic_chain(RobotConfig(name="panda"))
+    dut = velocity_unidentifiable(chain)
+    assert dut == (
+        "panda_joint1.x",
+        "panda_joint1.y",
+        "panda_joint1.z + panda_joint2.z",
+    )
+    # The oracle: those columns of W(q) do not depend on q (no velocity sees them).
+    rng = np.random.default_rng(0)
+    cols = [chain.parameter_names.index(s) for s in dut]
+    W = np.array([chain.position_regressor(q)[0] for q in rng.uniform(-3, 3, (5, 7))])
+    np.testing.assert_allclose(W[:, :, cols], W[:1, :, cols].repeat(5, 0), atol=1e-12)
+    others = [k for k in range(chain.num_parameters) if k not in cols]
+    assert np.ptp(W[:, :, others], axis=0).max(axis=0).min() > 1e-3
+
+
+def _kinematic(tmp_path, capsys, text: str, duration: str = "0.5"):
+    config = tmp_path / "kinematic.yaml"
+    config.write_text("experiment: kinematic\n" + text)
+    out = tmp_path / "out"
+    code = cli.main(["run", str(config), "--out", str(out), "--duration", duration])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "Traceback" not in captured.err + captured.out
+    return json.loads((out / "metrics.json").read_text()), captured.err
+
+
+def test_kinematic_default_on_panda_is_the_position_form(tmp_path, capsys):
+    m, err = _kinematic(tmp_path, capsys, "robot: panda\n")
+    assert m["auto_settings"]["estimator"]["value"] == "position"
+    assert "panda_joint1.x" in m["auto_settings"]["estimator"]["reason"]
+    assert m["unidentifiable"] == []
+    assert len(m["runs"]["run"]["final_abs_error"]) == 17
+    lines = [s for s in err.splitlines() if "estimator = position" in s]
+    assert len(lines) == 1 and "unset" in lines[0]
+
+
+def test_kinematic_ft_on_panda_names_what_it_cannot_identify(tmp_path, capsys):
+    m, err = _kinematic(tmp_path, capsys, "robot: panda\nestimator: ft\n")
+    assert m["auto_settings"] == {}  # set by the user: never overridden
+    hidden = ["panda_joint1.x", "panda_joint1.y", "panda_joint1.z + panda_joint2.z"]
+    assert m["unidentifiable"] == hidden
+    assert len(m["runs"]["run"]["final_abs_error"]) == 17 - 3
+    assert all(name in err for name in hidden)
+
+
+def test_kinematic_default_on_baxter_is_the_papers(tmp_path, capsys):
+    m, err = _kinematic(tmp_path, capsys, "robot: baxter\n")
+    assert m["auto_settings"]["estimator"]["value"] == "ft"
+    assert m["unidentifiable"] == []
+    assert m["diagnostics"]["run"]["estimator"] == "ft"
+    # the paper's file sets it: nothing chosen
+    from drakeft.configs import load_config
+    from drakeft.experiments.kinematic.build import kinematic_chain, resolve_estimator
+
+    _, paper = load_config(ROOT / "diagrams/kinematic_estimation.yaml")
+    assert paper.estimator == "ft"
+    assert resolve_estimator(paper, kinematic_chain(paper.robot))[1] == {}

@@ -58,6 +58,8 @@ __all__ = [
     "kinematic_chain",
     "make_kinematic_diagram",
     "resolve_config",
+    "resolve_estimator",
+    "unidentifiable",
 ]
 
 _CHAINS: dict = {}
@@ -92,6 +94,53 @@ def chain_frames(chain, model) -> tuple[str, str]:
     return frame_0, frame_E
 
 
+_UNIDENTIFIABLE: dict = {}
+
+
+def _velocity_unidentifiable(chain) -> tuple[str, ...]:
+    from drakeft.kinematics import velocity_unidentifiable
+
+    key = id(chain)
+    if key not in _UNIDENTIFIABLE:
+        _UNIDENTIFIABLE[key] = (chain, velocity_unidentifiable(chain))
+    return _UNIDENTIFIABLE[key][1]
+
+
+def unidentifiable(estimator: str, chain) -> tuple[str, ...]:
+    """The parameters of ``chain`` that ``estimator`` cannot identify: those
+    no velocity sees (drakeft.kinematics.velocity_unidentifiable) for an
+    estimator of the filtered form, none for the position form."""
+    from drakeft.experiments.registry import _KINEMATIC_ESTIMATORS
+
+    form = _KINEMATIC_ESTIMATORS[estimator][1]
+    return _velocity_unidentifiable(chain) if form == "filtered" else ()
+
+
+def resolve_estimator(
+    config: KinematicExperimentConfig, chain
+) -> tuple[KinematicExperimentConfig, dict]:
+    """(config with its estimator chosen, auto_settings).
+
+    An empty ``estimator`` becomes "ft" when the filtered form identifies
+    every parameter of ``chain`` (Baxter), else "position"; auto_settings is
+    {"estimator": {"value", "reason"}} then, {} when the field was set."""
+    if config.estimator:
+        return config, {}
+    hidden = _velocity_unidentifiable(chain)
+    if not hidden:
+        value = "ft"
+        reason = "the filtered form identifies every parameter of the chain"
+    else:
+        value = "position"
+        reason = (
+            "the filtered (velocity) form cannot identify "
+            + ", ".join(hidden)
+            + "; the position form identifies them"
+        )
+    auto = {"estimator": {"value": value, "reason": reason}}
+    return dataclasses.replace(config, estimator=value), auto
+
+
 def resolve_config(
     config: KinematicExperimentConfig, chain
 ) -> KinematicExperimentConfig:
@@ -100,6 +149,7 @@ def resolve_config(
     model = load_robot(config.robot)
     n = int(model.num_joints)
     config.validate(n, chain.num_parameters)
+    config, _ = resolve_estimator(config, chain)
     baxter = _is_baxter(config.robot)
     traj = config.trajectory
     lower = np.asarray(model.position_lower, float)

@@ -116,8 +116,13 @@ class KinematicExperimentConfig:
     #: "ft" (eq. 12 on the filtered velocity form), "gradient" (the Fig. 5
     #: baseline), "position" (eq. 12 on the position x = W theta + x0 itself:
     #: no filter; also identifies the base translation, which no velocity can
-    #: see) or "rls" (recursive least squares on the position).
-    estimator: str = "ft"
+    #: see) or "rls" (recursive least squares on the position). Empty (unset):
+    #: "ft" when the filtered form identifies every parameter of the robot's
+    #: chain (Baxter's DH lengths: the paper), else "position"
+    #: (drakeft.kinematics.velocity_unidentifiable; e.g. Panda and UR5, whose
+    #: base translation no velocity sees). The choice is printed by
+    #: ``drakeft run`` and recorded in metrics.json (``auto_settings``).
+    estimator: str = ""
     #: Simulated time (s); 40 s in the paper's figures.
     duration: float = 40.0
     #: Period of the filter and estimator updates (s); 1 kHz control rate.
@@ -241,7 +246,8 @@ def validate(
     if num_joints is None:
         num_joints = load_robot(config.robot).num_joints
     n = num_joints
-    v.choice("estimator", config.estimator, kinematic_estimators())
+    if config.estimator != "":  # empty: the robot's default (see the field)
+        v.choice("estimator", config.estimator, kinematic_estimators())
     for name in (
         "duration",
         "time_step",

@@ -20,7 +20,12 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-from drakeft.experiments.kinematic.build import make_kinematic_diagram
+from drakeft.experiments.kinematic.build import (
+    kinematic_chain,
+    make_kinematic_diagram,
+    resolve_estimator,
+    unidentifiable,
+)
 from drakeft.experiments.kinematic.config import KinematicExperimentConfig
 from drakeft.experiments.kinematic.metrics import theorem1_bound
 from drakeft.experiments.registry import kinematic_estimator_is_finite_time
@@ -92,8 +97,12 @@ def run_kinematic_experiment(
 ) -> dict:
     """Simulates ``config`` and returns logged arrays (key "logs") and metrics.
 
-    Metrics (all from the simulation): final_abs_error (m), time_to_1mm (s or
-    None), theorem1_bound (s or None; FT only), wall_time_s, sim_time_s, plus
+    Metrics (all from the simulation): final_abs_error (m, the parameters the
+    estimator can identify: all but ``unidentifiable``, which names those its
+    form cannot see), time_to_1mm (s or None; the same parameters),
+    auto_settings ({field: {value, reason}} of the fields chosen because they
+    were left empty: the estimator), theorem1_bound (s or None; FT only),
+    wall_time_s, sim_time_s, plus
     diagnostics: max_error_growth (largest rise of ||theta_tilde|| above its
     running minimum, m), max_abs_error_after_30s (m, None for shorter runs),
     max_residual (max ||T - D theta|| on the decimated log), rejected_count
@@ -102,6 +111,10 @@ def run_kinematic_experiment(
     the logs and metrics then cover the run up to that time).
     """
     wall_start = time.perf_counter()
+    if chain is None:
+        chain = kinematic_chain(config.robot)
+    config, auto_settings = resolve_estimator(config, chain)
+    hidden = unidentifiable(config.estimator, chain)
     diagram, handles = make_kinematic_diagram(config, chain, meshcat=meshcat)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(config.integrator.to_simulator_config(), simulator)
@@ -135,7 +148,10 @@ def run_kinematic_experiment(
     _, information = log("log_information")
     _, rejected = log("log_rejected")
     theta_true = chain.theta
-    err = theta_hat - theta_true
+    # The errors reported are over the parameters the estimator can identify
+    # (all of them but ``hidden``); the logs keep every entry.
+    seen = np.array([name not in hidden for name in chain.parameter_names])
+    err = (theta_hat - theta_true)[:, seen]
     err_norm = np.linalg.norm(err, axis=1)
     below = np.flatnonzero(err_norm < 1e-3)
     h = chain.num_parameters
@@ -190,6 +206,8 @@ def run_kinematic_experiment(
         theta_true=theta_true,
         parameter_names=chain.parameter_names,
         moving_intervals=handles["source"].moving_intervals,
+        auto_settings=auto_settings,
+        unidentifiable=list(hidden),
         final_abs_error=np.abs(err[-1]),
         time_to_1mm=float(t_est[below[0]]) if below.size else None,
         theorem1_bound=bound,
