@@ -402,7 +402,13 @@ def _run(args) -> int:
     monitor = ProgressMonitor(f"{name} {args.config.name}", config.duration)
     attach = monitor.attach if monitor.enabled else None
     seeds = args.seeds or 1
-    for line in _chosen_settings(name, config):
+    try:  # before the run: a sensor set the rule cannot serve is bad input
+        chosen = _chosen_settings(name, config)
+    except ValueError as e:
+        from drakeft.configs import ConfigError
+
+        raise ConfigError(args.config, None, str(e).splitlines()[0]) from None
+    for line in chosen:
         print(f"drakeft run: {line}", file=sys.stderr)
     with (
         view.output() as html_tmp,

@@ -31,7 +31,18 @@ from drakeft.systems import controllers
 def test_yaml_equals_the_dataclass_defaults():
     path = repo_root() / "diagrams" / "dynamic_estimation.yaml"
     loaded = yaml_load_typed(schema=DynamicExperimentConfig, filename=str(path))
-    assert loaded == DynamicExperimentConfig()
+    # The file sets the paper's forgetting and initial information; left unset
+    # (None) they resolve to the same in the ideal world (issue 20).
+    from drakeft.experiments.dynamic.auto import resolve_auto_settings
+
+    default = DynamicExperimentConfig()
+    assert loaded == dataclasses.replace(
+        default,
+        estimator=dataclasses.replace(
+            default.estimator, forgetting=2.0, initial_information=1.0
+        ),
+    )
+    assert resolve_auto_settings(loaded) == resolve_auto_settings(default)
     pid = load_dynamic_config(path, controller="pid")
     assert isinstance(pid.controller, Pid) and isinstance(pid.estimator, NoEstimator)
     # the paper's setup (Section V-B): Baxter's default gains
@@ -42,7 +53,13 @@ def test_yaml_equals_the_dataclass_defaults():
     assert gains.K2.tolist() == [26, 19, 3, 5, 0.4, 0.75, 0.03] == list(PAPER_K2)
     assert (gains.kp == 200 * gains.K1).all() and (gains.kd == gains.K1).all()
     assert isinstance(d.controller, AdaptiveFiniteTime)
-    assert (gains.adaptation_gain, d.estimator.forgetting) == (20, 2)
+    # The estimator's forgetting is unset (None); in the ideal world it
+    # resolves to the paper's (drakeft.experiments.dynamic.auto).
+    from drakeft.experiments.dynamic.auto import resolve_auto_settings
+
+    assert d.estimator.forgetting is None
+    resolved = resolve_auto_settings(d)[0].estimator.forgetting
+    assert (gains.adaptation_gain, resolved) == (20, 2)
     assert d.duration == 30
 
 

@@ -4,6 +4,8 @@
   armature feedforward from the estimate, JointTermFeedforward);
 - kinematic defaults on any arm: the position form where the filtered form
   cannot identify every parameter, and the unidentifiable ones named;
+- estimator settings from the declared signals (drakeft.experiments.dynamic.auto):
+  "unset" (None) resolved by a documented rule, a set field never overridden.
 """
 
 import json
@@ -178,3 +180,109 @@ def test_kinematic_default_on_baxter_is_the_papers(tmp_path, capsys):
     _, paper = load_config(ROOT / "diagrams/kinematic_estimation.yaml")
     assert paper.estimator == "ft"
     assert resolve_estimator(paper, kinematic_chain(paper.robot))[1] == {}
+
+
+# ---------------------------------------------------------------- item 1
+
+NOISY_SENSORS = (
+    "sensors: {encoder_resolution: 4.7936899621426287e-05, velocity: "
+    "savitzky_golay, velocity_window: 0.005, torque_noise_sigma: 0.05}\n"
+)
+FRICTION_YAML = (
+    f"friction: {{viscous: {VISCOUS}, coulomb: {COULOMB}, coulomb_velocity: 0.05}}\n"
+)
+
+
+def _dynamic(tmp_path, text: str):
+    from drakeft.configs import load_config
+
+    path = tmp_path / "dynamic.yaml"
+    path.write_text("experiment: dynamic\nrobot: {name: baxter}\n" + text)
+    return path, load_config(path)[1]
+
+
+def test_paper_and_ideal_world_resolve_to_the_papers_values():
+    from drakeft.configs import load_config
+    from drakeft.experiments.dynamic.auto import resolve_auto_settings
+    from drakeft.experiments.dynamic.config import DynamicFiniteTime
+
+    _, paper = load_config(ROOT / "diagrams/dynamic_estimation.yaml")
+    resolved, auto = resolve_auto_settings(paper)
+    assert auto == {}
+    assert resolved.estimator == DynamicFiniteTime(
+        forgetting=2.0, initial_information=1.0, filter_time_constant=0.01
+    )
+    unset = DynamicExperimentConfig()
+    assert unset.estimator.forgetting is None  # unset is not the paper's value
+    resolved, auto = resolve_auto_settings(unset)
+    assert auto == {} and resolved.estimator == DynamicFiniteTime(
+        forgetting=2.0, initial_information=1.0, filter_time_constant=0.01
+    )
+
+
+def test_noisy_signals_choose_the_unset_fields_only(tmp_path):
+    from drakeft.experiments.dynamic.auto import resolve_auto_settings
+
+    _, config = _dynamic(tmp_path, FRICTION_YAML + NOISY_SENSORS)
+    resolved, auto = resolve_auto_settings(config)
+    assert set(auto) == {
+        "estimator.forgetting",
+        "estimator.initial_information",
+        "estimator.filter_time_constant",
+    }
+    e = resolved.estimator
+    assert e.forgetting == pytest.approx(2 * 1.25**2 / 25.0)  # 30-s run
+    assert 0.2 < e.filter_time_constant < 1.0  # 1/omega_rms of the reference
+    assert 0 < e.initial_information < 1.0
+    assert all(a["reason"] and a["value"] > 0 for a in auto.values())
+    # a field the user sets is never overridden
+    _, config = _dynamic(
+        tmp_path,
+        FRICTION_YAML
+        + NOISY_SENSORS
+        + "estimator: !DynamicFiniteTime {forgetting: 2.0}\n",
+    )
+    resolved, auto = resolve_auto_settings(config)
+    assert "estimator.forgetting" not in auto
+    assert resolved.estimator.forgetting == 2.0
+    # exact measurements with friction: the paper's values, reported
+    _, config = _dynamic(tmp_path, FRICTION_YAML)
+    resolved, auto = resolve_auto_settings(config)
+    assert auto["estimator.forgetting"]["value"] == 2.0
+    assert resolved.estimator.filter_time_constant == 0.01
+
+
+def test_run_prints_and_records_each_chosen_value(tmp_path, capsys):
+    path, _ = _dynamic(tmp_path, FRICTION_YAML + NOISY_SENSORS)
+    out = tmp_path / "out"
+    code = cli.main(["run", str(path), "--out", str(out), "--duration", "0.5"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    lines = [s for s in captured.err.splitlines() if "(unset;" in s]
+    assert len(lines) == 3
+    assert any(s.startswith("drakeft run: estimator.forgetting = ") for s in lines)
+    m = json.loads((out / "metrics.json").read_text())
+    assert set(m["auto_settings"]) == {
+        "estimator.forgetting",
+        "estimator.initial_information",
+        "estimator.filter_time_constant",
+    }
+    # 0.5-s run: 2 r^2 / T_s = 12.5 1/s, capped at the paper's 2
+    assert m["auto_settings"]["estimator.forgetting"]["value"] == 2.0
+
+
+def test_encoder_coarser_than_the_motion_is_one_line(tmp_path, capsys):
+    path, _ = _dynamic(
+        tmp_path,
+        FRICTION_YAML
+        + "sensors: {encoder_resolution: 0.1, torque_noise_sigma: 0.05}\n",
+    )
+    out = tmp_path / "out"
+    code = cli.main(["run", str(path), "--out", str(out), "--duration", "0.5"])
+    captured = capsys.readouterr()
+    assert code == 2
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1, err
+    assert "sensors.encoder_resolution" in err[0] and str(path) in err[0]
+    assert "Traceback" not in captured.err + captured.out
+    assert not out.exists()

@@ -308,10 +308,13 @@ def flat_settings(config: DynamicExperimentConfig) -> FlatSettings:
         if isinstance(c, AdaptiveFiniteTime)
         else dataclasses.replace(config, controller=AdaptiveFiniteTime())
     )
+    from drakeft.experiments.dynamic.auto import resolve_auto_settings
+
     gains = resolve_gains(ft_config, robot_of(config))
     ft = ft_config.controller
-    e = config.estimator
-    e = e if isinstance(e, DynamicFiniteTime) else DynamicFiniteTime()
+    if not isinstance(config.estimator, DynamicFiniteTime):
+        config = dataclasses.replace(config, estimator=DynamicFiniteTime())
+    e = resolve_auto_settings(config)[0].estimator
     return FlatSettings(
         K1=gains.K1.tolist(),
         K2=gains.K2.tolist(),
@@ -378,6 +381,9 @@ def make_dynamic_diagram(
         meshcat: optional pydrake.geometry.Meshcat; the plant is then
             registered with a SceneGraph and shown.
     """
+    from drakeft.experiments.dynamic.auto import resolve_auto_settings
+
+    config, _ = resolve_auto_settings(config)  # unset estimator fields
     robot = robot_of(config)
     gains = resolve_gains(config, robot)
     model = robot.model

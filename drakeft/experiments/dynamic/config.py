@@ -233,10 +233,17 @@ class DynamicFiniteTime:
     - "filtered": the acceleration-free momentum form, FilteredRegressor
       (1/(l s + 1), l = ``filter_time_constant``) -> EstimatorSystem.
 
+    ``forgetting``, ``initial_information`` and ``filter_time_constant`` left
+    out (None) are chosen: the paper's values (2, 1, 0.01 s) in the ideal world,
+    else by the rule of drakeft.experiments.dynamic.auto from the declared
+    signals (docs/real_signals_defaults.md); a value that is set is used as is.
+    ``drakeft run`` prints each chosen value, and metrics.json records it
+    (``auto_settings``).
+
     Attributes:
-        forgetting: delta of (13), (17) (1/s). Paper: 2.
+        forgetting: delta of (13), (17) (1/s). Paper: 2. None: chosen.
         initial_information: eta of Q0 = eta I (units of U_c). Not given in the
-            paper; 1.
+            paper; 1. None: chosen.
         time_step: period of the accumulation and solve (s), a multiple of the
             control time_step: 250 Hz. The paper runs it at the control rate
             (1 kHz); sampling does not change B_c = U_c Phi_r (exact data), so
@@ -252,14 +259,14 @@ class DynamicFiniteTime:
             otherwise: a run with any real-signal model never reads the
             plant's acceleration unless its config says so.
         filter_time_constant: l of the "filtered" form (s), >= 2 control
-            time_steps.
+            time_steps. None: chosen (0.01 s in the ideal world).
     """
 
-    forgetting: float = 2.0
-    initial_information: float = 1.0
+    forgetting: float | None = None
+    initial_information: float | None = None
     time_step: float = 4e-3
     regressor: str = ""
-    filter_time_constant: float = 0.01
+    filter_time_constant: float | None = None
 
 
 @dataclasses.dataclass
@@ -508,8 +515,21 @@ def apply_controller_shorthand(config: DynamicExperimentConfig, name: str) -> No
     cls, estimator, reduction = CONTROLLER_SHORTHANDS[name]
     config.controller = cls()
     config.model_reduction = reduction and config.model_reduction
-    if estimator is None and config.estimator == DynamicFiniteTime():
+    if estimator is None and _is_default_estimator(config.estimator):
         config.estimator = NoEstimator()
+
+
+def _is_default_estimator(e) -> bool:
+    """``e`` is DynamicFiniteTime() with its unset fields, or with the
+    paper's values in them (what they resolve to in the ideal world)."""
+    from drakeft.experiments.dynamic.auto import PAPER_ESTIMATOR as paper
+
+    if not isinstance(e, DynamicFiniteTime):
+        return False
+    fill = {k: x for k, x in paper.items() if getattr(e, k) is None}
+    return dataclasses.replace(e, **fill) == dataclasses.replace(
+        DynamicFiniteTime(), **paper
+    )
 
 
 def estimator_from_shorthand(name: str):
@@ -698,13 +718,18 @@ def validate(config: DynamicExperimentConfig, num_joints: int | None = None) -> 
     if isinstance(e, DynamicFiniteTime):
         # Any period > 0 runs: when it is not a multiple of time_step, the
         # integrator's steps end at its samples too.
-        v.positive("estimator.forgetting", e.forgetting)
-        v.positive("estimator.initial_information", e.initial_information)
+        # None: chosen later (drakeft.experiments.dynamic.auto).
+        if e.forgetting is not None:
+            v.positive("estimator.forgetting", e.forgetting)
+        if e.initial_information is not None:
+            v.positive("estimator.initial_information", e.initial_information)
         v.positive("estimator.time_step", e.time_step)
         v.choice("estimator.regressor", e.regressor, ESTIMATOR_REGRESSORS)
-        v.positive("estimator.filter_time_constant", e.filter_time_constant)
+        if e.filter_time_constant is not None:
+            v.positive("estimator.filter_time_constant", e.filter_time_constant)
         if (
             resolved_regressor(config) == "filtered"
+            and e.filter_time_constant is not None
             and e.filter_time_constant < 2 * config.time_step
         ):
             raise v.FieldError(

@@ -20,6 +20,7 @@ import time
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 
+from drakeft.experiments.dynamic.auto import resolve_auto_settings
 from drakeft.experiments.dynamic.build import make_dynamic_diagram, reads_acceleration
 from drakeft.experiments.dynamic.config import DynamicExperimentConfig
 from drakeft.experiments.dynamic.metrics import (
@@ -233,6 +234,8 @@ def run_dynamic_experiment(
             (e.g. ``drakeft.progress.ProgressMonitor(...).attach``).
         meshcat: optional pydrake.geometry.Meshcat that shows the arm.
     """
+    # Unset estimator fields chosen from the declared signals (issue 20).
+    config, auto_settings = resolve_auto_settings(config)
     t_build = time.perf_counter()
     diagram, parts = make_dynamic_diagram(config, meshcat=meshcat)
     build_time = time.perf_counter() - t_build
@@ -313,6 +316,7 @@ def run_dynamic_experiment(
         None if guard.diverged is None else max(sim_time, config.time_step),
     )
     metrics.update(real_signal_metrics(diagram, parts, context, tracking_start))
+    metrics["auto_settings"] = auto_settings
     metrics["tracking_start_s"] = tracking_start
     metrics["sim_time_s"] = sim_time
     if guard.diverged is not None:
