@@ -90,7 +90,19 @@ def test_paper_yaml_equals_dataclass_defaults():
     for name, schema in EXPERIMENTS.items():
         assert PAPER_CONFIGS[name].is_file()
         loaded = load_paper_config(name)
-        assert loaded == schema(), name
+        # The paper's files set the fields that are unset by default (issue
+        # 20: unset is not the paper's value); they resolve to the same.
+        default = schema()
+        if name == "kinematic":
+            default = dataclasses.replace(default, estimator="ft")
+        else:
+            default = dataclasses.replace(
+                default,
+                estimator=dataclasses.replace(
+                    default.estimator, forgetting=2.0, initial_information=1.0
+                ),
+            )
+        assert loaded == default, name
 
 
 def test_config_round_trip(tmp_path):
