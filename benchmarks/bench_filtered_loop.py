@@ -47,6 +47,7 @@ from drakeft.experiments.dynamic import (
     resolve_gains,
     robot_of,
 )
+from drakeft.experiments.dynamic.auto import resolve_auto_settings
 from drakeft.models import add_baxter
 from drakeft.online.estimators import FiniteTimeEstimator
 from drakeft.systems.controllers import AdaptiveFiniteTimeController
@@ -176,14 +177,17 @@ def make_filtered_diagram(config, *, friction: bool = False, time_constant=0.02)
         plant.get_state_output_port(), regressor_block.get_input_port_estimated_state()
     )
     builder.Connect(applied, regressor_block.get_input_port_actuation())
+    # The config's estimator with its unset fields resolved (the paper's values
+    # for the paper's config: drakeft.experiments.dynamic.auto).
+    settings = resolve_auto_settings(config)[0].estimator
     estimator = builder.AddNamedSystem(
         "estimator",
         EstimatorSystem(
             FiniteTimeEstimator(
                 base.num_base,
                 n,
-                forgetting=config.estimator.forgetting,
-                initial_information=config.estimator.initial_information,
+                forgetting=settings.forgetting,
+                initial_information=settings.initial_information,
             ),
             config.estimator.time_step,
         ),
