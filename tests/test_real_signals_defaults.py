@@ -1,0 +1,288 @@
+"""Issue 20: real signals by default.
+
+- the controller compensates what the estimator identifies (friction and
+  armature feedforward from the estimate, JointTermFeedforward);
+- kinematic defaults on any arm: the position form where the filtered form
+  cannot identify every parameter, and the unidentifiable ones named;
+- estimator settings from the declared signals (drakeft.experiments.dynamic.auto):
+  "unset" (None) resolved by a documented rule, a set field never overridden.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drakeft import cli
+from drakeft.dynamics import BaseParameters, DynamicRegressor, JointModel
+from drakeft.experiments.dynamic import DynamicExperimentConfig, make_dynamic_diagram
+from drakeft.experiments.dynamic.build import robot_of
+from drakeft.experiments.dynamic.config import AdaptiveFiniteTime, FrictionConfig
+from drakeft.systems.controllers import JointTermFeedforward
+
+VISCOUS = [1.0, 1.0, 0.5, 0.5, 0.2, 0.2, 0.05]
+COULOMB = [0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05]
+ARMATURE = [0.05, 0.05, 0.02, 0.02, 0.005, 0.005, 0.005]
+ROOT = Path(__file__).resolve().parents[1]
+FRICTION = FrictionConfig(viscous=VISCOUS, coulomb=COULOMB, coulomb_velocity=0.05)
+
+
+# ---------------------------------------------------------------- item 3
+
+
+@pytest.fixture(scope="module")
+def baxter_terms():
+    """The Baxter model with viscous, Coulomb and armature columns, reduced."""
+    robot = robot_of(DynamicExperimentConfig())
+    jm = JointModel(viscous=True, coulomb=True, armature=True, coulomb_velocity=0.05)
+    model = DynamicRegressor(robot.model.regressor, jm)
+    base = BaseParameters.from_regressor(model, num_samples=200, seed=0)
+    phi = np.concatenate([robot.phi, VISCOUS, COULOMB, ARMATURE])
+    return model, base, phi
+
+
+def test_joint_term_feedforward_is_the_models_joint_columns_at_the_reference(
+    baxter_terms,
+):
+    """The block's discrete update against the model's own regressor: the
+    joint-term columns of Y(q, qdot_r, qddot_r) times the true parameters, with
+    an armature merged into an inertial base parameter left to the controller."""
+    model, base, phi = baxter_terms
+    n, lam, h = 7, 5.0, 5e-4
+    dut = JointTermFeedforward(model, base, lambda_=lam, time_step=h)
+    assert not dut.HasAnyDirectFeedthrough()
+    names = dut.law.parameter_names
+    assert any(s.startswith("fv(") for s in names)
+    assert any(s.startswith("fc(") for s in names)
+    assert any(s.startswith("Ia(") for s in names)
+    theta = base.project(phi)
+    cols = np.asarray(base.column_indices)
+    joint_cols = [int(c) for c in cols if c >= 10 * n]
+    rng = np.random.default_rng(1)
+    context = dut.CreateDefaultContext()
+    for _ in range(20):
+        q, v, q_d, v_d, qdd_d = (rng.uniform(-1, 1, n) for _ in range(5))
+        dut.get_input_port_estimated_state().FixValue(context, np.r_[q, v])
+        dut.get_input_port_desired_state().FixValue(context, np.r_[q_d, v_d])
+        dut.get_input_port_desired_acceleration().FixValue(context, qdd_d)
+        dut.get_input_port_estimator().FixValue(context, theta)
+        update = dut.EvalUniquePeriodicDiscreteUpdate(context)
+        tau = update.get_vector(0).CopyToVector()
+        v_r = v_d - lam * (q - q_d)
+        vdot_r = qdd_d - lam * (v - v_d)
+        Y = model.regressor(q, v_r, vdot_r)
+        expected = Y[:, joint_cols] @ phi[joint_cols]
+        np.testing.assert_allclose(tau, expected, rtol=1e-12, atol=1e-12)
+        # the merged armature (joint 1: Izz + Ia) is not repeated here
+        merged = [c for c in model.term_indices("armature") if c not in joint_cols]
+        assert merged, "expected the base joint's armature to be merged"
+
+
+def test_no_feedforward_without_joint_terms_or_when_opted_out():
+    _, parts = make_dynamic_diagram(DynamicExperimentConfig(duration=0.1))
+    assert parts.feedforward is None
+    off = DynamicExperimentConfig(
+        duration=0.1,
+        friction=FRICTION,
+        controller=AdaptiveFiniteTime(compensate_joint_terms=False),
+    )
+    assert make_dynamic_diagram(off)[1].feedforward is None
+    on = DynamicExperimentConfig(duration=0.1, friction=FRICTION)
+    ff = make_dynamic_diagram(on)[1].feedforward
+    assert ff is not None
+    assert len(ff.law.parameter_names) == 14  # fv and fc of 7 joints
+
+
+def test_friction_is_compensated_in_closed_loop(tmp_path, capsys):
+    """Baxter, friction in the plant, ideal sensors, defaults: once the
+    estimator has the friction, tracking is as good as without friction
+    (1e-5 rad on this run; 5e-3 rad with the inertial feedforward only)."""
+    config = tmp_path / "friction.yaml"
+    config.write_text(
+        "experiment: dynamic\n"
+        "robot: {name: baxter}\n"
+        f"friction: {{viscous: {VISCOUS}, coulomb: {COULOMB}, "
+        "coulomb_velocity: 0.05}\n"
+    )
+    out = tmp_path / "out"
+    code = cli.main(["run", str(config), "--out", str(out), "--duration", "8"])
+    assert code == 0, capsys.readouterr().err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["tracking_rmse_overall"] < 5e-5
+    assert m["estimator_final_rel_error"] < 1e-3
+
+
+# ---------------------------------------------------------------- item 2
+
+
+def test_velocity_unidentifiable_names_the_base_translation():
+    from drakeft.experiments.kinematic.build import kinematic_chain
+    from drakeft.experiments.robot import RobotConfig
+    from drakeft.kinematics import velocity_unidentifiable
+
+    assert velocity_unidentifiable(kinematic_chain(RobotConfig(name="baxter"))) == ()
+    chain = kinematic_chain(RobotConfig(name="panda"))
+    dut = velocity_unidentifiable(chain)
+    assert dut == (
+        "panda_joint1.x",
+        "panda_joint1.y",
+        "panda_joint1.z + panda_joint2.z",
+    )
+    # The oracle: those columns of W(q) do not depend on q (no velocity sees them).
+    rng = np.random.default_rng(0)
+    cols = [chain.parameter_names.index(s) for s in dut]
+    W = np.array([chain.position_regressor(q)[0] for q in rng.uniform(-3, 3, (5, 7))])
+    np.testing.assert_allclose(W[:, :, cols], W[:1, :, cols].repeat(5, 0), atol=1e-12)
+    others = [k for k in range(chain.num_parameters) if k not in cols]
+    assert np.ptp(W[:, :, others], axis=0).max(axis=0).min() > 1e-3
+
+
+def _kinematic(tmp_path, capsys, text: str, duration: str = "0.5"):
+    config = tmp_path / "kinematic.yaml"
+    config.write_text("experiment: kinematic\n" + text)
+    out = tmp_path / "out"
+    code = cli.main(["run", str(config), "--out", str(out), "--duration", duration])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "Traceback" not in captured.err + captured.out
+    return json.loads((out / "metrics.json").read_text()), captured.err
+
+
+def test_kinematic_default_on_panda_is_the_position_form(tmp_path, capsys):
+    m, err = _kinematic(tmp_path, capsys, "robot: panda\n")
+    assert m["auto_settings"]["estimator"]["value"] == "position"
+    assert "panda_joint1.x" in m["auto_settings"]["estimator"]["reason"]
+    assert m["unidentifiable"] == []
+    assert len(m["runs"]["run"]["final_abs_error"]) == 17
+    lines = [s for s in err.splitlines() if "estimator = position" in s]
+    assert len(lines) == 1 and "unset" in lines[0]
+
+
+def test_kinematic_ft_on_panda_names_what_it_cannot_identify(tmp_path, capsys):
+    m, err = _kinematic(tmp_path, capsys, "robot: panda\nestimator: ft\n")
+    assert m["auto_settings"] == {}  # set by the user: never overridden
+    hidden = ["panda_joint1.x", "panda_joint1.y", "panda_joint1.z + panda_joint2.z"]
+    assert m["unidentifiable"] == hidden
+    assert len(m["runs"]["run"]["final_abs_error"]) == 17 - 3
+    assert all(name in err for name in hidden)
+
+
+def test_kinematic_default_on_baxter_is_the_papers(tmp_path, capsys):
+    m, err = _kinematic(tmp_path, capsys, "robot: baxter\n")
+    assert m["auto_settings"]["estimator"]["value"] == "ft"
+    assert m["unidentifiable"] == []
+    assert m["diagnostics"]["run"]["estimator"] == "ft"
+    # the paper's file sets it: nothing chosen
+    from drakeft.configs import load_config
+    from drakeft.experiments.kinematic.build import kinematic_chain, resolve_estimator
+
+    _, paper = load_config(ROOT / "diagrams/kinematic_estimation.yaml")
+    assert paper.estimator == "ft"
+    assert resolve_estimator(paper, kinematic_chain(paper.robot))[1] == {}
+
+
+# ---------------------------------------------------------------- item 1
+
+NOISY_SENSORS = (
+    "sensors: {encoder_resolution: 4.7936899621426287e-05, velocity: "
+    "savitzky_golay, velocity_window: 0.005, torque_noise_sigma: 0.05}\n"
+)
+FRICTION_YAML = (
+    f"friction: {{viscous: {VISCOUS}, coulomb: {COULOMB}, coulomb_velocity: 0.05}}\n"
+)
+
+
+def _dynamic(tmp_path, text: str):
+    from drakeft.configs import load_config
+
+    path = tmp_path / "dynamic.yaml"
+    path.write_text("experiment: dynamic\nrobot: {name: baxter}\n" + text)
+    return path, load_config(path)[1]
+
+
+def test_paper_and_ideal_world_resolve_to_the_papers_values():
+    from drakeft.configs import load_config
+    from drakeft.experiments.dynamic.auto import resolve_auto_settings
+    from drakeft.experiments.dynamic.config import DynamicFiniteTime
+
+    _, paper = load_config(ROOT / "diagrams/dynamic_estimation.yaml")
+    resolved, auto = resolve_auto_settings(paper)
+    assert auto == {}
+    assert resolved.estimator == DynamicFiniteTime(
+        forgetting=2.0, initial_information=1.0, filter_time_constant=0.01
+    )
+    unset = DynamicExperimentConfig()
+    assert unset.estimator.forgetting is None  # unset is not the paper's value
+    resolved, auto = resolve_auto_settings(unset)
+    assert auto == {} and resolved.estimator == DynamicFiniteTime(
+        forgetting=2.0, initial_information=1.0, filter_time_constant=0.01
+    )
+
+
+def test_noisy_signals_choose_the_unset_fields_only(tmp_path):
+    from drakeft.experiments.dynamic.auto import resolve_auto_settings
+
+    _, config = _dynamic(tmp_path, FRICTION_YAML + NOISY_SENSORS)
+    resolved, auto = resolve_auto_settings(config)
+    assert set(auto) == {
+        "estimator.forgetting",
+        "estimator.initial_information",
+        "estimator.filter_time_constant",
+    }
+    e = resolved.estimator
+    assert e.forgetting == pytest.approx(2 * 1.25**2 / 25.0)  # 30-s run
+    assert 0.2 < e.filter_time_constant < 1.0  # 1/omega_rms of the reference
+    assert 0 < e.initial_information < 1.0
+    assert all(a["reason"] and a["value"] > 0 for a in auto.values())
+    # a field the user sets is never overridden
+    _, config = _dynamic(
+        tmp_path,
+        FRICTION_YAML
+        + NOISY_SENSORS
+        + "estimator: !DynamicFiniteTime {forgetting: 2.0}\n",
+    )
+    resolved, auto = resolve_auto_settings(config)
+    assert "estimator.forgetting" not in auto
+    assert resolved.estimator.forgetting == 2.0
+    # exact measurements with friction: the paper's values, reported
+    _, config = _dynamic(tmp_path, FRICTION_YAML)
+    resolved, auto = resolve_auto_settings(config)
+    assert auto["estimator.forgetting"]["value"] == 2.0
+    assert resolved.estimator.filter_time_constant == 0.01
+
+
+def test_run_prints_and_records_each_chosen_value(tmp_path, capsys):
+    path, _ = _dynamic(tmp_path, FRICTION_YAML + NOISY_SENSORS)
+    out = tmp_path / "out"
+    code = cli.main(["run", str(path), "--out", str(out), "--duration", "0.5"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    lines = [s for s in captured.err.splitlines() if "(unset;" in s]
+    assert len(lines) == 3
+    assert any(s.startswith("drakeft run: estimator.forgetting = ") for s in lines)
+    m = json.loads((out / "metrics.json").read_text())
+    assert set(m["auto_settings"]) == {
+        "estimator.forgetting",
+        "estimator.initial_information",
+        "estimator.filter_time_constant",
+    }
+    # 0.5-s run: 2 r^2 / T_s = 12.5 1/s, capped at the paper's 2
+    assert m["auto_settings"]["estimator.forgetting"]["value"] == 2.0
+
+
+def test_encoder_coarser_than_the_motion_is_one_line(tmp_path, capsys):
+    path, _ = _dynamic(
+        tmp_path,
+        FRICTION_YAML
+        + "sensors: {encoder_resolution: 0.1, torque_noise_sigma: 0.05}\n",
+    )
+    out = tmp_path / "out"
+    code = cli.main(["run", str(path), "--out", str(out), "--duration", "0.5"])
+    captured = capsys.readouterr()
+    assert code == 2
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1, err
+    assert "sensors.encoder_resolution" in err[0] and str(path) in err[0]
+    assert "Traceback" not in captured.err + captured.out
+    assert not out.exists()
