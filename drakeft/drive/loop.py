@@ -214,7 +214,9 @@ class Drive:
 
     def _build(self) -> None:
         from drakeft.excitation import FourierExcitation
+        from drakeft.experiments.dynamic.auto import resolve_auto_settings
         from drakeft.experiments.dynamic.build import (
+            add_joint_term_feedforward,
             joint_terms,
             resolve_gains,
             robot_of,
@@ -226,7 +228,9 @@ class Drive:
             add_estimator,
         )
 
-        config = self.config
+        # The unset estimator fields, chosen as drakeft run chooses them.
+        config, self.auto_settings = resolve_auto_settings(self.config)
+        self.config = config
         robot = robot_of(config)
         self.robot = robot
         n = self.num_joints = robot.num_joints
@@ -264,16 +268,24 @@ class Drive:
             true_parameters=robot.phi,
         )
         controller, entry = add_controller(builder, config.controller, context)
-        builder.Connect(
-            inputs["estimated_state"], controller.get_input_port_estimated_state()
-        )
-        builder.Connect(
-            inputs["desired_state"], controller.get_input_port_desired_state()
-        )
-        builder.Connect(
-            inputs["desired_acceleration"],
-            controller.get_input_port_desired_acceleration(),
-        )
+        command = controller.get_output_port_actuation()
+        # The estimated friction and armature in the feedforward, as in drakeft run.
+        feedforward = add_joint_term_feedforward(builder, config, terms, entry, command)
+        if feedforward is not None:
+            feedforward, command = feedforward
+        for block in (controller, feedforward):
+            if block is None:
+                continue
+            builder.Connect(
+                inputs["estimated_state"], block.get_input_port_estimated_state()
+            )
+            builder.Connect(
+                inputs["desired_state"], block.get_input_port_desired_state()
+            )
+            builder.Connect(
+                inputs["desired_acceleration"],
+                block.get_input_port_desired_acceleration(),
+            )
         ports = dict(
             state=inputs["estimated_state"],
             acceleration=None,
@@ -291,6 +303,8 @@ class Drive:
             est = add_estimator(builder, e, context, ports)
             target = est.estimated_parameters
             builder.ExportOutput(target, "estimator_estimate")
+            if feedforward is not None:
+                builder.Connect(target, feedforward.get_input_port_estimator())
             if terms.selection is not None:
                 from pydrake.systems.primitives import MatrixGain
 
@@ -312,7 +326,7 @@ class Drive:
             )
         if entry.wire is not None:
             entry.wire(builder, controller, config.controller, context, ports)
-        builder.ExportOutput(controller.get_output_port_actuation(), "actuation")
+        builder.ExportOutput(command, "actuation")
         if target is not None:
             builder.ExportOutput(target, "estimate")
         self.controller = controller
@@ -641,6 +655,7 @@ class Drive:
             "robot": self.robot.model.name,
             "protocol": self.protocol.name,
             "gravity": self.gravity,
+            "auto_settings": getattr(self, "auto_settings", {}),
             "duration_s": float(self.log.t[-1]) if self.log.t else 0.0,
             "gains": {
                 "source": self.gains.source,

@@ -429,7 +429,7 @@ def make_dynamic_diagram(
     )
     controller, entry = add_controller(builder, config.controller, context)
     command = controller.get_output_port_actuation()
-    feedforward = _add_joint_term_feedforward(builder, config, terms, entry, command)
+    feedforward = add_joint_term_feedforward(builder, config, terms, entry, command)
     if feedforward is not None:
         command = feedforward[1]
         feedforward = feedforward[0]
@@ -617,7 +617,7 @@ def make_dynamic_diagram(
     return diagram, DynamicParts(**diagram_parts)
 
 
-def _add_joint_term_feedforward(builder, config, terms: JointTerms, entry, command):
+def add_joint_term_feedforward(builder, config, terms: JointTerms, entry, command):
     """(JointTermFeedforward, the summed command port), or None.
 
     Added when the estimator's model has joint-term parameters (friction,
