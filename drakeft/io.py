@@ -195,6 +195,11 @@ def _owner_alive(marker: Path) -> bool:
         pid, host = int(info["pid"]), str(info["host"])
     except (OSError, ValueError, KeyError, TypeError):
         return True  # unreadable: leave it alone
+    return _process_alive(pid, host)
+
+
+def _process_alive(pid: int, host: str) -> bool:
+    """False only if process ``pid`` of this host is known to be gone."""
     if host != socket.gethostname():
         return True  # cannot tell
     try:
@@ -224,6 +229,36 @@ def remove_stale_partials(out_dir: str | Path) -> list[Path]:
         if marker.is_file() and not _owner_alive(marker):
             shutil.rmtree(p, ignore_errors=True)
             removed.append(p)
+    return removed
+
+
+def _partial_file_prefix(out: Path) -> str:
+    """The name prefix of ``out``'s temporary file: ``.NAME.partial-PID@HOST-``
+    (mkstemp appends random letters, digits and underscores)."""
+    return f".{out.name}.partial-{os.getpid()}@{socket.gethostname()}-"
+
+
+def remove_stale_partial_files(out: str | Path) -> list[Path]:
+    """Removes ``.NAME.partial-PID@HOST-XXXX`` files beside the file ``out``
+    left by killed runs (SIGKILL: no cleanup ran). Only regular files of
+    exactly that naming whose owner process on this host is gone are removed.
+    Returns them."""
+    out = Path(out)
+    prefix = f".{out.name}.partial-"
+    removed = []
+    if not out.parent.is_dir():
+        return removed
+    for p in out.parent.iterdir():
+        if not p.name.startswith(prefix) or p.is_symlink() or not p.is_file():
+            continue
+        pid, sep, rest = p.name[len(prefix) :].partition("@")
+        host, dash, suffix = rest.rpartition("-")
+        if not (sep and dash and pid.isdigit() and host and suffix):
+            continue
+        if not _process_alive(int(pid), host):
+            with contextlib.suppress(OSError):
+                p.unlink()
+                removed.append(p)
     return removed
 
 
@@ -379,14 +414,17 @@ def atomic_output_file(path: str | Path, force: bool = False, flag: str = "--out
     success.
 
     :func:`check_output_file` runs before yielding and again before the rename
-    (the place may have changed during the work). On any exception (Ctrl-C and
-    :class:`Terminated` included) the temporary file is removed and ``path`` is
-    left as it was. The file gets the user's umask (0666 & ~umask).
+    (the place may have changed during the work); temporary files of killed
+    runs beside ``path`` are removed first (:func:`remove_stale_partial_files`).
+    On any exception (Ctrl-C and :class:`Terminated` included) the temporary
+    file is removed and ``path`` is left as it was. The file gets the user's
+    umask (0666 & ~umask).
 
     Raises:
         OutputError: see check_output_file; raised before yielding.
     """
     out = check_output_file(path, force, flag)
+    remove_stale_partial_files(out)
     signals = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
     tmp = None
     try:
@@ -394,7 +432,9 @@ def atomic_output_file(path: str | Path, force: bool = False, flag: str = "--out
         # signal at any point removes it below.
         previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
         try:
-            fd, name = tempfile.mkstemp(prefix=f".{out.name}.partial-", dir=out.parent)
+            fd, name = tempfile.mkstemp(
+                prefix=_partial_file_prefix(out), dir=out.parent
+            )
             tmp = Path(name)
             os.close(fd)
         except OSError as e:

@@ -625,3 +625,29 @@ def test_other_bad_robot_files_are_one_line(tmp_path, capsys, name, text, expect
     assert code == 2
     line = one_line(err)
     assert name in line and expected in line, line
+
+
+def test_stale_partial_file_of_a_killed_run_is_removed_by_the_next_write(tmp_path):
+    """A SIGKILLed run leaves its .NAME.partial-PID@HOST-XXXX file; the next
+    atomic write of NAME removes it if PID is gone, and nothing else: not a live
+    owner's, not a user's look-alike."""
+    import socket
+
+    from drakeft.io import atomic_output_file
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    host = socket.gethostname()
+    out = tmp_path / "exc.yaml"
+    stale = tmp_path / f".exc.yaml.partial-{dead.pid}@{host}-abc123"
+    live = tmp_path / f".exc.yaml.partial-{os.getpid()}@{host}-def456"
+    lookalike = tmp_path / ".exc.yaml.partial-mine"
+    other = tmp_path / f".other.yaml.partial-{dead.pid}@{host}-abc123"
+    for p in (stale, live, lookalike, other):
+        p.write_text(USER_TEXT)
+    with atomic_output_file(out) as tmp:
+        tmp.write_text("x")
+    assert out.read_text() == "x"
+    assert not stale.exists()
+    for p in (live, lookalike, other):
+        assert p.read_text() == USER_TEXT, p
