@@ -110,17 +110,19 @@ O(N P) work; the sample-rate-aware step adds the mass matrix (O(N^2) spatial
 products), S_r S_r^T (O(N^2 P)) and three 7 x 7 Cholesky factorizations. The
 high percentiles above p99 (milliseconds) are preemption on the shared machine.
 
-Layer: numerics (no pydrake.systems).
+Layer: numerics. Imports no pydrake (drakeft.kernels, numpy, numba): usable in a
+robot's control callback without Drake.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 
 import numba
 import numpy as np
 
-from drakeft.dynamics import check_regressor_and_base, slotine_li_kernel
+from drakeft.kernels.slotine_li import slotine_li_kernel
 
 __all__ = [
     "AdaptiveFiniteTimeController",
@@ -255,7 +257,7 @@ def mass_matrix_kernel(C, W, phi, d, out):  # pragma: no cover
                 d[i, a] = e0 * w0 + e1 * w1 + e2 * w2
                 d[i, 3 + a] = e0 * t0 + e1 * t1 + e2 * t2
         for a in range(6):
-            d[j, a] = C[j, 28 + a]  # s_j (drakeft.dynamics._C_S)
+            d[j, a] = C[j, 28 + a]  # s_j (drakeft.kernels.slotine_li._C_S)
         b = 10 * j
         m = phi[b]
         h0, h1, h2 = phi[b + 1], phi[b + 2], phi[b + 3]
@@ -505,6 +507,24 @@ def _scalar(name: str, value, allow_zero: bool = False) -> float:
 _INPUT_NAMES = ("q", "qdot", "qdot_r", "qddot_r", "parameter_target")
 
 
+def _is_instance(obj, class_name: str) -> bool:
+    """isinstance(obj, drakeft.dynamics.<class_name>) without importing pydrake.
+
+    drakeft.dynamics defines the class, so while it is not imported no object is
+    an instance of it (and, in a process without Drake, it never is)."""
+    dynamics = sys.modules.get("drakeft.dynamics")
+    return dynamics is not None and isinstance(obj, getattr(dynamics, class_name))
+
+
+def _check_regressor_and_base(regressor, base_parameters) -> None:
+    """drakeft.dynamics.check_regressor_and_base, without importing pydrake."""
+    if not _is_instance(regressor, "InertialRegressor"):
+        raise ValueError(
+            f"regressor must be an InertialRegressor, got {type(regressor).__name__}"
+        )
+    sys.modules["drakeft.dynamics"].check_regressor_and_base(regressor, base_parameters)
+
+
 class AdaptiveFiniteTimeController:
     r"""The adaptive FT controller (27) with the FT adaptation law (29), no Drake.
 
@@ -572,7 +592,7 @@ class AdaptiveFiniteTimeController:
         nominal_parameters=None,
         initial_parameters=None,
     ):
-        check_regressor_and_base(regressor, base_parameters)
+        _check_regressor_and_base(regressor, base_parameters)
         n = int(regressor.num_joints)
         p = int(base_parameters.num_base) if base_parameters is not None else 10 * n
         self._n, self._p = n, p
@@ -872,9 +892,7 @@ class JointTermFeedforward:
     """
 
     def __init__(self, model, base_parameters=None, *, lambda_: float):
-        from drakeft.dynamics import DynamicRegressor
-
-        if not isinstance(model, DynamicRegressor):
+        if not _is_instance(model, "DynamicRegressor"):
             raise ValueError(
                 f"model must be a DynamicRegressor, got {type(model).__name__}"
             )
