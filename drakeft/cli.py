@@ -16,6 +16,8 @@ Every file or folder a command writes follows one discipline (drakeft.io): an
 output folder is replaced only if drakeft wrote it (its manifest), a single file
 (--html, design-excitation --out) only with --force; both are checked before the
 work starts and written atomically, and no signal leaves half-written results.
+No output is, or replaces a folder holding, one of the command's inputs (even
+with --force).
 
 Exit status: 0 success; 2 bad config, bad flag, bad log or robot, or an output
 that drakeft will not replace; 3 a run diverged (results so far are written,
@@ -575,6 +577,22 @@ def _int_at_least(least: int):
 _positive_int = _int_at_least(1)
 
 
+#: The arguments that name what a command writes (never inputs).
+_OUTPUT_ARGUMENTS = ("out", "html")
+
+
+def _input_paths(args) -> list:
+    """Every argument value that names an existing file or folder, except the
+    outputs: the command's inputs (config, log, robot YAML or URDF, model,
+    column map...)."""
+    paths = []
+    for name, value in vars(args).items():
+        if name in _OUTPUT_ARGUMENTS or not isinstance(value, str | Path):
+            continue
+        paths.append(value)
+    return paths
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog="drakeft", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -661,19 +679,31 @@ def main(argv: list[str] | None = None) -> int:
     validate_command.add_parser(sub)
     args = parser.parse_args(argv)
     if args.command in drive_command.COMMANDS:
+        from drakeft.io import protect_inputs
+
         # The drive installs its own handlers (a final zero-torque command).
-        return drive_command.main(args)
+        protect_inputs(_input_paths(args))
+        try:
+            return drive_command.main(args)
+        finally:
+            protect_inputs(())
     from drakeft.configs import ConfigError
     from drakeft.io import (
         OutputError,
         Terminated,
         install_signal_handlers,
+        protect_inputs,
         restore_signal_handlers,
     )
 
     previous = {}
     if threading.current_thread() is threading.main_thread():
         previous = install_signal_handlers()
+    # No output may replace, or a replaced folder hold, a file this command
+    # reads (a log, a config, a robot YAML, a model): even with --force. The
+    # benchmark writes into its folder without replacing it as a whole.
+    if args.command != "benchmark":
+        protect_inputs(_input_paths(args))
     try:
         if args.command == "benchmark":
             return benchmark_command.main(args)
@@ -709,6 +739,7 @@ def main(argv: list[str] | None = None) -> int:
         print("\ndrakeft: interrupted; no results were written", file=sys.stderr)
         return 130
     finally:
+        protect_inputs(())
         restore_signal_handlers(previous)
 
 

@@ -111,6 +111,39 @@ def raise_if_terminated() -> None:
         raise Terminated(_requested)
 
 
+#: The files this command reads (drakeft.cli sets them from its arguments): an
+#: output is never one of them, and a folder drakeft replaces never holds one,
+#: even with force.
+_inputs: tuple[Path, ...] = ()
+
+
+def protect_inputs(paths) -> None:
+    """Declares the files the running command reads (replacing any earlier
+    declaration; ``()`` clears it). :func:`check_output_dir` then refuses a
+    folder that is or holds one of them, and :func:`check_output_file` a file
+    that is one, with or without force: replacing the output would delete the
+    input. Paths that name no existing file are ignored."""
+    global _inputs
+    found = []
+    for path in paths:
+        with contextlib.suppress(OSError, RuntimeError, TypeError, ValueError):
+            path = Path(path).expanduser()
+            if path.exists():
+                found.append(path.resolve())
+    _inputs = tuple(found)
+
+
+def _check_not_an_input(out: Path, folder: bool, what: str) -> None:
+    for path in _inputs:
+        if path == out:
+            raise OutputError(f"{what} is an input of this command; choose another")
+        if folder and out in path.parents:
+            raise OutputError(
+                f"{what} holds {path}, an input of this command, which replacing "
+                "it would delete (even with --force); choose another"
+            )
+
+
 def current_umask() -> int:
     """The process's umask (read without changing it, on Linux)."""
     with contextlib.suppress(OSError, ValueError):
@@ -273,6 +306,7 @@ def check_output_dir(out_dir: str | Path, force: bool = False) -> Path:
     """
     out_dir = Path(out_dir).expanduser().resolve()
     _guard(out_dir)
+    _check_not_an_input(out_dir, True, str(out_dir))
     if out_dir.exists() and not out_dir.is_dir():
         raise OutputError(f"{out_dir} exists and is not a folder")
     if out_dir.is_dir() and not force:
@@ -382,6 +416,7 @@ def check_output_file(
             raise OutputError(f"{flag} {raw}: {root} is not a place for results")
     if out.is_dir():
         raise OutputError(f"{flag} {raw} is a folder; name a file")
+    _check_not_an_input(out, False, f"{flag} {raw}")
     if out.exists() or out.is_symlink():
         if not out.is_file():
             raise OutputError(f"{flag} {raw} exists and is not a regular file")

@@ -651,3 +651,86 @@ def test_stale_partial_file_of_a_killed_run_is_removed_by_the_next_write(tmp_pat
     assert not stale.exists()
     for p in (live, lookalike, other):
         assert p.read_text() == USER_TEXT, p
+
+
+# ------------------------------------------------------------------------------
+# An output never replaces, and a replaced folder never holds, an input of the
+# command: not even with --force (found by an independent check of issue 18)
+# ------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def small_log(tmp_path_factory):
+    from drakeft.identification.synthetic import SyntheticConfig, simulate_log
+    from drakeft.logs import write_npz
+
+    path = tmp_path_factory.mktemp("log") / "log.npz"
+    write_npz(simulate_log("baxter", SyntheticConfig(duration=3.0)).log, path)
+    return path
+
+
+def test_identify_force_never_deletes_the_log_it_reads(tmp_path, capsys, small_log):
+    folder = tmp_path / "logdir"
+    folder.mkdir()
+    log = folder / "log.npz"
+    log.write_bytes(small_log.read_bytes())
+    notes = user_file(folder, "notes.txt")
+    argv = ["identify", log, "--robot", "baxter", "--out", folder, "--method", "batch"]
+    code, err = main([*argv, "--force"], capsys)
+    assert code == 2
+    line = one_line(err)
+    assert "log.npz" in line and "input" in line, line
+    assert log.read_bytes() == small_log.read_bytes()
+    assert notes.read_text() == USER_TEXT
+
+
+def test_a_drakeft_folder_holding_the_log_is_not_replaced_by_its_identification(
+    tmp_path, capsys, small_log
+):
+    """A drakeft-written folder (drakeft drive's DIR/log.npz) may be replaced
+    without --force, but not by a command that reads a file inside it."""
+    from drakeft.io import write_manifest
+
+    folder = tmp_path / "drive"
+    folder.mkdir()
+    log = folder / "log.npz"
+    log.write_bytes(small_log.read_bytes())
+    write_manifest(folder, command="drive")
+    code, err = main(
+        ["identify", log, "--robot", "baxter", "--out", folder, "--method", "batch"],
+        capsys,
+    )
+    assert code == 2
+    assert "input" in one_line(err)
+    assert log.read_bytes() == small_log.read_bytes()
+
+
+def test_run_force_never_deletes_its_config_nor_overwrites_it_with_html(tmp_path):
+    folder = tmp_path / "cfgdir"
+    folder.mkdir()
+    config = folder / "kin.yaml"
+    config.write_text(Path(KINEMATIC).read_text())
+    text = config.read_text()
+    for extra in (
+        ["--out", folder, "--force"],
+        ["--out", tmp_path / "r", "--html", config, "--force"],
+    ):
+        proc = drakeft_cmd("run", config, "--duration", "0.05", *extra)
+        assert proc.returncode == 2, proc.stderr
+        assert "input" in one_line(proc.stderr)
+        assert config.read_text() == text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cfgdir"]
+
+
+def test_design_excitation_force_never_overwrites_its_robot_yaml(
+    tmp_path, capsys, no_search
+):
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(f"urdf: {ROOT / 'models' / 'baxter_left_arm.urdf'}\n")
+    text = robot.read_text()
+    code, err = main(
+        ["design-excitation", "--robot", robot, "--out", robot, "--force"], capsys
+    )
+    assert code == 2
+    assert "input" in one_line(err)
+    assert robot.read_text() == text
