@@ -31,7 +31,6 @@ results.csv; continue with --resume).
 from __future__ import annotations
 
 import argparse
-import math
 import signal
 import sys
 import threading
@@ -40,6 +39,8 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
+
+from drakeft.arguments import int_at_least, positive_int, positive_seconds
 
 
 def _print_model(robot: str | None = None) -> int:
@@ -545,38 +546,6 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"drakeft: {message} (see {self.prog} --help)\n")
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(
-            f"expected a finite number of seconds > 0, got {text!r}"
-        )
-    return value
-
-
-def _int_at_least(least: int):
-    """An argparse type: an integer >= ``least``."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            value = None
-        if value is None or value < least:
-            raise argparse.ArgumentTypeError(
-                f"expected an integer >= {least}, got {text!r}"
-            )
-        return value
-
-    return parse
-
-
-_positive_int = _int_at_least(1)
-
-
 #: The arguments that name what a command writes (never inputs).
 _OUTPUT_ARGUMENTS = ("out", "html")
 
@@ -616,22 +585,22 @@ def main(argv: list[str] | None = None) -> int:
     des.add_argument("--out", type=Path, required=True, help="YAML file to write")
     des.add_argument("--force", action="store_true", help="replace --out if it exists")
     des.add_argument(
-        "--time-step", type=_positive_float, default=5e-4, help="control h (s)"
+        "--time-step", type=positive_seconds, default=5e-4, help="control h (s)"
     )
-    des.add_argument("--period", type=_positive_float, default=5.0, help="T_f (s)")
+    des.add_argument("--period", type=positive_seconds, default=5.0, help="T_f (s)")
     des.add_argument(
-        "--harmonics", type=_int_at_least(2), default=5, help="L (at least 2)"
-    )
-    des.add_argument(
-        "--random", type=_positive_int, default=200, help="random candidates"
+        "--harmonics", type=int_at_least(2), default=5, help="L (at least 2)"
     )
     des.add_argument(
-        "--refine", type=_int_at_least(0), default=600, help="refinement steps"
+        "--random", type=positive_int, default=200, help="random candidates"
     )
     des.add_argument(
-        "--samples", type=_positive_int, default=200, help="samples per period"
+        "--refine", type=int_at_least(0), default=600, help="refinement steps"
     )
-    des.add_argument("--seed", type=_int_at_least(0), default=0, help="search seed")
+    des.add_argument(
+        "--samples", type=positive_int, default=200, help="samples per period"
+    )
+    des.add_argument("--seed", type=int_at_least(0), default=0, help="search seed")
     rep = sub.add_parser("reproduce", help="run every experiment of the paper")
     rep.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     rep.add_argument(
@@ -640,17 +609,17 @@ def main(argv: list[str] | None = None) -> int:
         help=f"short durations {QUICK_DURATIONS} s, for a look in under a minute",
     )
     rep.add_argument(
-        "--jobs", type=_positive_int, default=2, help="processes for kinematic runs"
+        "--jobs", type=positive_int, default=2, help="processes for kinematic runs"
     )
     run = sub.add_parser("run", help="run one experiment from a YAML config")
     run.add_argument("config", type=Path, help="YAML file (see drakeft.configs)")
     run.add_argument("--out", type=Path, default=None, help="output folder")
     run.add_argument(
-        "--duration", type=_positive_float, default=None, help="simulated seconds"
+        "--duration", type=positive_seconds, default=None, help="simulated seconds"
     )
     run.add_argument(
         "--seeds",
-        type=_positive_int,
+        type=positive_int,
         default=None,
         help="Monte Carlo: N runs with the noise seeds offset by 0..N-1 "
         "(DIR/seeds.csv, summary in metrics.json, DIR/seeds.png)",

@@ -18,13 +18,13 @@ and DIR holds log.npz and metrics.json.
 
 from __future__ import annotations
 
-import argparse
 import gc
-import math
 import re
 import signal
 import sys
 from pathlib import Path
+
+from drakeft.arguments import nonnegative, positive_seconds, probability
 
 __all__ = ["COMMANDS", "add_parser", "main", "open_lcm"]
 
@@ -63,35 +63,6 @@ def open_lcm(url: str):
         raise _BadInput(f"--lcm {url!r}: {str(e).splitlines()[0]}") from None
 
 
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(
-            f"expected a finite number of seconds > 0, got {text!r}"
-        )
-    return value
-
-
-def _nonnegative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return value
-
-
-def _probability(text: str) -> float:
-    value = _nonnegative(text)
-    if value >= 1:
-        raise argparse.ArgumentTypeError(f"expected 0 <= P < 1, got {text!r}")
-    return value
-
-
 def add_parser(sub) -> None:
     """Adds ``drive`` and ``sim-driver`` to an argparse subparsers object."""
     drive = sub.add_parser(
@@ -105,17 +76,17 @@ def add_parser(sub) -> None:
         "--channels", default=None, help="channel prefix (default: PANDA)"
     )
     drive.add_argument(
-        "--duration", type=_seconds, default=None, help="robot seconds to drive"
+        "--duration", type=positive_seconds, default=None, help="robot seconds to drive"
     )
     drive.add_argument(
         "--watchdog",
-        type=_seconds,
+        type=positive_seconds,
         default=None,
         help="stop after this long without a new status (default 10 periods)",
     )
     drive.add_argument(
         "--start-timeout",
-        type=_seconds,
+        type=positive_seconds,
         default=5.0,
         help="seconds to wait for the first status (default 5)",
     )
@@ -128,11 +99,11 @@ def add_parser(sub) -> None:
         "driver run with --remove_gravity_compensation)",
     )
     drive.add_argument(
-        "--blend", type=_nonnegative, default=2.0, help="reference blend (s)"
+        "--blend", type=nonnegative, default=2.0, help="reference blend (s)"
     )
     drive.add_argument(
         "--torque-rate",
-        type=_seconds,
+        type=positive_seconds,
         default=None,
         help="torque-rate limit, N m/s (default: libfranka's 1000)",
     )
@@ -144,12 +115,12 @@ def add_parser(sub) -> None:
     sim.add_argument("--robot", required=True, help="the robot (panda)")
     sim.add_argument("--lcm", required=True, help="LCM URL")
     sim.add_argument("--channels", default=None, help="channel prefix")
-    sim.add_argument("--duration", type=_seconds, default=None)
-    sim.add_argument("--drop-status", type=_probability, default=0.0)
-    sim.add_argument("--delay-ms", type=_nonnegative, default=0.0)
-    sim.add_argument("--jitter-ms", type=_nonnegative, default=0.0)
-    sim.add_argument("--stall-at", type=_nonnegative, default=None)
-    sim.add_argument("--expire-sec", type=_seconds, default=0.1)
+    sim.add_argument("--duration", type=positive_seconds, default=None)
+    sim.add_argument("--drop-status", type=probability, default=0.0)
+    sim.add_argument("--delay-ms", type=nonnegative, default=0.0)
+    sim.add_argument("--jitter-ms", type=nonnegative, default=0.0)
+    sim.add_argument("--stall-at", type=nonnegative, default=None)
+    sim.add_argument("--expire-sec", type=positive_seconds, default=0.1)
     sim.add_argument("--remove-gravity-compensation", action="store_true")
     sim.add_argument("--seed", type=int, default=0)
     sim.set_defaults(handler=main)
