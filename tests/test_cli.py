@@ -257,3 +257,74 @@ def test_meshcat_html_replay_renders_in_headless_chromium(tmp_path):
     png = screenshot_html(html, tmp_path / "shot.png")
     # The red links of the arm are drawn: WebGL rendered the recorded scene.
     assert count_arm_pixels(png) > 200
+
+
+def _fake_browser(tmp_path, body):
+    """A stand-in for chromium: a script that takes --screenshot=PATH."""
+    exe = tmp_path / "fake-chromium"
+    exe.write_text(
+        "#!/usr/bin/env python3\n"
+        "import sys, time\n"
+        "flag = '--screenshot='\n"
+        "shot = [a[len(flag) :] for a in sys.argv if a.startswith(flag)][0]\n" + body
+    )
+    exe.chmod(0o755)
+    return str(exe)
+
+
+def _png_bytes():
+    import zlib
+
+    def chunk(kind, data):
+        crc = zlib.crc32(kind + data) & 0xFFFFFFFF
+        return len(data).to_bytes(4, "big") + kind + data + crc.to_bytes(4, "big")
+
+    header = (1).to_bytes(4, "big") * 2 + bytes([8, 2, 0, 0, 0])
+    pixels = zlib.compress(b"\x00\xff\x00\x00")
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", header)
+        + chunk(b"IDAT", pixels)
+        + chunk(b"IEND", b"")
+    )
+
+
+def test_screenshot_taken_from_a_browser_that_never_exits(tmp_path, monkeypatch):
+    # CI once saw headless Chromium hang after its screenshot: a whole PNG is
+    # the result, the browser is ended, and the caller waits seconds, not 90.
+    import time
+
+    from drakeft import visualization
+
+    png = _png_bytes()
+    body = f"open(shot, 'wb').write({png!r})\ntime.sleep(600)\n"
+    monkeypatch.setattr(
+        visualization, "find_chromium", lambda: _fake_browser(tmp_path, body)
+    )
+    (tmp_path / "page.html").write_text("<html></html>")
+    start = time.monotonic()
+    out = visualization.screenshot_html(
+        tmp_path / "page.html", tmp_path / "shot.png", timeout=60
+    )
+    assert time.monotonic() - start < 20
+    assert out.read_bytes() == png
+
+
+def test_screenshot_retries_then_names_the_failure(tmp_path, monkeypatch):
+    from drakeft import visualization
+
+    # Half a PNG, then a hang: never taken as a screenshot.
+    body = (
+        "open(shot, 'wb').write(b'\\x89PNG\\r\\n\\x1a\\n')\n"
+        "sys.stderr.write('gl broke\\n')\n"
+        "time.sleep(600)\n"
+    )
+    monkeypatch.setattr(
+        visualization, "find_chromium", lambda: _fake_browser(tmp_path, body)
+    )
+    (tmp_path / "page.html").write_text("<html></html>")
+    with pytest.raises(RuntimeError, match="2 attempts.*gl broke"):
+        visualization.screenshot_html(
+            tmp_path / "page.html", tmp_path / "shot.png", timeout=2
+        )
+    assert not (tmp_path / "shot.png").exists()
