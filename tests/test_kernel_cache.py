@@ -24,8 +24,8 @@ def test_key_changes_with_any_kernel_source_and_only_those(tmp_path):
     assert key != dut.source_key(pkg, numba_version="y")
     sources = {p.relative_to(pkg).as_posix() for p in dut.kernel_sources(pkg)}
     # Kernels that other modules' kernels inline live in these files.
-    assert {"dynamics.py", "laws.py", "online/_linalg.py"} <= sources
-    linalg = pkg / "online" / "_linalg.py"
+    assert {"dynamics.py", "laws.py", "kernels/linalg.py"} <= sources
+    linalg = pkg / "kernels" / "linalg.py"
     linalg.write_text(linalg.read_text() + "\n# an edit\n")
     assert dut.source_key(pkg, numba_version="x") != key
     key = dut.source_key(pkg, numba_version="x")

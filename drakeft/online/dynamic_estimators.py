@@ -40,7 +40,7 @@ import math
 import numpy as np
 from numba import njit
 
-from drakeft.online._linalg import (
+from drakeft.kernels.linalg import (
     accumulate_information,
     all_finite,
     cholesky,

@@ -17,7 +17,7 @@ import math
 import numba
 import numpy as np
 
-from drakeft.online._linalg import accumulate_information, cholesky, cholesky_solve
+from drakeft.kernels.linalg import accumulate_information, cholesky, cholesky_solve
 
 __all__ = ["FiniteTimeEstimator", "ft_update", "information_step"]
 

@@ -1,4 +1,4 @@
-"""Small numba linear-algebra kernels shared by the online estimators.
+"""Small numba linear-algebra kernels: the one linear-algebra module of drakeft.
 
 Layer: numerics (no pydrake). Every kernel works in caller-provided workspaces and
 allocates nothing. The kernels that call these (the online estimators, and through
