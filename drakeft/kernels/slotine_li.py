@@ -324,3 +324,21 @@ def _ne_batch(Q, V, VR, VDR, C, S, W, YW):
         if code != _OK:
             return code, k
     return _OK, -1
+
+
+# public aliases (helper num; dropped when ctl's rename lands)
+C_AXIS = _C_AXIS
+C_PMB = _C_PMB
+C_PPF = _C_PPF
+C_RMB = _C_RMB
+C_RPF = _C_RPF
+C_S = _C_S
+C_TYPE = _C_TYPE
+C_WIDTH = _C_WIDTH
+OK = _OK
+PRISMATIC = _PRISMATIC
+REVOLUTE = _REVOLUTE
+W_WIDTH = _W_WIDTH
+all_finite = _all_finite
+ne_batch = _ne_batch
+ne_core = _ne_core

@@ -31,7 +31,7 @@ def _estimator_sample(
     the solve of (18)-(19) and the hold logic (drakeft.online.estimators.ft_update).
 
     x = [q; qdot]; consts = (e^{-delta h}, h, eta, min_reciprocal_condition);
-    C, W, YW are InertialRegressor.kernel_arguments(), S_full (N, 10N), S (N, P),
+    C, W, YW are InertialRegressor.chain (the ChainModel), S_full (N, 10N), S (N, P),
     L (P, P) and ``solution`` (P,) workspaces. info is the state group [vec(U_c);
     B_c; held; e^{-delta t}], qb the Q B_c group: written only if the solve is
     accepted (otherwise the previous Q B_c is held and counted). Returns True if
@@ -158,14 +158,14 @@ class DynamicFiniteTimeEstimator(LeafSystem):
             else None
         )
         cols = self._columns if self._columns is not None else np.arange(10 * n)
-        C, W, YW = regressor.kernel_arguments()
+        chain = regressor.chain  # the ChainModel (C, W, YW)
         consts = [self._decay_step, self._h, self._eta, self._rcond_min]
         self._kernel_data = (
             np.asarray(consts),
             np.ascontiguousarray(cols, dtype=np.intp),
-            C,
-            W,
-            YW,
+            chain.C,
+            chain.W,
+            chain.YW,
             np.empty((n, 10 * n)),  # S(q, v, vdot), all 10 N columns
             np.empty((n, p)),  # its columns ``cols``
             np.zeros((p, p)),  # Cholesky factor

@@ -99,8 +99,8 @@ class AccelerationRegressor(LeafSystem):
         self._S_all = np.empty((n, p_all))
         self._S = np.empty((n, self._p))  # its columns self._cols
         if self._dynamic is None:
-            C, W, YW = inertial.kernel_arguments()
-            self._args = (C, self._S_all, W, YW)
+            chain = inertial.chain  # the ChainModel (C, W, YW)
+            self._args = (chain.C, self._S_all, chain.W, chain.YW)
         else:
             self._args = self._dynamic.acceleration_arguments()
         self._state = self.DeclareVectorInputPort("estimated_state", BasicVector(2 * n))
