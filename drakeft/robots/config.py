@@ -1,0 +1,58 @@
+"""RobotConfig: which arm, and how to mount it; RobotError.
+
+Layer: models (standard library only). No ``from __future__ import annotations``:
+pydrake's yaml_load_typed reads the field types.
+"""
+
+import dataclasses
+
+__all__ = ["ERD_DIST", "ERD_PACKAGE", "INSTALL_HINT", "RobotConfig", "RobotError"]
+
+
+#: The pip command that installs the optional robot descriptions.
+INSTALL_HINT = 'pip install -e ".[robots]"'
+ERD_DIST = "example-robot-data"
+ERD_PACKAGE = "example-robot-data"  # the package:// name its URDFs use
+
+
+class RobotError(ValueError):
+    """A bad robot description or config; ``str(error)`` is one line."""
+
+
+@dataclasses.dataclass
+class RobotConfig:
+    """Which arm, and how to mount it. Every field has a default.
+
+    Attributes:
+        name: a registered name (see :data:`ROBOTS`: "baxter", "panda", "ur3",
+            "ur5", "ur10", "kinova", "xarm7"), whose entry fills the fields left
+            empty here; or, with ``urdf`` set, a free label (default: the URDF
+            file's stem).
+        urdf: a URDF file path, absolute or relative to the YAML file that holds
+            this config ("" = the registered name's file).
+        base: the link welded to the world ("" = the URDF's root link; if the
+            URDF itself welds a link to a link named "world", that link).
+        end_effector: the end-effector frame ("" = the child link of the last
+            moving joint).
+        lock: joint name -> value (rad or m) at which that joint is welded
+            (gripper fingers, joints you do not want to move).
+        ready: the ready pose (rad or m): a list of one value per moving joint
+            (base to tip), or (through :func:`load_robot` / :func:`robot_config`)
+            a mapping of joint name to value for some joints; [] = the
+            registered pose, else the default rule (RobotModel.q_ready).
+        joint_damping: "remove" (default) zeroes the URDF joint damping in the
+            plant, so that the plant is what the regressor models; "keep" keeps
+            it (the plant then has a dissipation the regressor does not see).
+        rotor_inertia: "remove" (default) or "keep" the actuators' reflected
+            rotor inertia (drake:rotor_inertia * drake:gear_ratio^2), which
+            CalcInverseDynamics adds to M's diagonal and the regressor does not.
+    """
+
+    name: str = ""
+    urdf: str = ""
+    base: str = ""
+    end_effector: str = ""
+    lock: dict[str, float] = dataclasses.field(default_factory=dict)
+    ready: list[float] | dict[str, float] = dataclasses.field(default_factory=list)
+    joint_damping: str = "remove"
+    rotor_inertia: str = "remove"

@@ -1,0 +1,219 @@
+"""RobotConfig normalization: a name, a YAML or URDF file, a mapping or a
+RobotConfig becomes a complete RobotConfig (registry defaults in, absolute urdf).
+
+Layer: models.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import yaml  # PyYAML, which pydrake's yaml_load uses
+from pydrake.common.yaml import yaml_load, yaml_load_typed
+
+from drakeft.models import baxter_urdf_path
+from drakeft.robots.config import INSTALL_HINT, RobotConfig, RobotError
+from drakeft.robots.registry import ROBOTS, example_robot_data_dir, known_robots
+
+__all__ = [
+    "config_key",
+    "one_line",
+    "read_robot_yaml",
+    "robot_config",
+    "yaml_error_line",
+]
+
+
+_MODES = ("remove", "keep")
+
+
+def robot_config(spec, base_dir: str | Path | None = None) -> RobotConfig:
+    """A complete RobotConfig from a name, a YAML or URDF file, a mapping or a
+    RobotConfig: the registered entry fills the empty fields, the URDF path is
+    made absolute. A relative YAML or URDF path ``spec`` (or a mapping's
+    ``urdf``) is relative to ``base_dir`` (e.g. the folder of the experiment
+    YAML that names it; default: the working directory); the ``urdf`` inside a
+    robot YAML file is relative to that file's folder.
+
+    Raises:
+        RobotError: unknown name (lists the known ones), unknown keys, bad types,
+            missing files, or a missing example-robot-data.
+    """
+    if isinstance(spec, RobotConfig):
+        config = dataclasses.replace(spec, lock=dict(spec.lock))
+    elif isinstance(spec, dict):
+        config = _config_from_mapping(spec, "robot")
+    elif isinstance(spec, str | Path):
+        s = str(spec)
+        if s.endswith((".yaml", ".yml")):
+            path = Path(s).expanduser()
+            if not path.is_absolute() and base_dir is not None:
+                path = Path(base_dir) / path
+            if not path.is_file():
+                raise RobotError(f"robot config file {path} does not exist")
+            data = read_robot_yaml(path)
+            if not isinstance(data, dict):
+                raise RobotError(f"{s}: expected a mapping of RobotConfig fields")
+            # Paths inside a robot YAML are relative to that file.
+            here = path.parent.resolve()
+            if set(data) == {"robot"}:
+                data = data["robot"]
+                if isinstance(data, str):
+                    return robot_config(data, here)
+                if not isinstance(data, dict):
+                    raise RobotError(
+                        f"{s}: robot: expected a name, a file or a mapping of "
+                        f"RobotConfig fields, got {data!r}"
+                    )
+            config = _config_from_mapping(data, s)
+            base_dir = here
+        elif s.endswith(".urdf"):
+            config = RobotConfig(urdf=s)
+        else:
+            config = RobotConfig(name=s)
+    else:
+        raise RobotError(
+            "a robot is a name, a .yaml or .urdf path, a mapping or a RobotConfig; "
+            f"got {type(spec).__name__}"
+        )
+    return _complete(config, base_dir)
+
+
+def yaml_error_line(err: Exception) -> str:
+    """One line for a PyYAML error: where (line, column) and what."""
+    mark = getattr(err, "problem_mark", None)
+    problem = getattr(err, "problem", None) or one_line(err)
+    context = getattr(err, "context", None)
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+    return f"{where}{problem}" + (f" ({context})" if context else "")
+
+
+def read_robot_yaml(path: str | Path):
+    """The raw content of a robot YAML file (pydrake's yaml_load).
+
+    Raises:
+        RobotError: unreadable, not text, or not valid YAML (names the file and
+            the line).
+    """
+    try:
+        return yaml_load(filename=str(path))
+    except yaml.YAMLError as err:
+        raise RobotError(f"{path}: not valid YAML at {yaml_error_line(err)}") from None
+    except UnicodeDecodeError as err:
+        raise RobotError(f"{path}: not a text file ({err.reason})") from None
+    except OSError as err:
+        raise RobotError(f"{path}: cannot read it ({err.strerror})") from None
+
+
+def _config_from_mapping(data: dict, where: str) -> RobotConfig:
+    fields = [f.name for f in dataclasses.fields(RobotConfig)]
+    unknown = sorted(set(map(str, data)) - set(fields))
+    if unknown:
+        raise RobotError(
+            f"{where}: unknown key {unknown[0]!r} (known keys: {', '.join(fields)})"
+        )
+    data = dict(data)
+    ready = data.pop("ready", [])
+    lock = data.get("lock", {})
+    if not isinstance(lock, dict) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in lock.values()
+    ):
+        raise RobotError(
+            f"{where}: lock must map joint names to numbers (rad or m), got {lock!r}"
+        )
+    try:
+        config = yaml_load_typed(schema=RobotConfig, data=_dump(data))
+    except Exception as err:
+        raise RobotError(f"{where}: {one_line(err)}") from None
+    if isinstance(ready, dict):
+        try:
+            config.ready = {str(k): float(v) for k, v in ready.items()}
+        except (TypeError, ValueError):
+            raise RobotError(
+                f"{where}: ready must map joint names to numbers, got {ready!r}"
+            ) from None
+    elif isinstance(ready, list | tuple):
+        try:
+            config.ready = [float(v) for v in ready]
+        except (TypeError, ValueError):
+            raise RobotError(
+                f"{where}: ready must be a list of numbers, got {ready!r}"
+            ) from None
+    else:
+        raise RobotError(
+            f"{where}: ready must be a list or a mapping of joint name to value, "
+            f"got {ready!r}"
+        )
+    return config
+
+
+def _dump(data: dict) -> str:
+    from pydrake.common.yaml import yaml_dump
+
+    return yaml_dump(data) if data else "{}"
+
+
+def one_line(err: Exception) -> str:
+    return " ".join(str(err).split())
+
+
+def _complete(config: RobotConfig, base_dir) -> RobotConfig:
+    for field in ("joint_damping", "rotor_inertia"):
+        if getattr(config, field) not in _MODES:
+            raise RobotError(
+                f"robot {field} must be one of {_MODES}, got {getattr(config, field)!r}"
+            )
+    if not isinstance(config.lock, dict):
+        raise RobotError(f"robot lock must be a mapping, got {config.lock!r}")
+    if config.urdf:
+        path = Path(config.urdf).expanduser()
+        if not path.is_absolute():
+            path = Path(base_dir or Path.cwd()) / path
+        path = path.resolve()
+        if not path.is_file():
+            raise RobotError(f"URDF file {path} does not exist")
+        return dataclasses.replace(
+            config, urdf=str(path), name=config.name or path.stem
+        )
+    if not config.name:
+        raise RobotError(f"give a robot name ({known_robots()}) or a urdf file")
+    entry = ROBOTS.get(config.name)
+    if entry is None:
+        raise RobotError(
+            f"unknown robot {config.name!r}; known robots: {known_robots()}"
+        )
+    if entry.urdf:
+        path = example_robot_data_dir() / entry.urdf
+        if not path.is_file():
+            raise RobotError(
+                f"robot {config.name!r}: {path} is missing; reinstall "
+                f"example-robot-data with `{INSTALL_HINT}`"
+            )
+    else:
+        path = baxter_urdf_path()
+    lock = dict(entry.lock)
+    lock.update(config.lock)
+    return dataclasses.replace(
+        config,
+        urdf=str(path),
+        base=config.base or entry.base,
+        end_effector=config.end_effector or entry.end_effector,
+        lock=lock,
+        ready=config.ready if len(config.ready) else list(entry.ready),
+    )
+
+
+def config_key(config: RobotConfig) -> tuple:
+    ready = config.ready
+    ready = tuple(sorted(ready.items())) if isinstance(ready, dict) else tuple(ready)
+    return (
+        config.name,
+        config.urdf,
+        config.base,
+        config.end_effector,
+        tuple(sorted(config.lock.items())),
+        ready,
+        config.joint_damping,
+        config.rotor_inertia,
+    )
