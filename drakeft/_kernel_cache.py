@@ -4,9 +4,10 @@ numba's ``cache=True`` checks only the timestamp and size of the file that
 defines a kernel. A kernel that calls (and so inlines) a kernel of another
 module keeps its stale machine code when only the callee's file is edited.
 drakeft therefore points numba's cache at a folder named after a SHA-256 of
-every drakeft source file that holds numba code (plus the numba and Python
-versions): any edit to any kernel source gives a new, empty folder, and all
-kernels are compiled afresh once.
+the ``drakeft/kernels/`` package, where every numba kernel lives (issue 19),
+plus the numba and Python versions: any edit to a kernel source gives a new,
+empty folder, and all kernels are compiled afresh once; an edit anywhere else
+(a docstring in ``io.py``) keeps the compiled kernels.
 
 The folder is ``$DRAKEFT_KERNEL_CACHE`` if set, else
 ``$NUMBA_CACHE_DIR/drakeft-KEY`` if the user set NUMBA_CACHE_DIR, else
@@ -25,17 +26,17 @@ import sys
 from pathlib import Path
 
 _PACKAGE = Path(__file__).resolve().parent
+#: The subpackage that holds every numba kernel (and nothing else compiles).
+KERNELS = "kernels"
 #: Environment variable that records the NUMBA_CACHE_DIR configure() set, so a
 #: child process (which inherits it) does not take it for the user's.
 _OURS = "_DRAKEFT_NUMBA_CACHE_DIR"
 
 
 def kernel_sources(package: Path = _PACKAGE) -> list[Path]:
-    """The package's .py files that hold numba code, sorted."""
+    """The .py files of the package's kernels/ subpackage, sorted."""
     return sorted(
-        p
-        for p in package.rglob("*.py")
-        if "__pycache__" not in p.parts and b"numba" in p.read_bytes()
+        p for p in (package / KERNELS).rglob("*.py") if "__pycache__" not in p.parts
     )
 
 
