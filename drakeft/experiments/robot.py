@@ -4,7 +4,8 @@
 fields of ``drakeft.robots.RobotConfig`` (urdf, base, end_effector, lock,
 ready). :func:`experiment_robot` resolves it through ``drakeft.robots.load_robot``
 (cached per config) and adds what the experiment needs on top: the base
-parameters of the experiment's (samples, seed), cached per robot and seed.
+parameters of the experiment's (samples, seed), which the RobotModel caches
+(``RobotModel.base_parameters``).
 
 Layer: builders.
 """
@@ -16,7 +17,7 @@ import dataclasses
 import numpy as np
 
 from drakeft.dynamics import BaseParameters
-from drakeft.robots import RobotConfig, load_robot
+from drakeft.robots import RobotConfig, config_key, load_robot
 
 __all__ = [
     "ExperimentRobot",
@@ -29,16 +30,9 @@ __all__ = [
 
 
 def robot_key(config: RobotConfig) -> tuple:
-    """A hashable key of a RobotConfig (for caches): every field."""
-    out = []
-    for f in dataclasses.fields(config):
-        v = getattr(config, f.name)
-        if isinstance(v, dict):
-            v = tuple(sorted(v.items()))
-        elif isinstance(v, list):
-            v = tuple(v)
-        out.append(v)
-    return tuple(out)
+    """A hashable key of a RobotConfig (for caches): every field
+    (drakeft.robots.config_key, the key of load_robot's cache)."""
+    return config_key(config)
 
 
 def robot_label(config: RobotConfig) -> str:
@@ -77,23 +71,16 @@ class ExperimentRobot:
         return int(self.model.num_joints)
 
 
-_CACHE: dict[tuple, ExperimentRobot] = {}
-
-
 def experiment_robot(
     config: RobotConfig, base_samples: int = 100, base_seed: int = 0
 ) -> ExperimentRobot:
     """The cached RobotModel of ``config`` and the experiment's base parameters.
 
-    The key holds the whole robot config and the (samples, seed) of the base
-    parameters, so two robots (or two seeds) never share an entry.
+    Both caches are the RobotModel's: load_robot keys the model by the whole
+    robot config, and RobotModel.base_parameters keys the base parameters by
+    (samples, seed), so two robots (or two seeds) never share an entry.
     """
-    key = (robot_key(config), int(base_samples), int(base_seed))
-    if key not in _CACHE:
-        model = load_robot(config)
-        base = BaseParameters.from_regressor(
-            model.regressor, num_samples=base_samples, seed=base_seed
-        )
-        phi = np.asarray(model.phi, float)
-        _CACHE[key] = ExperimentRobot(model, base, phi, base.project(phi))
-    return _CACHE[key]
+    model = load_robot(config)
+    base = model.base_parameters(base_samples, base_seed)
+    phi = np.asarray(model.phi, float)
+    return ExperimentRobot(model, base, phi, base.project(phi))

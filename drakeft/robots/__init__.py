@@ -50,7 +50,12 @@ list or a mapping of joint name to value.
 """
 
 from drakeft.robots.config import INSTALL_HINT, RobotConfig, RobotError
-from drakeft.robots.config_io import read_robot_yaml, robot_config, yaml_error_line
+from drakeft.robots.config_io import (
+    config_key,
+    read_robot_yaml,
+    robot_config,
+    yaml_error_line,
+)
 from drakeft.robots.load import load_robot
 from drakeft.robots.model import RobotModel
 from drakeft.robots.registry import ROBOTS, example_robot_data_dir
@@ -69,6 +74,7 @@ __all__ = [
     "RobotConfig",
     "RobotError",
     "RobotModel",
+    "config_key",
     "example_robot_data_dir",
     "load_robot",
     "read_robot_yaml",
