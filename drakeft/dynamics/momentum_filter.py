@@ -9,7 +9,12 @@ import numpy as np
 
 from drakeft.dynamics.dynamic import DynamicRegressor
 from drakeft.dynamics.inertial import InertialRegressor
-from drakeft.kernels.momentum import momentum_filter_packed, momentum_filter_state
+from drakeft.kernels.momentum import (
+    MF_HEADER,
+    MF_REJECTED,
+    momentum_filter_packed,
+    momentum_filter_state,
+)
 
 __all__ = ["MomentumFilter"]
 
@@ -107,7 +112,7 @@ class MomentumFilter:
         self.time_step = h
         a = np.exp(-h / tc)
         self._consts = np.array([a, (1.0 - a) / h, h])
-        self.state_size = 2 + 3 * n * p + n
+        self.state_size = MF_HEADER + 3 * n * p + n
         self._R, self._Z = self._pack(regressor)
 
     @property
@@ -148,15 +153,15 @@ class MomentumFilter:
     def regressor(self, state: np.ndarray) -> np.ndarray:
         """S_f (N x P), a view of ``state``."""
         n, p = self.num_outputs, self.num_parameters
-        return state[2 : 2 + n * p].reshape(n, p)
+        return state[MF_HEADER : MF_HEADER + n * p].reshape(n, p)
 
     def torque(self, state: np.ndarray) -> np.ndarray:
         """tau_f (N,), a view of ``state``."""
-        o = 2 + self.num_outputs * self.num_parameters
+        o = MF_HEADER + self.num_outputs * self.num_parameters
         return state[o : o + self.num_outputs]
 
     def rejected(self, state: np.ndarray) -> int:
-        return int(state[1])
+        return int(state[MF_REJECTED])
 
     def run(self, Q, V, Tau) -> tuple[np.ndarray, np.ndarray]:
         """Filter K samples from the initial state: Q, V (K, N) and Tau (K, N) with

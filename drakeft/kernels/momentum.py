@@ -13,6 +13,9 @@ from drakeft.kernels.slotine_li import C_WIDTH, OK, W_WIDTH, all_finite, ne_core
 
 __all__ = [
     "COMPLEX_STEP",
+    "MF_HEADER",
+    "MF_REJECTED",
+    "MF_SAMPLES",
     "momentum_core",
     "momentum_filter_packed",
     "momentum_filter_state",
@@ -21,6 +24,12 @@ __all__ = [
 
 #: Complex-step size of the momentum kernel (a power of two: the division is exact).
 COMPLEX_STEP = 2.0**-66
+
+# Layout of the MomentumFilter state: [samples, rejected, vec(S_f), tau_f, vec(E),
+# vec(F)] (see momentum_filter_step).
+MF_SAMPLES = 0  # 0 before the anchor, 1 after it, 2 later
+MF_REJECTED = 1  # samples skipped (not finite)
+MF_HEADER = 2  # where vec(S_f) (N x P row-major) starts
 
 
 @njit(cache=True)
@@ -81,8 +90,8 @@ def momentum_filter_step(
     a = consts[0]
     c = consts[1]
     h = consts[2]
-    o_s = 2
-    o_t = 2 + n * p
+    o_s = MF_HEADER
+    o_t = MF_HEADER + n * p
     o_e = o_t + n
     o_f = o_e + n * p
     code = momentum_core(q, v, Cn, Wc, YWc, Sc, qc, zc, vc, jm, Yp, Yc)

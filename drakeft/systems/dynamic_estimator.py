@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import numbers
 import time
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -19,7 +20,29 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from drakeft.dynamics import check_regressor_and_base, slotine_li_kernel
 from drakeft.online.estimators import ft_update, information_step
 
-__all__ = ["DynamicFiniteTimeEstimator", "information_step"]
+__all__ = ["DynamicFiniteTimeEstimator", "EstimatorSampleData", "information_step"]
+
+
+class EstimatorSampleData(NamedTuple):
+    """The constant and workspace arguments of the estimator's compiled update,
+    in its order (a tuple: the update takes ``*data``)."""
+
+    #: (e^{-delta h}, h, eta, min_reciprocal_condition).
+    consts: np.ndarray
+    #: The regressor columns estimated (base columns, or all 10 N).
+    cols: np.ndarray
+    #: The ChainModel of the regressor (drakeft.kernels.chain).
+    C: np.ndarray
+    W: np.ndarray
+    YW: np.ndarray
+    #: S(q, v, vdot), all 10 N columns (N, 10 N).
+    S_full: np.ndarray
+    #: Its columns ``cols`` (N, P).
+    S: np.ndarray
+    #: Cholesky factor (P, P).
+    L: np.ndarray
+    #: (U_c + e^{-delta t} eta I)^-1 B_c (P,).
+    solution: np.ndarray
 
 
 @numba.njit(cache=True)
@@ -160,16 +183,16 @@ class DynamicFiniteTimeEstimator(LeafSystem):
         cols = self._columns if self._columns is not None else np.arange(10 * n)
         chain = regressor.chain  # the ChainModel (C, W, YW)
         consts = [self._decay_step, self._h, self._eta, self._rcond_min]
-        self._kernel_data = (
-            np.asarray(consts),
-            np.ascontiguousarray(cols, dtype=np.intp),
-            chain.C,
-            chain.W,
-            chain.YW,
-            np.empty((n, 10 * n)),  # S(q, v, vdot), all 10 N columns
-            np.empty((n, p)),  # its columns ``cols``
-            np.zeros((p, p)),  # Cholesky factor
-            np.zeros(p),  # (U_c + e^{-delta t} eta I)^-1 B_c
+        self._kernel_data = EstimatorSampleData(
+            consts=np.asarray(consts),
+            cols=np.ascontiguousarray(cols, dtype=np.intp),
+            C=chain.C,
+            W=chain.W,
+            YW=chain.YW,
+            S_full=np.empty((n, 10 * n)),
+            S=np.empty((n, p)),
+            L=np.zeros((p, p)),
+            solution=np.zeros(p),
         )
         self._info_size = p * p + p + 2
         info = np.zeros(self._info_size)
