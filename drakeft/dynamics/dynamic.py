@@ -166,7 +166,9 @@ class DynamicRegressor:
     def regressor(self, q, v, vdot) -> np.ndarray:
         """Y(q, v, vdot) (N x P): Y Phi = (M + I_a) vdot + C v + g + f(v) (N m, N)."""
         r = self._inertial
-        q, v, vdot = r._vector("q", q), r._vector("v", v), r._vector("vdot", vdot)
+        q = r.check_vector("q", q)
+        v = r.check_vector("v", v)
+        vdot = r.check_vector("vdot", vdot)
         out = np.empty((self._n, self._p))
         self._check(
             acceleration_core(q, v, vdot, self._C, self._W, self._YW, self._jm, out),
@@ -179,7 +181,7 @@ class DynamicRegressor:
         """(Y_p, Y_c), each N x P: Y_p Phi = (M + I_a) v (generalized momentum,
         N m s), Y_c Phi = C^T v - g - f(v) (N m), so d/dt(Y_p Phi) = tau + Y_c Phi."""
         r = self._inertial
-        q, v = r._vector("q", q), r._vector("v", v)
+        q, v = r.check_vector("q", q), r.check_vector("v", v)
         Yp = np.empty((self._n, self._p))
         Yc = np.empty((self._n, self._p))
         self._check(self._momentum_into(q, v, Yp, Yc), ("q", "v"), (q, v))
@@ -215,10 +217,10 @@ class DynamicRegressor:
     def regressor_batch(self, Q, V, Vdot) -> np.ndarray:
         """regressor over K samples: (K, N) arrays in, (K, N, P) out."""
         r = self._inertial
-        Q = r._batch("Q", Q, None)
+        Q = r.check_batch("Q", Q, None)
         k = Q.shape[0]
-        V = r._batch("V", V, k)
-        Vdot = r._batch("Vdot", Vdot, k)
+        V = r.check_batch("V", V, k)
+        Vdot = r.check_batch("Vdot", Vdot, k)
         out = np.empty((k, self._n, self._p))
         args = self.acceleration_arguments()
         for i in range(k):
@@ -229,8 +231,8 @@ class DynamicRegressor:
     def momentum_batch(self, Q, V) -> tuple[np.ndarray, np.ndarray]:
         """momentum over K samples: (K, N) arrays in, two (K, N, P) out."""
         r = self._inertial
-        Q = r._batch("Q", Q, None)
-        V = r._batch("V", V, Q.shape[0])
+        Q = r.check_batch("Q", Q, None)
+        V = r.check_batch("V", V, Q.shape[0])
         Yp = np.empty((Q.shape[0], self._n, self._p))
         Yc = np.empty_like(Yp)
         for i in range(Q.shape[0]):

@@ -248,9 +248,9 @@ class InertialRegressor:
         Raises:
             ValueError: wrong shape or non-finite values, naming the argument.
         """
-        q = self._vector("q", q)
-        v = self._vector("v", v)
-        vdot = self._vector("vdot", vdot)
+        q = self.check_vector("q", q)
+        v = self.check_vector("v", v)
+        vdot = self.check_vector("vdot", vdot)
         out = np.empty((self._n, 10 * self._n))
         self._run(("q", "v", "v", "vdot"), q, v, v, vdot, out)
         return check_output("regressor(q, v, vdot)", out)
@@ -268,10 +268,10 @@ class InertialRegressor:
         Raises:
             ValueError: wrong shape or non-finite values, naming the argument.
         """
-        q = self._vector("q", q)
-        v = self._vector("v", v)
-        v_r = self._vector("v_r", v_r)
-        vdot_r = self._vector("vdot_r", vdot_r)
+        q = self.check_vector("q", q)
+        v = self.check_vector("v", v)
+        v_r = self.check_vector("v_r", v_r)
+        vdot_r = self.check_vector("vdot_r", vdot_r)
         out = np.empty((self._n, 10 * self._n))
         self._run(("q", "v", "v_r", "vdot_r"), q, v, v_r, vdot_r, out)
         return check_output("slotine_li(q, v, v_r, vdot_r)", out)
@@ -315,28 +315,33 @@ class InertialRegressor:
 
     def regressor_batch(self, Q, V, Vdot) -> np.ndarray:
         """regressor over K samples: (K, N) arrays in, (K, N, 10N) out."""
-        Q = self._batch("Q", Q, None)
+        Q = self.check_batch("Q", Q, None)
         k = Q.shape[0]
-        V = self._batch("V", V, k)
-        Vdot = self._batch("Vdot", Vdot, k)
+        V = self.check_batch("V", V, k)
+        Vdot = self.check_batch("Vdot", Vdot, k)
         out = np.empty((k, self._n, 10 * self._n))
         self._run_batch(("Q", "V", "V", "Vdot"), Q, V, V, Vdot, out)
         return check_output("regressor_batch(Q, V, Vdot)", out)
 
     def slotine_li_batch(self, Q, V, Vr, Vdotr) -> np.ndarray:
         """slotine_li over K samples: (K, N) arrays in, (K, N, 10N) out."""
-        Q = self._batch("Q", Q, None)
+        Q = self.check_batch("Q", Q, None)
         k = Q.shape[0]
-        V = self._batch("V", V, k)
-        Vr = self._batch("Vr", Vr, k)
-        Vdotr = self._batch("Vdotr", Vdotr, k)
+        V = self.check_batch("V", V, k)
+        Vr = self.check_batch("Vr", Vr, k)
+        Vdotr = self.check_batch("Vdotr", Vdotr, k)
         out = np.empty((k, self._n, 10 * self._n))
         self._run_batch(("Q", "V", "Vr", "Vdotr"), Q, V, Vr, Vdotr, out)
         return check_output("slotine_li_batch(Q, V, Vr, Vdotr)", out)
 
     # ---- internals -------------------------------------------------------------
 
-    def _vector(self, name: str, x) -> np.ndarray:
+    def check_vector(self, name: str, x) -> np.ndarray:
+        """x as a C-contiguous float (N,) array (no copy if it is one already).
+
+        Raises:
+            ValueError: complex, non-numeric or not of shape (N,), naming ``name``.
+        """
         reject_complex(name, x)
         try:
             x = np.ascontiguousarray(x, dtype=float)  # no copy if already so
@@ -348,7 +353,12 @@ class InertialRegressor:
             raise ValueError(f"{name} must have shape ({self._n},), got {x.shape}")
         return x
 
-    def _batch(self, name: str, x, k: int | None) -> np.ndarray:
+    def check_batch(self, name: str, x, k: int | None) -> np.ndarray:
+        """x as a C-contiguous float (K, N) array, with K = k unless k is None.
+
+        Raises:
+            ValueError: complex, non-numeric or of another shape, naming ``name``.
+        """
         n = self._n
         reject_complex(name, x)
         try:

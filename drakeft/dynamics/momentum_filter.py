@@ -168,10 +168,10 @@ class MomentumFilter:
         Tau[k] held over [t_k, t_k+1) (Tau[-1] unused). Returns S_f (K, N, P) and
         tau_f (K, N) at every sample."""
         r = self._model.inertial
-        Q = r._batch("Q", Q, None)
+        Q = r.check_batch("Q", Q, None)
         k = Q.shape[0]
-        V = r._batch("V", V, k)
-        Tau = r._batch("Tau", Tau, k)
+        V = r.check_batch("V", V, k)
+        Tau = r.check_batch("Tau", Tau, k)
         state = self.initial_state()
         Sf = np.empty((k, self.num_outputs, self.num_parameters))
         tf = np.empty((k, self.num_outputs))
