@@ -54,36 +54,34 @@ from pydrake.systems.framework import Context
 # The Newton-Euler kernel and its constants live in the Drake-free
 # drakeft.kernels.slotine_li (so drakeft.online runs without pydrake); re-exported
 # here under their old names.
-from drakeft.kernels.slotine_li import (  # noqa: F401
-    _C_AXIS,
-    _C_PMB,
-    _C_PPF,
-    _C_RMB,
-    _C_RPF,
-    _C_S,
-    _C_TYPE,
-    _C_WIDTH,
-    _OK,
-    _PRISMATIC,
-    _REVOLUTE,
-    _W_AR,
-    _W_D,
-    _W_E,
-    _W_R,
-    _W_RFM,
-    _W_RPM,
-    _W_TMP,
-    _W_V,
-    _W_VR,
-    _W_WIDTH,
-    _add_cross,
-    _all_finite,
-    _fill_link_regressor,
-    _motion_transform,
-    _ne_batch,
-    _ne_core,
-    slotine_li_kernel,
-)
+from drakeft.kernels.slotine_li import C_AXIS as _C_AXIS  # noqa: F401
+from drakeft.kernels.slotine_li import C_PMB as _C_PMB  # noqa: F401
+from drakeft.kernels.slotine_li import C_PPF as _C_PPF  # noqa: F401
+from drakeft.kernels.slotine_li import C_RMB as _C_RMB  # noqa: F401
+from drakeft.kernels.slotine_li import C_RPF as _C_RPF  # noqa: F401
+from drakeft.kernels.slotine_li import C_S as _C_S  # noqa: F401
+from drakeft.kernels.slotine_li import C_TYPE as _C_TYPE  # noqa: F401
+from drakeft.kernels.slotine_li import C_WIDTH as _C_WIDTH  # noqa: F401
+from drakeft.kernels.slotine_li import OK as _OK  # noqa: F401
+from drakeft.kernels.slotine_li import PRISMATIC as _PRISMATIC  # noqa: F401
+from drakeft.kernels.slotine_li import REVOLUTE as _REVOLUTE  # noqa: F401
+from drakeft.kernels.slotine_li import W_AR as _W_AR  # noqa: F401
+from drakeft.kernels.slotine_li import W_D as _W_D  # noqa: F401
+from drakeft.kernels.slotine_li import W_E as _W_E  # noqa: F401
+from drakeft.kernels.slotine_li import W_R as _W_R  # noqa: F401
+from drakeft.kernels.slotine_li import W_RFM as _W_RFM  # noqa: F401
+from drakeft.kernels.slotine_li import W_RPM as _W_RPM  # noqa: F401
+from drakeft.kernels.slotine_li import W_TMP as _W_TMP  # noqa: F401
+from drakeft.kernels.slotine_li import W_V as _W_V  # noqa: F401
+from drakeft.kernels.slotine_li import W_VR as _W_VR  # noqa: F401
+from drakeft.kernels.slotine_li import W_WIDTH as _W_WIDTH  # noqa: F401
+from drakeft.kernels.slotine_li import add_cross as _add_cross  # noqa: F401
+from drakeft.kernels.slotine_li import all_finite as _all_finite  # noqa: F401
+from drakeft.kernels.slotine_li import fill_link_regressor as _fill_link_regressor  # noqa: F401
+from drakeft.kernels.slotine_li import motion_transform as _motion_transform  # noqa: F401
+from drakeft.kernels.slotine_li import ne_batch as _ne_batch  # noqa: F401
+from drakeft.kernels.slotine_li import ne_core as _ne_core  # noqa: F401
+from drakeft.kernels.slotine_li import slotine_li_kernel  # noqa: F401
 from drakeft.models import serial_chain_joints
 
 #: Order and names of the 10 parameters of one link (see the module docstring).

@@ -19,8 +19,8 @@ from pydrake.autodiffutils import InitializeAutoDiff
 from drakeft.dynamics import BaseParameters, InertialRegressor
 from drakeft.experiments.dynamic import load_dynamic_config
 from drakeft.models import make_baxter_plant
-from drakeft.systems import controllers
 from drakeft.systems.controllers import CompositeAdaptiveController
+from drakeft.systems.controllers import composite as composite_block
 
 _PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_composite_loop.py"
 _spec = importlib.util.spec_from_file_location("bench_composite_loop", _PATH)
@@ -196,9 +196,9 @@ def test_bad_arguments_raise(model, kwargs, word):
 
 @pytest.fixture
 def flipped_tracking_sign():
-    controllers.TRACKING_TERM_SIGN = -1.0
+    composite_block.TRACKING_TERM_SIGN = -1.0
     yield
-    controllers.TRACKING_TERM_SIGN = 1.0
+    composite_block.TRACKING_TERM_SIGN = 1.0
 
 
 DURATION = 5.0

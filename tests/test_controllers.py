@@ -12,9 +12,10 @@ from pydrake.autodiffutils import InitializeAutoDiff
 
 from drakeft import laws
 from drakeft.dynamics import BaseParameters, InertialRegressor
+from drakeft.kernels.controllers import leakage_step_kernel
 from drakeft.models import make_baxter_plant
-from drakeft.systems import controllers
 from drakeft.systems.controllers import (
+    LEAKAGE_SIGN,
     AdaptiveFiniteTimeController,
     Na2015Controller,
     PidBaseline,
@@ -144,6 +145,7 @@ def test_ft_law_update_is_the_implicit_leakage_step(model):
             lambda_=LAMBDA,
             time_step=H,
             leakage=leakage,
+            boundary_layer=1.0,
             initial_parameters=phi0,
         )
         q, v, q_d, v_d, qdd_d = random_inputs(rng, 1e-2)
@@ -164,6 +166,13 @@ def test_ft_law_update_is_the_implicit_leakage_step(model):
         )
 
 
+def _leakage(phi, S, e_s, qb, c, implicit):
+    out = np.empty(phi.shape[0])
+    cols = np.arange(S.shape[1], dtype=np.intp)
+    leakage_step_kernel(phi, S, cols, e_s, qb, c, implicit, LEAKAGE_SIGN, out)
+    return out
+
+
 def test_leakage_kernels_equal_drakeft_laws():
     rng = np.random.default_rng(2)
     for _ in range(50):
@@ -174,13 +183,13 @@ def test_leakage_kernels_equal_drakeft_laws():
         qb = phi + rng.standard_normal(p) * 10.0 ** rng.uniform(-6, 0)
         c = 1e-2
         np.testing.assert_allclose(
-            controllers._leakage_implicit(phi, S, e, qb, c),
+            _leakage(phi, S, e, qb, c, True),
             laws.leakage_step_implicit(phi, S.T @ e, qb, 1.0, c),
             rtol=0,
             atol=1e-13,
         )
         np.testing.assert_allclose(
-            controllers._leakage_explicit(phi, S, e, qb, c),
+            _leakage(phi, S, e, qb, c, False),
             laws.leakage_step_explicit(phi, S.T @ e, qb, 1.0, c),
             rtol=0,
             atol=1e-13,

@@ -25,7 +25,7 @@ from drakeft.experiments.dynamic import (
     robot_of,
     run_dynamic_experiment,
 )
-from drakeft.systems import controllers
+from drakeft.systems.controllers import adaptive_ft as ft_block
 
 
 def test_yaml_equals_the_dataclass_defaults():
@@ -108,7 +108,7 @@ def test_ft_estimate_converges_and_fails_with_the_printed_leakage_sign(monkeypat
 
     # The printed sign of (29) pushes Phi_hat away from Q B_c: the same run
     # must then fail the bound above.
-    monkeypatch.setattr(controllers, "LEAKAGE_SIGN", -1.0)
+    monkeypatch.setattr(ft_block, "LEAKAGE_SIGN", -1.0)
     bad = _short_ft()
     rel = bad.metrics["final_rel_error"]
     assert not (rel < 1e-3), rel

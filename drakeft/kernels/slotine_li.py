@@ -2,7 +2,7 @@
 
 Layer: numerics. Imports numpy, numba and math only, so drakeft.online can call
 it with pydrake absent. drakeft.dynamics.InertialRegressor packs the chain into
-the constant array C this kernel reads (see the _C_* offsets) and re-exports
+the constant array C this kernel reads (see the C_* offsets) and re-exports
 everything here under its old names; the conventions (link parameters, frames,
 the polarized recursion) are those of the drakeft.dynamics module docstring.
 
@@ -15,48 +15,48 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-_REVOLUTE = 0
-_PRISMATIC = 1
+REVOLUTE = 0
+PRISMATIC = 1
 
 
 # --------------------------------------------------------------------------------
 # numba kernels
 #
 # Everything the recursion needs about joint i is packed in row i of one constant
-# array C (see _C_* offsets), gravity in row N; scratch space is an array W of
+# array C (see C_* offsets), gravity in row N; scratch space is an array W of
 # N + 1 rows. Few arguments keep numba's per-call dispatch cost low, and the
 # kernel allocates nothing.
 # --------------------------------------------------------------------------------
 
 # row i of C: joint type, axis in F (= in M), X_PF, X_MB, motion subspace s_i in B
-_C_TYPE = 0
-_C_AXIS = 1  # 3
-_C_RPF = 4  # 9, row-major
-_C_PPF = 13  # 3
-_C_RMB = 16  # 9, row-major
-_C_PMB = 25  # 3
-_C_S = 28  # 6: (angular, linear) in body coordinates
-_C_WIDTH = 34
+C_TYPE = 0
+C_AXIS = 1  # 3
+C_RPF = 4  # 9, row-major
+C_PPF = 13  # 3
+C_RMB = 16  # 9, row-major
+C_PMB = 25  # 3
+C_S = 28  # 6: (angular, linear) in body coordinates
+C_WIDTH = 34
 # row N of C: the world's spatial acceleration (0, -g) in world coordinates
 # row i of W: E_i = R_BP (9, row-major), r_i = p_PB_P (3); the link regressors
 # Y_i (6 x 10) go in a separate (N, 6, 10) array YW.
-_W_E = 0
-_W_R = 9
+W_E = 0
+W_R = 9
 # row N of W: vectors
-_W_V = 0
-_W_VR = 6
-_W_AR = 12
-_W_TMP = 18
-_W_D = 24
-_W_RFM = 30
-_W_RPM = 39
-_W_WIDTH = 48
+W_V = 0
+W_VR = 6
+W_AR = 12
+W_TMP = 18
+W_D = 24
+W_RFM = 30
+W_RPM = 39
+W_WIDTH = 48
 
-_OK = 0
+OK = 0
 
 
 @njit(cache=True, inline="always")
-def _add_cross(Y, col, row0, scale, a0, a1, a2, b0, b1, b2):
+def add_cross(Y, col, row0, scale, a0, a1, a2, b0, b1, b2):
     """Y[row0:row0+3, col] += scale * (a x b)."""
     Y[row0, col] += scale * (a1 * b2 - a2 * b1)
     Y[row0 + 1, col] += scale * (a2 * b0 - a0 * b2)
@@ -64,7 +64,7 @@ def _add_cross(Y, col, row0, scale, a0, a1, a2, b0, b1, b2):
 
 
 @njit(cache=True, inline="always")
-def _fill_link_regressor(Y, w, u, wr, ur, al, a):
+def fill_link_regressor(Y, w, u, wr, ur, al, a):
     """Y (6 x 10) with Y [m, h, I_o] = I A_r + (V_r x* I V + V x* I V_r) / 2.
 
     (w, u) = V, (wr, ur) = V_r, (al, a) = A_r, all in body coordinates; rows 0-2
@@ -81,8 +81,8 @@ def _fill_link_regressor(Y, w, u, wr, ur, al, a):
     Y[3, 0] = a[0]
     Y[4, 0] = a[1]
     Y[5, 0] = a[2]
-    _add_cross(Y, 0, 3, 0.5, wr[0], wr[1], wr[2], u[0], u[1], u[2])
-    _add_cross(Y, 0, 3, 0.5, w[0], w[1], w[2], ur[0], ur[1], ur[2])
+    add_cross(Y, 0, 3, 0.5, wr[0], wr[1], wr[2], u[0], u[1], u[2])
+    add_cross(Y, 0, 3, 0.5, w[0], w[1], w[2], ur[0], ur[1], ur[2])
     # h
     wwr = w[0] * wr[0] + w[1] * wr[1] + w[2] * wr[2]
     for r in range(3):
@@ -115,22 +115,22 @@ def _fill_link_regressor(Y, w, u, wr, ur, al, a):
     Y[1, 8] = al[2]
     Y[2, 8] = al[1]
     Y[2, 9] = al[2]
-    _add_cross(Y, 4, 0, 0.5, wr[0], wr[1], wr[2], w[0], 0.0, 0.0)
-    _add_cross(Y, 4, 0, 0.5, w[0], w[1], w[2], wr[0], 0.0, 0.0)
-    _add_cross(Y, 5, 0, 0.5, wr[0], wr[1], wr[2], w[1], w[0], 0.0)
-    _add_cross(Y, 5, 0, 0.5, w[0], w[1], w[2], wr[1], wr[0], 0.0)
-    _add_cross(Y, 6, 0, 0.5, wr[0], wr[1], wr[2], w[2], 0.0, w[0])
-    _add_cross(Y, 6, 0, 0.5, w[0], w[1], w[2], wr[2], 0.0, wr[0])
-    _add_cross(Y, 7, 0, 0.5, wr[0], wr[1], wr[2], 0.0, w[1], 0.0)
-    _add_cross(Y, 7, 0, 0.5, w[0], w[1], w[2], 0.0, wr[1], 0.0)
-    _add_cross(Y, 8, 0, 0.5, wr[0], wr[1], wr[2], 0.0, w[2], w[1])
-    _add_cross(Y, 8, 0, 0.5, w[0], w[1], w[2], 0.0, wr[2], wr[1])
-    _add_cross(Y, 9, 0, 0.5, wr[0], wr[1], wr[2], 0.0, 0.0, w[2])
-    _add_cross(Y, 9, 0, 0.5, w[0], w[1], w[2], 0.0, 0.0, wr[2])
+    add_cross(Y, 4, 0, 0.5, wr[0], wr[1], wr[2], w[0], 0.0, 0.0)
+    add_cross(Y, 4, 0, 0.5, w[0], w[1], w[2], wr[0], 0.0, 0.0)
+    add_cross(Y, 5, 0, 0.5, wr[0], wr[1], wr[2], w[1], w[0], 0.0)
+    add_cross(Y, 5, 0, 0.5, w[0], w[1], w[2], wr[1], wr[0], 0.0)
+    add_cross(Y, 6, 0, 0.5, wr[0], wr[1], wr[2], w[2], 0.0, w[0])
+    add_cross(Y, 6, 0, 0.5, w[0], w[1], w[2], wr[2], 0.0, wr[0])
+    add_cross(Y, 7, 0, 0.5, wr[0], wr[1], wr[2], 0.0, w[1], 0.0)
+    add_cross(Y, 7, 0, 0.5, w[0], w[1], w[2], 0.0, wr[1], 0.0)
+    add_cross(Y, 8, 0, 0.5, wr[0], wr[1], wr[2], 0.0, w[2], w[1])
+    add_cross(Y, 8, 0, 0.5, w[0], w[1], w[2], 0.0, wr[2], wr[1])
+    add_cross(Y, 9, 0, 0.5, wr[0], wr[1], wr[2], 0.0, 0.0, w[2])
+    add_cross(Y, 9, 0, 0.5, w[0], w[1], w[2], 0.0, 0.0, wr[2])
 
 
 @njit(cache=True, inline="always")
-def _motion_transform(E, r, x, out):
+def motion_transform(E, r, x, out):
     """out = X x for X = [E 0; -E [r] E]: (E w, E (u - r x w)); E row-major (9)."""
     w0, w1, w2 = x[0], x[1], x[2]
     t0 = x[3] - (r[1] * w2 - r[2] * w1)
@@ -143,7 +143,7 @@ def _motion_transform(E, r, x, out):
 
 
 @njit(cache=True, inline="always")
-def _all_finite(x):
+def all_finite(x):
     for k in range(x.shape[0]):
         if not np.isfinite(x[k]):
             return False
@@ -151,7 +151,7 @@ def _all_finite(x):
 
 
 @njit(cache=True)
-def _ne_core(q, v, vr, vdr, C, S, W, YW):
+def ne_core(q, v, vr, vdr, C, S, W, YW):
     """Slotine-Li regressor S (N x 10N); the identification one when vr = v.
 
     Per joint i: X_PB(q_i) = X_PF X_FM(q_i) X_MB, P the previous moving body or the
@@ -159,22 +159,22 @@ def _ne_core(q, v, vr, vdr, C, S, W, YW):
     is not meaningful).
     """
     n = q.shape[0]
-    if not _all_finite(q):
+    if not all_finite(q):
         return 1
-    if not _all_finite(v):
+    if not all_finite(v):
         return 2
-    if not _all_finite(vr):
+    if not all_finite(vr):
         return 3
-    if not _all_finite(vdr):
+    if not all_finite(vdr):
         return 4
     vec = W[n]
-    V = vec[_W_V : _W_V + 6]
-    Vr = vec[_W_VR : _W_VR + 6]
-    Ar = vec[_W_AR : _W_AR + 6]
-    tmp = vec[_W_TMP : _W_TMP + 6]
-    d = vec[_W_D : _W_D + 6]
-    R_FM = vec[_W_RFM : _W_RFM + 9]
-    R_PM = vec[_W_RPM : _W_RPM + 9]
+    V = vec[W_V : W_V + 6]
+    Vr = vec[W_VR : W_VR + 6]
+    Ar = vec[W_AR : W_AR + 6]
+    tmp = vec[W_TMP : W_TMP + 6]
+    d = vec[W_D : W_D + 6]
+    R_FM = vec[W_RFM : W_RFM + 9]
+    R_PM = vec[W_RPM : W_RPM + 9]
     for k in range(6):
         V[k] = 0.0
         Vr[k] = 0.0
@@ -182,9 +182,9 @@ def _ne_core(q, v, vr, vdr, C, S, W, YW):
     for i in range(n):
         c = C[i]
         w = W[i]
-        x, y, z = c[_C_AXIS], c[_C_AXIS + 1], c[_C_AXIS + 2]
+        x, y, z = c[C_AXIS], c[C_AXIS + 1], c[C_AXIS + 2]
         # X_FM(q)
-        if c[_C_TYPE] == 0.0:  # revolute, Rodrigues
+        if c[C_TYPE] == 0.0:  # revolute, Rodrigues
             cq = np.cos(q[i])
             sq = np.sin(q[i])
             t = 1.0 - cq
@@ -211,45 +211,43 @@ def _ne_core(q, v, vr, vdr, C, S, W, YW):
             p2 = z * q[i]
         # R_PM = R_PF R_FM
         for a_ in range(3):
-            f0 = c[_C_RPF + 3 * a_]
-            f1 = c[_C_RPF + 3 * a_ + 1]
-            f2 = c[_C_RPF + 3 * a_ + 2]
+            f0 = c[C_RPF + 3 * a_]
+            f1 = c[C_RPF + 3 * a_ + 1]
+            f2 = c[C_RPF + 3 * a_ + 2]
             for b_ in range(3):
                 R_PM[3 * a_ + b_] = (
                     f0 * R_FM[b_] + f1 * R_FM[3 + b_] + f2 * R_FM[6 + b_]
                 )
         # E = R_BP = (R_PM R_MB)^T, r = p_PB = p_PF + R_PF p_FM + R_PM p_MB
-        pm0, pm1, pm2 = c[_C_PMB], c[_C_PMB + 1], c[_C_PMB + 2]
+        pm0, pm1, pm2 = c[C_PMB], c[C_PMB + 1], c[C_PMB + 2]
         for a_ in range(3):
             m0 = R_PM[3 * a_]
             m1 = R_PM[3 * a_ + 1]
             m2 = R_PM[3 * a_ + 2]
             for b_ in range(3):
-                w[_W_E + 3 * b_ + a_] = (
-                    m0 * c[_C_RMB + b_]
-                    + m1 * c[_C_RMB + 3 + b_]
-                    + m2 * c[_C_RMB + 6 + b_]
+                w[W_E + 3 * b_ + a_] = (
+                    m0 * c[C_RMB + b_] + m1 * c[C_RMB + 3 + b_] + m2 * c[C_RMB + 6 + b_]
                 )
-            w[_W_R + a_] = (
-                c[_C_PPF + a_]
-                + c[_C_RPF + 3 * a_] * p0
-                + c[_C_RPF + 3 * a_ + 1] * p1
-                + c[_C_RPF + 3 * a_ + 2] * p2
+            w[W_R + a_] = (
+                c[C_PPF + a_]
+                + c[C_RPF + 3 * a_] * p0
+                + c[C_RPF + 3 * a_ + 1] * p1
+                + c[C_RPF + 3 * a_ + 2] * p2
                 + m0 * pm0
                 + m1 * pm1
                 + m2 * pm2
             )
-        E = w[_W_E : _W_E + 9]
-        r = w[_W_R : _W_R + 3]
-        s = c[_C_S : _C_S + 6]
+        E = w[W_E : W_E + 9]
+        r = w[W_R : W_R + 3]
+        s = c[C_S : C_S + 6]
         # velocities, and A_r = X A_r + s vdot_r + (V_r x s v_i + V x s v_r,i) / 2
-        _motion_transform(E, r, V, tmp)
+        motion_transform(E, r, V, tmp)
         for k in range(6):
             V[k] = tmp[k] + s[k] * v[i]
-        _motion_transform(E, r, Vr, tmp)
+        motion_transform(E, r, Vr, tmp)
         for k in range(6):
             Vr[k] = tmp[k] + s[k] * vr[i]
-        _motion_transform(E, r, Ar, tmp)
+        motion_transform(E, r, Ar, tmp)
         for k in range(6):
             Ar[k] = tmp[k] + s[k] * vdr[i]
         # motion cross product (w, u) x (sw, su) = (w x sw, w x su + u x sw)
@@ -272,7 +270,7 @@ def _ne_core(q, v, vr, vdr, C, S, W, YW):
                 + V[3 + k1] * s[k2]
                 - V[3 + k2] * s[k1]
             )
-        _fill_link_regressor(
+        fill_link_regressor(
             YW[i],
             V[0:3],
             V[3:6],
@@ -286,10 +284,10 @@ def _ne_core(q, v, vr, vdr, C, S, W, YW):
         for col in range(10 * i):
             S[i, col] = 0.0
         for k in range(6):
-            d[k] = C[i, _C_S + k]
+            d[k] = C[i, C_S + k]
         for j in range(i, n):
             if j > i:
-                _motion_transform(W[j, _W_E : _W_E + 9], W[j, _W_R : _W_R + 3], d, tmp)
+                motion_transform(W[j, W_E : W_E + 9], W[j, W_R : W_R + 3], d, tmp)
                 for k in range(6):
                     d[k] = tmp[k]
             # Y_j is zero in rows 0-2 of column 0 and rows 3-5 of columns 4-9.
@@ -308,19 +306,19 @@ def _ne_core(q, v, vr, vdr, C, S, W, YW):
                 )
             for col in range(4, 10):
                 S[i, b + col] = d0 * Y[0, col] + d1 * Y[1, col] + d2 * Y[2, col]
-    return _OK
+    return OK
 
 
 #: The compiled Slotine-Li / identification regressor, for numba callers (see
 #: InertialRegressor.kernel_arguments).
-slotine_li_kernel = _ne_core
+slotine_li_kernel = ne_core
 
 
 @njit(cache=True)
-def _ne_batch(Q, V, VR, VDR, C, S, W, YW):
-    """_ne_core over the rows of Q, V, VR, VDR; returns (code, sample index)."""
+def ne_batch(Q, V, VR, VDR, C, S, W, YW):
+    """ne_core over the rows of Q, V, VR, VDR; returns (code, sample index)."""
     for k in range(Q.shape[0]):
-        code = _ne_core(Q[k], V[k], VR[k], VDR[k], C, S[k], W, YW)
-        if code != _OK:
+        code = ne_core(Q[k], V[k], VR[k], VDR[k], C, S[k], W, YW)
+        if code != OK:
             return code, k
-    return _OK, -1
+    return OK, -1

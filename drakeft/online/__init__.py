@@ -17,3 +17,11 @@ from drakeft.online.controllers import AdaptiveFiniteTimeController
 from drakeft.online.estimators import FiniteTimeEstimator
 
 __all__ = ["AdaptiveFiniteTimeController", "FiniteTimeEstimator"]
+# helper ctl: every control law, re-exported (explicit "X as X" re-exports)
+from drakeft.online.controllers import (  # noqa: E402, I001
+    CompositeAdaptiveController as CompositeAdaptiveController,
+    JointTermFeedforward as JointTermFeedforward,
+    Na2015Controller as Na2015Controller,
+    PidBaseline as PidBaseline,
+    SlotineLiController as SlotineLiController,
+)

@@ -1,0 +1,158 @@
+"""Slotine and Li's composite adaptive controller (1989), as a plain class.
+
+Layer: online. Imports numpy, math and drakeft.online/kernels only (no pydrake).
+"""
+
+from __future__ import annotations
+
+import math
+from time import perf_counter
+
+import numpy as np
+
+from drakeft.kernels.controllers import robust_torque, sliding_errors
+from drakeft.online.controllers.checks import check_regressor_and_base, check_scalar
+from drakeft.online.controllers.regressor_law import RegressorLaw
+from drakeft.online.dynamic_estimators import CompositeEstimator
+
+__all__ = ["CompositeAdaptiveController"]
+
+
+class CompositeAdaptiveController(RegressorLaw):
+    r"""Slotine and Li's composite adaptive controller, no Drake.
+
+        tau = -K1 e_s + S_r(qddot_r, qdot_r, qdot, q) Phi_hat_r + tau_r,    (27)
+        Phi_hat_r_dot = -P (S_r^T e_s + r S_f^T (S_f Phi_hat_r - tau_f)),
+        d/dt P^-1 = -lambda(t) P^-1 + r S_f^T S_f,
+        lambda(t) = lambda_0 (1 - trace(P) / k_0)   (bounded-gain forgetting).
+
+    The adaptation is ``drakeft.online.CompositeEstimator.step_composite`` (one
+    implementation) on the estimator state [Phi_hat; P; ...] with the drive
+    S_r^T e_s, and tau_k is computed with Phi_hat_k+1.
+    ``step(x, xd, qddot_d, S, y, phi, state, tau)`` runs one period in place
+    on caller-owned arrays (no allocation); the LeafSystem
+    drakeft.systems.controllers.CompositeAdaptiveController wraps it (see its
+    docstring for the measured figures and the wiring).
+
+    Args:
+        regressor: drakeft.dynamics.InertialRegressor (``slotine_li``).
+        base_parameters: drakeft.dynamics.BaseParameters, or None (full model);
+            S and y of ``step`` must use the same coordinates.
+        K1: damping gains (N m s/rad), N positive numbers (or one).
+        K2: robust-term gains (N m), >= 0 (used only if ``robust`` != "none").
+        lambda_: lambda of (25) (1/s), > 0.
+        forgetting: lambda_0 of the bounded-gain forgetting (1/s), >= 0: 5.
+        initial_gain: p_0 of P(0) = p_0 I, > 0: 100.
+        max_trace: k_0 > P p_0, the bound on trace(P) (default 10 P p_0).
+        prediction_weight: r of the prediction-error weight R = r I, > 0: 100.
+        time_step: h (s), > 0.
+        robust, boundary_layer: the robust term; "none" (classical) by default.
+        initial_parameters: Phi_hat_r(0); zeros by default.
+    """
+
+    def __init__(
+        self,
+        regressor,
+        base_parameters=None,
+        *,
+        K1,
+        K2=0.0,
+        lambda_: float,
+        forgetting: float = 5.0,
+        initial_gain: float = 100.0,
+        max_trace: float | None = None,
+        prediction_weight: float = 100.0,
+        time_step: float = 1e-3,
+        robust: str = "none",
+        boundary_layer: float = 0.5,
+        initial_parameters=None,
+    ):
+        check_regressor_and_base(regressor, base_parameters)
+        n = int(regressor.num_joints)
+        p = int(base_parameters.num_base) if base_parameters is not None else 10 * n
+        if initial_parameters is not None and np.iscomplexobj(initial_parameters):
+            raise ValueError("initial_parameters must be real, got complex")
+        self._weight = check_scalar("prediction_weight", prediction_weight)
+        self._sqrt_weight = math.sqrt(self._weight)
+        self._estimator_law = CompositeEstimator(
+            p,
+            n,
+            forgetting=forgetting,
+            initial_gain=initial_gain,
+            max_trace=max_trace,
+            initial_estimate=initial_parameters,
+        )
+        super().__init__(
+            regressor,
+            base_parameters,
+            K1=K1,
+            K2=K2,
+            lambda_=lambda_,
+            time_step=time_step,
+            robust=robust,
+            boundary_layer=boundary_layer,
+            initial_parameters=initial_parameters,
+        )
+        self._buf = np.empty((3, n))
+        self._S_r = np.empty((n, p))
+        self._drive = np.empty(p)
+        self._S_weighted = np.empty((n, p))
+        self._y_weighted = np.empty(n)
+        self.rejected_index = p
+        # compile (or load from numba's cache) now, not in the first update
+        law = self._estimator_law
+        law.step_composite(
+            law.initial_state(), self._h, np.zeros((n, p)), np.zeros(n), np.zeros(p)
+        )
+
+    @property
+    def estimator(self):
+        """The drakeft.online.CompositeEstimator whose step this law runs."""
+        return self._estimator_law
+
+    def initial_state(self) -> np.ndarray:
+        """The estimator state [Phi_hat; P; ...] at t = 0 (a new array)."""
+        return self._estimator_law.initial_state()
+
+    def gain_matrix(self, state) -> np.ndarray:
+        """P (P x P) in the estimator ``state`` (a view)."""
+        return self._estimator_law.gain_matrix(state)
+
+    def step(self, x, xd, qdd_d, S, y, phi, state, tau, tracking_sign=1.0) -> None:
+        """One control period in place: Phi_hat_k -> Phi_hat_k+1 in ``phi`` and
+        ``state`` (the estimator's, whose first P entries it overwrites with
+        ``phi`` first: the controller's Phi_hat is the truth), tau_k into ``tau``.
+
+        x = [q; qdot], xd = [q_d; qdot_d] (rad, rad/s), qdd_d (rad/s^2); S (N x
+        P), y (N,) the prediction-error sample. ``tracking_sign`` multiplies the
+        tracking term S_r^T e_s (+1 is Slotine and Li's; tests flip it)."""
+        n, p = self._n, self._p
+        v_r, vdot_r, e_s = self._buf
+        sliding_errors(
+            x[:n], x[n:], xd[:n], xd[n:], qdd_d, self._lambda, v_r, vdot_r, e_s
+        )
+        t1 = perf_counter()
+        S_full = self._regressor.slotine_li_unchecked(
+            x[:n], x[n:], v_r, vdot_r, self._S_full
+        )
+        S_r = np.take(S_full, self._cols, axis=1, out=self._S_r)
+        self.timing["regressor"] += perf_counter() - t1
+        drive = np.dot(e_s, S_r, out=self._drive)  # S_r^T e_s
+        if tracking_sign != 1.0:
+            drive *= tracking_sign
+        if self._weight != 1.0:  # R = r I: the law on (sqrt(r) S, sqrt(r) y)
+            S = np.multiply(S, self._sqrt_weight, out=self._S_weighted)
+            y = np.multiply(y, self._sqrt_weight, out=self._y_weighted)
+        state[:p] = phi
+        self._estimator_law.step_composite(state, self._h, S, y, drive)
+        phi[:] = state[:p]
+        robust_torque(
+            self._K1,
+            e_s,
+            S_r,
+            phi,
+            self._K2,
+            self._robust_code,
+            self._boundary_layer,
+            tau,
+        )
