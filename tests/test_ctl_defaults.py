@@ -95,3 +95,21 @@ def test_the_pin_can_fail():
     assert _constructor_default(Drifted, "boundary_layer") != _config_default(
         FT, "boundary_layer"
     )
+
+
+def test_ft_estimator_gains_agree_with_the_papers_chosen_defaults():
+    # The config leaves forgetting and initial_information to the rule of
+    # drakeft.experiments.dynamic.auto (None); in the ideal world that rule
+    # picks PAPER_ESTIMATOR. The three other declarations of these gains must
+    # agree with it (helper "est"/"num" own them; this pins them).
+    from drakeft.experiments.dynamic.auto import PAPER_ESTIMATOR
+    from drakeft.online.estimators import FiniteTimeEstimator
+    from drakeft.online.registry import FiniteTimeConfig
+    from drakeft.systems.dynamic_estimator import DynamicFiniteTimeEstimator
+
+    assert _config_default(cfg.DynamicFiniteTime, "forgetting") is None
+    for name in ("forgetting", "initial_information"):
+        paper = PAPER_ESTIMATOR[name]
+        assert _constructor_default(FiniteTimeEstimator, name) == paper
+        assert _constructor_default(DynamicFiniteTimeEstimator, name) == paper
+        assert _config_default(FiniteTimeConfig, name) == paper
