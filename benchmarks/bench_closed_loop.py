@@ -19,14 +19,20 @@ Yardsticks measured in the same process:
   discrete update per step that reads the plant state and writes the torque
   into its state): the floor of any controller written in Python, i.e. what
   pybind11's dispatch and Drake's per-event work cost before any law runs;
-- MultibodyPlant.CalcInverseDynamics per call, against the regressor.
+- MultibodyPlant.CalcInverseDynamics per call, against the regressor;
+- the FT run's own wall time without the controller's and estimator's updates
+  (the "drake" part above) over the floor: the least FT/floor that faster
+  controller and estimator blocks can give in this diagram.
 
 Run: python benchmarks/bench_closed_loop.py [--rounds 3] [--duration 30] [--json FILE]
 
 --json FILE writes the medians: realtime_factor, per_step_us,
 bare_plant_per_step_us, ratio_to_bare_plant, pid_per_step_us, ratio_to_pid,
 python_floor_per_step_us, ratio_python_floor_to_bare_plant,
-inverse_dynamics_call_us, load averages before/after.
+ratio_to_python_floor, rest_of_diagram_per_step_us (the FT diagram's wall time
+per step without the controller's and estimator's updates),
+ratio_rest_of_diagram_to_python_floor, controller_update_us,
+estimator_update_us, inverse_dynamics_call_us, load averages before/after.
 """
 
 from __future__ import annotations
@@ -214,6 +220,15 @@ def main(argv=None) -> int:
         f"{1e6 * floor:6.1f} us/step; floor/bare {floor / bare:.2f}, FT/floor "
         f"{ft_step / floor:.2f}"
     )
+    # What the controller and estimator blocks can reach at best: the FT
+    # diagram's wall time without their updates (plant, integrator, sources,
+    # sensors, loggers, event dispatch), against the same floor.
+    rest_step = med["drake"] / steps
+    print(
+        f"  FT diagram without the controller's and estimator's updates: "
+        f"{1e6 * rest_step:6.1f} us/step; rest/floor {rest_step / floor:.2f} (the "
+        f"least FT/floor that faster controller and estimator blocks can give)"
+    )
     t_id = _inverse_dynamics_call(config, result.q[::50], result.v[::50])
     print(
         f"  MultibodyPlant.CalcInverseDynamics: {1e6 * t_id:.2f} us/call; "
@@ -233,6 +248,11 @@ def main(argv=None) -> int:
             ratio_python_floor_to_bare_plant=float(floor / bare),
             pid_per_step_us=1e6 * float(pid_step),
             ratio_to_pid=float(ft_step / pid_step),
+            ratio_to_python_floor=float(ft_step / floor),
+            rest_of_diagram_per_step_us=1e6 * float(rest_step),
+            ratio_rest_of_diagram_to_python_floor=float(rest_step / floor),
+            controller_update_us=ctrl_us,
+            estimator_update_us=est_us,
             inverse_dynamics_call_us=1e6 * t_id,
             load_average_before=load_before,
             load_average_after=os.getloadavg()[0],
