@@ -110,6 +110,13 @@ def test_online_imports_and_ft_estimator_steps_without_pydrake():
         "drakeft.online.controllers",
         "drakeft.online.dynamic_estimators",
         "drakeft.online.estimators",
+        "drakeft.online.estimators.base",
+        "drakeft.online.estimators.composite",
+        "drakeft.online.estimators.concurrent",
+        "drakeft.online.estimators.drem",
+        "drakeft.online.estimators.finite_time",
+        "drakeft.online.estimators.gradient",
+        "drakeft.online.estimators.rls",
         "drakeft.online.natural",
         "drakeft.online.registry",
     ):
@@ -174,3 +181,52 @@ def test_online_controller_rejects_a_non_regressor_without_pydrake():
         """
     )
     assert result.returncode == 0, result.stderr
+
+
+#: Every law class drakeft.online exports, with small constructor arguments.
+LAWS_CHILD = """
+import json
+
+import numpy as np
+
+import drakeft.online as online
+
+laws = {
+    "FiniteTimeEstimator": online.FiniteTimeEstimator(4, 3),
+    "GradientEstimator": online.GradientEstimator(4, 3, gain=5.0),
+    "RlsEstimator": online.RlsEstimator(4, 3),
+    "CompositeEstimator": online.CompositeEstimator(4, 3),
+    "DremEstimator": online.DremEstimator(4, 3),
+    "ConcurrentLearningEstimator": online.ConcurrentLearningEstimator(
+        4, 3, stack_size=3, record_interval=0.0
+    ),
+}
+out = {}
+for name, dut in laws.items():
+    rng = np.random.default_rng(19)
+    phi = rng.standard_normal(4)
+    state = dut.initial_state()
+    for _ in range(40):
+        S = rng.standard_normal((3, 4))
+        dut.step(state, 1e-2, S, S @ phi)
+    out[name] = dut.estimate(state).tolist()
+natural = online.NaturalAdaptiveLaw(2, 1.0)
+P = np.stack([np.eye(4)] * 2)
+natural.update(P, np.ones((2, 20)), np.ones(2), 1e-3)
+out["NaturalAdaptiveLaw"] = P.ravel().tolist()
+print(json.dumps(out))
+"""
+
+
+def test_every_online_law_is_exported_and_steps_without_pydrake():
+    result = run_without_drake(LAWS_CHILD)
+    assert result.returncode == 0, result.stderr
+    got = json.loads(result.stdout)
+    import drakeft.online as online
+
+    assert set(got) <= set(online.__all__)
+    # the same numbers as with Drake loaded (one implementation)
+    expected = {}
+    exec(LAWS_CHILD.replace("print(json.dumps(out))", ""), expected)
+    for name, values in expected["out"].items():
+        np.testing.assert_array_equal(got[name], values, err_msg=name)

@@ -33,6 +33,10 @@ from drakeft.identification.model import (
     default_half_width,
     smoothed_states,
 )
+from drakeft.kernels.linalg import (
+    jacobi_scaled_cholesky_solve,
+    weighted_normal_equations,
+)
 
 __all__ = [
     "ExcitationError",
@@ -70,16 +74,6 @@ class LinearFit:
     extra: dict = dataclasses.field(default_factory=dict)
 
 
-def _column_scale(model: IdentificationModel) -> np.ndarray:
-    scale = getattr(model, "_ident_column_scale", None)
-    if scale is None:
-        Q, V, A = model.regressor.sample_states(200, seed=2)
-        Y = model.base_regressor_batch(Q, V, A).reshape(-1, model.base.num_base)
-        scale = np.sqrt(np.mean(Y * Y, axis=0))
-        model._ident_column_scale = scale
-    return scale
-
-
 def check_excitation(
     model: IdentificationModel, Yr: np.ndarray, min_ratio: float = MIN_SINGULAR_RATIO
 ) -> dict:
@@ -89,7 +83,7 @@ def check_excitation(
 
 
 def _check_gram(model, G, rows, min_ratio=MIN_SINGULAR_RATIO) -> dict:
-    scale = _column_scale(model) * np.sqrt(rows)
+    scale = model.column_scale * np.sqrt(rows)
     Gs = G / scale[:, None] / scale[None, :]
     lam, vec = np.linalg.eigh(0.5 * (Gs + Gs.T))
     sv = np.sqrt(np.clip(lam, 0.0, None))[::-1]
@@ -192,11 +186,5 @@ def fit_linear(
 def _solve(G: np.ndarray, b: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     """argmin sum_k ||diag(1/sigma) (Yr_k theta - tau_k)||^2 from the per-joint
     normal equations (G_j, b_j), Jacobi-scaled."""
-    w = 1.0 / sigma**2
-    A = np.tensordot(w, G, axes=1)
-    r = w @ b
-    d = np.sqrt(np.diag(A))
-    d[d == 0.0] = 1.0
-    L = np.linalg.cholesky(A / d[:, None] / d[None, :])
-    y = np.linalg.solve(L, r / d)
-    return np.linalg.solve(L.T, y) / d
+    A, r = weighted_normal_equations(G, b, 1.0 / sigma**2)
+    return jacobi_scaled_cholesky_solve(A, r)

@@ -21,13 +21,14 @@ axis is vertical, for example, combines with Izz of link 1).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
 from drakeft.dynamics import BaseParameters, DynamicRegressor, JointModel
+from drakeft.kernels.smoothing import local_polynomial_kernel
 from drakeft.robots import RobotModel, load_robot
 
 __all__ = [
@@ -133,6 +134,15 @@ class IdentificationModel:
         self.theta_nominal = self._nominal()
         self.children_nominal = self._children()
 
+    @functools.cached_property
+    def column_scale(self) -> np.ndarray:
+        """The RMS of each base-regressor column over 200 sampled states (seed 2),
+        (P_r,): the Jacobi scale of drakeft.identification.batch's rank check.
+        Computed on first use, then kept."""
+        Q, V, A = self.regressor.sample_states(200, seed=2)
+        Y = self.base_regressor_batch(Q, V, A).reshape(-1, self.base.num_base)
+        return np.sqrt(np.mean(Y * Y, axis=0))
+
     # ---- parameters --------------------------------------------------------
 
     def _nominal(self) -> np.ndarray:
@@ -223,102 +233,7 @@ def spatial_inertia_to_phi(M) -> np.ndarray:
     )
 
 
-def pseudo_inertia(phi) -> np.ndarray:
-    """The 4x4 pseudo-inertia J = [[tr(I)/2 1 - I, h], [h^T, m]] of one link's
-    [m, h, I_o]; phi is physically consistent iff J is positive semidefinite
-    (Wensing, Kim, Slotine 2017)."""
-    phi = np.asarray(phi, dtype=float)
-    m, h = phi[0], phi[1:4]
-    I = _inertia_matrix(phi[4:10])
-    J = np.empty((4, 4))
-    J[:3, :3] = 0.5 * np.trace(I) * np.eye(3) - I
-    J[:3, 3] = h
-    J[3, :3] = h
-    J[3, 3] = m
-    return J
-
-
-def _inertia_matrix(i6) -> np.ndarray:
-    xx, xy, xz, yy, yz, zz = i6
-    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
-
-
 # ---- signals -----------------------------------------------------------------
-
-
-@njit(cache=True)
-def _cholesky_solve_inplace(G, R):  # pragma: no cover
-    """R <- G^-1 R for a small symmetric positive definite G (G is overwritten
-    with its Cholesky factor in the lower triangle)."""
-    m = G.shape[0]
-    for j in range(m):
-        s = G[j, j]
-        for k in range(j):
-            s -= G[j, k] * G[j, k]
-        d = np.sqrt(s)
-        G[j, j] = d
-        for i in range(j + 1, m):
-            s = G[i, j]
-            for k in range(j):
-                s -= G[i, k] * G[j, k]
-            G[i, j] = s / d
-    for c in range(R.shape[1]):
-        for i in range(m):
-            s = R[i, c]
-            for k in range(i):
-                s -= G[i, k] * R[k, c]
-            R[i, c] = s / G[i, i]
-        for i in range(m - 1, -1, -1):
-            s = R[i, c]
-            for k in range(i + 1, m):
-                s -= G[k, i] * R[k, c]
-            R[i, c] = s / G[i, i]
-
-
-@njit(cache=True)
-def _local_polynomial(t, Y, half_width, degree, out):  # pragma: no cover
-    """out[d, k, :] = d-th derivative (d = 0, 1, 2) at t[k] of the least-squares
-    polynomial of ``degree`` through the samples within +-half_width of t[k]."""
-    K, n = Y.shape
-    m = degree + 1
-    G = np.empty((m, m))
-    R = np.empty((m, n))
-    pw = np.empty(2 * m)
-    lo = 0
-    hi = 0
-    for k in range(K):
-        while t[k] - t[lo] > half_width:
-            lo += 1
-        while hi + 1 < K and t[hi + 1] - t[k] <= half_width:
-            hi += 1
-        a, b = lo, hi
-        while b - a + 1 < m + 2:  # too few samples (ends, gaps): widen
-            if a > 0:
-                a -= 1
-            if b - a + 1 < m + 2 and b + 1 < K:
-                b += 1
-            if a == 0 and b == K - 1:
-                break
-        G[:, :] = 0.0
-        R[:, :] = 0.0
-        s = half_width
-        for j in range(a, b + 1):
-            x = (t[j] - t[k]) / s
-            p = 1.0
-            for e in range(2 * m):
-                pw[e] = p
-                p *= x
-            for r in range(m):
-                for c in range(m):
-                    G[r, c] += pw[r + c]
-                for c in range(n):
-                    R[r, c] += pw[r] * Y[j, c]
-        _cholesky_solve_inplace(G, R)
-        coef = R
-        for c in range(n):
-            out[0, k, c] = coef[0, c]
-            out[1, k, c] = coef[1, c] / s if m > 1 else 0.0
-            out[2, k, c] = 2.0 * coef[2, c] / (s * s) if m > 2 else 0.0
 
 
 def local_polynomial(t, Y, half_width: float, degree: int = 3) -> np.ndarray:
@@ -341,7 +256,7 @@ def local_polynomial(t, Y, half_width: float, degree: int = 3) -> np.ndarray:
     if Y.shape[0] != t.size or t.size < int(degree) + 3:
         raise ValueError(f"need >= {degree + 3} samples of shape ({t.size}, n)")
     out = np.empty((3, Y.shape[0], Y.shape[1]))
-    _local_polynomial(t, Y, float(half_width), int(degree), out)
+    local_polynomial_kernel(t, Y, float(half_width), int(degree), out)
     return out
 
 

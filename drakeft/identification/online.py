@@ -3,7 +3,7 @@
 Layer: systems (and the small runner that builds and advances the diagram).
 
     JointLogSource --estimated_state, actuation--> FilteredLogRegressor
-        --regressor, torque--> LogEstimatorSystem(FiniteTimeEstimator)
+        --regressor, torque--> EstimatorSystem(FiniteTimeEstimator, None)
         --estimated_parameters-->
 
 Every block updates at the log's own (irregular) stamps: the runner advances the
@@ -14,9 +14,10 @@ timed events (a periodic publish would add Simulator steps between stamps, where
 the blocks would take the held sample for a new one).
 
 The estimator numerics are drakeft.online's (one implementation) and the
-regressor kernel is drakeft.dynamics.acceleration_kernel. The blocks are separate
-from drakeft.systems.regressors.FilteredRegressor / MomentumFilter and
-drakeft.systems.estimators.EstimatorSystem because those update at a fixed
+estimator block is drakeft.systems.estimators.EstimatorSystem with measured steps
+(``time_step=None``). The regressor kernel is drakeft.dynamics.
+acceleration_kernel; FilteredLogRegressor is separate from drakeft.systems.
+regressors.FilteredRegressor / MomentumFilter because those update at a fixed
 period (the momentum filter's discretization assumes one h), while a recorded
 log's steps jitter (0.7 to 9 ms on a real arm).
 """
@@ -34,7 +35,9 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from drakeft.dynamics import acceleration_kernel
 from drakeft.identification.batch import LinearFit
 from drakeft.identification.model import IdentificationModel, local_polynomial
+from drakeft.kernels.linalg import all_finite
 from drakeft.online.estimators import FiniteTimeEstimator
+from drakeft.systems.estimators import EstimatorSystem
 
 __all__ = [
     "FilteredLogRegressor",
@@ -113,9 +116,8 @@ def _regressor_step(
         am[i] = (v[i] - x[2 + n + i]) / h
     if acceleration_kernel(qm, vm, am, C, W, YW, jm, Y) != 0:
         return False
-    for i in range(n):
-        if not np.isfinite(tau[i]):
-            return False
+    if not all_finite(tau):
+        return False
     if coulomb >= 0:
         # the mean of the endpoint values, as tau_m: tanh(v / v_c) is far from
         # linear over one step near v = 0
@@ -253,109 +255,20 @@ class FilteredLogRegressor(LeafSystem):
         return self._torque
 
 
-class LogEstimatorSystem(LeafSystem):
-    """Runs a Drake-free online estimator (drakeft.online protocol: ``step(state,
-    h, S, y)``) at the stamps of a replayed log, h being the time since the
-    previous update (per-step updates; the shared EstimatorSystem of
-    drakeft.systems.estimators updates at a fixed period instead).
+class LogEstimatorSystem(EstimatorSystem):
+    """drakeft.systems.estimators.EstimatorSystem with measured steps
+    (``time_step=None``): the estimator runs at the stamps of a replayed log, h
+    being the time since the previous update. Kept under this name for old code.
 
     With drakeft.online.FiniteTimeEstimator this is the FT estimate Q B_c of
-    eqs. (13), (18)-(19), (23): U <- e^{-delta h} U + h S^T S,
-    B <- e^{-delta h} B + h S^T y, theta = (U + e^{-delta t} eta I)^-1 B. A
-    sample the estimator rejects leaves the estimate unchanged and is counted.
-
-    .. pydrake_system::
-
-        name: LogEstimatorSystem
-        input_ports:
-        - regressor
-        - torque
-        output_ports:
-        - estimated_parameters
-        - excitation
-        - status
-
-    - ``regressor``: S (N x P, row-major); ``torque``: y (N m).
-    - ``estimated_parameters``: the estimate (P); ``excitation``: the
-      estimator's excitation (e.g. lambda_min(U)); ``status``: [rejected
-      samples, updates]. All from state.
+    eqs. (13), (18)-(19), (23). ``status`` is [rejected samples, updates].
 
     Args:
-        estimator: an object with num_outputs, num_parameters, state_size,
-            initial_state(), step(state, h, S, y) -> bool, estimate(state),
-            excitation(state), rejected(state).
+        estimator: an estimator of the drakeft.online protocol.
     """
 
     def __init__(self, estimator):
-        super().__init__()
-        self._estimator = estimator
-        n, p = int(estimator.num_outputs), int(estimator.num_parameters)
-        self._n, self._p = n, p
-        # [t_prev, valid, updates, estimator state]
-        x0 = np.concatenate([[0.0, 0.0, 0.0], estimator.initial_state()])
-        self._xd = self.DeclareDiscreteState(x0)
-        self.DeclarePerStepDiscreteUpdateEvent(self._update)
-        self._regressor = self.DeclareVectorInputPort("regressor", n * p)
-        self._torque = self.DeclareVectorInputPort("torque", n)
-        xd = {self.xd_ticket()}
-        self._estimate = self.DeclareVectorOutputPort(
-            "estimated_parameters",
-            BasicVector(p),
-            lambda c, o: o.SetFromVector(estimator.estimate(self._state(c))),
-            prerequisites_of_calc=xd,
-        )
-        self._excitation = self.DeclareVectorOutputPort(
-            "excitation",
-            BasicVector(1),
-            lambda c, o: o.SetFromVector([estimator.excitation(self._state(c))]),
-            prerequisites_of_calc=xd,
-        )
-        self._status = self.DeclareVectorOutputPort(
-            "status",
-            BasicVector(2),
-            lambda c, o: o.SetFromVector(
-                [estimator.rejected(self._state(c)), self._x(c)[2]]
-            ),
-            prerequisites_of_calc=xd,
-        )
-
-    @property
-    def estimator(self):
-        return self._estimator
-
-    def _x(self, context) -> np.ndarray:
-        return context.get_discrete_state(self._xd).get_value()
-
-    def _state(self, context) -> np.ndarray:
-        return self._x(context)[3:]
-
-    def _update(self, context, discrete_state):
-        x = discrete_state.get_mutable_value(self._xd)
-        t = context.get_time()
-        if x[1] > 0.0 and t > x[0]:
-            S = np.ascontiguousarray(
-                self._regressor.Eval(context).reshape(self._n, self._p)
-            )
-            y = np.ascontiguousarray(self._torque.Eval(context))
-            if self._estimator.step(x[3:], t - x[0], S, y):
-                x[2] += 1.0
-        x[0] = t
-        x[1] = 1.0
-
-    def get_input_port_regressor(self):
-        return self._regressor
-
-    def get_input_port_torque(self):
-        return self._torque
-
-    def get_output_port_estimated_parameters(self):
-        return self._estimate
-
-    def get_output_port_excitation(self):
-        return self._excitation
-
-    def get_output_port_status(self):
-        return self._status
+        super().__init__(estimator, time_step=None)
 
 
 def replay(
@@ -368,8 +281,9 @@ def replay(
     record_period: float = 0.05,
 ) -> tuple[LinearFit, dict]:
     """Replays ``log`` (columns in the model's joint order) through
-    JointLogSource -> FilteredLogRegressor -> LogEstimatorSystem(
-    drakeft.online.FiniteTimeEstimator(forgetting, initial_information)).
+    JointLogSource -> FilteredLogRegressor -> EstimatorSystem(
+    drakeft.online.FiniteTimeEstimator(forgetting, initial_information),
+    time_step=None) (measured steps).
     The default forgetting (1e-3 1/s) weighs a 20-s log almost uniformly.
 
     Returns:
@@ -385,13 +299,14 @@ def replay(
     source = builder.AddSystem(JointLogSource(log))
     regressor = builder.AddSystem(FilteredLogRegressor(model, time_constant))
     estimator = builder.AddSystem(
-        LogEstimatorSystem(
+        EstimatorSystem(
             FiniteTimeEstimator(
                 p,
                 n,
                 forgetting=forgetting,
                 initial_information=initial_information,
-            )
+            ),
+            time_step=None,
         )
     )
     builder.Connect(

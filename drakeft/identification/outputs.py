@@ -94,6 +94,26 @@ def read_coulomb_friction(path: Path) -> list[float] | None:
     return None
 
 
+def _save(fig, out: Path, name: str, ax=None) -> str:
+    """Saves and closes ``fig`` as out/name (after the legend and the grid of
+    ``ax``, if given); returns name."""
+    import matplotlib.pyplot as plt
+
+    if ax is not None:
+        ax.legend(fontsize=8)
+        ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=110)
+    plt.close(fig)
+    return name
+
+
+def _row(before: list[str], values, after: list[str]) -> str:
+    """A markdown table row: the cells ``before``, each value as .3g, ``after``."""
+    cells = [*before, *(f"{x:.3g}" for x in values), *after]
+    return "| " + " | ".join(cells) + " |"
+
+
 def _figures(result, out: Path) -> list[str]:
     import matplotlib
 
@@ -116,10 +136,7 @@ def _figures(result, out: Path) -> list[str]:
     axes[0].legend(fontsize=7, ncol=5, loc="upper right")
     axes[-1].set_xlabel("t (s), held-out part")
     fig.suptitle("Measured vs predicted torque on the validation part", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "validation_torque.png", dpi=110)
-    plt.close(fig)
-    names.append("validation_torque.png")
+    names.append(_save(fig, out, "validation_torque.png"))
     curve = (result.smoothing or {}).get("cv_curve")
     if curve:
         fig, ax = plt.subplots(figsize=(6, 3.5))
@@ -135,12 +152,7 @@ def _figures(result, out: Path) -> list[str]:
             "(identification part)",
             fontsize=8,
         )
-        ax.legend(fontsize=8)
-        ax.grid(True, which="both", alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(out / "cv_curve.png", dpi=110)
-        plt.close(fig)
-        names.append("cv_curve.png")
+        names.append(_save(fig, out, "cv_curve.png", ax))
     online = result.methods.get("online")
     if online is not None and online.history is not None:
         h = online.history
@@ -158,12 +170,7 @@ def _figures(result, out: Path) -> list[str]:
         ax.set_xlabel("t (s)")
         ax.set_ylabel("relative distance of the estimate")
         ax.set_title("Online (finite-time) estimate converging", fontsize=9)
-        ax.legend(fontsize=8)
-        ax.grid(True, which="both", alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(out / "online_convergence.png", dpi=110)
-        plt.close(fig)
-        names.append("online_convergence.png")
+        names.append(_save(fig, out, "online_convergence.png", ax))
     return names
 
 
@@ -197,17 +204,24 @@ def _report(result, data: dict, figures: list[str]) -> str:
     lines += [header, "|" + "---|" * (len(joints) + 4)]
     nominal = data["nominal_validation"]
     lines.append(
-        f"| nominal URDF | {nominal['torque_rmse_overall']:.4g} | 1 | "
-        + " | ".join(f"{x:.3g}" for x in nominal["torque_rmse"])
-        + " | - |"
+        _row(
+            ["nominal URDF", f"{nominal['torque_rmse_overall']:.4g}", "1"],
+            nominal["torque_rmse"],
+            ["-"],
+        )
     )
     for name, m in data["methods"].items():
         v = m["validation"]
         lines.append(
-            f"| {name} | {v['torque_rmse_overall']:.4g} | "
-            f"{v['improvement_over_nominal']:.3g}x better | "
-            + " | ".join(f"{x:.3g}" for x in v["torque_rmse"])
-            + f" | {m['wall_time_s']:.2f} |"
+            _row(
+                [
+                    name,
+                    f"{v['torque_rmse_overall']:.4g}",
+                    f"{v['improvement_over_nominal']:.3g}x better",
+                ],
+                v["torque_rmse"],
+                [f"{m['wall_time_s']:.2f}"],
+            )
         )
     sm = data.get("smoothing") or {}
     if sm.get("cutoff_hz") is not None:
@@ -223,18 +237,13 @@ def _report(result, data: dict, figures: list[str]) -> str:
             "| model | overall | " + " | ".join(joints) + " |",
             "|" + "---|" * (len(joints) + 2),
         ]
-        nf = data["nominal_validation_filtered"]
-        lines.append(
-            f"| nominal URDF | {nf['torque_rmse_overall']:.4g} | "
-            + " | ".join(f"{x:.3g}" for x in nf["torque_rmse"])
-            + " |"
+        filtered = {"nominal URDF": data["nominal_validation_filtered"]}
+        filtered.update(
+            (name, m["validation_filtered"]) for name, m in data["methods"].items()
         )
-        for name, m in data["methods"].items():
-            v = m["validation_filtered"]
+        for name, v in filtered.items():
             lines.append(
-                f"| {name} | {v['torque_rmse_overall']:.4g} | "
-                + " | ".join(f"{x:.3g}" for x in v["torque_rmse"])
-                + " |"
+                _row([name, f"{v['torque_rmse_overall']:.4g}"], v["torque_rmse"], [])
             )
     lines += [
         "",

@@ -1,7 +1,8 @@
 """Parallel filtering (Gautier): the same zero-phase low-pass on the torque and
 on the regressor's inputs, then decimation; the cut-off chosen from the data.
 
-Layer: numerics (numpy + numba; no scipy, no systems).
+Layer: identification (numpy; its kernel is drakeft.kernels.smoothing; no
+scipy, no systems).
 
 1. The log's (irregular) samples are interpolated linearly onto a uniform grid
    of step h = the median time step (rounded to 4 significant digits).
@@ -42,9 +43,10 @@ import dataclasses
 import math
 
 import numpy as np
-from numba import njit
 
 from drakeft.identification.model import default_half_width, local_polynomial
+from drakeft.kernels.linalg import jacobi_scaled_ridge_solve, weighted_normal_equations
+from drakeft.kernels.smoothing import sosfilt_inplace
 
 __all__ = [
     "CUTOFF_GRID_HZ",
@@ -122,33 +124,6 @@ def zero_phase_gain(f_hz, cutoff_hz: float, time_step: float, order=FILTER_ORDER
     return 1.0 / (1.0 + r ** (2 * order))
 
 
-@njit(cache=True)
-def _sosfilt_inplace(sos, x, backward):  # pragma: no cover
-    """x (K, C) <- the cascade of biquads (direct form II transposed) run
-    forward (or backward) along K, each section started in its steady state
-    for the first sample it sees (DC gain 1)."""
-    K, C = x.shape
-    z1 = np.empty(C)
-    z2 = np.empty(C)
-    for s in range(sos.shape[0]):
-        b0, b1, b2 = sos[s, 0], sos[s, 1], sos[s, 2]
-        a1, a2 = sos[s, 4], sos[s, 5]
-        g = (b0 + b1 + b2) / (1.0 + a1 + a2)
-        k0 = K - 1 if backward else 0
-        for c in range(C):
-            x0 = x[k0, c]
-            z2[c] = (b2 - a2 * g) * x0
-            z1[c] = (b1 - a1 * g) * x0 + z2[c]
-        for i in range(K):
-            k = K - 1 - i if backward else i
-            for c in range(C):
-                xi = x[k, c]
-                y = b0 * xi + z1[c]
-                z1[c] = b1 * xi - a1 * y + z2[c]
-                z2[c] = b2 * xi - a2 * y
-                x[k, c] = y
-
-
 def filtfilt(sos: np.ndarray, x, pad: int) -> np.ndarray:
     """Zero-phase filtering of x (K,) or (K, C) along axis 0: odd extension by
     ``pad`` samples at each end (at most K - 1), the sections forward, then
@@ -164,8 +139,8 @@ def filtfilt(sos: np.ndarray, x, pad: int) -> np.ndarray:
         Y = np.concatenate([head, X, tail])
     else:
         Y = np.array(X, order="C")
-    _sosfilt_inplace(sos, Y, False)
-    _sosfilt_inplace(sos, Y, True)
+    sosfilt_inplace(sos, Y, False)
+    sosfilt_inplace(sos, Y, True)
     Y = Y[pad : pad + K]
     return Y[:, 0].copy() if one else Y
 
@@ -390,13 +365,8 @@ def _solve(G: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     """argmin sum_j w_j ||Y_j theta - y_j||^2 from per-joint normal equations,
     Jacobi-scaled, with a tiny ridge (cross-validation folds may lack the
     excitation of some direction; their score then shows it)."""
-    A = np.tensordot(w, G, axes=1)
-    r = w @ b
-    d = np.sqrt(np.diag(A))
-    d[d == 0.0] = 1.0
-    As = A / d[:, None] / d[None, :]
-    As[np.diag_indices_from(As)] += 1e-10
-    return np.linalg.solve(As, r / d) / d
+    A, r = weighted_normal_equations(G, b, w)
+    return jacobi_scaled_ridge_solve(A, r, 1e-10)
 
 
 def cv_score(model, rows: FilteredRows, score_t: np.ndarray) -> float:

@@ -178,11 +178,11 @@ def run(args) -> int:
     """Runs ``drakeft validate``; one-line errors, exit code 2 on bad input."""
     from drakeft.identification.command import _named
     from drakeft.identification.pipeline import (
-        _smoothing,
         check_cutoff,
         prepare_log,
         score_log,
     )
+    from drakeft.identification.pipeline import choose_smoothing as _smoothing
     from drakeft.io import atomic_output_dir, check_output_dir, write_json
     from drakeft.logs import LogError, parse_joint_names, read_log
 

@@ -18,8 +18,14 @@ __all__ = [
     "accumulate_information",
     "all_finite",
     "cholesky",
+    "cholesky4",
     "cholesky_solve",
+    "cholesky_solve_inplace",
+    "inverse_from_cholesky4",
+    "jacobi_scaled_cholesky_solve",
+    "jacobi_scaled_ridge_solve",
     "min_eigenvalue",
+    "weighted_normal_equations",
 ]
 
 
@@ -145,3 +151,116 @@ def min_eigenvalue(
             return new
         lam = new
     return lam
+
+
+# ---- named specialisations (kept apart from the general kernels above because
+# merging them would change the floating-point result or the allocation-free
+# contract of their callers) --------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def cholesky4(A, L):  # pragma: no cover
+    """Lower Cholesky factor of the symmetric 4 x 4 A into L; False if A is not
+    numerically positive definite (a pivot <= 0 or not finite)."""
+    for i in range(4):
+        for j in range(4):
+            L[i, j] = 0.0
+    for j in range(4):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not (s > 0.0) or not math.isfinite(s):
+            return False
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, 4):
+            t = A[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / d
+    return True
+
+
+@njit(cache=True, inline="always")
+def inverse_from_cholesky4(L, out, tmp):  # pragma: no cover
+    """out = (L L^T)^-1 from the lower Cholesky factor L; tmp (4, 4) scratch."""
+    # tmp = L^-1 (lower triangular)
+    for j in range(4):
+        for i in range(4):
+            tmp[i, j] = 0.0
+        tmp[j, j] = 1.0 / L[j, j]
+        for i in range(j + 1, 4):
+            s = 0.0
+            for k in range(j, i):
+                s -= L[i, k] * tmp[k, j]
+            tmp[i, j] = s / L[i, i]
+    for i in range(4):
+        for j in range(i, 4):
+            s = 0.0
+            for k in range(j, 4):
+                s += tmp[k, i] * tmp[k, j]
+            out[i, j] = s
+            out[j, i] = s
+
+
+@njit(cache=True)
+def cholesky_solve_inplace(G, R):  # pragma: no cover
+    """R <- G^-1 R for a small symmetric positive definite G (G is overwritten
+    with its Cholesky factor in the lower triangle)."""
+    m = G.shape[0]
+    for j in range(m):
+        s = G[j, j]
+        for k in range(j):
+            s -= G[j, k] * G[j, k]
+        d = np.sqrt(s)
+        G[j, j] = d
+        for i in range(j + 1, m):
+            s = G[i, j]
+            for k in range(j):
+                s -= G[i, k] * G[j, k]
+            G[i, j] = s / d
+    for c in range(R.shape[1]):
+        for i in range(m):
+            s = R[i, c]
+            for k in range(i):
+                s -= G[i, k] * R[k, c]
+            R[i, c] = s / G[i, i]
+        for i in range(m - 1, -1, -1):
+            s = R[i, c]
+            for k in range(i + 1, m):
+                s -= G[k, i] * R[k, c]
+            R[i, c] = s / G[i, i]
+
+
+# ---- numpy helpers of the batch solvers (LAPACK through numpy, not numba) -----
+
+
+def weighted_normal_equations(G: np.ndarray, b: np.ndarray, w: np.ndarray):
+    """(A, r) = (sum_j w_j G_j, sum_j w_j b_j) from per-joint normal equations
+    G (n, p, p), b (n, p) and weights w (n,)."""
+    return np.tensordot(w, G, axes=1), w @ b
+
+
+def _jacobi_diagonal(A: np.ndarray) -> np.ndarray:
+    d = np.sqrt(np.diag(A))
+    d[d == 0.0] = 1.0
+    return d
+
+
+def jacobi_scaled_cholesky_solve(A: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """A^-1 r for the symmetric positive definite A, by numpy's Cholesky factor
+    of the Jacobi-scaled D^-1 A D^-1 (D = sqrt diag A; zero diagonals taken as 1)
+    and two triangular solves."""
+    d = _jacobi_diagonal(A)
+    L = np.linalg.cholesky(A / d[:, None] / d[None, :])
+    y = np.linalg.solve(L, r / d)
+    return np.linalg.solve(L.T, y) / d
+
+
+def jacobi_scaled_ridge_solve(A: np.ndarray, r: np.ndarray, ridge: float):
+    """(A + ridge D^2)^-1 r: the Jacobi-scaled D^-1 A D^-1 plus ridge on its
+    diagonal, solved by numpy (LU), for systems that may be rank deficient."""
+    d = _jacobi_diagonal(A)
+    As = A / d[:, None] / d[None, :]
+    As[np.diag_indices_from(As)] += ridge
+    return np.linalg.solve(As, r / d) / d

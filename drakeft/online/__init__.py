@@ -14,6 +14,26 @@ state; drakeft.systems.controllers.AdaptiveFiniteTimeController wraps it.
 """
 
 from drakeft.online.controllers import AdaptiveFiniteTimeController
-from drakeft.online.estimators import FiniteTimeEstimator
+from drakeft.online.estimators import (
+    CompositeEstimator,
+    ConcurrentLearningEstimator,
+    DremEstimator,
+    FiniteTimeEstimator,
+    GradientEstimator,
+    RlsEstimator,
+)
+from drakeft.online.natural import NaturalAdaptiveLaw
+from drakeft.online.registry import ESTIMATORS, make_estimator
 
-__all__ = ["AdaptiveFiniteTimeController", "FiniteTimeEstimator"]
+__all__ = [
+    "ESTIMATORS",
+    "AdaptiveFiniteTimeController",
+    "CompositeEstimator",
+    "ConcurrentLearningEstimator",
+    "DremEstimator",
+    "FiniteTimeEstimator",
+    "GradientEstimator",
+    "NaturalAdaptiveLaw",
+    "RlsEstimator",
+    "make_estimator",
+]

@@ -1,8 +1,9 @@
 """The natural adaptive law on per-link pseudo-inertias (Lee, Kwon, Park 2018).
 
-Layer: numerics. numpy, math and numba only: no pydrake, and nothing of
-drakeft that imports it (tests/test_natural_law.py checks this in a subprocess
-that blocks pydrake's import), so a robot's torque callback can use it.
+Layer: online. numpy and math (and the kernels of drakeft.kernels.natural) only:
+no pydrake, and nothing of drakeft that imports it (tests/test_natural_law.py
+checks this in a subprocess that blocks pydrake's import), so a robot's torque
+callback can use it.
 
 Pseudo-inertia
 --------------
@@ -58,7 +59,7 @@ Two discrete steps (c = h / gamma, h the step in s):
   geodesic (c -> max_log_step / max|lambda|; the eigenvalues of L^T B L are
   those of P B, invariant under P -> T P T^T, so this keeps the invariance),
   and a step whose result fails its Cholesky factorization is halved (at most
-  ``_HALVINGS`` times, then the link is held) and counted.
+  ``drakeft.kernels.natural.HALVINGS`` times, then the link is held) and counted.
 - ``mirror``: P+^-1 = P^-1 + c B, the exact solution for B constant over the
   step, kept when the Cholesky factorization of P^-1 + c B succeeds, else the
   exponential step is taken (counted as a fallback).
@@ -81,10 +82,13 @@ the exponential step on none of those samples.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit
+
+from drakeft.kernels.natural import (
+    dual_into,
+    natural_step_kernel,
+    natural_update_kernel,
+)
 
 __all__ = [
     "NaturalAdaptiveLaw",
@@ -99,7 +103,6 @@ __all__ = [
 ]
 
 STEPS = ("exponential", "mirror")
-_HALVINGS = 30
 
 
 # ---- the 10 parameters <-> P map (plain numpy) ------------------------------------
@@ -156,29 +159,8 @@ def regressor_dual(y) -> np.ndarray:
     if y.shape[-1] != 10:
         raise ValueError(f"y must have 10 entries per link, got shape {y.shape}")
     B = np.zeros(y.shape[:-1] + (4, 4))
-    _dual_into(y.reshape(-1, 10), B.reshape(-1, 4, 4))
+    dual_into(y.reshape(-1, 10), B.reshape(-1, 4, 4))
     return B
-
-
-@njit(cache=True)
-def _dual_into(y, B):  # pragma: no cover
-    for i in range(y.shape[0]):
-        _dual_link(y[i], B[i])
-
-
-@njit(cache=True, inline="always")
-def _dual_link(y, B):  # pragma: no cover
-    # y . phi = y0 m + y1:4 . h + y4 (Syy + Szz) - y5 Sxy - y6 Sxz
-    #           + y7 (Sxx + Szz) - y8 Syz + y9 (Sxx + Syy)
-    B[0, 0] = y[7] + y[9]
-    B[1, 1] = y[4] + y[9]
-    B[2, 2] = y[4] + y[7]
-    B[0, 1] = B[1, 0] = -0.5 * y[5]
-    B[0, 2] = B[2, 0] = -0.5 * y[6]
-    B[1, 2] = B[2, 1] = -0.5 * y[8]
-    for a in range(3):
-        B[a, 3] = B[3, a] = 0.5 * y[1 + a]
-    B[3, 3] = y[0]
 
 
 def is_physically_consistent(phi, tol: float = 0.0) -> np.ndarray:
@@ -234,232 +216,6 @@ def euclidean_step(phi, y, c) -> np.ndarray:
     if c.ndim:
         c = c[..., None]
     return np.asarray(phi, dtype=float) - c * np.asarray(y, dtype=float)
-
-
-# ---- numba kernels (4 x 4, in place, no allocation) ------------------------------
-
-
-@njit(cache=True, inline="always")
-def _chol4(A, L):  # pragma: no cover
-    """Lower Cholesky factor of the symmetric 4 x 4 A into L; False if A is not
-    numerically positive definite (a pivot <= 0 or not finite)."""
-    for i in range(4):
-        for j in range(4):
-            L[i, j] = 0.0
-    for j in range(4):
-        s = A[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not (s > 0.0) or not math.isfinite(s):
-            return False
-        d = math.sqrt(s)
-        L[j, j] = d
-        for i in range(j + 1, 4):
-            t = A[i, j]
-            for k in range(j):
-                t -= L[i, k] * L[j, k]
-            L[i, j] = t / d
-    return True
-
-
-@njit(cache=True, inline="always")
-def _jacobi_eigh4(A, w, V):  # pragma: no cover
-    """Eigen-decomposition of the symmetric 4 x 4 A (destroyed): A = V diag(w) V^T
-    by cyclic Jacobi rotations (converges quadratically; at most 12 sweeps)."""
-    for i in range(4):
-        for j in range(4):
-            V[i, j] = 1.0 if i == j else 0.0
-    for _sweep in range(12):
-        off = 0.0
-        diag = 0.0
-        for p in range(4):
-            diag += A[p, p] * A[p, p]
-            for q in range(p + 1, 4):
-                off += A[p, q] * A[p, q]
-        if off <= 1e-32 * diag or off == 0.0:
-            break
-        for p in range(3):
-            for q in range(p + 1, 4):
-                apq = A[p, q]
-                if apq == 0.0:
-                    continue
-                theta = (A[q, q] - A[p, p]) / (2.0 * apq)
-                t = (1.0 if theta >= 0.0 else -1.0) / (
-                    abs(theta) + math.sqrt(theta * theta + 1.0)
-                )
-                cs = 1.0 / math.sqrt(t * t + 1.0)
-                sn = t * cs
-                for k in range(4):
-                    akp = A[k, p]
-                    akq = A[k, q]
-                    A[k, p] = cs * akp - sn * akq
-                    A[k, q] = sn * akp + cs * akq
-                for k in range(4):
-                    apk = A[p, k]
-                    aqk = A[q, k]
-                    A[p, k] = cs * apk - sn * aqk
-                    A[q, k] = sn * apk + cs * aqk
-                for k in range(4):
-                    vkp = V[k, p]
-                    vkq = V[k, q]
-                    V[k, p] = cs * vkp - sn * vkq
-                    V[k, q] = sn * vkp + cs * vkq
-    for i in range(4):
-        w[i] = A[i, i]
-
-
-@njit(cache=True, inline="always")
-def _exp_step_link(P, B, c, max_log, L, A, V, E, w, out):  # pragma: no cover
-    """out = L expm(-c L^T B L) L^T for P = L L^T; returns 0, or 1 if the step
-    was shortened by max_log, or -1 if P is not positive definite."""
-    if not _chol4(P, L):
-        return -1
-    # A = L^T B L
-    for i in range(4):
-        for j in range(4):
-            s = 0.0
-            for k in range(4):
-                s += B[i, k] * L[k, j]
-            E[i, j] = s  # B L
-    for i in range(4):
-        for j in range(i, 4):
-            s = 0.0
-            for k in range(4):
-                s += L[k, i] * E[k, j]
-            A[i, j] = s
-            A[j, i] = s
-    _jacobi_eigh4(A, w, V)
-    big = 0.0
-    for i in range(4):
-        big = max(big, abs(w[i]))
-    status = 0
-    if c * big > max_log:
-        c = max_log / big
-        status = 1
-    for i in range(4):
-        w[i] = math.exp(-c * w[i])
-    # E = V diag(w) V^T, then out = L E L^T
-    for i in range(4):
-        for j in range(i, 4):
-            s = 0.0
-            for k in range(4):
-                s += V[i, k] * w[k] * V[j, k]
-            E[i, j] = s
-            E[j, i] = s
-    for i in range(4):
-        for j in range(4):
-            s = 0.0
-            for k in range(i + 1):
-                s += L[i, k] * E[k, j]
-            A[i, j] = s  # L E
-    for i in range(4):
-        for j in range(i, 4):
-            s = 0.0
-            for k in range(j + 1):
-                s += A[i, k] * L[j, k]
-            out[i, j] = s
-            out[j, i] = s
-    return status
-
-
-@njit(cache=True, inline="always")
-def _inverse_from_chol4(L, out, tmp):  # pragma: no cover
-    """out = (L L^T)^-1 from the lower Cholesky factor L; tmp (4, 4) scratch."""
-    # tmp = L^-1 (lower triangular)
-    for j in range(4):
-        for i in range(4):
-            tmp[i, j] = 0.0
-        tmp[j, j] = 1.0 / L[j, j]
-        for i in range(j + 1, 4):
-            s = 0.0
-            for k in range(j, i):
-                s -= L[i, k] * tmp[k, j]
-            tmp[i, j] = s / L[i, i]
-    for i in range(4):
-        for j in range(i, 4):
-            s = 0.0
-            for k in range(j, 4):
-                s += tmp[k, i] * tmp[k, j]
-            out[i, j] = s
-            out[j, i] = s
-
-
-@njit(cache=True)
-def natural_step_kernel(P, B, c, max_log, mirror, work, status):  # pragma: no cover
-    """One step of the natural law for every link, in place on P (N, 4, 4).
-
-    B (N, 4, 4) the duals of the links' regressor terms, c (N,) = h / gamma_i,
-    max_log the step-length cap, mirror 1 for the mirror step (exponential
-    otherwise), work (8, 4, 4) scratch, status (3,) counters incremented by
-    [shortened steps, halvings or mirror fallbacks, held links]. A link whose P
-    is not positive definite on entry is held. Returns the number of held links.
-    """
-    L, A, V, E = work[0], work[1], work[2], work[3]
-    Q, T, out = work[4], work[5], work[6]
-    w = work[7, 0]
-    held = 0
-    for i in range(P.shape[0]):
-        Pi = P[i]
-        Bi = B[i]
-        if mirror:
-            if _chol4(Pi, L):
-                _inverse_from_chol4(L, Q, T)  # Q = P^-1
-                for a in range(4):
-                    for b in range(4):
-                        Q[a, b] += c[i] * Bi[a, b]
-                if _chol4(Q, L):
-                    _inverse_from_chol4(L, out, T)
-                    if _chol4(out, T):
-                        for a in range(4):
-                            for b in range(4):
-                                Pi[a, b] = out[a, b]
-                        continue
-            status[1] += 1
-        ci = c[i]
-        done = False
-        for _k in range(_HALVINGS + 1):
-            code = _exp_step_link(Pi, Bi, ci, max_log, L, A, V, E, w, out)
-            if code < 0:
-                break
-            if code == 1:
-                status[0] += 1
-            if _chol4(out, T):
-                for a in range(4):
-                    for b in range(4):
-                        Pi[a, b] = out[a, b]
-                done = True
-                break
-            status[1] += 1
-            ci *= 0.5
-        if not done:
-            status[2] += 1
-            held += 1
-    return held
-
-
-@njit(cache=True)
-def _link_duals(S, s, cols_per_link, y, B):  # pragma: no cover
-    """y (N, 10) = per link, S[:, 10 i: 10 i + 10]^T s; B (N, 4, 4) its duals.
-    S (n_joints, 10 N) the Slotine-Li regressor, s (n_joints,)."""
-    n = S.shape[0]
-    for i in range(y.shape[0]):
-        for k in range(10):
-            acc = 0.0
-            col = cols_per_link * i + k
-            for r in range(n):
-                acc += S[r, col] * s[r]
-            y[i, k] = acc
-        _dual_link(y[i], B[i])
-
-
-@njit(cache=True)
-def natural_update_kernel(
-    S, s, P, c, max_log, mirror, y, B, work, status
-):  # pragma: no cover
-    """The whole per-sample update: y_i = S_i^T s, B_i = dual(y_i), then
-    natural_step_kernel. Returns the number of held links."""
-    _link_duals(S, s, 10, y, B)
-    return natural_step_kernel(P, B, c, max_log, mirror, work, status)
 
 
 # ---- the law as a class ---------------------------------------------------------

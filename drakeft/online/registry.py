@@ -1,6 +1,6 @@
 """The registry of online dynamic estimators: kind -> (config dataclass, factory).
 
-Layer: numerics (no pydrake). Experiment builders and the benchmark create
+Layer: online (no pydrake). Experiment builders and the benchmark create
 estimators from plain mappings such as ``{kind: rls, forgetting: 0.5}``::
 
     dut = make_estimator({"kind": "rls", "forgetting": 0.5}, num_parameters=43,
@@ -21,8 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drakeft.online import dynamic_estimators as _de
-from drakeft.online.estimators import FiniteTimeEstimator
+from drakeft.online.estimators import (
+    CompositeEstimator,
+    ConcurrentLearningEstimator,
+    DremEstimator,
+    FiniteTimeEstimator,
+    GradientEstimator,
+    RlsEstimator,
+)
 
 __all__ = [
     "ESTIMATORS",
@@ -48,7 +54,7 @@ class FiniteTimeConfig:
 
 @dataclass
 class GradientConfig:
-    """drakeft.online.dynamic_estimators.GradientEstimator."""
+    """drakeft.online.estimators.GradientEstimator."""
 
     gain: float = 0.2  # Gamma (1/s per unit of S^T S / m^2)
     normalization: float = 0.0  # mu of m^2 = 1 + mu ||S||^2
@@ -56,7 +62,7 @@ class GradientConfig:
 
 @dataclass
 class RlsConfig:
-    """drakeft.online.dynamic_estimators.RlsEstimator."""
+    """drakeft.online.estimators.RlsEstimator."""
 
     forgetting: float = 0.5  # delta (1/s): lambda = e^{-delta h} per sample
     initial_covariance: float = 1e3  # P(0) = p0 I
@@ -65,7 +71,7 @@ class RlsConfig:
 
 @dataclass
 class DremConfig:
-    """drakeft.online.dynamic_estimators.DremEstimator."""
+    """drakeft.online.estimators.DremEstimator."""
 
     forgetting: float = 1.0  # a (1/s), rate of the extension filter
     gain: float = 100.0  # gamma (1/s)
@@ -74,7 +80,7 @@ class DremConfig:
 
 @dataclass
 class CompositeConfig:
-    """drakeft.online.dynamic_estimators.CompositeEstimator (Slotine-Li, BGF)."""
+    """drakeft.online.estimators.CompositeEstimator (Slotine-Li, BGF)."""
 
     forgetting: float = 0.5  # lambda_0 (1/s)
     initial_gain: float = 1e3  # Gamma(0) = gamma_0 I
@@ -83,7 +89,7 @@ class CompositeConfig:
 
 @dataclass
 class ConcurrentConfig:
-    """drakeft.online.dynamic_estimators.ConcurrentLearningEstimator."""
+    """drakeft.online.estimators.ConcurrentLearningEstimator."""
 
     gain: float = 10.0  # Gamma (1/s per unit of S^T S)
     normalization: float = 0.0  # mu on the current sample
@@ -126,11 +132,11 @@ def _factory(cls: type) -> Callable:
 #: kind -> (config dataclass, factory(config, P, N, initial_estimate=None)).
 ESTIMATORS: dict[str, tuple[type, Callable]] = {
     "ft": (FiniteTimeConfig, _ft),
-    "gradient": (GradientConfig, _factory(_de.GradientEstimator)),
-    "rls": (RlsConfig, _factory(_de.RlsEstimator)),
-    "drem": (DremConfig, _factory(_de.DremEstimator)),
-    "composite": (CompositeConfig, _factory(_de.CompositeEstimator)),
-    "concurrent": (ConcurrentConfig, _factory(_de.ConcurrentLearningEstimator)),
+    "gradient": (GradientConfig, _factory(GradientEstimator)),
+    "rls": (RlsConfig, _factory(RlsEstimator)),
+    "drem": (DremConfig, _factory(DremEstimator)),
+    "composite": (CompositeConfig, _factory(CompositeEstimator)),
+    "concurrent": (ConcurrentConfig, _factory(ConcurrentLearningEstimator)),
 }
 
 

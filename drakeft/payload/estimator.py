@@ -54,6 +54,7 @@ __all__ = [
     "LAWS",
     "PayloadEstimator",
     "check_payload",
+    "inertia_matrix",
     "payload_from_parameters",
     "payload_parameters",
     "project_to_cone",
@@ -72,8 +73,10 @@ def _numbers(key: str, value, n: int) -> np.ndarray:
     return arr
 
 
-def _inertia_matrix(six: np.ndarray) -> np.ndarray:
-    ixx, iyy, izz, ixy, ixz, iyz = six
+def inertia_matrix(six) -> np.ndarray:
+    """The symmetric 3 x 3 inertia (kg m^2) from its six entries in Drake's
+    order (ixx, iyy, izz, ixy, ixz, iyz)."""
+    ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in six)
     return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
 
 
@@ -91,7 +94,7 @@ def check_payload(mass, com, inertia, where: str = "payload"):
     if not math.isfinite(m) or m < 0:
         raise ValueError(f"{where}: mass must be finite and >= 0 kg, got {mass!r}")
     c = _numbers(f"{where}: com", com, 3)
-    I = _inertia_matrix(_numbers(f"{where}: inertia", inertia, 6))
+    I = inertia_matrix(_numbers(f"{where}: inertia", inertia, 6))
     moments = np.linalg.eigvalsh(I)
     tol = 1e-12 * max(1.0, float(np.abs(moments).max()))
     if moments[0] < -tol or moments.sum() - 2.0 * moments[-1] < -tol:

@@ -32,6 +32,7 @@ from drakeft.online.natural import pseudo_inertia
 from drakeft.payload.estimator import (
     PayloadEstimator,
     check_payload,
+    inertia_matrix,
     payload_from_parameters,
     payload_parameters,
 )
@@ -132,7 +133,8 @@ def simulate_payload(
     X = plant.CalcRelativeTransform(sim_ctx_plant, B.body_frame(), body.body_frame())
     X_BF = (X.rotation().matrix(), X.translation())
     truth = [
-        (e.time, payload_parameters(e.mass, e.com, _I(e.inertia), X_BF)) for e in events
+        (e.time, payload_parameters(e.mass, e.com, inertia_matrix(e.inertia), X_BF))
+        for e in events
     ]
     truth.sort(key=lambda x: x[0])
     sim = Simulator(plant)
@@ -202,11 +204,6 @@ def simulate_payload(
         np.array(out_t), np.array(out_phi), np.array(out_true), np.array(out_q),
         np.array(out_qd), np.array(out_lam), np.array(out_raw), X_BF, events,
     )  # fmt: skip
-
-
-def _I(six):
-    ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in six)
-    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
 
 
 def _rot(six):

@@ -1,7 +1,9 @@
 """EstimatorSystem: the generic LeafSystem around a Drake-free online estimator.
 
 Layer: systems. The estimator (drakeft.online) holds the numerics; this block only
-owns the Context's discrete state and the ports.
+owns the Context's discrete state and the ports. One block for both uses: the
+periodic simulation (``time_step`` h) and the replay of a recorded log, whose
+stamps jitter (``time_step=None``: measured steps, drakeft.identification.online).
 """
 
 from __future__ import annotations
@@ -27,14 +29,23 @@ _PROTOCOL = (
 
 
 class EstimatorSystem(LeafSystem):
-    r"""Runs an online estimator on the measurement model y = S Phi every time_step.
+    r"""Runs an online estimator on the measurement model y = S Phi, every
+    ``time_step`` or at measured steps.
 
-    At every period h it reads S_k (``regressor``, N x P row-major) and y_k
-    (``torque``) and calls ``estimator.step(state, h, S_k, y_k)`` in place on the
-    estimator's state vector, which is this block's discrete state. The estimate
+    Periodic (``time_step`` h > 0): at every period h it reads S_k
+    (``regressor``, N x P row-major) and y_k (``torque``) and calls
+    ``estimator.step(state, h, S_k, y_k)`` in place on the estimator's state
+    vector, which is this block's discrete state. The estimate
     is copied into a second state group after each step, so
     ``estimated_parameters`` is a state output (no direct feedthrough: the block
     closes loops with a controller without an algebraic loop).
+
+    Measured steps (``time_step=None``): a per-step discrete update, for a
+    Simulator advanced from stamp to stamp (a replayed log): each update takes its
+    step h from the context's time and the time of the previous update (kept in
+    a third state group [t_prev, valid, updates]); the first update only records
+    its time. The diagram must hold no other timed events (they would add steps
+    between the stamps, where the block would take the held sample for a new one).
 
     The block is the same for every estimator of the protocol in
     drakeft.online (num_parameters, num_outputs, state_size, initial_state, step,
@@ -60,29 +71,31 @@ class EstimatorSystem(LeafSystem):
     - ``estimated_parameters``: the estimate (P), in the units of Phi.
     - ``excitation``: estimator.excitation(state) (e.g. lambda_min of the
       information matrix), computed on evaluation.
-    - ``status``: estimator.status(state) if it has one, else [rejected]; the
-      first entry is the rejected-sample count.
+    - ``status``: periodic: estimator.status(state) if it has one, else
+      [rejected]; measured steps: [rejected, updates]. The first entry is the
+      rejected-sample count.
 
     Args:
         estimator: an estimator object of the protocol above.
-        time_step: h (s), > 0: the sampling period of the update.
+        time_step: h (s), > 0: the sampling period of the update; or None for
+            measured steps.
     """
 
-    def __init__(self, estimator, time_step: float):
+    def __init__(self, estimator, time_step: float | None):
         super().__init__()
         missing = [a for a in _PROTOCOL if not hasattr(estimator, a)]
         if missing:
             raise ValueError(
                 f"estimator {type(estimator).__name__} lacks {', '.join(missing)}"
             )
-        if not (
+        if time_step is not None and not (
             isinstance(time_step, int | float)
             and math.isfinite(time_step)
             and time_step > 0
         ):
             raise ValueError(f"time_step must be finite and > 0, got {time_step!r}")
         self._estimator = estimator
-        self._h = float(time_step)
+        self._h = None if time_step is None else float(time_step)
         n = int(estimator.num_outputs)
         p = int(estimator.num_parameters)
         self._n, self._p = n, p
@@ -98,9 +111,15 @@ class EstimatorSystem(LeafSystem):
         self._estimate_index = self.DeclareDiscreteState(
             np.array(estimator.estimate(x0), dtype=float)
         )
-        self.DeclarePeriodicDiscreteUpdateEvent(
-            period_sec=self._h, offset_sec=0.0, update=self._update
-        )
+        if self._h is None:
+            # [t_prev, valid, updates]
+            self._clock_index = self.DeclareDiscreteState(3)
+            self.DeclarePerStepDiscreteUpdateEvent(self._update_measured)
+        else:
+            self._clock_index = None
+            self.DeclarePeriodicDiscreteUpdateEvent(
+                period_sec=self._h, offset_sec=0.0, update=self._update
+            )
         xd = {self.xd_ticket()}
         self._estimated_parameters = self.DeclareStateOutputPort(
             "estimated_parameters", self._estimate_index
@@ -111,7 +130,13 @@ class EstimatorSystem(LeafSystem):
             lambda c, o: o.SetAtIndex(0, float(estimator.excitation(self._x(c)))),
             prerequisites_of_calc=xd,
         )
-        if hasattr(estimator, "status"):
+        if self._h is None:
+            size = 2
+
+            def calc_status(context, output):
+                clock = context.get_discrete_state(self._clock_index).get_value()
+                output.SetFromVector([estimator.rejected(self._x(context)), clock[2]])
+        elif hasattr(estimator, "status"):
             size = np.asarray(estimator.status(x0)).size
 
             def calc_status(context, output):
@@ -156,7 +181,8 @@ class EstimatorSystem(LeafSystem):
         return self._p
 
     @property
-    def time_step(self) -> float:
+    def time_step(self) -> float | None:
+        """h (s), or None for measured steps."""
         return self._h
 
     def get_input_port_regressor(self):
@@ -204,5 +230,25 @@ class EstimatorSystem(LeafSystem):
         discrete_state.get_mutable_value(self._estimate_index)[:] = (
             self._estimator.estimate(x)
         )
+        self.timing["update"] += time.perf_counter() - t0
+        self.timing["calls"] += 1
+
+    def _update_measured(self, context, discrete_state):
+        t0 = time.perf_counter()
+        clock = discrete_state.get_mutable_value(self._clock_index)
+        t = context.get_time()
+        if clock[1] > 0.0 and t > clock[0]:
+            S = np.ascontiguousarray(
+                self._regressor.Eval(context).reshape(self._n, self._p)
+            )
+            y = np.ascontiguousarray(self._torque.Eval(context))
+            x = discrete_state.get_mutable_value(self._state_index)
+            if self._estimator.step(x, t - clock[0], S, y):
+                clock[2] += 1.0
+            discrete_state.get_mutable_value(self._estimate_index)[:] = (
+                self._estimator.estimate(x)
+            )
+        clock[0] = t
+        clock[1] = 1.0
         self.timing["update"] += time.perf_counter() - t0
         self.timing["calls"] += 1

@@ -1,110 +1,23 @@
 """The finite-time dynamic-parameter estimator of Section III-B as a Drake-free class.
 
-Layer: numerics (no pydrake). Measurement model y = S Phi (+ noise) with S (N x P)
+Layer: online (no pydrake). Measurement model y = S Phi (+ noise) with S (N x P)
 and y (N,): S = S_r(q, qdot, qddot) and y = tau for the paper's acceleration form,
 S = S_f and y = tau_f for the filtered (acceleration-free) form (see
 drakeft.dynamics.MomentumFilter). drakeft.systems.estimators.EstimatorSystem
 wraps any estimator of this protocol in a LeafSystem; the fused paper block
-drakeft.systems.dynamic_estimator.DynamicFiniteTimeEstimator runs the same kernels
-(its compiled _estimator_sample calls ft_update; drakeft._kernel_cache keys numba's
-cache by every kernel source, so an edit here recompiles it).
+drakeft.systems.dynamic_estimator.DynamicFiniteTimeEstimator runs the same kernel
+(drakeft.kernels.finite_time.ft_update).
 """
 
 from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
-from drakeft.kernels.linalg import accumulate_information, cholesky, cholesky_solve
+from drakeft.kernels.finite_time import ft_step, ft_update, information_step_kernel
 
 __all__ = ["FiniteTimeEstimator", "ft_update", "information_step"]
-
-
-@numba.njit(cache=True)
-def _information_step(U, B, S, tau, decay, h, shift, L, out):  # pragma: no cover
-    """In place: U <- decay U + h S^T S, B <- decay B + h S^T tau; then
-    out = (U + shift I)^-1 B by Cholesky (L is workspace). Returns
-    (min diag L / max diag L)^2, or -1 if U + shift I is not positive definite."""
-    accumulate_information(U, B, S, tau, decay, h)
-    rcond = cholesky(U, L, shift)
-    if rcond < 0.0:
-        return rcond
-    cholesky_solve(L, B, out)
-    return rcond
-
-
-@numba.njit(cache=True)
-def _estimator_update(info, S, tau, decay_step, h, eta, p, L, qb):  # pragma: no cover
-    """One update of the state vector info = [vec(U); B; held; decay] in place;
-    writes Q B_c into ``qb`` if the solve succeeds. Returns the diagonal ratio of
-    the Cholesky factor (-1: not PD, -2: non-finite data)."""
-    n = S.shape[0]
-    finite = True
-    for i in range(n):
-        if not math.isfinite(tau[i]):
-            finite = False
-        for j in range(p):
-            if not math.isfinite(S[i, j]):
-                finite = False
-    m = p * p + p
-    decay = info[m + 1] * decay_step
-    U = info[: p * p].reshape((p, p))
-    B = info[p * p : m]
-    held = info[m]
-    if finite:
-        rcond = _information_step(U, B, S, tau, decay_step, h, decay * eta, L, qb)
-    else:
-        for k in range(m):
-            info[k] *= decay_step
-        rcond = -2.0
-        held += 1.0
-    if rcond < 0.0 and finite:
-        held += 1.0
-    info[m] = held
-    info[m + 1] = decay
-    return rcond
-
-
-@numba.njit(cache=True)
-def ft_update(
-    info, S, y, decay_step, h, eta, rcond_min, L, solution, estimate
-):  # pragma: no cover
-    """One sample of the FT estimator, in place: (13) on info = [vec(U) (row-major);
-    B; held count; e^{-delta t}], then the solve of (18)-(19) into the workspace
-    ``solution`` (P,), copied into ``estimate`` (P,) if it is finite and its
-    Cholesky diagonal ratio squared is >= rcond_min; otherwise the estimate is held
-    and the sample counted in info's held entry. decay_step = e^{-delta h},
-    eta of Q0 = eta I, L (P, P) workspace.
-
-    Returns True if the estimate was updated. The kernel of both
-    FiniteTimeEstimator and drakeft.systems.dynamic_estimator's fused block."""
-    p = solution.shape[0]
-    rcond = _estimator_update(info, S, y, decay_step, h, eta, p, L, solution)
-    finite = True
-    for j in range(p):
-        finite = finite and math.isfinite(solution[j])
-    if rcond >= rcond_min and finite:
-        for j in range(p):
-            estimate[j] = solution[j]
-        return True
-    if rcond >= 0.0:
-        info[p * p + p] += 1.0  # ill-conditioned: keep the previous estimate, count it
-    return False
-
-
-@numba.njit(cache=True)
-def _ft_step(
-    state, S, y, decay_step, h, eta, rcond_min, L, solution
-):  # pragma: no cover
-    """FiniteTimeEstimator.step on state = [vec(U); B; held; decay; estimate].
-
-    Returns True if the estimate was updated."""
-    m = solution.shape[0] * (solution.shape[0] + 1)
-    return ft_update(
-        state[: m + 2], S, y, decay_step, h, eta, rcond_min, L, solution, state[m + 2 :]
-    )
 
 
 def information_step(U, B, S, tau, decay: float, h: float, shift: float):
@@ -120,7 +33,9 @@ def information_step(U, B, S, tau, decay: float, h: float, shift: float):
     tau = np.ascontiguousarray(tau, dtype=float)
     L = np.zeros_like(U)
     x = np.zeros_like(B)
-    rcond = _information_step(U, B, S, tau, float(decay), float(h), float(shift), L, x)
+    rcond = information_step_kernel(
+        U, B, S, tau, float(decay), float(h), float(shift), L, x
+    )
     if rcond < 0:
         x[:] = np.nan
     return U, B, x, rcond
@@ -224,7 +139,7 @@ class FiniteTimeEstimator:
 
         S must be a C-contiguous float64 (N, P) array and y (N,) (not checked
         beyond what numba's typing does: this is the per-sample path)."""
-        return _ft_step(
+        return ft_step(
             state,
             S,
             y,
