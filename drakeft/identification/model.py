@@ -29,6 +29,7 @@ import numpy as np
 
 from drakeft.dynamics import BaseParameters, DynamicRegressor, JointModel
 from drakeft.kernels.smoothing import local_polynomial_kernel
+from drakeft.online.natural import pseudo_inertia
 from drakeft.robots import RobotModel, load_robot
 
 __all__ = [
@@ -36,6 +37,7 @@ __all__ = [
     "IdentificationModel",
     "default_half_width",
     "local_polynomial",
+    "pseudo_inertia",
     "resolve_robot",
     "smoothed_states",
 ]

@@ -28,14 +28,13 @@ import dataclasses
 import math
 
 import numpy as np
-from numba import njit
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
 from drakeft.dynamics import acceleration_kernel
 from drakeft.identification.batch import LinearFit
 from drakeft.identification.model import IdentificationModel, local_polynomial
-from drakeft.kernels.linalg import all_finite
+from drakeft.kernels.log_regressor import log_filter_step, log_midpoint
 from drakeft.online.estimators import FiniteTimeEstimator
 from drakeft.systems.estimators import EstimatorSystem
 
@@ -99,40 +98,17 @@ class JointLogSource(LeafSystem):
         return self._actuation
 
 
-@njit(cache=True)
 def _regressor_step(
     x, q, v, tau, h, alpha, C, W, YW, jm, coulomb, cols, Y, qm, vm, am
-):  # pragma: no cover
+) -> bool:
     """FilteredLogRegressor's update on its state x in place (see its docstring):
-    the midpoint regressor Y (drakeft.dynamics.acceleration_kernel), its Coulomb
-    columns (``coulomb``: their first index, or -1) replaced by the mean of the
-    endpoint values, gathered at the base columns ``cols``, then the filter step.
+    the midpoint (drakeft.kernels.log_regressor.log_midpoint), its regressor Y
+    (drakeft.dynamics.acceleration_kernel), then the filter step (log_filter_step).
     Returns False (x unchanged) if the data are not finite."""
-    n = q.shape[0]
-    p = cols.shape[0]
-    for i in range(n):
-        qm[i] = 0.5 * (q[i] + x[2 + i])
-        vm[i] = 0.5 * (v[i] + x[2 + n + i])
-        am[i] = (v[i] - x[2 + n + i]) / h
+    log_midpoint(x, q, v, h, qm, vm, am)
     if acceleration_kernel(qm, vm, am, C, W, YW, jm, Y) != 0:
         return False
-    if not all_finite(tau):
-        return False
-    if coulomb >= 0:
-        # the mean of the endpoint values, as tau_m: tanh(v / v_c) is far from
-        # linear over one step near v = 0
-        vs = jm[4]
-        for i in range(n):
-            Y[i, coulomb + i] = 0.5 * (np.tanh(v[i] / vs) + np.tanh(x[2 + n + i] / vs))
-    b = 1.0 - alpha
-    s0 = 2 + 3 * n
-    for i in range(n):
-        for j in range(p):
-            k = s0 + i * p + j
-            x[k] = alpha * x[k] + b * Y[i, cols[j]]
-        k = s0 + n * p + i
-        x[k] = alpha * x[k] + b * 0.5 * (tau[i] + x[2 + 2 * n + i])
-    return True
+    return log_filter_step(x, v, tau, alpha, jm, coulomb, cols, Y)
 
 
 class FilteredLogRegressor(LeafSystem):

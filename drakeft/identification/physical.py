@@ -33,7 +33,8 @@ from pydrake.solvers import (
 )
 
 from drakeft.identification.batch import LinearFit
-from drakeft.identification.model import IdentificationModel, pseudo_inertia
+from drakeft.identification.model import IdentificationModel
+from drakeft.online.natural import pseudo_inertia
 
 __all__ = ["SolverError", "fit_physical", "is_physically_consistent"]
 

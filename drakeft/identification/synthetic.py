@@ -18,12 +18,9 @@ import dataclasses
 import numpy as np
 from pydrake.multibody.tree import MultibodyForces, RotationalInertia, SpatialInertia
 
-from drakeft.identification.model import (
-    IdentificationModel,
-    pseudo_inertia,
-    spatial_inertia_to_phi,
-)
+from drakeft.identification.model import IdentificationModel, spatial_inertia_to_phi
 from drakeft.logs import JointLog
+from drakeft.online.natural import pseudo_inertia
 
 __all__ = ["SyntheticConfig", "SyntheticLog", "simulate_log", "jittery_times"]
 

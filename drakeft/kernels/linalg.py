@@ -1,10 +1,18 @@
 """Small numba linear-algebra kernels: the one linear-algebra module of drakeft.
 
-Layer: numerics (no pydrake). Every kernel works in caller-provided workspaces and
-allocates nothing. The kernels that call these (the online estimators, and through
-drakeft.online.estimators.ft_update the fused paper block) inline them; numba's
+Layer: kernels (no pydrake). Every kernel works in caller-provided workspaces and
+allocates nothing. The kernels that call these (drakeft.kernels.estimators,
+finite_time, natural, smoothing, log_regressor, and through
+drakeft.kernels.finite_time.ft_update the fused paper block) inline them; numba's
 cache is keyed by the source of every kernel file (drakeft._kernel_cache), so an
 edit here recompiles them.
+
+Besides the general kernels: named specialisations (``cholesky4``,
+``inverse_from_cholesky4`` for the natural law's 4 x 4 blocks,
+``cholesky_solve_inplace`` for the local polynomial fit), kept apart where a
+general kernel would change a bit, and the numpy helpers of the batch solvers
+(``weighted_normal_equations``, ``jacobi_scaled_cholesky_solve``,
+``jacobi_scaled_ridge_solve``).
 """
 
 from __future__ import annotations
