@@ -8,8 +8,8 @@ import pytest
 
 from drakeft.dynamics import BaseParameters, InertialRegressor
 from drakeft.excitation import FourierExcitation
-from drakeft.models import make_baxter_plant, models_dir
 from drakeft.kernels import linalg as _linalg
+from drakeft.models import make_baxter_plant, models_dir
 from drakeft.online.dynamic_estimators import (
     CompositeEstimator,
     ConcurrentLearningEstimator,

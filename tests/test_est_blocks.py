@@ -130,3 +130,20 @@ def test_column_scale_is_a_public_cached_attribute():
     scale = model.column_scale
     assert scale is model.column_scale  # computed once
     assert scale.shape == (model.base.num_base,) and np.all(scale > 0)
+
+
+def test_old_module_names_re_export_the_package():
+    """drakeft.online.dynamic_estimators (the old module) and the package
+    drakeft.online.estimators give the same classes, one per law module."""
+    import importlib
+
+    from drakeft.online import dynamic_estimators as old
+    from drakeft.online import estimators as new
+
+    for name in new.__all__:
+        assert getattr(new, name).__name__ == name
+    for name in old.__all__:
+        cls = getattr(old, name)
+        assert cls is getattr(new, name)
+        module = importlib.import_module(cls.__module__)
+        assert module.__name__.startswith("drakeft.online.estimators.")

@@ -5,8 +5,10 @@ physically consistent (SDP) and the online (log replayed through Drake blocks)
 methods on the first part of a log and validates them on the rest; see
 drakeft.identification.pipeline. The pieces: model (regressor with friction and
 armature), smoothing (parallel filtering, the cut-off chosen by blocked
-cross-validation), batch, physical, online, urdf, synthetic (logs with a known
-answer), outputs (files), command (``drakeft identify``), validate
+cross-validation), preparation (the log's checks), batch, robust (gap filling,
+Huber's loss), physical, online (the log replayed through Drake blocks), scoring
+(held-out RMSE), results (what identify returns), urdf, synthetic (logs with a
+known answer), outputs (files), command (``drakeft identify``), validate
 (``drakeft validate``).
 
 The names below are imported on first use, so that ``drakeft --help`` does not

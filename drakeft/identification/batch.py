@@ -35,6 +35,7 @@ from drakeft.identification.model import (
 )
 from drakeft.kernels.linalg import (
     jacobi_scaled_cholesky_solve,
+    joint_normal_equations,
     weighted_normal_equations,
 )
 
@@ -149,12 +150,7 @@ def fit_linear(
         ExcitationError: Yr is numerically rank deficient (check_excitation).
     """
     K, n, p = Yr.shape
-    G = np.empty((n, p, p))
-    b = np.empty((n, p))
-    for j in range(n):
-        Yj = np.ascontiguousarray(Yr[:, j, :])
-        G[j] = Yj.T @ Yj
-        b[j] = Yj.T @ tau[:, j]
+    G, b = joint_normal_equations(Yr, tau)
     info = _check_gram(model, G.sum(axis=0), K * n)
     sigma = np.ones(n)
     theta = _solve(G, b, sigma)

@@ -45,7 +45,11 @@ import math
 import numpy as np
 
 from drakeft.identification.model import default_half_width, local_polynomial
-from drakeft.kernels.linalg import jacobi_scaled_ridge_solve, weighted_normal_equations
+from drakeft.kernels.linalg import (
+    jacobi_scaled_ridge_solve,
+    joint_normal_equations,
+    weighted_normal_equations,
+)
 from drakeft.kernels.smoothing import sosfilt_inplace
 
 __all__ = [
@@ -352,12 +356,7 @@ def _grams(Yr: np.ndarray, y: np.ndarray, chunks: np.ndarray, count: int):
     b = np.zeros((count, n, p))
     for c in range(count):
         rows = chunks == c
-        Yc = Yr[rows]
-        yc = y[rows]
-        for j in range(n):
-            Yj = np.ascontiguousarray(Yc[:, j, :])
-            G[c, j] = Yj.T @ Yj
-            b[c, j] = Yj.T @ yc[:, j]
+        G[c], b[c] = joint_normal_equations(Yr[rows], y[rows])
     return G, b
 
 

@@ -11,7 +11,8 @@ Besides the general kernels: named specialisations (``cholesky4``,
 ``inverse_from_cholesky4`` for the natural law's 4 x 4 blocks,
 ``cholesky_solve_inplace`` for the local polynomial fit), kept apart where a
 general kernel would change a bit, and the numpy helpers of the batch solvers
-(``weighted_normal_equations``, ``jacobi_scaled_cholesky_solve``,
+(``joint_normal_equations``, ``weighted_normal_equations``,
+``jacobi_scaled_cholesky_solve``,
 ``jacobi_scaled_ridge_solve``).
 """
 
@@ -32,6 +33,7 @@ __all__ = [
     "inverse_from_cholesky4",
     "jacobi_scaled_cholesky_solve",
     "jacobi_scaled_ridge_solve",
+    "joint_normal_equations",
     "min_eigenvalue",
     "weighted_normal_equations",
 ]
@@ -241,6 +243,20 @@ def cholesky_solve_inplace(G, R):  # pragma: no cover
 
 
 # ---- numpy helpers of the batch solvers (LAPACK through numpy, not numba) -----
+
+
+def joint_normal_equations(Y: np.ndarray, y: np.ndarray):
+    """Per joint j, G_j = sum_k Y_kj^T Y_kj and b_j = sum_k Y_kj^T y_kj, from
+    the stacked regressor Y (K, n, p) and measurements y (K, n): (G (n, p, p),
+    b (n, p)), the information of the batch least-squares fits."""
+    _, n, p = Y.shape
+    G = np.empty((n, p, p))
+    b = np.empty((n, p))
+    for j in range(n):
+        Yj = np.ascontiguousarray(Y[:, j, :])
+        G[j] = Yj.T @ Yj
+        b[j] = Yj.T @ y[:, j]
+    return G, b
 
 
 def weighted_normal_equations(G: np.ndarray, b: np.ndarray, w: np.ndarray):

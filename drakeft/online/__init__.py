@@ -4,6 +4,12 @@ For a real robot's control callback (libfranka, ur_rtde, the Baxter SDK) and for
 the LeafSystems of drakeft.systems, which wrap these same classes (one
 implementation). Nothing here allocates per call.
 
+The estimators (drakeft.online.estimators, one law per module: the paper's
+FiniteTimeEstimator, GradientEstimator, RlsEstimator, CompositeEstimator,
+DremEstimator, ConcurrentLearningEstimator; ``make_estimator`` builds one by kind
+from drakeft.online.registry), the natural adaptive law (NaturalAdaptiveLaw) and
+the controllers are importable from here without pydrake.
+
 Each estimator follows the protocol of the handbook: ``initial_state()``,
 ``step(state, h, S, y)`` in place, ``estimate(state)``, ``excitation(state)``,
 ``rejected(state)`` and ``update(h, S, y)`` on an internal state. The LeafSystem
