@@ -7,7 +7,8 @@ Diagram (one per cell; everything but the estimator is the same for every cell):
     plant state, plant generalized_acceleration, measured torque -->
         AccelerationRegressor --regressor, torque--> EstimatorSystem(estimator)
                                                  --> BatchLeastSquares
-    measured torque = applied torque + sigma * RandomSource (Gaussian, held 1 period)
+    measured torque = applied torque + sigma * RandomSource (Gaussian, held 1 period;
+        drakeft.systems.sensors.add_additive_noise)
 
 The controller is Drake's InverseDynamicsController on the true model (the
 parameters never feed back: the run isolates the estimator; the FT *controller*
@@ -42,11 +43,11 @@ import time
 import traceback
 
 import numpy as np
-from pydrake.common import RandomDistribution, RandomGenerator
+from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, Gain, LogVectorOutput, RandomSource
+from pydrake.systems.primitives import LogVectorOutput
 
 from drakeft.campaigns.blocks import BatchLeastSquares
 from drakeft.campaigns.config import Cell
@@ -57,6 +58,7 @@ from drakeft.robots import load_robot
 from drakeft.systems.estimators import EstimatorSystem
 from drakeft.systems.excitation import FourierTrajectorySource
 from drakeft.systems.regressors import AccelerationRegressor
+from drakeft.systems.sensors import add_additive_noise
 
 __all__ = ["DIVERGED_REL_ERROR", "LOG_PERIOD", "run_cell"]
 
@@ -140,15 +142,9 @@ def _simulate(cell: Cell) -> dict:
     sigma = cell.sensor_settings.torque_noise_sigma
     measured = controller.get_output_port_control()
     if sigma > 0:
-        noise = builder.AddNamedSystem(
-            "torque_noise", RandomSource(RandomDistribution.kGaussian, n, h)
+        measured, _ = add_additive_noise(
+            builder, measured, sigma, h, name="torque_noise"
         )
-        scale = builder.AddNamedSystem("torque_noise_sigma", Gain(sigma, n))
-        adder = builder.AddNamedSystem("measured_torque", Adder(2, n))
-        builder.Connect(noise.get_output_port(0), scale.get_input_port())
-        builder.Connect(measured, adder.get_input_port(0))
-        builder.Connect(scale.get_output_port(), adder.get_input_port(1))
-        measured = adder.get_output_port()
     reg = builder.AddNamedSystem("regressor", AccelerationRegressor(regressor, base))
     builder.Connect(plant.get_state_output_port(), reg.get_input_port_estimated_state())
     builder.Connect(
