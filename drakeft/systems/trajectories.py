@@ -123,6 +123,17 @@ class IntervalExcitationSource(LeafSystem):
         """The (start, end) pairs (s) during which the reference moves."""
         return self._intervals.copy()
 
+    @property
+    def num_joints(self) -> int:
+        """N, the number of joints of the reference."""
+        return self._n
+
+    def moving_reference(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q_d, qdot_d) while moving, at excitation time s = s(t) (rad, rad/s):
+        a cos(omega s + b pi) + c and -a omega sin(omega s + b pi)."""
+        phase = self._omega * s + self._b
+        return self._a * np.cos(phase) + self._c, -self._a * self._omega * np.sin(phase)
+
     def excitation_time(self, t: float) -> tuple[float, float]:
         """(s(t), ds/dt): time spent moving up to t (s), and 1 if moving at t."""
         s = 0.0
@@ -204,14 +215,12 @@ def interval_excitation_trajectory(
         if source.excitation_time(mid)[1] > 0:
             n = max(2, int(np.ceil((t1 - t0) / knot_spacing)) + 1)
             breaks = np.linspace(t0, t1, n)
-            q = np.empty((source._n, n))
-            qd = np.empty((source._n, n))
+            q = np.empty((source.num_joints, n))
+            qd = np.empty((source.num_joints, n))
             for k, t in enumerate(breaks):
                 # Slopes from inside the interval (the right end is a hold).
                 s, _ = source.excitation_time(t)
-                phase = source._omega * s + source._b
-                q[:, k] = source._a * np.cos(phase) + source._c
-                qd[:, k] = -source._a * source._omega * np.sin(phase)
+                q[:, k], qd[:, k] = source.moving_reference(s)
             piece = PiecewisePolynomial.CubicHermite(breaks, q, qd)
         else:
             q0 = source.evaluate(t0)[0]
