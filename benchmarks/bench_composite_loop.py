@@ -11,8 +11,9 @@ controller, the tracking RMSE over t >= 5 s and the final relative error of the
 controller's base-parameter estimate (drakeft.experiments.dynamic.compute_metrics:
 the same definitions for all three), and the wall time of each run.
 
-``make_composite_diagram`` is the demo diagram (also used by
-tests/test_composite_controller.py); the experiment builders wire the same blocks.
+``make_composite_diagram`` is the experiment's diagram
+(drakeft.experiments.dynamic.make_dynamic_diagram) with a Composite controller
+(also used by tests/test_composite_controller.py).
 
 Run: python benchmarks/bench_composite_loop.py [--duration 30]
      [--regressor filtered|acceleration] [--initial-gain 1] [--forgetting 0.5]
@@ -22,30 +23,24 @@ Run: python benchmarks/bench_composite_loop.py [--duration 30]
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import time
 
 import numpy as np
-from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, Saturation
 
-from drakeft.dynamics import BaseParameters, InertialRegressor
-from drakeft.excitation import FourierExcitation
 from drakeft.experiments.dynamic import (
     DynamicExperimentResult,
+    NoEstimator,
     compute_metrics,
-    excitation_path,
     load_dynamic_config,
+    make_dynamic_diagram,
     resolve_gains,
     robot_of,
     run_dynamic_experiment,
 )
-from drakeft.models import add_baxter
-from drakeft.systems.controllers import CompositeAdaptiveController
-from drakeft.systems.excitation import FourierTrajectorySource
-from drakeft.systems.regressors import AccelerationRegressor, FilteredRegressor
+from drakeft.experiments.dynamic.config import Composite
 
 #: The composite law's settings on Baxter (see CompositeAdaptiveController).
 FORGETTING = 5.0  # lambda_0 (1/s)
@@ -63,9 +58,11 @@ def make_composite_diagram(
     max_trace: float | None = None,
     prediction_weight: float = PREDICTION_WEIGHT,
 ):
-    """The composite closed loop; returns (diagram, parts).
+    """The composite closed loop, built by the experiment's own builder
+    (drakeft.experiments.dynamic.make_dynamic_diagram with a Composite
+    controller and no separate estimator); returns (diagram, parts).
 
-    parts: plant, controller, regressor_block, regressor (InertialRegressor),
+    parts (DynamicParts; ``parts["name"]`` works): plant, controller, regressor,
     base, phi_r (true base parameters), effort_limits, logs "state_log",
     "desired_log", "actuation_log", "parameter_log".
     """
@@ -73,95 +70,16 @@ def make_composite_diagram(
         raise ValueError(
             f"regressor must be filtered or acceleration, got {regressor!r}"
         )
-    h = config.time_step
-    builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", MultibodyPlant(0.0))
-    add_baxter(plant)
-    plant.Finalize()
-    inertial = InertialRegressor(plant)
-    base = BaseParameters.from_regressor(
-        inertial, num_samples=config.base_samples, seed=config.base_seed
+    composite = Composite(
+        forgetting=forgetting,
+        initial_gain=initial_gain,
+        max_trace=max_trace,
+        prediction_weight=prediction_weight,
+        regressor=regressor,
+        filter_time_constant=time_constant,
     )
-    phi_r = base.project(inertial.parameters(plant.CreateDefaultContext()))
-
-    excitation = FourierExcitation.load(excitation_path(config))
-    source = builder.AddNamedSystem("excitation", FourierTrajectorySource(excitation))
-    # The experiment's damping for its robot (K1 left empty there: Baxter's is
-    # the paper's).
-    K1 = resolve_gains(config, robot_of(config)).K1
-    controller = builder.AddNamedSystem(
-        "controller",
-        CompositeAdaptiveController(
-            inertial,
-            base,
-            K1=K1,
-            lambda_=config.lambda_,
-            forgetting=forgetting,
-            initial_gain=initial_gain,
-            max_trace=max_trace,
-            prediction_weight=prediction_weight,
-            time_step=h,
-        ),
-    )
-    effort = np.array(
-        [
-            plant.get_joint_actuator(a).effort_limit()
-            for a in plant.GetJointActuatorIndices()
-        ]
-    )
-    saturation = builder.AddNamedSystem("saturation", Saturation(-effort, effort))
-    builder.Connect(controller.get_output_port_actuation(), saturation.get_input_port())
-    applied = saturation.get_output_port()
-    builder.Connect(applied, plant.get_actuation_input_port())
-    state = plant.get_state_output_port()
-    builder.Connect(state, controller.get_input_port_estimated_state())
-    builder.Connect(
-        source.get_output_port_desired_state(),
-        controller.get_input_port_desired_state(),
-    )
-    builder.Connect(
-        source.get_output_port_desired_acceleration(),
-        controller.get_input_port_desired_acceleration(),
-    )
-    if regressor == "filtered":
-        block = FilteredRegressor(
-            inertial, base, time_constant=time_constant, time_step=h
-        )
-    else:
-        block = AccelerationRegressor(inertial, base)
-    block = builder.AddNamedSystem("dynamic_regressor", block)
-    builder.Connect(state, block.get_input_port_estimated_state())
-    builder.Connect(applied, block.get_input_port_actuation())
-    if regressor == "acceleration":
-        builder.Connect(
-            plant.get_generalized_acceleration_output_port(),
-            block.get_input_port_generalized_acceleration(),
-        )
-    builder.Connect(
-        block.get_output_port_regressor(), controller.get_input_port_regressor()
-    )
-    builder.Connect(block.get_output_port_torque(), controller.get_input_port_torque())
-    lp = config.log_period
-    parts = dict(
-        plant=plant,
-        controller=controller,
-        regressor_block=block,
-        regressor=inertial,
-        base=base,
-        phi_r=phi_r,
-        effort_limits=effort,
-        state_log=LogVectorOutput(state, builder, lp),
-        desired_log=LogVectorOutput(
-            source.get_output_port_desired_state(), builder, lp
-        ),
-        actuation_log=LogVectorOutput(
-            controller.get_output_port_actuation(), builder, h
-        ),
-        parameter_log=LogVectorOutput(
-            controller.get_output_port_estimated_parameters(), builder, lp
-        ),
-    )
-    return builder.Build(), parts
+    config = dataclasses.replace(config, controller=composite, estimator=NoEstimator())
+    return make_dynamic_diagram(config)
 
 
 def run_composite(config, **kwargs) -> dict:
