@@ -10,8 +10,9 @@ error, the count outside max(1 %, 1e-4), and the wall time per control step with
 the ratio new/current (CPU time per step, time.process_time, which a loaded
 machine distorts less than wall time; both are printed).
 
-``make_filtered_diagram`` is the demo diagram (also used by
-tests/test_filtered_loop.py); the experiment builders wire the same blocks.
+``make_filtered_diagram`` is the experiment's diagram
+(drakeft.experiments.dynamic.make_dynamic_diagram) with the estimator on the
+filtered regressor (also used by tests/test_filtered_loop.py).
 
 Run: python benchmarks/bench_filtered_loop.py [--duration 30] [--rounds 3]
      [--friction]
@@ -27,34 +28,17 @@ import time
 # spin after each small call and would count as this process's CPU time.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np
-from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Saturation
+import dataclasses
 
-from drakeft.dynamics import (
-    BaseParameters,
-    DynamicRegressor,
-    InertialRegressor,
-    JointModel,
-)
-from drakeft.excitation import FourierExcitation
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+
 from drakeft.experiments.dynamic import (
-    excitation_path,
     load_dynamic_config,
     make_dynamic_diagram,
-    resolve_gains,
-    robot_of,
 )
 from drakeft.experiments.dynamic.auto import resolve_auto_settings
-from drakeft.models import add_baxter
-from drakeft.online.estimators import FiniteTimeEstimator
-from drakeft.systems.controllers import AdaptiveFiniteTimeController
-from drakeft.systems.estimators import EstimatorSystem
-from drakeft.systems.excitation import FourierTrajectorySource
-from drakeft.systems.friction import CoulombFriction, set_joint_terms
-from drakeft.systems.regressors import FilteredRegressor
+from drakeft.experiments.dynamic.config import FrictionConfig
 
 #: Joint terms of the friction/armature runs (Baxter left arm, s0..w2).
 VISCOUS = [1.0, 1.0, 0.5, 0.5, 0.2, 0.2, 0.05]  # N m s/rad
@@ -63,175 +47,72 @@ COULOMB_VELOCITY = 0.05  # rad/s
 ARMATURE = [0.05, 0.05, 0.02, 0.02, 0.005, 0.005, 0.005]  # kg m^2 (reflected)
 
 
-def make_filtered_diagram(config, *, friction: bool = False, time_constant=0.02):
-    """The FT closed loop on (S_f, tau_f); returns (diagram, parts).
+def filtered_config(config, *, friction: bool = False, time_constant=0.02):
+    """``config`` with the FT estimator on the FilteredRegressor (time constant
+    l), and with FRICTION / ARMATURE in the plant and the model if ``friction``.
 
-    parts: plant, controller, regressor_block, estimator, model (DynamicRegressor),
-    base (its BaseParameters), phi_r (true base parameters of the model),
-    selection (controller base <- model base), logs "estimate_log",
-    "parameter_log", "state_log", "desired_log".
+    The estimator's forgetting and initial information are those chosen for
+    ``config`` itself (the paper's values for the paper's config:
+    drakeft.experiments.dynamic.auto), not re-chosen for the friction run, and
+    the controller does not compensate the joint terms.
     """
-    h = config.time_step
-    builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", MultibodyPlant(0.0))
-    add_baxter(plant)
-    names = [
-        plant.get_joint_actuator(a).joint().name()
-        for a in plant.GetJointActuatorIndices()
-    ]
-    if friction:
-        set_joint_terms(plant, names, viscous=VISCOUS, armature=ARMATURE)
-    plant.Finalize()
-    n = plant.num_actuated_dofs()
-    inertial = InertialRegressor(plant)
-    joint_model = (
-        JointModel(
-            viscous=True,
-            coulomb=True,
-            armature=True,
-            coulomb_velocity=COULOMB_VELOCITY,
-        )
-        if friction
-        else JointModel()
-    )
-    model = DynamicRegressor(inertial, joint_model)
-    kw = dict(num_samples=config.base_samples, seed=config.base_seed)
-    base = BaseParameters.from_regressor(model, **kw)
-    base_c = BaseParameters.from_regressor(inertial, **kw)  # the controller's
-    coulomb = np.asarray(COULOMB) if friction else None
-    phi = model.parameters(plant.CreateDefaultContext(), coulomb=coulomb)
-    phi_r = base.project(phi)
-    # The controller's base parameters are the inertial ones: the same greedy
-    # columns (the joint-term columns come after them); a combined one may carry
-    # an armature term (e.g. "... + Ia(left_s0)"), which is its Slotine-Li value.
-    where = {int(c): k for k, c in enumerate(base.column_indices)}
-    selection = np.zeros((base_c.num_base, base.num_base))
-    for k, c in enumerate(base_c.column_indices):
-        selection[k, where[int(c)]] = 1.0
-
-    excitation = FourierExcitation.load(excitation_path(config))
-    source = builder.AddNamedSystem("excitation", FourierTrajectorySource(excitation))
-    # The experiment's gains for its robot (K1, K2, Gamma_d left empty there).
-    gains = resolve_gains(config, robot_of(config))
-    ft = config.controller
-    controller = builder.AddNamedSystem(
-        "controller",
-        AdaptiveFiniteTimeController(
-            inertial,
-            base_c,
-            K1=gains.K1,
-            K2=gains.K2,
-            lambda_=config.lambda_,
-            time_step=h,
-            adaptation_gain=gains.adaptation_gain,
-            robust=ft.robust_term,
-            boundary_layer=ft.boundary_layer,
-            leakage=ft.leakage,
-        ),
-    )
-    effort = np.array(
-        [
-            plant.get_joint_actuator(a).effort_limit()
-            for a in plant.GetJointActuatorIndices()
-        ]
-    )
-    saturation = builder.AddNamedSystem("saturation", Saturation(-effort, effort))
-    builder.Connect(controller.get_output_port_actuation(), saturation.get_input_port())
-    applied = saturation.get_output_port()
-    if friction:
-        coulomb_block = builder.AddNamedSystem(
-            "coulomb",
-            CoulombFriction(
-                COULOMB,
-                COULOMB_VELOCITY,
-                num_positions=plant.num_positions(),
-                num_velocities=plant.num_velocities(),
-            ),
-        )
-        builder.Connect(applied, coulomb_block.get_input_port_actuation())
-        builder.Connect(
-            plant.get_state_output_port(),
-            coulomb_block.get_input_port_estimated_state(),
-        )
-        builder.Connect(
-            coulomb_block.get_output_port_actuation(), plant.get_actuation_input_port()
-        )
-    else:
-        builder.Connect(applied, plant.get_actuation_input_port())
-    builder.Connect(
-        plant.get_state_output_port(), controller.get_input_port_estimated_state()
-    )
-    builder.Connect(
-        source.get_output_port_desired_state(),
-        controller.get_input_port_desired_state(),
-    )
-    builder.Connect(
-        source.get_output_port_desired_acceleration(),
-        controller.get_input_port_desired_acceleration(),
-    )
-    regressor_block = builder.AddNamedSystem(
-        "filtered_regressor",
-        FilteredRegressor(model, base, time_constant=time_constant, time_step=h),
-    )
-    builder.Connect(
-        plant.get_state_output_port(), regressor_block.get_input_port_estimated_state()
-    )
-    builder.Connect(applied, regressor_block.get_input_port_actuation())
-    # The config's estimator with its unset fields resolved (the paper's values
-    # for the paper's config: drakeft.experiments.dynamic.auto).
     settings = resolve_auto_settings(config)[0].estimator
-    estimator = builder.AddNamedSystem(
-        "estimator",
-        EstimatorSystem(
-            FiniteTimeEstimator(
-                base.num_base,
-                n,
-                forgetting=settings.forgetting,
-                initial_information=settings.initial_information,
+    estimator = dataclasses.replace(
+        config.estimator,
+        regressor="filtered",
+        filter_time_constant=time_constant,
+        forgetting=settings.forgetting,
+        initial_information=settings.initial_information,
+    )
+    config = dataclasses.replace(config, estimator=estimator)
+    if friction:
+        config = dataclasses.replace(
+            config,
+            friction=FrictionConfig(
+                viscous=VISCOUS, coulomb=COULOMB, coulomb_velocity=COULOMB_VELOCITY
             ),
-            config.estimator.time_step,
-        ),
-    )
-    builder.Connect(
-        regressor_block.get_output_port_regressor(),
-        estimator.get_input_port_regressor(),
-    )
-    builder.Connect(
-        regressor_block.get_output_port_torque(), estimator.get_input_port_torque()
-    )
-    if base.num_base == base_c.num_base:
-        target = estimator.get_output_port_estimated_parameters()
-        assert np.array_equal(selection, np.eye(base.num_base))
-    else:
-        gain = builder.AddNamedSystem("selection", MatrixGain(selection))
-        builder.Connect(
-            estimator.get_output_port_estimated_parameters(), gain.get_input_port()
+            armature=ARMATURE,
+            # The controller identifies the inertial parameters only and does
+            # not add the estimated joint-term torque (the loop of issue 11).
+            controller=dataclasses.replace(
+                config.controller, compensate_joint_terms=False
+            ),
         )
-        target = gain.get_output_port()
-    builder.Connect(target, controller.get_input_port_estimator())
-    lp = config.log_period
+    return config
+
+
+def make_filtered_diagram(config, *, friction: bool = False, time_constant=0.02):
+    """The FT closed loop on (S_f, tau_f), built by the experiment's own builder
+    (drakeft.experiments.dynamic.make_dynamic_diagram of
+    :func:`filtered_config`); returns (diagram, parts).
+
+    parts: plant, controller, estimator, model (DynamicRegressor, or the
+    InertialRegressor without friction), base (its BaseParameters), phi_r (true
+    base parameters of the model), selection (controller base <- model base),
+    logs "estimate_log" (the estimator's estimate), "parameter_log", "state_log",
+    "desired_log".
+    """
+    diagram, dynamic = make_dynamic_diagram(
+        filtered_config(config, friction=friction, time_constant=time_constant)
+    )
+    terms = dynamic.joint_terms
+    own = terms.model is not None
+    base = terms.base if own else dynamic.base
     parts = dict(
-        plant=plant,
-        controller=controller,
-        regressor_block=regressor_block,
-        estimator=estimator,
-        model=model,
+        plant=dynamic.plant,
+        controller=dynamic.controller,
+        estimator=dynamic.estimator,
+        model=terms.model if own else dynamic.regressor,
         base=base,
-        controller_base=base_c,
-        phi_r=phi_r,
-        selection=selection,
+        controller_base=dynamic.base,
+        phi_r=terms.phi_r,
+        selection=terms.selection if own else np.eye(base.num_base),
+        estimate_log=dynamic.estimator_log if own else dynamic.estimate_log,
+        parameter_log=dynamic.parameter_log,
+        state_log=dynamic.state_log,
+        desired_log=dynamic.desired_log,
     )
-    parts["estimate_log"] = LogVectorOutput(
-        estimator.get_output_port_estimated_parameters(), builder, lp
-    )
-    parts["parameter_log"] = LogVectorOutput(
-        controller.get_output_port_estimated_parameters(), builder, lp
-    )
-    parts["state_log"] = LogVectorOutput(plant.get_state_output_port(), builder, lp)
-    parts["desired_log"] = LogVectorOutput(
-        source.get_output_port_desired_state(), builder, lp
-    )
-    return builder.Build(), parts
+    return diagram, parts
 
 
 def errors(estimate, truth) -> tuple[float, int]:
