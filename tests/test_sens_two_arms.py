@@ -203,3 +203,11 @@ def test_the_end_effector_sensor_measures_one_arm():
         )
     with pytest.raises(ValueError, match="no frame named 'nowhere'"):
         EndEffectorPositionSensor(plant, "dh_frame_0", "nowhere", arm_a)
+
+
+def test_an_encoder_coarser_than_the_arms_joint_range_names_that_joint():
+    plant, _, _, arm_b = two_arm_plant()
+    dut = SensorsConfig(encoder_resolution=[0.0] * 6 + [10.0])
+    with pytest.raises(ValueError, match=r"encoder_resolution\[6\].*'left_w2'"):
+        dut.validate(plant, H, arm_b)
+    SensorsConfig(encoder_resolution=[DELTA] * 7).validate(plant, H, arm_b)
