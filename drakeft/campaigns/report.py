@@ -87,7 +87,7 @@ def _figures(rows, config: BenchmarkConfig, out: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from drakeft.campaigns.runner import curve_name
+    from drakeft.campaigns.results import curve_name
 
     names = []
     sensors = list(config.sensors)
