@@ -481,3 +481,4 @@ def _register_builtins() -> None:
 
 
 _register_builtins()
+KINEMATIC_ESTIMATORS = _KINEMATIC_ESTIMATORS  # public alias (helper kin)

@@ -110,9 +110,9 @@ def unidentifiable(estimator: str, chain) -> tuple[str, ...]:
     """The parameters of ``chain`` that ``estimator`` cannot identify: those
     no velocity sees (drakeft.kinematics.velocity_unidentifiable) for an
     estimator of the filtered form, none for the position form."""
-    from drakeft.experiments.registry import _KINEMATIC_ESTIMATORS
+    from drakeft.experiments.registry import KINEMATIC_ESTIMATORS
 
-    form = _KINEMATIC_ESTIMATORS[estimator][1]
+    form = KINEMATIC_ESTIMATORS[estimator][1]
     return _velocity_unidentifiable(chain) if form == "filtered" else ()
 
 
