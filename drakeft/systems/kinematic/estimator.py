@@ -18,6 +18,9 @@ from drakeft.online.kinematic import (
     KinematicLaw,
 )
 
+#: The status the periodic updates return (Drake copies it): made once.
+_SUCCEEDED = EventStatus.Succeeded()
+
 __all__ = [
     "FORMS",
     "FiniteTimeKinematicEstimator",
@@ -189,7 +192,7 @@ class KinematicEstimatorBase(LeafSystem):
         if not self._step(context, discrete_state):
             # A non-finite sample: the state is held and counted.
             discrete_state.get_mutable_value(self._g_count)[0] += 1.0
-        return EventStatus.Succeeded()
+        return _SUCCEEDED
 
 
 class FiniteTimeKinematicEstimator(KinematicEstimatorBase):

@@ -9,6 +9,9 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 
 from drakeft.online.kinematic import KinematicSampleFilter
 
+#: The status the periodic updates return (Drake copies it): made once.
+_SUCCEEDED = EventStatus.Succeeded()
+
 __all__ = ["KinematicFilter"]
 
 
@@ -163,4 +166,4 @@ class KinematicFilter(LeafSystem):
         ):
             count = discrete_state.get_mutable_value(self._g_count)
             count[0] += 1.0
-        return EventStatus.Succeeded()
+        return _SUCCEEDED

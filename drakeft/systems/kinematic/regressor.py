@@ -57,8 +57,9 @@ class KinematicRegressor(LeafSystem):
         self._h = h
         if isinstance(chain, DHChain):
             size = 2 * n
-            self._q_index = np.arange(n)
-            self._v_index = np.arange(n, 2 * n)
+            # Slices, not index arrays: a view instead of a copy per call.
+            self._q_index = slice(0, n)
+            self._v_index = slice(n, 2 * n)
         else:
             size = chain.num_plant_states
             index = chain.state_indices
