@@ -17,3 +17,18 @@ from drakeft.online.controllers import AdaptiveFiniteTimeController
 from drakeft.online.estimators import FiniteTimeEstimator
 
 __all__ = ["AdaptiveFiniteTimeController", "FiniteTimeEstimator"]
+
+# The kinematic laws (helper kin): plain classes wrapped by drakeft.systems.kinematic.
+from drakeft.online.kinematic import (  # noqa: E402
+    FiniteTimeKinematicLaw,
+    GradientKinematicLaw,
+    KinematicRLSLaw,
+    KinematicSampleFilter,
+)
+
+__all__ += [
+    "FiniteTimeKinematicLaw",
+    "GradientKinematicLaw",
+    "KinematicRLSLaw",
+    "KinematicSampleFilter",
+]
