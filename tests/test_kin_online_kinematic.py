@@ -269,3 +269,45 @@ def test_online_kinematic_runs_without_drake():
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith("ok")
+
+
+def test_filter_with_a_chain_equals_regressor_then_filter():
+    """KinematicFilter(chain=...) reads the joint state and gives, bit for bit,
+    the outputs of KinematicRegressor feeding a KinematicFilter."""
+    from drakeft.kinematics import BAXTER_DH
+    from drakeft.systems.kinematic import KinematicRegressor
+
+    rng = np.random.default_rng(8)
+    h = BAXTER_DH.num_parameters
+    regressor = KinematicRegressor(BAXTER_DH)
+    reg_context = regressor.CreateDefaultContext()
+    plain = KinematicFilter(h, 0.01, H)
+    fused = KinematicFilter(h, 0.01, H, chain=BAXTER_DH)
+    names = [fused.get_input_port(i).get_name() for i in range(2)]
+    assert names == ["estimated_state", "measured_position"]
+    with pytest.raises(RuntimeError, match="no position_regressor"):
+        fused.get_input_port_position_regressor()
+    with pytest.raises(ValueError, match="unknowns"):
+        KinematicFilter(h + 1, 0.01, H, chain=BAXTER_DH)
+    contexts = [plain.CreateDefaultContext(), fused.CreateDefaultContext()]
+
+    def fix(state, x):
+        regressor.get_input_port_estimated_state().FixValue(reg_context, state)
+        Wa = regressor.get_output_port_position_regressor().Eval(reg_context)
+        plain.get_input_port_position_regressor().FixValue(contexts[0], Wa)
+        fused.get_input_port_estimated_state().FixValue(contexts[1], state)
+        for dut, context in zip((plain, fused), contexts, strict=True):
+            dut.get_input_port_measured_position().FixValue(context, x)
+
+    fix(rng.normal(size=2 * BAXTER_DH.num_joints), rng.normal(size=3))
+    for dut, context in zip((plain, fused), contexts, strict=True):
+        dut.ExecuteInitializationEvents(context)
+    for _ in range(30):
+        fix(rng.normal(size=2 * BAXTER_DH.num_joints), rng.normal(size=3))
+        for dut, context in zip((plain, fused), contexts, strict=True):
+            context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
+        a, b = (c.get_discrete_state() for c in contexts)
+        for i in range(a.num_groups()):
+            assert np.array_equal(
+                a.get_vector(i).CopyToVector(), b.get_vector(i).CopyToVector()
+            )

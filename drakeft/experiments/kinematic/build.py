@@ -2,8 +2,10 @@
 
     IntervalExcitationSource --desired_state, desired_acceleration-->
         InverseDynamicsController --generalized force--> MultibodyPlant (robot)
-    plant state [--> sensors] --> KinematicRegressor --position_regressor-->
-        KinematicFilter
+    plant state [--> sensors] --> KinematicFilter (it evaluates the chain's
+        W_a = [W, x0] itself, as KinematicRegressor does)
+    plant state [--> sensors] --> KinematicRegressor (its outputs for inspection;
+        --position_regressor--> the position form's estimator)
     plant state --> EndEffectorPositionSensor (+ RandomSource noise) --> KinematicFilter
     KinematicFilter --filtered_regressor, filtered_velocity--> estimator
 
@@ -310,14 +312,16 @@ def make_kinematic_diagram(
     estimator, form = add_kinematic_estimator(builder, config, h)
     if form == "filtered":
         # The paper's velocity form: [W, x0] and x through one consistent filter.
+        # The filter evaluates W_a of the chain itself (the regressor's numbers,
+        # one Python port evaluation per step less); the regressor stays in the
+        # diagram for its outputs.
         filt = builder.AddNamedSystem(
             "filter",
-            KinematicFilter(h, config.filter_time_constant, config.time_step),
+            KinematicFilter(
+                h, config.filter_time_constant, config.time_step, chain=chain
+            ),
         )
-        builder.Connect(
-            regressor.get_output_port_position_regressor(),
-            filt.get_input_port_position_regressor(),
-        )
+        builder.Connect(measured_state, filt.get_input_port_estimated_state())
         builder.Connect(measured, filt.get_input_port_measured_position())
         builder.Connect(
             filt.get_output_port_filtered_regressor(),

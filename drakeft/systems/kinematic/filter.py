@@ -1,6 +1,6 @@
 """KinematicFilter: the filters of eq. (9) on the position regressor and x.
 
-Layer: systems. Imports drakeft.online.kinematic only.
+Layer: systems. Imports drakeft.online.kinematic and the sibling regressor.
 """
 
 from __future__ import annotations
@@ -8,6 +8,7 @@ from __future__ import annotations
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from drakeft.online.kinematic import KinematicSampleFilter
+from drakeft.systems.kinematic.regressor import PositionRegressorSampler
 
 #: The status the periodic updates return (Drake copies it): made once.
 _SUCCEEDED = EventStatus.Succeeded()
@@ -55,6 +56,11 @@ class KinematicFilter(LeafSystem):
         - filtered_velocity
         - rejected_count
 
+    With a ``chain``, the block evaluates W_a itself (as KinematicRegressor
+    does) and its first input is ``estimated_state`` (KinematicRegressor's)
+    instead of ``position_regressor``: the same numbers, with one Python port
+    evaluation per step less.
+
     Units: ``position_regressor`` as KinematicRegressor (m),
     ``measured_position`` x (m), ``filtered_regressor`` R_f (3 x h row-major,
     1/s), ``filtered_velocity`` xdot_f (m/s).
@@ -65,6 +71,8 @@ class KinematicFilter(LeafSystem):
         time_step: sample period h (s), > 0.
         zero_initial_position: if True, start x_f at 0 as eq. (9) prints (wrong;
             for comparison only).
+        chain: None (default: input ``position_regressor``), or a DHChain or
+            JointFrameChain with h unknowns (input ``estimated_state``).
     """
 
     def __init__(
@@ -73,6 +81,7 @@ class KinematicFilter(LeafSystem):
         time_constant: float,
         time_step: float = 1e-3,
         zero_initial_position: bool = False,
+        chain=None,
     ):
         super().__init__()
         self._filter = KinematicSampleFilter(
@@ -82,9 +91,23 @@ class KinematicFilter(LeafSystem):
         self._h = h
         self._nw = self._filter.regressor_size
         self._nu = self._filter.sample_size
-        self._position_regressor = self.DeclareVectorInputPort(
-            "position_regressor", self._nw
-        )
+        if chain is None:
+            self._sampler = None
+            self._estimated_state = None
+            self._position_regressor = self.DeclareVectorInputPort(
+                "position_regressor", self._nw
+            )
+        else:
+            self._sampler = PositionRegressorSampler(chain)
+            if self._sampler.num_parameters != h:
+                raise ValueError(
+                    f"the chain has {self._sampler.num_parameters} unknowns, "
+                    f"num_parameters is {h}"
+                )
+            self._position_regressor = None
+            self._estimated_state = self.DeclareVectorInputPort(
+                "estimated_state", self._sampler.state_size
+            )
         self._measured_position = self.DeclareVectorInputPort("measured_position", 3)
         # Discrete state groups: 0 R_f, 1 xdot_f, 2 rejected count,
         # 3 internal [u_last (nu); u_f (nu)].
@@ -126,7 +149,24 @@ class KinematicFilter(LeafSystem):
         self._filter.zero_initial_position = bool(value)
 
     def get_input_port_position_regressor(self):
+        if self._position_regressor is None:
+            raise RuntimeError(
+                "a KinematicFilter with a chain has no position_regressor input"
+            )
         return self._position_regressor
+
+    def get_input_port_estimated_state(self):
+        if self._estimated_state is None:
+            raise RuntimeError(
+                "a KinematicFilter without a chain has no estimated_state input"
+            )
+        return self._estimated_state
+
+    def _regressor_sample(self, context):
+        """vec(W_a) of this step: the input, or the chain at the joint state."""
+        if self._sampler is None:
+            return self._position_regressor.Eval(context)
+        return self._sampler(self._estimated_state.Eval(context))
 
     def get_input_port_measured_position(self):
         return self._measured_position
@@ -143,7 +183,7 @@ class KinematicFilter(LeafSystem):
     # ---------------------------------------------------------------- events
     def _initialize(self, context, discrete_state):
         finite, internal, Rf, xf = self._filter.initialize(
-            self._position_regressor.Eval(context),
+            self._regressor_sample(context),
             self._measured_position.Eval(context),
         )
         discrete_state.get_mutable_vector(self._g_count).SetAtIndex(
@@ -159,7 +199,7 @@ class KinematicFilter(LeafSystem):
         # into it in place (one kernel call, nothing boxed back).
         if not self._filter.update(
             discrete_state.get_mutable_value(self._g_internal),
-            self._position_regressor.Eval(context),
+            self._regressor_sample(context),
             self._measured_position.Eval(context),
             discrete_state.get_mutable_value(self._g_Rf),
             discrete_state.get_mutable_value(self._g_xf),
