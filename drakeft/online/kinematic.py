@@ -9,10 +9,11 @@
 - :class:`KinematicRLSLaw`: recursive least squares with bounded covariance.
 
 Each law holds its constants only. Its state lives in the caller's arrays
-(``initial_state()`` makes them) and ``update(...)`` advances it in place with one
-numba call, so a control callback allocates nothing of its own per step, and
-the LeafSystems of drakeft.systems.kinematic wrap these classes over their
-discrete state (one implementation, the same numbers).
+(``initial_state()`` makes them) and ``update(...)`` advances it in place with
+one compiled-kernel call that returns only a flag: nothing is allocated on the
+Python side per step (the kernels' own temporaries aside). The LeafSystems of
+drakeft.systems.kinematic wrap these classes over their discrete state (one
+implementation, the same numbers).
 
 Units as in drakeft.systems.kinematic: theta (m), gains Gamma (m/s), forgetting
 vartheta (1/s), time steps h (s).

@@ -40,8 +40,8 @@ then T = D theta to rounding. R_f,k - a R_f,k-1 = (W_k - W_k-1)/l1: this is eq.
 The blocks wrap the Drake-free laws of drakeft.online.kinematic (their
 kernels are in drakeft.kernels.kinematic). One module per block:
 
-- :mod:`.regressor`: KinematicRegressor;
-- :mod:`.filter`: KinematicFilter;
+- :mod:`.regressor`: KinematicRegressor (and PositionRegressorSampler, its W_a);
+- :mod:`.filter`: KinematicFilter (optionally evaluating W_a of a chain itself);
 - :mod:`.estimator`: KinematicEstimatorBase, FiniteTimeKinematicEstimator (either
   form; PositionKinematicEstimator is its position form),
   GradientKinematicEstimator;
@@ -58,7 +58,10 @@ from drakeft.systems.kinematic.estimator import (
     PositionKinematicEstimator,
 )
 from drakeft.systems.kinematic.filter import KinematicFilter
-from drakeft.systems.kinematic.regressor import KinematicRegressor
+from drakeft.systems.kinematic.regressor import (
+    KinematicRegressor,
+    PositionRegressorSampler,
+)
 from drakeft.systems.kinematic.rls import KinematicRLSEstimator
 
 __all__ = [
@@ -70,4 +73,5 @@ __all__ = [
     "KinematicRLSEstimator",
     "KinematicRegressor",
     "PositionKinematicEstimator",
+    "PositionRegressorSampler",
 ]
