@@ -35,6 +35,12 @@ from drakeft.online.estimators import (
     GradientEstimator,
     RlsEstimator,
 )
+from drakeft.online.kinematic import (
+    FiniteTimeKinematicLaw,
+    GradientKinematicLaw,
+    KinematicRLSLaw,
+    KinematicSampleFilter,
+)
 from drakeft.online.natural import NaturalAdaptiveLaw
 from drakeft.online.registry import ESTIMATORS, make_estimator
 
@@ -46,8 +52,12 @@ __all__ = [
     "ConcurrentLearningEstimator",
     "DremEstimator",
     "FiniteTimeEstimator",
+    "FiniteTimeKinematicLaw",
     "GradientEstimator",
+    "GradientKinematicLaw",
     "JointTermFeedforward",
+    "KinematicRLSLaw",
+    "KinematicSampleFilter",
     "Na2015Controller",
     "NaturalAdaptiveLaw",
     "PidBaseline",
