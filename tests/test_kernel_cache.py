@@ -7,8 +7,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 import drakeft
 from drakeft import _kernel_cache as dut
 
@@ -102,9 +100,6 @@ def _kernels_outside() -> list[str]:
     ]
 
 
-@pytest.mark.xfail(
-    bool(_kernels_outside()), reason="other helpers' kernels still moving", strict=False
-)
 def test_every_kernel_lives_in_the_kernels_package():
     # The cache key covers drakeft/kernels/ only: a kernel defined elsewhere would
     # keep stale machine code of the kernels it inlines.

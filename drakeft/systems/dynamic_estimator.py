@@ -13,12 +13,12 @@ import numbers
 import time
 from typing import NamedTuple
 
-import numba
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drakeft.dynamics import check_regressor_and_base, slotine_li_kernel
-from drakeft.online.estimators import ft_update, information_step
+from drakeft.dynamics import check_regressor_and_base
+from drakeft.kernels.dynamic_estimator import estimator_sample
+from drakeft.online.estimators import information_step
 
 __all__ = ["DynamicFiniteTimeEstimator", "EstimatorSampleData", "information_step"]
 
@@ -43,34 +43,6 @@ class EstimatorSampleData(NamedTuple):
     L: np.ndarray
     #: (U_c + e^{-delta t} eta I)^-1 B_c (P,).
     solution: np.ndarray
-
-
-@numba.njit(cache=True)
-def _estimator_sample(
-    x, vdot, tau, consts, cols, C, W, YW, S_full, S, L, solution, info, qb
-):  # pragma: no cover
-    """One update of DynamicFiniteTimeEstimator in place on its state: the
-    regressor S_k = S(q_k, qdot_k, qddot_k)[:, cols] (eq. 6), then the step of (13),
-    the solve of (18)-(19) and the hold logic (drakeft.online.estimators.ft_update).
-
-    x = [q; qdot]; consts = (e^{-delta h}, h, eta, min_reciprocal_condition);
-    C, W, YW are InertialRegressor.chain (the ChainModel), S_full (N, 10N), S (N, P),
-    L (P, P) and ``solution`` (P,) workspaces. info is the state group [vec(U_c);
-    B_c; held; e^{-delta t}], qb the Q B_c group: written only if the solve is
-    accepted (otherwise the previous Q B_c is held and counted). Returns True if
-    Q B_c was updated.
-    """
-    n = tau.shape[0]
-    p = cols.shape[0]
-    if slotine_li_kernel(x[:n], x[n:], x[n:], vdot, C, S_full, W, YW) == 0:
-        for i in range(n):
-            for j in range(p):
-                S[i, j] = S_full[i, cols[j]]
-    else:
-        S[:, :] = np.nan  # ft_update skips the sample and counts it
-    return ft_update(
-        info, S, tau, consts[0], consts[1], consts[2], consts[3], L, solution, qb
-    )
 
 
 class DynamicFiniteTimeEstimator(LeafSystem):
@@ -198,7 +170,7 @@ class DynamicFiniteTimeEstimator(LeafSystem):
         info = np.zeros(self._info_size)
         info[-1] = 1.0
         z = np.zeros(2 * n)  # compile (or load from numba's cache) for these types
-        _estimator_sample(
+        estimator_sample(
             z, z[:n].copy(), z[:n].copy(), *self._kernel_data, info, np.zeros(p)
         )
         # "regressor": None, it runs inside the update's kernel (not timed apart).
@@ -282,10 +254,10 @@ class DynamicFiniteTimeEstimator(LeafSystem):
         return self._base.reduce(S) if self._base is not None else S
 
     def _update(self, context, discrete_state):
-        # One kernel (_estimator_sample) on the state groups in place: Drake
+        # One kernel (estimator_sample) on the state groups in place: Drake
         # initializes discrete_state to the current values. Each input is read once.
         t0 = time.perf_counter()
-        _estimator_sample(
+        estimator_sample(
             self._state.Eval(context),
             self._acceleration.Eval(context),
             self._actuation.Eval(context),
