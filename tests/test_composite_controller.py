@@ -16,9 +16,7 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import InitializeAutoDiff
 
-from drakeft.dynamics import BaseParameters, InertialRegressor
 from drakeft.experiments.dynamic import load_dynamic_config
-from drakeft.models import make_baxter_plant
 from drakeft.systems.controllers import CompositeAdaptiveController
 from drakeft.systems.controllers import composite as composite_block
 
@@ -33,12 +31,9 @@ LAMBDA = 5.0
 
 
 @pytest.fixture(scope="module")
-def model():
-    plant = make_baxter_plant()
-    regressor = InertialRegressor(plant)
-    base = BaseParameters.from_regressor(regressor)
-    phi = regressor.parameters(plant.CreateDefaultContext())
-    return plant, regressor, base, base.project(phi)
+def model(baxter_model):
+    m = baxter_model
+    return m.plant, m.regressor, m.base, m.phi_r
 
 
 def model_term(plant, q, v, v_r, vdot_r):

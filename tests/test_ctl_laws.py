@@ -8,8 +8,6 @@ import numpy as np
 import pytest
 
 from drakeft import online
-from drakeft.dynamics import BaseParameters, InertialRegressor
-from drakeft.models import make_baxter_plant
 from drakeft.systems import controllers as blocks
 
 K1 = np.array([320.0, 185.0, 40.0, 42.0, 5.0, 10.0, 0.38])
@@ -19,12 +17,9 @@ LAMBDA = 5.0
 
 
 @pytest.fixture(scope="module")
-def model():
-    plant = make_baxter_plant()
-    regressor = InertialRegressor(plant)
-    base = BaseParameters.from_regressor(regressor)
-    phi = regressor.parameters(plant.CreateDefaultContext())
-    return regressor, base, base.project(phi)
+def model(baxter_model):
+    m = baxter_model
+    return m.regressor, m.base, m.phi_r
 
 
 def _inputs(rng, n=7):

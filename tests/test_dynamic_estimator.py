@@ -4,10 +4,8 @@ import numpy as np
 import pytest
 from pydrake.multibody.tree import MultibodyForces
 
-from drakeft.dynamics import BaseParameters, InertialRegressor
 from drakeft.excitation import FourierExcitation
 from drakeft.experiments.dynamic import repo_root
-from drakeft.models import make_baxter_plant
 from drakeft.systems.dynamic_estimator import (
     DynamicFiniteTimeEstimator,
     information_step,
@@ -17,12 +15,9 @@ H = 1e-3
 
 
 @pytest.fixture(scope="module")
-def model():
-    plant = make_baxter_plant()
-    regressor = InertialRegressor(plant)
-    base = BaseParameters.from_regressor(regressor)
-    phi = regressor.parameters(plant.CreateDefaultContext())
-    return plant, regressor, base, base.project(phi)
+def model(baxter_model):
+    m = baxter_model
+    return m.plant, m.regressor, m.base, m.phi_r
 
 
 def inverse_dynamics(plant, context, q, v, vdot):

@@ -15,8 +15,6 @@ from numba.core.runtime import _nrt_python as _nrt
 from numba.core.runtime import rtsys
 
 from drakeft import laws
-from drakeft.dynamics import BaseParameters, InertialRegressor
-from drakeft.models import make_baxter_plant
 from drakeft.online import AdaptiveFiniteTimeController
 from drakeft.systems import controllers as systems_controllers
 
@@ -28,12 +26,9 @@ EPS = 0.5
 
 
 @pytest.fixture(scope="module")
-def model():
-    plant = make_baxter_plant()
-    regressor = InertialRegressor(plant)
-    base = BaseParameters.from_regressor(regressor)
-    phi = regressor.parameters(plant.CreateDefaultContext())
-    return plant, regressor, base, phi, base.project(phi)
+def model(baxter_model):
+    m = baxter_model
+    return m.plant, m.regressor, m.base, m.phi, m.phi_r
 
 
 def make(model, **kw):
