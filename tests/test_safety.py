@@ -439,8 +439,11 @@ def test_yaml_1e_minus_6_is_a_number(tmp_path):
     assert load_config(path)[1].noise_seed == 12
 
 
-def test_a_config_that_passes_validation_builds():
-    # The edge values the validators allow must build and run.
+def test_a_config_that_passes_validation_builds_and_runs():
+    # The edge values the validators allow must build and run: the arm moves,
+    # its state and the controller's torque stay finite.
+    from pydrake.systems.analysis import Simulator
+
     from drakeft.experiments.dynamic import (
         MIN_BASE_SAMPLES,
         DynamicExperimentConfig,
@@ -455,7 +458,19 @@ def test_a_config_that_passes_validation_builds():
         estimator_time_step=3e-3,
     )
     validate_dynamic(config)
-    make_dynamic_diagram(config)
+    diagram, parts = make_dynamic_diagram(config)
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(0.03)
+    root = simulator.get_context()
+    plant = parts.plant
+    x = plant.GetPositionsAndVelocities(plant.GetMyContextFromRoot(root))
+    assert np.all(np.isfinite(x))
+    assert np.linalg.norm(x[plant.num_positions() :]) > 1e-6
+    assert parts.estimator is None  # PID: no estimator to run
+    tau = parts.controller.get_output_port_actuation().Eval(
+        parts.controller.GetMyContextFromRoot(root)
+    )
+    assert np.all(np.isfinite(tau)) and np.any(tau != 0.0)
 
 
 # ------------------------------------------------------------- 3. divergence
