@@ -14,8 +14,10 @@ A grid::
     initial_estimates: {zero: 0.0}   # optional, label: f, Phi_hat(0) = f Phi_r
     time_step: 0.001                 # optional, estimator period (s)
 
-Every error is a one-line ``BenchmarkConfigError`` (a ValueError) naming the key,
-raised before anything runs.
+Every error is a one-line ``BenchmarkConfigError`` (a
+:class:`drakeft.schema.ConfigError`, a ValueError) naming the key, raised before
+anything runs. The file is read by drakeft.schema's one YAML reader (YAML 1.2
+numbers: ``time_step: 1e-3`` is a float; a key given twice is an error).
 """
 
 from __future__ import annotations
@@ -28,9 +30,8 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_load
-
 from drakeft.online.registry import estimator_config, make_estimator
+from drakeft.schema import ConfigError, load_yaml
 
 __all__ = [
     "BenchmarkConfig",
@@ -55,8 +56,11 @@ TOP_LEVEL = (
 _LABEL = re.compile(r"^[A-Za-z0-9_.+-]+$")
 
 
-class BenchmarkConfigError(ValueError):
+class BenchmarkConfigError(ConfigError):
     """A bad benchmark grid (one line)."""
+
+    def __init__(self, message: str):
+        super().__init__(None, None, message)
 
 
 @dataclass
@@ -283,7 +287,8 @@ def load_benchmark(path: str | Path) -> BenchmarkConfig:
     if not path.is_file():
         _err(f"no such file: {path}")
     try:
-        data = yaml_load(filename=str(path))
+        with open(path, encoding="utf-8") as f:
+            data = load_yaml(f)
     except Exception as e:  # yaml syntax errors come in several types
         _err(f"{path}: not valid YAML ({str(e).splitlines()[0]})")
     return parse_benchmark(data)

@@ -28,6 +28,7 @@ from drakeft.experiments.dynamic import (
     NoEstimator,
     Pid,
     SlotineLi,
+    config_record,
     design_checks,
     labels,
     robot_of,
@@ -374,7 +375,7 @@ def reproduce_dynamic(
             ),
             "ft_realtime_factor_at_least_3": ft.metrics["realtime_factor"] >= 3.0,
         },
-        "config": dataclasses.asdict(config),
+        "config": config_record(config),
         "labels": {k: labels(base.num_standard)[k] for k in names},
         "controllers": {
             k: {key: r.metrics.get(key) for key in DYNAMIC_KEYS}

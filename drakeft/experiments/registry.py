@@ -2,7 +2,9 @@
 
 Every controller and estimator config dataclass (a tagged-union alternative of
 ``controller:`` / ``estimator:``) is registered here with the function that
-builds its block. The builders call :func:`add_controller` and
+builds its block (the dynamic experiment's in drakeft.experiments.dynamic.blocks,
+which the package drakeft.experiments.dynamic imports; the kinematic built-ins
+here). The builders call :func:`add_controller` and
 :func:`add_estimator`, never an if/elif chain on names; a new controller or
 estimator is one config dataclass (in the experiment's ``config``) plus one
 ``register_*`` call.
@@ -27,11 +29,10 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
 from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
-from pydrake.systems.primitives import Multiplexer
 
 __all__ = [
+    "KINEMATIC_ESTIMATORS",
     "ControllerEntry",
     "DynamicBlockContext",
     "EstimatorPorts",
@@ -44,6 +45,7 @@ __all__ = [
     "register_controller",
     "register_estimator",
     "register_kinematic_estimator",
+    "wire_measurement",
 ]
 
 
@@ -115,7 +117,11 @@ class ControllerEntry:
 
 _CONTROLLERS: dict[type, ControllerEntry] = {}
 _ESTIMATORS: dict[type, Callable] = {}
-_KINEMATIC_ESTIMATORS: dict[str, Callable] = {}
+#: Kinematic estimator name -> (make, form, finite_time), see
+#: register_kinematic_estimator.
+KINEMATIC_ESTIMATORS: dict[str, tuple] = {}
+#: The first, private name of KINEMATIC_ESTIMATORS (the same dict).
+_KINEMATIC_ESTIMATORS = KINEMATIC_ESTIMATORS
 
 
 def register_controller(config_type: type, make, reads: str | None, wire=None) -> None:
@@ -144,7 +150,7 @@ def register_kinematic_estimator(
     runs law (12) with gain Gamma (Theorem 1's bound applies)."""
     if form not in ("filtered", "position"):
         raise ValueError(f"form must be filtered or position, got {form!r}")
-    _KINEMATIC_ESTIMATORS[name] = (make, form, finite_time)
+    KINEMATIC_ESTIMATORS[name] = (make, form, finite_time)
 
 
 def controller_entry(config) -> ControllerEntry:
@@ -179,18 +185,18 @@ def add_estimator(
 
 
 def kinematic_estimators() -> tuple[str, ...]:
-    return tuple(_KINEMATIC_ESTIMATORS)
+    return tuple(KINEMATIC_ESTIMATORS)
 
 
 def kinematic_estimator_is_finite_time(name: str) -> bool:
-    return _KINEMATIC_ESTIMATORS[name][2]
+    return KINEMATIC_ESTIMATORS[name][2]
 
 
 def add_kinematic_estimator(builder: DiagramBuilder, config, num_parameters: int):
     """Adds the kinematic estimator named by ``config.estimator`` ("estimator");
     returns (system, form)."""
     try:
-        make, form, _ = _KINEMATIC_ESTIMATORS[config.estimator]
+        make, form, _ = KINEMATIC_ESTIMATORS[config.estimator]
     except KeyError:
         raise ValueError(
             f"estimator must be one of {kinematic_estimators()}, got "
@@ -235,208 +241,13 @@ def wire_measurement(
 # ------------------------------------------------------------ the built-ins
 
 
-def _nominal_parameters(c, ctx: DynamicBlockContext):
-    """The FT controller's fixed M_hat parameters for ``c.nominal_inertia``:
-    None ("none"), or the model's true parameters in the controller's
-    coordinates ("urdf": Phi_r = base.project(phi), or phi without a base)."""
-    if c.nominal_inertia == "none":
-        return None
-    if ctx.true_parameters is None:
-        raise ValueError(
-            f"controller.nominal_inertia: {c.nominal_inertia!r} needs the robot "
-            "model's parameters, which this build does not pass"
-        )
-    phi = np.asarray(ctx.true_parameters, float)
-    return phi if ctx.base is None else ctx.base.project(phi)
-
-
 def _register_builtins() -> None:
-    from drakeft.experiments.dynamic import config as dyn
-    from drakeft.online.estimators import FiniteTimeEstimator
-    from drakeft.systems.controllers import (
-        AdaptiveFiniteTimeController,
-        CompositeAdaptiveController,
-        Na2015Controller,
-        PidBaseline,
-        SlotineLiController,
-    )
-    from drakeft.systems.dynamic_estimator import DynamicFiniteTimeEstimator
-    from drakeft.systems.estimators import EstimatorSystem
     from drakeft.systems.kinematic import (
         FiniteTimeKinematicEstimator,
         GradientKinematicEstimator,
         KinematicRLSEstimator,
         PositionKinematicEstimator,
     )
-    from drakeft.systems.regressors import AccelerationRegressor, FilteredRegressor
-
-    def feedback(ctx):
-        return dict(K1=ctx.K1, lambda_=ctx.lambda_, time_step=ctx.time_step)
-
-    register_controller(
-        dyn.AdaptiveFiniteTime,
-        lambda c, ctx: AdaptiveFiniteTimeController(
-            ctx.regressor,
-            ctx.base,
-            K2=ctx.K2,
-            adaptation_gain=ctx.adaptation_gain,
-            robust=c.robust_term,
-            boundary_layer=c.boundary_layer,
-            leakage=c.leakage,
-            discretization=c.discretization,
-            inertia_floor=c.inertia_floor,
-            nominal_parameters=_nominal_parameters(c, ctx),
-            **feedback(ctx),
-        ),
-        reads="parameter_target",
-    )
-    register_controller(
-        dyn.SlotineLi,
-        lambda c, ctx: SlotineLiController(
-            ctx.regressor, ctx.base, adaptation_gain=c.adaptation_gain, **feedback(ctx)
-        ),
-        reads=None,
-    )
-    register_controller(
-        dyn.Na2015,
-        lambda c, ctx: Na2015Controller(
-            ctx.regressor,
-            ctx.base,
-            adaptation_gain=c.adaptation_gain,
-            error_gain=c.error_gain,
-            **feedback(ctx),
-        ),
-        reads="information",
-    )
-    register_controller(
-        dyn.Pid,
-        lambda c, ctx: PidBaseline(
-            kp=ctx.pid_gains[0],
-            ki=ctx.pid_gains[1],
-            kd=ctx.pid_gains[2],
-            time_step=ctx.time_step,
-        ),
-        reads=None,
-    )
-
-    register_controller(
-        dyn.Composite,
-        lambda c, ctx: CompositeAdaptiveController(
-            ctx.regressor,
-            ctx.base,
-            forgetting=c.forgetting,
-            initial_gain=c.initial_gain,
-            max_trace=c.max_trace,
-            prediction_weight=c.prediction_weight,
-            **feedback(ctx),
-        ),
-        reads=None,
-        wire=lambda b, system, c, ctx, ports: wire_measurement(
-            b, system, c.regressor, c.filter_time_constant, ctx, ports
-        ),
-    )
-
-    def add_dynamic_ft(builder, c, ctx, ports) -> EstimatorPorts:
-        if c.regressor not in ("fused", ""):
-            return add_split_ft(builder, c, ctx, ports)
-        # The fused fast path: regressor, accumulation and solve in one kernel
-        # (the split chain pays a Python port evaluation per block).
-        est = builder.AddNamedSystem(
-            "estimator",
-            DynamicFiniteTimeEstimator(
-                ctx.regressor,
-                ctx.base,
-                forgetting=c.forgetting,
-                initial_information=c.initial_information,
-                time_step=c.time_step,
-            ),
-        )
-        builder.Connect(ports["state"], est.get_input_port_estimated_state())
-        builder.Connect(
-            ports["acceleration"], est.get_input_port_generalized_acceleration()
-        )
-        builder.Connect(ports["applied"], est.get_input_port_actuation())
-
-        def information(b):
-            p = est.num_parameters
-            mux = b.AddNamedSystem("information_mux", Multiplexer([p * p, p]))
-            b.Connect(est.get_output_port_information_matrix(), mux.get_input_port(0))
-            b.Connect(est.get_output_port_information_vector(), mux.get_input_port(1))
-            return mux.get_output_port()
-
-        return EstimatorPorts(
-            system=est,
-            estimated_parameters=est.get_output_port_estimated_parameters(),
-            excitation=est.get_output_port_excitation(),
-            status=est.get_output_port_status(),
-            information=information,
-        )
-
-    def add_split_ft(builder, c, ctx, ports, estimator=None) -> EstimatorPorts:
-        # regressor -> estimator as two blocks, with the same outputs.
-        model, base = ctx.regressor, ctx.base
-        if ctx.estimator_regressor is not None:
-            model, base = ctx.estimator_regressor, ctx.estimator_base
-        if c.regressor == "acceleration":
-            reg = builder.AddNamedSystem(
-                "dynamic_regressor", AccelerationRegressor(model, base)
-            )
-            builder.Connect(
-                ports["acceleration"], reg.get_input_port_generalized_acceleration()
-            )
-        else:
-            reg = builder.AddNamedSystem(
-                "dynamic_regressor",
-                FilteredRegressor(
-                    model,
-                    base,
-                    time_constant=c.filter_time_constant,
-                    time_step=ctx.time_step,
-                ),
-            )
-        builder.Connect(ports["state"], reg.get_input_port_estimated_state())
-        builder.Connect(ports["applied"], reg.get_input_port_actuation())
-        n = ctx.regressor.num_joints
-        if estimator is None:
-            estimator = FiniteTimeEstimator(
-                reg.num_parameters,
-                n,
-                forgetting=c.forgetting,
-                initial_information=c.initial_information,
-            )
-        est = builder.AddNamedSystem(
-            "estimator", EstimatorSystem(estimator, c.time_step)
-        )
-        builder.Connect(reg.get_output_port_regressor(), est.get_input_port_regressor())
-        builder.Connect(reg.get_output_port_torque(), est.get_input_port_torque())
-
-        def information(b):
-            p = est.num_parameters
-            mux = b.AddNamedSystem("information_mux", Multiplexer([p * p, p]))
-            b.Connect(est.get_output_port_information_matrix(), mux.get_input_port(0))
-            b.Connect(est.get_output_port_information_vector(), mux.get_input_port(1))
-            return mux.get_output_port()
-
-        has_information = hasattr(estimator, "information_matrix")
-        return EstimatorPorts(
-            system=est,
-            estimated_parameters=est.get_output_port_estimated_parameters(),
-            excitation=est.get_output_port_excitation(),
-            status=est.get_output_port_status(),
-            information=information if has_information else None,
-        )
-
-    def add_online(builder, c, ctx, ports) -> EstimatorPorts:
-        from drakeft.online.registry import make_estimator
-
-        p = ctx.regressor.num_parameters if ctx.base is None else ctx.base.num_base
-        estimator = make_estimator(
-            {"kind": c.kind, **c.options}, p, ctx.regressor.num_joints
-        )
-        return add_split_ft(builder, c, ctx, ports, estimator)
-
-    register_estimator(dyn.DynamicFiniteTime, add_dynamic_ft)
-    register_estimator(dyn.OnlineEstimator, add_online)
 
     register_kinematic_estimator(
         "ft",

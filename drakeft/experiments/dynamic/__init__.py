@@ -13,9 +13,12 @@ The names of the first layout's ``drakeft.experiments.dynamic`` module are
 re-exported here.
 """
 
+import dataclasses
 from pathlib import Path
 
-from drakeft.experiments.dynamic.build import (  # noqa: I001 - after config
+# The blocks of the dynamic configs, registered with drakeft.experiments.registry.
+import drakeft.experiments.dynamic.blocks  # noqa: F401
+from drakeft.experiments.dynamic.build import (
     DynamicParts,
     FlatSettings,
     Gains,
@@ -43,9 +46,12 @@ from drakeft.experiments.dynamic.config import (
     OnlineEstimator,
     Pid,
     SlotineLi,
+    config_record,
     controller_kind,
     excitation_path,
+    normalize_dynamic,
     repo_root,
+    simulator_config,
     validate,
 )
 from drakeft.experiments.dynamic.figures import (
@@ -68,6 +74,7 @@ from drakeft.experiments.dynamic.run import (
     divergence_checks,
     run_dynamic_experiment,
 )
+from drakeft.experiments.loader import load_mapping, read_mapping
 
 __all__ = [
     "CONTROLLERS",
@@ -93,6 +100,7 @@ __all__ = [
     "SlotineLi",
     "closed_loop_spectral_radius",
     "compute_metrics",
+    "config_record",
     "controller_kind",
     "damping_step_ratio",
     "design_checks",
@@ -107,6 +115,7 @@ __all__ = [
     "resolve_gains",
     "robot_of",
     "run_dynamic_experiment",
+    "simulator_config",
     "table3_rows",
     "validate",
     "write_parameter_figure",
@@ -122,13 +131,17 @@ def load_dynamic_config(
     filename: str | Path | None = None, **overrides
 ) -> DynamicExperimentConfig:
     """Loads a DynamicExperimentConfig from YAML (defaults if None) through the one
-    experiment loader (``drakeft.configs.load_config``), then applies keyword
-    overrides (field names; ``controller="pid"`` shorthands work)."""
-    import dataclasses
-
+    experiment loader (drakeft.experiments.loader, as ``drakeft.configs.load_config``
+    does), then applies keyword overrides (field names; ``controller="pid"``
+    shorthands work)."""
     if filename is None:
         config = DynamicExperimentConfig()
         return dataclasses.replace(config, **overrides) if overrides else config
-    from drakeft.configs import load_config
-
-    return load_config(filename, "dynamic", **overrides)[1]
+    return load_mapping(
+        read_mapping(filename),
+        filename,
+        DynamicExperimentConfig,
+        validate,
+        normalize_dynamic,
+        **overrides,
+    )

@@ -53,7 +53,10 @@ import math
 
 import numpy as np
 
-from drakeft import validation as v
+from drakeft import schema as v
+from drakeft.experiments.dynamic.estimators import PAPER_ESTIMATOR, DynamicFiniteTime
+from drakeft.experiments.dynamic.paths import excitation_path
+from drakeft.experiments.dynamic.signals import real_signals, resolved_regressor
 
 __all__ = [
     "FLOOR_RATIO",
@@ -65,10 +68,6 @@ __all__ = [
     "resolve_auto_settings",
 ]
 
-#: The paper's estimator settings (Section V-B; eta and l are drakeft's).
-PAPER_ESTIMATOR = dict(
-    forgetting=2.0, initial_information=1.0, filter_time_constant=0.01
-)
 #: Accepted ratio of the online error to the settled batch floor (noise only).
 FLOOR_RATIO = 1.25
 #: Relative bias of the decayed prior at the end of the run.
@@ -95,7 +94,6 @@ def _noisy(sensors) -> bool:
 
 def _reference(config, num: int = REFERENCE_SAMPLES):
     from drakeft.excitation import FourierExcitation
-    from drakeft.experiments.dynamic.config import excitation_path
 
     ex = FourierExcitation.load(excitation_path(config))
     t = np.linspace(0.0, ex.period, num, endpoint=False)
@@ -108,11 +106,11 @@ _GRAM_CACHE: dict = {}
 def _lambda_min_gram(config, q, v_, a) -> float:
     """lambda_min of the time average of S^T S along the reference (the
     estimator's base columns, joint terms included)."""
-    from drakeft.experiments.dynamic.build import joint_terms, robot_of
-    from drakeft.experiments.robot import robot_key
+    from drakeft.experiments.dynamic.joint_model import estimator_model
+    from drakeft.experiments.robot import experiment_robot, robot_key
 
-    robot = robot_of(config)
-    terms = joint_terms(config, robot)
+    # The run's robot (drakeft.experiments.dynamic.build.robot_of).
+    robot = experiment_robot(config.robot, config.base_samples, config.base_seed)
     key = (
         robot_key(robot.model.config),
         str(config.excitation_file),
@@ -121,9 +119,10 @@ def _lambda_min_gram(config, q, v_, a) -> float:
         config.model_reduction,
     )
     if key not in _GRAM_CACHE:
-        if terms.model is not None:
-            Y = terms.model.regressor_batch(q, v_, a)
-            cols = None if terms.base is None else terms.base.column_indices
+        model, base = estimator_model(config, robot)
+        if model is not None:
+            Y = model.regressor_batch(q, v_, a)
+            cols = None if base is None else base.column_indices
         else:
             Y = robot.model.regressor.regressor_batch(q, v_, a)
             base = robot.base if config.model_reduction else None
@@ -164,12 +163,6 @@ def resolve_auto_settings(config) -> tuple:
         drakeft.validation.FieldError: a declared sensor set the rule cannot
             serve (an encoder coarser than the motion).
     """
-    from drakeft.experiments.dynamic.config import (
-        DynamicFiniteTime,
-        real_signals,
-        resolved_regressor,
-    )
-
     e = config.estimator
     if not isinstance(e, DynamicFiniteTime):
         return config, {}

@@ -18,11 +18,14 @@ import math
 import time
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from drakeft.experiments.dynamic.auto import resolve_auto_settings
 from drakeft.experiments.dynamic.build import make_dynamic_diagram, reads_acceleration
-from drakeft.experiments.dynamic.config import DynamicExperimentConfig
+from drakeft.experiments.dynamic.config import (
+    DynamicExperimentConfig,
+    simulator_config,
+)
 from drakeft.experiments.dynamic.metrics import (
     compute_metrics,
     regressor_call_time,
@@ -240,16 +243,7 @@ def run_dynamic_experiment(
     diagram, parts = make_dynamic_diagram(config, meshcat=meshcat)
     build_time = time.perf_counter() - t_build
     simulator = Simulator(diagram)
-    ApplySimulatorConfig(
-        SimulatorConfig(
-            integration_scheme=config.integration_scheme,
-            max_step_size=config.time_step,
-            use_error_control=False,
-            target_realtime_rate=0.0,
-            publish_every_time_step=False,
-        ),
-        simulator,
-    )
+    ApplySimulatorConfig(simulator_config(config), simulator)
     if monitor is not None:
         monitor(simulator)
     # The arm starts on the reference: q(0) = q_d(0), qdot(0) = qdot_d(0).

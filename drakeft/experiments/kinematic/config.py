@@ -4,6 +4,12 @@ diagrams/kinematic_estimation.yaml holds the paper's setup; every field equals
 the dataclass default. Load files with ``drakeft.configs.load_config`` (or
 :func:`load_kinematic_config`).
 
+``estimator:`` is a tagged union (``estimator: !KinematicFiniteTime {gain:
+0.025}``, drakeft.experiments.kinematic.estimators); the first layout's strings
+(``estimator: ft``) and flat gain fields are its shorthands and its stored form.
+The integrator is Drake's SimulatorConfig, whose fields ``integrator:`` holds
+(:class:`IntegratorConfig`, :meth:`IntegratorConfig.to_simulator_config`).
+
 Layer: builders (plain dataclasses).
 """
 
@@ -14,7 +20,18 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
-from drakeft import validation as v
+from drakeft import schema as v
+from drakeft.experiments.kinematic.chain import chain_num_parameters
+from drakeft.experiments.kinematic.estimators import (
+    KinematicEstimatorConfig,
+    KinematicFiniteTime,
+    KinematicGradient,
+    KinematicPosition,
+    KinematicRls,
+    flatten_estimator,
+    normalize_kinematic,
+)
+from drakeft.experiments.loader import load_mapping, read_mapping
 from drakeft.experiments.robot import RobotConfig, load_robot
 from drakeft.systems.sensors import SensorsConfig
 from drakeft.systems.trajectories import PAPER_INTERVAL_EXCITATION
@@ -23,11 +40,17 @@ __all__ = [
     "ESTIMATORS",
     "PAPER_INITIAL_ESTIMATE",
     "IntegratorConfig",
+    "KinematicEstimatorConfig",
     "KinematicExperimentConfig",
+    "KinematicFiniteTime",
+    "KinematicGradient",
+    "KinematicPosition",
+    "KinematicRls",
     "SENSOR_FIELDS_WITHOUT_EFFECT",
     "TrajectoryConfig",
     "check_sensors",
     "load_kinematic_config",
+    "normalize_kinematic",
     "validate",
 ]
 
@@ -122,6 +145,9 @@ class KinematicExperimentConfig:
     #: (drakeft.kinematics.velocity_unidentifiable; e.g. Panda and UR5, whose
     #: base translation no velocity sees). The choice is printed by
     #: ``drakeft run`` and recorded in metrics.json (``auto_settings``).
+    #: A tagged estimator (KinematicFiniteTime, KinematicGradient,
+    #: KinematicPosition, KinematicRls; drakeft.experiments.kinematic.estimators)
+    #: is stored as its name, its gains in their fields here.
     estimator: str = ""
     #: Simulated time (s); 40 s in the paper's figures.
     duration: float = 40.0
@@ -209,6 +235,11 @@ class KinematicExperimentConfig:
     integrator: IntegratorConfig = field(default_factory=lambda: IntegratorConfig())
 
     def __post_init__(self):
+        if isinstance(self.estimator, KinematicEstimatorConfig):
+            # A tagged estimator: its name, its gains in the flat fields.
+            self.estimator, values = flatten_estimator(self.estimator)
+            for name, value in values.items():
+                setattr(self, name, value)
         if isinstance(self.robot, str):
             self.robot = RobotConfig(name=self.robot)
         elif isinstance(self.robot, dict):
@@ -279,9 +310,7 @@ def validate(
     optional_vector("ki", config.ki, n, low=0.0, strict=False)
     if config.initial_estimate:
         if num_parameters is None:
-            from drakeft.experiments.kinematic.build import kinematic_chain
-
-            num_parameters = kinematic_chain(config.robot).num_parameters
+            num_parameters = chain_num_parameters(config.robot)
         v.vector("initial_estimate", config.initial_estimate, num_parameters)
     traj = config.trajectory
     for name in ("amplitude", "phase", "offset"):
@@ -374,12 +403,18 @@ def load_kinematic_config(
     filename: str | Path | None = None, overrides: dict | None = None
 ) -> KinematicExperimentConfig:
     """Loads a KinematicExperimentConfig from YAML through the one experiment
-    loader (``drakeft.configs.load_config``), then applies field overrides."""
+    loader (drakeft.experiments.loader, as ``drakeft.configs.load_config``
+    does), then applies field overrides."""
     if filename is not None:
-        from drakeft.configs import load_config
-
         try:
-            return load_config(filename, "kinematic", **(overrides or {}))[1]
+            return load_mapping(
+                read_mapping(filename),
+                filename,
+                KinematicExperimentConfig,
+                validate,
+                normalize_kinematic,
+                **(overrides or {}),
+            )
         except ValueError as e:  # a ConfigError: keep the plain message
             raise ValueError(str(e)) from e
     config = KinematicExperimentConfig()

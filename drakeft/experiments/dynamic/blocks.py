@@ -1,0 +1,225 @@
+"""The blocks of the dynamic experiment's configs, registered with
+drakeft.experiments.registry: one ``register_controller`` or
+``register_estimator`` call per controller or estimator config dataclass
+(drakeft.experiments.dynamic.controllers, .estimators).
+
+Imported by the package drakeft.experiments.dynamic, so that any use of a
+dynamic config finds its blocks registered.
+
+Layer: builders.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.primitives import Multiplexer
+
+from drakeft.experiments.dynamic import controllers as dyn
+from drakeft.experiments.dynamic.estimators import DynamicFiniteTime, OnlineEstimator
+from drakeft.experiments.registry import (
+    DynamicBlockContext,
+    EstimatorPorts,
+    register_controller,
+    register_estimator,
+    wire_measurement,
+)
+from drakeft.online.estimators import FiniteTimeEstimator
+from drakeft.systems.controllers import (
+    AdaptiveFiniteTimeController,
+    CompositeAdaptiveController,
+    Na2015Controller,
+    PidBaseline,
+    SlotineLiController,
+)
+from drakeft.systems.dynamic_estimator import DynamicFiniteTimeEstimator
+from drakeft.systems.estimators import EstimatorSystem
+from drakeft.systems.regressors import AccelerationRegressor, FilteredRegressor
+
+__all__ = ["nominal_parameters"]
+
+
+def nominal_parameters(c, ctx: DynamicBlockContext):
+    """The FT controller's fixed M_hat parameters for ``c.nominal_inertia``:
+    None ("none"), or the model's true parameters in the controller's
+    coordinates ("urdf": Phi_r = base.project(phi), or phi without a base)."""
+    if c.nominal_inertia == "none":
+        return None
+    if ctx.true_parameters is None:
+        raise ValueError(
+            f"controller.nominal_inertia: {c.nominal_inertia!r} needs the robot "
+            "model's parameters, which this build does not pass"
+        )
+    phi = np.asarray(ctx.true_parameters, float)
+    return phi if ctx.base is None else ctx.base.project(phi)
+
+
+def _feedback(ctx):
+    return dict(K1=ctx.K1, lambda_=ctx.lambda_, time_step=ctx.time_step)
+
+
+register_controller(
+    dyn.AdaptiveFiniteTime,
+    lambda c, ctx: AdaptiveFiniteTimeController(
+        ctx.regressor,
+        ctx.base,
+        K2=ctx.K2,
+        adaptation_gain=ctx.adaptation_gain,
+        robust=c.robust_term,
+        boundary_layer=c.boundary_layer,
+        leakage=c.leakage,
+        discretization=c.discretization,
+        inertia_floor=c.inertia_floor,
+        nominal_parameters=nominal_parameters(c, ctx),
+        **_feedback(ctx),
+    ),
+    reads="parameter_target",
+)
+register_controller(
+    dyn.SlotineLi,
+    lambda c, ctx: SlotineLiController(
+        ctx.regressor, ctx.base, adaptation_gain=c.adaptation_gain, **_feedback(ctx)
+    ),
+    reads=None,
+)
+register_controller(
+    dyn.Na2015,
+    lambda c, ctx: Na2015Controller(
+        ctx.regressor,
+        ctx.base,
+        adaptation_gain=c.adaptation_gain,
+        error_gain=c.error_gain,
+        **_feedback(ctx),
+    ),
+    reads="information",
+)
+register_controller(
+    dyn.Pid,
+    lambda c, ctx: PidBaseline(
+        kp=ctx.pid_gains[0],
+        ki=ctx.pid_gains[1],
+        kd=ctx.pid_gains[2],
+        time_step=ctx.time_step,
+    ),
+    reads=None,
+)
+
+register_controller(
+    dyn.Composite,
+    lambda c, ctx: CompositeAdaptiveController(
+        ctx.regressor,
+        ctx.base,
+        forgetting=c.forgetting,
+        initial_gain=c.initial_gain,
+        max_trace=c.max_trace,
+        prediction_weight=c.prediction_weight,
+        **_feedback(ctx),
+    ),
+    reads=None,
+    wire=lambda b, system, c, ctx, ports: wire_measurement(
+        b, system, c.regressor, c.filter_time_constant, ctx, ports
+    ),
+)
+
+
+def _add_dynamic_ft(builder, c, ctx, ports) -> EstimatorPorts:
+    if c.regressor not in ("fused", ""):
+        return _add_split_ft(builder, c, ctx, ports)
+    # The fused fast path: regressor, accumulation and solve in one kernel
+    # (the split chain pays a Python port evaluation per block).
+    est = builder.AddNamedSystem(
+        "estimator",
+        DynamicFiniteTimeEstimator(
+            ctx.regressor,
+            ctx.base,
+            forgetting=c.forgetting,
+            initial_information=c.initial_information,
+            time_step=c.time_step,
+        ),
+    )
+    builder.Connect(ports["state"], est.get_input_port_estimated_state())
+    builder.Connect(
+        ports["acceleration"], est.get_input_port_generalized_acceleration()
+    )
+    builder.Connect(ports["applied"], est.get_input_port_actuation())
+
+    def information(b):
+        p = est.num_parameters
+        mux = b.AddNamedSystem("information_mux", Multiplexer([p * p, p]))
+        b.Connect(est.get_output_port_information_matrix(), mux.get_input_port(0))
+        b.Connect(est.get_output_port_information_vector(), mux.get_input_port(1))
+        return mux.get_output_port()
+
+    return EstimatorPorts(
+        system=est,
+        estimated_parameters=est.get_output_port_estimated_parameters(),
+        excitation=est.get_output_port_excitation(),
+        status=est.get_output_port_status(),
+        information=information,
+    )
+
+
+def _add_split_ft(builder, c, ctx, ports, estimator=None) -> EstimatorPorts:
+    # regressor -> estimator as two blocks, with the same outputs.
+    model, base = ctx.regressor, ctx.base
+    if ctx.estimator_regressor is not None:
+        model, base = ctx.estimator_regressor, ctx.estimator_base
+    if c.regressor == "acceleration":
+        reg = builder.AddNamedSystem(
+            "dynamic_regressor", AccelerationRegressor(model, base)
+        )
+        builder.Connect(
+            ports["acceleration"], reg.get_input_port_generalized_acceleration()
+        )
+    else:
+        reg = builder.AddNamedSystem(
+            "dynamic_regressor",
+            FilteredRegressor(
+                model,
+                base,
+                time_constant=c.filter_time_constant,
+                time_step=ctx.time_step,
+            ),
+        )
+    builder.Connect(ports["state"], reg.get_input_port_estimated_state())
+    builder.Connect(ports["applied"], reg.get_input_port_actuation())
+    n = ctx.regressor.num_joints
+    if estimator is None:
+        estimator = FiniteTimeEstimator(
+            reg.num_parameters,
+            n,
+            forgetting=c.forgetting,
+            initial_information=c.initial_information,
+        )
+    est = builder.AddNamedSystem("estimator", EstimatorSystem(estimator, c.time_step))
+    builder.Connect(reg.get_output_port_regressor(), est.get_input_port_regressor())
+    builder.Connect(reg.get_output_port_torque(), est.get_input_port_torque())
+
+    def information(b):
+        p = est.num_parameters
+        mux = b.AddNamedSystem("information_mux", Multiplexer([p * p, p]))
+        b.Connect(est.get_output_port_information_matrix(), mux.get_input_port(0))
+        b.Connect(est.get_output_port_information_vector(), mux.get_input_port(1))
+        return mux.get_output_port()
+
+    has_information = hasattr(estimator, "information_matrix")
+    return EstimatorPorts(
+        system=est,
+        estimated_parameters=est.get_output_port_estimated_parameters(),
+        excitation=est.get_output_port_excitation(),
+        status=est.get_output_port_status(),
+        information=information if has_information else None,
+    )
+
+
+def _add_online(builder, c, ctx, ports) -> EstimatorPorts:
+    from drakeft.online.registry import make_estimator
+
+    p = ctx.regressor.num_parameters if ctx.base is None else ctx.base.num_base
+    estimator = make_estimator(
+        {"kind": c.kind, **c.options}, p, ctx.regressor.num_joints
+    )
+    return _add_split_ft(builder, c, ctx, ports, estimator)
+
+
+register_estimator(DynamicFiniteTime, _add_dynamic_ft)
+register_estimator(OnlineEstimator, _add_online)

@@ -1,0 +1,175 @@
+"""The controller configs of the dynamic experiment (``controller:``), a tagged union.
+
+Each choice is its own dataclass with its own gains and one default per gain;
+the YAML names it with a tag (``controller: !Pid {kp: [...]}``). The strings of
+the first layout are shorthands of these (drakeft.experiments.dynamic.shorthands).
+
+Layer: builders (plain dataclasses).
+"""
+
+import dataclasses
+from dataclasses import field
+
+__all__ = [
+    "COMPOSITE_REGRESSORS",
+    "DISCRETIZATIONS",
+    "LEAKAGES",
+    "NOMINAL_INERTIAS",
+    "PAPER_ADAPTATION_GAIN",
+    "PAPER_K1",
+    "PAPER_K2",
+    "ROBUST_TERMS",
+    "AdaptiveFiniteTime",
+    "Composite",
+    "ControllerConfig",
+    "Na2015",
+    "Pid",
+    "SlotineLi",
+]
+
+#: The paper's K1, K2 and Gamma_d (Section V-B; N m s/rad, N m, 1): Baxter's
+#: defaults.
+PAPER_K1 = (320.0, 185.0, 40.0, 42.0, 5.0, 10.0, 0.38)
+PAPER_K2 = (26.0, 19.0, 3.0, 5.0, 0.4, 0.75, 0.03)
+PAPER_ADAPTATION_GAIN = 20.0
+
+
+@dataclasses.dataclass
+class AdaptiveFiniteTime:
+    """The proposed controller, eqs. (27), (29), with the estimator's Q B_c.
+
+    Attributes:
+        K2: robust-term gains of (27) (N m), one per joint; empty: the robot's
+            (Baxter: the paper's diag[26, 19, 3, 5, 0.4, 0.75, 0.03]).
+        adaptation_gain: Gamma_d of (29); None (left out): the robot's
+            (Baxter: the paper's 20; other arms: the default-gain rule, which
+            keeps the sampled loop's spectral radius at 1 along the reference).
+        robust_term: "boundary_layer" (chattering-free, default), "sign" (the
+            literal -K2 e_s/||e_s||) or "none".
+        boundary_layer: epsilon of the boundary layer (rad/s). Inside the layer
+            tau_r is a damping K2/epsilon; it is sized from the control period:
+            the sampled closed loop (damping K1 + K2/epsilon, gradient Gamma_d)
+            is stable along the trajectory for epsilon >= 0.2 rad/s at
+            h = 0.5 ms (`closed_loop_spectral_radius`); 0.5 rad/s keeps a margin.
+        leakage: "implicit" (backward Euler, chattering-free) or "explicit"
+            discretization of the leakage of (29).
+        discretization: the sampled law of (27), (29): "explicit" (default,
+            the paper's reproduction) or "sample_rate_aware" (damping and
+            gradient through the predicted errors; stable at 1 kHz with the
+            paper's gains, see drakeft.online.controllers).
+        inertia_floor: mu of the inertia floor of "sample_rate_aware", >= 0.
+        nominal_inertia: the inertia model M_hat of "sample_rate_aware":
+            "none" (default: M(q; Q B_c), the estimator's target, no prior
+            knowledge) or "urdf" (a nominal prior: M(q; Phi_r) with the
+            robot model's own inertial parameters, reduced as the controller's
+            parameters are; Phi_hat(0) = 0 still). Only read by
+            "sample_rate_aware".
+        compensate_joint_terms: when the estimator's model has friction or
+            armature columns, add their estimated torque at the reference,
+            f_v qdot_r + f_c phi(qdot_r) + I_a qddot_r, to (27) (the block
+            drakeft.systems.controllers.JointTermFeedforward; the stability
+            argument is in drakeft.online.controllers.JointTermFeedforward).
+            false: the inertial feedforward only (the behaviour before issue 20).
+    """
+
+    K2: list[float] = field(default_factory=list)
+    adaptation_gain: float | None = None
+    robust_term: str = "boundary_layer"
+    boundary_layer: float = 0.5
+    leakage: str = "implicit"
+    discretization: str = "explicit"
+    inertia_floor: float = 0.5
+    nominal_inertia: str = "none"
+    compensate_joint_terms: bool = True
+
+
+@dataclasses.dataclass
+class SlotineLi:
+    """The Slotine-Li gradient law (no estimator).
+
+    Attributes:
+        adaptation_gain: Gamma: 10. Gamma = 20 (the paper's Gamma_d) diverges at
+            2 kHz without the leakage (10-s runs: Gamma = 5 -> tracking RMSE
+            8.5e-4 rad, 10 -> 4.8e-4, 20 -> diverged).
+    """
+
+    adaptation_gain: float = 10.0
+
+
+@dataclasses.dataclass
+class Na2015:
+    """The estimation-error law after [26] (Na et al. 2015); reads the
+    estimator's information [vec U_c; B_c].
+
+    Attributes:
+        adaptation_gain: Gamma (the same as Gamma_d): 20.
+        error_gain: kappa (1/(units of U_c)): 100, the best of {1, 10, 100} in
+            10-s runs (relative parameter error 6.8e-5, 8.8e-6, 9.2e-7); the
+            implicit step is stable for any kappa.
+    """
+
+    adaptation_gain: float = 20.0
+    error_gain: float = 100.0
+
+
+@dataclasses.dataclass
+class Pid:
+    """A discrete PID baseline (no model, no estimator).
+
+    Attributes:
+        kp: proportional gains (N m/rad); empty: 200 K1 (1/s).
+        ki: integral gains (N m/(rad s)); empty: 3000 K1 (1/s^2).
+        kd: derivative gains (N m s/rad); empty: K1, the damping the control
+            rate allows. Chosen on Baxter as the best of a sweep kp/ki = {5/5,
+            20/50, 50/300, 100/1000, 200/3000} K1 (10-s tracking RMSE 2.0e-2,
+            3.6e-3, 8.2e-4, 2.7e-4, 9.4e-5 rad), none of which clipped the
+            torque; kd = 1.5 K1 did not help. Far stiffer than a real Baxter.
+    """
+
+    kp: list[float] = field(default_factory=list)
+    ki: list[float] = field(default_factory=list)
+    kd: list[float] = field(default_factory=list)
+
+
+@dataclasses.dataclass
+class Composite:
+    """Slotine and Li's composite adaptive controller (1989): the tracking error
+    and the torque-prediction error of a regressor block drive Phi_hat, with a
+    bounded-gain-forgetting gain P. It is its own estimator (``estimator:
+    none``; an estimator, if given, runs beside it and is logged).
+
+    Attributes:
+        forgetting: lambda_0 of the bounded-gain forgetting (1/s): 5.
+        initial_gain: p_0 of P(0) = p_0 I: 100.
+        max_trace: k_0, the bound on trace(P); None: 10 P p_0.
+        prediction_weight: r of the prediction-error weight R = r I: 100. The
+            sampled tracking error biases the estimate by about
+            (r S^T S)^-1 S_r^T e_s; on Baxter (10-s runs, acceleration
+            regressor, p_0 = 100, lambda_0 = 2) r = 1, 100, 1000 ended at
+            relative errors 1.5e-5, 1.6e-7, 2.2e-8, converging more slowly
+            with r.
+        regressor: the prediction-error data: "filtered" (the momentum form
+            through 1/(l s + 1), no acceleration) or "acceleration" (reads the
+            plant's acceleration).
+        filter_time_constant: l of the filtered regressor (s), >= 2 time_step.
+    """
+
+    forgetting: float = 5.0
+    initial_gain: float = 100.0
+    max_trace: float | None = None
+    prediction_weight: float = 100.0
+    regressor: str = "filtered"
+    filter_time_constant: float = 0.02
+
+
+#: Robust terms and leakage discretizations of AdaptiveFiniteTime.
+ROBUST_TERMS = ("boundary_layer", "sign", "none")
+LEAKAGES = ("implicit", "explicit")
+#: Sampled laws of the FT controller (AdaptiveFiniteTime.discretization).
+DISCRETIZATIONS = ("explicit", "sample_rate_aware")
+#: Inertia models of "sample_rate_aware" (AdaptiveFiniteTime.nominal_inertia).
+NOMINAL_INERTIAS = ("none", "urdf")
+#: Measurement models of Composite.regressor.
+COMPOSITE_REGRESSORS = ("filtered", "acceleration")
+
+ControllerConfig = AdaptiveFiniteTime | SlotineLi | Na2015 | Pid | Composite

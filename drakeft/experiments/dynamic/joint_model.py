@@ -1,0 +1,54 @@
+"""The dynamic estimator's model of a config's joint terms (friction, armature).
+
+Layer: builders.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drakeft.experiments.robot import robot_key
+
+__all__ = ["estimator_model"]
+
+_MODELS: dict = {}
+
+
+def estimator_model(config, robot) -> tuple:
+    """(model, base) of the estimator of ``config`` on ``robot`` (an
+    ExperimentRobot), cached: a DynamicRegressor with a column per joint term
+    that ``config`` turns on (viscous, Coulomb friction, armature: any entry
+    > 0) and its BaseParameters (of base_samples, base_seed; None without
+    model_reduction); (None, None) when no joint term is on (the robot's
+    inertial regressor and base). The model of
+    drakeft.experiments.dynamic.build.joint_terms."""
+    from drakeft.dynamics import BaseParameters, DynamicRegressor, JointModel
+
+    n = robot.num_joints
+    f = config.friction
+    fv = np.asarray(f.viscous, float) if len(f.viscous) else np.zeros(n)
+    fc = np.asarray(f.coulomb, float) if len(f.coulomb) else np.zeros(n)
+    ia = np.asarray(config.armature, float) if len(config.armature) else np.zeros(n)
+    on = dict(viscous=bool(fv.any()), coulomb=bool(fc.any()), armature=bool(ia.any()))
+    if not any(on.values()):
+        return None, None
+    key = (
+        robot_key(robot.model.config),
+        tuple(sorted(on.items())),
+        float(f.coulomb_velocity),
+        config.base_samples,
+        config.base_seed,
+        config.model_reduction,
+    )
+    if key not in _MODELS:
+        jm = JointModel(**on, coulomb_velocity=f.coulomb_velocity)
+        model = DynamicRegressor(robot.model.regressor, jm)
+        base = (
+            BaseParameters.from_regressor(
+                model, num_samples=config.base_samples, seed=config.base_seed
+            )
+            if config.model_reduction
+            else None
+        )
+        _MODELS[key] = (model, base)
+    return _MODELS[key]

@@ -1,0 +1,188 @@
+"""The one config schema (issue 19, item 6): one YAML reader, one error type,
+the kinematic estimator as a tagged union, Drake's SimulatorConfig."""
+
+import dataclasses
+
+import pytest
+from pydrake.systems.analysis import SimulatorConfig
+
+from drakeft.campaigns.config import BenchmarkConfigError, load_benchmark
+from drakeft.configs import ConfigError, load_config
+from drakeft.experiments.dynamic.config import (
+    DynamicExperimentConfig,
+    simulator_config,
+)
+from drakeft.experiments.kinematic.config import (
+    KinematicExperimentConfig,
+    KinematicFiniteTime,
+    KinematicGradient,
+    KinematicPosition,
+    KinematicRls,
+)
+from drakeft.robots import RobotError
+from drakeft.schema import FieldError, positive, read_yaml
+from drakeft.validation import FieldError as OldFieldError
+
+GRID = """\
+robots: [baxter]
+estimators:
+  rls: {kind: rls, forgetting: 0.5}
+sensors:
+  clean: {}
+seeds: 1
+duration: 0.4
+time_step: 1e-3
+initial_estimates: {zero: 0.0}
+"""
+
+
+def _write(tmp_path, text, name="config.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+# ------------------------------------------------------------ the YAML reader
+
+
+def test_one_reader_reads_1e_3_as_a_float(tmp_path):
+    dut = read_yaml(_write(tmp_path, "a: 1e-3\nb: 1E+3\nc: .5\nd: 5\n"))
+    assert dut == {"a": 1e-3, "b": 1e3, "c": 0.5, "d": 5}
+    assert isinstance(dut["a"], float) and isinstance(dut["d"], int)
+
+
+def test_the_benchmark_grid_reads_1e_3_as_a_float(tmp_path):
+    dut = load_benchmark(_write(tmp_path, GRID, "bench.yaml"))
+    assert dut.time_step == 1e-3
+    assert isinstance(dut.time_step, float)
+
+
+def test_the_benchmark_grid_rejects_a_key_given_twice(tmp_path):
+    text = GRID + "duration: 0.5\n"
+    with pytest.raises(BenchmarkConfigError, match="given twice"):
+        load_benchmark(_write(tmp_path, text, "bench.yaml"))
+
+
+# --------------------------------------------------------- the one error type
+
+
+def test_every_config_error_is_a_config_error_and_a_value_error(tmp_path):
+    with pytest.raises(FieldError) as field:
+        positive("gain", -1.0)
+    assert str(field.value) == "gain: expected a finite number > 0, got -1.0"
+    with pytest.raises(BenchmarkConfigError) as bench:
+        load_benchmark(tmp_path / "missing.yaml")
+    for e in (field.value, bench.value):
+        assert isinstance(e, ConfigError) and isinstance(e, ValueError)
+    assert OldFieldError is FieldError
+    # The robot's error stays a ValueError too (callers catch ValueError).
+    assert issubclass(RobotError, ValueError)
+
+
+def test_a_config_error_names_the_file_and_the_field(tmp_path):
+    path = _write(tmp_path, "experiment: kinematic\ngain: -1.0\n")
+    with pytest.raises(ConfigError) as e:
+        load_config(path)
+    assert e.value.filename == str(path)
+    assert e.value.field == "gain"
+    assert str(e.value) == f"{path}: gain: expected a finite number > 0, got -1.0"
+
+
+# ------------------------------------- the kinematic estimator, a tagged union
+
+
+@pytest.mark.parametrize(
+    "tagged, flat",
+    [
+        (
+            "estimator: !KinematicGradient {gain: 1000.0, forgetting: 0.02}",
+            "estimator: gradient\ngradient_gain: 1000.0\nforgetting: 0.02",
+        ),
+        (
+            "estimator: !KinematicFiniteTime {gain: 0.03, discretization: explicit}",
+            "estimator: ft\ngain: 0.03\ndiscretization: explicit",
+        ),
+        ("estimator: {gain: 0.03}", "estimator: ft\ngain: 0.03"),
+        (
+            "estimator: !KinematicPosition {gain: 0.03}",
+            "estimator: position\ngain: 0.03",
+        ),
+        (
+            "estimator: !KinematicRls {forgetting: 0.5}",
+            "estimator: rls\nforgetting: 0.5",
+        ),
+    ],
+)
+def test_a_tagged_kinematic_estimator_equals_its_shorthand(tmp_path, tagged, flat):
+    _, dut = load_config(_write(tmp_path, tagged + "\n", "tagged.yaml"))
+    _, expected = load_config(_write(tmp_path, flat + "\n", "flat.yaml"))
+    assert dut == expected
+    assert dut != KinematicExperimentConfig()
+
+
+def test_a_tagged_kinematic_estimator_in_python():
+    cases = [
+        (KinematicFiniteTime(gain=0.03), dict(estimator="ft", gain=0.03)),
+        (KinematicGradient(gain=1e3), dict(estimator="gradient", gradient_gain=1e3)),
+        (KinematicPosition(), dict(estimator="position")),
+        (KinematicRls(forgetting=0.5), dict(estimator="rls", forgetting=0.5)),
+    ]
+    for tagged, flat in cases:
+        assert KinematicExperimentConfig(estimator=tagged) == (
+            KinematicExperimentConfig(**flat)
+        )
+    config = dataclasses.replace(
+        KinematicExperimentConfig(), estimator=KinematicGradient(gain=5.0)
+    )
+    assert (config.estimator, config.gradient_gain) == ("gradient", 5.0)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("estimator: !KinematicKalman {gain: 1.0}", "estimator: unknown tag"),
+        ("estimator: !KinematicRls {gain: 1.0}", "estimator.gain: unknown key"),
+        ("estimator: {gain: fast}", "estimator.gain: expected a number"),
+        (
+            "estimator: !KinematicGradient {gain: 1.0}\ngradient_gain: 2.0",
+            "gradient_gain: given twice: here and inside estimator",
+        ),
+        ("estimator: !KinematicFiniteTime {gain: -1.0}", "gain: expected a finite"),
+    ],
+)
+def test_a_bad_tagged_kinematic_estimator_is_one_line(tmp_path, text, message):
+    path = _write(tmp_path, text + "\n")
+    with pytest.raises(ConfigError) as e:
+        load_config(path, "kinematic")
+    assert message in str(e.value) and "\n" not in str(e.value), str(e.value)
+
+
+# --------------------------------------------------- Drake's SimulatorConfig
+
+
+def test_the_integration_scheme_is_the_shorthand_of_a_simulator_config():
+    config = DynamicExperimentConfig()
+    dut = simulator_config(config)
+    assert isinstance(dut, SimulatorConfig)
+    assert dut.integration_scheme == config.integration_scheme == "runge_kutta2"
+    assert dut.max_step_size == config.time_step
+    assert not dut.use_error_control
+    assert dut.target_realtime_rate == 0.0
+    assert not dut.publish_every_time_step
+
+
+def test_a_simulator_config_in_yaml(tmp_path):
+    text = (
+        "experiment: dynamic\nduration: 1.0\nsimulator:\n"
+        "  integration_scheme: runge_kutta3\n  max_step_size: 2.5e-4\n"
+        "  accuracy: 1e-5\n  use_error_control: true\n"
+    )
+    _, config = load_config(_write(tmp_path, text))
+    dut = simulator_config(config)
+    assert dut.integration_scheme == "runge_kutta3"
+    assert dut.max_step_size == 2.5e-4
+    assert dut.accuracy == 1e-5
+    assert dut.use_error_control
+    bad = text.replace("runge_kutta3", "runge_kutta9")
+    with pytest.raises(ConfigError, match="simulator.integration_scheme"):
+        load_config(_write(tmp_path, bad, "bad.yaml"))
