@@ -59,7 +59,13 @@ from drakeft.experiments.kinematic.config import (
 from drakeft.experiments.kinematic.config import validate as validate_kinematic
 from drakeft.experiments.loader import load_mapping, read_mapping, robot_shorthand
 from drakeft.resources import diagrams_dir
-from drakeft.schema import ConfigError, check_type, read_yaml, short_repr
+from drakeft.schema import (
+    ConfigError,
+    DuplicateKeyError,
+    check_type,
+    read_yaml,
+    short_repr,
+)
 
 __all__ = [
     "EXPERIMENTS",
@@ -67,6 +73,7 @@ __all__ = [
     "PAPER_CONFIGS",
     "VALIDATORS",
     "ConfigError",
+    "DuplicateKeyError",
     "check_type",
     "detect_experiment",
     "load_config",

@@ -186,3 +186,60 @@ def test_a_simulator_config_in_yaml(tmp_path):
     bad = text.replace("runge_kutta3", "runge_kutta9")
     with pytest.raises(ConfigError, match="simulator.integration_scheme"):
         load_config(_write(tmp_path, bad, "bad.yaml"))
+
+
+# ------------------------------------------- the split keeps every name
+
+
+FIRST_NAMES = {
+    "drakeft.experiments.dynamic.config": (
+        "AdaptiveFiniteTime COMPOSITE_REGRESSORS CONTROLLERS CONTROLLER_SHORTHANDS "
+        "Composite ControllerConfig DISCRETIZATIONS DynamicExperimentConfig "
+        "DynamicFiniteTime ESTIMATOR_REGRESSORS ESTIMATOR_SHORTHANDS EstimatorConfig "
+        "FLAT_FIELDS FrictionConfig LEAKAGES MIN_BASE_SAMPLES NOMINAL_INERTIAS Na2015 "
+        "NoEstimator OnlineEstimator PAPER_ADAPTATION_GAIN PAPER_EXCITATION_FILE "
+        "PAPER_K1 PAPER_K2 Pid ROBUST_TERMS SlotineLi apply_controller_shorthand "
+        "check_flat_fields check_sensors controller_kind estimator_from_shorthand "
+        "excitation_path real_signals repo_root resolved_regressor validate"
+    ),
+    "drakeft.configs": (
+        "ConfigError DuplicateKeyError EXPERIMENTS PAPER_CONFIGS VALIDATORS "
+        "detect_experiment load_config load_paper_config normalize_dynamic read_yaml"
+    ),
+    "drakeft.experiments.registry": (
+        "ControllerEntry DynamicBlockContext EstimatorPorts add_controller "
+        "add_estimator add_kinematic_estimator controller_entry "
+        "kinematic_estimator_is_finite_time kinematic_estimators register_controller "
+        "register_estimator register_kinematic_estimator wire_measurement "
+        "KINEMATIC_ESTIMATORS"
+    ),
+    "drakeft.experiments.paper": (
+        "DYNAMIC_KEYS DYNAMIC_RUNS KINEMATIC_DIAGNOSTIC_KEYS KINEMATIC_RUN_KEYS "
+        "RunPool SIGMAS SWEEP_GAINS dynamic_logs dynamic_run_configs "
+        "kinematic_metrics kinematic_run_configs reproduce_dynamic "
+        "reproduce_kinematic save_logs"
+    ),
+    "drakeft.validation": (
+        "MAX_VALUE_CHARS FieldError choice integer nonnegative number positive "
+        "short_repr vector"
+    ),
+}
+
+
+@pytest.mark.parametrize("module", sorted(FIRST_NAMES))
+def test_every_first_name_stays_importable(module):
+    import importlib
+
+    dut = importlib.import_module(module)
+    missing = [n for n in FIRST_NAMES[module].split() if not hasattr(dut, n)]
+    assert not missing
+
+
+def test_the_dynamic_blocks_are_registered_by_the_package():
+    from drakeft.experiments import registry
+    from drakeft.experiments.dynamic.config import AdaptiveFiniteTime, Pid
+
+    for config in (AdaptiveFiniteTime(), Pid()):
+        assert registry.controller_entry(config) is not None
+    assert set(registry.kinematic_estimators()) >= {"ft", "gradient", "position", "rls"}
+    assert registry.KINEMATIC_ESTIMATORS["position"][1] == "position"

@@ -243,11 +243,11 @@ class SimDriver:
             self.diagram.GetInputPort("hold_torque"), self.context, n
         )
         if config is not None:
-            from pydrake.systems.analysis import ResetIntegratorFromFlags
+            from pydrake.systems.analysis import ApplySimulatorConfig
 
-            ResetIntegratorFromFlags(
-                self.simulator, config.integration_scheme, self.period
-            )
+            from drakeft.experiments.dynamic.config import simulator_config
+
+            ApplySimulatorConfig(simulator_config(config, self.period), self.simulator)
         self.simulator.get_mutable_integrator().set_maximum_step_size(self.period)
 
     # ---------------------------------------------------------------- relay

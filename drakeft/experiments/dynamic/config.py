@@ -287,15 +287,18 @@ class DynamicExperimentConfig:
                     self.controller = config
 
 
-def simulator_config(config: DynamicExperimentConfig) -> SimulatorConfig:
+def simulator_config(
+    config: DynamicExperimentConfig, max_step_size: float | None = None
+) -> SimulatorConfig:
     """The run's Drake SimulatorConfig: ``config.simulator`` if set, else the
-    shorthand ``integration_scheme`` at a fixed step of ``time_step`` (no error
-    control, as fast as possible, no publish on every step)."""
+    shorthand ``integration_scheme`` at a fixed step of ``max_step_size``
+    (default ``time_step``; s), no error control, as fast as possible, no
+    publish on every step."""
     if config.simulator is not None:
         return config.simulator
     return SimulatorConfig(
         integration_scheme=config.integration_scheme,
-        max_step_size=config.time_step,
+        max_step_size=config.time_step if max_step_size is None else max_step_size,
         use_error_control=False,
         target_realtime_rate=0.0,
         publish_every_time_step=False,

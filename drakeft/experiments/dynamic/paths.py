@@ -8,6 +8,7 @@ from pathlib import Path
 
 from drakeft.experiments.robot import load_robot
 from drakeft.resources import data_root
+from drakeft.schema import ConfigError
 
 __all__ = ["PAPER_EXCITATION_FILE", "excitation_path", "repo_root"]
 
@@ -33,10 +34,12 @@ def excitation_path(config) -> Path:
             else f"diagrams/excitations/{robot}.yaml"
         )
         if not (repo_root() / name).is_file():
-            raise ValueError(
-                f"excitation_file: robot {robot} has no shipped excitation; write "
+            raise ConfigError(
+                None,
+                "excitation_file",
+                f"robot {robot} has no shipped excitation; write "
                 f"one with `drakeft design-excitation --robot {robot} --out "
-                "FILE.yaml` and set excitation_file: FILE.yaml"
+                "FILE.yaml` and set excitation_file: FILE.yaml",
             )
     p = Path(name)
     return p if p.is_absolute() else repo_root() / p

@@ -92,7 +92,9 @@ def apply_controller_shorthand(config, name: str) -> None:
     """Sets ``config.controller`` (and model_reduction, and the estimator if it is
     the default) from a first-layout controller string."""
     if name not in CONTROLLER_SHORTHANDS:
-        raise ValueError(f"controller must be one of {CONTROLLERS}, got {name!r}")
+        raise ConfigError(
+            None, None, f"controller must be one of {CONTROLLERS}, got {name!r}"
+        )
     cls, estimator, reduction = CONTROLLER_SHORTHANDS[name]
     config.controller = cls()
     config.model_reduction = reduction and config.model_reduction
@@ -115,8 +117,10 @@ def _is_default_estimator(e) -> bool:
 def estimator_from_shorthand(name: str):
     """The estimator config of a shorthand string ("ft", "none")."""
     if name not in ESTIMATOR_SHORTHANDS:
-        raise ValueError(
-            f"estimator must be one of {tuple(ESTIMATOR_SHORTHANDS)}, got {name!r}"
+        raise ConfigError(
+            None,
+            None,
+            f"estimator must be one of {tuple(ESTIMATOR_SHORTHANDS)}, got {name!r}",
         )
     return ESTIMATOR_SHORTHANDS[name]()
 
