@@ -147,7 +147,18 @@ def test_a_tagged_kinematic_estimator_in_python():
             "estimator: !KinematicGradient {gain: 1.0}\ngradient_gain: 2.0",
             "gradient_gain: given twice: here and inside estimator",
         ),
-        ("estimator: !KinematicFiniteTime {gain: -1.0}", "gain: expected a finite"),
+        (
+            "estimator: !KinematicGradient {gain: -1.0}",
+            "estimator.gain: expected a finite number > 0, got -1.0",
+        ),
+        (
+            "estimator: !KinematicRls {initial_estimate: [0.1]}",
+            "estimator.initial_estimate: expected a list of 6 finite numbers",
+        ),
+        (
+            "estimator: !KinematicRls {initial_estimate: [0, 0, 0, 0, 0, .inf]}",
+            "estimator.initial_estimate[5]: expected a finite number",
+        ),
     ],
 )
 def test_a_bad_tagged_kinematic_estimator_is_one_line(tmp_path, text, message):

@@ -85,12 +85,18 @@ def load_mapping(
     filename)``, default :func:`robot_shorthand`), type-checked, loaded, given
     ``overrides`` (field values) and validated (``validate(config)``).
 
+    ``normalize`` returns the rewritten mapping, or (mapping, {stored field:
+    the field as the file wrote it}) when it moved fields (a tagged kinematic
+    estimator's ``estimator.gain`` is stored as ``gain``): an error of a moved
+    field names it as written.
+
     Raises:
         ConfigError: unknown key, wrong type, or a value ``validate`` rejects.
     """
     path = Path(filename)
     raw = {k: v for k, v in raw.items() if k != "experiment"}
     raw = (normalize or robot_shorthand)(raw, path)
+    raw, written = raw if isinstance(raw, tuple) else (raw, {})
     check_type(raw, schema, "", path)
     try:
         config = yaml_load_typed(schema=schema, data=yaml_dump(raw), defaults=schema())
@@ -112,7 +118,15 @@ def load_mapping(
     try:
         validate(config)
     except FieldError as e:
-        raise ConfigError(path, e.field, e.message) from e
+        raise ConfigError(path, _as_written(e.field, written), e.message) from e
     except RobotError as e:
         raise ConfigError(path, "robot", str(e).splitlines()[0]) from e
     return config
+
+
+def _as_written(field: str, written: dict) -> str:
+    """``field`` (``gain``, ``initial_estimate[2]``) as the file wrote it."""
+    for stored, name in written.items():
+        if field == stored or field.startswith(stored + "["):
+            return name + field[len(stored) :]
+    return field

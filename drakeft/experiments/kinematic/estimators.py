@@ -160,10 +160,14 @@ def flatten_estimator(estimator) -> tuple[str, dict]:
     return name, values
 
 
-def normalize_kinematic(raw: dict, filename) -> dict:
+def normalize_kinematic(raw: dict, filename) -> tuple[dict, dict]:
     """Rewrites a raw kinematic YAML mapping into the stored form: the robot
     shorthand (drakeft.experiments.loader.robot_shorthand), and a tagged
     ``estimator:`` mapping into its name and flat fields.
+
+    Returns:
+        (the mapping, {flat field: ``estimator.FIELD``} of the moved gains),
+        as drakeft.experiments.loader.load_mapping takes it.
 
     Raises:
         ConfigError: an unknown tag or key, a wrong type, or a gain given both
@@ -172,7 +176,7 @@ def normalize_kinematic(raw: dict, filename) -> dict:
     raw = robot_shorthand(raw, filename)
     estimator = raw.get("estimator")
     if not isinstance(estimator, dict):
-        return raw
+        return raw, {}
     check_type(estimator, KinematicEstimatorConfig, "estimator", filename)
     tag = estimator.get("_tag")
     classes = {f"!{c.__name__}": c for c in TAGGED_FIELDS}
@@ -188,4 +192,5 @@ def normalize_kinematic(raw: dict, filename) -> dict:
                 f"given twice: here and inside estimator: !{cls.__name__} "
                 f"{{{own[flat]}: ...}}",
             )
-    return {**raw, "estimator": name, **values}
+    written = {flat: f"estimator.{own[flat]}" for flat in values}
+    return {**raw, "estimator": name, **values}, written
