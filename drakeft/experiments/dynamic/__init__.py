@@ -2,7 +2,11 @@
 
 - :mod:`.config`: the settings (``DynamicExperimentConfig``, the tagged
   controller and estimator configs); diagrams/dynamic_estimation.yaml holds
-  the paper's setup;
+  the paper's setup. Its parts: :mod:`.controllers`, :mod:`.estimators`,
+  :mod:`.signals`, :mod:`.paths`, :mod:`.shorthands` (the first layout),
+  :mod:`.validation`; :mod:`.auto` chooses the unset estimator settings;
+- :mod:`.blocks`: the block of each controller and estimator config,
+  registered with drakeft.experiments.registry (imported here);
 - :mod:`.build`: ``make_dynamic_diagram(config)`` -> (diagram, DynamicParts);
 - :mod:`.run`: ``run_dynamic_experiment(config)`` -> DynamicExperimentResult;
 - :mod:`.metrics`: metrics from the logs; :mod:`.checks`: design checks
