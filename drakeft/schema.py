@@ -185,8 +185,23 @@ def _type_name(tp) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
+def _struct_fields(tp) -> dict | None:
+    """{field: type} of a dataclass or of a pydrake struct (its ``__fields__``,
+    e.g. SimulatorConfig); None for any other type."""
+    if dataclasses.is_dataclass(tp):
+        hints = typing.get_type_hints(tp)
+        return {f.name: hints[f.name] for f in dataclasses.fields(tp)}
+    fields = getattr(tp, "__fields__", None) if isinstance(tp, type) else None
+    if isinstance(fields, tuple) and all(
+        hasattr(f, "name") and hasattr(f, "type") for f in fields
+    ):
+        return {f.name: f.type for f in fields}
+    return None
+
+
 def check_type(value, tp, path: str, filename) -> None:
-    """Checks a raw YAML value against a dataclass field type, recursively.
+    """Checks a raw YAML value against a dataclass field type, recursively
+    (dataclasses and pydrake structs such as SimulatorConfig).
 
     A tagged union (``controller: !Pid {...}``, read as the mapping plus
     ``_tag``) picks the alternative of the tag (untagged: the first one).
@@ -195,13 +210,12 @@ def check_type(value, tp, path: str, filename) -> None:
         ConfigError: naming ``filename`` and the dotted ``path``.
     """
     origin = typing.get_origin(tp)
-    if dataclasses.is_dataclass(tp):
+    hints = _struct_fields(tp)
+    if hints is not None:
         if not isinstance(value, dict):
             raise ConfigError(
                 filename, path, f"expected a mapping, got {short_repr(value)}"
             )
-        hints = typing.get_type_hints(tp)
-        hints = {f.name: hints[f.name] for f in dataclasses.fields(tp)}
         for key, sub in value.items():
             if key not in hints:
                 known = ", ".join(hints)

@@ -197,6 +197,12 @@ def test_a_simulator_config_in_yaml(tmp_path):
     bad = text.replace("runge_kutta3", "runge_kutta9")
     with pytest.raises(ConfigError, match="simulator.integration_scheme"):
         load_config(_write(tmp_path, bad, "bad.yaml"))
+    typo = text.replace("accuracy", "acuracy")
+    with pytest.raises(ConfigError, match=r"simulator.acuracy: unknown key"):
+        load_config(_write(tmp_path, typo, "typo.yaml"))
+    word = text.replace("2.5e-4", "fast")
+    with pytest.raises(ConfigError, match="simulator.max_step_size: expected a num"):
+        load_config(_write(tmp_path, word, "word.yaml"))
 
 
 # ------------------------------------------- the split keeps every name
