@@ -81,6 +81,18 @@ class ConfigError(ValueError):
         where = [w for w in (self.filename, field) if w]
         super().__init__(": ".join([*where, message]))
 
+    def __reduce__(self):
+        # Picklable (a worker process's error reaches the parent intact),
+        # whatever the subclass's constructor takes.
+        return _restore, (type(self), self.args, dict(self.__dict__))
+
+
+def _restore(cls, args, state):
+    error = cls.__new__(cls)
+    error.args = args
+    error.__dict__.update(state)
+    return error
+
 
 class FieldError(ConfigError):
     """A config field holds a bad value. str(): ``FIELD: expected ..., got ...``."""

@@ -79,6 +79,24 @@ def test_every_config_error_is_a_config_error_and_a_value_error(tmp_path):
     assert issubclass(RobotError, ValueError)
 
 
+def test_a_config_error_survives_pickling():
+    import pickle
+
+    for dut in (
+        ConfigError("a.yaml", "gain", "expected a finite number > 0, got -1.0"),
+        FieldError("gain", "a finite number > 0", -1.0),
+        BenchmarkConfigError("seeds has duplicates"),
+    ):
+        again = pickle.loads(pickle.dumps(dut))
+        assert type(again) is type(dut)
+        assert str(again) == str(dut)
+        assert (again.filename, again.field, again.message) == (
+            dut.filename,
+            dut.field,
+            dut.message,
+        )
+
+
 def test_a_config_error_names_the_file_and_the_field(tmp_path):
     path = _write(tmp_path, "experiment: kinematic\ngain: -1.0\n")
     with pytest.raises(ConfigError) as e:

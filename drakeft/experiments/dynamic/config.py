@@ -217,7 +217,8 @@ class DynamicExperimentConfig:
         simulator: Drake's SimulatorConfig of the run (integration_scheme,
             max_step_size, accuracy, use_error_control, ...); null (default):
             ``integration_scheme`` at a fixed step of ``time_step``, no error
-            control (:func:`simulator_config`).
+            control (:func:`simulator_config`). When set it is used as is
+            (its own integration_scheme and max_step_size).
     """
 
     robot: RobotConfig = field(default_factory=_baxter)
