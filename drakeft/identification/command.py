@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "named", "read_command_log", "read_inputs", "run"]
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -106,35 +106,30 @@ def run(args) -> int:
         SolverError,
         identify,
     )
-    from drakeft.io import atomic_output_dir, check_output_dir
-    from drakeft.logs import LogError, map_joint_names, parse_joint_names, read_log
+    from drakeft.io import atomic_output_dir
+    from drakeft.logs import LogError, map_joint_names
 
     start = time.perf_counter()
     out = args.out or Path("results") / f"identify-{args.log.stem}"
     try:
-        check_output_dir(out, args.force)  # before any work
-        given = None
-        if args.joint_names is not None:
-            given = parse_joint_names(args.joint_names)
-        model = IdentificationModel(
-            args.robot,
-            friction=not args.no_friction,
-            armature=not args.no_armature,
-            offset=args.offset,
-        )
-        log = read_log(
-            args.log,
-            args.format,
-            columns=args.columns,
-            topic=args.topic,
-            joint_names=model.joint_names,
+        given, (model,), log = read_inputs(
+            args,
+            out,
+            lambda: (
+                IdentificationModel(
+                    args.robot,
+                    friction=not args.no_friction,
+                    armature=not args.no_armature,
+                    offset=args.offset,
+                ),
+            ),
         )
         try:
             log, notes = map_joint_names(
                 log, model.joint_names, given, robot=model.name
             )
         except LogError as err:
-            raise LogError(_named(err, args.log, log)) from None
+            raise LogError(named(err, args.log, log)) from None
         for i, line in enumerate(notes):  # a line, or a table's title and rows
             print(f"drakeft identify: {args.log}: {line}" if i == 0 else line,
                   file=sys.stderr)  # fmt: skip
@@ -154,8 +149,8 @@ def run(args) -> int:
             )
         except LogError as err:  # name the file as the user gave it
             if other is not None and str(err).startswith(f"{other.source}: "):
-                raise LogError(_named(err, args.validate_log, other)) from None
-            raise LogError(_named(err, args.log, log)) from None
+                raise LogError(named(err, args.validate_log, other)) from None
+            raise LogError(named(err, args.log, log)) from None
         with atomic_output_dir(out, args.force, command="identify") as tmp:
             result.write(tmp)
     except (LogError, ExcitationError, SolverError, ValueError, OSError) as err:
@@ -200,7 +195,38 @@ def run(args) -> int:
     return 0
 
 
-def _named(err, path, log) -> str:
+def read_inputs(args, out, load) -> tuple:
+    """The start of ``drakeft identify`` and ``drakeft validate``: --out checked
+    before any work, --joint-names parsed, the model loaded (``load()``, a tuple
+    whose first item is the IdentificationModel) and the log read in the
+    robot's joint order. Returns (the given joint names or None, load()'s
+    tuple, the log)."""
+    from drakeft.io import check_output_dir
+    from drakeft.logs import parse_joint_names
+
+    check_output_dir(out, args.force)  # before any work
+    given = None
+    if args.joint_names is not None:
+        given = parse_joint_names(args.joint_names)
+    loaded = load()
+    return given, loaded, read_command_log(args, args.log, loaded[0])
+
+
+def read_command_log(args, path, model):
+    """The log at ``path``, read with the command's --format, --columns and
+    --topic, in ``model``'s joint order (drakeft.logs.read_log)."""
+    from drakeft.logs import read_log
+
+    return read_log(
+        path,
+        args.format,
+        columns=args.columns,
+        topic=args.topic,
+        joint_names=model.joint_names,
+    )
+
+
+def named(err, path, log) -> str:
     """The message of a LogError about ``log``, naming the file as the user
     gave it (``path``) instead of its base name."""
     text = str(err)
@@ -214,16 +240,10 @@ def _validation_log(args, model, given):
     (joint names mapped, stamps, ranges, --cutoff below its Nyquist frequency),
     before the work; LogError naming that file otherwise."""
     from drakeft.identification.pipeline import check_cutoff, prepare_log
-    from drakeft.logs import LogError, read_log
+    from drakeft.logs import LogError
 
     path = args.validate_log
-    other = read_log(
-        path,
-        args.format,
-        columns=args.columns,
-        topic=args.topic,
-        joint_names=model.joint_names,
-    )
+    other = read_command_log(args, path, model)
     if set(model.joint_names) <= set(other.joint_names):
         given = None  # named as the robot: --joint-names is the first log's
     try:
@@ -231,5 +251,5 @@ def _validation_log(args, model, given):
         if args.cutoff is not None:
             check_cutoff(other, args.cutoff)
     except LogError as err:
-        raise LogError(_named(err, path, other)) from None
+        raise LogError(named(err, path, other)) from None
     return other

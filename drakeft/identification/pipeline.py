@@ -678,3 +678,6 @@ def identify(
         smoothing=smoothing,
         nominal_rmse_filtered=_rmse(tau_vf, Yv_f @ model.theta_nominal),
     )
+
+
+smoothing_settings = _smoothing  # public alias (helper cli)

@@ -176,31 +176,21 @@ def _load(args):
 
 def run(args) -> int:
     """Runs ``drakeft validate``; one-line errors, exit code 2 on bad input."""
-    from drakeft.identification.command import _named
+    from drakeft.identification.command import named, read_inputs
     from drakeft.identification.pipeline import (
-        _smoothing,
         check_cutoff,
         prepare_log,
         score_log,
+        smoothing_settings,
     )
-    from drakeft.io import atomic_output_dir, check_output_dir, write_json
-    from drakeft.logs import LogError, parse_joint_names, read_log
+    from drakeft.io import atomic_output_dir, write_json
+    from drakeft.logs import LogError
 
     start = time.perf_counter()
     out = args.out or Path("results") / f"validate-{args.log.stem}"
     try:
-        check_output_dir(out, args.force)  # before any work
-        given = None
-        if args.joint_names is not None:
-            given = parse_joint_names(args.joint_names)
-        model, predictors, smoothing, kind = _load(args)
-        log = read_log(
-            args.log,
-            args.format,
-            columns=args.columns,
-            topic=args.topic,
-            joint_names=model.joint_names,
-        )
+        given, loaded, log = read_inputs(args, out, lambda: _load(args))
+        model, predictors, smoothing, kind = loaded
         try:
             log = prepare_log(log, model, given)
             if args.cutoff is not None:
@@ -209,9 +199,9 @@ def run(args) -> int:
                 if smoothing.get("cutoff_hz") is not None:
                     check_cutoff(log, smoothing["cutoff_hz"])
             else:
-                smoothing = _smoothing(model, log, args.cutoff, None)
+                smoothing = smoothing_settings(model, log, args.cutoff, None)
         except LogError as err:
-            raise LogError(_named(err, args.log, log)) from None
+            raise LogError(named(err, args.log, log)) from None
         scores = score_log(model, log, smoothing, predictors)
         main = "physical" if "physical" in predictors else next(iter(predictors))
         data = {

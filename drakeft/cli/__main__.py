@@ -1,0 +1,7 @@
+"""``python -m drakeft.cli``: the ``drakeft`` command."""
+
+import sys
+
+from drakeft.cli.entry import main
+
+sys.exit(main())
