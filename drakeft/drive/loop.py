@@ -29,24 +29,24 @@ Layer: builders (a diagram of drakeft's systems, stepped from Python).
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import time
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import PassThrough
 
-from drakeft.drive.protocol import protocol_for_robot
-from drakeft.drive.safety import (
-    FixedVector,
-    LimitGuard,
-    StampFilter,
-    TorqueShaper,
-    Watchdog,
+from drakeft.drive.diagram import build_drive_diagram, new_simulator
+from drakeft.drive.drivable import (
+    DEFAULT_WATCHDOG_PERIODS,
+    GRAVITY_MODES,
+    DriveError,
+    check_drivable,
 )
+from drakeft.drive.protocol import protocol_for_robot
+from drakeft.drive.record import DriveLog, drive_metrics, log_arrays
+from drakeft.drive.safety import LimitGuard, StampFilter, TorqueShaper, Watchdog
 
+# check_drivable, DriveError and the defaults live in drakeft.drive.drivable,
+# the diagram in drakeft.drive.diagram, the log and metrics in
+# drakeft.drive.record; the names stay importable from here.
 __all__ = [
     "DEFAULT_WATCHDOG_PERIODS",
     "Drive",
@@ -54,17 +54,6 @@ __all__ = [
     "GRAVITY_MODES",
     "check_drivable",
 ]
-
-#: Watchdog default: this many status periods without an accepted status.
-DEFAULT_WATCHDOG_PERIODS = 10
-#: Who compensates gravity: "robot" (libfranka adds it; drakeft subtracts its
-#: model's g(q) from the command) or "command" (the command carries it; for a
-#: driver run with --remove_gravity_compensation).
-GRAVITY_MODES = ("robot", "command")
-
-
-class DriveError(ValueError):
-    """Bad input for a drive (one line; exit 2; nothing was commanded)."""
 
 
 def _smoothstep(x: float) -> tuple[float, float, float]:
@@ -77,56 +66,6 @@ def _smoothstep(x: float) -> tuple[float, float, float]:
         30 * x * x * (1 - x) ** 2,
         60 * x * (1 - x) * (1 - 2 * x),
     )
-
-
-def check_drivable(config) -> None:
-    """Raises DriveError for a config the drive cannot run: a robot no driver
-    protocol drives, a control period other than the driver's, or a block that
-    reads the plant's exact acceleration."""
-    from drakeft.experiments.dynamic.config import (
-        Composite,
-        DynamicFiniteTime,
-        OnlineEstimator,
-        resolved_regressor,
-    )
-
-    name = config.robot.name
-    try:
-        protocol = protocol_for_robot(name)
-    except KeyError as e:
-        raise DriveError(e.args[0]) from None
-    if not math.isclose(config.time_step, protocol.period, rel_tol=1e-9):
-        raise DriveError(
-            f"time_step {config.time_step:g} s: the {protocol.name} driver's status "
-            f"period is {protocol.period:g} s; set time_step: {protocol.period:g}"
-        )
-    e, c = config.estimator, config.controller
-    needs = None
-    if isinstance(e, DynamicFiniteTime) and resolved_regressor(config) != "filtered":
-        needs = f"estimator.regressor {resolved_regressor(config)!r}"
-    elif isinstance(e, OnlineEstimator) and e.regressor != "filtered":
-        needs = f"estimator.regressor {e.regressor!r}"
-    elif isinstance(c, Composite) and c.regressor != "filtered":
-        needs = f"controller.regressor {c.regressor!r}"
-    if needs:
-        raise DriveError(
-            f"{needs} reads the plant's exact acceleration, which a robot does not "
-            "report; use regressor: filtered"
-        )
-
-
-@dataclasses.dataclass
-class _Log:
-    t: list = dataclasses.field(default_factory=list)
-    stamp: list = dataclasses.field(default_factory=list)
-    q: list = dataclasses.field(default_factory=list)
-    v: list = dataclasses.field(default_factory=list)
-    tau: list = dataclasses.field(default_factory=list)
-    tau_cmd: list = dataclasses.field(default_factory=list)
-    q_d: list = dataclasses.field(default_factory=list)
-    latency: list = dataclasses.field(default_factory=list)
-    t_estimate: list = dataclasses.field(default_factory=list)
-    estimate: list = dataclasses.field(default_factory=list)
 
 
 class Drive:
@@ -205,7 +144,7 @@ class Drive:
         self.commands = 0
         self.stopped_by: str | None = None
         self.stop_reason: str | None = None
-        self.log = _Log()
+        self.log = DriveLog()
         self._last_q = np.zeros(n)
         self._started = False
         self._sub = lcm.Subscribe(self.status_channel, self._on_message)
@@ -213,148 +152,22 @@ class Drive:
     # ---------------------------------------------------------------- building
 
     def _build(self) -> None:
-        from drakeft.excitation import FourierExcitation
-        from drakeft.experiments.dynamic.auto import resolve_auto_settings
-        from drakeft.experiments.dynamic.build import (
-            add_joint_term_feedforward,
-            joint_terms,
-            resolve_gains,
-            robot_of,
-        )
-        from drakeft.experiments.dynamic.config import NoEstimator, excitation_path
-        from drakeft.experiments.registry import (
-            DynamicBlockContext,
-            add_controller,
-            add_estimator,
-        )
-
-        # The unset estimator fields, chosen as drakeft run chooses them.
-        config, self.auto_settings = resolve_auto_settings(self.config)
-        self.config = config
-        robot = robot_of(config)
-        self.robot = robot
-        n = self.num_joints = robot.num_joints
-        gains = resolve_gains(config, robot)
-        self.gains = gains
-        self.excitation = FourierExcitation.load(excitation_path(config))
-        if self.excitation.num_joints != n:
-            raise DriveError(
-                f"excitation_file {excitation_path(config)} has "
-                f"{self.excitation.num_joints} joints, robot {robot.model.name} {n}"
-            )
-        terms = joint_terms(config, robot)
-        self.terms = terms
-        base = robot.base if config.model_reduction else None
-        builder = DiagramBuilder()
-        inputs = {}
-        for name, size in (
-            ("estimated_state", 2 * n),
-            ("measured_torque", n),
-            ("desired_state", 2 * n),
-            ("desired_acceleration", n),
-        ):
-            block = builder.AddNamedSystem(name, PassThrough(size))
-            builder.ExportInput(block.get_input_port(), name)
-            inputs[name] = block.get_output_port()
-        context = DynamicBlockContext(
-            regressor=robot.model.regressor,
-            base=base,
-            K1=gains.K1,
-            K2=gains.K2,
-            adaptation_gain=gains.adaptation_gain,
-            pid_gains=(gains.kp, gains.ki, gains.kd),
-            lambda_=config.lambda_,
-            time_step=config.time_step,
-            true_parameters=robot.phi,
-        )
-        controller, entry = add_controller(builder, config.controller, context)
-        command = controller.get_output_port_actuation()
-        # The estimated friction and armature in the feedforward, as in drakeft run.
-        feedforward = add_joint_term_feedforward(builder, config, terms, entry, command)
-        if feedforward is not None:
-            feedforward, command = feedforward
-        for block in (controller, feedforward):
-            if block is None:
-                continue
-            builder.Connect(
-                inputs["estimated_state"], block.get_input_port_estimated_state()
-            )
-            builder.Connect(
-                inputs["desired_state"], block.get_input_port_desired_state()
-            )
-            builder.Connect(
-                inputs["desired_acceleration"],
-                block.get_input_port_desired_acceleration(),
-            )
-        ports = dict(
-            state=inputs["estimated_state"],
-            acceleration=None,
-            applied=inputs["measured_torque"],
-        )
-        target = est = None
-        if not isinstance(config.estimator, NoEstimator):
-            e = config.estimator
-            if terms.model is not None:
-                context = dataclasses.replace(
-                    context,
-                    estimator_regressor=terms.model,
-                    estimator_base=terms.base,
-                )
-            est = add_estimator(builder, e, context, ports)
-            target = est.estimated_parameters
-            builder.ExportOutput(target, "estimator_estimate")
-            if feedforward is not None:
-                builder.Connect(target, feedforward.get_input_port_estimator())
-            if terms.selection is not None:
-                from pydrake.systems.primitives import MatrixGain
-
-                gain = builder.AddNamedSystem(
-                    "target_selection", MatrixGain(terms.selection)
-                )
-                builder.Connect(target, gain.get_input_port())
-                target = gain.get_output_port()
-        if entry.reads == "parameter_target":
-            builder.Connect(target, controller.get_input_port_estimator())
-        elif entry.reads == "information":
-            if est is None or est.information is None or terms.selection is not None:
-                raise DriveError(
-                    "this controller reads the estimator's information matrix: "
-                    "drive it with an FT estimator and no friction or armature"
-                )
-            builder.Connect(
-                est.information(builder), controller.get_input_port_estimator()
-            )
-        if entry.wire is not None:
-            entry.wire(builder, controller, config.controller, context, ports)
-        builder.ExportOutput(command, "actuation")
-        if target is not None:
-            builder.ExportOutput(target, "estimate")
-        self.controller = controller
-        self.has_estimate = target is not None
-        self.diagram = builder.Build()
-        self.diagram.set_name("drive")
-        # The controller's truth (as drakeft run's phi_r) and the estimator's.
-        if terms.selection is None or not config.model_reduction:
-            self.phi_r = np.asarray(robot.phi_r, float)
-        else:
-            self.phi_r = terms.selection @ terms.phi_r
-        self.estimator_phi_r = np.asarray(terms.phi_r, float)
+        built = build_drive_diagram(self.config)
+        self.config = built.config
+        self.auto_settings = built.auto_settings
+        self.robot = built.robot
+        self.num_joints = built.num_joints
+        self.gains = built.gains
+        self.excitation = built.excitation
+        self.terms = built.terms
+        self.controller = built.controller
+        self.has_estimate = built.has_estimate
+        self.diagram = built.diagram
+        self.phi_r = built.phi_r
+        self.estimator_phi_r = built.estimator_phi_r
 
     def _new_simulator(self):
-        diagram = self.diagram
-        simulator = Simulator(diagram)
-        context = simulator.get_mutable_context()
-        fixed = {}
-        n = self.num_joints
-        for name, size in (
-            ("estimated_state", 2 * n),
-            ("measured_torque", n),
-            ("desired_state", 2 * n),
-            ("desired_acceleration", n),
-        ):
-            fixed[name] = FixedVector(diagram.GetInputPort(name), context, size)
-        simulator.Initialize()
-        return simulator, context, fixed
+        return new_simulator(self.diagram, self.num_joints)
 
     def _warm_up(self) -> None:
         """Steps a throwaway copy past the estimator's first updates, so that
@@ -579,6 +392,17 @@ class Drive:
             self.stop_reason = reason
 
     @property
+    def started(self) -> bool:
+        """True once :meth:`start` took the first status."""
+        return self._started
+
+    @property
+    def estimate_port(self):
+        """The diagram's ``estimate`` output port, or None without an
+        estimator."""
+        return self._estimate
+
+    @property
     def done(self) -> bool:
         return getattr(self, "_stopped", False)
 
@@ -602,92 +426,8 @@ class Drive:
         """The NPZ log: t (robot time, s), q, v, tau (measured), tau_cmd
         (commanded, gravity included), q_d, stamp_us, latency_s, t_estimate,
         estimate, joint_names (``drakeft identify`` reads t, q, v, tau)."""
-        n = self.num_joints
-        lg = self.log
-
-        def arr(x, width):
-            return np.array(x, float).reshape(-1, width) if width else np.array(x)
-
-        out = dict(
-            t=np.array(lg.t, float),
-            q=arr(lg.q, n),
-            v=arr(lg.v, n),
-            tau=arr(lg.tau, n),
-            tau_cmd=arr(lg.tau_cmd, n),
-            q_d=arr(lg.q_d, n),
-            stamp_us=np.array(lg.stamp, np.int64),
-            latency_s=np.array(lg.latency, float),
-            joint_names=np.array(self.robot.model.joint_names),
-        )
-        if self.has_estimate:
-            p = self.phi_r.size
-            out["t_estimate"] = np.array(lg.t_estimate, float)
-            out["estimate"] = arr(lg.estimate, p)
-        return out
+        return log_arrays(self)
 
     def metrics(self) -> dict:
-        lat = np.array(self.log.latency, float) * 1e6
-        if lat.size:
-            latency = {
-                "p50": float(np.percentile(lat, 50)),
-                "p99": float(np.percentile(lat, 99)),
-                "p999": float(np.percentile(lat, 99.9)),
-                "max": float(lat.max()),
-            }
-            late = float(np.mean(lat > self.period * 1e6))
-        else:
-            latency = {"p50": None, "p99": None, "p999": None, "max": None}
-            late = None
-        m = {
-            "latency_us": latency,
-            "late_fraction": late,
-            "dropped": self.stamps.dropped,
-            "stale": self.stamps.stale,
-            "superseded": self.superseded,
-            "bad_messages": self.bad_messages,
-            "stopped_by": self.stopped_by,
-            "stop_reason": self.stop_reason,
-            "commands": self.commands,
-            "final_command": getattr(self, "final_command", None),
-            "statuses_received": self.received,
-            "torque_clipped": self.shaper.clipped,
-            "torque_rate_limited": self.shaper.rate_limited,
-            "robot": self.robot.model.name,
-            "protocol": self.protocol.name,
-            "gravity": self.gravity,
-            "auto_settings": getattr(self, "auto_settings", {}),
-            "duration_s": float(self.log.t[-1]) if self.log.t else 0.0,
-            "gains": {
-                "source": self.gains.source,
-                "K1": self.gains.K1,
-                "K2": self.gains.K2,
-                "adaptation_gain": self.gains.adaptation_gain,
-            },
-        }
-        if self.log.q:
-            q = np.array(self.log.q)
-            qd = np.array(self.log.q_d)
-            t = np.array(self.log.t)
-            after = t >= min(self.blend, t[-1] / 2)
-            m["tracking_rmse_overall"] = float(
-                np.sqrt(np.mean((q[after] - qd[after]) ** 2))
-            )
-        if self.has_estimate and self._started:
-            qb = np.asarray(self._estimate.Eval(self.context), float)
-            e = np.abs(qb - self.phi_r)
-            tol = np.maximum(0.01 * np.abs(self.phi_r), 1e-4)
-            m["final_rel_error"] = float(
-                np.linalg.norm(qb - self.phi_r) / np.linalg.norm(self.phi_r)
-            )
-            m["num_outside_tolerance"] = int(np.sum(e > tol))
-            m["num_base"] = int(self.phi_r.size)
-            m["final_estimate"] = qb
-            if self.terms.selection is not None:
-                own = self.diagram.GetOutputPort("estimator_estimate").Eval(
-                    self.context
-                )
-                m["estimator_final_rel_error"] = float(
-                    np.linalg.norm(own - self.estimator_phi_r)
-                    / np.linalg.norm(self.estimator_phi_r)
-                )
-        return m
+        """metrics.json of the drive (drakeft.drive.record.drive_metrics)."""
+        return drive_metrics(self)

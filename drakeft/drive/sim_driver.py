@@ -112,7 +112,7 @@ class SimDriver:
         self.status_channel, self.command_channel = self.protocol.channels(prefix)
         self.model = load_robot(robot) if config is None else None
         if config is not None:
-            from drakeft.experiments.dynamic.build import robot_of
+            from drakeft.experiments.dynamic.gains import robot_of
 
             self.model = robot_of(config).model
         self.config = config
@@ -146,9 +146,9 @@ class SimDriver:
         plant = builder.AddNamedSystem("plant", MultibodyPlant(0.0))
         instance = self.model.add_to(plant)
         if config is not None:
-            from drakeft.experiments.dynamic.build import _set_joint_terms
+            from drakeft.experiments.dynamic.joint_terms import set_plant_joint_terms
 
-            _set_joint_terms(plant, self.model, config)
+            set_plant_joint_terms(plant, self.model, config)
         plant.Finalize()
         if plant.num_positions(instance) != n:
             raise ValueError(f"robot {self.model.name}: {n} joints expected")

@@ -108,7 +108,8 @@ _GRAM_CACHE: dict = {}
 def _lambda_min_gram(config, q, v_, a) -> float:
     """lambda_min of the time average of S^T S along the reference (the
     estimator's base columns, joint terms included)."""
-    from drakeft.experiments.dynamic.build import joint_terms, robot_of
+    from drakeft.experiments.dynamic.gains import robot_of
+    from drakeft.experiments.dynamic.joint_terms import joint_terms
     from drakeft.experiments.robot import robot_key
 
     robot = robot_of(config)

@@ -11,12 +11,12 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 
 from drakeft.excitation import FourierExcitation
-from drakeft.experiments.dynamic.build import resolve_gains, robot_of
 from drakeft.experiments.dynamic.config import (
     AdaptiveFiniteTime,
     DynamicExperimentConfig,
     excitation_path,
 )
+from drakeft.experiments.dynamic.gains import resolve_gains, robot_of
 from drakeft.laws import ft_sampled_closed_loop_matrix
 
 __all__ = ["closed_loop_spectral_radius", "damping_step_ratio", "design_checks"]

@@ -1,0 +1,117 @@
+"""The run's joint terms (viscous and Coulomb friction, armature): the
+estimator's model of them (:func:`joint_terms`) and the plant's
+(:func:`set_plant_joint_terms`).
+
+Layer: builders.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from drakeft.experiments.dynamic.config import (
+    DynamicExperimentConfig,
+)
+from drakeft.experiments.robot import ExperimentRobot, robot_key
+
+
+@dataclasses.dataclass(frozen=True)
+class JointTerms:
+    """The estimator's model with the run's joint terms (friction, armature).
+
+    Attributes:
+        model: DynamicRegressor (inertial + joint-term columns) or None when the
+            run has no joint terms (the estimator then uses the robot's
+            InertialRegressor and base parameters).
+        base: its BaseParameters (None without model reduction).
+        phi: true parameters of ``model`` (10 N + joint terms).
+        phi_r: true base parameters (or phi without model reduction).
+        selection: (P_c, P_e) matrix: the controller's parameters <- the
+            estimator's (the same greedy inertial columns; the joint-term
+            columns come after them), or None when they are the same.
+        coulomb: f_c per joint (N m) of the plant's CoulombFriction, or None.
+    """
+
+    model: object
+    base: object
+    phi: np.ndarray
+    phi_r: np.ndarray
+    selection: np.ndarray | None
+    coulomb: np.ndarray | None
+
+
+_JOINT_TERMS_CACHE: dict = {}
+
+
+def joint_terms(config: DynamicExperimentConfig, robot: ExperimentRobot) -> JointTerms:
+    """The estimator's model of ``config``'s friction and armature (cached)."""
+    from drakeft.dynamics import BaseParameters, DynamicRegressor, JointModel
+
+    n = robot.num_joints
+    f = config.friction
+    fv = np.asarray(f.viscous, float) if len(f.viscous) else np.zeros(n)
+    fc = np.asarray(f.coulomb, float) if len(f.coulomb) else np.zeros(n)
+    ia = np.asarray(config.armature, float) if len(config.armature) else np.zeros(n)
+    on = dict(viscous=bool(fv.any()), coulomb=bool(fc.any()), armature=bool(ia.any()))
+    if not any(on.values()):
+        return JointTerms(None, None, robot.phi, robot.phi_r, None, None)
+    key = (
+        robot_key(robot.model.config),
+        tuple(sorted(on.items())),
+        float(f.coulomb_velocity),
+        config.base_samples,
+        config.base_seed,
+        config.model_reduction,
+    )
+    if key not in _JOINT_TERMS_CACHE:
+        jm = JointModel(**on, coulomb_velocity=f.coulomb_velocity)
+        model = DynamicRegressor(robot.model.regressor, jm)
+        base = (
+            BaseParameters.from_regressor(
+                model, num_samples=config.base_samples, seed=config.base_seed
+            )
+            if config.model_reduction
+            else None
+        )
+        _JOINT_TERMS_CACHE[key] = (model, base)
+    model, base = _JOINT_TERMS_CACHE[key]
+    values = dict(viscous=fv, coulomb=fc, armature=ia)
+    phi = np.concatenate(
+        [np.asarray(robot.phi, float)] + [values[t] for t in model.joint_model.terms]
+    )
+    if base is None:
+        phi_r = phi
+        selection = np.eye(10 * n, phi.size)
+    else:
+        phi_r = base.project(phi)
+        where = {int(c): k for k, c in enumerate(base.column_indices)}
+        cols = robot.base.column_indices
+        selection = np.zeros((robot.base.num_base, base.num_base))
+        for k, c in enumerate(cols):
+            if int(c) not in where:
+                raise ValueError(
+                    "the joint-term base parameters do not contain the inertial "
+                    f"base column {robot.base.names[k]!r}; set base_samples higher"
+                )
+            selection[k, where[int(c)]] = 1.0
+    return JointTerms(
+        model, base, phi, phi_r, selection, fc.copy() if on["coulomb"] else None
+    )
+
+
+def set_plant_joint_terms(plant, model, config: DynamicExperimentConfig) -> None:
+    """Viscous friction (joint damping) and armature (rotor inertia) on the
+    unfinalized plant, from ``config``."""
+    from drakeft.systems.friction import set_joint_terms
+
+    fv = config.friction.viscous
+    ia = config.armature
+    if any(x > 0 for x in fv) or any(x > 0 for x in ia):
+        set_joint_terms(
+            plant,
+            model.joint_names,
+            viscous=list(fv) if len(fv) else None,
+            armature=list(ia) if len(ia) else None,
+        )
