@@ -75,10 +75,6 @@ __all__ = [
 #: Identification methods, in the order they run.
 METHODS = ("batch", "physical", "online")
 
-#: The old private name of choose_smoothing, kept until drakeft.identification.
-#: validate (helper "cfg") imports the public one.
-_smoothing = choose_smoothing
-
 
 def identify(
     log: JointLog | str | Path,
