@@ -210,7 +210,12 @@ class SimDriver:
             from drakeft.systems.sensors import add_sensors
 
             measured = add_sensors(
-                builder, plant, config.sensors, self.period, torque_port=applied
+                builder,
+                plant,
+                config.sensors,
+                self.period,
+                torque_port=applied,
+                model_instance=instance,
             )
             q_port, v_port = measured.position, measured.velocity
             tau_port = measured.torque

@@ -211,6 +211,7 @@ def make_dynamic_diagram(
             h,
             torque_port=applied,
             measure_state=config.controller_sensors,
+            model_instance=instance,
         )
         controller_state = measured.state
         state = measured.estimator_state

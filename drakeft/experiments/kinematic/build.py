@@ -282,9 +282,9 @@ def make_kinematic_diagram(
 
     sensor = builder.AddNamedSystem(
         "sensor",
-        EndEffectorPositionSensor(plant, frame_0, frame_E),
+        EndEffectorPositionSensor(plant, frame_0, frame_E, model_instance=instance),
     )
-    builder.Connect(plant.get_state_output_port(), sensor.get_input_port_state())
+    builder.Connect(state, sensor.get_input_port_state())
     measured = sensor.get_output_port_position()
     handles: dict = {}
     if config.noise_sigma > 0:
@@ -300,7 +300,9 @@ def make_kinematic_diagram(
     sensors = None
     measured_state = state
     if not config.sensors.is_ideal():
-        sensors = add_sensors(builder, plant, config.sensors, config.time_step)
+        sensors = add_sensors(
+            builder, plant, config.sensors, config.time_step, model_instance=instance
+        )
         measured_state = sensors.state
     builder.Connect(
         measured_state if config.controller_sensors else state,
