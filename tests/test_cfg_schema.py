@@ -278,3 +278,16 @@ def test_the_dynamic_blocks_are_registered_by_the_package():
         assert registry.controller_entry(config) is not None
     assert set(registry.kinematic_estimators()) >= {"ft", "gradient", "position", "rls"}
     assert registry.KINEMATIC_ESTIMATORS["position"][1] == "position"
+
+
+def test_robot_yaml_is_read_by_the_one_reader(tmp_path):
+    # A robot YAML reads 1e-3 as a float and refuses a key given twice, as every
+    # other drakeft YAML does (it used pydrake's yaml_load, YAML 1.1: a string).
+    from drakeft.robots import RobotError, read_robot_yaml
+
+    path = tmp_path / "arm.yaml"
+    path.write_text("name: arm\nlock: {j1: 1e-3}\n")
+    assert read_robot_yaml(path)["lock"]["j1"] == 1e-3
+    path.write_text("name: arm\nname: other\n")
+    with pytest.raises(RobotError, match="given twice"):
+        read_robot_yaml(path)

@@ -9,12 +9,13 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-import yaml  # PyYAML, which pydrake's yaml_load uses
-from pydrake.common.yaml import yaml_load, yaml_load_typed
+import yaml  # PyYAML: drakeft.schema's reader raises its errors
+from pydrake.common.yaml import yaml_load_typed
 
 from drakeft.models import baxter_urdf_path
 from drakeft.robots.config import INSTALL_HINT, RobotConfig, RobotError
 from drakeft.robots.registry import ROBOTS, example_robot_data_dir, known_robots
+from drakeft.schema import load_yaml, yaml_error_line
 
 __all__ = [
     "config_key",
@@ -80,24 +81,18 @@ def robot_config(spec, base_dir: str | Path | None = None) -> RobotConfig:
     return _complete(config, base_dir)
 
 
-def yaml_error_line(err: Exception) -> str:
-    """One line for a PyYAML error: where (line, column) and what."""
-    mark = getattr(err, "problem_mark", None)
-    problem = getattr(err, "problem", None) or one_line(err)
-    context = getattr(err, "context", None)
-    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-    return f"{where}{problem}" + (f" ({context})" if context else "")
-
-
 def read_robot_yaml(path: str | Path):
-    """The raw content of a robot YAML file (pydrake's yaml_load).
+    """The raw content of a robot YAML file, read by drakeft's one YAML reader
+    (drakeft.schema.load_yaml: YAML 1.2 floats such as ``1e-3``, a key given
+    twice refused), as every other drakeft file is.
 
     Raises:
         RobotError: unreadable, not text, or not valid YAML (names the file and
             the line).
     """
     try:
-        return yaml_load(filename=str(path))
+        with open(path, encoding="utf-8") as f:
+            return load_yaml(f)
     except yaml.YAMLError as err:
         raise RobotError(f"{path}: not valid YAML at {yaml_error_line(err)}") from None
     except UnicodeDecodeError as err:
