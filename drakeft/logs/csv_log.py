@@ -51,13 +51,14 @@ def _load_columns(mapping: str | Path | CsvColumns | None) -> CsvColumns | None:
     if mapping is None or isinstance(mapping, CsvColumns):
         return mapping
     import yaml
-    from pydrake.common.yaml import yaml_load
+
+    from drakeft.schema import load_yaml
 
     path = Path(mapping)
     if not path.is_file():
         raise LogError(f"{path}: column-mapping file not found")
     try:
-        data = yaml_load(filename=str(path))
+        data = load_yaml(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""

@@ -47,8 +47,10 @@ def parse_joint_names(spec: str) -> list[str] | dict[str, str]:
     if spec.endswith((".yaml", ".yml")) or path.is_file():
         import yaml
 
+        from drakeft.schema import load_yaml
+
         try:
-            data = yaml.safe_load(path.read_text(encoding="utf-8"))
+            data = load_yaml(path.read_text(encoding="utf-8"))
         except OSError as err:
             raise LogError(
                 f"--joint-names {spec}: cannot read ({err.strerror or err})"
