@@ -13,7 +13,7 @@ the same definitions for all three), and the wall time of each run.
 
 ``make_composite_diagram`` is the experiment's diagram
 (drakeft.experiments.dynamic.make_dynamic_diagram) with a Composite controller
-(also used by tests/test_composite_controller.py).
+(also used by tests/systems/test_composite_controller.py).
 
 Run: python benchmarks/bench_composite_loop.py [--duration 30]
      [--regressor filtered|acceleration] [--initial-gain 1] [--forgetting 0.5]

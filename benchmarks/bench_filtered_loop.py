@@ -12,7 +12,7 @@ machine distorts less than wall time; both are printed).
 
 ``make_filtered_diagram`` is the experiment's diagram
 (drakeft.experiments.dynamic.make_dynamic_diagram) with the estimator on the
-filtered regressor (also used by tests/test_filtered_loop.py).
+filtered regressor (also used by tests/experiments/test_filtered_loop.py).
 
 Run: python benchmarks/bench_filtered_loop.py [--duration 30] [--rounds 3]
      [--friction]

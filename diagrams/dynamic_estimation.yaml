@@ -11,7 +11,7 @@
 # diagrams/dynamic_excitation.yaml). The controller and the estimator are
 # tagged unions: e.g.
 # `controller: !Pid {}` or the shorthand `controller: pid`.
-# tests/test_dynamic_diagram.py checks that this file equals the defaults.
+# tests/experiments/test_dynamic_diagram.py checks that this file equals the defaults.
 robot:
   name: baxter
 controller: !AdaptiveFiniteTime

@@ -2,7 +2,7 @@
 # place that holds its gains. Load with
 #   pydrake.common.yaml.yaml_load_typed(schema=KinematicExperimentConfig, ...)
 # (drakeft.experiments.kinematic.load_kinematic_config). Every field equals the
-# dataclass default (tests/test_kinematic_diagram.py checks it).
+# dataclass default (tests/experiments/test_kinematic_diagram.py checks it).
 #   gain = Gamma (m/s), forgetting = vartheta (1/s), filter_time_constant = l1 (s),
 #   initial_estimate = theta_hat(0) = [a1, a3, a5, d3, d5, d7] (m).
 #   gradient_gain: best of the sweep in `kinematic_estimation.py --gradient-sweep`.

@@ -3,7 +3,7 @@
 # trajectory, 40 s, vartheta = 0.001 1/s, 1-dBW noise sigma = 0.005 on x every
 # 1 ms) with 17-bit joint encoders (2 pi / 2^17 rad per count) on the q that
 # W(q) and x0(q) read. Noise-free the encoders alone leave 6.3e-5 m
-# (tests/test_kinematic_sensors.py).
+# (tests/systems/test_kinematic_sensors.py).
 #   drakeft run diagrams/real_signals_kinematic_sigma_0.005_encoders.yaml --seeds 10 --out DIR
 robot:
   name: baxter

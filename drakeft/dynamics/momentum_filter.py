@@ -53,7 +53,7 @@ class MomentumFilter:
 
         |tau_f - S_f Phi| -> h^3/24 |d^3/dt^3 (C^T v - g - f(v))| + O(h^4),
 
-    third order in h and independent of l (measured in tests/test_dynamics.py:
+    third order in h and independent of l (measured in tests/dynamics/test_dynamics.py:
     a smooth Coulomb term, tanh(v/0.05), makes the third derivative large at
     velocity reversals; the trapezoidal rule left 3e-6 there at 1 kHz).
 

@@ -1,7 +1,7 @@
 """The natural adaptive law on per-link pseudo-inertias (Lee, Kwon, Park 2018).
 
 Layer: online. numpy and math (and the kernels of drakeft.kernels.natural) only:
-no pydrake, and nothing of drakeft that imports it (tests/test_natural_law.py
+no pydrake, and nothing of drakeft that imports it (tests/online/test_natural_law.py
 checks this in a subprocess that blocks pydrake's import), so a robot's torque
 callback can use it.
 
@@ -67,7 +67,7 @@ Two discrete steps (c = h / gamma, h the step in s):
 Both are invariant: with P' = T P T^T and B' = T^-T B T^-1 (the dual of the
 transformed regressor), P'+ = T P+ T^T exactly, while the Euclidean step
 phi+ = phi - c y with a fixed gain is not (``euclidean_step``; compare in
-tests/test_natural_law.py).
+tests/online/test_natural_law.py).
 
 Latency per call (benchmarks/bench_natural.py, Baxter, 7 links, 3 rounds of
 3000 calls, the 2-core VM shared with other jobs, load average 5.9): the

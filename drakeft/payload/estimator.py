@@ -29,7 +29,7 @@ The law (``PayloadEstimator``):
 Defaults delta = 8/s, l = 5 ms: on Panda and Baxter with 0.05 N m torque
 noise, mass within 2 % 0.46-0.70 s and centre of mass within 5 mm 0.8-1.6 s
 after a pick-up or swap (benchmarks/payload_table.py prints the table;
-tests/test_payload.py asserts the 2-s bounds on Baxter). With delta = 2/s,
+tests/payload/test_payload.py asserts the 2-s bounds on Baxter). With delta = 2/s,
 l = 20 ms the centre of mass did not reach 5 mm within 2.5 s.
 
 Tried and left out (ad-hoc runs of drakeft.payload.simulate, Panda, no

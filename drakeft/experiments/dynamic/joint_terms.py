@@ -14,7 +14,8 @@ import numpy as np
 from drakeft.experiments.dynamic.config import (
     DynamicExperimentConfig,
 )
-from drakeft.experiments.robot import ExperimentRobot, robot_key
+from drakeft.experiments.dynamic.joint_model import estimator_model
+from drakeft.experiments.robot import ExperimentRobot
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,41 +43,18 @@ class JointTerms:
     coulomb: np.ndarray | None
 
 
-_JOINT_TERMS_CACHE: dict = {}
-
-
 def joint_terms(config: DynamicExperimentConfig, robot: ExperimentRobot) -> JointTerms:
-    """The estimator's model of ``config``'s friction and armature (cached)."""
-    from drakeft.dynamics import BaseParameters, DynamicRegressor, JointModel
-
+    """The estimator's model of ``config``'s friction and armature (its
+    DynamicRegressor and base parameters: drakeft.experiments.dynamic.joint_model,
+    cached there), with the true parameters of the config's joint terms."""
     n = robot.num_joints
+    model, base = estimator_model(config, robot)
+    if model is None:
+        return JointTerms(None, None, robot.phi, robot.phi_r, None, None)
     f = config.friction
     fv = np.asarray(f.viscous, float) if len(f.viscous) else np.zeros(n)
     fc = np.asarray(f.coulomb, float) if len(f.coulomb) else np.zeros(n)
     ia = np.asarray(config.armature, float) if len(config.armature) else np.zeros(n)
-    on = dict(viscous=bool(fv.any()), coulomb=bool(fc.any()), armature=bool(ia.any()))
-    if not any(on.values()):
-        return JointTerms(None, None, robot.phi, robot.phi_r, None, None)
-    key = (
-        robot_key(robot.model.config),
-        tuple(sorted(on.items())),
-        float(f.coulomb_velocity),
-        config.base_samples,
-        config.base_seed,
-        config.model_reduction,
-    )
-    if key not in _JOINT_TERMS_CACHE:
-        jm = JointModel(**on, coulomb_velocity=f.coulomb_velocity)
-        model = DynamicRegressor(robot.model.regressor, jm)
-        base = (
-            BaseParameters.from_regressor(
-                model, num_samples=config.base_samples, seed=config.base_seed
-            )
-            if config.model_reduction
-            else None
-        )
-        _JOINT_TERMS_CACHE[key] = (model, base)
-    model, base = _JOINT_TERMS_CACHE[key]
     values = dict(viscous=fv, coulomb=fc, armature=ia)
     phi = np.concatenate(
         [np.asarray(robot.phi, float)] + [values[t] for t in model.joint_model.terms]
@@ -97,7 +75,7 @@ def joint_terms(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Join
                 )
             selection[k, where[int(c)]] = 1.0
     return JointTerms(
-        model, base, phi, phi_r, selection, fc.copy() if on["coulomb"] else None
+        model, base, phi, phi_r, selection, fc.copy() if fc.any() else None
     )
 
 

@@ -20,7 +20,7 @@ import pytest
 
 from drakeft.online import natural as nt
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _random_spd(rng, n, cond=1e3):

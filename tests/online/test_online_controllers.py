@@ -377,7 +377,7 @@ def _load_script(path):
     import sys
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / path
+    path = Path(__file__).resolve().parents[2] / path
     sys.path.insert(0, str(path.parent))
     spec = importlib.util.spec_from_file_location(path.stem, path)
     module = importlib.util.module_from_spec(spec)

@@ -17,7 +17,7 @@ from drakeft import resources
 from drakeft.configs import PAPER_CONFIGS
 from drakeft.robots import ROBOTS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_every_promised_file_is_in_the_source_tree():

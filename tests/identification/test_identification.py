@@ -414,7 +414,7 @@ def test_readme_identification_example_runs(tmp_path, monkeypatch, capsys):
     import re
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     section = text[text.index("## Identification from logs") :]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     assert "DURATION = 20.0" in code

@@ -24,7 +24,7 @@ from drakeft.systems.controllers import JointTermFeedforward
 VISCOUS = [1.0, 1.0, 0.5, 0.5, 0.2, 0.2, 0.05]
 COULOMB = [0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05]
 ARMATURE = [0.05, 0.05, 0.02, 0.02, 0.005, 0.005, 0.005]
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FRICTION = FrictionConfig(viscous=VISCOUS, coulomb=COULOMB, coulomb_velocity=0.05)
 
 

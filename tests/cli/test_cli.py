@@ -23,7 +23,7 @@ from drakeft.io import read_manifest, write_manifest
 from drakeft.progress import ProgressMonitor
 from drakeft.visualization import count_arm_pixels, find_chromium, screenshot_html
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +75,7 @@ def test_report_holds_the_numbers_of_this_run(quick_results):
     # The robot's own control rates beside the 2-kHz reproduction (issue 14):
     # stable and unclipped (the explicit law at 1 kHz clips ~7000 times per
     # second and leaves the reference by radians; the 30-s figures are
-    # tests/test_rate_study.py's).
+    # tests/experiments/test_rate_study.py's).
     for k in ("ft_1khz", "ft_500hz"):
         r = dyn["controllers"][k]
         assert r["saturation_clips"] == 0 and r.get("diverged") is None, k

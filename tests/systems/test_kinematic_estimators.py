@@ -280,7 +280,7 @@ def test_bad_arguments():
 
 # ------------------------------------------------ in the experiment's diagram
 def _script():
-    path = Path(__file__).parents[1] / "benchmarks" / "kinematic_position_noise.py"
+    path = Path(__file__).parents[2] / "benchmarks" / "kinematic_position_noise.py"
     spec = importlib.util.spec_from_file_location("kinematic_position_noise", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

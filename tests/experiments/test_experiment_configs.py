@@ -135,7 +135,7 @@ def test_bad_dynamic_configs_say_what_to_write(tmp_path, text, expected):
 def test_robot_field_forms(tmp_path):
     assert _load(tmp_path, "robot: baxter\n").robot.name == "baxter"
     # A URDF path is relative to the YAML file (the robot loads at validation;
-    # tests/test_experiments_robots.py runs one).
+    # tests/robots/test_experiments_robots.py runs one).
     with pytest.raises(ConfigError) as info:
         _load(tmp_path, "robot: {urdf: arm.urdf, lock: {finger: 0.0}}\n")
     message = str(info.value)

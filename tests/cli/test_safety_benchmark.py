@@ -27,7 +27,7 @@ pytest.importorskip("distributed")
 
 from drakeft.cli import main  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 KINEMATIC = ROOT / "diagrams" / "kinematic_estimation.yaml"
 USER_TEXT = b"my thesis draft\n"
 #: drakeft.io.MANIFEST (spelled out so that this file runs against old code too).

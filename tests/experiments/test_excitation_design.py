@@ -5,7 +5,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_robots import needs_erd, write_arm
+from robots.test_robots import (  # tests/robots (on sys.path: tests/)
+    needs_erd,
+    write_arm,
+)
 
 from drakeft import cli, stability
 from drakeft.excitation import (
@@ -16,7 +19,7 @@ from drakeft.excitation import (
 )
 from drakeft.robots import ROBOTS, load_robot
 
-EXCITATIONS = Path(__file__).resolve().parents[1] / "diagrams" / "excitations"
+EXCITATIONS = Path(__file__).resolve().parents[2] / "diagrams" / "excitations"
 
 
 def test_constraints_start_at_rest_at_the_given_pose():
@@ -134,7 +137,7 @@ def test_shipped_excitation(path):
 
 def test_shipped_paper_excitation_is_unchanged():
     """The paper reproduction's file keeps q(0) = 0 and its coefficients."""
-    path = Path(__file__).resolve().parents[1] / "diagrams" / "dynamic_excitation.yaml"
+    path = Path(__file__).resolve().parents[2] / "diagrams" / "dynamic_excitation.yaml"
     traj = FourierExcitation.load(path)
     np.testing.assert_allclose(traj.evaluate(0.0)[0], 0.0, atol=1e-12)
     assert traj.a[0, 0] == -0.021745575052030532

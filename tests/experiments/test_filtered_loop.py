@@ -15,7 +15,7 @@ import pytest
 
 from drakeft.experiments.dynamic import load_dynamic_config
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_filtered_loop.py"
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_filtered_loop.py"
 _spec = importlib.util.spec_from_file_location("bench_filtered_loop", _PATH)
 bench = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(bench)

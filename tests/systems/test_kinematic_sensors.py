@@ -25,7 +25,7 @@ from drakeft.kinematics import BAXTER_DH, batch_least_squares, position_measurem
 from drakeft.systems.sensors import SensorsConfig
 from drakeft.validation import FieldError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 H = BAXTER_DH.num_parameters
 #: A 17-bit encoder: 2 pi / 2^17 rad per count.
 RESOLUTION_17_BIT = 2 * math.pi / 2**17

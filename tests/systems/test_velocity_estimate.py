@@ -21,7 +21,7 @@ from drakeft.systems.sensors import (
 )
 from drakeft.validation import FieldError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 H = 5e-4
 
 

@@ -20,7 +20,7 @@ from drakeft.experiments.dynamic import load_dynamic_config
 from drakeft.systems.controllers import CompositeAdaptiveController
 from drakeft.systems.controllers import composite as composite_block
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_composite_loop.py"
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_composite_loop.py"
 _spec = importlib.util.spec_from_file_location("bench_composite_loop", _PATH)
 bench = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(bench)

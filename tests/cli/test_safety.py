@@ -23,7 +23,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 
 from drakeft.configs import ConfigError, load_config
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 KINEMATIC = ROOT / "diagrams" / "kinematic_estimation.yaml"
 USER_TEXT = "my thesis draft\n"
 #: drakeft.io.MANIFEST (spelled out so that this file runs against old code too).

@@ -32,7 +32,7 @@ from drakeft.experiments.kinematic import (
 from drakeft.systems.sensors import SensorsConfig
 from drakeft.validation import FieldError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 VISCOUS = [1.0, 1.0, 0.5, 0.5, 0.2, 0.2, 0.05]
 COULOMB = [0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05]
 ARMATURE = [0.05, 0.05, 0.02, 0.02, 0.005, 0.005, 0.005]

@@ -26,7 +26,7 @@ from drakeft.systems.kinematic import (
     GradientKinematicEstimator,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 YAML = ROOT / "diagrams" / "kinematic_estimation.yaml"
 SHORT = 2.0
 

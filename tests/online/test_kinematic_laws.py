@@ -25,7 +25,7 @@ from drakeft.systems.kinematic import (
     PositionKinematicEstimator,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 H = 1e-3
 NUM = 6
 STEPS = 60
