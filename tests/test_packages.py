@@ -38,9 +38,11 @@ def test_package_reexports_every_old_public_name(name):
     assert not missing, f"{name}.__all__ lacks {missing}"
     for n in dut.__all__:
         assert getattr(dut, n) is not None
-        # defined in one of the package's modules or in drakeft.kernels
+        # defined in one of the package's modules, in drakeft.kernels or in
+        # drakeft.schema (the one YAML reader and its error line)
         module = getattr(getattr(dut, n), "__module__", name) or name
-        assert module.startswith((name, "drakeft.kernels", "builtins", "numba")), (
+        origins = (name, "drakeft.kernels", "drakeft.schema", "builtins", "numba")
+        assert module.startswith(origins), (
             n,
             module,
         )

@@ -156,7 +156,10 @@ def _connect(workers: int | None, scheduler: str | None):
         threads_per_worker=1,
         processes=True,
         dashboard_address=None,
-        silence_logs=logging.ERROR,
+        # A cell's error reaches the runner through its future; what the
+        # workers log at ERROR is the cluster's own noise, e.g. a heartbeat's
+        # traceback when a signal stops the scheduler first (seen under load).
+        silence_logs=logging.CRITICAL,
     )
     return Client(cluster), cluster
 

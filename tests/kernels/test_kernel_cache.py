@@ -40,9 +40,9 @@ def test_key_changes_with_any_kernel_source_and_only_those(tmp_path):
     (pkg / "kernels" / "probe.py").write_text("X = 1\n")
     assert dut.source_key(pkg, numba_version="x") != key
     key = dut.source_key(pkg, numba_version="x")
-    # An edit outside kernels/ does not (a docstring in io.py, the regressor
+    # An edit outside kernels/ does not (a docstring in drakeft.io, the regressor
     # classes that call the kernels).
-    for name in ("io.py", "dynamics/inertial.py"):
+    for name in ("io/__init__.py", "dynamics/inertial.py"):
         other = pkg / name
         other.write_text(other.read_text() + "\n# an edit\n")
         assert dut.source_key(pkg, numba_version="x") == key, name
