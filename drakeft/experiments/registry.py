@@ -67,6 +67,8 @@ class DynamicBlockContext:
         true_parameters: the robot model's own standard inertial parameters
             (10 N, link inertias about the body origins, in the body frames),
             for a nominal prior; None if not known.
+        initial_parameters: the controller's Phi_hat(0) in its coordinates
+            (the config's ``prior``); None: zeros (the paper).
     """
 
     regressor: Any
@@ -80,6 +82,7 @@ class DynamicBlockContext:
     estimator_regressor: Any = None
     estimator_base: Any = None
     true_parameters: Any = None
+    initial_parameters: Any = None
 
 
 @dataclasses.dataclass

@@ -47,9 +47,11 @@ def write_identified_robot(result, path: Path, urdf: Path) -> None:
     (``urdf``, relative to the YAML's folder, as every path of a robot YAML
     is, so the output folder can be moved), mounted as the identified
     robot, with the URDF's damping (viscous friction) and rotor inertia
-    (armature) kept in the plant. Coulomb friction has no RobotConfig field
-    (and Drake no URDF one): it is written as a comment (and is in
-    identification.json, methods.physical.friction)."""
+    (armature) kept in the plant, and the identified Coulomb friction as the
+    RobotConfig field ``coulomb_friction`` (Drake's URDF has none; it is also
+    in identification.json, methods.physical.friction). Negative identified
+    Coulomb values (a fit can give them on a joint that hardly moves) are
+    written as 0, the field's floor."""
     config = result.model.robot.config
     parts = result.model.split(result.methods["physical"].theta)
 
@@ -67,11 +69,11 @@ def write_identified_robot(result, path: Path, urdf: Path) -> None:
 # drakeft identify: {result.robot} identified from {result.log.source}
 # (physically consistent fit). A drakeft.robots.RobotConfig: give this file's
 # path as `robot:` of an experiment YAML, or as --robot of drakeft identify and
-# drakeft validate. identified.urdf holds the inertias, the viscous friction
-# (joint damping, N m s/rad) and the armature (drake:rotor_inertia, kg m^2).
+# drakeft validate, or as `prior:` of a dynamic experiment (the controller's
+# initial estimate). identified.urdf holds the inertias, the viscous friction
+# (joint damping, N m s/rad) and the armature (drake:rotor_inertia, kg m^2);
+# coulomb_friction (N m, chain order) is the identified Coulomb friction.
 # Joints (chain order): {joints}
-# Coulomb friction (N m; no RobotConfig or URDF field for it in Drake):
-# coulomb_friction: {flow(parts["fc"])}
 # torque_offset: {flow(parts["fo"])}
 name: {result.robot}_identified
 urdf: {str(urdf)!r}
@@ -81,12 +83,20 @@ lock: {lock}
 ready: {ready}
 joint_damping: keep
 rotor_inertia: keep
+coulomb_friction: {flow(np.maximum(parts["fc"], 0.0))}
 """
     path.write_text(text)
 
 
 def read_coulomb_friction(path: Path) -> list[float] | None:
-    """The ``# coulomb_friction: [...]`` comment of an identified_robot.yaml."""
+    """The ``coulomb_friction`` of an identified_robot.yaml (the RobotConfig
+    field; the ``# coulomb_friction: [...]`` comment of the files written
+    before it was one); None if it has neither."""
+    from drakeft.robots import read_robot_yaml
+
+    data = read_robot_yaml(path)
+    if isinstance(data, dict) and data.get("coulomb_friction"):
+        return [float(x) for x in data["coulomb_friction"]]
     for line in Path(path).read_text().splitlines():
         if line.startswith("# coulomb_friction: ["):
             body = line.split("[", 1)[1].rstrip("]")
@@ -257,8 +267,8 @@ def _report(result, data: dict, figures: list[str]) -> str:
             "`identified.urdf`: the robot's URDF with the physical fit's inertias "
             "(pseudo-inertias positive definite), joint damping (viscous "
             "friction) and drake:rotor_inertia (armature); "
-            "`identified_robot.yaml`: the robot config of it (Coulomb friction "
-            "as a comment).",
+            "`identified_robot.yaml`: the robot config of it (with the Coulomb "
+            "friction as `coulomb_friction`).",
             "",
         ]
     for f in figures:

@@ -14,7 +14,7 @@ MODEL is one of (by its suffix):
 - an ``identified.urdf`` (``.urdf``): its inertias, joint damping (viscous
   friction) and drake:rotor_inertia (armature);
 - a robot YAML (``.yaml``, e.g. ``identified_robot.yaml``): the same, plus its
-  ``# coulomb_friction: [...]`` line.
+  ``coulomb_friction`` (the RobotConfig field; older files: a comment line).
 
 The log is read and checked as ``drakeft identify`` reads its log (joint names
 mapped, stamps, ranges) and smoothed the same way; without a smoothing of the

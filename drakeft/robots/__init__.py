@@ -51,6 +51,7 @@ list or a mapping of joint name to value.
 
 from drakeft.robots.config import INSTALL_HINT, RobotConfig, RobotError
 from drakeft.robots.config_io import (
+    check_coulomb_friction,
     config_key,
     read_robot_yaml,
     robot_config,
@@ -74,6 +75,7 @@ __all__ = [
     "RobotConfig",
     "RobotError",
     "RobotModel",
+    "check_coulomb_friction",
     "config_key",
     "example_robot_data_dir",
     "load_robot",

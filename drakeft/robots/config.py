@@ -46,6 +46,14 @@ class RobotConfig:
         rotor_inertia: "remove" (default) or "keep" the actuators' reflected
             rotor inertia (drake:rotor_inertia * drake:gear_ratio^2), which
             CalcInverseDynamics adds to M's diagonal and the regressor does not.
+        coulomb_friction: Coulomb friction f_c per moving joint (N m, base to
+            tip, each >= 0); [] (default): none. Drake's URDF has no field for
+            it, so it lives here (``drakeft identify`` writes the identified
+            values into identified_robot.yaml). The dynamic experiment puts it
+            in the plant (a CoulombFriction block, smoothed at
+            ``friction.coulomb_velocity``) and in the estimator's model when
+            its own ``friction.coulomb`` is empty; an experiment's
+            ``friction.coulomb``, when given, replaces it.
     """
 
     name: str = ""
@@ -56,3 +64,4 @@ class RobotConfig:
     ready: list[float] | dict[str, float] = dataclasses.field(default_factory=list)
     joint_damping: str = "remove"
     rotor_inertia: str = "remove"
+    coulomb_friction: list[float] = dataclasses.field(default_factory=list)

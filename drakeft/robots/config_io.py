@@ -7,6 +7,7 @@ Layer: models.
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import yaml  # PyYAML: drakeft.schema's reader raises its errors
@@ -18,6 +19,7 @@ from drakeft.robots.registry import ROBOTS, example_robot_data_dir, known_robots
 from drakeft.schema import load_yaml, yaml_error_line
 
 __all__ = [
+    "check_coulomb_friction",
     "config_key",
     "one_line",
     "read_robot_yaml",
@@ -110,6 +112,10 @@ def _config_from_mapping(data: dict, where: str) -> RobotConfig:
         )
     data = dict(data)
     ready = data.pop("ready", [])
+    try:
+        coulomb = check_coulomb_friction(data.pop("coulomb_friction", []))
+    except RobotError as err:
+        raise RobotError(f"{where}: {err}") from None
     lock = data.get("lock", {})
     if not isinstance(lock, dict) or not all(
         isinstance(v, int | float) and not isinstance(v, bool) for v in lock.values()
@@ -121,6 +127,7 @@ def _config_from_mapping(data: dict, where: str) -> RobotConfig:
         config = yaml_load_typed(schema=RobotConfig, data=_dump(data))
     except Exception as err:
         raise RobotError(f"{where}: {one_line(err)}") from None
+    config.coulomb_friction = coulomb
     if isinstance(ready, dict):
         try:
             config.ready = {str(k): float(v) for k, v in ready.items()}
@@ -161,6 +168,9 @@ def _complete(config: RobotConfig, base_dir) -> RobotConfig:
             )
     if not isinstance(config.lock, dict):
         raise RobotError(f"robot lock must be a mapping, got {config.lock!r}")
+    config = dataclasses.replace(
+        config, coulomb_friction=check_coulomb_friction(config.coulomb_friction)
+    )
     if config.urdf:
         path = Path(config.urdf).expanduser()
         if not path.is_absolute():
@@ -199,6 +209,36 @@ def _complete(config: RobotConfig, base_dir) -> RobotConfig:
     )
 
 
+def check_coulomb_friction(values, num_joints: int | None = None) -> list[float]:
+    """``values`` (RobotConfig.coulomb_friction) as a list of floats, each finite
+    and >= 0, and ``num_joints`` of them when given.
+
+    Raises:
+        RobotError: one line naming the bad value (or the count).
+    """
+    if isinstance(values, str | bytes) or not isinstance(values, list | tuple):
+        raise RobotError(
+            f"robot coulomb_friction must be a list of numbers (N m), got {values!r}"
+        )
+    out = []
+    for k, x in enumerate(values):
+        if isinstance(x, bool) or not isinstance(x, int | float):
+            raise RobotError(
+                f"robot coulomb_friction[{k}] must be a number (N m), got {x!r}"
+            )
+        if not math.isfinite(x) or x < 0:
+            raise RobotError(
+                f"robot coulomb_friction[{k}] must be finite and >= 0 (N m), got {x!r}"
+            )
+        out.append(float(x))
+    if num_joints is not None and out and len(out) != num_joints:
+        raise RobotError(
+            f"robot coulomb_friction has {len(out)} values, the robot has "
+            f"{num_joints} moving joints"
+        )
+    return out
+
+
 def config_key(config: RobotConfig) -> tuple:
     ready = config.ready
     ready = tuple(sorted(ready.items())) if isinstance(ready, dict) else tuple(ready)
@@ -211,4 +251,5 @@ def config_key(config: RobotConfig) -> tuple:
         ready,
         config.joint_damping,
         config.rotor_inertia,
+        tuple(config.coulomb_friction),
     )

@@ -18,7 +18,12 @@ from pydrake.multibody.tree import ModelInstanceIndex
 from drakeft.dynamics import BaseParameters, InertialRegressor
 from drakeft.resources import excitations_dir
 from drakeft.robots.config import RobotConfig, RobotError
-from drakeft.robots.config_io import config_key, one_line, robot_config
+from drakeft.robots.config_io import (
+    check_coulomb_friction,
+    config_key,
+    one_line,
+    robot_config,
+)
 from drakeft.robots.registry import ROBOTS
 from drakeft.robots.urdf import (
     ALIGNMENT_TOLERANCE,
@@ -85,6 +90,7 @@ class RobotModel:
                 f"internal: chain {prep.chain} parsed as {self.regressor.joint_names}"
             )
         self.num_joints = self.regressor.num_joints
+        check_coulomb_friction(config.coulomb_friction, self.num_joints)
         self.joint_names = self.regressor.joint_names
         self.link_names = self.regressor.link_names
         self.base_frame = prep.base

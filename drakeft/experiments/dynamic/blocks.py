@@ -40,10 +40,18 @@ __all__ = ["nominal_parameters"]
 
 def nominal_parameters(c, ctx: DynamicBlockContext):
     """The FT controller's fixed M_hat parameters for ``c.nominal_inertia``:
-    None ("none"), or the model's true parameters in the controller's
-    coordinates ("urdf": Phi_r = base.project(phi), or phi without a base)."""
+    None ("none"), the model's true parameters in the controller's
+    coordinates ("urdf": Phi_r = base.project(phi), or phi without a base), or
+    the config's prior ("prior": the controller's Phi_hat(0))."""
     if c.nominal_inertia == "none":
         return None
+    if c.nominal_inertia == "prior":
+        if ctx.initial_parameters is None:
+            raise ValueError(
+                'controller.nominal_inertia: "prior" needs a prior (set prior: '
+                "to a robot, e.g. an identified_robot.yaml)"
+            )
+        return np.asarray(ctx.initial_parameters, float)
     if ctx.true_parameters is None:
         raise ValueError(
             f"controller.nominal_inertia: {c.nominal_inertia!r} needs the robot "
@@ -70,6 +78,7 @@ register_controller(
         discretization=c.discretization,
         inertia_floor=c.inertia_floor,
         nominal_parameters=nominal_parameters(c, ctx),
+        initial_parameters=ctx.initial_parameters,
         **_feedback(ctx),
     ),
     reads="parameter_target",
@@ -77,7 +86,11 @@ register_controller(
 register_controller(
     dyn.SlotineLi,
     lambda c, ctx: SlotineLiController(
-        ctx.regressor, ctx.base, adaptation_gain=c.adaptation_gain, **_feedback(ctx)
+        ctx.regressor,
+        ctx.base,
+        adaptation_gain=c.adaptation_gain,
+        initial_parameters=ctx.initial_parameters,
+        **_feedback(ctx),
     ),
     reads=None,
 )
@@ -88,6 +101,7 @@ register_controller(
         ctx.base,
         adaptation_gain=c.adaptation_gain,
         error_gain=c.error_gain,
+        initial_parameters=ctx.initial_parameters,
         **_feedback(ctx),
     ),
     reads="information",
@@ -112,6 +126,7 @@ register_controller(
         initial_gain=c.initial_gain,
         max_trace=c.max_trace,
         prediction_weight=c.prediction_weight,
+        initial_parameters=ctx.initial_parameters,
         **_feedback(ctx),
     ),
     reads=None,

@@ -219,6 +219,22 @@ class DynamicExperimentConfig:
             ``integration_scheme`` at a fixed step of ``time_step``, no error
             control (:func:`simulator_config`). When set it is used as is
             (its own integration_scheme and max_step_size).
+        prior: the controller's prior knowledge of the arm: "" (default, the
+            paper): none, the adaptive controller starts at Phi_hat(0) = 0; or
+            a robot with the same moving joints as ``robot`` (a registered
+            name, a robot YAML such as the ``identified_robot.yaml`` of
+            ``drakeft identify``, or a URDF; a relative path is relative to
+            this config's file), whose inertial parameters, put in the
+            controller's coordinates as the true ones are (the run's base
+            parameters, or all 10 N without model reduction), are the
+            controller's initial estimate Phi_hat(0) (AdaptiveFiniteTime,
+            SlotineLi, Na2015, Composite; Pid has none). The plant stays
+            ``robot``: ``robot: true_arm.yaml`` with ``prior: identified_robot.yaml``
+            controls the true arm starting from what was identified, and
+            ``prior: panda`` from the nominal URDF. ``controller.nominal_inertia:
+            prior`` takes the sample-rate-aware law's M_hat from it too. The
+            estimator is unchanged (its Q B_c starts at 0), and so is the
+            joint-term feedforward, which reads the estimator's estimate.
     """
 
     robot: RobotConfig = field(default_factory=_baxter)
@@ -240,6 +256,7 @@ class DynamicExperimentConfig:
     sensors: SensorsConfig = field(default_factory=SensorsConfig)
     controller_sensors: bool = False
     simulator: SimulatorConfig | None = None
+    prior: str = ""
     # The first layout's flat gain fields, accepted as keyword arguments only
     # (not fields: YAML and yaml_dump_typed know the tagged form): each goes
     # into the config it belongs to if that is the chosen one (FLAT_FIELDS).
@@ -309,10 +326,17 @@ def simulator_config(
 def config_record(config: DynamicExperimentConfig) -> dict:
     """``config`` as a JSON-ready dict (dataclasses.asdict), with ``simulator``
     as the mapping of its fields, and left out when it is the shorthand (null):
-    the record of a config that does not set it is that of the first layout."""
+    the record of a config that does not set it is that of the first layout.
+    ``prior`` and ``robot.coulomb_friction`` are left out when empty."""
     simulator = config.simulator
     record = dataclasses.asdict(dataclasses.replace(config, simulator=None))
     del record["simulator"]
+    # Fields added after the first layout are left out at their defaults, so
+    # that the record of a config that does not set them is unchanged.
+    if not record["prior"]:
+        del record["prior"]
+    if not record["robot"].get("coulomb_friction"):
+        record["robot"].pop("coulomb_friction", None)
     if simulator is not None:
         record["simulator"] = {
             name: getattr(simulator, name)

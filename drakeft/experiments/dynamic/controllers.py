@@ -62,8 +62,9 @@ class AdaptiveFiniteTime:
             "none" (default: M(q; Q B_c), the estimator's target, no prior
             knowledge) or "urdf" (a nominal prior: M(q; Phi_r) with the
             robot model's own inertial parameters, reduced as the controller's
-            parameters are; Phi_hat(0) = 0 still). Only read by
-            "sample_rate_aware".
+            parameters are; Phi_hat(0) = 0 still) or "prior" (M(q; Phi_hat(0))
+            with the config's ``prior``, e.g. an identified robot). Only read
+            by "sample_rate_aware".
         compensate_joint_terms: when the estimator's model has friction or
             armature columns, add their estimated torque at the reference,
             f_v qdot_r + f_c phi(qdot_r) + I_a qddot_r, to (27) (the block
@@ -168,7 +169,7 @@ LEAKAGES = ("implicit", "explicit")
 #: Sampled laws of the FT controller (AdaptiveFiniteTime.discretization).
 DISCRETIZATIONS = ("explicit", "sample_rate_aware")
 #: Inertia models of "sample_rate_aware" (AdaptiveFiniteTime.nominal_inertia).
-NOMINAL_INERTIAS = ("none", "urdf")
+NOMINAL_INERTIAS = ("none", "urdf", "prior")
 #: Measurement models of Composite.regressor.
 COMPOSITE_REGRESSORS = ("filtered", "acceleration")
 

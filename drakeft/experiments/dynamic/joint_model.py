@@ -9,25 +9,38 @@ import numpy as np
 
 from drakeft.experiments.robot import robot_key
 
-__all__ = ["estimator_model"]
+__all__ = ["coulomb_friction", "estimator_model"]
 
 _MODELS: dict = {}
+
+
+def coulomb_friction(config, robot) -> np.ndarray:
+    """The run's Coulomb friction f_c per joint (N m): ``friction.coulomb`` when
+    given, else the robot config's ``coulomb_friction`` (e.g. of an
+    identified_robot.yaml), else zeros."""
+    n = robot.num_joints
+    f = config.friction
+    if len(f.coulomb):
+        return np.asarray(f.coulomb, float)
+    own = robot.model.config.coulomb_friction
+    return np.asarray(own, float) if len(own) else np.zeros(n)
 
 
 def estimator_model(config, robot) -> tuple:
     """(model, base) of the estimator of ``config`` on ``robot`` (an
     ExperimentRobot), cached: a DynamicRegressor with a column per joint term
     that ``config`` turns on (viscous, Coulomb friction, armature: any entry
-    > 0) and its BaseParameters (of base_samples, base_seed; None without
-    model_reduction); (None, None) when no joint term is on (the robot's
-    inertial regressor and base). The model of
+    > 0; the Coulomb friction of :func:`coulomb_friction`) and its
+    BaseParameters (of base_samples, base_seed; None without model_reduction);
+    (None, None) when no joint term is on (the robot's inertial regressor and
+    base). The model of
     drakeft.experiments.dynamic.build.joint_terms."""
     from drakeft.dynamics import BaseParameters, DynamicRegressor, JointModel
 
     n = robot.num_joints
     f = config.friction
     fv = np.asarray(f.viscous, float) if len(f.viscous) else np.zeros(n)
-    fc = np.asarray(f.coulomb, float) if len(f.coulomb) else np.zeros(n)
+    fc = coulomb_friction(config, robot)
     ia = np.asarray(config.armature, float) if len(config.armature) else np.zeros(n)
     on = dict(viscous=bool(fv.any()), coulomb=bool(fc.any()), armature=bool(ia.any()))
     if not any(on.values()):

@@ -14,7 +14,7 @@ import numpy as np
 from drakeft.experiments.dynamic.config import (
     DynamicExperimentConfig,
 )
-from drakeft.experiments.dynamic.joint_model import estimator_model
+from drakeft.experiments.dynamic.joint_model import coulomb_friction, estimator_model
 from drakeft.experiments.robot import ExperimentRobot
 
 
@@ -53,7 +53,7 @@ def joint_terms(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Join
         return JointTerms(None, None, robot.phi, robot.phi_r, None, None)
     f = config.friction
     fv = np.asarray(f.viscous, float) if len(f.viscous) else np.zeros(n)
-    fc = np.asarray(f.coulomb, float) if len(f.coulomb) else np.zeros(n)
+    fc = coulomb_friction(config, robot)
     ia = np.asarray(config.armature, float) if len(config.armature) else np.zeros(n)
     values = dict(viscous=fv, coulomb=fc, armature=ia)
     phi = np.concatenate(

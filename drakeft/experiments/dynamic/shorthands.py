@@ -28,6 +28,7 @@ from drakeft.experiments.dynamic.estimators import (
     DynamicFiniteTime,
     NoEstimator,
 )
+from drakeft.experiments.dynamic.prior import resolve_prior_path
 from drakeft.experiments.loader import robot_shorthand
 from drakeft.robots import RobotConfig, RobotError, load_robot
 from drakeft.schema import ConfigError, FieldError
@@ -172,6 +173,8 @@ def normalize_dynamic(raw: dict, filename) -> dict:
       estimator they are an error that says where to write them.
     """
     raw = robot_shorthand(raw, filename)
+    if "prior" in raw:
+        raw = dict(raw, prior=resolve_prior_path(raw["prior"], filename))
     robot = raw.get("robot", {"name": "baxter"})
     try:
         model = load_robot(RobotConfig(**robot)) if isinstance(robot, dict) else None

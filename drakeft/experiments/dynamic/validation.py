@@ -208,6 +208,40 @@ def validate(config, num_joints: int | None = None) -> None:
     v.integer("base_seed", config.base_seed, low=0, high=2**32)
     _check_joint_terms(config, n)
     _check_excitation_file(config, n)
+    _check_prior(config)
+
+
+def _check_prior(config) -> None:
+    from drakeft.experiments.dynamic.prior import prior_robot
+
+    expected = "a robot with the run's joints (a name, a robot YAML or a URDF)"
+    if not isinstance(config.prior, str):
+        raise v.FieldError("prior", expected, config.prior)
+    if isinstance(config.controller, Pid) and config.prior:
+        raise v.FieldError(
+            "prior",
+            '"" with controller pid (it has no parameter estimate)',
+            config.prior,
+        )
+    c = config.controller
+    if (
+        isinstance(c, AdaptiveFiniteTime)
+        and c.nominal_inertia == "prior"
+        and not config.prior
+    ):
+        raise v.FieldError(
+            "controller.nominal_inertia",
+            '"none" or "urdf" without a prior (or set prior:)',
+            c.nominal_inertia,
+        )
+    try:
+        prior_robot(config)
+    except ValueError as err:  # RobotError is one
+        raise v.FieldError(
+            "prior",
+            expected,
+            found=f"{v.short_repr(config.prior)} ({str(err).splitlines()[0]})",
+        ) from err
 
 
 def _check_joint_terms(config, n: int) -> None:

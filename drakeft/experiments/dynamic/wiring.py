@@ -25,6 +25,7 @@ from drakeft.experiments.dynamic.config import (
     resolved_regressor,
 )
 from drakeft.experiments.dynamic.joint_terms import JointTerms
+from drakeft.experiments.dynamic.prior import controller_prior
 from drakeft.experiments.registry import (
     DynamicBlockContext,
     add_controller,
@@ -85,6 +86,7 @@ def add_control(
         lambda_=config.lambda_,
         time_step=config.time_step,
         true_parameters=robot.phi,
+        initial_parameters=controller_prior(config, robot),
     )
     controller, entry = add_controller(builder, config.controller, context)
     command = controller.get_output_port_actuation()
