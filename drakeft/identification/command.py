@@ -5,7 +5,11 @@ drakeft identify LOG --robot NAME|ROBOT.yaml --out DIR [--force]
     [--method online|batch|physical|all] [--format npz|csv|bag]
     [--columns MAP.yaml] [--topic /joint_states] [--no-friction] [--no-armature]
     [--offset] [--joint-names A,B,...|MAP.yaml] [--cutoff HZ] [--robust huber]
-    [--validate-log LOG2]
+    [--validate-log LOG2] [--payload]
+
+With --payload: the 10 inertial parameters of a payload held by the flange,
+the arm's model (R) known, from the whole log: DIR/payload.json
+(drakeft.identification.payload_fit).
 """
 
 from __future__ import annotations
@@ -93,6 +97,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
         action="store_true",
         help="a constant torque offset per joint (sensor bias, asymmetric friction)",
     )
+    p.add_argument(
+        "--payload",
+        action="store_true",
+        help="identify a payload held by the flange (the arm's model R known) "
+        "from the whole log: writes payload.json (mass, com, inertia, std)",
+    )
     return p
 
 
@@ -111,6 +121,8 @@ def run(args) -> int:
 
     start = time.perf_counter()
     out = args.out or Path("results") / f"identify-{args.log.stem}"
+    if getattr(args, "payload", False):
+        return run_payload(args, out, start)
     try:
         given, (model,), log = read_inputs(
             args,
@@ -189,6 +201,65 @@ def run(args) -> int:
             )
     print(
         f"drakeft identify: wrote {out}/identification.json in "
+        f"{time.perf_counter() - start:.1f} s",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def run_payload(args, out: Path, start: float) -> int:
+    """``drakeft identify LOG --robot R --payload``: DIR/payload.json, or one
+    line on stderr and exit code 2 on bad input (nothing written)."""
+    from drakeft.identification.batch import ExcitationError
+    from drakeft.identification.model import IdentificationModel
+    from drakeft.identification.payload_fit import fit_payload
+    from drakeft.identification.preparation import check_cutoff, prepare_log
+    from drakeft.io import atomic_output_dir, write_json
+    from drakeft.logs import LogError
+
+    try:
+        for flag in ("validate_log", "robust"):
+            if getattr(args, flag) is not None:
+                raise ValueError(
+                    f"--{flag.replace('_', '-')} does not apply to --payload"
+                )
+        given, (model,), log = read_inputs(
+            args,
+            out,
+            lambda: (
+                IdentificationModel(
+                    args.robot,
+                    friction=not args.no_friction,
+                    armature=not args.no_armature,
+                    offset=args.offset,
+                ),
+            ),
+        )
+        try:
+            log = prepare_log(log, model, given)
+            if args.cutoff is not None:
+                check_cutoff(log, args.cutoff)
+            fit = fit_payload(model, log, args.cutoff)
+        except LogError as err:
+            raise LogError(named(err, args.log, log)) from None
+        except ExcitationError as err:
+            raise ExcitationError(f"{args.log}: {err}") from None
+        with atomic_output_dir(out, args.force, command="identify") as tmp:
+            write_json(Path(tmp) / "payload.json", fit.to_json(model.name, log))
+    except (LogError, ExcitationError, ValueError, OSError) as err:
+        print(f"drakeft identify: {err}", file=sys.stderr)
+        return 2
+    c = fit.com
+    print(
+        f"drakeft identify: payload mass {fit.mass:.4g} +- {fit.mass_std:.2g} kg, "
+        f"com [{c[0]:.4g}, {c[1]:.4g}, {c[2]:.4g}] m (flange frame), condition "
+        f"{fit.condition:.3g}"
+        + ("; the raw fit was projected onto the pseudo-inertia cone"
+           if fit.projected else ""),
+        file=sys.stderr,
+    )  # fmt: skip
+    print(
+        f"drakeft identify: wrote {out}/payload.json in "
         f"{time.perf_counter() - start:.1f} s",
         file=sys.stderr,
     )

@@ -63,6 +63,11 @@ class SyntheticConfig:
         trajectory_seed: None: from ``seed``; else the seed of the stamps, the
             trajectory and the noise only (the same arm as ``seed``'s, moving
             another way: a log to validate on).
+        payload: None, or (mass kg, com (3,) m, inertia [ixx, iyy, izz, ixy,
+            ixz, iyz] kg m^2 about the centre of mass), all in the robot's
+            end-effector (flange) frame: a body with that inertia welded to
+            the flange of the truth plant (its parameters join the last
+            link's in ``theta``; no random draw, so the rest is unchanged).
     """
 
     duration: float = 20.0
@@ -90,6 +95,7 @@ class SyntheticConfig:
     drop_fraction: float = 0.0
     burst: float = 0.05
     trajectory_seed: int | None = None
+    payload: tuple | None = None
 
 
 @dataclasses.dataclass
@@ -337,7 +343,9 @@ def _truth_plant(model: IdentificationModel, config: SyntheticConfig, rng):
     from pydrake.multibody.plant import MultibodyPlant
 
     plant = MultibodyPlant(0.0)
-    model.robot.add_to(plant)
+    instance = model.robot.add_to(plant)
+    if config.payload is not None:
+        _weld_payload(plant, instance, model.robot.end_effector, config.payload)
     n = model.num_joints
     fv = rng.uniform(*config.viscous, n)
     ia = rng.uniform(*config.armature, n)
@@ -351,3 +359,21 @@ def _truth_plant(model: IdentificationModel, config: SyntheticConfig, rng):
         acts[name].set_default_gear_ratio(1.0)
     plant.Finalize()
     return plant
+
+
+def _weld_payload(plant, instance, frame: str, payload) -> None:
+    """A body ``synthetic_payload`` of (mass, com, inertia six) in ``frame``
+    welded to that frame of ``instance`` (before Finalize)."""
+    from pydrake.math import RigidTransform
+
+    mass, com, six = payload
+    ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in six)
+    M = SpatialInertia.MakeFromCentralInertia(
+        float(mass),
+        np.asarray(com, dtype=float),
+        RotationalInertia(ixx, iyy, izz, ixy, ixz, iyz),
+    )
+    body = plant.AddRigidBody("synthetic_payload", instance, M)
+    plant.WeldFrames(
+        plant.GetFrameByName(frame, instance), body.body_frame(), RigidTransform()
+    )
