@@ -9,6 +9,7 @@ shorter than the acceptance's 10 s to keep the test quick; the 10-s figures
 are in the note of the change (same bounds).
 """
 
+import dataclasses
 import json
 
 import numpy as np
@@ -18,6 +19,7 @@ from drakeft.cli import main
 from drakeft.identification import IdentificationModel
 from drakeft.identification.payload_fit import fit_payload, vendor_covariance
 from drakeft.identification.synthetic import SyntheticConfig, simulate_log
+from drakeft.io import MANIFEST
 from drakeft.logs import write_npz
 from drakeft.online.natural import pseudo_inertia
 from drakeft.payload.estimator import payload_from_parameters
@@ -67,7 +69,7 @@ def test_payload_mass_and_com_from_a_log(robot, tmp_path, capsys):
     status = data["physically_consistent"]
     assert status["raw_fit_positive_definite"] and not status["projected_onto_cone"]
     assert data["excitation"]["condition"] < data["excitation"]["max_condition"]
-    assert (out / "manifest.json").exists() or any(out.iterdir())
+    assert sorted(f.name for f in out.iterdir()) == [MANIFEST, "payload.json"]
     # the same --out again: identify's rules (drakeft wrote it: replaced)
     assert main(args) == 0
 
@@ -93,6 +95,17 @@ def test_payload_log_of_another_robot(tmp_path, capsys):
     err = _cli_error(capsys, [str(tmp_path / "log.npz"), "--robot", "baxter",
                               "--payload", "--out", str(tmp_path / "o")])  # fmt: skip
     assert err.startswith("drakeft identify: ") and "log.npz" in err
+    assert "joint names do not match the robot" in err
+    # the robot's joints, but one fewer column
+    log = synthetic.log
+    six = dataclasses.replace(
+        log, q=log.q[:, :6], v=log.v[:, :6], tau=log.tau[:, :6],
+        joint_names=log.joint_names[:6],
+    )  # fmt: skip
+    write_npz(six, tmp_path / "six.npz")
+    err = _cli_error(capsys, [str(tmp_path / "six.npz"), "--robot", "panda",
+                              "--payload", "--out", str(tmp_path / "o")])  # fmt: skip
+    assert "six.npz" in err and "do not match" in err
     assert not (tmp_path / "o").exists()
 
 
