@@ -114,7 +114,8 @@ class SimDriver:
         if config is not None:
             from drakeft.experiments.dynamic.gains import robot_of
 
-            self.model = robot_of(config).model
+            self._robot = robot_of(config)
+            self.model = self._robot.model
         self.config = config
         self._rng = np.random.default_rng(self.faults.seed)
         self._private = DrakeLcm("memq://")
@@ -181,13 +182,21 @@ class SimDriver:
         builder.Connect(adder.get_output_port(), saturation.get_input_port())
         applied = saturation.get_output_port()
         coulomb = None
-        if config is not None and any(x > 0 for x in config.friction.coulomb):
+        # The plant's Coulomb friction, as drakeft run's: the config's
+        # friction.coulomb, else the robot config's coulomb_friction (an
+        # identified_robot.yaml's), else none.
+        fc = None
+        if config is not None:
+            from drakeft.experiments.dynamic.joint_model import coulomb_friction
+
+            fc = coulomb_friction(config, self._robot)
+        if fc is not None and np.any(fc > 0):
             from drakeft.systems.friction import CoulombFriction
 
             coulomb = builder.AddNamedSystem(
                 "coulomb_friction",
                 CoulombFriction(
-                    np.asarray(config.friction.coulomb, float),
+                    fc,
                     config.friction.coulomb_velocity,
                     num_positions=n,
                     num_velocities=n,

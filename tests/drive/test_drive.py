@@ -242,6 +242,27 @@ def test_sim_driver_friction_and_sensors_from_the_config(tmp_path):
     assert m["final_rel_error"] < 0.25, m["final_rel_error"]
 
 
+def test_sim_driver_plant_has_the_robot_configs_coulomb_friction(config):
+    """A robot config's coulomb_friction (an identified_robot.yaml's) is in the
+    sim-driver's plant, as in drakeft run's; the config's friction.coulomb wins."""
+    import dataclasses
+
+    from pydrake.lcm import DrakeLcm
+
+    from drakeft.drive.sim_driver import SimDriver
+
+    fc = [0.3, 0.2, 0.1, 0.1, 0.05, 0.05, 0.02]
+    robot = dataclasses.replace(config.robot, coulomb_friction=list(fc))
+    mine = dataclasses.replace(config, robot=robot)
+    driver = SimDriver(DrakeLcm("memq://"), "panda", mine)
+    friction = driver.diagram.GetSubsystemByName("coulomb_friction")
+    np.testing.assert_array_equal(friction.coulomb, fc)
+    assert "coulomb_friction" not in [
+        s.get_name()
+        for s in SimDriver(DrakeLcm("memq://"), "panda", config).diagram.GetSystems()
+    ]
+
+
 def test_kernels_warm_before_the_first_command(config):
     """The first answer does not compile anything (a numba compile is
     seconds; the bound is loose on purpose: no latency is asserted)."""
