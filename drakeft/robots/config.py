@@ -6,6 +6,8 @@ pydrake's yaml_load_typed reads the field types.
 
 import dataclasses
 
+from drakeft.schema import ConfigError
+
 __all__ = ["ERD_DIST", "ERD_PACKAGE", "INSTALL_HINT", "RobotConfig", "RobotError"]
 
 
@@ -15,8 +17,13 @@ ERD_DIST = "example-robot-data"
 ERD_PACKAGE = "example-robot-data"  # the package:// name its URDFs use
 
 
-class RobotError(ValueError):
-    """A bad robot description or config; ``str(error)`` is one line."""
+class RobotError(ConfigError):
+    """A bad robot description or config; ``str(error)`` is one line. A
+    drakeft.schema.ConfigError (the one config error type), so ``except
+    ConfigError`` and ``except ValueError`` both catch it."""
+
+    def __init__(self, message: str):
+        super().__init__(None, None, message)
 
 
 @dataclasses.dataclass

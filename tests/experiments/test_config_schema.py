@@ -291,3 +291,16 @@ def test_robot_yaml_is_read_by_the_one_reader(tmp_path):
     path.write_text("name: arm\nname: other\n")
     with pytest.raises(RobotError, match="given twice"):
         read_robot_yaml(path)
+
+
+def test_a_robot_error_is_the_one_config_error_type():
+    import pickle
+
+    from drakeft.robots import RobotError, load_robot
+    from drakeft.schema import ConfigError
+
+    with pytest.raises(ConfigError, match="unknown robot|not a registered") as err:
+        load_robot("no-such-arm")
+    assert isinstance(err.value, RobotError) and isinstance(err.value, ValueError)
+    again = pickle.loads(pickle.dumps(err.value))
+    assert type(again) is RobotError and str(again) == str(err.value)
