@@ -123,8 +123,6 @@ _ESTIMATORS: dict[type, Callable] = {}
 #: Kinematic estimator name -> (make, form, finite_time), see
 #: register_kinematic_estimator.
 KINEMATIC_ESTIMATORS: dict[str, tuple] = {}
-#: The first, private name of KINEMATIC_ESTIMATORS (the same dict).
-_KINEMATIC_ESTIMATORS = KINEMATIC_ESTIMATORS
 
 
 def register_controller(config_type: type, make, reads: str | None, wire=None) -> None:
@@ -295,4 +293,3 @@ def _register_builtins() -> None:
 
 
 _register_builtins()
-KINEMATIC_ESTIMATORS = _KINEMATIC_ESTIMATORS  # public alias (helper kin)

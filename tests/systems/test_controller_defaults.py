@@ -101,7 +101,7 @@ def test_ft_estimator_gains_agree_with_the_papers_chosen_defaults():
     # The config leaves forgetting and initial_information to the rule of
     # drakeft.experiments.dynamic.auto (None); in the ideal world that rule
     # picks PAPER_ESTIMATOR. The three other declarations of these gains must
-    # agree with it (helper "est"/"num" own them; this pins them).
+    # agree with it (this pins them).
     from drakeft.experiments.dynamic.auto import PAPER_ESTIMATOR
     from drakeft.online.estimators import FiniteTimeEstimator
     from drakeft.online.registry import FiniteTimeConfig
