@@ -14,10 +14,11 @@ Yardsticks measured in the same process, interleaved with the runs:
 - Python callback: the bare loop plus one do-nothing Python LeafSystem (a
   periodic discrete update per step that reads the plant state and writes it to
   its state): its extra cost per step is what pybind11's dispatch and Drake's
-  event handling cost before any law runs. The experiment has four Python
-  callbacks per step (the end-effector sensor, the regressor, the filter, the
-  estimator), so bare + 4 callbacks is the floor of this diagram with Python
-  blocks.
+  event handling cost before any law runs. The experiment's Python blocks are
+  counted in the diagram it builds (``python_blocks``: on Baxter's paper
+  config the end-effector sensor, the regressor, the filter and the estimator,
+  each evaluated once per step), so bare + python_blocks callbacks is the floor
+  of this diagram with Python blocks.
 
 Run: python benchmarks/bench_kinematic.py [--repeats 5] [--duration 4]
 [--estimator ft] [--json FILE]. ``uptime``'s load averages are printed before and
@@ -45,6 +46,7 @@ from pydrake.systems.primitives import TrajectorySource
 from drakeft.experiments.kinematic import (
     KinematicExperimentConfig,
     kinematic_chain,
+    make_kinematic_diagram,
     resolve_config,
     run_kinematic_experiment,
 )
@@ -127,6 +129,12 @@ def bare_loop(config: KinematicExperimentConfig, python_blocks: int = 0):
     return builder.Build(), plant, instance, source
 
 
+def python_blocks(config: KinematicExperimentConfig) -> int:
+    """The number of drakeft (Python) LeafSystems in the experiment's diagram."""
+    diagram, _ = make_kinematic_diagram(config)
+    return sum(type(s).__module__.startswith("drakeft.") for s in diagram.GetSystems())
+
+
 def time_bare_loop(config: KinematicExperimentConfig, python_blocks: int = 0):
     """Wall seconds of AdvanceTo(duration) of bare_loop, started on the
     reference as the experiment is."""
@@ -171,6 +179,7 @@ def main(argv=None) -> dict:
         python.append(time_bare_loop(resolved, 1))
     run_s, bare_s, python_s = (float(np.median(v)) for v in (runs, bare, python))
     callback_us = (python_s - bare_s) / steps * 1e6
+    blocks = python_blocks(resolved)
     result = dict(
         estimator=args.estimator,
         duration_s=args.duration,
@@ -181,7 +190,8 @@ def main(argv=None) -> dict:
         bare_loop_per_step_us=bare_s / steps * 1e6,
         ratio_to_bare_loop=run_s / bare_s,
         python_callback_us=callback_us,
-        python_floor_per_step_us=bare_s / steps * 1e6 + 4 * callback_us,
+        python_blocks=blocks,
+        python_floor_per_step_us=bare_s / steps * 1e6 + blocks * callback_us,
         realtime_factors=[args.duration / s for s in runs],
         load_before=load_before,
         load_after=_load(),
