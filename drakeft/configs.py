@@ -6,7 +6,11 @@ into one of the experiment dataclasses (every field has a documented default):
 - ``kinematic``: :class:`drakeft.experiments.kinematic.KinematicExperimentConfig`
   (diagrams/kinematic_estimation.yaml holds the paper's Section V-A setup);
 - ``dynamic``: :class:`drakeft.experiments.dynamic.DynamicExperimentConfig`
-  (diagrams/dynamic_estimation.yaml holds the paper's Section V-B setup).
+  (diagrams/dynamic_estimation.yaml holds the paper's Section V-B setup);
+- ``payload``: :class:`drakeft.payload.config.PayloadExperimentConfig`
+  (diagrams/payload_panda.yaml, diagrams/payload_baxter.yaml): chosen by
+  ``experiment: payload`` only (:data:`NAMED_EXPERIMENTS`), never from its
+  fields, and not one of the paper's.
 
 Which one a file is: its optional top-level key ``experiment: kinematic`` (or
 ``dynamic``), else the fields it sets (``estimator`` and ``noise_sigma`` only
@@ -58,6 +62,8 @@ from drakeft.experiments.kinematic.config import (
 )
 from drakeft.experiments.kinematic.config import validate as validate_kinematic
 from drakeft.experiments.loader import load_mapping, read_mapping, robot_shorthand
+from drakeft.payload.config import PayloadExperimentConfig
+from drakeft.payload.config import validate as validate_payload
 from drakeft.resources import diagrams_dir
 from drakeft.schema import (
     ConfigError,
@@ -69,6 +75,7 @@ from drakeft.schema import (
 
 __all__ = [
     "EXPERIMENTS",
+    "NAMED_EXPERIMENTS",
     "NORMALIZERS",
     "PAPER_CONFIGS",
     "VALIDATORS",
@@ -90,6 +97,10 @@ EXPERIMENTS: dict[str, type] = {
     "dynamic": DynamicExperimentConfig,
 }
 
+#: Experiments chosen by ``experiment: NAME`` only (not detected from the
+#: fields, no paper config).
+NAMED_EXPERIMENTS: dict[str, type] = {"payload": PayloadExperimentConfig}
+
 _DIAGRAMS = diagrams_dir()
 #: The paper's experiments, as shipped under diagrams/.
 PAPER_CONFIGS: dict[str, Path] = {
@@ -101,11 +112,13 @@ PAPER_CONFIGS: dict[str, Path] = {
 VALIDATORS = {
     "kinematic": validate_kinematic,
     "dynamic": validate_dynamic,
+    "payload": validate_payload,
 }
 #: Experiment name -> the rewrite of its first-layout spellings (raw YAML).
 NORMALIZERS = {
     "kinematic": normalize_kinematic,
     "dynamic": normalize_dynamic,
+    "payload": robot_shorthand,
 }
 
 
@@ -113,11 +126,12 @@ def detect_experiment(raw: dict, filename) -> str:
     """The experiment a raw YAML mapping configures (see the module docstring)."""
     if "experiment" in raw:
         name = raw["experiment"]
-        if name not in EXPERIMENTS:
+        if name not in EXPERIMENTS and name not in NAMED_EXPERIMENTS:
             raise ConfigError(
                 filename,
                 "experiment",
-                f"expected one of {list(EXPERIMENTS)}, got {short_repr(name)}",
+                f"expected one of {[*EXPERIMENTS, *NAMED_EXPERIMENTS]}, got "
+                f"{short_repr(name)}",
             )
         return name
     fields = {
@@ -160,8 +174,9 @@ def load_config(filename: str | Path, experiment: str | None = None, **overrides
     path = Path(filename)
     raw = read_mapping(path)
     name = experiment or detect_experiment(raw, path)
+    schema = EXPERIMENTS.get(name) or NAMED_EXPERIMENTS[name]
     config = load_mapping(
-        raw, path, EXPERIMENTS[name], VALIDATORS[name], NORMALIZERS[name], **overrides
+        raw, path, schema, VALIDATORS[name], NORMALIZERS[name], **overrides
     )
     return name, config
 

@@ -116,6 +116,10 @@ def run_config(args) -> int:
 
     overrides = {} if args.duration is None else {"duration": args.duration}
     name, config = load_config(args.config, **overrides)
+    if name == "payload":  # issue 23: its own loop (drakeft.payload.experiment)
+        from drakeft.payload.experiment import write_payload_run
+
+        return write_payload_run(config, args, args.config)
     check_output_dir(args.out, args.force)
     view = MeshcatOutput(args.meshcat, args.html, args.out, args.force)
     monitor = ProgressMonitor(f"{name} {args.config.name}", config.duration)

@@ -48,7 +48,12 @@ import numpy as np
 
 from drakeft.dynamics import MomentumFilter
 from drakeft.online.estimators import FiniteTimeEstimator
-from drakeft.online.natural import phi_from_pseudo_inertia, pseudo_inertia
+from drakeft.online.natural import (
+    NaturalAdaptiveLaw,
+    phi_from_pseudo_inertia,
+    pseudo_inertia,
+    regressor_dual,
+)
 
 __all__ = [
     "LAWS",
@@ -60,7 +65,7 @@ __all__ = [
     "project_to_cone",
 ]
 
-LAWS = ("finite_time",)
+LAWS = ("finite_time", "natural")
 
 
 def _numbers(key: str, value, n: int) -> np.ndarray:
@@ -165,8 +170,14 @@ class PayloadEstimator:
         time_constant: l (s) of the momentum filter, >= 2 h.
         forgetting: delta (1/s) of the FT estimator, > 0.
         initial_information: eta of Q0 = eta 1, > 0.
-        law: "finite_time".
+        law: "finite_time", or "natural": the natural law's exponential step
+            on the payload's pseudo-inertia P, dP/dt = -(1/gamma) P B P with
+            B = dual(U phi_hat - b) (the FT information's gradient); P stays
+            positive definite at every step.
         consistent: project the FT estimate on the pseudo-inertia cone.
+        adaptation_gain: gamma > 0 of the natural law.
+        initial_payload: phi_p(0) of the natural law (10), positive definite;
+            default a 0.1-kg, 10-cm cube centred on the flange origin.
     """
 
     def __init__(
@@ -180,6 +191,9 @@ class PayloadEstimator:
         initial_information: float = 1e-3,
         law: str = "finite_time",
         consistent: bool = True,
+        adaptation_gain: float = 1.0,
+        initial_payload=None,
+        flange=None,
     ):
         if law not in LAWS:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -202,6 +216,18 @@ class PayloadEstimator:
         #: samples whose FT estimate was projected on the cone
         self.projected = 0
         self._estimate = np.zeros(10)
+        self._natural = None
+        if law == "natural":
+            self._natural = NaturalAdaptiveLaw(1, adaptation_gain)
+            if initial_payload is None:
+                m0 = 0.1
+                X = flange if flange is not None else (np.eye(3), np.zeros(3))
+                initial_payload = payload_parameters(
+                    m0, np.zeros(3), (m0 * 0.02 / 12) * np.eye(3), X
+                )
+            self._P = self._natural.initial_state(initial_payload)
+            self._estimate[:] = phi_from_pseudo_inertia(self._P[0])
+            self._grad = np.zeros(10)
 
     def update(self, q, v, tau_previous) -> np.ndarray:
         """One sample: q, v (N,) and the torque (N m) held since the previous
@@ -216,6 +242,13 @@ class PayloadEstimator:
         self._S[:] = Sf[:, 10 * (self._n - 1) :]
         self._y[:] = self._filter.torque(self._fstate) - Sf @ self._arm
         self._ft.step(self._ftstate, self.h, self._S, self._y)
+        if self._natural is not None:
+            U = self._ft.information_matrix(self._ftstate)
+            b = self._ft.information_vector(self._ftstate)
+            grad = U @ self._estimate - b
+            self._natural.step_duals(self._P, regressor_dual(grad)[None], self.h)
+            self._estimate[:] = phi_from_pseudo_inertia(self._P[0])
+            return self._estimate
         raw = self._ft.estimate(self._ftstate)
         if self.consistent:
             out, moved = project_to_cone(raw)
@@ -230,5 +263,8 @@ class PayloadEstimator:
         return self._estimate
 
     def raw_estimate(self) -> np.ndarray:
-        """The FT estimate before the projection (10,)."""
+        """The FT estimate before the projection (10,); the natural law's
+        estimate itself."""
+        if self._natural is not None:
+            return self._estimate
         return self._ft.estimate(self._ftstate)
