@@ -9,7 +9,7 @@
 # through the 21 encoder samples of a 20-ms window (savitzky_golay, degree 1),
 # with q and the torque delayed to the window's centre (10 ms late); the
 # controller reads the differences of the counts, low-passed at 2 ms. The
-# momentum filter is l = 40 ms: velocity errors enter S_f as M dv / l (with
+# momentum filter is l = 100 ms: velocity errors enter S_f as M dv / l (with
 # first differences of 17-bit counts, 0.02 rad/s of noise, the centre of mass
 # was 40 cm off; see docs/payload.md). Viscous and Coulomb joint friction in
 # the plant, known to the controller and the estimator.
@@ -26,8 +26,8 @@ payloads:
   - {time: 5.5, mass: 0.0, com: [0.0, 0.0, 0.0], inertia: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]}
 estimator: !PayloadFiniteTime
   law: finite_time
-  forgetting: 8.0
-  time_constant: 0.04
+  forgetting: 12.0
+  time_constant: 0.1
   consistent: true
 sensors:
   encoder_resolution: 4.79e-05

@@ -42,13 +42,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument(
         "--validate-fraction",
         type=float,
-        default=0.3,
+        default=None,  # unset: 0.3 (None tells --payload that it was not given)
         help="held-out last fraction of the log (default 0.3)",
     )
     p.add_argument(
         "--method",
         choices=("online", "batch", "physical", "all"),
-        default="all",
+        default=None,  # unset: all (None tells --payload that it was not given)
         help="identification method (default all)",
     )
     p.add_argument(
@@ -152,8 +152,10 @@ def run(args) -> int:
             result = identify(
                 log,
                 args.robot,
-                methods=args.method,
-                validate_fraction=args.validate_fraction,
+                methods=args.method or "all",
+                validate_fraction=(
+                    0.3 if args.validate_fraction is None else args.validate_fraction
+                ),
                 model=model,
                 cutoff=args.cutoff,
                 robust=args.robust,
@@ -218,7 +220,7 @@ def run_payload(args, out: Path, start: float) -> int:
     from drakeft.logs import LogError
 
     try:
-        for flag in ("validate_log", "robust"):
+        for flag in ("validate_log", "robust", "method", "validate_fraction"):
             if getattr(args, flag) is not None:
                 raise ValueError(
                     f"--{flag.replace('_', '-')} does not apply to --payload"

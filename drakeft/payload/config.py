@@ -46,6 +46,7 @@ from drakeft.systems.sensors import STENCILS, VELOCITY_SOURCES, SensorsConfig
 
 __all__ = [
     "PAYLOAD_LAWS",
+    "TRAJECTORIES",
     "DEFAULT_PAYLOADS",
     "PayloadExperimentConfig",
     "PayloadFiniteTime",
@@ -56,6 +57,8 @@ __all__ = [
     "validate",
 ]
 
+#: Values of PayloadExperimentConfig.trajectory.
+TRAJECTORIES = ("excitation", "pick_and_place")
 #: Values of PayloadFiniteTime.law.
 PAYLOAD_LAWS = ("finite_time", "natural")
 _BOX_I = 2.0 * (0.1**2 + 0.1**2) / 12.0  # 2-kg, 10-cm cube about its centre
@@ -159,6 +162,9 @@ class PayloadExperimentConfig:
             payload of ``payloads`` held (the chosen value is printed).
         excitation_file: the Fourier excitation YAML; "" = the robot's shipped
             one (diagrams/excitations/NAME.yaml, Baxter's the paper's).
+        trajectory: "excitation" (the Fourier excitation) or "pick_and_place"
+            (drakeft.payload.simulate.PickAndPlace from the excitation's start
+            pose: every joint swings to a place pose and back every 2 s).
         accuracy: target accuracy of the plant's integrator.
         tracking_window: the tracking RMSE after re-convergence is measured
             from ``tracking_window`` s after each event to the next (s, > 0).
@@ -174,6 +180,7 @@ class PayloadExperimentConfig:
     lambda_: float = 5.0
     K: list[float] = field(default_factory=list)
     excitation_file: str = ""
+    trajectory: str = "excitation"
     accuracy: float = 1e-6
     tracking_window: float = 1.0
 
@@ -216,6 +223,7 @@ def validate(config: PayloadExperimentConfig, num_joints: int | None = None) -> 
     positive("lambda_", config.lambda_)
     positive("accuracy", config.accuracy)
     positive("tracking_window", config.tracking_window)
+    choice("trajectory", config.trajectory, TRAJECTORIES)
     if not config.payloads:
         raise FieldError("payloads", "at least one payload event", [])
     previous = -math.inf

@@ -63,6 +63,7 @@ __all__ = [
     "payload_from_parameters",
     "payload_parameters",
     "project_to_cone",
+    "project_to_cone_weighted",
 ]
 
 LAWS = ("finite_time", "natural")
@@ -159,6 +160,63 @@ def project_to_cone(phi) -> tuple[np.ndarray, bool]:
     return phi_from_pseudo_inertia((V * np.maximum(w, 0.0)) @ V.T), True
 
 
+_TRIL = np.tril_indices(4)
+
+
+def project_to_cone_weighted(phi, W, iterations: int = 8) -> tuple[np.ndarray, bool]:
+    """(phi on {P >= 0}, whether it moved): the nearest point in the metric of
+    W (10 x 10, symmetric positive semidefinite: the FT information U),
+
+        min (x - phi)^T W (x - phi)  subject to  P(x) >= 0,
+
+    the maximum-likelihood consistent estimate when phi's error is Gaussian
+    with information W: it moves phi along its poorly informed directions and
+    keeps the well informed ones (the Frobenius projection ``project_to_cone``
+    does not). Solved over P = L L^T (L lower triangular, 10 entries: every
+    iterate is on the cone) by damped Gauss-Newton from the Frobenius
+    projection (its zero eigenvalues lifted to 1e-6 x the largest), keeping an
+    iterate only when it lowers the cost. The cost reached, against Drake's
+    SDP solution (tests/payload/test_experiment.py), on random hard instances
+    (phi far off the cone): within 1 % with 30 iterations, up to 1.9x with the
+    default 8 (the online loop's, ~0.7 ms per projected sample; the Frobenius
+    projection's cost is 1.5-4.5x). It is never worse than the start."""
+    phi = np.asarray(phi, float)
+    P = pseudo_inertia(phi)
+    w, V = np.linalg.eigh(P)
+    if w[0] >= 0.0:
+        return phi, False
+    top = max(float(w[-1]), 1e-12)
+    P0 = (V * np.maximum(w, 1e-6 * top)) @ V.T
+    L = np.linalg.cholesky(P0)
+    W = 0.5 * (np.asarray(W, float) + np.asarray(W, float).T)
+    W = W + 1e-12 * max(1.0, float(np.trace(W))) * np.eye(10)
+
+    def residual(L):
+        return phi_from_pseudo_inertia(L @ L.T) - phi
+
+    r = residual(L)
+    cost = float(r @ W @ r)
+    mu = 1e-6 * float(np.trace(W))
+    E = np.zeros((10, 4, 4))
+    E[np.arange(10), _TRIL[0], _TRIL[1]] = 1.0
+    for _ in range(iterations):
+        dP = E @ L.T
+        dP = dP + np.swapaxes(dP, -1, -2)
+        J = phi_from_pseudo_inertia(dP).T  # (10 params, 10 entries of L)
+        A = J.T @ W @ J
+        g = J.T @ W @ r
+        step = np.linalg.solve(A + mu * np.eye(10), -g)
+        L_new = L.copy()
+        L_new[_TRIL] += step
+        r_new = residual(L_new)
+        c_new = float(r_new @ W @ r_new)
+        if c_new < cost:
+            L, r, cost, mu = L_new, r_new, c_new, mu * 0.3
+        else:
+            mu *= 10.0
+    return phi_from_pseudo_inertia(L @ L.T), True
+
+
 class PayloadEstimator:
     """The payload's 10 parameters, sample by sample, from (q, qdot, tau).
 
@@ -174,7 +232,8 @@ class PayloadEstimator:
             on the payload's pseudo-inertia P, dP/dt = -(1/gamma) P B P with
             B = dual(U phi_hat - b) (the FT information's gradient); P stays
             positive definite at every step.
-        consistent: project the FT estimate on the pseudo-inertia cone.
+        consistent: project the FT estimate on the pseudo-inertia cone, in the
+            metric of the FT information U (``project_to_cone_weighted``).
         adaptation_gain: gamma > 0 of the natural law.
         initial_payload: phi_p(0) of the natural law (10), positive definite;
             default a 0.1-kg, 10-cm cube centred on the flange origin.
@@ -251,7 +310,9 @@ class PayloadEstimator:
             return self._estimate
         raw = self._ft.estimate(self._ftstate)
         if self.consistent:
-            out, moved = project_to_cone(raw)
+            out, moved = project_to_cone_weighted(
+                raw, self._ft.information_matrix(self._ftstate)
+            )
             self.projected += int(moved)
             self._estimate[:] = out
         else:

@@ -97,6 +97,10 @@ def chosen_settings(config: PayloadExperimentConfig) -> list[str]:
 def _simulate(config: PayloadExperimentConfig, events, K=None) -> PayloadRun:
     model = load_robot(config.robot)
     trajectory, _ = _excitation(config, model)
+    if config.trajectory == "pick_and_place":
+        from drakeft.payload.simulate import PickAndPlace
+
+        trajectory = PickAndPlace(trajectory.evaluate(0.0)[0])
     s, e, f = config.sensors, config.estimator, config.friction
     use_estimate = isinstance(e, PayloadFiniteTime)
     if not use_estimate:

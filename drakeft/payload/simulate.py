@@ -202,12 +202,13 @@ def simulate_payload(
     lambda_: float = 5.0,
     estimator_options=None,
     accuracy: float = 1e-6,
-    use_estimate: bool = True,
+    use_estimate: bool | str = True,
     viscous=None,
     coulomb=None,
     coulomb_velocity: float = 0.05,
     trajectory=None,
     gain_rule: str = "loaded",
+    controller_filter: float = 0.0,
 ) -> PayloadRun:
     """Runs the loop (see the module docstring); returns the samples.
 
@@ -304,6 +305,8 @@ def simulate_payload(
         return fv * v + fc * np.tanh(v / vs)
 
     steps = int(round(duration / time_step))
+    phi_ctrl = np.zeros(10)
+    a_ctrl = math.exp(-time_step / controller_filter) if controller_filter > 0 else 0.0
     out_t, out_phi, out_true, out_q, out_qd, out_lam, out_raw, out_tau = (
         [] for _ in range(8)
     )
@@ -360,8 +363,14 @@ def simulate_payload(
         a_r = a_d - lambda_ * (v_m - v_d)
         S = regressor.slotine_li(q_m, v_m, v_r, a_r)
         phi = phi_arm.copy()
-        if use_estimate:
-            phi[10 * (n - 1) :] += phi_hat
+        if use_estimate == "truth":  # the oracle, for comparisons
+            phi[10 * (n - 1) :] += phi_true
+        elif use_estimate:
+            if controller_filter > 0:
+                phi_ctrl += (1.0 - a_ctrl) * (phi_hat - phi_ctrl)
+                phi[10 * (n - 1) :] += phi_ctrl
+            else:
+                phi[10 * (n - 1) :] += phi_hat
         tau = S @ phi + f_now - Kv * (v_m - v_r)
         actuation.FixValue(root, tau)
         tau_prev = tau
