@@ -15,15 +15,22 @@ noise on the measured q and qdot. Per law and level: the fraction of control
 steps at which any link's smallest pseudo-inertia eigenvalue is <= 0, the
 tracking RMSE and the final relative parameter error (median over runs).
 
-Measured (``--runs 10 --duration 0.5 --gamma 20``, load average 5.4, wall
-15 s): at both noise levels (0 and 1e-3) the natural law had 0 % of steps
-with a non-positive pseudo-inertia (0/10 runs), the Euclidean law 98.4 %
-(10/10 runs); tracking RMSE median 0.215 rad (natural) and 0.053 rad
-(Euclidean), final parameter error 0.19 for both. The tracking of this loop
-is poor for both laws: with the parameters frozen at a guess 10 % off, the
-default gains (K1 of the wrist 0.02 N m s/rad) already give 0.13 rad, so
-these runs compare consistency, not tracking; the 100-run, two-level table of
-the issue with a loop that tracks is still to be made.
+Measured (100 runs of 0.5 s each, two noise levels, session 20):
+
+- ``--runs 100 --duration 0.5 --gamma 20`` (Baxter, noise 0 and 1e-3; load
+  average 1.2-3.2, wall 111 s): natural 0.00 % of steps with a non-positive
+  pseudo-inertia (0/100 runs) at both levels, Euclidean 98.34 % (100/100);
+  tracking RMSE median 0.217 rad (natural) and 0.047 rad (Euclidean), final
+  relative parameter error 0.172 and 0.168.
+- ``--runs 100 --duration 0.5 --gamma 200 --robot panda --noise 0 1e-2``
+  (load average 5.5-6.2, wall 89 s): natural 0.00 % (0/100) at both levels,
+  Euclidean 91.7 % (100/100); tracking RMSE median 0.0243 rad (natural) and
+  0.0228 rad (Euclidean), final parameter error 0.195 for both.
+
+Baxter's loop tracks poorly for both laws: with the parameters frozen at a
+guess 10 % off, the default gains (K1 of the wrist 0.02 N m s/rad) already
+give 0.13 rad, and the natural law's rate P B P / gamma is largest on the
+heavy links. Panda's loop tracks; there both laws track alike.
 
 Run: python benchmarks/natural_monte_carlo.py [--runs 100] [--duration 1.0]
 """

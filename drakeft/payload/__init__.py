@@ -6,5 +6,9 @@
   regressor columns with the known arm moved to the measured side (FT law with
   forgetting, optionally projected on the pseudo-inertia cone).
 - drakeft.payload.simulate: a closed-loop run with pick-up, swap and release
-  (a welded body's spatial inertia changed in the context) and its metrics.
+  (a welded body's spatial inertia changed in the context), sensors and
+  friction, and its metrics.
+- drakeft.payload.config: ``experiment: payload``'s YAML schema and validate.
+- drakeft.payload.experiment: one run, its metrics.json and logs.npz
+  (``drakeft run cfg.yaml --out D``); docs/payload.md.
 """

@@ -23,21 +23,26 @@ The law (``PayloadEstimator``):
   S^T S, b = int e^-delta(t-r) S^T y, phi_hat = (e^-delta t eta 1 + U)^-1 b; it
   forgets a payload that was swapped with the time constant 1/delta. With
   ``consistent=True`` the output is projected on the pseudo-inertia cone
-  {P >= 0} (the nearest P in the Frobenius norm: negative eigenvalues set to 0;
-  a released payload, P = 0, is on it).
+  {P >= 0}: the nearest point in the metric of the FT information U
+  (``project_to_cone_weighted``; a released payload, P = 0, is on the cone).
+  The Frobenius projection (``project_to_cone``, negative eigenvalues set to
+  0) biased the inertia along well informed directions, and the controller
+  carried that bias into the wrist (docs/payload.md).
 
-Defaults delta = 8/s, l = 5 ms: on Panda and Baxter with 0.05 N m torque
-noise, mass within 2 % 0.46-0.70 s and centre of mass within 5 mm 0.8-1.6 s
-after a pick-up or swap (benchmarks/payload_table.py prints the table;
-tests/payload/test_payload.py asserts the 2-s bounds on Baxter). With delta = 2/s,
-l = 20 ms the centre of mass did not reach 5 mm within 2.5 s.
+Class defaults delta = 8/s, l = 5 ms (exact plant velocity): on Panda and
+Baxter with 0.05 N m torque noise, mass within 2 % 0.46-0.70 s and centre of
+mass within 5 mm 0.8-1.6 s after a pick-up or swap
+(tests/payload/test_payload.py asserts the 2-s bounds on Baxter). With encoder
+velocities the experiment's defaults are delta = 12/s, l = 100 ms
+(drakeft.payload.config.PayloadFiniteTime; benchmarks/payload_table.py).
 
-Tried and left out (ad-hoc runs of drakeft.payload.simulate, Panda, no
-noise): the natural law driven by the same information, dP/dt = -(1/gamma)
-P dual(U phi_hat - b) P, kept P_hat positive definite but did not converge
-(2.5 s after the pick-up of the 2-kg box: mass 9 % and centre of mass 5 cm
-off, for gamma 0.3 and 3): its rate in the centre-of-mass directions scales
-with the small second moments of the guess.
+``natural``: the natural law driven by the same information, dP/dt =
+  -(1/gamma) P dual(U phi_hat - b) P (exponential-map step, P_hat positive
+  definite at every step by construction). It converges slowly: in ad-hoc
+  runs (Panda, no noise) 2.5 s after the pick-up of the 2-kg box the mass was
+  9 % and the centre of mass 5 cm off, for gamma 0.3 and 3: its rate in the
+  centre-of-mass directions scales with the small second moments of the
+  guess. Kept as the option that is consistent without a projection.
 """
 
 from __future__ import annotations
