@@ -54,7 +54,10 @@ def main(argv=None) -> int:
             if args.frobenius:
                 import drakeft.payload.estimator as est
 
-                est.project_to_cone_weighted = lambda phi, W: est.project_to_cone(phi)
+                est.weighted_projection = lambda p, W, n, s: (
+                    *est.project_to_cone(p),
+                    None,
+                )
             m = run_payload_experiment(cfg)["metrics"]
             wall = time.perf_counter() - t0
             print(

@@ -69,6 +69,7 @@ __all__ = [
     "payload_parameters",
     "project_to_cone",
     "project_to_cone_weighted",
+    "weighted_projection",
 ]
 
 LAWS = ("finite_time", "natural")
@@ -168,7 +169,15 @@ def project_to_cone(phi) -> tuple[np.ndarray, bool]:
 _TRIL = np.tril_indices(4)
 
 
-def project_to_cone_weighted(phi, W, iterations: int = 8) -> tuple[np.ndarray, bool]:
+def project_to_cone_weighted(
+    phi, W, iterations: int = 8, start=None
+) -> tuple[np.ndarray, bool]:
+    """See :func:`weighted_projection`; returns (x, moved)."""
+    x, moved, _ = weighted_projection(phi, W, iterations, start)
+    return x, moved
+
+
+def weighted_projection(phi, W, iterations: int = 8, start=None):
     """(phi on {P >= 0}, whether it moved): the nearest point in the metric of
     W (10 x 10, symmetric positive semidefinite: the FT information U),
 
@@ -180,7 +189,10 @@ def project_to_cone_weighted(phi, W, iterations: int = 8) -> tuple[np.ndarray, b
     does not). Solved over P = L L^T (L lower triangular, 10 entries: every
     iterate is on the cone) by damped Gauss-Newton from the Frobenius
     projection (its zero eigenvalues lifted to 1e-6 x the largest), keeping an
-    iterate only when it lowers the cost. The cost reached, against Drake's
+    iterate only when it lowers the cost. ``start``: a lower-triangular L0 to
+    start from instead when its cost is lower (the previous sample's: warm
+    start). Returns (x, moved, L) with L the factor reached (None if not
+    moved). The cost reached, against Drake's
     SDP solution (tests/payload/test_experiment.py), on random hard instances
     (phi far off the cone): within 1 % with 30 iterations, up to 1.9x with the
     default 8 (the online loop's, ~0.7 ms per projected sample; the Frobenius
@@ -189,7 +201,7 @@ def project_to_cone_weighted(phi, W, iterations: int = 8) -> tuple[np.ndarray, b
     P = pseudo_inertia(phi)
     w, V = np.linalg.eigh(P)
     if w[0] >= 0.0:
-        return phi, False
+        return phi, False, None
     top = max(float(w[-1]), 1e-12)
     P0 = (V * np.maximum(w, 1e-6 * top)) @ V.T
     L = np.linalg.cholesky(P0)
@@ -201,6 +213,11 @@ def project_to_cone_weighted(phi, W, iterations: int = 8) -> tuple[np.ndarray, b
 
     r = residual(L)
     cost = float(r @ W @ r)
+    if start is not None:
+        r0 = residual(start)
+        c0 = float(r0 @ W @ r0)
+        if c0 < cost:
+            L, r, cost = np.array(start, float), r0, c0
     mu = 1e-6 * float(np.trace(W))
     E = np.zeros((10, 4, 4))
     E[np.arange(10), _TRIL[0], _TRIL[1]] = 1.0
@@ -219,7 +236,7 @@ def project_to_cone_weighted(phi, W, iterations: int = 8) -> tuple[np.ndarray, b
             L, r, cost, mu = L_new, r_new, c_new, mu * 0.3
         else:
             mu *= 10.0
-    return phi_from_pseudo_inertia(L @ L.T), True
+    return phi_from_pseudo_inertia(L @ L.T), True, L
 
 
 class PayloadEstimator:
@@ -280,6 +297,10 @@ class PayloadEstimator:
         #: samples whose FT estimate was projected on the cone
         self.projected = 0
         self._estimate = np.zeros(10)
+        #: Gauss-Newton iterations of the projection per sample (warm-started
+        #: from the previous sample's factor).
+        self.projection_iterations = 3
+        self._factor = None
         self._natural = None
         if law == "natural":
             self._natural = NaturalAdaptiveLaw(1, adaptation_gain)
@@ -315,8 +336,11 @@ class PayloadEstimator:
             return self._estimate
         raw = self._ft.estimate(self._ftstate)
         if self.consistent:
-            out, moved = project_to_cone_weighted(
-                raw, self._ft.information_matrix(self._ftstate)
+            out, moved, self._factor = weighted_projection(
+                raw,
+                self._ft.information_matrix(self._ftstate),
+                self.projection_iterations,
+                self._factor,
             )
             self.projected += int(moved)
             self._estimate[:] = out
