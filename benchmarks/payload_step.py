@@ -7,7 +7,7 @@ the plant with the box (MultibodyPlant.CalcInverseDynamics plus gravity) and
 payload columns, and the projection on the pseudo-inertia cone) is timed
 individually, after 300 warm-up samples (the filter's start, then the
 estimate converges). Rows: the shipped information-metric projection
-(``consistent=True``: 3 Gauss-Newton iterations warm-started from the
+(``consistent=True``: 8 Gauss-Newton iterations warm-started from the
 previous sample's factor), the Frobenius projection (for comparison) and none
 (``consistent=False``); with the fraction of samples the projection moved.
 The load average is printed before and after.

@@ -299,7 +299,7 @@ class PayloadEstimator:
         self._estimate = np.zeros(10)
         #: Gauss-Newton iterations of the projection per sample (warm-started
         #: from the previous sample's factor).
-        self.projection_iterations = 3
+        self.projection_iterations = 8
         self._factor = None
         self._natural = None
         if law == "natural":
