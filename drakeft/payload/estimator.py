@@ -23,21 +23,26 @@ The law (``PayloadEstimator``):
   S^T S, b = int e^-delta(t-r) S^T y, phi_hat = (e^-delta t eta 1 + U)^-1 b; it
   forgets a payload that was swapped with the time constant 1/delta. With
   ``consistent=True`` the output is projected on the pseudo-inertia cone
-  {P >= 0} (the nearest P in the Frobenius norm: negative eigenvalues set to 0;
-  a released payload, P = 0, is on it).
+  {P >= 0}: the nearest point in the metric of the FT information U
+  (``project_to_cone_weighted``; a released payload, P = 0, is on the cone).
+  The Frobenius projection (``project_to_cone``, negative eigenvalues set to
+  0) biased the inertia along well informed directions, and the controller
+  carried that bias into the wrist (docs/payload.md).
 
-Defaults delta = 8/s, l = 5 ms: on Panda and Baxter with 0.05 N m torque
-noise, mass within 2 % 0.46-0.70 s and centre of mass within 5 mm 0.8-1.6 s
-after a pick-up or swap (benchmarks/payload_table.py prints the table;
-tests/payload/test_payload.py asserts the 2-s bounds on Baxter). With delta = 2/s,
-l = 20 ms the centre of mass did not reach 5 mm within 2.5 s.
+Class defaults delta = 8/s, l = 5 ms (exact plant velocity): on Panda and
+Baxter with 0.05 N m torque noise, mass within 2 % 0.46-0.70 s and centre of
+mass within 5 mm 0.8-1.6 s after a pick-up or swap
+(tests/payload/test_payload.py asserts the 2-s bounds on Baxter). With encoder
+velocities the experiment's defaults are delta = 12/s, l = 100 ms
+(drakeft.payload.config.PayloadFiniteTime; benchmarks/payload_table.py).
 
-Tried and left out (ad-hoc runs of drakeft.payload.simulate, Panda, no
-noise): the natural law driven by the same information, dP/dt = -(1/gamma)
-P dual(U phi_hat - b) P, kept P_hat positive definite but did not converge
-(2.5 s after the pick-up of the 2-kg box: mass 9 % and centre of mass 5 cm
-off, for gamma 0.3 and 3): its rate in the centre-of-mass directions scales
-with the small second moments of the guess.
+``natural``: the natural law driven by the same information, dP/dt =
+  -(1/gamma) P dual(U phi_hat - b) P (exponential-map step, P_hat positive
+  definite at every step by construction). It converges slowly: in ad-hoc
+  runs (Panda, no noise) 2.5 s after the pick-up of the 2-kg box the mass was
+  9 % and the centre of mass 5 cm off, for gamma 0.3 and 3: its rate in the
+  centre-of-mass directions scales with the small second moments of the
+  guess. Kept as the option that is consistent without a projection.
 """
 
 from __future__ import annotations
@@ -48,7 +53,12 @@ import numpy as np
 
 from drakeft.dynamics import MomentumFilter
 from drakeft.online.estimators import FiniteTimeEstimator
-from drakeft.online.natural import phi_from_pseudo_inertia, pseudo_inertia
+from drakeft.online.natural import (
+    NaturalAdaptiveLaw,
+    phi_from_pseudo_inertia,
+    pseudo_inertia,
+    regressor_dual,
+)
 
 __all__ = [
     "LAWS",
@@ -58,9 +68,11 @@ __all__ = [
     "payload_from_parameters",
     "payload_parameters",
     "project_to_cone",
+    "project_to_cone_weighted",
+    "weighted_projection",
 ]
 
-LAWS = ("finite_time",)
+LAWS = ("finite_time", "natural")
 
 
 def _numbers(key: str, value, n: int) -> np.ndarray:
@@ -154,6 +166,79 @@ def project_to_cone(phi) -> tuple[np.ndarray, bool]:
     return phi_from_pseudo_inertia((V * np.maximum(w, 0.0)) @ V.T), True
 
 
+_TRIL = np.tril_indices(4)
+
+
+def project_to_cone_weighted(
+    phi, W, iterations: int = 8, start=None
+) -> tuple[np.ndarray, bool]:
+    """See :func:`weighted_projection`; returns (x, moved)."""
+    x, moved, _ = weighted_projection(phi, W, iterations, start)
+    return x, moved
+
+
+def weighted_projection(phi, W, iterations: int = 8, start=None):
+    """(phi on {P >= 0}, whether it moved): the nearest point in the metric of
+    W (10 x 10, symmetric positive semidefinite: the FT information U),
+
+        min (x - phi)^T W (x - phi)  subject to  P(x) >= 0,
+
+    the maximum-likelihood consistent estimate when phi's error is Gaussian
+    with information W: it moves phi along its poorly informed directions and
+    keeps the well informed ones (the Frobenius projection ``project_to_cone``
+    does not). Solved over P = L L^T (L lower triangular, 10 entries: every
+    iterate is on the cone) by damped Gauss-Newton from the Frobenius
+    projection (its zero eigenvalues lifted to 1e-6 x the largest), keeping an
+    iterate only when it lowers the cost. ``start``: a lower-triangular L0 to
+    start from instead when its cost is lower (the previous sample's: warm
+    start). Returns (x, moved, L) with L the factor reached (None if not
+    moved). The cost reached, against Drake's
+    SDP solution (tests/payload/test_experiment.py), on random hard instances
+    (phi far off the cone): within 1 % with 30 iterations, up to 1.9x with the
+    default 8 (the online loop's, ~0.7 ms per projected sample; the Frobenius
+    projection's cost is 1.5-4.5x). It is never worse than the start."""
+    phi = np.asarray(phi, float)
+    P = pseudo_inertia(phi)
+    w, V = np.linalg.eigh(P)
+    if w[0] >= 0.0:
+        return phi, False, None
+    top = max(float(w[-1]), 1e-12)
+    P0 = (V * np.maximum(w, 1e-6 * top)) @ V.T
+    L = np.linalg.cholesky(P0)
+    W = 0.5 * (np.asarray(W, float) + np.asarray(W, float).T)
+    W = W + 1e-12 * max(1.0, float(np.trace(W))) * np.eye(10)
+
+    def residual(L):
+        return phi_from_pseudo_inertia(L @ L.T) - phi
+
+    r = residual(L)
+    cost = float(r @ W @ r)
+    if start is not None:
+        r0 = residual(start)
+        c0 = float(r0 @ W @ r0)
+        if c0 < cost:
+            L, r, cost = np.array(start, float), r0, c0
+    mu = 1e-6 * float(np.trace(W))
+    E = np.zeros((10, 4, 4))
+    E[np.arange(10), _TRIL[0], _TRIL[1]] = 1.0
+    for _ in range(iterations):
+        dP = E @ L.T
+        dP = dP + np.swapaxes(dP, -1, -2)
+        J = phi_from_pseudo_inertia(dP).T  # (10 params, 10 entries of L)
+        A = J.T @ W @ J
+        g = J.T @ W @ r
+        step = np.linalg.solve(A + mu * np.eye(10), -g)
+        L_new = L.copy()
+        L_new[_TRIL] += step
+        r_new = residual(L_new)
+        c_new = float(r_new @ W @ r_new)
+        if c_new < cost:
+            L, r, cost, mu = L_new, r_new, c_new, mu * 0.3
+        else:
+            mu *= 10.0
+    return phi_from_pseudo_inertia(L @ L.T), True, L
+
+
 class PayloadEstimator:
     """The payload's 10 parameters, sample by sample, from (q, qdot, tau).
 
@@ -165,8 +250,15 @@ class PayloadEstimator:
         time_constant: l (s) of the momentum filter, >= 2 h.
         forgetting: delta (1/s) of the FT estimator, > 0.
         initial_information: eta of Q0 = eta 1, > 0.
-        law: "finite_time".
-        consistent: project the FT estimate on the pseudo-inertia cone.
+        law: "finite_time", or "natural": the natural law's exponential step
+            on the payload's pseudo-inertia P, dP/dt = -(1/gamma) P B P with
+            B = dual(U phi_hat - b) (the FT information's gradient); P stays
+            positive definite at every step.
+        consistent: project the FT estimate on the pseudo-inertia cone, in the
+            metric of the FT information U (``project_to_cone_weighted``).
+        adaptation_gain: gamma > 0 of the natural law.
+        initial_payload: phi_p(0) of the natural law (10), positive definite;
+            default a 0.1-kg, 10-cm cube centred on the flange origin.
     """
 
     def __init__(
@@ -180,6 +272,9 @@ class PayloadEstimator:
         initial_information: float = 1e-3,
         law: str = "finite_time",
         consistent: bool = True,
+        adaptation_gain: float = 1.0,
+        initial_payload=None,
+        flange=None,
     ):
         if law not in LAWS:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -202,6 +297,22 @@ class PayloadEstimator:
         #: samples whose FT estimate was projected on the cone
         self.projected = 0
         self._estimate = np.zeros(10)
+        #: Gauss-Newton iterations of the projection per sample (warm-started
+        #: from the previous sample's factor).
+        self.projection_iterations = 8
+        self._factor = None
+        self._natural = None
+        if law == "natural":
+            self._natural = NaturalAdaptiveLaw(1, adaptation_gain)
+            if initial_payload is None:
+                m0 = 0.1
+                X = flange if flange is not None else (np.eye(3), np.zeros(3))
+                initial_payload = payload_parameters(
+                    m0, np.zeros(3), (m0 * 0.02 / 12) * np.eye(3), X
+                )
+            self._P = self._natural.initial_state(initial_payload)
+            self._estimate[:] = phi_from_pseudo_inertia(self._P[0])
+            self._grad = np.zeros(10)
 
     def update(self, q, v, tau_previous) -> np.ndarray:
         """One sample: q, v (N,) and the torque (N m) held since the previous
@@ -216,9 +327,21 @@ class PayloadEstimator:
         self._S[:] = Sf[:, 10 * (self._n - 1) :]
         self._y[:] = self._filter.torque(self._fstate) - Sf @ self._arm
         self._ft.step(self._ftstate, self.h, self._S, self._y)
+        if self._natural is not None:
+            U = self._ft.information_matrix(self._ftstate)
+            b = self._ft.information_vector(self._ftstate)
+            grad = U @ self._estimate - b
+            self._natural.step_duals(self._P, regressor_dual(grad)[None], self.h)
+            self._estimate[:] = phi_from_pseudo_inertia(self._P[0])
+            return self._estimate
         raw = self._ft.estimate(self._ftstate)
         if self.consistent:
-            out, moved = project_to_cone(raw)
+            out, moved, self._factor = weighted_projection(
+                raw,
+                self._ft.information_matrix(self._ftstate),
+                self.projection_iterations,
+                self._factor,
+            )
             self.projected += int(moved)
             self._estimate[:] = out
         else:
@@ -230,5 +353,8 @@ class PayloadEstimator:
         return self._estimate
 
     def raw_estimate(self) -> np.ndarray:
-        """The FT estimate before the projection (10,)."""
+        """The FT estimate before the projection (10,); the natural law's
+        estimate itself."""
+        if self._natural is not None:
+            return self._estimate
         return self._ft.estimate(self._ftstate)
