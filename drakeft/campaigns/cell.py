@@ -41,6 +41,7 @@ import functools
 import math
 import time
 import traceback
+import types
 
 import numpy as np
 from pydrake.common import RandomGenerator
@@ -51,13 +52,14 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from drakeft.campaigns.blocks import BatchLeastSquares
 from drakeft.campaigns.config import Cell
+from drakeft.campaigns.settings import settings_text
 from drakeft.excitation import FourierExcitation
 from drakeft.online.registry import make_estimator
 from drakeft.resources import data_path
 from drakeft.robots import load_robot
 from drakeft.systems.estimators import EstimatorSystem
 from drakeft.systems.excitation import FourierTrajectorySource
-from drakeft.systems.regressors import AccelerationRegressor
+from drakeft.systems.regressors import AccelerationRegressor, FilteredRegressor
 from drakeft.systems.sensors import add_additive_noise
 
 __all__ = ["DIVERGED_REL_ERROR", "LOG_PERIOD", "run_cell"]
@@ -69,23 +71,49 @@ LOG_PERIOD = 0.05
 #: Inverse-dynamics tracking gains (1/s^2, 1/s): critically damped at 20 rad/s.
 KP, KD = 400.0, 40.0
 VALIDATION_SPEED = 0.7
+#: The settled window starts here (s), or at half a shorter run (the dynamic
+#: experiment's tracking window).
+SETTLED_START = 5.0
+#: lambda of the true joint-term feedforward's reference velocity (1/s).
+FEEDFORWARD_LAMBDA = 5.0
 
 
-@functools.lru_cache(maxsize=4)
-def robot_data(robot: str):
+@functools.lru_cache(maxsize=16)
+def robot_data(robot: str, spec=None, excitation_file: str = ""):
     """(model, excitation, S_validation), built once per worker: the robot's
-    drakeft.robots.RobotModel (Baxter only for now, on the paper's excitation)."""
-    if robot != "baxter":
-        raise ValueError(f"unknown robot {robot!r}")
-    model = load_robot(robot)
-    regressor, base = model.regressor, model.base
-    excitation = FourierExcitation.load(data_path("diagrams/dynamic_excitation.yaml"))
+    drakeft.robots.RobotModel (``spec``, a RobotConfig, or the registered name
+    ``robot``), its excitation (``excitation_file``, or the robot's shipped one:
+    the paper's for Baxter) and the inertial validation regressor."""
+    model = load_robot(robot if spec is None else spec)
+    excitation = FourierExcitation.load(_excitation_path(robot, spec, excitation_file))
+    if excitation.num_joints != model.num_joints:
+        raise ValueError(
+            f"the excitation has {excitation.num_joints} joints, robot {robot} has "
+            f"{model.num_joints}"
+        )
+    S_val = model.base.reduce(model.regressor.regressor_batch(*_validation(excitation)))
+    return model, excitation, S_val
+
+
+def _excitation_path(robot, spec, excitation_file: str):
+    if excitation_file:
+        return excitation_file
+    if robot == "baxter" and spec is None:
+        return data_path("diagrams/dynamic_excitation.yaml")
+    from drakeft.experiments.dynamic.paths import excitation_path
+
+    holder = types.SimpleNamespace(
+        robot=robot if spec is None else spec, excitation_file=""
+    )
+    return str(excitation_path(holder))
+
+
+def _validation(excitation):
+    """(Q, V, A) of the held-out path: the reference at VALIDATION_SPEED."""
     period = excitation.period / VALIDATION_SPEED
     t = np.arange(0.0, period, 5e-3) * VALIDATION_SPEED
     Q, V, A = excitation.evaluate_batch(t)
-    V, A = V * VALIDATION_SPEED, A * VALIDATION_SPEED**2
-    S_val = base.reduce(regressor.regressor_batch(Q, V, A))
-    return model, excitation, S_val
+    return Q, V * VALIDATION_SPEED, A * VALIDATION_SPEED**2
 
 
 def settling_time(times: np.ndarray, errors: np.ndarray, threshold: float) -> float:
@@ -98,26 +126,79 @@ def settling_time(times: np.ndarray, errors: np.ndarray, threshold: float) -> fl
     return float(times[above[-1] + 1])
 
 
+def _estimator_model(cell: Cell, model):
+    """(config, model, base, truth, selection, coulomb, S_val) of the cell's
+    estimator: the robot's inertial base parameters for a torque-noise-only
+    entry (config None), else the dynamic experiment's model of the declared
+    joint terms (drakeft.experiments.dynamic.joint_terms) and its truth."""
+    settings = cell.sensor_settings
+    if settings.legacy:
+        return None, model.regressor, model.base, model.phi_r, None, None
+    from drakeft.campaigns.settings import dynamic_config
+    from drakeft.experiments.dynamic.joint_terms import joint_terms
+    from drakeft.experiments.robot import experiment_robot
+
+    config = dynamic_config(
+        cell.robot if cell.robot_spec is None else cell.robot_spec,
+        settings,
+        num_joints=int(model.num_joints),
+        duration=cell.duration,
+        time_step=cell.time_step,
+        sensor_step=cell.sensor_step,
+        excitation_file=cell.excitation_file,
+        seed=int(cell.seed),
+    )
+    robot = experiment_robot(config.robot, config.base_samples, config.base_seed)
+    terms = joint_terms(config, robot)
+    if terms.model is None:
+        return config, model.regressor, model.base, model.phi_r, None, None
+    return config, terms.model, terms.base, terms.phi_r, terms, terms.coulomb
+
+
+def _add_plant(builder, model, config):
+    """The continuous plant (with the declared viscous friction and armature)."""
+    if config is None or not (
+        any(x > 0 for x in config.friction.viscous)
+        or any(x > 0 for x in config.armature)
+    ):
+        return builder.AddNamedSystem("plant", model.make_plant())
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from drakeft.experiments.dynamic.joint_terms import set_plant_joint_terms
+
+    plant = MultibodyPlant(0.0)
+    model.add_to(plant)
+    set_plant_joint_terms(plant, model, config)
+    plant.Finalize()
+    return builder.AddNamedSystem("plant", plant)
+
+
 def _simulate(cell: Cell) -> dict:
     t_wall = time.perf_counter()
-    model, excitation, S_val = robot_data(cell.robot)
-    regressor, base, phi_r = model.regressor, model.base, model.phi_r
-    p = base.num_base
+    cpu0 = time.process_time()
+    model, excitation, S_val = robot_data(
+        cell.robot, cell.robot_spec, cell.excitation_file
+    )
+    config, est_model, est_base, truth, terms, coulomb = _estimator_model(cell, model)
+    if terms is not None:
+        S_val = est_base.reduce(est_model.regressor_batch(*_validation(excitation)))
+    p = truth.size
     h = cell.time_step
+    hs = cell.sensor_step
+    n_out = model.num_joints
     estimator = make_estimator(
         cell.spec,
         p,
-        regressor.num_joints,
+        n_out,
         initial_estimate=(
-            cell.initial_fraction * phi_r if cell.initial_fraction != 0.0 else None
+            cell.initial_fraction * truth if cell.initial_fraction != 0.0 else None
         ),
     )
     # Compile (or load from numba's cache) before the timed run: one throw-away step.
     scratch = estimator.initial_state()
-    n_out = regressor.num_joints
     estimator.step(scratch, h, np.ones((n_out, p)), np.ones(n_out))
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", model.make_plant())
+    plant = _add_plant(builder, model, config)
     n = plant.num_positions()
     source = builder.AddNamedSystem("reference", FourierTrajectorySource(excitation))
     controller = builder.AddNamedSystem(
@@ -136,25 +217,80 @@ def _simulate(cell: Cell) -> dict:
         source.GetOutputPort("desired_acceleration"),
         controller.get_input_port_desired_acceleration(),
     )
-    builder.Connect(
-        controller.get_output_port_control(), plant.get_actuation_input_port()
-    )
-    sigma = cell.sensor_settings.torque_noise_sigma
-    measured = controller.get_output_port_control()
-    if sigma > 0:
-        measured, _ = add_additive_noise(
-            builder, measured, sigma, h, name="torque_noise"
+    applied = controller.get_output_port_control()
+    if terms is not None:
+        applied = _add_joint_term_feedforward(builder, terms, truth, hs, applied)
+        for port, name in (
+            (plant.get_state_output_port(), "estimated_state"),
+            (source.GetOutputPort("desired_state"), "desired_state"),
+            (source.GetOutputPort("desired_acceleration"), "desired_acceleration"),
+        ):
+            builder.Connect(
+                port, builder.GetSubsystemByName("true_joint_terms").GetInputPort(name)
+            )
+    if coulomb is not None:
+        from drakeft.systems.friction import CoulombFriction
+
+        block = builder.AddNamedSystem(
+            "coulomb_friction",
+            CoulombFriction(
+                coulomb,
+                config.friction.coulomb_velocity,
+                num_positions=n,
+                num_velocities=plant.num_velocities(),
+            ),
         )
-    reg = builder.AddNamedSystem("regressor", AccelerationRegressor(regressor, base))
-    builder.Connect(plant.get_state_output_port(), reg.get_input_port_estimated_state())
-    builder.Connect(
-        plant.get_generalized_acceleration_output_port(),
-        reg.get_input_port_generalized_acceleration(),
-    )
+        builder.Connect(applied, block.get_input_port_actuation())
+        builder.Connect(
+            plant.get_state_output_port(), block.get_input_port_estimated_state()
+        )
+        builder.Connect(
+            block.get_output_port_actuation(), plant.get_actuation_input_port()
+        )
+    else:
+        builder.Connect(applied, plant.get_actuation_input_port())
+    state = plant.get_state_output_port()
+    measured = applied
+    if config is None:
+        sigma = cell.sensor_settings.torque_noise_sigma
+        if sigma > 0:
+            measured, _ = add_additive_noise(
+                builder, measured, sigma, h, name="torque_noise"
+            )
+    elif not config.sensors.is_ideal():
+        from drakeft.systems.sensors import add_sensors
+
+        signals = add_sensors(
+            builder, plant, config.sensors, hs, torque_port=applied, measure_state=False
+        )
+        state, measured = signals.estimator_state, signals.estimator_torque
+    if cell.sensor_settings.regressor == "filtered":
+        reg = builder.AddNamedSystem(
+            "regressor",
+            FilteredRegressor(
+                est_model,
+                est_base,
+                time_constant=cell.filter_time_constant,
+                time_step=hs,
+            ),
+        )
+    else:
+        reg = builder.AddNamedSystem(
+            "regressor", AccelerationRegressor(est_model, est_base)
+        )
+        builder.Connect(
+            plant.get_generalized_acceleration_output_port(),
+            reg.get_input_port_generalized_acceleration(),
+        )
+    builder.Connect(state, reg.get_input_port_estimated_state())
     builder.Connect(measured, reg.get_input_port_actuation())
     est = builder.AddNamedSystem("estimator", EstimatorSystem(estimator, h))
     batch = builder.AddNamedSystem("batch_least_squares", BatchLeastSquares(p, n, h))
-    for sink in (est, batch):
+    settled_start = min(SETTLED_START, 0.5 * cell.duration)
+    settled = builder.AddNamedSystem(
+        "settled_least_squares", BatchLeastSquares(p, n, h, start=settled_start)
+    )
+    for sink in (est, batch, settled):
         builder.Connect(
             reg.get_output_port_regressor(), sink.get_input_port_regressor()
         )
@@ -167,7 +303,7 @@ def _simulate(cell: Cell) -> dict:
     ApplySimulatorConfig(
         SimulatorConfig(
             integration_scheme="runge_kutta2",
-            max_step_size=h,
+            max_step_size=hs,
             use_error_control=False,
             target_realtime_rate=0.0,
             publish_every_time_step=False,
@@ -176,44 +312,93 @@ def _simulate(cell: Cell) -> dict:
     )
     context = simulator.get_mutable_context()
     diagram.SetRandomContext(context, RandomGenerator(int(cell.seed)))
+    if config is not None:
+        # The arm starts on the reference (as the dynamic experiment's), so a
+        # cell has no start-up transient the reference does not have.
+        q0, v0, _ = excitation.evaluate(0.0)
+        plant_context = plant.GetMyMutableContextFromRoot(context)
+        plant.SetPositions(plant_context, q0)
+        plant.SetVelocities(plant_context, v0)
     simulator.Initialize()
     simulator.AdvanceTo(cell.duration)
 
     log = logger.FindLog(context)
     times = log.sample_times()
     estimates = log.data()  # (P, K)
-    norm = np.linalg.norm(phi_r)
-    errors = np.linalg.norm(estimates - phi_r[:, None], axis=0) / norm
+    norm = np.linalg.norm(truth)
+    errors = np.linalg.norm(estimates - truth[:, None], axis=0) / norm
     est_context = est.GetMyContextFromRoot(context)
     final = np.array(est.get_output_port_estimated_parameters().Eval(est_context))
-    final_err = float(np.linalg.norm(final - phi_r) / norm)
+    final_err = float(np.linalg.norm(final - truth) / norm)
+    if terms is not None:
+        # The inertial base parameters: the controller's (the selected entries).
+        inertial = terms.selection @ truth
+        inertial_err = float(
+            np.linalg.norm(terms.selection @ final - inertial)
+            / np.linalg.norm(inertial)
+        )
+    else:
+        inertial_err = final_err
     ls = batch.solve(batch.GetMyContextFromRoot(context))
+    ls_settled = settled.solve(settled.GetMyContextFromRoot(context), scaled=True)
+    floor = float(np.linalg.norm(ls_settled - truth) / norm)
     rejected = float(est.get_output_port_status().Eval(est_context)[0])
     excitation_value = float(est.get_output_port_excitation().Eval(est_context)[0])
     timing = est.timing
     finite = bool(np.all(np.isfinite(final)))
     diverged = (not finite) or final_err > DIVERGED_REL_ERROR
     row = {
-        "final_rel_error": final_err if finite else math.inf,
+        "final_rel_error": inertial_err if finite else math.inf,
         "time_to_rel_error_5pct": settling_time(times, errors, 0.05),
         "time_to_rel_error_1pct": settling_time(times, errors, 0.01),
         "torque_rmse_validation": (
-            float(np.sqrt(np.mean((S_val @ (final - phi_r)) ** 2)))
+            float(np.sqrt(np.mean((S_val @ (final - truth)) ** 2)))
             if finite
             else math.inf
         ),
-        "batch_ls_rel_error": float(np.linalg.norm(ls - phi_r) / norm),
+        "batch_ls_rel_error": float(np.linalg.norm(ls - truth) / norm),
         "update_cost_us": 1e6 * timing["update"] / max(timing["calls"], 1),
         "rejected_samples": rejected,
         "excitation": excitation_value,
+        "estimator_final_rel_error": final_err if finite else math.inf,
+        "batch_ls_settled_rel_error": floor,
+        "floor_ratio": (final_err / floor if finite and floor > 0 else math.inf),
+        "num_parameters": float(p),
+        "settings": settings_text(cell.settings),
         "diverged": diverged,
         "error": (
             f"diverged: final relative error {final_err:.3g}" if diverged else ""
         ),
     }
+    row["cpu_time_s"] = time.process_time() - cpu0
     row["wall_time_s"] = time.perf_counter() - t_wall
     curve = np.vstack([times, errors])
     return row, curve
+
+
+def _add_joint_term_feedforward(builder, terms, truth, time_step, command):
+    """The true joint torques at the reference (friction, armature: the
+    controller's exact model of the plant, as the InverseDynamicsController's
+    of the rigid body), added to ``command``; returns the sum's port. The
+    block is the FT controller's JointTermFeedforward, fed the true
+    parameters."""
+    from pydrake.systems.primitives import Adder, ConstantVectorSource
+
+    from drakeft.systems.controllers import JointTermFeedforward
+
+    block = builder.AddNamedSystem(
+        "true_joint_terms",
+        JointTermFeedforward(
+            terms.model, terms.base, lambda_=FEEDFORWARD_LAMBDA, time_step=time_step
+        ),
+    )
+    values = builder.AddNamedSystem("true_parameters", ConstantVectorSource(truth))
+    builder.Connect(values.get_output_port(), block.get_input_port_estimator())
+    n = block.law.num_joints
+    adder = builder.AddNamedSystem("command", Adder(2, n))
+    builder.Connect(command, adder.get_input_port(0))
+    builder.Connect(block.get_output_port_actuation(), adder.get_input_port(1))
+    return adder.get_output_port()
 
 
 def run_cell(cell: Cell) -> tuple[dict, np.ndarray | None]:
@@ -237,6 +422,12 @@ def run_cell(cell: Cell) -> tuple[dict, np.ndarray | None]:
             "update_cost_us": math.nan,
             "rejected_samples": math.nan,
             "excitation": math.nan,
+            "estimator_final_rel_error": math.nan,
+            "batch_ls_settled_rel_error": math.nan,
+            "floor_ratio": math.nan,
+            "num_parameters": math.nan,
+            "settings": settings_text(cell.settings),
+            "cpu_time_s": math.nan,
             "diverged": False,
             "error": " ".join(reason.split()),
             "wall_time_s": time.perf_counter() - t0,

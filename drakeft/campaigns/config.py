@@ -2,17 +2,37 @@
 
 A grid::
 
-    robots: [baxter]                 # robot names
+    robots: [baxter, panda, arm.yaml] # registered arms or robot YAMLs (relative
+                                      # to the grid's folder)
     estimators:                      # label: {kind: ..., gains...} (online.registry)
-      ft: {kind: ft}
+      ft: {kind: ft}                 # unset FT fields: drakeft's rule (see below)
       rls: {kind: rls, forgetting: 0.5}
-    sensors:                         # label: sensor settings (SensorSettings fields)
+    sensors:                         # label: a sensor entry (SensorSettings)
       clean: {}
       noisy: {torque_noise_sigma: 0.05}
+      real:                          # every field of the dynamic experiment's
+        encoder_resolution: 4.79e-5  # sensors: block, plus friction:, armature:
+        velocity: savitzky_golay     # and regressor: (acceleration | filtered)
+        torque_noise_sigma: 0.05
+        friction: {viscous: 0.2, coulomb: 0.1}
+        regressor: filtered
     seeds: 10                        # an int n (seeds 0..n-1) or a list of ints
     duration: 20.0                   # simulated s per cell
     initial_estimates: {zero: 0.0}   # optional, label: f, Phi_hat(0) = f Phi_r
     time_step: 0.001                 # optional, estimator period (s)
+    sensor_time_step: 0.0005         # optional, sensor / plant step (s);
+                                     # default time_step
+    excitation_files: {arm.yaml: ex.yaml}  # optional, per robot entry; default
+                                     # the arm's shipped excitation
+
+An estimator's fields that the grid leaves out take their documented defaults
+(drakeft.online.registry), except the FT estimator's forgetting, initial
+information and (on the filtered regressor) every estimator's filter time
+constant, which are chosen by the dynamic experiment's rule
+(drakeft.experiments.dynamic.auto, docs/real_signals_defaults.md) from the
+cell's robot, sensors, friction, duration and periods. ``filter_time_constant``
+may be set in an estimator's entry (it is the regressor's, not the
+estimator's). See docs/benchmark.md.
 
 Every error is a one-line ``BenchmarkConfigError`` (a
 :class:`drakeft.schema.ConfigError`, a ValueError) naming the key, raised before
@@ -42,8 +62,6 @@ __all__ = [
     "load_benchmark",
 ]
 
-#: Robots a cell can simulate (the shipped excitation is designed for Baxter).
-KNOWN_ROBOTS = ("baxter",)
 TOP_LEVEL = (
     "robots",
     "estimators",
@@ -52,7 +70,15 @@ TOP_LEVEL = (
     "duration",
     "initial_estimates",
     "time_step",
+    "sensor_time_step",
+    "excitation_files",
 )
+#: Regressors of a sensor entry: the plant's acceleration, or the momentum form.
+REGRESSORS = ("acceleration", "filtered")
+#: Keys of a sensor entry besides the SensorsConfig fields.
+ENTRY_KEYS = ("friction", "armature", "regressor")
+#: Keys of an estimator entry besides the estimator's gains.
+ESTIMATOR_KEYS = ("filter_time_constant",)
 _LABEL = re.compile(r"^[A-Za-z0-9_.+-]+$")
 
 
@@ -65,21 +91,63 @@ class BenchmarkConfigError(ConfigError):
 
 @dataclass
 class SensorSettings:
-    """What the estimator measures (until the sensor blocks land: torque noise).
+    """A sensor entry of the grid: what the estimator measures, and the plant.
 
-    torque_noise_sigma: standard deviation (N m) of white Gaussian noise added to
-        the measured joint torque, drawn once per estimator period by a Drake
-        RandomSource (the applied torque is exact). 0 = clean.
+    Attributes:
+        torque_noise_sigma: std (N m) of white Gaussian torque noise (one
+            number). With no other field set, the noise of the first benchmark
+            (a Drake RandomSource drawn once per estimator period, seeded by
+            the cell's seed; the torque and the acceleration are otherwise
+            exact), so that grid's results do not change.
+        sensors: the other fields of the dynamic experiment's ``sensors:``
+            block (drakeft.systems.sensors.SensorsConfig), as given; with any
+            of them the whole SensorsConfig (its torque noise included) is
+            the dynamic experiment's sensor blocks (add_sensors), its seed the
+            cell's seed.
+        friction: the dynamic experiment's ``friction:`` (viscous, coulomb:
+            a number for every joint or one per joint; coulomb_velocity), as
+            given; in the plant and in the estimator's model.
+        armature: a number for every joint or one per joint (kg m^2), or [].
+        regressor: "acceleration" (the plant's acceleration) or "filtered"
+            (the acceleration-free momentum form).
     """
 
     torque_noise_sigma: float = 0.0
+    sensors: dict = field(default_factory=dict)
+    friction: dict = field(default_factory=dict)
+    armature: list | float = field(default_factory=list)
+    regressor: str = "acceleration"
+
+    @property
+    def legacy(self) -> bool:
+        """True for a torque-noise-only entry (the first benchmark's cells)."""
+        return (
+            not self.sensors
+            and not self.friction
+            and not self.armature
+            and self.regressor == "acceleration"
+        )
+
+    def record(self) -> dict:
+        """The fields that determine the cell (those left at their defaults are
+        left out, so a torque-noise-only entry keeps its first hash)."""
+        out = {"torque_noise_sigma": self.torque_noise_sigma}
+        if self.sensors:
+            out["sensors"] = self.sensors
+        if self.friction:
+            out["friction"] = self.friction
+        if self.armature:
+            out["armature"] = self.armature
+        if self.regressor != "acceleration":
+            out["regressor"] = self.regressor
+        return out
 
 
 @dataclass
 class Cell:
     """One run of the grid: its labels, resolved settings and seed."""
 
-    robot: str
+    robot: str  # label (a registered name or the YAML path as given)
     estimator: str  # label
     spec: dict  # {kind: ..., gains...}
     sensors: str  # label
@@ -89,6 +157,18 @@ class Cell:
     seed: int
     duration: float
     time_step: float
+    sensor_time_step: float | None = None  # None: time_step
+    robot_spec: object = None  # RobotConfig (None: the registered name ``robot``)
+    excitation_file: str = ""  # "" : the robot's shipped excitation
+    filter_time_constant: float | None = None  # l of the filtered regressor (s)
+    settings: dict = field(default_factory=dict)  # the chosen settings' record
+
+    @property
+    def sensor_step(self) -> float:
+        """The sensors' sample period and the plant's integration step (s)."""
+        return (
+            self.time_step if self.sensor_time_step is None else self.sensor_time_step
+        )
 
     @property
     def labels(self) -> dict:
@@ -114,12 +194,34 @@ class Cell:
             "estimator": self.estimator,
             "spec": _canonical(self.spec),
             "sensors": self.sensors,
-            "sensor_settings": _canonical(dataclasses.asdict(self.sensor_settings)),
+            "sensor_settings": _canonical(self.sensor_settings.record()),
             "initial_estimate": self.initial_estimate,
             "initial_fraction": float(self.initial_fraction),
             "seed": int(self.seed),
             "duration": float(self.duration),
             "time_step": float(self.time_step),
+            # Fields added after the first benchmark: only when set, so that
+            # its cells keep their keys.
+            **(
+                {}
+                if self.sensor_time_step is None
+                else {"sensor_time_step": float(self.sensor_time_step)}
+            ),
+            **(
+                {}
+                if self.robot_spec is None
+                else {"robot_spec": _canonical(dataclasses.asdict(self.robot_spec))}
+            ),
+            **(
+                {"excitation_file": self.excitation_file}
+                if self.excitation_file
+                else {}
+            ),
+            **(
+                {}
+                if self.filter_time_constant is None
+                else {"filter_time_constant": float(self.filter_time_constant)}
+            ),
         }
 
     @property
@@ -171,6 +273,12 @@ class BenchmarkConfig:
     duration: float
     initial_estimates: dict[str, float] = field(default_factory=lambda: {"zero": 0.0})
     time_step: float = 1e-3
+    sensor_time_step: float | None = None
+    robot_specs: dict = field(default_factory=dict)  # label: RobotConfig (YAMLs)
+    excitation_files: dict = field(default_factory=dict)  # label: absolute path
+    #: (robot, sensors label, estimator label): drakeft.campaigns.settings.
+    #: ChosenSettings (filled by parse_benchmark).
+    chosen: dict = field(default_factory=dict)
 
 
 def _err(msg: str):
@@ -195,9 +303,152 @@ def _labels(where: str, value) -> dict:
     return value
 
 
-def parse_benchmark(data, num_parameters: int = 43, num_outputs: int = 7):
+def _joint_values(where: str, value) -> float | list[float]:
+    """A number >= 0 for every joint, or a list of numbers >= 0."""
+    if isinstance(value, list):
+        if not value:
+            _err(f"{where} must be a number or a non-empty list of numbers")
+        return [
+            _number(f"{where}[{i}]", x, positive=False) for i, x in enumerate(value)
+        ]
+    return _number(where, value, positive=False)
+
+
+def _sensor_entry(label: str, spec) -> SensorSettings:
+    """A SensorSettings from the grid's ``sensors.LABEL`` mapping (checked
+    field by field; sizes against each robot in :func:`_check_entry`)."""
+    from drakeft.systems.sensors import SensorsConfig
+
+    where = f"sensors.{label}"
+    spec = {} if spec is None else spec
+    if not isinstance(spec, dict):
+        _err(f"{where} must be a mapping")
+    sensor_fields = [
+        f.name for f in dataclasses.fields(SensorsConfig) if f.name != "seed"
+    ]
+    known = sensor_fields + list(ENTRY_KEYS)
+    for k in spec:
+        if k == "seed":
+            _err(f"{where}: seed is the cell's (the grid's seeds), not a sensor field")
+        if k not in known:
+            _err(f"{where}: unknown field {k!r} (fields: {', '.join(known)})")
+    sensors = {}
+    for k, v in spec.items():
+        if k in ENTRY_KEYS or k == "torque_noise_sigma":
+            continue
+        if k == "velocity":
+            if not (v is True or isinstance(v, str)):
+                _err(f"{where}.velocity must be true or a name, got {v!r}")
+            sensors[k] = v
+        elif k in ("velocity_degree", "delay_steps", "jitter_steps"):
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                _err(f"{where}.{k} must be an integer >= 0, got {v!r}")
+            sensors[k] = v
+        elif k in ("encoder_resolution", "torque_bias"):
+            sensors[k] = _joint_values(f"{where}.{k}", v)
+        else:
+            sensors[k] = _number(f"{where}.{k}", v, positive=False)
+    sigma = _number(
+        f"{where}.torque_noise_sigma",
+        spec.get("torque_noise_sigma", 0.0),
+        positive=False,
+    )
+    try:
+        SensorsConfig(**sensors, torque_noise_sigma=sigma).validate()
+    except ValueError as e:
+        _err(f"{where}: {e}")
+    friction = spec.get("friction", {}) or {}
+    if not isinstance(friction, dict):
+        _err(f"{where}.friction must be a mapping (viscous, coulomb, coulomb_velocity)")
+    for k in friction:
+        if k not in ("viscous", "coulomb", "coulomb_velocity"):
+            _err(
+                f"{where}.friction: unknown field {k!r} "
+                "(fields: viscous, coulomb, coulomb_velocity)"
+            )
+    friction = {
+        k: (
+            _number(f"{where}.friction.{k}", v)
+            if k == "coulomb_velocity"
+            else _joint_values(f"{where}.friction.{k}", v)
+        )
+        for k, v in friction.items()
+    }
+    armature = spec.get("armature", [])
+    armature = _joint_values(f"{where}.armature", armature) if armature != [] else []
+    regressor = spec.get("regressor", "acceleration")
+    if regressor not in REGRESSORS:
+        _err(
+            f"{where}.regressor must be one of {', '.join(REGRESSORS)}, "
+            f"got {regressor!r}"
+        )
+    return SensorSettings(
+        torque_noise_sigma=sigma,
+        sensors=sensors,
+        friction=friction,
+        armature=armature,
+        regressor=regressor,
+    )
+
+
+def _check_entry(label: str, settings: SensorSettings, robot: str, model, step) -> None:
+    """Sizes of ``sensors.LABEL`` against the robot's joints, and the sensor
+    blocks' own check against its plant and the sensor period."""
+    from drakeft.systems.sensors import SensorsConfig
+
+    n = int(model.num_joints)
+    where = f"sensors.{label}"
+    lists = {f"friction.{k}": v for k, v in settings.friction.items()}
+    lists["armature"] = settings.armature
+    lists.update(settings.sensors)
+    for k, v in lists.items():
+        if isinstance(v, list) and v and len(v) != n:
+            _err(
+                f"{where}.{k} has {len(v)} values, robot {robot} has {n} joints "
+                f"(give one number for every joint, or {n})"
+            )
+    cfg = SensorsConfig(
+        **settings.sensors, torque_noise_sigma=settings.torque_noise_sigma
+    )
+    try:
+        cfg.validate(model.plant, step)
+    except ValueError as e:
+        _err(f"{where} (robot {robot}): {e}")
+
+
+def _robots(data, base_dir) -> tuple[list[str], dict]:
+    from drakeft.robots import ROBOTS, robot_config
+
+    robots = data["robots"]
+    if not isinstance(robots, list) or not robots:
+        _err("robots must be a non-empty list of names or robot YAML files")
+    specs = {}
+    for r in robots:
+        if not isinstance(r, str) or not r:
+            _err(f"robots: {r!r} is not a robot name or a robot YAML file")
+        if robots.count(r) > 1:
+            _err(f"robots lists {r!r} twice")
+        if r in ROBOTS:
+            continue
+        if not r.endswith((".yaml", ".yml")):
+            _err(
+                f"unknown robot {r!r} (registered: {', '.join(ROBOTS)}; or a "
+                "robot YAML file)"
+            )
+        try:
+            specs[r] = robot_config(r, base_dir)
+        except ValueError as e:
+            _err(f"robots: {r}: {str(e).splitlines()[0]}")
+    return list(robots), specs
+
+
+def parse_benchmark(
+    data, num_parameters: int = 43, num_outputs: int = 7, base_dir=None
+):
     """BenchmarkConfig from the YAML mapping, fully validated (estimator gains are
-    checked by constructing each estimator once at P = num_parameters)."""
+    checked by constructing each estimator once at P = num_parameters; the
+    sensor entries against each robot). ``base_dir``: the folder of the grid
+    file (relative robot and excitation files)."""
     if not isinstance(data, dict):
         _err("the benchmark file must hold a mapping")
     for key in data:
@@ -206,38 +457,26 @@ def parse_benchmark(data, num_parameters: int = 43, num_outputs: int = 7):
     for key in ("robots", "estimators", "sensors", "seeds", "duration"):
         if key not in data:
             _err(f"missing key {key!r}")
-    robots = data["robots"]
-    if not isinstance(robots, list) or not robots:
-        _err("robots must be a non-empty list of names")
-    for r in robots:
-        if r not in KNOWN_ROBOTS:
-            _err(f"unknown robot {r!r} (known: {', '.join(KNOWN_ROBOTS)})")
+    robots, robot_specs = _robots(data, base_dir)
     estimators = {}
     for label, spec in _labels("estimators", data["estimators"]).items():
+        if not isinstance(spec, dict):
+            _err(f"estimators.{label} must be a mapping {{kind: ..., gains...}}")
+        gains = {k: x for k, x in spec.items() if k not in ESTIMATOR_KEYS}
+        if "filter_time_constant" in spec:
+            _number(
+                f"estimators.{label}.filter_time_constant", spec["filter_time_constant"]
+            )
         try:
-            kind, _ = estimator_config(spec)
-            make_estimator(spec, num_parameters, num_outputs)
+            kind, _ = estimator_config(gains)
+            make_estimator(gains, num_parameters, num_outputs)
         except ValueError as e:
             _err(f"estimators.{label}: {e}")
         estimators[label] = dict(spec)
-    sensors = {}
-    names = {f.name for f in dataclasses.fields(SensorSettings)}
-    for label, spec in _labels("sensors", data["sensors"]).items():
-        spec = {} if spec is None else spec
-        if not isinstance(spec, dict):
-            _err(f"sensors.{label} must be a mapping")
-        for k in spec:
-            if k not in names:
-                _err(
-                    f"sensors.{label}: unknown field {k!r} (fields: {', '.join(names)})"
-                )
-        settings = SensorSettings(
-            **{
-                k: _number(f"sensors.{label}.{k}", v, positive=False)
-                for k, v in spec.items()
-            }
-        )
-        sensors[label] = settings
+    sensors = {
+        label: _sensor_entry(label, spec)
+        for label, spec in _labels("sensors", data["sensors"]).items()
+    }
     seeds = data["seeds"]
     if isinstance(seeds, int) and not isinstance(seeds, bool):
         if seeds < 1:
@@ -258,6 +497,47 @@ def parse_benchmark(data, num_parameters: int = 43, num_outputs: int = 7):
     time_step = _number("time_step", data.get("time_step", 1e-3))
     if duration < 10 * time_step:
         _err(f"duration ({duration}) must be at least 10 time steps ({time_step})")
+    sensor_time_step = None
+    if "sensor_time_step" in data:
+        sensor_time_step = _number("sensor_time_step", data["sensor_time_step"])
+        ratio = time_step / sensor_time_step
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            _err(
+                f"time_step ({time_step}) must be a whole multiple of "
+                f"sensor_time_step ({sensor_time_step})"
+            )
+    excitation_files = {}
+    given = data.get("excitation_files", {}) or {}
+    if not isinstance(given, dict):
+        _err("excitation_files must be a mapping robot: FILE.yaml")
+    for r, name in given.items():
+        if r not in robots:
+            _err(f"excitation_files: {r!r} is not one of robots")
+        path = Path(str(name)).expanduser()
+        if not path.is_absolute() and base_dir is not None:
+            path = Path(base_dir) / path
+        if not path.is_file():
+            _err(f"excitation_files.{r}: no such file: {path}")
+        excitation_files[r] = str(path.resolve())
+    step = time_step if sensor_time_step is None else sensor_time_step
+    legacy = all(s.legacy for s in sensors.values())
+    if not (legacy and robots == ["baxter"]):
+        from drakeft.robots import load_robot
+
+        for r in robots:
+            model = load_robot(robot_specs.get(r, r))
+            for label, settings in sensors.items():
+                _check_entry(label, settings, r, model, step)
+    chosen = _choose(
+        robots,
+        robot_specs,
+        sensors,
+        estimators,
+        duration,
+        time_step,
+        step,
+        excitation_files,
+    )
     initial = data.get("initial_estimates", {"zero": 0.0})
     initial = {
         label: _number(f"initial_estimates.{label}", f, positive=False)
@@ -278,7 +558,38 @@ def parse_benchmark(data, num_parameters: int = 43, num_outputs: int = 7):
         duration=duration,
         initial_estimates=initial,
         time_step=time_step,
+        sensor_time_step=sensor_time_step,
+        robot_specs=robot_specs,
+        excitation_files=excitation_files,
+        chosen=chosen,
     )
+
+
+def _choose(robots, specs, sensors, estimators, duration, h, step, files) -> dict:
+    """The settings of every (robot, sensor entry, estimator): the grid's, the
+    rule's where the grid leaves them out (drakeft.campaigns.settings)."""
+    from drakeft.campaigns.settings import choose_settings, dynamic_config
+    from drakeft.robots import load_robot
+
+    chosen = {}
+    for r in robots:
+        n = int(load_robot(specs.get(r, r)).num_joints)
+        for slabel, settings in sensors.items():
+            config = dynamic_config(
+                specs.get(r, r),
+                settings,
+                num_joints=n,
+                duration=duration,
+                time_step=h,
+                sensor_step=step,
+                excitation_file=files.get(r, ""),
+            )
+            for elabel, spec in estimators.items():
+                try:
+                    chosen[r, slabel, elabel] = choose_settings(spec, config)
+                except ValueError as e:
+                    _err(f"sensors.{slabel} (robot {r}, estimators.{elabel}): {e}")
+    return chosen
 
 
 def load_benchmark(path: str | Path) -> BenchmarkConfig:
@@ -291,7 +602,7 @@ def load_benchmark(path: str | Path) -> BenchmarkConfig:
             data = load_yaml(f)
     except Exception as e:  # yaml syntax errors come in several types
         _err(f"{path}: not valid YAML ({str(e).splitlines()[0]})")
-    return parse_benchmark(data)
+    return parse_benchmark(data, base_dir=path.resolve().parent)
 
 
 def expand_cells(config: BenchmarkConfig) -> list[Cell]:
@@ -302,12 +613,13 @@ def expand_cells(config: BenchmarkConfig) -> list[Cell]:
         for elabel, spec in config.estimators.items():
             for slabel, settings in config.sensors.items():
                 for ilabel, frac in config.initial_estimates.items():
+                    chosen = config.chosen.get((robot, slabel, elabel))
                     for seed in config.seeds:
                         cells.append(
                             Cell(
                                 robot=robot,
                                 estimator=elabel,
-                                spec=dict(spec),
+                                spec=dict(spec if chosen is None else chosen.spec),
                                 sensors=slabel,
                                 sensor_settings=settings,
                                 initial_estimate=ilabel,
@@ -315,6 +627,15 @@ def expand_cells(config: BenchmarkConfig) -> list[Cell]:
                                 seed=int(seed),
                                 duration=config.duration,
                                 time_step=config.time_step,
+                                sensor_time_step=config.sensor_time_step,
+                                robot_spec=config.robot_specs.get(robot),
+                                excitation_file=config.excitation_files.get(robot, ""),
+                                filter_time_constant=(
+                                    None
+                                    if chosen is None
+                                    else chosen.filter_time_constant
+                                ),
+                                settings={} if chosen is None else chosen.record,
                             )
                         )
     return cells
