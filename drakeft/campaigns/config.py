@@ -45,15 +45,30 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from drakeft.campaigns.entries import (
+    ENTRY_KEYS,
+    ESTIMATOR_KEYS,
+    REGRESSORS,
+    SensorSettings,
+    check_entry,
+    choose,
+    fail,
+    number,
+    robots_of,
+    sensor_entry,
+)
+from drakeft.campaigns.errors import BenchmarkConfigError
 from drakeft.online.registry import estimator_config, make_estimator
-from drakeft.schema import ConfigError, load_yaml
+from drakeft.schema import load_yaml
 
 __all__ = [
+    "ENTRY_KEYS",
+    "ESTIMATOR_KEYS",
+    "REGRESSORS",
     "BenchmarkConfig",
     "BenchmarkConfigError",
     "Cell",
@@ -73,74 +88,7 @@ TOP_LEVEL = (
     "sensor_time_step",
     "excitation_files",
 )
-#: Regressors of a sensor entry: the plant's acceleration, or the momentum form.
-REGRESSORS = ("acceleration", "filtered")
-#: Keys of a sensor entry besides the SensorsConfig fields.
-ENTRY_KEYS = ("friction", "armature", "regressor")
-#: Keys of an estimator entry besides the estimator's gains.
-ESTIMATOR_KEYS = ("filter_time_constant",)
 _LABEL = re.compile(r"^[A-Za-z0-9_.+-]+$")
-
-
-class BenchmarkConfigError(ConfigError):
-    """A bad benchmark grid (one line)."""
-
-    def __init__(self, message: str):
-        super().__init__(None, None, message)
-
-
-@dataclass
-class SensorSettings:
-    """A sensor entry of the grid: what the estimator measures, and the plant.
-
-    Attributes:
-        torque_noise_sigma: std (N m) of white Gaussian torque noise (one
-            number). With no other field set, the noise of the first benchmark
-            (a Drake RandomSource drawn once per estimator period, seeded by
-            the cell's seed; the torque and the acceleration are otherwise
-            exact), so that grid's results do not change.
-        sensors: the other fields of the dynamic experiment's ``sensors:``
-            block (drakeft.systems.sensors.SensorsConfig), as given; with any
-            of them the whole SensorsConfig (its torque noise included) is
-            the dynamic experiment's sensor blocks (add_sensors), its seed the
-            cell's seed.
-        friction: the dynamic experiment's ``friction:`` (viscous, coulomb:
-            a number for every joint or one per joint; coulomb_velocity), as
-            given; in the plant and in the estimator's model.
-        armature: a number for every joint or one per joint (kg m^2), or [].
-        regressor: "acceleration" (the plant's acceleration) or "filtered"
-            (the acceleration-free momentum form).
-    """
-
-    torque_noise_sigma: float = 0.0
-    sensors: dict = field(default_factory=dict)
-    friction: dict = field(default_factory=dict)
-    armature: list | float = field(default_factory=list)
-    regressor: str = "acceleration"
-
-    @property
-    def legacy(self) -> bool:
-        """True for a torque-noise-only entry (the first benchmark's cells)."""
-        return (
-            not self.sensors
-            and not self.friction
-            and not self.armature
-            and self.regressor == "acceleration"
-        )
-
-    def record(self) -> dict:
-        """The fields that determine the cell (those left at their defaults are
-        left out, so a torque-noise-only entry keeps its first hash)."""
-        out = {"torque_noise_sigma": self.torque_noise_sigma}
-        if self.sensors:
-            out["sensors"] = self.sensors
-        if self.friction:
-            out["friction"] = self.friction
-        if self.armature:
-            out["armature"] = self.armature
-        if self.regressor != "acceleration":
-            out["regressor"] = self.regressor
-        return out
 
 
 @dataclass
@@ -282,16 +230,11 @@ class BenchmarkConfig:
 
 
 def _err(msg: str):
-    raise BenchmarkConfigError(msg)
+    fail(msg)
 
 
 def _number(where: str, value, *, positive: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        _err(f"{where} must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value) or (value <= 0 if positive else value < 0):
-        _err(f"{where} must be finite and {'> 0' if positive else '>= 0'}, got {value}")
-    return value
+    return number(where, value, positive=positive)
 
 
 def _labels(where: str, value) -> dict:
@@ -301,145 +244,6 @@ def _labels(where: str, value) -> dict:
         if not isinstance(label, str) or not _LABEL.match(label):
             _err(f"{where}: bad label {label!r} (letters, digits, _ . + - only)")
     return value
-
-
-def _joint_values(where: str, value) -> float | list[float]:
-    """A number >= 0 for every joint, or a list of numbers >= 0."""
-    if isinstance(value, list):
-        if not value:
-            _err(f"{where} must be a number or a non-empty list of numbers")
-        return [
-            _number(f"{where}[{i}]", x, positive=False) for i, x in enumerate(value)
-        ]
-    return _number(where, value, positive=False)
-
-
-def _sensor_entry(label: str, spec) -> SensorSettings:
-    """A SensorSettings from the grid's ``sensors.LABEL`` mapping (checked
-    field by field; sizes against each robot in :func:`_check_entry`)."""
-    from drakeft.systems.sensors import SensorsConfig
-
-    where = f"sensors.{label}"
-    spec = {} if spec is None else spec
-    if not isinstance(spec, dict):
-        _err(f"{where} must be a mapping")
-    sensor_fields = [
-        f.name for f in dataclasses.fields(SensorsConfig) if f.name != "seed"
-    ]
-    known = sensor_fields + list(ENTRY_KEYS)
-    for k in spec:
-        if k == "seed":
-            _err(f"{where}: seed is the cell's (the grid's seeds), not a sensor field")
-        if k not in known:
-            _err(f"{where}: unknown field {k!r} (fields: {', '.join(known)})")
-    sensors = {}
-    for k, v in spec.items():
-        if k in ENTRY_KEYS or k == "torque_noise_sigma":
-            continue
-        if k == "velocity":
-            if not (v is True or isinstance(v, str)):
-                _err(f"{where}.velocity must be true or a name, got {v!r}")
-            sensors[k] = v
-        elif k in ("velocity_degree", "delay_steps", "jitter_steps"):
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                _err(f"{where}.{k} must be an integer >= 0, got {v!r}")
-            sensors[k] = v
-        elif k in ("encoder_resolution", "torque_bias"):
-            sensors[k] = _joint_values(f"{where}.{k}", v)
-        else:
-            sensors[k] = _number(f"{where}.{k}", v, positive=False)
-    sigma = _number(
-        f"{where}.torque_noise_sigma",
-        spec.get("torque_noise_sigma", 0.0),
-        positive=False,
-    )
-    try:
-        SensorsConfig(**sensors, torque_noise_sigma=sigma).validate()
-    except ValueError as e:
-        _err(f"{where}: {e}")
-    friction = spec.get("friction", {}) or {}
-    if not isinstance(friction, dict):
-        _err(f"{where}.friction must be a mapping (viscous, coulomb, coulomb_velocity)")
-    for k in friction:
-        if k not in ("viscous", "coulomb", "coulomb_velocity"):
-            _err(
-                f"{where}.friction: unknown field {k!r} "
-                "(fields: viscous, coulomb, coulomb_velocity)"
-            )
-    friction = {
-        k: (
-            _number(f"{where}.friction.{k}", v)
-            if k == "coulomb_velocity"
-            else _joint_values(f"{where}.friction.{k}", v)
-        )
-        for k, v in friction.items()
-    }
-    armature = spec.get("armature", [])
-    armature = _joint_values(f"{where}.armature", armature) if armature != [] else []
-    regressor = spec.get("regressor", "acceleration")
-    if regressor not in REGRESSORS:
-        _err(
-            f"{where}.regressor must be one of {', '.join(REGRESSORS)}, "
-            f"got {regressor!r}"
-        )
-    return SensorSettings(
-        torque_noise_sigma=sigma,
-        sensors=sensors,
-        friction=friction,
-        armature=armature,
-        regressor=regressor,
-    )
-
-
-def _check_entry(label: str, settings: SensorSettings, robot: str, model, step) -> None:
-    """Sizes of ``sensors.LABEL`` against the robot's joints, and the sensor
-    blocks' own check against its plant and the sensor period."""
-    from drakeft.systems.sensors import SensorsConfig
-
-    n = int(model.num_joints)
-    where = f"sensors.{label}"
-    lists = {f"friction.{k}": v for k, v in settings.friction.items()}
-    lists["armature"] = settings.armature
-    lists.update(settings.sensors)
-    for k, v in lists.items():
-        if isinstance(v, list) and v and len(v) != n:
-            _err(
-                f"{where}.{k} has {len(v)} values, robot {robot} has {n} joints "
-                f"(give one number for every joint, or {n})"
-            )
-    cfg = SensorsConfig(
-        **settings.sensors, torque_noise_sigma=settings.torque_noise_sigma
-    )
-    try:
-        cfg.validate(model.plant, step)
-    except ValueError as e:
-        _err(f"{where} (robot {robot}): {e}")
-
-
-def _robots(data, base_dir) -> tuple[list[str], dict]:
-    from drakeft.robots import ROBOTS, robot_config
-
-    robots = data["robots"]
-    if not isinstance(robots, list) or not robots:
-        _err("robots must be a non-empty list of names or robot YAML files")
-    specs = {}
-    for r in robots:
-        if not isinstance(r, str) or not r:
-            _err(f"robots: {r!r} is not a robot name or a robot YAML file")
-        if robots.count(r) > 1:
-            _err(f"robots lists {r!r} twice")
-        if r in ROBOTS:
-            continue
-        if not r.endswith((".yaml", ".yml")):
-            _err(
-                f"unknown robot {r!r} (registered: {', '.join(ROBOTS)}; or a "
-                "robot YAML file)"
-            )
-        try:
-            specs[r] = robot_config(r, base_dir)
-        except ValueError as e:
-            _err(f"robots: {r}: {str(e).splitlines()[0]}")
-    return list(robots), specs
 
 
 def parse_benchmark(
@@ -457,7 +261,7 @@ def parse_benchmark(
     for key in ("robots", "estimators", "sensors", "seeds", "duration"):
         if key not in data:
             _err(f"missing key {key!r}")
-    robots, robot_specs = _robots(data, base_dir)
+    robots, robot_specs = robots_of(data, base_dir)
     estimators = {}
     for label, spec in _labels("estimators", data["estimators"]).items():
         if not isinstance(spec, dict):
@@ -474,7 +278,7 @@ def parse_benchmark(
             _err(f"estimators.{label}: {e}")
         estimators[label] = dict(spec)
     sensors = {
-        label: _sensor_entry(label, spec)
+        label: sensor_entry(label, spec)
         for label, spec in _labels("sensors", data["sensors"]).items()
     }
     seeds = data["seeds"]
@@ -527,8 +331,8 @@ def parse_benchmark(
         for r in robots:
             model = load_robot(robot_specs.get(r, r))
             for label, settings in sensors.items():
-                _check_entry(label, settings, r, model, step)
-    chosen = _choose(
+                check_entry(label, settings, r, model, step)
+    chosen = choose(
         robots,
         robot_specs,
         sensors,
@@ -563,33 +367,6 @@ def parse_benchmark(
         excitation_files=excitation_files,
         chosen=chosen,
     )
-
-
-def _choose(robots, specs, sensors, estimators, duration, h, step, files) -> dict:
-    """The settings of every (robot, sensor entry, estimator): the grid's, the
-    rule's where the grid leaves them out (drakeft.campaigns.settings)."""
-    from drakeft.campaigns.settings import choose_settings, dynamic_config
-    from drakeft.robots import load_robot
-
-    chosen = {}
-    for r in robots:
-        n = int(load_robot(specs.get(r, r)).num_joints)
-        for slabel, settings in sensors.items():
-            config = dynamic_config(
-                specs.get(r, r),
-                settings,
-                num_joints=n,
-                duration=duration,
-                time_step=h,
-                sensor_step=step,
-                excitation_file=files.get(r, ""),
-            )
-            for elabel, spec in estimators.items():
-                try:
-                    chosen[r, slabel, elabel] = choose_settings(spec, config)
-                except ValueError as e:
-                    _err(f"sensors.{slabel} (robot {r}, estimators.{elabel}): {e}")
-    return chosen
 
 
 def load_benchmark(path: str | Path) -> BenchmarkConfig:

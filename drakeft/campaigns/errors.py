@@ -5,7 +5,14 @@ from __future__ import annotations
 import signal
 from pathlib import Path
 
-__all__ = ["BenchmarkError", "BenchmarkInterrupted", "BenchmarkRefused"]
+from drakeft.schema import ConfigError
+
+__all__ = [
+    "BenchmarkConfigError",
+    "BenchmarkError",
+    "BenchmarkInterrupted",
+    "BenchmarkRefused",
+]
 
 
 class BenchmarkError(RuntimeError):
@@ -30,3 +37,10 @@ class BenchmarkInterrupted(KeyboardInterrupt):
     def __init__(self, signum: int, finished: int | None, results: Path | None):
         super().__init__(signal.Signals(signum).name)
         self.signum, self.finished, self.results = signum, finished, results
+
+
+class BenchmarkConfigError(ConfigError):
+    """A bad benchmark grid (one line)."""
+
+    def __init__(self, message: str):
+        super().__init__(None, None, message)

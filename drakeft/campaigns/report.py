@@ -13,7 +13,10 @@ import numpy as np
 from drakeft.campaigns.config import BenchmarkConfig
 from drakeft.io import atomic_output_file
 
-__all__ = ["headline", "write_report"]
+__all__ = ["arm_summary", "headline", "settings_lines", "write_report"]
+
+#: The target of issue 20: FT in the noisy cells within this ratio of the floor.
+FT_FLOOR_TARGET = 2.5
 
 
 def _q(values) -> tuple[float, float, float]:
@@ -42,6 +45,145 @@ def _groups(rows, config: BenchmarkConfig):
         for e in config.estimators:
             out[s, e] = [r for r in rows if r["sensors"] == s and r["estimator"] == e]
     return out
+
+
+def _noisy(settings) -> bool:
+    """A sensor entry with measurement noise (torque noise, quantization, an
+    estimated velocity, delay or jitter)."""
+    sensors = settings.sensors
+    return bool(
+        settings.torque_noise_sigma > 0
+        or np.any(np.asarray(sensors.get("encoder_resolution", 0.0)) > 0)
+        or sensors.get("velocity", True) is not True
+        or sensors.get("delay_steps", 0)
+        or sensors.get("jitter_steps", 0)
+    )
+
+
+def settings_lines(config: BenchmarkConfig) -> list[str]:
+    """One line per (robot, sensor entry): the settings each estimator runs with
+    where the grid leaves them to drakeft (the rule) or sets them."""
+    lines = []
+    for r in config.robots:
+        for s in config.sensors:
+            parts = []
+            for e in config.estimators:
+                chosen = config.chosen.get((r, s, e))
+                if chosen is None or not chosen.record:
+                    continue
+                items = ", ".join(
+                    f"{k}={v['value']:.4g} ({v['source']})"
+                    for k, v in sorted(chosen.record.items())
+                )
+                parts.append(f"{e}: {items}")
+            if parts:
+                lines.append(f"drakeft benchmark: {r} / {s}: " + "; ".join(parts))
+    return lines
+
+
+def arm_summary(rows: list[dict], config: BenchmarkConfig) -> list[dict]:
+    """Per (robot, sensor entry): the estimator first within 1 % (lowest median
+    settling time, among those where at least half the seeds settle), the one
+    lowest at the end (median all-parameter error), each with its median ratio
+    to the settled batch floor of the same cell, and FT's ratio."""
+    out = []
+    for r in config.robots:
+        for s, settings in config.sensors.items():
+            best_t, best_e, ratios, ft, floor = (
+                (math.inf, None),
+                (math.inf, None),
+                {},
+                [],
+                [],
+            )
+            for e, spec in config.estimators.items():
+                ok = [
+                    x
+                    for x in rows
+                    if x["robot"] == r
+                    and x["sensors"] == s
+                    and x["estimator"] == e
+                    and not x["error"]
+                ]
+                if not ok:
+                    continue
+                ratios[e] = _q([x["floor_ratio"] for x in ok])[0]
+                times = [x["time_to_rel_error_1pct"] for x in ok]
+                if sum(math.isfinite(t) for t in times) * 2 >= len(ok):
+                    t = float(
+                        np.median([t if math.isfinite(t) else np.inf for t in times])
+                    )
+                    if t < best_t[0]:
+                        best_t = (t, e)
+                m = _q([x["estimator_final_rel_error"] for x in ok])[0]
+                if m < best_e[0]:
+                    best_e = (m, e)
+                if spec.get("kind") == "ft":
+                    ft += [x["floor_ratio"] for x in ok]
+                floor += [x["batch_ls_settled_rel_error"] for x in ok]
+            out.append(
+                {
+                    "robot": r,
+                    "sensors": s,
+                    "noisy": _noisy(settings),
+                    "first_to_1pct": best_t[1],
+                    "first_to_1pct_s": best_t[0],
+                    "first_ratio": ratios.get(best_t[1], math.nan),
+                    "lowest_final": best_e[1],
+                    "lowest_final_median": best_e[0],
+                    "lowest_ratio": ratios.get(best_e[1], math.nan),
+                    "floor_median": _q(floor)[0],
+                    "ft_ratio_median": _q(ft)[0],
+                    "ft_ratio_max": max(
+                        (x for x in ft if math.isfinite(x)), default=math.nan
+                    ),
+                    "ft_cells": len(ft),
+                }
+            )
+    return out
+
+
+def _arm_section(rows, config: BenchmarkConfig) -> list[str]:
+    lines = [
+        "## Per arm: against the batch least-squares floor of the same cell",
+        "",
+        "Errors here are over all of the estimator's parameters (friction and "
+        "armature included); the floor is the batch least squares of the "
+        "samples the estimator saw from the settled start on "
+        "(min(5 s, duration / 2)); a ratio is the cell's final error / its "
+        "floor, median over seeds. First within 1 %: the lowest median settling "
+        "time among estimators where at least half the seeds settle. FT's "
+        f"target in the noisy cells: within {FT_FLOOR_TARGET:g}x the floor.",
+        "",
+        "| robot | sensors | first within 1 % | at (s) | its ratio | lowest at the "
+        "end | its error | its ratio | floor | FT ratio (median / max) | FT target |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for a in arm_summary(rows, config):
+        if a["ft_cells"] and a["noisy"]:
+            ok = a["ft_ratio_max"] <= FT_FLOOR_TARGET
+            target = "met" if ok else "not met"
+        else:
+            target = "-"
+        lines.append(
+            f"| {a['robot']} | {a['sensors']} | {a['first_to_1pct'] or 'none'} "
+            f"| {_g(a['first_to_1pct_s'])} | {_g(a['first_ratio'])} "
+            f"| {a['lowest_final'] or '-'} | {_g(a['lowest_final_median'])} "
+            f"| {_g(a['lowest_ratio'])} | {_g(a['floor_median'])} "
+            f"| {_g(a['ft_ratio_median'])} / {_g(a['ft_ratio_max'])} | {target} |"
+        )
+    lines.append("")
+    chosen = settings_lines(config)
+    if chosen:
+        lines += [
+            "Settings (grid: set in the grid; rule: chosen by "
+            "drakeft.experiments.dynamic.auto from the cell's declared signals; "
+            "default: the paper's value in the ideal world):",
+            "",
+        ]
+        lines += [f"- {x.removeprefix('drakeft benchmark: ')}" for x in chosen]
+        lines.append("")
+    return lines
 
 
 def headline(rows: list[dict], config: BenchmarkConfig) -> list[dict]:
@@ -172,14 +314,25 @@ def write_report(config: BenchmarkConfig, rows: list[dict], out: str | Path) -> 
         f"{len(config.estimators)} estimators x {len(config.sensors)} sensor "
         f"settings x {len(config.initial_estimates)} initial estimates x "
         f"{len(config.seeds)} seeds; {config.duration:g} s each, estimator period "
-        f"{config.time_step:g} s. {len(failed)} failed or diverged. "
+        f"{config.time_step:g} s"
+        + (
+            ""
+            if config.sensor_time_step is None
+            else f", sensor and plant step {config.sensor_time_step:g} s"
+        )
+        + f". {len(failed)} failed or diverged. "
         f"Summed cell wall time {total_wall:.0f} s.",
         "",
-        "Each cell: Baxter tracks the Fourier excitation under Drake's "
-        "InverseDynamicsController (exact model: a pure identification run); the "
-        "estimator sees the plant's acceleration and the applied torque plus white "
-        "noise of std `torque_noise_sigma` (N m). Errors are "
-        "||Phi_hat - Phi_r|| / ||Phi_r|| over the 43 base parameters; times are "
+        "Each cell: the arm tracks its Fourier excitation under Drake's "
+        "InverseDynamicsController (exact model, plus the true friction and "
+        "armature torques at the reference when the entry declares them: a pure "
+        "identification run); the estimator sees the plant's acceleration and "
+        "the applied torque plus white noise of std `torque_noise_sigma` (N m), "
+        "or, for an entry with other sensor fields, the dynamic experiment's "
+        "sensor blocks (encoders, velocity estimate, delay, torque noise) and "
+        "its regressor (acceleration or filtered). The final error column is "
+        "||Phi_hat - Phi_r|| / ||Phi_r|| over the inertial base parameters; "
+        "times are "
         "settling times (the error stays below the threshold until the end); the "
         "validation RMSE is the torque error (N m) on the same path at 0.7x speed; "
         "the batch-LS floor fits all the samples the estimator saw. The update "
@@ -191,29 +344,37 @@ def write_report(config: BenchmarkConfig, rows: list[dict], out: str | Path) -> 
         "Medians with [25 %, 75 %] quantiles over seeds.",
         "",
     ]
-    for s, settings in config.sensors.items():
-        lines += [
-            f"## sensors: {s} (torque noise sigma {settings.torque_noise_sigma:g} N m)",
-            "",
-            "| estimator | kind | final rel. error | settles within 1 % at (s) "
-            "| reached 1 % | validation torque RMSE (N m) | batch-LS floor "
-            "| update cost (us) |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for e, spec in config.estimators.items():
-            ok = [r for r in groups[s, e] if not r["error"]]
-            n_all = len(groups[s, e])
-            reached = sum(math.isfinite(r["time_to_rel_error_1pct"]) for r in ok)
-            lines.append(
-                f"| {e} | {spec.get('kind')} "
-                f"| {_mi([r['final_rel_error'] for r in ok])} "
-                f"| {_mi([r['time_to_rel_error_1pct'] for r in ok])} "
-                f"| {reached}/{n_all} "
-                f"| {_mi([r['torque_rmse_validation'] for r in ok])} "
-                f"| {_mi([r['batch_ls_rel_error'] for r in ok])} "
-                f"| {_mi([r['update_cost_us'] for r in ok])} |"
-            )
-        lines.append("")
+    multi = len(config.robots) > 1 or config.robots != ["baxter"]
+    if multi or not all(x.legacy for x in config.sensors.values()):
+        lines += _arm_section(rows, config)
+    for robot in config.robots if multi else [None]:
+        own = rows if robot is None else [r for r in rows if r["robot"] == robot]
+        groups = _groups(own, config)
+        for s, settings in config.sensors.items():
+            title = f"sensors: {s}" if robot is None else f"{robot}, sensors: {s}"
+            lines += [
+                f"## {title} (torque noise sigma {settings.torque_noise_sigma:g} N m)",
+                "",
+                "| estimator | kind | final rel. error | settles within 1 % at (s) "
+                "| reached 1 % | validation torque RMSE (N m) | batch-LS floor "
+                "| update cost (us) |",
+                "|---|---|---|---|---|---|---|---|",
+            ]
+            for e, spec in config.estimators.items():
+                ok = [r for r in groups[s, e] if not r["error"]]
+                n_all = len(groups[s, e])
+                reached = sum(math.isfinite(r["time_to_rel_error_1pct"]) for r in ok)
+                lines.append(
+                    f"| {e} | {spec.get('kind')} "
+                    f"| {_mi([r['final_rel_error'] for r in ok])} "
+                    f"| {_mi([r['time_to_rel_error_1pct'] for r in ok])} "
+                    f"| {reached}/{n_all} "
+                    f"| {_mi([r['torque_rmse_validation'] for r in ok])} "
+                    f"| {_mi([r['batch_ls_rel_error'] for r in ok])} "
+                    f"| {_mi([r['update_cost_us'] for r in ok])} |"
+                )
+            lines.append("")
+    groups = _groups(rows, config)
     lines += [
         "## Finite time under noise",
         "",

@@ -58,7 +58,7 @@ from drakeft.campaigns.folder import (
     remove_stale_partials,
     write_manifest,
 )
-from drakeft.campaigns.report import write_report
+from drakeft.campaigns.report import settings_lines, write_report
 from drakeft.campaigns.results import (
     COLUMNS,
     ResultsScan,
@@ -194,6 +194,9 @@ def run_benchmark(
         raise BenchmarkError(f"workers must be >= 1, got {workers}")
     out = check_benchmark_out(out, force)
     cells = expand_cells(config)
+    # The settings each estimator runs with, once per (robot, sensor entry).
+    for line in settings_lines(config):
+        print(line, file=stream)
     by_key = {c.key: c for c in cells}  # (a key hashes the cell: computed once)
     before = FolderBefore.of(out)
     try:

@@ -38,7 +38,7 @@ REQUIRED = [
     "error",
 ]
 #: Columns that depend on the machine's speed, not on the computation.
-TIMING = {"update_cost_us", "wall_time_s"}
+TIMING = {"update_cost_us", "wall_time_s", "cpu_time_s"}
 
 TINY = """\
 robots: [baxter]
