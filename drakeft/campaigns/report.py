@@ -61,22 +61,29 @@ def _noisy(settings) -> bool:
 
 
 def settings_lines(config: BenchmarkConfig) -> list[str]:
-    """One line per (robot, sensor entry): the settings each estimator runs with
-    where the grid leaves them to drakeft (the rule) or sets them."""
+    """One line per (robot, sensor entry): the settings the estimators run with
+    where the grid leaves them to drakeft (the rule) or sets them, each value
+    once with the estimators that use it."""
     lines = []
     for r in config.robots:
         for s in config.sensors:
-            parts = []
+            users: dict[str, list[str]] = {}
             for e in config.estimators:
                 chosen = config.chosen.get((r, s, e))
-                if chosen is None or not chosen.record:
+                if chosen is None:
                     continue
-                items = ", ".join(
-                    f"{k}={v['value']:.4g} ({v['source']})"
-                    for k, v in sorted(chosen.record.items())
-                )
-                parts.append(f"{e}: {items}")
-            if parts:
+                for k, v in sorted(chosen.record.items()):
+                    users.setdefault(
+                        f"{k}={v['value']:.4g} ({v['source']})", []
+                    ).append(e)
+            groups: dict[tuple, list[str]] = {}
+            for item, who in users.items():
+                groups.setdefault(tuple(who), []).append(item)
+            if groups:
+                parts = [
+                    f"{', '.join(items)} for {', '.join(who)}"
+                    for who, items in groups.items()
+                ]
                 lines.append(f"drakeft benchmark: {r} / {s}: " + "; ".join(parts))
     return lines
 

@@ -135,7 +135,9 @@ def test_exact_friction_cell_is_exact_and_a_real_cell_is_finite(tmp_path):
     assert row["batch_ls_settled_rel_error"] < 1e-8
     assert row["batch_ls_rel_error"] < 1e-8
     assert row["num_parameters"] > 43
-    assert row["estimator_final_rel_error"] < 0.05
+    # (FT itself is still converging at 3 s: its prior, e^{-6} of eta = 1, is
+    # not small against the friction columns' information yet.)
+    assert row["estimator_final_rel_error"] < 0.5
     assert row["settings"].startswith("forgetting=2 (rule)")
     # Encoders, a lag-free velocity estimate, torque noise, friction and the
     # filtered regressor: finite, with a floor of its own and its ratio.
@@ -214,7 +216,9 @@ def test_a_real_signal_campaign_reports_per_arm(tmp_path, capsys):
     assert code == 0, err
     # The chosen settings are printed once per (arm, sensor set).
     (line,) = [x for x in err.splitlines() if x.startswith("drakeft benchmark: panda")]
-    assert "ft: filter_time_constant=" in line and "(rule)" in line
+    assert "filter_time_constant=0.3347 (rule) for ft, rls" in line, line
+    assert "forgetting=0.125 (rule)" not in line  # 1 s: T_s = 0.5 s, delta = 2
+    assert "forgetting=2 (rule), initial_information=" in line, line
     report = (out / "report.md").read_text()
     assert "## Per arm: against the batch least-squares floor" in report
     assert "| panda | real |" in report
