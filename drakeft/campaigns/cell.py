@@ -1,24 +1,43 @@
 r"""One benchmark cell: a Drake simulation of a pure identification run.
 
-Diagram (one per cell; everything but the estimator is the same for every cell)::
+Diagram (one per cell; everything but the estimator is the same for every cell
+of one robot, sensor entry and seed)::
 
     FourierTrajectorySource --desired_state, desired_acceleration-->
-        InverseDynamicsController (Drake, exact model) --actuation--> plant
+        InverseDynamicsController (Drake, exact rigid-body model)
+        [+ JointTermFeedforward fed the true friction / armature] --> applied
+    applied --[CoulombFriction]--> plant (continuous; joint damping, armature)
     plant state, plant generalized_acceleration, measured torque -->
-        AccelerationRegressor --regressor, torque--> EstimatorSystem(estimator)
-                                                 --> BatchLeastSquares
-    measured torque = applied torque + sigma * RandomSource (Gaussian, held 1 period;
-        drakeft.systems.sensors.add_additive_noise)
+        AccelerationRegressor | FilteredRegressor --regressor, torque-->
+        EstimatorSystem(estimator), BatchLeastSquares (all samples; settled)
 
-The controller is Drake's InverseDynamicsController on the true model (the
-parameters never feed back: the run isolates the estimator; the FT *controller*
-of the paper is not in the loop). The plant is continuous, integrated by fixed-step
-RK2 at the estimator period. The torque the estimator sees is the applied torque
-plus the sensor noise; its acceleration is the plant's (exact).
+A torque-noise-only sensor entry (the first benchmark's): measured torque =
+applied torque + sigma * RandomSource (Gaussian, held 1 period;
+drakeft.systems.sensors.add_additive_noise), the exact state and acceleration,
+the robot's inertial base parameters. Any other entry is declared as the
+dynamic experiment declares it (drakeft.campaigns.settings.dynamic_config):
+the plant's joint terms and the estimator's model of them are the dynamic
+experiment's (drakeft.experiments.dynamic.joint_terms), the measurements its
+sensor blocks (drakeft.systems.sensors.add_sensors, seeded by the cell's
+seed), the regressor the entry's, and the arm starts on the reference.
+
+The controller is Drake's InverseDynamicsController on the true model, plus
+the true joint torques at the reference when the entry declares friction or
+armature (the parameters never feed back: the run isolates the estimator; the
+FT *controller* of the paper is not in the loop). The plant is continuous,
+integrated by fixed-step RK2 at the sensor period (the grid's
+sensor_time_step, default the estimator period).
 
 Metrics of a cell (the columns of results.csv):
 
-- ``final_rel_error``: ||Phi_hat(T) - Phi_r|| / ||Phi_r||;
+- ``final_rel_error``: ||Phi_hat(T) - Phi_r|| / ||Phi_r|| over the inertial
+  base parameters (with joint terms: the estimate's inertial entries);
+- ``estimator_final_rel_error``: the same over all of the estimator's
+  parameters (friction, armature included); the convergence curve and the
+  settling times are of this error;
+- ``batch_ls_settled_rel_error``: the batch least squares of the samples from
+  min(SETTLED_START, T/2) on (columns scaled): the cell's floor;
+  ``floor_ratio`` = estimator_final_rel_error / that floor;
 - ``time_to_rel_error_5pct`` / ``_1pct``: the settling time, the first logged time
   after which the relative error stays at or below 5 % / 1 % until T (NaN if not);
 - ``torque_rmse_validation`` (N m): RMS over joints and samples of
@@ -31,7 +50,9 @@ Metrics of a cell (the columns of results.csv):
   dynamics for the acceleration, when no other block did so first in that step)
   and the estimator's step. It includes the machine's load; the estimator step
   alone is measured by benchmarks/bench_estimators.py;
-- ``wall_time_s``: the cell's wall time (build, simulate, metrics);
+- ``wall_time_s``, ``cpu_time_s``: the cell's wall and CPU time (build,
+  simulate, metrics); ``settings``: the chosen settings
+  (drakeft.campaigns.settings.settings_text);
 - ``diverged``: the final estimate is not finite or its relative error > 10.
 """
 
