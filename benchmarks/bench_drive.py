@@ -44,7 +44,14 @@ duration: 30.0
 time_step: 0.001
 """
 
-KEYS = ("latency_us", "late_fraction", "dropped", "stale", "superseded")
+KEYS = (
+    "latency_us",
+    "late_fraction",
+    "dropped",
+    "stale",
+    "superseded",
+    "status_age_us",
+)
 
 
 def _memq(config_path: Path, duration: float) -> dict:
@@ -59,7 +66,8 @@ def _memq(config_path: Path, duration: float) -> dict:
     now = [0.0]
     driver = SimDriver(lcm, "panda", config, clock_us=lambda: round(now[0] * 1e6))
     drive = Drive(config, lcm, clock=lambda: now[0], duration=duration)
-    driver.start()
+    driver.step()  # publishes the status at t = 0
+    now[0] += driver.period
     lcm.HandleSubscriptions(0)
     gc.collect()
     gc.freeze()

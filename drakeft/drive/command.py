@@ -179,11 +179,9 @@ def _drive(args, prog: str) -> int:
     from drakeft.io import (
         OutputError,
         Terminated,
-        atomic_output_dir,
         check_output_dir,
         install_signal_handlers,
         restore_signal_handlers,
-        write_json,
     )
 
     config = _load(args.config)
@@ -221,6 +219,33 @@ def _drive(args, prog: str) -> int:
         return 128 + e.signum
     finally:
         restore_signal_handlers(previous)
+    # Every default drakeft chose for an unset field, as drakeft run prints
+    # them, on stdout: stderr keeps its one line per outcome (bad input, stop).
+    for field, chosen in drive.auto_settings.items():
+        print(f"{prog}: {field} = {chosen['value']:.4g} (unset; {chosen['reason']})")
+    if drive.gains.source != "config":
+        print(f"{prog}: K1, K2, adaptation_gain unset: {drive.gains.note}")
+    sys.stdout.flush()
+    # No garbage-collector pause inside the loop (a full collection over the
+    # heap of pydrake and numba takes tens to hundreds of milliseconds, longer
+    # than the watchdog): collect and freeze before the first status is taken,
+    # so that nothing but the loop runs between the first answer and the
+    # second. Nothing the loop allocates per status is cyclic, so reference
+    # counting frees it.
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        return _drive_loop(args, prog, drive, lcm, np)
+    finally:
+        gc.enable()
+        gc.unfreeze()
+
+
+def _drive_loop(args, prog: str, drive, lcm, np) -> int:
+    from drakeft.drive.loop import DriveError
+    from drakeft.io import OutputError, atomic_output_dir, write_json
+
     with _StopFlag() as flag:
         try:
             status = drive.wait_for_status(
@@ -236,12 +261,6 @@ def _drive(args, prog: str) -> int:
             drive.start(status)  # checks it; its answer is the first command
         except DriveError as e:
             raise _BadInput(str(e)) from None
-        # No garbage-collector pause inside the loop (a full collection over
-        # the growing log takes milliseconds); nothing it allocates per status
-        # is cyclic, so reference counting frees it.
-        gc.collect()
-        gc.freeze()
-        gc.disable()
         crashed = None
         try:
             while not drive.done:
@@ -253,9 +272,6 @@ def _drive(args, prog: str) -> int:
         except Exception as e:  # a bug: still stop the arm and keep the log
             drive.stop("error", f"{type(e).__name__}: {e}")
             crashed = e
-        finally:
-            gc.enable()
-            gc.unfreeze()
         drive.finish()
         try:
             with atomic_output_dir(args.out, args.force, command="drive") as tmp:

@@ -19,6 +19,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import PassThrough
 
 from drakeft.drive.drivable import DriveError
+from drakeft.drive.gains import drive_gains
 from drakeft.drive.safety import FixedVector
 
 __all__ = ["DriveDiagram", "build_drive_diagram", "new_simulator"]
@@ -75,7 +76,7 @@ def build_drive_diagram(config) -> DriveDiagram:
     from drakeft.excitation import FourierExcitation
     from drakeft.experiments.dynamic.auto import resolve_auto_settings
     from drakeft.experiments.dynamic.config import excitation_path
-    from drakeft.experiments.dynamic.gains import resolve_gains, robot_of
+    from drakeft.experiments.dynamic.gains import robot_of
     from drakeft.experiments.dynamic.joint_terms import joint_terms
     from drakeft.experiments.dynamic.wiring import (
         InformationError,
@@ -88,13 +89,15 @@ def build_drive_diagram(config) -> DriveDiagram:
     config, auto_settings = resolve_auto_settings(config)
     robot = robot_of(config)
     n = robot.num_joints
-    gains = resolve_gains(config, robot)
     excitation = FourierExcitation.load(excitation_path(config))
     if excitation.num_joints != n:
         raise DriveError(
             f"excitation_file {excitation_path(config)} has "
             f"{excitation.num_joints} joints, robot {robot.model.name} {n}"
         )
+    # The config's gains, else the default rule derated for the driver's
+    # loop delay (drakeft.drive.gains).
+    gains = drive_gains(config, robot, config.time_step, excitation)
     terms = joint_terms(config, robot)
     builder = DiagramBuilder()
     inputs = {}

@@ -132,6 +132,14 @@ class Drive:
             model.position_lower, model.position_upper, model.velocity_limit
         )
         self.stamps = StampFilter(round(self.period * 1e6))
+        # drakeft run's divergence bounds (drakeft.experiments.dynamic.run).
+        from drakeft.experiments.dynamic.run import (
+            DIVERGENCE_TORQUE_FACTOR,
+            DIVERGENCE_TRACKING_ERROR,
+        )
+
+        self._divergence_tracking = DIVERGENCE_TRACKING_ERROR
+        self._divergence_torque = DIVERGENCE_TORQUE_FACTOR * self.shaper.effort
         self._gravity_plant = model.plant
         self._gravity_context = model.plant.CreateDefaultContext()
         self._nq = model.plant.num_positions()
@@ -294,10 +302,22 @@ class Drive:
         now = self.clock() if now is None else now
         received = self._pending_time
         status = self.pending_status()
+        previous = self.stamps.last
         if status is not None and self.stamps.accept(status.stamp_us):
             if status.q.shape != (self.num_joints,):
                 self.bad_messages += 1
             else:
+                gap = (status.stamp_us - previous) * 1e-6
+                if gap > self.watchdog.timeout:
+                    # The robot ran this long on an old command (the drive or
+                    # the transport stalled): the watchdog's case, seen late.
+                    self.stop(
+                        "watchdog",
+                        f"{gap:.3g} s of robot time between two statuses on "
+                        f"{self.status_channel} (watchdog "
+                        f"{self.watchdog.timeout:g} s)",
+                    )
+                    return
                 self.watchdog.feed(now)
                 self._process(status, received)
                 return
@@ -342,6 +362,10 @@ class Drive:
         )
         self.commands += 1
         latency = time.perf_counter() - received
+        # The status's age when answered: the driver stamps utime with its
+        # system clock (drake-franka-driver's PublishRobotState), so on the
+        # same host this is transport + queueing + the drive's own time.
+        age = time.time_ns() // 1000 - status.utime
         self._last_q = q
         log = self.log
         log.t.append(t)
@@ -352,6 +376,7 @@ class Drive:
         log.tau_cmd.append(tau)
         log.q_d.append(qd)
         log.latency.append(latency)
+        log.age_us.append(age)
         if self._estimate is not None and (
             self._step % max(1, round(self.config.log_period / self.period)) == 1
         ):
@@ -363,21 +388,16 @@ class Drive:
     def _divergence(self, q, v, qd, raw) -> str | None:
         """drakeft run's divergence checks (drakeft.experiments.dynamic.run):
         finite state and torque, |q - q_d| and |tau| bounds."""
-        from drakeft.experiments.dynamic.run import (
-            DIVERGENCE_TORQUE_FACTOR,
-            DIVERGENCE_TRACKING_ERROR,
-        )
-
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             return "measured state is not finite"
         if not np.all(np.isfinite(raw)):
             return "commanded torque is not finite"
         err = np.abs(q - qd)
-        if np.any(err > DIVERGENCE_TRACKING_ERROR):
+        bound = self._divergence_tracking
+        if np.any(err > bound):
             i = int(np.argmax(err))
-            bound = DIVERGENCE_TRACKING_ERROR
             return f"|q - q_d|_{i + 1} = {err[i]:.3g} rad > {bound:.3g} rad"
-        bound = DIVERGENCE_TORQUE_FACTOR * self.shaper.effort
+        bound = self._divergence_torque
         if np.any(np.abs(raw) > bound):
             i = int(np.argmax(np.abs(raw) / bound))
             return f"|tau_{i + 1}| = {abs(raw[i]):.3g} N m > {bound[i]:.3g} N m"

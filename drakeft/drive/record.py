@@ -27,6 +27,7 @@ class DriveLog:
     tau_cmd: list = dataclasses.field(default_factory=list)
     q_d: list = dataclasses.field(default_factory=list)
     latency: list = dataclasses.field(default_factory=list)
+    age_us: list = dataclasses.field(default_factory=list)
     t_estimate: list = dataclasses.field(default_factory=list)
     estimate: list = dataclasses.field(default_factory=list)
 
@@ -50,6 +51,7 @@ def log_arrays(drive) -> dict:
         q_d=arr(lg.q_d, n),
         stamp_us=np.array(lg.stamp, np.int64),
         latency_s=np.array(lg.latency, float),
+        status_age_us=np.array(lg.age_us, np.int64),
         joint_names=np.array(drive.robot.model.joint_names),
     )
     if drive.has_estimate:
@@ -74,8 +76,22 @@ def drive_metrics(drive) -> dict:
     else:
         latency = {"p50": None, "p99": None, "p999": None, "max": None}
         late = None
+    age = np.array(drive.log.age_us, float)
+    # The status's age at the answer (wall clock - the driver's utime): only
+    # meaningful when the driver stamps with this host's clock.
+    if age.size and np.all(np.abs(age) < 1e7):
+        status_age = {
+            "p50": float(np.percentile(age, 50)),
+            "p99": float(np.percentile(age, 99)),
+            "p999": float(np.percentile(age, 99.9)),
+            "max": float(age.max()),
+            "late_fraction": float(np.mean(age > drive.period * 1e6)),
+        }
+    else:
+        status_age = None
     m = {
         "latency_us": latency,
+        "status_age_us": status_age,
         "late_fraction": late,
         "dropped": drive.stamps.dropped,
         "stale": drive.stamps.stale,
@@ -98,6 +114,7 @@ def drive_metrics(drive) -> dict:
             "K1": drive.gains.K1,
             "K2": drive.gains.K2,
             "adaptation_gain": drive.gains.adaptation_gain,
+            "note": drive.gains.note,
         },
     }
     if drive.log.q:

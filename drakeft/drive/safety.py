@@ -100,6 +100,13 @@ class LimitGuard:
 
     def check(self, q, v) -> str | None:
         """None, or one line naming the first joint out of its limits."""
+        # One vectorized test per status; the loop only names the joint.
+        if (
+            np.all(self.lower <= q)
+            and np.all(q <= self.upper)
+            and np.all(np.abs(v) <= self.velocity)
+        ):
+            return None
         for i in range(self.lower.size):
             if not self.lower[i] <= q[i] <= self.upper[i]:
                 return (

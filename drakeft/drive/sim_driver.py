@@ -352,25 +352,60 @@ class SimDriver:
 
     # ----------------------------------------------------------------- steps
 
+    def _warm_up(self, steps: int = 20) -> None:
+        """Runs every path of a step once on the initial state (a command
+        through the private subscriber and PandaCommandReceiver, the hold, the
+        integrator, the sensors, the status sender), then restores the initial
+        context: the first real ticks then cost what the others do (a cold
+        first step took tens of milliseconds, longer than the drive's
+        watchdog)."""
+        saved = self.context.Clone()
+        self.simulator.Initialize()
+        n = self.model.num_joints
+        msg = self.protocol.zero_command_message()
+        for k in range(steps):
+            msg.joint_torque = [0.0 if k % 2 else 1e-3] * n
+            self._private.Publish(self.command_channel, msg.encode())
+            self._private.HandleSubscriptions(0)
+            self._hold.SetFromVector(self._gravity())
+            self.simulator.AdvanceTo(self.context.get_time() + self.period)
+            self._publisher.ForcedPublish(
+                self._publisher.GetMyContextFromRoot(self.context)
+            )
+            self._private.HandleSubscriptions(0)
+            if self._status_bytes is not None:
+                self.protocol.status_type.decode(self._status_bytes)
+        self._private.Publish(
+            self.command_channel, self.protocol.zero_command_message().encode()
+        )
+        self._private.HandleSubscriptions(0)
+        self._status_bytes = None
+        self.context.SetTimeStateAndParametersFrom(saved)
+
     def start(self) -> None:
-        """Initializes the simulation and publishes the status at t = 0."""
+        """Warms every path up, then initializes the simulation (the hold
+        torque applies until the first command); the first :meth:`step`
+        publishes the status at t = 0."""
+        self._warm_up()
+        self._receiver_holds_command = False
         self._apply_command()
         self.simulator.Initialize()
         self._started = True
-        self._publish_status()
-        self._flush()
 
     def step(self) -> None:
-        """One period: take the newest command (this calls
-        lcm.HandleSubscriptions(0)), advance the plant, publish the status."""
+        """One control tick, in drake-franka-driver's order (DoTorqueControl):
+        publish the status of the state now (t_k), take the commands that have
+        arrived (this calls lcm.HandleSubscriptions(0)), apply the newest over
+        [t_k, t_k + h] and advance the plant. A command answering the status
+        of t_k is published after that status, so it is applied from the next
+        tick on: the loop has the one-period delay of the real driver."""
         if not self._started:
             self.start()
-            return
+        self._publish_status()
+        self._flush()
         self.lcm.HandleSubscriptions(0)
         self._apply_command()
         self.simulator.AdvanceTo(self.context.get_time() + self.period)
-        self._publish_status()
-        self._flush()
 
     def state(self) -> np.ndarray:
         return self.plant.GetPositionsAndVelocities(self.plant_context, self.instance)
@@ -381,7 +416,7 @@ class SimDriver:
         one period slips the time base (counted in ``overruns``)."""
         self.start()
         t0 = time.monotonic()
-        k = 0
+        k = -1
         while duration is None or self.context.get_time() < duration - 1e-9:
             if stop():
                 return

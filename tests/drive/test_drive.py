@@ -129,7 +129,10 @@ def test_memq_loop_converges_and_logs(config, tmp_path):
     assert m["commands"] == 4001
     assert m["dropped"] == 0 and m["stale"] == 0
     assert m["final_rel_error"] < 0.05, m["final_rel_error"]
-    assert m["tracking_rmse_overall"] < 0.02
+    # The drive's delay-derated gains (damping / 3.2, Gamma_d 0.24) track
+    # looser than drakeft run's: 0.024 rad measured over 2-4 s (0.008 over a
+    # 30-s run); the reference itself moves by radians.
+    assert m["tracking_rmse_overall"] < 0.05
     assert driver.commands_received >= 4000 and driver.expired == 0
     assert not driver.holding
     path = tmp_path / "log.npz"
@@ -161,32 +164,22 @@ def test_reference_blends_from_the_measured_pose(config):
     assert np.abs(np.diff(q, axis=0)).max() < 5e-3
 
 
-def test_drops_and_jitter_counted_and_the_estimate_converges(tmp_path):
+def test_drops_and_jitter_counted_and_the_estimate_converges(config):
     """Issue 22's fault case: 5 % of the status dropped plus 2 ms of jitter
-    (out-of-order arrivals: stale stamps). The sample-rate-aware FT law with
-    the URDF's inertia (the drive config the README recommends) converges;
-    the explicit law does not survive delays of 2 ms or more on the Panda's
-    wrist (see the README)."""
-    from drakeft.configs import load_config
+    (1 to 3 periods of loop delay, out-of-order arrivals: stale stamps), with
+    the default config: the drive's delay-derated gains (drakeft.drive.gains)
+    keep the loop stable and the estimate converges; the drops are counted."""
     from drakeft.drive.sim_driver import Faults
 
-    path = tmp_path / "sra.yaml"
-    path.write_text(
-        PANDA_CONFIG.replace(
-            "!AdaptiveFiniteTime {}",
-            "!AdaptiveFiniteTime\n  discretization: sample_rate_aware\n"
-            "  nominal_inertia: urdf",
-        )
-    )
-    config = load_config(path)[1]
     lcm, clock, driver, dut = run_loop(
         config, 5.0, faults=Faults(drop_status=0.05, jitter_ms=2.0, seed=1)
     )
     m = dut.metrics()
+    assert m["gains"]["source"] == "drive-rule"
     assert m["stopped_by"] is None, m["stop_reason"]
     assert driver.dropped > 150
     assert m["stale"] > 100 and m["dropped"] >= driver.dropped
-    assert m["final_rel_error"] < 0.03, m["final_rel_error"]
+    assert m["final_rel_error"] < 0.05, m["final_rel_error"]
 
 
 def test_gravity_modes_match_the_drivers_flag(config):
@@ -203,8 +196,12 @@ def test_gravity_modes_match_the_drivers_flag(config):
             driver_options=dict(remove_gravity_compensation=remove),
         )
         tau_cmd, tau_arm = np.array(dut.log.tau_cmd), np.array(dut.log.tau)
-        gap[gravity, remove] = np.abs(tau_arm[1:] - tau_cmd[:-1]).max()
-    assert gap["robot", False] < 1e-6
+        # The status of t_k reports the torque applied over [t_k-1, t_k],
+        # the answer to the status of t_k-2 (the driver's one-period delay).
+        gap[gravity, remove] = np.abs(tau_arm[2:] - tau_cmd[:-2]).max()
+    # libfranka adds gravity at the pose when the command is applied, one
+    # period after the pose drakeft subtracted it at: g(q_k+1) - g(q_k).
+    assert gap["robot", False] < 0.1
     assert gap["command", True] < 1e-6
     assert gap["command", False] > 1.0  # g(q) of the shoulder: tens of N m
 
