@@ -233,9 +233,22 @@ class Drive:
         return status
 
     def wait_for_status(self, timeout: float, stop=lambda: False):
-        """The first status within ``timeout`` s, or DriveError; None as soon
-        as ``stop()`` is true."""
+        """The first status of a live stream within ``timeout`` s, or
+        DriveError; None as soon as ``stop()`` is true.
+
+        What queued up before (the socket holds statuses from the moment of
+        subscribing, possibly seconds old: the kernel drops the newest
+        datagrams once its buffer is full, not the oldest) is discarded, and a
+        status is taken only when it follows the previous one taken here by
+        one period: the drive then answers the stream as it runs, not a
+        backlog (answering a stale status made the first answers land
+        tens of milliseconds late)."""
         deadline = time.monotonic() + timeout
+        while self.lcm.HandleSubscriptions(0) > 0:
+            pass
+        self._pending = None
+        previous = None
+        period_us = self.period * 1e6
         while not stop():
             left = deadline - time.monotonic()
             if left <= 0:
@@ -245,8 +258,14 @@ class Drive:
                 )
             self.lcm.HandleSubscriptions(max(1, min(100, int(left * 1000))))
             status = self.pending_status()
-            if status is not None:
+            if status is None:
+                continue
+            self._check_size(status)  # the wrong robot: bad input at once
+            if previous is not None and (
+                abs(status.stamp_us - previous.stamp_us - period_us) < 0.5 * period_us
+            ):
                 return status
+            previous = status
         return None
 
     def _check_size(self, status) -> None:

@@ -560,12 +560,32 @@ def test_joint_count_mismatch_commands_nothing(config):
         "joint_torque_external",
     ):
         setattr(msg, name, [0.0] * 6)
-    lcm.Publish(dut.status_channel, msg.encode())
-    status = dut.wait_for_status(1.0)
+
+    def publish():  # the driver streams while the drive waits
+        lcm.Publish(dut.status_channel, msg.encode())
+        return False
+
     with pytest.raises(DriveError, match="6 joint positions"):
-        dut.start(status)
+        dut.wait_for_status(1.0, stop=publish)
     lcm.HandleSubscriptions(0)
     assert commands == [] and dut.commands == 0
+
+
+def test_the_first_status_is_live_not_a_backlog(config):
+    """Statuses queued before the drive waits are discarded; the first one
+    taken follows another by one period (the stream as it runs)."""
+    lcm, clock, driver, dut = make_loop(config)
+    for _ in range(30):  # a backlog: the driver ran before the drive waited
+        driver.step()
+        clock.t += driver.period
+
+    def tick():
+        driver.step()
+        clock.t += driver.period
+        return False
+
+    status = dut.wait_for_status(1.0, stop=tick)
+    assert status.stamp_us >= 31_000
 
 
 # ------------------------------------------------- two processes over udpm://
