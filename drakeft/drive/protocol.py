@@ -174,10 +174,13 @@ PROTOCOLS = {"panda": PandaProtocol}
 
 
 def protocol_for_robot(robot: str):
-    """The protocol (an instance) that drives the drakeft robot ``robot``, or
-    raises KeyError naming the robots that have one."""
+    """The protocol (an instance) that drives the drakeft robot ``robot`` (a
+    protocol's robot name, or that name + "_" + anything: an identified model
+    of the arm), or raises KeyError naming the robots that have one."""
     for cls in PROTOCOLS.values():
-        if robot in cls.robots:
+        # "panda" or a model of that arm named after it ("panda_identified",
+        # the identified_robot.yaml of drakeft identify).
+        if any(robot == r or robot.startswith(f"{r}_") for r in cls.robots):
             return cls()
     known = sorted(r for cls in PROTOCOLS.values() for r in cls.robots)
     raise KeyError(

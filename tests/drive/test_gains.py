@@ -94,3 +94,13 @@ def test_drive_rule_derates_the_damping_and_keeps_the_configs_gains(tmp_path):
     assert built.gains.source == "config"
     np.testing.assert_array_equal(built.gains.K1, [5, 5, 5, 5, 1, 1, 0.1])
     assert built.gains.adaptation_gain == 3.0
+
+
+def test_an_identified_panda_is_driven_by_the_panda_protocol():
+    """drakeft identify's identified_robot.yaml is named panda_identified: the
+    workflow's last step drives it on the Panda protocol."""
+    from drakeft.drive.protocol import PandaProtocol, protocol_for_robot
+
+    assert isinstance(protocol_for_robot("panda_identified"), PandaProtocol)
+    with pytest.raises(KeyError, match="drivable: panda"):
+        protocol_for_robot("pandas")
