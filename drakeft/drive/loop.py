@@ -29,6 +29,7 @@ Layer: builders (a diagram of drakeft's systems, stepped from Python).
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -407,13 +408,15 @@ class Drive:
     def _divergence(self, q, v, qd, raw) -> str | None:
         """drakeft run's divergence checks (drakeft.experiments.dynamic.run):
         finite state and torque, |q - q_d| and |tau| bounds."""
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            return "measured state is not finite"
-        if not np.all(np.isfinite(raw)):
+        # One sum tells finite from not (a NaN or an inf propagates); the
+        # message then names which.
+        if not math.isfinite(float(q.sum() + v.sum() + raw.sum())):
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                return "measured state is not finite"
             return "commanded torque is not finite"
         err = np.abs(q - qd)
         bound = self._divergence_tracking
-        if np.any(err > bound):
+        if err.max() > bound:
             i = int(np.argmax(err))
             return f"|q - q_d|_{i + 1} = {err[i]:.3g} rad > {bound:.3g} rad"
         bound = self._divergence_torque

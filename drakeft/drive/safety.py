@@ -73,15 +73,17 @@ class TorqueShaper:
         self.previous[:] = torque
 
     def __call__(self, tau) -> np.ndarray:
-        out = np.clip(tau, -self.effort, self.effort)
-        if not np.array_equal(out, tau):
+        effort = self.effort
+        out = np.array(tau, dtype=float)
+        if (np.abs(tau) > effort).any():
+            out = np.clip(tau, -effort, effort)
             self.clipped += 1
         if math.isfinite(self.max_step):
-            step = np.clip(out - self.previous, -self.max_step, self.max_step)
-            limited = self.previous + step
-            if not np.array_equal(limited, out):
+            step = out - self.previous
+            if np.abs(step).max() > self.max_step:
+                step = np.clip(step, -self.max_step, self.max_step)
                 self.rate_limited += 1
-            out = np.clip(limited, -self.effort, self.effort)
+                out = np.clip(self.previous + step, -effort, effort)
         self.previous[:] = out
         return out
 
@@ -102,9 +104,9 @@ class LimitGuard:
         """None, or one line naming the first joint out of its limits."""
         # One vectorized test per status; the loop only names the joint.
         if (
-            np.all(self.lower <= q)
-            and np.all(q <= self.upper)
-            and np.all(np.abs(v) <= self.velocity)
+            (q >= self.lower).all()
+            and (q <= self.upper).all()
+            and (np.abs(v) <= self.velocity).all()
         ):
             return None
         for i in range(self.lower.size):
