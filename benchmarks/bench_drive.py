@@ -85,12 +85,21 @@ def _memq(config_path: Path, duration: float) -> dict:
     return drive.metrics()
 
 
-def _udpm(config_path: Path, duration: float, url: str) -> dict:
+def _udpm(config_path: Path, duration: float, url: str, faults=()) -> dict:
     cmd = [sys.executable, "-m", "drakeft.cli"]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "drive"
         sim = subprocess.Popen(
-            [*cmd, "sim-driver", "--robot", "panda", "--lcm", url, str(config_path)],
+            [
+                *cmd,
+                "sim-driver",
+                "--robot",
+                "panda",
+                "--lcm",
+                url,
+                str(config_path),
+                *faults,
+            ],
             stderr=subprocess.PIPE,
             text=True,
         )
@@ -123,6 +132,12 @@ def main(argv=None) -> int:
     parser.add_argument("--config", type=Path, default=None)
     parser.add_argument("--url", default="udpm://239.255.76.67:7667?ttl=0")
     parser.add_argument("--json", help="write the results here")
+    parser.add_argument(
+        "--drop-status", type=float, default=0.0, help="sim-driver fault (udpm)"
+    )
+    parser.add_argument(
+        "--jitter-ms", type=float, default=0.0, help="sim-driver fault (udpm)"
+    )
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         config = args.config
@@ -134,7 +149,11 @@ def main(argv=None) -> int:
         if args.mode == "memq":
             metrics = _memq(config, args.duration)
         else:
-            metrics = _udpm(config, args.duration, args.url)
+            faults = (
+                "--drop-status", str(args.drop_status),
+                "--jitter-ms", str(args.jitter_ms),
+            )  # fmt: skip
+            metrics = _udpm(config, args.duration, args.url, faults)
         wall = time.perf_counter() - t0
         load_after = os.getloadavg()
     results = {k: metrics.get(k) for k in KEYS}
@@ -158,7 +177,9 @@ def main(argv=None) -> int:
         f"{args.mode}: {results['commands']} answers over {results['duration_s']} s; "
         f"latency us p50 {lat['p50']:.0f} p99 {lat['p99']:.0f} p99.9 "
         f"{lat['p999']:.0f} max {lat['max']:.0f}; late {results['late_fraction']}, "
-        f"dropped {results['dropped']}, stale {results['stale']}; stopped by "
+        f"dropped {results['dropped']}, stale {results['stale']}; status age us "
+        f"p99 {(results['status_age_us'] or {}).get('p99', float('nan')):.0f}; "
+        f"final rel error {results['final_rel_error']}; stopped by "
         f"{results['stopped_by']}; load {load_before[0]:.2f} -> {load_after[0]:.2f}"
     )
     if args.json:
