@@ -30,6 +30,8 @@ __all__ = ["COMMANDS", "add_parser", "main", "open_lcm"]
 
 #: The subcommands this module handles.
 COMMANDS = ("drive", "sim-driver")
+#: The protocols the sim-driver simulates (its Drake blocks are the Panda's).
+SIMULATED = ("panda",)
 
 _UDPM = re.compile(
     r"udpm://(\d{1,3})\.(\d{1,3})\.(\d{1,3})\.(\d{1,3}):(\d{1,5})(\?ttl=\d+)?"
@@ -308,9 +310,14 @@ def _sim_driver(args, prog: str) -> int:
     from drakeft.drive.sim_driver import Faults, SimDriver
 
     try:
-        protocol_for_robot(args.robot)
+        protocol = protocol_for_robot(args.robot)
     except KeyError as e:
         raise _BadInput(f"--robot: {e.args[0]}") from None
+    if protocol.name not in SIMULATED:
+        raise _BadInput(
+            f"--robot {args.robot}: the sim-driver simulates {', '.join(SIMULATED)} "
+            f"only (drakeft has no {protocol.name} model offline)"
+        )
     config = None
     if args.config is not None:
         config = _load(args.config)

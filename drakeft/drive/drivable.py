@@ -29,9 +29,10 @@ class DriveError(ValueError):
     """Bad input for a drive (one line; exit 2; nothing was commanded)."""
 
 
-def check_drivable(config) -> None:
+def check_drivable(config, protocol=None) -> None:
     """Raises DriveError for a config the drive cannot run: a robot no driver
-    protocol drives, a control period other than the driver's, or a block that
+    protocol drives (``protocol``: the one chosen for it, default by the
+    robot's name), a control period other than the driver's, or a block that
     reads the plant's exact acceleration."""
     from drakeft.experiments.dynamic.config import (
         Composite,
@@ -41,10 +42,11 @@ def check_drivable(config) -> None:
     )
 
     name = config.robot.name
-    try:
-        protocol = protocol_for_robot(name)
-    except KeyError as e:
-        raise DriveError(e.args[0]) from None
+    if protocol is None:
+        try:
+            protocol = protocol_for_robot(name)
+        except KeyError as e:
+            raise DriveError(e.args[0]) from None
     if not math.isclose(config.time_step, protocol.period, rel_tol=1e-9):
         raise DriveError(
             f"time_step {config.time_step:g} s: the {protocol.name} driver's status "

@@ -89,6 +89,7 @@ class Drive:
         torque_rate: torque-rate limit (N m/s; default the protocol's).
         duration: stop after this much robot time (s); None: until stopped.
         clock: seconds, monotonic (the watchdog's time base).
+        protocol: the driver protocol (default: the one of the robot's name).
     """
 
     def __init__(
@@ -103,12 +104,13 @@ class Drive:
         torque_rate: float | None = None,
         duration: float | None = None,
         clock=time.monotonic,
+        protocol=None,
     ):
-        check_drivable(config)
+        check_drivable(config, protocol)
         if gravity not in GRAVITY_MODES:
             raise DriveError(f"--gravity {gravity!r}: use one of {GRAVITY_MODES}")
         self.config = config
-        self.protocol = protocol_for_robot(config.robot.name)
+        self.protocol = protocol or protocol_for_robot(config.robot.name)
         self.lcm = lcm
         self.gravity = gravity
         self.period = self.protocol.period
@@ -193,7 +195,7 @@ class Drive:
             simulator.AdvanceTo((k + 1) * self.period)
             self.diagram.GetOutputPort("actuation").Eval(context)
         self._gravity(q)
-        self.protocol.encode_command(0, np.zeros(n))
+        self.protocol.encode_command(0, np.zeros(n), q)
         self.excitation.evaluate(0.0)
         self.simulator, self.context, self.fixed = self._new_simulator()
         self._actuation = self.diagram.GetOutputPort("actuation")
@@ -248,8 +250,10 @@ class Drive:
         while self.lcm.HandleSubscriptions(0) > 0:
             pass
         self._pending = None
-        previous = None
+        previous = first = None
         period_us = self.period * 1e6
+        # The driver's start guard (the iiwa's 0.25 s): statuses only, then.
+        guard_us = getattr(self.protocol, "start_guard", 0.0) * 1e6
         while not stop():
             left = deadline - time.monotonic()
             if left <= 0:
@@ -262,8 +266,12 @@ class Drive:
             if status is None:
                 continue
             self._check_size(status)  # the wrong robot: bad input at once
-            if previous is not None and (
-                abs(status.stamp_us - previous.stamp_us - period_us) < 0.5 * period_us
+            first = status if first is None else first
+            if (
+                previous is not None
+                and abs(status.stamp_us - previous.stamp_us - period_us)
+                < 0.5 * period_us
+                and status.stamp_us - first.stamp_us >= guard_us
             ):
                 return status
             previous = status
@@ -378,7 +386,8 @@ class Drive:
         tau = self.shaper(raw)
         sent = tau - self._gravity(q) if self.gravity == "robot" else tau
         self.lcm.Publish(
-            self.command_channel, self.protocol.encode_command(status.utime, sent)
+            self.command_channel,
+            self.protocol.encode_command(status.utime, sent, q),
         )
         self.commands += 1
         latency = time.perf_counter() - received
@@ -459,7 +468,7 @@ class Drive:
         self.final_command = final
         self.lcm.Publish(
             self.command_channel,
-            self.protocol.encode_command(self._status.utime, final),
+            self.protocol.encode_command(self._status.utime, final, self._last_q),
         )
 
     # -------------------------------------------------------------- results

@@ -1,14 +1,16 @@
 """The mapping between a robot driver's LCM messages and drakeft's signals.
 
 One class per driver protocol, with the same small interface, so that another
-arm (the iiwa through drake-iiwa-driver, ``lcmt_iiwa_status`` /
-``lcmt_iiwa_command`` at 200 Hz) is one more file like this one registered in
-:data:`PROTOCOLS`:
+arm is one more file registered in :data:`PROTOCOLS` (the iiwa through
+drake-iiwa-driver, ``lcmt_iiwa_status`` / ``lcmt_iiwa_command`` at 200 Hz, is
+drakeft.drive.iiwa):
 
     name, robots, num_joints, period, default_prefix
     channels(prefix) -> (status channel, command channel)
     decode_status(bytes) -> Status;  encode_status(...) -> bytes  (sim-driver)
-    encode_command(utime, torque) -> bytes;  decode_command(bytes) -> Command
+    encode_command(utime, torque, position) -> bytes (position: the answered
+        status's q, which the iiwa's command carries);  decode_command(bytes)
+    start_guard: seconds of status before the first command (iiwa 0.25)
     command_receiver(), status_sender(): Drake's blocks for the sim-driver
 
 The Panda follows RobotLocomotion/drake-franka-driver (franka_driver.cc), the
@@ -37,33 +39,19 @@ Layer: numerics (the lcmt_* message classes of the drake wheel; no systems).
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
-__all__ = ["Command", "PROTOCOLS", "PandaProtocol", "Status", "protocol_for_robot"]
+from drakeft.drive.iiwa import IiwaProtocol
+from drakeft.drive.messages import Command, Status
 
-
-@dataclasses.dataclass(frozen=True)
-class Status:
-    """One status message: robot stamp (us), driver utime (us), q (rad),
-    v (rad/s) and measured joint torque (N m)."""
-
-    stamp_us: int
-    utime: int
-    q: np.ndarray
-    v: np.ndarray
-    tau: np.ndarray
-
-
-@dataclasses.dataclass(frozen=True)
-class Command:
-    """One torque command: utime (us) and joint torques (N m); ``valid`` is
-    False when the message is not a torque command of the right size."""
-
-    utime: int
-    torque: np.ndarray
-    valid: bool
+__all__ = [
+    "Command",
+    "IiwaProtocol",
+    "PROTOCOLS",
+    "PandaProtocol",
+    "Status",
+    "protocol_for_robot",
+]
 
 
 class PandaProtocol:
@@ -79,6 +67,8 @@ class PandaProtocol:
     #: Joint damping of the driver's hold (N m s/rad), drake-franka-driver's
     #: SetGainsForJointStiffnessErrorToTorque kd.
     hold_damping = (37.5, 50.0, 37.5, 25.0, 5.0, 3.75, 2.5)
+    #: No command guard after the first status (the iiwa driver has one).
+    start_guard = 0.0
     #: libfranka's torque-rate limit (N m/s per joint).
     torque_rate_limit = 1000.0
 
@@ -118,8 +108,9 @@ class PandaProtocol:
             np.array(msg.joint_torque, dtype=float),
         )
 
-    def encode_command(self, utime: int, torque) -> bytes:
-        """A torque-mode lcmt_panda_command (torque in N m)."""
+    def encode_command(self, utime: int, torque, position=None) -> bytes:
+        """A torque-mode lcmt_panda_command (torque in N m; ``position``, the
+        answered status's q, is not sent in torque mode)."""
         msg = self._command
         msg.utime = int(utime)
         msg.joint_torque = [float(x) for x in torque]
@@ -169,8 +160,8 @@ class PandaProtocol:
         return msg
 
 
-#: Driver protocols by name.
-PROTOCOLS = {"panda": PandaProtocol}
+#: Driver protocols by name: one file each.
+PROTOCOLS = {"panda": PandaProtocol, "iiwa": IiwaProtocol}
 
 
 def protocol_for_robot(robot: str):

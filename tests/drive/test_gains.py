@@ -102,5 +102,5 @@ def test_an_identified_panda_is_driven_by_the_panda_protocol():
     from drakeft.drive.protocol import PandaProtocol, protocol_for_robot
 
     assert isinstance(protocol_for_robot("panda_identified"), PandaProtocol)
-    with pytest.raises(KeyError, match="drivable: panda"):
+    with pytest.raises(KeyError, match="drivable: iiwa, panda"):
         protocol_for_robot("pandas")
