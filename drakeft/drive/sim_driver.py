@@ -11,7 +11,10 @@ Python between it and the real one applies the driver's command expiry and the
 injected faults, and stamps the status as the driver does (``utime`` = the
 driver's clock, ``robot_utime`` = the simulated time).
 
-Semantics of drake-franka-driver (torque mode) that are followed: a command is
+Semantics of drake-franka-driver (torque mode) that are followed: each tick
+publishes the status of the state now, then polls LCM for commands, then
+applies the newest over the next period (DoTorqueControl's order), so the
+answer to a status acts one period after it, as on the arm; a command is
 taken only in torque mode with 7 torques (PandaCommandReceiver checks it too;
 a bad one is counted and ignored); it expires once ``|now - utime| >
 expire_sec`` (0.1 s default, the driver's), and before the first command and
@@ -22,7 +25,9 @@ command is latched (no ``--latch`` flag), there is no libfranka torque-rate or
 reflex check (drakeft drive limits the rate itself), the status's desired
 fields are zero, ``joint_torque`` is the applied motor torque (gravity
 included, before joint friction, through the config's torque sensor model),
-and a delay or jitter is quantized to the 1 ms step.
+a delay or jitter is quantized to the 1 ms step, and the driver's 30-Hz
+``--low_pass_freq`` filter of libfranka's control call is not modelled. Before
+its first tick it runs every path once on a copy of its state (warm-up).
 
 Layer: builders.
 """
