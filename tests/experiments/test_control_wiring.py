@@ -81,8 +81,15 @@ def test_drive_and_run_share_the_control_blocks(config):
     # The same connections between them, and the same truth and gains.
     assert _edges(run_diagram, CONTROL_BLOCKS) == _edges(dut.diagram, CONTROL_BLOCKS)
     assert (dut.phi_r == parts.phi_r).all()
-    assert (dut.gains.K1 == parts.gains.K1).all()
-    assert (dut.gains.K2 == parts.gains.K2).all()
+    # The gains: the run's rule, derated for the driver's loop delay (issue 22,
+    # drakeft.drive.gains).
+    import numpy as np
+
+    from drakeft.drive.gains import DESIGN_DELAY_PERIODS, delay_limit
+
+    ratio = delay_limit(DESIGN_DELAY_PERIODS) / delay_limit(0)
+    np.testing.assert_allclose(dut.gains.K1, ratio * parts.gains.K1, rtol=1e-12)
+    np.testing.assert_allclose(dut.gains.K2, ratio * parts.gains.K2, rtol=1e-12)
     # The drive's estimate and the run's are the same port's value.
     assert dut.diagram.GetOutputPort("estimate").size() == parts.phi_r.size
 
