@@ -28,8 +28,10 @@ lateness):
 
     damping step ratio at ready = 0.4 L(D) / L(0) = 0.124,
 
-so a = 0.124 at the ready pose is stable up to d = 6 periods there
-(L(6) = 0.241; a factor 2 for the poses along the trajectory). K2 = 0.08 K1
+so a = 0.124 at the ready pose. Along the Panda's shipped reference the
+default rule's a peaks at 1.107 (above L(1): its wrist oscillated into the
+velocity limit with one period of delay and 2 ms of jitter); the drive's peaks
+at 0.342, stable up to d = 4 periods (L(4) = 0.347). K2 = 0.08 K1
 and epsilon = 0.5 rad/s are the default rule's. Gamma_d: the default rule's
 bisection, on the delayed sampled loop (:func:`delayed_spectral_radius`, the
 loop (*) of drakeft.stability with the controller's torque d periods late)
