@@ -175,7 +175,6 @@ def main(args) -> int:
 
 
 def _drive(args, prog: str) -> int:
-    import numpy as np
 
     from drakeft.drive.loop import Drive, DriveError, check_drivable
     from drakeft.io import (
@@ -238,13 +237,17 @@ def _drive(args, prog: str) -> int:
     gc.freeze()
     gc.disable()
     try:
-        return _drive_loop(args, prog, drive, lcm, np)
+        return _drive_loop(args, prog, drive, lcm)
     finally:
         gc.enable()
         gc.unfreeze()
 
 
-def _drive_loop(args, prog: str, drive, lcm, np) -> int:
+def _drive_loop(args, prog: str, drive, lcm) -> int:
+    """From the first status to the log: the loop, the final command, the
+    output folder and the exit status."""
+    import numpy as np
+
     from drakeft.drive.loop import DriveError
     from drakeft.io import OutputError, atomic_output_dir, write_json
 
