@@ -316,7 +316,7 @@ class Drive:
         """(q_d, v_d, a_d) at robot time t: the excitation plus the fading
         offset (1 - s(t / blend)) (q0 - q_exc(0))."""
         qd, vd, ad = (np.asarray(x, float) for x in self.excitation.evaluate(t))
-        if self.blend > 0:
+        if self.blend > 0 and t < self.blend:  # (after it: the excitation)
             s, ds, dds = _smoothstep(t / self.blend)
             qd = qd + (1 - s) * self._offset
             vd = vd - ds / self.blend * self._offset
