@@ -30,6 +30,8 @@ __all__ = ["COMMANDS", "add_parser", "main", "open_lcm"]
 
 #: The subcommands this module handles.
 COMMANDS = ("drive", "sim-driver")
+#: The protocols the sim-driver simulates (its Drake blocks are the Panda's).
+SIMULATED = ("panda",)
 
 _UDPM = re.compile(
     r"udpm://(\d{1,3})\.(\d{1,3})\.(\d{1,3})\.(\d{1,3}):(\d{1,5})(\?ttl=\d+)?"
@@ -173,17 +175,14 @@ def main(args) -> int:
 
 
 def _drive(args, prog: str) -> int:
-    import numpy as np
 
     from drakeft.drive.loop import Drive, DriveError, check_drivable
     from drakeft.io import (
         OutputError,
         Terminated,
-        atomic_output_dir,
         check_output_dir,
         install_signal_handlers,
         restore_signal_handlers,
-        write_json,
     )
 
     config = _load(args.config)
@@ -221,6 +220,37 @@ def _drive(args, prog: str) -> int:
         return 128 + e.signum
     finally:
         restore_signal_handlers(previous)
+    # Every default drakeft chose for an unset field, as drakeft run prints
+    # them, on stdout: stderr keeps its one line per outcome (bad input, stop).
+    for field, chosen in drive.auto_settings.items():
+        print(f"{prog}: {field} = {chosen['value']:.4g} (unset; {chosen['reason']})")
+    if drive.gains.source != "config":
+        print(f"{prog}: K1, K2, adaptation_gain unset: {drive.gains.note}")
+    sys.stdout.flush()
+    # No garbage-collector pause inside the loop (a full collection over the
+    # heap of pydrake and numba takes tens to hundreds of milliseconds, longer
+    # than the watchdog): collect and freeze before the first status is taken,
+    # so that nothing but the loop runs between the first answer and the
+    # second. Nothing the loop allocates per status is cyclic, so reference
+    # counting frees it.
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        return _drive_loop(args, prog, drive, lcm)
+    finally:
+        gc.enable()
+        gc.unfreeze()
+
+
+def _drive_loop(args, prog: str, drive, lcm) -> int:
+    """From the first status to the log: the loop, the final command, the
+    output folder and the exit status."""
+    import numpy as np
+
+    from drakeft.drive.loop import DriveError
+    from drakeft.io import OutputError, atomic_output_dir, write_json
+
     with _StopFlag() as flag:
         try:
             status = drive.wait_for_status(
@@ -236,12 +266,6 @@ def _drive(args, prog: str) -> int:
             drive.start(status)  # checks it; its answer is the first command
         except DriveError as e:
             raise _BadInput(str(e)) from None
-        # No garbage-collector pause inside the loop (a full collection over
-        # the growing log takes milliseconds); nothing it allocates per status
-        # is cyclic, so reference counting frees it.
-        gc.collect()
-        gc.freeze()
-        gc.disable()
         crashed = None
         try:
             while not drive.done:
@@ -253,9 +277,6 @@ def _drive(args, prog: str) -> int:
         except Exception as e:  # a bug: still stop the arm and keep the log
             drive.stop("error", f"{type(e).__name__}: {e}")
             crashed = e
-        finally:
-            gc.enable()
-            gc.unfreeze()
         drive.finish()
         try:
             with atomic_output_dir(args.out, args.force, command="drive") as tmp:
@@ -292,9 +313,14 @@ def _sim_driver(args, prog: str) -> int:
     from drakeft.drive.sim_driver import Faults, SimDriver
 
     try:
-        protocol_for_robot(args.robot)
+        protocol = protocol_for_robot(args.robot)
     except KeyError as e:
         raise _BadInput(f"--robot: {e.args[0]}") from None
+    if protocol.name not in SIMULATED:
+        raise _BadInput(
+            f"--robot {args.robot}: the sim-driver simulates {', '.join(SIMULATED)} "
+            f"only (drakeft has no {protocol.name} model offline)"
+        )
     config = None
     if args.config is not None:
         config = _load(args.config)

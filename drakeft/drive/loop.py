@@ -29,6 +29,7 @@ Layer: builders (a diagram of drakeft's systems, stepped from Python).
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -88,6 +89,7 @@ class Drive:
         torque_rate: torque-rate limit (N m/s; default the protocol's).
         duration: stop after this much robot time (s); None: until stopped.
         clock: seconds, monotonic (the watchdog's time base).
+        protocol: the driver protocol (default: the one of the robot's name).
     """
 
     def __init__(
@@ -102,12 +104,13 @@ class Drive:
         torque_rate: float | None = None,
         duration: float | None = None,
         clock=time.monotonic,
+        protocol=None,
     ):
-        check_drivable(config)
+        check_drivable(config, protocol)
         if gravity not in GRAVITY_MODES:
             raise DriveError(f"--gravity {gravity!r}: use one of {GRAVITY_MODES}")
         self.config = config
-        self.protocol = protocol_for_robot(config.robot.name)
+        self.protocol = protocol or protocol_for_robot(config.robot.name)
         self.lcm = lcm
         self.gravity = gravity
         self.period = self.protocol.period
@@ -132,6 +135,14 @@ class Drive:
             model.position_lower, model.position_upper, model.velocity_limit
         )
         self.stamps = StampFilter(round(self.period * 1e6))
+        # drakeft run's divergence bounds (drakeft.experiments.dynamic.run).
+        from drakeft.experiments.dynamic.run import (
+            DIVERGENCE_TORQUE_FACTOR,
+            DIVERGENCE_TRACKING_ERROR,
+        )
+
+        self._divergence_tracking = DIVERGENCE_TRACKING_ERROR
+        self._divergence_torque = DIVERGENCE_TORQUE_FACTOR * self.shaper.effort
         self._gravity_plant = model.plant
         self._gravity_context = model.plant.CreateDefaultContext()
         self._nq = model.plant.num_positions()
@@ -184,7 +195,7 @@ class Drive:
             simulator.AdvanceTo((k + 1) * self.period)
             self.diagram.GetOutputPort("actuation").Eval(context)
         self._gravity(q)
-        self.protocol.encode_command(0, np.zeros(n))
+        self.protocol.encode_command(0, np.zeros(n), q)
         self.excitation.evaluate(0.0)
         self.simulator, self.context, self.fixed = self._new_simulator()
         self._actuation = self.diagram.GetOutputPort("actuation")
@@ -225,9 +236,24 @@ class Drive:
         return status
 
     def wait_for_status(self, timeout: float, stop=lambda: False):
-        """The first status within ``timeout`` s, or DriveError; None as soon
-        as ``stop()`` is true."""
+        """The first status of a live stream within ``timeout`` s, or
+        DriveError; None as soon as ``stop()`` is true.
+
+        What queued up before (the socket holds statuses from the moment of
+        subscribing, possibly seconds old: the kernel drops the newest
+        datagrams once its buffer is full, not the oldest) is discarded, and a
+        status is taken only when it follows the previous one taken here by
+        one period: the drive then answers the stream as it runs, not a
+        backlog (answering a stale status made the first answers land
+        tens of milliseconds late)."""
         deadline = time.monotonic() + timeout
+        while self.lcm.HandleSubscriptions(0) > 0:
+            pass
+        self._pending = None
+        previous = first = None
+        period_us = self.period * 1e6
+        # The driver's start guard (the iiwa's 0.25 s): statuses only, then.
+        guard_us = getattr(self.protocol, "start_guard", 0.0) * 1e6
         while not stop():
             left = deadline - time.monotonic()
             if left <= 0:
@@ -237,8 +263,18 @@ class Drive:
                 )
             self.lcm.HandleSubscriptions(max(1, min(100, int(left * 1000))))
             status = self.pending_status()
-            if status is not None:
+            if status is None:
+                continue
+            self._check_size(status)  # the wrong robot: bad input at once
+            first = status if first is None else first
+            if (
+                previous is not None
+                and abs(status.stamp_us - previous.stamp_us - period_us)
+                < 0.5 * period_us
+                and status.stamp_us - first.stamp_us >= guard_us
+            ):
                 return status
+            previous = status
         return None
 
     def _check_size(self, status) -> None:
@@ -280,7 +316,7 @@ class Drive:
         """(q_d, v_d, a_d) at robot time t: the excitation plus the fading
         offset (1 - s(t / blend)) (q0 - q_exc(0))."""
         qd, vd, ad = (np.asarray(x, float) for x in self.excitation.evaluate(t))
-        if self.blend > 0:
+        if self.blend > 0 and t < self.blend:  # (after it: the excitation)
             s, ds, dds = _smoothstep(t / self.blend)
             qd = qd + (1 - s) * self._offset
             vd = vd - ds / self.blend * self._offset
@@ -294,10 +330,22 @@ class Drive:
         now = self.clock() if now is None else now
         received = self._pending_time
         status = self.pending_status()
+        previous = self.stamps.last
         if status is not None and self.stamps.accept(status.stamp_us):
             if status.q.shape != (self.num_joints,):
                 self.bad_messages += 1
             else:
+                gap = (status.stamp_us - previous) * 1e-6
+                if gap > self.watchdog.timeout:
+                    # The robot ran this long on an old command (the drive or
+                    # the transport stalled): the watchdog's case, seen late.
+                    self.stop(
+                        "watchdog",
+                        f"{gap:.3g} s of robot time between two statuses on "
+                        f"{self.status_channel} (watchdog "
+                        f"{self.watchdog.timeout:g} s)",
+                    )
+                    return
                 self.watchdog.feed(now)
                 self._process(status, received)
                 return
@@ -338,10 +386,15 @@ class Drive:
         tau = self.shaper(raw)
         sent = tau - self._gravity(q) if self.gravity == "robot" else tau
         self.lcm.Publish(
-            self.command_channel, self.protocol.encode_command(status.utime, sent)
+            self.command_channel,
+            self.protocol.encode_command(status.utime, sent, q),
         )
         self.commands += 1
         latency = time.perf_counter() - received
+        # The status's age when answered: the driver stamps utime with its
+        # system clock (drake-franka-driver's PublishRobotState), so on the
+        # same host this is transport + queueing + the drive's own time.
+        age = time.time_ns() // 1000 - status.utime
         self._last_q = q
         log = self.log
         log.t.append(t)
@@ -352,6 +405,7 @@ class Drive:
         log.tau_cmd.append(tau)
         log.q_d.append(qd)
         log.latency.append(latency)
+        log.age_us.append(age)
         if self._estimate is not None and (
             self._step % max(1, round(self.config.log_period / self.period)) == 1
         ):
@@ -363,21 +417,18 @@ class Drive:
     def _divergence(self, q, v, qd, raw) -> str | None:
         """drakeft run's divergence checks (drakeft.experiments.dynamic.run):
         finite state and torque, |q - q_d| and |tau| bounds."""
-        from drakeft.experiments.dynamic.run import (
-            DIVERGENCE_TORQUE_FACTOR,
-            DIVERGENCE_TRACKING_ERROR,
-        )
-
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            return "measured state is not finite"
-        if not np.all(np.isfinite(raw)):
+        # One sum tells finite from not (a NaN or an inf propagates); the
+        # message then names which.
+        if not math.isfinite(float(q.sum() + v.sum() + raw.sum())):
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                return "measured state is not finite"
             return "commanded torque is not finite"
         err = np.abs(q - qd)
-        if np.any(err > DIVERGENCE_TRACKING_ERROR):
+        bound = self._divergence_tracking
+        if err.max() > bound:
             i = int(np.argmax(err))
-            bound = DIVERGENCE_TRACKING_ERROR
             return f"|q - q_d|_{i + 1} = {err[i]:.3g} rad > {bound:.3g} rad"
-        bound = DIVERGENCE_TORQUE_FACTOR * self.shaper.effort
+        bound = self._divergence_torque
         if np.any(np.abs(raw) > bound):
             i = int(np.argmax(np.abs(raw) / bound))
             return f"|tau_{i + 1}| = {abs(raw[i]):.3g} N m > {bound[i]:.3g} N m"
@@ -417,7 +468,7 @@ class Drive:
         self.final_command = final
         self.lcm.Publish(
             self.command_channel,
-            self.protocol.encode_command(self._status.utime, final),
+            self.protocol.encode_command(self._status.utime, final, self._last_q),
         )
 
     # -------------------------------------------------------------- results

@@ -11,7 +11,10 @@ Python between it and the real one applies the driver's command expiry and the
 injected faults, and stamps the status as the driver does (``utime`` = the
 driver's clock, ``robot_utime`` = the simulated time).
 
-Semantics of drake-franka-driver (torque mode) that are followed: a command is
+Semantics of drake-franka-driver (torque mode) that are followed: each tick
+publishes the status of the state now, then polls LCM for commands, then
+applies the newest over the next period (DoTorqueControl's order), so the
+answer to a status acts one period after it, as on the arm; a command is
 taken only in torque mode with 7 torques (PandaCommandReceiver checks it too;
 a bad one is counted and ignored); it expires once ``|now - utime| >
 expire_sec`` (0.1 s default, the driver's), and before the first command and
@@ -22,7 +25,9 @@ command is latched (no ``--latch`` flag), there is no libfranka torque-rate or
 reflex check (drakeft drive limits the rate itself), the status's desired
 fields are zero, ``joint_torque`` is the applied motor torque (gravity
 included, before joint friction, through the config's torque sensor model),
-and a delay or jitter is quantized to the 1 ms step.
+a delay or jitter is quantized to the 1 ms step, and the driver's 30-Hz
+``--low_pass_freq`` filter of libfranka's control call is not modelled. Before
+its first tick it runs every path once on a copy of its state (warm-up).
 
 Layer: builders.
 """
@@ -352,25 +357,60 @@ class SimDriver:
 
     # ----------------------------------------------------------------- steps
 
+    def _warm_up(self, steps: int = 20) -> None:
+        """Runs every path of a step once on the initial state (a command
+        through the private subscriber and PandaCommandReceiver, the hold, the
+        integrator, the sensors, the status sender), then restores the initial
+        context: the first real ticks then cost what the others do (a cold
+        first step took tens of milliseconds, longer than the drive's
+        watchdog)."""
+        saved = self.context.Clone()
+        self.simulator.Initialize()
+        n = self.model.num_joints
+        msg = self.protocol.zero_command_message()
+        for k in range(steps):
+            msg.joint_torque = [0.0 if k % 2 else 1e-3] * n
+            self._private.Publish(self.command_channel, msg.encode())
+            self._private.HandleSubscriptions(0)
+            self._hold.SetFromVector(self._gravity())
+            self.simulator.AdvanceTo(self.context.get_time() + self.period)
+            self._publisher.ForcedPublish(
+                self._publisher.GetMyContextFromRoot(self.context)
+            )
+            self._private.HandleSubscriptions(0)
+            if self._status_bytes is not None:
+                self.protocol.status_type.decode(self._status_bytes)
+        self._private.Publish(
+            self.command_channel, self.protocol.zero_command_message().encode()
+        )
+        self._private.HandleSubscriptions(0)
+        self._status_bytes = None
+        self.context.SetTimeStateAndParametersFrom(saved)
+
     def start(self) -> None:
-        """Initializes the simulation and publishes the status at t = 0."""
+        """Warms every path up, then initializes the simulation (the hold
+        torque applies until the first command); the first :meth:`step`
+        publishes the status at t = 0."""
+        self._warm_up()
+        self._receiver_holds_command = False
         self._apply_command()
         self.simulator.Initialize()
         self._started = True
-        self._publish_status()
-        self._flush()
 
     def step(self) -> None:
-        """One period: take the newest command (this calls
-        lcm.HandleSubscriptions(0)), advance the plant, publish the status."""
+        """One control tick, in drake-franka-driver's order (DoTorqueControl):
+        publish the status of the state now (t_k), take the commands that have
+        arrived (this calls lcm.HandleSubscriptions(0)), apply the newest over
+        [t_k, t_k + h] and advance the plant. A command answering the status
+        of t_k is published after that status, so it is applied from the next
+        tick on: the loop has the one-period delay of the real driver."""
         if not self._started:
             self.start()
-            return
+        self._publish_status()
+        self._flush()
         self.lcm.HandleSubscriptions(0)
         self._apply_command()
         self.simulator.AdvanceTo(self.context.get_time() + self.period)
-        self._publish_status()
-        self._flush()
 
     def state(self) -> np.ndarray:
         return self.plant.GetPositionsAndVelocities(self.plant_context, self.instance)
@@ -381,7 +421,7 @@ class SimDriver:
         one period slips the time base (counted in ``overruns``)."""
         self.start()
         t0 = time.monotonic()
-        k = 0
+        k = -1
         while duration is None or self.context.get_time() < duration - 1e-9:
             if stop():
                 return
