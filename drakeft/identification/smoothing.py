@@ -79,6 +79,11 @@ GAP_STEPS = 10
 #: Rows within GAP_MARGIN / f_c (s) of a gap are left out of the fit too.
 GAP_MARGIN = 0.25
 
+#: Degree of the polynomial that bridges a gap, and its least window on each
+#: side (s) (_bridge_gaps).
+BRIDGE_DEGREE = 5
+BRIDGE_WINDOW = 0.025
+
 #: The cross-validation scores every cut-off at the log's stamps this far apart (s).
 SCORE_STEP = 0.01
 
@@ -264,6 +269,7 @@ def parallel_filter(
     a_log = _slopes(t, v_log, GAP_STEPS * h)
     q_grid = _hermite(tg, t, log.q, v_log)
     v_grid = _hermite(tg, t, v_log, a_log)
+    _bridge_gaps(tg, t, log.q, v_log, q_grid, v_grid, GAP_STEPS * h)
     pad = int(math.ceil(2.0 / (cutoff_hz * h)))
     n = log.num_joints
     F = filtfilt(sos, np.hstack([q_grid, grid(tau), v_grid]), pad)
@@ -335,6 +341,33 @@ def _hermite(tg, t, x, dx) -> np.ndarray:
         + (-2 * s3 + 3 * s2) * x[k + 1]
         + (s3 - s2) * d * dx[k + 1]
     )
+
+
+def _bridge_gaps(tg, t, q, v, q_grid, v_grid, min_gap: float) -> None:
+    """In place: q_grid and v_grid inside each gap of the stamps t (a step
+    above ``min_gap``) by a least-squares polynomial of degree BRIDGE_DEGREE
+    through the samples within max(gap, BRIDGE_WINDOW) on each side (q and v
+    fitted separately). The Hermite segment uses one noisy sample and one
+    noisy slope at each end; its error, spread by the filter over 1 / f_c
+    around the gap, was 25 times the acceleration error of a log without
+    gaps."""
+    gaps = np.flatnonzero(np.diff(t) > min_gap)
+    for g in gaps:
+        lo, hi = t[g], t[g + 1]
+        w = max(hi - lo, BRIDGE_WINDOW)
+        near = (t >= lo - w) & (t <= hi + w)
+        inside = (tg > lo) & (tg < hi)
+        if near.sum() <= 2 * (BRIDGE_DEGREE + 1) or not inside.any():
+            continue
+        c = 0.5 * (lo + hi)
+        s = (t[near] - c) / w
+        V = np.vander(s, BRIDGE_DEGREE + 1)
+        Vg = np.vander((tg[inside] - c) / w, BRIDGE_DEGREE + 1)
+        coef = np.linalg.lstsq(V, np.hstack([q[near], v[near]]), rcond=None)[0]
+        fill = Vg @ coef
+        n = q.shape[1]
+        q_grid[inside] = fill[:, :n]
+        v_grid[inside] = fill[:, n:]
 
 
 def _slopes(t, x, width: float) -> np.ndarray:
