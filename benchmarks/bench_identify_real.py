@@ -8,8 +8,12 @@ stick-slip (Stribeck) friction, 30 % of the samples dropped in bursts; and a
 log identified on one trajectory, validated on another of the same arm
 (``validate_log``). Each row: the cut-off chosen by cross-validation, and per
 method the relative error of the base parameters ||theta - theta*|| / ||theta*||
-and the held-out torque RMSE in units of the noise sigma, against the measured
-torque and against the noise-free torque.
+and the held-out torque RMSE in units of sigma, the RMS of the noise that the
+held-out torque carries (log minus the noise-free torque: the white noise's
+sigma, the colored noise's, or with 1 % spikes of 20 sigma about 2.2 times
+the white sigma, which no prediction can beat), against the measured torque
+and against the noise-free torque; and the Stribeck velocity adopted
+(drakeft.identification.stribeck; '-' for none).
 
     PYTHONPATH=$PWD python benchmarks/bench_identify_real.py [--robots baxter]
 """
@@ -40,8 +44,9 @@ def main():
     parser.add_argument("--cases", default="", help="substring of the cases to run")
     args = parser.parse_args()
     print("| robot | case | cut-off (Hz) | method | base error | RMSE / sigma "
-          "(measured) | RMSE / sigma (noise-free) | time (s) |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|")
+          "(measured) | RMSE / sigma (noise-free) | Stribeck v_s | time (s) |"
+          )  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|")
     for robot in args.robots.split(","):
         model = IdentificationModel(robot)
         for case, change in CASES.items():
@@ -49,7 +54,6 @@ def main():
                 continue
             config = SyntheticConfig(duration=args.duration, **change)
             synthetic = simulate_log(robot, config, model=model)
-            sigma = config.tau_noise
             other = None
             if case.startswith("validate"):
                 config2 = SyntheticConfig(duration=args.duration, trajectory_seed=1)
@@ -68,20 +72,26 @@ def main():
             exact_t = synthetic.log.t
             rows = np.searchsorted(exact_t, val.t)
             clean = synthetic.exact[3][rows]
+            sigma = float(np.sqrt(np.mean((val.tau - clean) ** 2)))
+            if other is not None:
+                sigma_other = float(
+                    np.sqrt(np.mean((other.log.tau - other.exact[3]) ** 2))
+                )
+            stribeck = dut.smoothing.get("stribeck", {}).get("velocity_rad_s")
             for name, m in dut.methods.items():
                 err = np.linalg.norm(m.fit.values - synthetic.theta_base) / (
                     np.linalg.norm(synthetic.theta_base)
                 )
                 measured = m.torque_rmse_overall / sigma
                 if other is not None:
-                    measured = m.validation_log["torque_rmse_overall"] / sigma
+                    measured = m.validation_log["torque_rmse_overall"] / sigma_other
                     pred_clean = np.nan
                 else:
                     pred_clean = np.sqrt(np.mean((m.predicted - clean) ** 2)) / sigma
                 print(
                     f"| {robot} | {case} | {dut.smoothing['cutoff_hz']:g} | {name} | "
                     f"{100 * err:.2f} % | {measured:.3f} | {pred_clean:.3f} | "
-                    f"{wall:.1f} |",
+                    f"{stribeck or '-'} | {wall:.1f} |",
                     flush=True,
                 )
 

@@ -50,6 +50,11 @@ from drakeft.identification.scoring import (
     torque_rmse,
 )
 from drakeft.identification.smoothing import ROWS_PER_CUTOFF, parallel_filter
+from drakeft.identification.stribeck import (
+    choose_stribeck,
+    corrected,
+    stribeck_torque,
+)
 from drakeft.logs import JointLog, LogError, read_log
 
 __all__ = [
@@ -132,6 +137,7 @@ def identify(
         SolverError: the physical fit's solver failed (with its status).
     """
     start = time.perf_counter()
+    stribeck = None
     if isinstance(methods, str):
         methods = METHODS if methods == "all" else (methods,)
     unknown = [m for m in methods if m not in METHODS]
@@ -158,6 +164,7 @@ def identify(
             validate_log = read_log(validate_log, joint_names=model.joint_names)
         other = prepare_log(validate_log, model, joint_names)
     ident, val = log.split(validate_fraction)
+    v_c = model.coulomb_velocity
     t0 = time.perf_counter()
     if other is not None and cutoff is not None:
         check_cutoff(other, cutoff)
@@ -177,6 +184,16 @@ def identify(
         smoothing.update(
             time_step_s=rows.time_step, stride=rows.stride, gap_samples_filled=filled
         )
+        if model.friction:  # stick-slip: a Stribeck term if the data want one
+            stribeck = choose_stribeck(model, rows)
+            smoothing["stribeck"] = stribeck
+            if stribeck["velocity_rad_s"] is not None:
+                ident = corrected(ident, stribeck, rows.at(ident.t)[1], v_c)
+                rows = parallel_filter(
+                    ident, rows.cutoff_hz, rows.stride, model=model,
+                    full="physical" in methods,
+                )  # fmt: skip
+                tau_fit = rows.tau
     if rows is None:
         Y = model.regressor_batch(q, v, a)
         Yr = model.base.reduce(Y)
@@ -184,6 +201,13 @@ def identify(
         Y, Yr = rows.Y, rows.Yr
     qv, vv, av, _ = states_at_stamps(val, smoothing)
     tau_vf, Yvr_f, Yv_f = filtered_validation(model, val, smoothing, full=True)
+    # every prediction adds the Stribeck torque (zero without a term), at the
+    # stamps and through the filter (F(tau) - F(tau without it))
+    sv = stribeck_torque(stribeck, vv, v_c)
+    sv_f = 0.0 * tau_vf
+    if stribeck and stribeck["velocity_rad_s"] is not None:
+        val_c = corrected(val, stribeck, vv, v_c)
+        sv_f = tau_vf - filtered_validation(model, val_c, smoothing, full=False)[0]
     Yv = model.regressor_batch(qv, vv, av)
     Yvr = model.base.reduce(Yv)
     nominal_pred = Yv @ model.theta_nominal
@@ -207,8 +231,8 @@ def identify(
         excitation = {k: batch_fit.extra[k] for k in ("rank", "condition")}
         if "batch" in methods:
             results["batch"] = method_result(
-                batch_fit, Yvr @ batch_fit.values, val, t0,
-                (tau_vf, Yvr_f @ batch_fit.values),
+                batch_fit, Yvr @ batch_fit.values + sv, val, t0,
+                (tau_vf, Yvr_f @ batch_fit.values + sv_f),
             )  # fmt: skip
     if "physical" in methods:
         from drakeft.identification.physical import fit_physical
@@ -218,7 +242,7 @@ def identify(
         if robust is not None:
             fit.extra["robust"] = batch_fit.extra["robust"]
         results["physical"] = method_result(
-            fit, Yv @ theta, val, t0, (tau_vf, Yv_f @ theta), theta=theta
+            fit, Yv @ theta + sv, val, t0, (tau_vf, Yv_f @ theta + sv_f), theta=theta
         )
     if "online" in methods:
         from drakeft.identification.online import replay
@@ -238,7 +262,7 @@ def identify(
         )
         fit.residual_rms = torque_rmse(tau_fit, Yr @ fit.values)  # filtered rows
         results["online"] = method_result(
-            fit, Yvr @ fit.values, val, t0, (tau_vf, Yvr_f @ fit.values),
+            fit, Yvr @ fit.values + sv, val, t0, (tau_vf, Yvr_f @ fit.values + sv_f),
             history=history,
         )  # fmt: skip
     other_log = None
@@ -247,7 +271,11 @@ def identify(
             name: (r.theta, True) if r.theta is not None else (r.fit.values, False)
             for name, r in results.items()
         }
-        other_log = score_log(model, other, smoothing, predictors)
+        v_other = states_at_stamps(other, smoothing)[1]
+        other_c = corrected(other, stribeck, v_other, v_c)
+        other_log = score_log(model, other_c, smoothing, predictors)
+        if other_c is not other:  # the nominal URDF on the measured torque
+            other_log["nominal"] = score_log(model, other, smoothing, {})["nominal"]
         for name, r in results.items():
             r.validation_log = other_log["methods"][name]
     return IdentificationResult(

@@ -188,6 +188,29 @@ class FilteredRows:
     Y: np.ndarray | None = None
     measured: tuple = ()
     tau_antialiased: np.ndarray | None = None
+    row_index: np.ndarray | None = None
+    keep: np.ndarray | None = None
+
+    def antialiased(self, X: np.ndarray) -> np.ndarray:
+        """X (grid, N) through the anti-aliasing low-pass at 4 f_c that
+        precedes decimation (X itself without decimation)."""
+        if self.stride <= 1:
+            return X
+        h = self.time_step
+        f_aa = min(4.0 * self.cutoff_hz, 0.2 / h)
+        sos_aa = butterworth_sos(FILTER_ORDER, f_aa, h)
+        return filtfilt(sos_aa, X, int(math.ceil(2.0 / (f_aa * h))))
+
+    def filter_decimated(self, fn) -> np.ndarray:
+        """(R, N) fn(q, v, a) of the filtered states on the whole grid,
+        filtered as the torque is (anti-aliased, decimated, low-passed), at
+        the kept rows: a further column of the same parallel filtering, for
+        columns that change faster than the decimated rows (friction)."""
+        X = self.antialiased(fn(*self.grid[1:4]))
+        rate = self.time_step * self.stride
+        sos = butterworth_sos(FILTER_ORDER, self.cutoff_hz, rate)
+        pad = int(math.ceil(2.0 / (self.cutoff_hz * rate)))
+        return filtfilt(sos, X[self.row_index], pad)[self.keep]
 
     def replay_log(self, log):
         """``log`` (the part these rows filter) as the online method replays
@@ -302,6 +325,8 @@ def parallel_filter(
         stride=stride,
         grid=(tg, q, v, a, tau_f),
         measured=(t, tau),
+        row_index=rows,
+        keep=keep,
     )
     if model is not None:
         # the regressor at the decimated states, its columns filtered by the
@@ -315,16 +340,37 @@ def parallel_filter(
         out.Yr = filter_columns(sos_r, pad_r, Yr)[keep]
         # tau on the same decimated grid, filtered at the same rate (after an
         # anti-aliasing low-pass at 4 f_c, which leaves the band below f_c)
-        tau_g = grid(tau)
-        if stride > 1:
-            f_aa = min(4.0 * cutoff_hz, 0.2 / h)
-            sos_aa = butterworth_sos(FILTER_ORDER, f_aa, h)
-            tau_g = filtfilt(sos_aa, tau_g, int(math.ceil(2.0 / (f_aa * h))))
+        tau_g = out.antialiased(grid(tau))
         out.tau_antialiased = tau_g
         out.tau = filtfilt(sos_r, tau_g[rows], pad_r)[keep]
         if full:
             out.Y = filter_columns(sos_r, pad_r, Y)[keep]
+        _coulomb_full_rate(out, model, v)
     return out
+
+
+def _coulomb_full_rate(out: FilteredRows, model, v_grid) -> None:
+    """In place: the Coulomb columns tanh(v / v_c) of out.Yr (and out.Y)
+    filtered as the torque is (on the whole grid, anti-aliased, decimated,
+    filtered), not sampled at the decimated rows first: tanh(v / v_c) steps
+    within v_c / |a| (a few ms) at each velocity reversal, faster than the
+    decimated rows, and its decimated samples alias (on a clean log the
+    filtered-row residual dropped 2-3 % when a narrow extra friction column
+    absorbed the aliasing)."""
+    terms = model.dynamic.joint_model.terms
+    if "coulomb" not in terms:
+        return
+    idx = model.dynamic.term_indices("coulomb")
+    C = out.filter_decimated(lambda q, v, a: np.tanh(v / model.coulomb_velocity))
+    P = model.num_parameters
+    for j, i in enumerate(idx):
+        e = np.zeros(P)
+        e[i] = 1.0
+        pos = np.flatnonzero(model.base.reduce(e))
+        if pos.size == 1 and out.Yr is not None:
+            out.Yr[:, j, pos[0]] = C[:, j]
+        if out.Y is not None:
+            out.Y[:, j, i] = C[:, j]
 
 
 def _hermite(tg, t, x, dx) -> np.ndarray:
