@@ -16,10 +16,17 @@ simulation) and the log's own disturbed torque:
   sqrt(trace(Cov)) / ||theta*||, Cov = s^2 (Y'^T Y')^-1 from the whitened
   rows (one draw can be luckier or unluckier than this).
 
+- with ``--draws D`` (colored case): OLS and GLS over D new draws of the same
+  colored noise on the same stamps and exact regressor, the RMS of their
+  relative errors (is prewhitening worth anything? only if GLS << OLS);
+- with ``--identify``: drakeft's own figure on the same log (identify, all
+  methods; Huber for the spikes), next to the floor.
+
 A target below ``expected`` cannot be met by any unbiased estimator on that
 log; drakeft's figure should be compared with it, not with 0.
 
     PYTHONPATH=$PWD python benchmarks/bench_identify_floor.py [--robots baxter]
+        [--draws 20] [--identify]
 """
 
 import argparse
@@ -60,10 +67,26 @@ def whitened(t, Yr, e, cutoff):
     return Yw, ew
 
 
+def colored_noise(t, shape, cutoff, sigma, rng):
+    """synthetic._disturbed's colored noise: white noise through a first-order
+    low-pass of ``cutoff`` (Hz) on the stamps t, centred, scaled to sigma."""
+    white = rng.standard_normal(shape)
+    alpha = np.exp(-2 * np.pi * cutoff * np.diff(t, prepend=t[0]))
+    out = np.empty_like(white)
+    state = white[0]
+    for k in range(shape[0]):
+        state = alpha[k] * state + (1.0 - alpha[k]) * white[k]
+        out[k] = state
+    out -= out.mean(axis=0)
+    return sigma * out / out.std(axis=0)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", default="baxter,panda")
     parser.add_argument("--duration", type=float, default=20.0)
+    parser.add_argument("--draws", type=int, default=0)
+    parser.add_argument("--identify", action="store_true")
     args = parser.parse_args()
     print("| robot | case | estimator (exact regressor) | base error (draw) "
           "| expected error |")  # fmt: skip
@@ -95,7 +118,35 @@ def main():
                     ("OLS", theta, np.nan),
                     ("GLS (Cramer-Rao)", theta_w, np.sqrt(sw2 * np.trace(Gw))),
                 ]
+            if config.tau_noise_cutoff > 0 and args.draws:
+                rng = np.random.default_rng(123)
+                e_ols, e_gls = [], []
+                for _ in range(args.draws):
+                    noise = colored_noise(
+                        s.log.t, s.log.tau.shape, config.tau_noise_cutoff,
+                        config.tau_noise, rng,
+                    )[:k]  # fmt: skip
+                    y_d = Yr @ s.theta_base + noise
+                    e_ols.append(fit(Yr, y_d)[0])
+                    Yw, ew = whitened(t[:k], Yr, noise, config.tau_noise_cutoff)
+                    e_gls.append(fit(Yw, Yw @ s.theta_base + ew)[0])
+                for name, ths in (("OLS", e_ols), ("GLS", e_gls)):
+                    errs = [np.linalg.norm(x - s.theta_base) / norm for x in ths]
+                    rms = 100 * float(np.sqrt(np.mean(np.square(errs))))
+                    rows.append((f"{name}, RMS of {args.draws} draws", None, rms))
+            if args.identify:
+                from drakeft.identification import identify
+
+                dut = identify(
+                    s.log, robot, model=model,
+                    robust="huber" if config.spike_fraction else None,
+                )  # fmt: skip
+                for m_name, m in dut.methods.items():
+                    rows.append((f"drakeft {m_name}", m.fit.values, np.nan))
             for name, th, expected in rows:
+                if th is None:  # a Monte-Carlo row: expected is the RMS in %
+                    print(f"| {robot} | {case} | {name} | - | {expected:.2f} % |")
+                    continue
                 err = np.linalg.norm(th - s.theta_base) / norm
                 print(
                     f"| {robot} | {case} | {name} | {100 * err:.2f} % | "

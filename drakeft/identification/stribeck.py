@@ -77,22 +77,31 @@ def stribeck_torque(entry: dict | None, v: np.ndarray, v_c: float) -> np.ndarray
     return stribeck_columns(v, entry["velocity_rad_s"], v_c) * fs
 
 
-def _wls(Yr: np.ndarray, tau: np.ndarray, S: np.ndarray | None):
+def _wls(Yr: np.ndarray, tau: np.ndarray, S: np.ndarray | None, grams=None):
     """(theta, residual RMS per joint) of WLS (OLS, then weights 1 / rms_j^2)
-    of tau = Yr theta + S fs (S: (K, N), one fs per joint, or None)."""
+    of tau = Yr theta + S fs (S: (K, N), one fs per joint, or None). ``grams``:
+    joint_normal_equations(Yr, tau), shared by the calls; fs_j enters joint
+    j's rows only, so the augmented normal equations are bordered blocks."""
+    G, b = joint_normal_equations(Yr, tau) if grams is None else grams
+    n, p = b.shape
     if S is not None:
-        K, n, p = Yr.shape
-        X = np.zeros((K, n, p + n))
-        X[:, :, :p] = Yr
-        X[:, np.arange(n), p + np.arange(n)] = S
-    else:
-        X = Yr
-    G, b = joint_normal_equations(X, tau)
-    w = np.ones(tau.shape[1])
+        c = np.einsum("kjp,kj->jp", Yr, S)  # Yr_j^T s_j
+        d = np.einsum("kj,kj->j", S, S)
+        e = np.einsum("kj,kj->j", S, tau)
+    w = np.ones(n)
     for _ in range(2):
         A, r = weighted_normal_equations(G, b, w)
+        if S is not None:
+            A2 = np.zeros((p + n, p + n))
+            A2[:p, :p] = A
+            A2[:p, p:] = (w[:, None] * c).T
+            A2[p:, :p] = w[:, None] * c
+            A2[p:, p:] = np.diag(w * d)
+            A, r = A2, np.concatenate([r, w * e])
         theta = jacobi_scaled_ridge_solve(A, r, 1e-12)
-        res = tau - X @ theta
+        res = tau - Yr @ theta[:p]
+        if S is not None:
+            res = res - S * theta[p:]
         rms = np.sqrt(np.mean(res * res, axis=0))
         w = 1.0 / np.maximum(rms, 1e-12 * max(rms.max(), 1e-300)) ** 2
     return theta, rms
@@ -106,12 +115,13 @@ def choose_stribeck(model, rows) -> dict:
     weighted fit, N m, relative to the joint's own RMS weighting)."""
     n = model.num_joints
     v_c = model.coulomb_velocity
-    _, rms0 = _wls(rows.Yr, rows.tau, None)
+    grams = joint_normal_equations(rows.Yr, rows.tau)
+    _, rms0 = _wls(rows.Yr, rows.tau, None, grams)
     score0 = float(np.sqrt(np.mean(rms0 * rms0)))
 
     def score(v_s):
         S = rows.filter_decimated(lambda q, v, a: stribeck_columns(v, v_s, v_c))
-        theta, rms = _wls(rows.Yr, rows.tau, S)
+        theta, rms = _wls(rows.Yr, rows.tau, S, grams)
         return float(np.sqrt(np.mean(rms * rms))), theta[-n:]
 
     grid = STRIBECK_VELOCITIES
