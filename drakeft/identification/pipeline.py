@@ -271,11 +271,7 @@ def identify(
             name: (r.theta, True) if r.theta is not None else (r.fit.values, False)
             for name, r in results.items()
         }
-        v_other = states_at_stamps(other, smoothing)[1]
-        other_c = corrected(other, stribeck, v_other, v_c)
-        other_log = score_log(model, other_c, smoothing, predictors)
-        if other_c is not other:  # the nominal URDF on the measured torque
-            other_log["nominal"] = score_log(model, other, smoothing, {})["nominal"]
+        other_log = score_log(model, other, smoothing, predictors)
         for name, r in results.items():
             r.validation_log = other_log["methods"][name]
     return IdentificationResult(

@@ -23,6 +23,7 @@ from drakeft.identification.smoothing import (
     nyquist_hz,
     parallel_filter,
 )
+from drakeft.identification.stribeck import corrected
 from drakeft.logs import JointLog
 
 __all__ = [
@@ -119,6 +120,9 @@ def score_log(model, log: JointLog, smoothing: dict, predictors: dict) -> dict:
         predictors: name -> (theta, standard): standard parameters (all of
             model.parameter_names) if ``standard``, else base parameters.
 
+    A ``smoothing["stribeck"]`` term (stribeck.py) is added to every
+    predictor's torque, not to the nominal URDF's.
+
     Returns:
         {"source", "samples", "duration_s", "removed_rows", "issues",
         "nominal": {...}, "methods": {name: {"torque_rmse",
@@ -127,10 +131,19 @@ def score_log(model, log: JointLog, smoothing: dict, predictors: dict) -> dict:
     q, v, a, _ = states_at_stamps(log, smoothing)
     Y = model.regressor_batch(q, v, a)
     Yr = model.base.reduce(Y)
-    tau_f, Yr_f, Y_f = filtered_validation(model, log, smoothing, full=True)
+    # a Stribeck term of the identification (stribeck.py) is part of every
+    # method's prediction: they are scored on the torque without it, the
+    # nominal URDF on the measured torque
+    scored = corrected(log, smoothing.get("stribeck"), v, model.coulomb_velocity)
+    tau_f, Yr_f, Y_f = filtered_validation(model, scored, smoothing, full=True)
+    tau_raw, tau_raw_f = scored.tau, tau_f
+    if scored is not log:
+        tau_raw = log.tau
+        tau_raw_f = filtered_validation(model, log, smoothing, full=False)[0]
 
-    def entry(pred, pred_f):
-        rmse, rmse_f = torque_rmse(log.tau, pred), torque_rmse(tau_f, pred_f)
+    def entry(pred, pred_f, nominal=False):
+        tau, tau_ff = (tau_raw, tau_raw_f) if nominal else (scored.tau, tau_f)
+        rmse, rmse_f = torque_rmse(tau, pred), torque_rmse(tau_ff, pred_f)
         return {
             "torque_rmse": rmse.tolist(),
             "torque_rmse_overall": float(np.sqrt(np.mean(rmse**2))),
@@ -153,6 +166,8 @@ def score_log(model, log: JointLog, smoothing: dict, predictors: dict) -> dict:
         "duration_s": log.duration,
         "removed_rows": int(log.removed_rows),
         "issues": list(log.issues),
-        "nominal": entry(Y @ model.theta_nominal, Y_f @ model.theta_nominal),
+        "nominal": entry(
+            Y @ model.theta_nominal, Y_f @ model.theta_nominal, nominal=True
+        ),
         "methods": methods,
     }

@@ -106,3 +106,20 @@ def test_colored_noise_is_blocked_by_its_floor_and_met_within_2x(model):
     for name, (err, rmse) in scores.items():
         assert err < 2.0 * floor, (name, err, floor)
         assert rmse < 1.3, (name, rmse)
+
+
+def test_validate_log_of_another_trajectory_with_stick_slip(model):
+    """Identified on one trajectory, scored on another of the same arm (with
+    stick-slip, so the Stribeck term must travel to the other log's score):
+    every method within 1.3 sigma, far better than the nominal URDF."""
+    config = SyntheticConfig(duration=DURATION, stick_slip=0.5)
+    first = simulate_log(model.name, config, model=model)
+    config2 = SyntheticConfig(duration=DURATION, stick_slip=0.5, trajectory_seed=1)
+    second = simulate_log(model.name, config2, model=model)
+    dut = identify(first.log, model.name, model=model, validate_log=second.log)
+    sigma = float(np.sqrt(np.mean((second.log.tau - second.exact[3]) ** 2)))
+    nominal = dut.other_log["nominal"]["torque_rmse_overall"]
+    for name, m in dut.methods.items():
+        rmse = m.validation_log["torque_rmse_overall"]
+        assert rmse < 1.3 * sigma, (name, rmse / sigma)
+        assert rmse < 0.5 * nominal, (name, rmse, nominal)
