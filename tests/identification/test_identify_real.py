@@ -224,8 +224,11 @@ def test_cutoff_is_chosen_by_cross_validation_and_recorded(capsys, tmp_path, log
     curve = sm["cv_curve"]
     assert "parallel" in sm["method"] and "cross-validation" in sm["chosen_by"]
     assert len(curve["cutoff_hz"]) == len(curve["cv_torque_rmse"]) >= 8
-    best = int(np.argmin(curve["cv_torque_rmse"]))
-    assert sm["cutoff_hz"] == curve["cutoff_hz"][best]
+    # the highest cut-off within 1 % of the least CV score (smoothing.choose_cutoff)
+    scores = np.array(curve["cv_torque_rmse"])
+    tied = np.array(curve["cutoff_hz"])[scores <= 1.01 * scores.min()]
+    assert sm["cutoff_hz"] == tied.max()
+    assert "1 %" in curve["rule"]
     assert 0.0 < sm["cutoff_hz"] < sm["nyquist_hz"]
     assert (tmp_path / "out" / "cv_curve.png").stat().st_size > 0
     for name in ("batch", "physical", "online"):
@@ -425,8 +428,14 @@ def test_validate_scores_a_model_next_to_the_nominal_urdf(
     path2 = _npz(tmp_path, other_log, "other.npz")
     sigma = SyntheticConfig().tau_noise
     scores = {}
+    # the same smoothing for the three (a URDF or YAML has none of its own: its
+    # cut-off would be chosen again, by cross-validation on the other log)
+    ident = json.loads((identified / "identification.json").read_text())
+    cutoff = ["--cutoff", ident["smoothing"]["cutoff_hz"]]
     for name in ("identification.json", "identified_robot.yaml", "identified.urdf"):
         args = ["validate", identified / name, path2, "--robot", ROBOT]
+        if name != "identification.json":
+            args += cutoff
         code, err, data = _run(capsys, tmp_path, args, out=f"v-{name}")
         assert code == 0, err
         assert data["nominal"]["torque_rmse_overall"] > 10 * sigma
