@@ -34,9 +34,7 @@ prediction on the held-out rows against the *measured* (unfiltered) torque. The
 score of a cut-off is the RMSE over all folds and joints; the grid is
 ``CUTOFF_GRID_HZ`` below 0.4 times the log's Nyquist frequency. A low cut-off
 removes real dynamics from q, v, a (the prediction misses them); a high one
-lets the noise of a (and of tau) into the fit: the curve has a minimum. The
-chosen cut-off is the highest within CV_TOLERANCE (1 %) of that minimum
-(choose_cutoff says why).
+lets the noise of a (and of tau) into the fit: the curve has a minimum.
 """
 
 from __future__ import annotations
@@ -88,10 +86,6 @@ BRIDGE_WINDOW = 0.025
 
 #: The cross-validation scores every cut-off at the log's stamps this far apart (s).
 SCORE_STEP = 0.01
-
-#: The chosen cut-off is the highest whose CV score is within this fraction
-#: of the least (see choose_cutoff).
-CV_TOLERANCE = 0.01
 
 #: Chunks and folds of the blocked cross-validation.
 CV_CHUNKS = 20
@@ -498,17 +492,15 @@ def cutoff_grid(t) -> list[float]:
 
 
 def choose_cutoff(model, log, grid=None) -> tuple[float, dict]:
-    """(the cut-off, the curve {"cutoff_hz", "cv_torque_rmse", "rule"}) on
-    ``log`` (the identification part only): the highest cut-off whose blocked-CV
-    RMSE is within CV_TOLERANCE (1 %) of the least. The torque-prediction curve
-    is flat near its minimum (on the synthetic 20-s logs 7-20 Hz lie within
-    1-3 % of it) while the base-parameter error keeps falling with the
-    cut-off there (Baxter, clean: 1.29 / 0.70 / 0.44 / 0.42 % at 7 / 10 / 14 /
-    20 Hz; 30 % bursts 1.80 / 1.13 / 0.86 / 0.80 %): the wider band keeps the
-    information of the fast parts of the signal (the Coulomb steps at
-    velocity reversals). Within a 1 % tie of the prediction the widest band
-    wins. Every cut-off uses the decimation of the highest one, so all are
-    scored on the same rows."""
+    """(the cut-off of least blocked-CV RMSE, the curve {"cutoff_hz",
+    "cv_torque_rmse"}) on ``log`` (the identification part only). Every cut-off
+    uses the decimation of the highest one, so all are scored on the same rows.
+
+    (Measured, not adopted: the curve is flat near its minimum while the base
+    error keeps falling with the cut-off on the clean and burst logs (Baxter
+    clean 0.70 / 0.44 % at 10 / 14 Hz), but not on others (a log with torque
+    offsets: 2.43 / 2.93 %; docs/identification.md): "the highest cut-off
+    within 1 % of the least" did not help on every case.)"""
     grid = cutoff_grid(log.t) if grid is None else list(grid)
     if not grid:
         raise ValueError(
@@ -520,14 +512,5 @@ def choose_cutoff(model, log, grid=None) -> tuple[float, dict]:
     scores = [
         cv_score(model, parallel_filter(log, f, model=model), score_t) for f in grid
     ]
-    least = min(scores)
-    tied = [
-        f for f, x in zip(grid, scores, strict=True) if x <= (1 + CV_TOLERANCE) * least
-    ]
-    best = max(tied)
-    return best, {
-        "cutoff_hz": list(grid),
-        "cv_torque_rmse": scores,
-        "rule": f"the highest cut-off within {100 * CV_TOLERANCE:g} % of the least "
-        "cv_torque_rmse",
-    }
+    best = grid[int(np.argmin(scores))]
+    return best, {"cutoff_hz": list(grid), "cv_torque_rmse": scores}

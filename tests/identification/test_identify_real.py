@@ -224,11 +224,8 @@ def test_cutoff_is_chosen_by_cross_validation_and_recorded(capsys, tmp_path, log
     curve = sm["cv_curve"]
     assert "parallel" in sm["method"] and "cross-validation" in sm["chosen_by"]
     assert len(curve["cutoff_hz"]) == len(curve["cv_torque_rmse"]) >= 8
-    # the highest cut-off within 1 % of the least CV score (smoothing.choose_cutoff)
-    scores = np.array(curve["cv_torque_rmse"])
-    tied = np.array(curve["cutoff_hz"])[scores <= 1.01 * scores.min()]
-    assert sm["cutoff_hz"] == tied.max()
-    assert "1 %" in curve["rule"]
+    best = int(np.argmin(curve["cv_torque_rmse"]))
+    assert sm["cutoff_hz"] == curve["cutoff_hz"][best]
     assert 0.0 < sm["cutoff_hz"] < sm["nyquist_hz"]
     assert (tmp_path / "out" / "cv_curve.png").stat().st_size > 0
     for name in ("batch", "physical", "online"):
