@@ -115,7 +115,8 @@ def choose_stribeck(model, rows) -> dict:
     weighted fit, N m, relative to the joint's own RMS weighting)."""
     n = model.num_joints
     v_c = model.coulomb_velocity
-    grams = joint_normal_equations(rows.Yr, rows.tau)
+    Yr = rows.Yr
+    grams = (np.einsum("kjp,kjq->jpq", Yr, Yr), np.einsum("kjp,kj->jp", Yr, rows.tau))
     _, rms0 = _wls(rows.Yr, rows.tau, None, grams)
     score0 = float(np.sqrt(np.mean(rms0 * rms0)))
 
