@@ -79,6 +79,11 @@ GAP_STEPS = 10
 #: Rows within GAP_MARGIN / f_c (s) of a gap are left out of the fit too.
 GAP_MARGIN = 0.25
 
+#: Degree of the polynomial that bridges a gap, and its least window on each
+#: side (s) (_bridge_gaps).
+BRIDGE_DEGREE = 5
+BRIDGE_WINDOW = 0.025
+
 #: The cross-validation scores every cut-off at the log's stamps this far apart (s).
 SCORE_STEP = 0.01
 
@@ -183,6 +188,29 @@ class FilteredRows:
     Y: np.ndarray | None = None
     measured: tuple = ()
     tau_antialiased: np.ndarray | None = None
+    row_index: np.ndarray | None = None
+    keep: np.ndarray | None = None
+
+    def antialiased(self, X: np.ndarray) -> np.ndarray:
+        """X (grid, N) through the anti-aliasing low-pass at 4 f_c that
+        precedes decimation (X itself without decimation)."""
+        if self.stride <= 1:
+            return X
+        h = self.time_step
+        f_aa = min(4.0 * self.cutoff_hz, 0.2 / h)
+        sos_aa = butterworth_sos(FILTER_ORDER, f_aa, h)
+        return filtfilt(sos_aa, X, int(math.ceil(2.0 / (f_aa * h))))
+
+    def filter_decimated(self, fn) -> np.ndarray:
+        """(R, N) fn(q, v, a) of the filtered states on the whole grid,
+        filtered as the torque is (anti-aliased, decimated, low-passed), at
+        the kept rows: a further column of the same parallel filtering, for
+        columns that change faster than the decimated rows (friction)."""
+        X = self.antialiased(fn(*self.grid[1:4]))
+        rate = self.time_step * self.stride
+        sos = butterworth_sos(FILTER_ORDER, self.cutoff_hz, rate)
+        pad = int(math.ceil(2.0 / (self.cutoff_hz * rate)))
+        return filtfilt(sos, X[self.row_index], pad)[self.keep]
 
     def replay_log(self, log):
         """``log`` (the part these rows filter) as the online method replays
@@ -264,6 +292,7 @@ def parallel_filter(
     a_log = _slopes(t, v_log, GAP_STEPS * h)
     q_grid = _hermite(tg, t, log.q, v_log)
     v_grid = _hermite(tg, t, v_log, a_log)
+    _bridge_gaps(tg, t, log.q, v_log, q_grid, v_grid, GAP_STEPS * h)
     pad = int(math.ceil(2.0 / (cutoff_hz * h)))
     n = log.num_joints
     F = filtfilt(sos, np.hstack([q_grid, grid(tau), v_grid]), pad)
@@ -296,6 +325,8 @@ def parallel_filter(
         stride=stride,
         grid=(tg, q, v, a, tau_f),
         measured=(t, tau),
+        row_index=rows,
+        keep=keep,
     )
     if model is not None:
         # the regressor at the decimated states, its columns filtered by the
@@ -309,16 +340,37 @@ def parallel_filter(
         out.Yr = filter_columns(sos_r, pad_r, Yr)[keep]
         # tau on the same decimated grid, filtered at the same rate (after an
         # anti-aliasing low-pass at 4 f_c, which leaves the band below f_c)
-        tau_g = grid(tau)
-        if stride > 1:
-            f_aa = min(4.0 * cutoff_hz, 0.2 / h)
-            sos_aa = butterworth_sos(FILTER_ORDER, f_aa, h)
-            tau_g = filtfilt(sos_aa, tau_g, int(math.ceil(2.0 / (f_aa * h))))
+        tau_g = out.antialiased(grid(tau))
         out.tau_antialiased = tau_g
         out.tau = filtfilt(sos_r, tau_g[rows], pad_r)[keep]
         if full:
             out.Y = filter_columns(sos_r, pad_r, Y)[keep]
+        _coulomb_full_rate(out, model, v)
     return out
+
+
+def _coulomb_full_rate(out: FilteredRows, model, v_grid) -> None:
+    """In place: the Coulomb columns tanh(v / v_c) of out.Yr (and out.Y)
+    filtered as the torque is (on the whole grid, anti-aliased, decimated,
+    filtered), not sampled at the decimated rows first: tanh(v / v_c) steps
+    within v_c / |a| (a few ms) at each velocity reversal, faster than the
+    decimated rows, and its decimated samples alias (on a clean log the
+    filtered-row residual dropped 2-3 % when a narrow extra friction column
+    absorbed the aliasing)."""
+    terms = model.dynamic.joint_model.terms
+    if "coulomb" not in terms:
+        return
+    idx = model.dynamic.term_indices("coulomb")
+    C = out.filter_decimated(lambda q, v, a: np.tanh(v / model.coulomb_velocity))
+    P = model.num_parameters
+    for j, i in enumerate(idx):
+        e = np.zeros(P)
+        e[i] = 1.0
+        pos = np.flatnonzero(model.base.reduce(e))
+        if pos.size == 1 and out.Yr is not None:
+            out.Yr[:, j, pos[0]] = C[:, j]
+        if out.Y is not None:
+            out.Y[:, j, i] = C[:, j]
 
 
 def _hermite(tg, t, x, dx) -> np.ndarray:
@@ -335,6 +387,33 @@ def _hermite(tg, t, x, dx) -> np.ndarray:
         + (-2 * s3 + 3 * s2) * x[k + 1]
         + (s3 - s2) * d * dx[k + 1]
     )
+
+
+def _bridge_gaps(tg, t, q, v, q_grid, v_grid, min_gap: float) -> None:
+    """In place: q_grid and v_grid inside each gap of the stamps t (a step
+    above ``min_gap``) by a least-squares polynomial of degree BRIDGE_DEGREE
+    through the samples within max(gap, BRIDGE_WINDOW) on each side (q and v
+    fitted separately). The Hermite segment uses one noisy sample and one
+    noisy slope at each end; its error, spread by the filter over 1 / f_c
+    around the gap, was 25 times the acceleration error of a log without
+    gaps."""
+    gaps = np.flatnonzero(np.diff(t) > min_gap)
+    for g in gaps:
+        lo, hi = t[g], t[g + 1]
+        w = max(hi - lo, BRIDGE_WINDOW)
+        near = (t >= lo - w) & (t <= hi + w)
+        inside = (tg > lo) & (tg < hi)
+        if near.sum() <= 2 * (BRIDGE_DEGREE + 1) or not inside.any():
+            continue
+        c = 0.5 * (lo + hi)
+        s = (t[near] - c) / w
+        V = np.vander(s, BRIDGE_DEGREE + 1)
+        Vg = np.vander((tg[inside] - c) / w, BRIDGE_DEGREE + 1)
+        coef = np.linalg.lstsq(V, np.hstack([q[near], v[near]]), rcond=None)[0]
+        fill = Vg @ coef
+        n = q.shape[1]
+        q_grid[inside] = fill[:, :n]
+        v_grid[inside] = fill[:, n:]
 
 
 def _slopes(t, x, width: float) -> np.ndarray:
@@ -415,7 +494,13 @@ def cutoff_grid(t) -> list[float]:
 def choose_cutoff(model, log, grid=None) -> tuple[float, dict]:
     """(the cut-off of least blocked-CV RMSE, the curve {"cutoff_hz",
     "cv_torque_rmse"}) on ``log`` (the identification part only). Every cut-off
-    uses the decimation of the highest one, so all are scored on the same rows."""
+    uses the decimation of the highest one, so all are scored on the same rows.
+
+    (Measured, not adopted: the curve is flat near its minimum while the base
+    error keeps falling with the cut-off on the clean and burst logs (Baxter
+    clean 0.70 / 0.44 % at 10 / 14 Hz), but not on others (a log with torque
+    offsets: 2.43 / 2.93 %; docs/identification.md): "the highest cut-off
+    within 1 % of the least" did not help on every case.)"""
     grid = cutoff_grid(log.t) if grid is None else list(grid)
     if not grid:
         raise ValueError(

@@ -425,8 +425,14 @@ def test_validate_scores_a_model_next_to_the_nominal_urdf(
     path2 = _npz(tmp_path, other_log, "other.npz")
     sigma = SyntheticConfig().tau_noise
     scores = {}
+    # the same smoothing for the three (a URDF or YAML has none of its own: its
+    # cut-off would be chosen again, by cross-validation on the other log)
+    ident = json.loads((identified / "identification.json").read_text())
+    cutoff = ["--cutoff", ident["smoothing"]["cutoff_hz"]]
     for name in ("identification.json", "identified_robot.yaml", "identified.urdf"):
         args = ["validate", identified / name, path2, "--robot", ROBOT]
+        if name != "identification.json":
+            args += cutoff
         code, err, data = _run(capsys, tmp_path, args, out=f"v-{name}")
         assert code == 0, err
         assert data["nominal"]["torque_rmse_overall"] > 10 * sigma
