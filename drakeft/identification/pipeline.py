@@ -116,7 +116,7 @@ def identify(
             40 ms at 1 kHz).
         cutoff: the parallel filter's cut-off (Hz), below the log's Nyquist
             frequency; None: chosen by blocked cross-validation on the
-            identification part (smoothing.choose_cutoff).
+            identification part (cutoff.choose_cutoff).
         robust: None, or "huber": a Huber loss on the measured torque for the
             batch and physical fits (see huber_fit), for torque spikes.
         validate_log: another log of the same robot (e.g. the task motion):

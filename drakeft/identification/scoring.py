@@ -11,15 +11,17 @@ import time
 
 import numpy as np
 
+from drakeft.identification.cutoff import (
+    CUTOFF_GRID_HZ,
+    CV_CHUNKS,
+    CV_FOLDS,
+    choose_cutoff,
+)
 from drakeft.identification.model import local_polynomial, smoothed_states
 from drakeft.identification.preparation import check_cutoff
 from drakeft.identification.results import MethodResult
 from drakeft.identification.smoothing import (
-    CUTOFF_GRID_HZ,
-    CV_CHUNKS,
-    CV_FOLDS,
     FILTER_ORDER,
-    choose_cutoff,
     nyquist_hz,
     parallel_filter,
 )
