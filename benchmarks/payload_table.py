@@ -41,11 +41,14 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--law", default="finite_time")
     parser.add_argument("--frobenius", action="store_true")
+    parser.add_argument("--prior-radius", type=float, default=None)
     args = parser.parse_args(argv)
     print(f"load average before: {os.getloadavg()}")
     for robot in args.robots:
         _, config = load_config(diagrams_dir() / f"payload_{robot}.yaml")
         estimator = dataclasses.replace(config.estimator, law=args.law)
+        if args.prior_radius is not None:
+            estimator = dataclasses.replace(estimator, prior_radius=args.prior_radius)
         for trajectory in args.trajectories:
             cfg = dataclasses.replace(
                 config, trajectory=trajectory, estimator=estimator
@@ -61,7 +64,8 @@ def main(argv=None) -> int:
             m = run_payload_experiment(cfg)["metrics"]
             wall = time.perf_counter() - t0
             print(
-                f"\n{robot}, {trajectory}, law {args.law}: wall {wall:.0f} s (both "
+                f"\n{robot}, {trajectory}, law {args.law}, prior radius "
+                f"{estimator.prior_radius} m: wall {wall:.0f} s (both "
                 f"runs), diverged {m['diverged']}"
             )
             print(

@@ -109,6 +109,12 @@ class PayloadFiniteTime:
         initial_information: eta > 0 of Q0 = eta 1.
         consistent: (finite_time) project on the pseudo-inertia cone.
         adaptation_gain: (natural) gamma > 0.
+        prior_radius: r (m) >= 0, (finite_time) the payload lies within r of
+            its centre of mass; its inertia about the centre of mass gets the
+            prior of drakeft.payload.estimator.inertia_prior (the uniform cube
+            inscribed in that ball, 100 % standard deviation), weighed
+            against the FT information by the fit's own residual variance.
+            0: no prior.
     """
 
     law: str = "finite_time"
@@ -117,6 +123,7 @@ class PayloadFiniteTime:
     initial_information: float = 1e-3
     consistent: bool = True
     adaptation_gain: float = 1.0
+    prior_radius: float = 0.0
 
 
 @dataclasses.dataclass
@@ -258,6 +265,7 @@ def validate(config: PayloadExperimentConfig, num_joints: int | None = None) -> 
     positive("estimator.forgetting", e.forgetting)
     positive("estimator.initial_information", e.initial_information)
     positive("estimator.adaptation_gain", e.adaptation_gain)
+    nonnegative("estimator.prior_radius", e.prior_radius)
     tc = positive("estimator.time_constant", e.time_constant)
     if tc < 2 * h * (1 - 1e-9):
         raise FieldError(

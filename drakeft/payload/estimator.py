@@ -69,6 +69,7 @@ __all__ = [
     "payload_parameters",
     "project_to_cone",
     "project_to_cone_weighted",
+    "inertia_prior",
     "weighted_projection",
 ]
 
@@ -167,6 +168,40 @@ def project_to_cone(phi) -> tuple[np.ndarray, bool]:
 
 
 _TRIL = np.tril_indices(4)
+
+#: The inertia coordinates of phi (I_o about the body origin: ixx, ixy, ixz,
+#: iyy, iyz, izz), the only ones the inertia prior weighs.
+_INERTIA = np.arange(4, 10)
+#: the inertia prior is on once the mass estimate is this many of its
+#: standard deviations above 0 (without the gate the parallel-axis term of a
+#: noisy small mass made Baxter track 2-3x worse after a pick-up)
+_GATE = 3.0
+
+
+def inertia_prior(phi, radius: float) -> tuple[np.ndarray, float]:
+    """(phi_0 (10,), sigma (kg m^2)): the prior of ``PayloadEstimator``'s
+    ``prior_radius``. phi_0 keeps phi's mass m and first moment h = m c and
+    puts about the centre of mass the inertia of a body of mass m within
+    ``radius`` r of its centre of mass: the second moment Sigma_c = int (x -
+    c)(x - c)^T dm has trace <= m r^2, so the inertia about the centre of
+    mass, I_c = tr(Sigma_c) 1 - Sigma_c, has each principal moment in [0, m
+    r^2]. The prior mean is the uniform cube inscribed in that ball (half
+    side r / sqrt 3: Sigma_c = m r^2 / 9 1, I_c,0 = (2 m r^2 / 9) 1), and
+    sigma = 2 m r^2 / 9 its standard deviation (100 %), the same for each of
+    the six entries. Carried to the body origin by the parallel-axis term
+    (|h|^2 1 - h h^T) / m. m <= 0 (a release, or the estimate's transient):
+    I_c,0 = 0, sigma = 0 (the inertia is the point
+    mass's)."""
+    phi = np.asarray(phi, float)
+    m, h = float(phi[0]), phi[1:4]
+    out = phi.copy()
+    if not m > 0:
+        out[_INERTIA] = 0.0
+        return out, 0.0
+    sigma = 2.0 * m * float(radius) ** 2 / 9.0
+    I_o = sigma * np.eye(3) + (float(h @ h) * np.eye(3) - np.outer(h, h)) / m
+    out[_INERTIA] = I_o[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]
+    return out, sigma
 
 
 def project_to_cone_weighted(
@@ -275,6 +310,7 @@ class PayloadEstimator:
         adaptation_gain: float = 1.0,
         initial_payload=None,
         flange=None,
+        prior_radius: float = 0.0,
     ):
         if law not in LAWS:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -301,6 +337,16 @@ class PayloadEstimator:
         #: from the previous sample's factor).
         self.projection_iterations = 8
         self._factor = None
+        self.prior_radius = float(prior_radius)
+        if not (math.isfinite(self.prior_radius) and self.prior_radius >= 0):
+            raise ValueError(f"prior_radius must be >= 0 m, got {prior_radius!r}")
+        self._l = float(time_constant)
+        #: [int e^-delta(t-r) |y|^2, int e^-delta(t-r) N]: with U and b, the
+        #: FT fit's weighted residual and its weight (``residual_variance``)
+        self._yy = np.zeros(2)
+        self._decay = math.exp(-float(forgetting) * self.h)
+        #: the prior's weight lambda of the last sample (0: no prior)
+        self.prior_weight = 0.0
         self._natural = None
         if law == "natural":
             self._natural = NaturalAdaptiveLaw(1, adaptation_gain)
@@ -326,7 +372,9 @@ class PayloadEstimator:
         Sf = self._filter.regressor(self._fstate)
         self._S[:] = Sf[:, 10 * (self._n - 1) :]
         self._y[:] = self._filter.torque(self._fstate) - Sf @ self._arm
-        self._ft.step(self._ftstate, self.h, self._S, self._y)
+        if self._ft.step(self._ftstate, self.h, self._S, self._y):
+            self._yy *= self._decay
+            self._yy += self.h * np.array([self._y @ self._y, self._n])
         if self._natural is not None:
             U = self._ft.information_matrix(self._ftstate)
             b = self._ft.information_vector(self._ftstate)
@@ -335,18 +383,74 @@ class PayloadEstimator:
             self._estimate[:] = phi_from_pseudo_inertia(self._P[0])
             return self._estimate
         raw = self._ft.estimate(self._ftstate)
+        U = self._ft.information_matrix(self._ftstate)
+        if self.prior_radius > 0:
+            raw, U = self._with_prior(raw, U)
         if self.consistent:
             out, moved, self._factor = weighted_projection(
-                raw,
-                self._ft.information_matrix(self._ftstate),
-                self.projection_iterations,
-                self._factor,
+                raw, U, self.projection_iterations, self._factor
             )
             self.projected += int(moved)
             self._estimate[:] = out
         else:
             self._estimate[:] = raw
         return self._estimate
+
+    def residual_variance(self) -> float:
+        """sigma_f^2 (N^2 m^2): the FT fit's mean squared residual of the
+        filtered torque per joint, (int e^-delta(t-r) |y - S phi_hat|^2) /
+        (int e^-delta(t-r) N), from U, b and int e^-delta(t-r) |y|^2."""
+        U = self._ft.information_matrix(self._ftstate)
+        b = self._ft.information_vector(self._ftstate)
+        x = self._ft.estimate(self._ftstate)
+        if not self._yy[1] > 0:
+            return 0.0
+        rss = self._yy[0] - 2.0 * float(x @ b) + float(x @ U @ x)
+        return max(rss, 0.0) / self._yy[1]
+
+    def _with_prior(self, raw, U):
+        """The MAP estimate with the inertia prior (``inertia_prior``) and its
+        information: x = (U + Lambda)^-1 (U raw + Lambda phi_0), Lambda =
+        lambda diag(0 0 0 0 1 1 1 1 1 1), lambda = sigma_f^2 l / sigma^2.
+
+        Why lambda: the FT estimate's covariance is ~ sigma_f^2 tau_c U^-1
+        with U = int e^-delta(t-r) S^T S and tau_c the residual's correlation
+        time; the momentum filter's residual is white noise through a first-
+        order filter of time constant l, whose integrated autocorrelation is
+        2 l, and the forgetting's squared weights halve it (int w^2 S^T S ~
+        U / 2 for a stationary S): tau_c ~ l. So U / (sigma_f^2 l) is the
+        estimate's information and 1 / sigma^2 the prior's, per inertia
+        entry; their sum, scaled back by sigma_f^2 l, is U + Lambda. The
+        prior decides the inertia in the directions the data do not inform
+        (eigenvalues of U below lambda) and the data the rest; mass and first
+        moment are not weighed (their directions are well informed). Off
+        while the mass is not 3 standard deviations above 0."""
+        phi0, sigma = inertia_prior(raw, self.prior_radius)
+        var = self.residual_variance()
+        # the prior needs a mass: off (lambda = 0) unless m_hat is 3 standard
+        # deviations (sigma_f^2 l (U^-1)_00)^1/2 above 0 (before a pick-up,
+        # after a release: the parallel-axis term |h|^2 / m of noise is not a
+        # prior)
+        try:
+            shift = self._ft.initial_information * self._ft.status(self._ftstate)[1]
+            u00 = float(np.linalg.solve(U + shift * np.eye(10), np.eye(10)[0])[0])
+        except np.linalg.LinAlgError:
+            u00 = math.inf
+        std_m = math.sqrt(max(var * self._l * u00, 0.0))
+        lam = 0.0
+        if sigma > 0 and raw[0] > _GATE * std_m:
+            lam = var * self._l / sigma**2
+        self.prior_weight = lam
+        if lam == 0.0:
+            return raw, U
+        # the FT estimate's own regularized normal equations, plus Lambda:
+        # (U + eta e^-delta t 1 + Lambda) x = b + Lambda phi_0
+        shift = self._ft.initial_information * self._ft.status(self._ftstate)[1]
+        A = U + shift * np.eye(10)
+        A[_INERTIA, _INERTIA] += lam
+        rhs = self._ft.information_vector(self._ftstate).copy()
+        rhs[_INERTIA] += lam * phi0[_INERTIA]
+        return np.linalg.solve(A, rhs), A
 
     def estimate(self) -> np.ndarray:
         """phi_p_hat (10,), the output (projected if ``consistent``)."""

@@ -128,6 +128,7 @@ def _simulate(config: PayloadExperimentConfig, events, K=None) -> PayloadRun:
             "initial_information": e.initial_information,
             "consistent": e.consistent,
             "adaptation_gain": e.adaptation_gain,
+            **({"prior_radius": e.prior_radius} if e.law == "finite_time" else {}),
         },
         accuracy=config.accuracy,
         use_estimate=use_estimate,

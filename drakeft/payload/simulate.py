@@ -365,6 +365,8 @@ def simulate_payload(
         phi = phi_arm.copy()
         if use_estimate == "truth":  # the oracle, for comparisons
             phi[10 * (n - 1) :] += phi_true
+        elif use_estimate == "true_inertia":  # estimated m, c; true I_c
+            phi[10 * (n - 1) :] += _with_inertia_of(phi_hat, phi_true)
         elif use_estimate:
             if controller_filter > 0:
                 phi_ctrl += (1.0 - a_ctrl) * (phi_hat - phi_ctrl)
@@ -387,6 +389,22 @@ def simulate_payload(
         np.array(out_qd), np.array(out_lam), np.array(out_raw), X_BF, events,
         np.array(out_tau), Kv, diverged,
     )  # fmt: skip
+
+
+def _with_inertia_of(phi, phi_true) -> np.ndarray:
+    """phi's mass and first moment with phi_true's inertia about the centre
+    of mass (the diagnostic oracle ``use_estimate="true_inertia"``)."""
+    out = np.array(phi, float)
+    m, h = float(out[0]), out[1:4]
+    mt, ht = float(phi_true[0]), phi_true[1:4]
+    pa = lambda m, h: (float(h @ h) * np.eye(3) - np.outer(h, h)) / m  # noqa: E731
+    I_t = np.zeros((3, 3))
+    if mt > 0:
+        P = pseudo_inertia(phi_true)
+        I_t = np.trace(P[:3, :3]) * np.eye(3) - P[:3, :3] - pa(mt, ht)
+    I_o = I_t + (pa(m, h) if m > 0 else 0.0)
+    out[4:] = I_o[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]
+    return out
 
 
 def payload_metrics(run: PayloadRun, settle_window: float = 0.0) -> list[dict]:

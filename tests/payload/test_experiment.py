@@ -65,6 +65,10 @@ def test_shipped_configs_load():
             "estimator.adaptation_gain",
         ),
         ("estimator: !PayloadFiniteTime {law: euclid}\n", "estimator.law"),
+        (
+            "estimator: !PayloadFiniteTime {prior_radius: -0.1}\n",
+            "estimator.prior_radius",
+        ),
         ("sensors: {delay_steps: 2}\n", "sensors.delay_steps"),
         ("K: [1.0, 2.0]\n", "K"),
         ("robot: nosuchrobot\n", "robot"),
