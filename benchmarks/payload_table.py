@@ -42,11 +42,19 @@ def main(argv=None) -> int:
     parser.add_argument("--law", default="finite_time")
     parser.add_argument("--frobenius", action="store_true")
     parser.add_argument("--prior-radius", type=float, default=None)
+    parser.add_argument("--change-threshold", type=float, default=None)
+    parser.add_argument("--forgetting", type=float, default=None)
     args = parser.parse_args(argv)
     print(f"load average before: {os.getloadavg()}")
     for robot in args.robots:
         _, config = load_config(diagrams_dir() / f"payload_{robot}.yaml")
         estimator = dataclasses.replace(config.estimator, law=args.law)
+        if args.forgetting is not None:
+            estimator = dataclasses.replace(estimator, forgetting=args.forgetting)
+        if args.change_threshold is not None:
+            estimator = dataclasses.replace(
+                estimator, change_threshold=args.change_threshold
+            )
         if args.prior_radius is not None:
             estimator = dataclasses.replace(estimator, prior_radius=args.prior_radius)
         for trajectory in args.trajectories:
@@ -65,7 +73,9 @@ def main(argv=None) -> int:
             wall = time.perf_counter() - t0
             print(
                 f"\n{robot}, {trajectory}, law {args.law}, prior radius "
-                f"{estimator.prior_radius} m: wall {wall:.0f} s (both "
+                f"{estimator.prior_radius} m, change threshold "
+                f"{estimator.change_threshold}, forgetting {estimator.forgetting}: "
+                f"wall {wall:.0f} s (both "
                 f"runs), diverged {m['diverged']}"
             )
             print(

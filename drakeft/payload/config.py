@@ -115,6 +115,11 @@ class PayloadFiniteTime:
             inscribed in that ball, 100 % standard deviation), weighed
             against the FT information by the fit's own residual variance.
             0: no prior.
+        change_threshold: kappa >= 0, (finite_time) detect a payload change
+            when the residual of 5 successive samples against the current
+            estimate exceeds kappa times the fit's residual RMS; then restart
+            the momentum filter and discount the FT information by 0.01
+            (drakeft.payload.estimator.PayloadEstimator). 0: off.
     """
 
     law: str = "finite_time"
@@ -124,6 +129,7 @@ class PayloadFiniteTime:
     consistent: bool = True
     adaptation_gain: float = 1.0
     prior_radius: float = 0.0
+    change_threshold: float = 0.0
 
 
 @dataclasses.dataclass
@@ -266,6 +272,7 @@ def validate(config: PayloadExperimentConfig, num_joints: int | None = None) -> 
     positive("estimator.initial_information", e.initial_information)
     positive("estimator.adaptation_gain", e.adaptation_gain)
     nonnegative("estimator.prior_radius", e.prior_radius)
+    nonnegative("estimator.change_threshold", e.change_threshold)
     tc = positive("estimator.time_constant", e.time_constant)
     if tc < 2 * h * (1 - 1e-9):
         raise FieldError(

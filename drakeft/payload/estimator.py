@@ -48,6 +48,7 @@ velocities the experiment's defaults are delta = 12/s, l = 100 ms
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
@@ -59,6 +60,7 @@ from drakeft.online.natural import (
     pseudo_inertia,
     regressor_dual,
 )
+from drakeft.payload.prior import GATE, INERTIA, inertia_prior
 
 __all__ = [
     "LAWS",
@@ -69,7 +71,6 @@ __all__ = [
     "payload_parameters",
     "project_to_cone",
     "project_to_cone_weighted",
-    "inertia_prior",
     "weighted_projection",
 ]
 
@@ -169,40 +170,6 @@ def project_to_cone(phi) -> tuple[np.ndarray, bool]:
 
 _TRIL = np.tril_indices(4)
 
-#: The inertia coordinates of phi (I_o about the body origin: ixx, ixy, ixz,
-#: iyy, iyz, izz), the only ones the inertia prior weighs.
-_INERTIA = np.arange(4, 10)
-#: the inertia prior is on once the mass estimate is this many of its
-#: standard deviations above 0 (without the gate the parallel-axis term of a
-#: noisy small mass made Baxter track 2-3x worse after a pick-up)
-_GATE = 3.0
-
-
-def inertia_prior(phi, radius: float) -> tuple[np.ndarray, float]:
-    """(phi_0 (10,), sigma (kg m^2)): the prior of ``PayloadEstimator``'s
-    ``prior_radius``. phi_0 keeps phi's mass m and first moment h = m c and
-    puts about the centre of mass the inertia of a body of mass m within
-    ``radius`` r of its centre of mass: the second moment Sigma_c = int (x -
-    c)(x - c)^T dm has trace <= m r^2, so the inertia about the centre of
-    mass, I_c = tr(Sigma_c) 1 - Sigma_c, has each principal moment in [0, m
-    r^2]. The prior mean is the uniform cube inscribed in that ball (half
-    side r / sqrt 3: Sigma_c = m r^2 / 9 1, I_c,0 = (2 m r^2 / 9) 1), and
-    sigma = 2 m r^2 / 9 its standard deviation (100 %), the same for each of
-    the six entries. Carried to the body origin by the parallel-axis term
-    (|h|^2 1 - h h^T) / m. m <= 0 (a release, or the estimate's transient):
-    I_c,0 = 0, sigma = 0 (the inertia is the point
-    mass's)."""
-    phi = np.asarray(phi, float)
-    m, h = float(phi[0]), phi[1:4]
-    out = phi.copy()
-    if not m > 0:
-        out[_INERTIA] = 0.0
-        return out, 0.0
-    sigma = 2.0 * m * float(radius) ** 2 / 9.0
-    I_o = sigma * np.eye(3) + (float(h @ h) * np.eye(3) - np.outer(h, h)) / m
-    out[_INERTIA] = I_o[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]
-    return out, sigma
-
 
 def project_to_cone_weighted(
     phi, W, iterations: int = 8, start=None
@@ -294,6 +261,16 @@ class PayloadEstimator:
         adaptation_gain: gamma > 0 of the natural law.
         initial_payload: phi_p(0) of the natural law (10), positive definite;
             default a 0.1-kg, 10-cm cube centred on the flange origin.
+        prior_radius: r (m) >= 0; > 0: the FT estimate's inertia about the
+            centre of mass is weighed against ``inertia_prior`` (a body within
+            r of its centre of mass) by the fit's residual variance
+            (``_with_prior``), and the cone projection uses that MAP's
+            information. 0: off.
+        change_threshold: kappa >= 0; > 0: a payload change is detected when
+            ``change_samples`` successive samples have a residual against the
+            current estimate above kappa times the fit's residual RMS of l
+            ago (``_detect``); the momentum filter then restarts and the FT
+            information is multiplied by ``change_discount``. 0: off.
     """
 
     def __init__(
@@ -311,6 +288,9 @@ class PayloadEstimator:
         initial_payload=None,
         flange=None,
         prior_radius: float = 0.0,
+        change_threshold: float = 0.0,
+        change_samples: int = 5,
+        change_discount: float = 0.01,
     ):
         if law not in LAWS:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -347,6 +327,15 @@ class PayloadEstimator:
         self._decay = math.exp(-float(forgetting) * self.h)
         #: the prior's weight lambda of the last sample (0: no prior)
         self.prior_weight = 0.0
+        self.change_threshold = float(change_threshold)
+        self.change_samples = int(change_samples)
+        self.change_discount = float(change_discount)
+        #: sample times (in samples since the start) of detected changes
+        self.changes: list[int] = []
+        self._count = 0
+        self._k = 0
+        self._last_change = -(10**9)
+        self._vars = deque(maxlen=max(1, int(round(time_constant / time_step))) + 1)
         self._natural = None
         if law == "natural":
             self._natural = NaturalAdaptiveLaw(1, adaptation_gain)
@@ -372,6 +361,9 @@ class PayloadEstimator:
         Sf = self._filter.regressor(self._fstate)
         self._S[:] = Sf[:, 10 * (self._n - 1) :]
         self._y[:] = self._filter.torque(self._fstate) - Sf @ self._arm
+        self._k += 1
+        if self.change_threshold > 0 and self._detect():
+            return self._estimate
         if self._ft.step(self._ftstate, self.h, self._S, self._y):
             self._yy *= self._decay
             self._yy += self.h * np.array([self._y @ self._y, self._n])
@@ -395,6 +387,41 @@ class PayloadEstimator:
         else:
             self._estimate[:] = raw
         return self._estimate
+
+    def _detect(self) -> bool:
+        """A payload change: the sample's residual against the current FT
+        estimate, z = |y - S phi_hat|^2 / (N sigma_f^2), above kappa^2 for
+        ``change_samples`` samples in a row (not within l of the last
+        change). On a change the momentum filter restarts (its relation tau_f
+        = S_f Phi is exact from a restart, so no sample mixes the old payload
+        with the new) and the FT information U, b is discounted by
+        ``change_discount`` (the old payload stays as a weak prior, forgotten
+        at delta as before)."""
+        x = self._ft.estimate(self._ftstate)
+        r = self._y - self._S @ x
+        # the reference variance: the fit's l ago (the change's own residual
+        # soon raises sigma_f^2, and a reference that follows it hides the
+        # change: Baxter's pick-and-place pick-up was missed so)
+        self._vars.append(self.residual_variance())
+        var = self._vars[0]
+        z = float(r @ r) / (self._n * var) if var > 0 else 0.0
+        if (
+            z > self.change_threshold**2
+            and (self._k - self._last_change) * self.h >= 3 * self._l
+        ):
+            self._count += 1
+        else:
+            self._count = 0
+        if self._count < self.change_samples:
+            return False
+        self._count = 0
+        self._last_change = self._k
+        self.changes.append(self._k)
+        self._fstate[:] = self._filter.initial_state()
+        p = 10
+        self._ftstate[: p * p + p] *= self.change_discount
+        self._yy *= self.change_discount
+        return True
 
     def residual_variance(self) -> float:
         """sigma_f^2 (N^2 m^2): the FT fit's mean squared residual of the
@@ -438,7 +465,7 @@ class PayloadEstimator:
             u00 = math.inf
         std_m = math.sqrt(max(var * self._l * u00, 0.0))
         lam = 0.0
-        if sigma > 0 and raw[0] > _GATE * std_m:
+        if sigma > 0 and raw[0] > GATE * std_m:
             lam = var * self._l / sigma**2
         self.prior_weight = lam
         if lam == 0.0:
@@ -447,9 +474,9 @@ class PayloadEstimator:
         # (U + eta e^-delta t 1 + Lambda) x = b + Lambda phi_0
         shift = self._ft.initial_information * self._ft.status(self._ftstate)[1]
         A = U + shift * np.eye(10)
-        A[_INERTIA, _INERTIA] += lam
+        A[INERTIA, INERTIA] += lam
         rhs = self._ft.information_vector(self._ftstate).copy()
-        rhs[_INERTIA] += lam * phi0[_INERTIA]
+        rhs[INERTIA] += lam * phi0[INERTIA]
         return np.linalg.solve(A, rhs), A
 
     def estimate(self) -> np.ndarray:

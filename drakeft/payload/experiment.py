@@ -18,7 +18,9 @@ metrics.json:
   over [time + tracking_window, next event) (rad);
 - ``physically_consistent_every_step`` (every sample's estimate has a
   positive semidefinite pseudo-inertia), ``min_pseudo_inertia_eigenvalue``,
-  ``raw_estimate_left_the_cone_steps`` (FT: samples the projection moved);
+  ``raw_estimate_left_the_cone_steps`` (FT: samples the projection moved),
+  ``detected_changes_s`` (the loop times of the estimator's detected
+  payload changes, with ``change_threshold``);
 - ``tracking_rmse_overall`` (rad, all joints, whole run) and its baseline;
 - ``K`` (the gains used), ``diverged`` (null or {time, reason}).
 
@@ -128,7 +130,14 @@ def _simulate(config: PayloadExperimentConfig, events, K=None) -> PayloadRun:
             "initial_information": e.initial_information,
             "consistent": e.consistent,
             "adaptation_gain": e.adaptation_gain,
-            **({"prior_radius": e.prior_radius} if e.law == "finite_time" else {}),
+            **(
+                {
+                    "prior_radius": e.prior_radius,
+                    "change_threshold": e.change_threshold,
+                }
+                if e.law == "finite_time"
+                else {}
+            ),
         },
         accuracy=config.accuracy,
         use_estimate=use_estimate,
@@ -183,6 +192,7 @@ def run_payload_experiment(
         "physically_consistent_every_step": consistent,
         "min_pseudo_inertia_eigenvalue": lam,
         "raw_estimate_left_the_cone_steps": int(np.sum(run.raw_min_eigenvalue < 0)),
+        "detected_changes_s": [float(t) for t in run.change_times],
         "tracking_rmse_overall": _rmse(run, 0.0, config.duration + 1.0),
         "tracking_rmse_overall_without_payload": (
             _rmse(empty, 0.0, config.duration + 1.0) if empty is not None else None

@@ -127,6 +127,8 @@ class PayloadRun:
     tau: np.ndarray = None  # (K, N) commanded
     K: np.ndarray = None  # (N,) the damping gains used
     diverged: dict | None = None
+    #: loop times (s) at which the estimator detected a payload change
+    change_times: list = dataclasses.field(default_factory=list)
 
     def vendor(self, k: int = -1):
         """(mass, com_F, I_c_F) of the estimate at sample k."""
@@ -317,6 +319,7 @@ def simulate_payload(
     phi_true = np.zeros(10)
     next_event = 0
     diverged = None
+    change_times = []
     for k in range(steps + 1):
         t = k * time_step
         if k:
@@ -352,6 +355,8 @@ def simulate_payload(
             f_held = f_now if f_prev is None else 0.5 * (f_now + f_prev)
             f_prev = f_now
             phi_hat = est.update(q_m, v_m, tau_meas - f_held)
+        if len(est.changes) > len(change_times):
+            change_times.append(t)
         q_d, v_d, a_d = trajectory.evaluate(t)
         if not (np.all(np.isfinite(q)) and np.max(np.abs(q - q_d)) <= math.pi):
             diverged = {
@@ -387,7 +392,7 @@ def simulate_payload(
     return PayloadRun(
         np.array(out_t), np.array(out_phi), np.array(out_true), np.array(out_q),
         np.array(out_qd), np.array(out_lam), np.array(out_raw), X_BF, events,
-        np.array(out_tau), Kv, diverged,
+        np.array(out_tau), Kv, diverged, change_times,
     )  # fmt: skip
 
 

@@ -10,11 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drakeft.payload.estimator import (
-    inertia_prior,
-    payload_from_parameters,
-    payload_parameters,
-)
+from drakeft.payload.estimator import payload_from_parameters, payload_parameters
+from drakeft.payload.prior import inertia_prior
 from drakeft.payload.simulate import DEFAULT_PAYLOAD, PayloadEvent, simulate_payload
 
 
@@ -77,3 +74,27 @@ def test_prior_bounds_the_inertia_and_keeps_mass_and_com():
         ]
         largest[r] = max(moments)
     assert largest[0.1] < 0.05 and largest[0.0] > 0.3, largest
+
+
+def test_change_detection_finds_the_pick_up_and_the_swap_only():
+    """Baxter, torque noise 0.05 N m, 17-bit encoders with the shipped
+    Savitzky-Golay velocity, pick-up at 0.3 s and swap at 1.3 s, 2 s: with
+    change_threshold 4 the estimator detects exactly two changes, each within
+    40 ms of its event (the loop time includes the estimator's 10-ms window
+    delay), and the mass is within 2 % 0.4 s after each."""
+    swap = PayloadEvent(1.3, 1.0, [0.03, -0.02, 0.08], [0.002, 0.003, 0.004, 0, 0, 0])
+    box = PayloadEvent(0.3, DEFAULT_PAYLOAD.mass, DEFAULT_PAYLOAD.com,
+                       DEFAULT_PAYLOAD.inertia)  # fmt: skip
+    run = simulate_payload(
+        "baxter", [box, swap], duration=2.0, torque_noise=0.05, seed=4,
+        encoder_resolution=4.79e-5, velocity="savitzky_golay",
+        velocity_window=0.02, velocity_time_constant=0.002,
+        estimator_options={"time_constant": 0.1, "forgetting": 12.0,
+                           "prior_radius": 0.1, "change_threshold": 4.0},
+    )  # fmt: skip
+    assert run.diverged is None
+    assert len(run.change_times) == 2, run.change_times
+    for t, e in zip(run.change_times, (box, swap), strict=True):
+        assert e.time <= t <= e.time + 0.04, run.change_times
+        k = int(np.searchsorted(run.t, e.time + 0.4))
+        assert abs(run.vendor(k)[0] - e.mass) / e.mass < 0.02
