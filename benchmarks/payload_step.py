@@ -9,7 +9,9 @@ individually, after 300 warm-up samples (the filter's start, then the
 estimate converges). Rows: the shipped information-metric projection
 (``consistent=True``: 8 Gauss-Newton iterations warm-started from the
 previous sample's factor), the Frobenius projection (for comparison) and none
-(``consistent=False``); with the fraction of samples the projection moved.
+(``consistent=False``), and "shipped": the information projection with the
+experiment's inertia prior (0.1 m) and change detection (kappa 4); with the
+fraction of samples the projection moved.
 The load average is printed before and after.
 
 Run: python benchmarks/payload_step.py [--samples 3000]
@@ -56,7 +58,7 @@ def main(argv=None) -> int:
         tau[i] = plant.CalcInverseDynamics(ctx, A[i], forces)
     tau += 0.05 * rng.standard_normal(tau.shape)
     weighted = est_module.weighted_projection
-    for name in ("information", "frobenius", "none"):
+    for name in ("shipped", "information", "frobenius", "none"):
         est_module.weighted_projection = (
             weighted
             if name != "frobenius"
@@ -65,6 +67,8 @@ def main(argv=None) -> int:
         est = PayloadEstimator(
             regressor, phi_arm, time_step=h, time_constant=0.1, forgetting=12.0,
             consistent=name != "none",
+            prior_radius=0.1 if name == "shipped" else 0.0,
+            change_threshold=4.0 if name == "shipped" else 0.0,
         )  # fmt: skip
         times = np.empty(args.samples)
         for i in range(k):

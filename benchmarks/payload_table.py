@@ -102,7 +102,8 @@ def main(argv=None) -> int:
                 f"{m['min_pseudo_inertia_eigenvalue']:.1e}; raw FT estimate off the "
                 f"cone on {m['raw_estimate_left_the_cone_steps']} steps); tracking "
                 f"RMSE overall {m['tracking_rmse_overall']:.2e} rad, without payload "
-                f"{m['tracking_rmse_overall_without_payload']:.2e} rad"
+                f"{m['tracking_rmse_overall_without_payload']:.2e} rad; detected "
+                f"changes at {m['detected_changes_s']} s"
             )
     print(f"\nload average after: {os.getloadavg()}")
     return 0

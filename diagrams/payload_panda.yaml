@@ -29,6 +29,8 @@ estimator: !PayloadFiniteTime
   forgetting: 12.0
   time_constant: 0.1
   consistent: true
+  prior_radius: 0.1
+  change_threshold: 4.0
 sensors:
   encoder_resolution: 4.79e-05
   velocity: savitzky_golay

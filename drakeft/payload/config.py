@@ -114,12 +114,19 @@ class PayloadFiniteTime:
             prior of drakeft.payload.estimator.inertia_prior (the uniform cube
             inscribed in that ball, 100 % standard deviation), weighed
             against the FT information by the fit's own residual variance.
-            0: no prior.
+            0: no prior. Default 0.1 (a payload within a 20-cm ball about its
+            centre of mass; the shipped payloads' farthest points are 8.7
+            and ~11 cm off): it bounds the transient inertia, and the
+            tracking after a pick-up (docs/payload.md).
         change_threshold: kappa >= 0, (finite_time) detect a payload change
             when the residual of 5 successive samples against the current
             estimate exceeds kappa times the fit's residual RMS; then restart
             the momentum filter and discount the FT information by 0.01
-            (drakeft.payload.estimator.PayloadEstimator). 0: off.
+            (drakeft.payload.estimator.PayloadEstimator). 0: off. Default
+            4: with the shipped sensors, in the four acceptance runs
+            (benchmarks/payload_table.py), exactly one detection per pick-up,
+            swap and release, 10-16 ms after it (the estimator reads 10 ms
+            late), none between.
     """
 
     law: str = "finite_time"
@@ -128,8 +135,8 @@ class PayloadFiniteTime:
     initial_information: float = 1e-3
     consistent: bool = True
     adaptation_gain: float = 1.0
-    prior_radius: float = 0.0
-    change_threshold: float = 0.0
+    prior_radius: float = 0.1
+    change_threshold: float = 4.0
 
 
 @dataclasses.dataclass

@@ -27,7 +27,11 @@ The law (``PayloadEstimator``):
   (``project_to_cone_weighted``; a released payload, P = 0, is on the cone).
   The Frobenius projection (``project_to_cone``, negative eigenvalues set to
   0) biased the inertia along well informed directions, and the controller
-  carried that bias into the wrist (docs/payload.md).
+  carried that bias into the wrist (docs/payload.md). Options (on in the
+  experiment's defaults, off in this class's): ``prior_radius``, an inertia
+  prior weighed by the fit's own residual variance (drakeft.payload.prior),
+  and ``change_threshold``, payload-change detection that restarts the
+  momentum filter and discounts the old information.
 
 Class defaults delta = 8/s, l = 5 ms (exact plant velocity): on Panda and
 Baxter with 0.05 N m torque noise, mass within 2 % 0.46-0.70 s and centre of
