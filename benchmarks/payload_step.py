@@ -58,7 +58,7 @@ def main(argv=None) -> int:
         tau[i] = plant.CalcInverseDynamics(ctx, A[i], forces)
     tau += 0.05 * rng.standard_normal(tau.shape)
     weighted = est_module.weighted_projection
-    for name in ("shipped", "information", "frobenius", "none"):
+    for name in ("information", "shipped", "frobenius", "none"):
         est_module.weighted_projection = (
             weighted
             if name != "frobenius"

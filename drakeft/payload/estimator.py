@@ -57,6 +57,7 @@ from collections import deque
 import numpy as np
 
 from drakeft.dynamics import MomentumFilter
+from drakeft.kernels.payload_projection import weighted_projection_kernel
 from drakeft.online.estimators import FiniteTimeEstimator
 from drakeft.online.natural import (
     NaturalAdaptiveLaw,
@@ -76,6 +77,7 @@ __all__ = [
     "project_to_cone",
     "project_to_cone_weighted",
     "weighted_projection",
+    "weighted_projection_reference",
 ]
 
 LAWS = ("finite_time", "natural")
@@ -184,6 +186,21 @@ def project_to_cone_weighted(
 
 
 def weighted_projection(phi, W, iterations: int = 8, start=None):
+    """``weighted_projection_reference`` compiled
+    (drakeft.kernels.payload_projection; equal to ~1e-13,
+    tests/payload/test_inertia_prior.py): (x, moved, L or None)."""
+    phi = np.ascontiguousarray(phi, float)
+    W = np.ascontiguousarray(W, float)
+    use = start is not None
+    L0 = np.ascontiguousarray(start, float) if use else _NO_START
+    x, moved, L = weighted_projection_kernel(phi, W, int(iterations), L0, use)
+    return x, bool(moved), (L if moved else None)
+
+
+_NO_START = np.zeros((4, 4))
+
+
+def weighted_projection_reference(phi, W, iterations: int = 8, start=None):
     """(phi on {P >= 0}, whether it moved): the nearest point in the metric of
     W (10 x 10, symmetric positive semidefinite: the FT information U),
 

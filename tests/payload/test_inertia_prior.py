@@ -98,3 +98,29 @@ def test_change_detection_finds_the_pick_up_and_the_swap_only():
         assert e.time <= t <= e.time + 0.04, run.change_times
         k = int(np.searchsorted(run.t, e.time + 0.4))
         assert abs(run.vendor(k)[0] - e.mass) / e.mass < 0.02
+
+
+def test_projection_kernel_equals_the_numpy_reference():
+    """drakeft.kernels.payload_projection against the numpy Gauss-Newton it
+    compiles, cold and warm-started, on random points off the cone."""
+    from drakeft.payload.estimator import (
+        weighted_projection,
+        weighted_projection_reference,
+    )
+
+    rng = np.random.default_rng(5)
+    moved = 0
+    for _ in range(20):
+        phi = rng.normal(size=10) * np.r_[1, 0.1, 0.1, 0.1, 0.01 * np.ones(6)]
+        A = rng.normal(size=(10, 10))
+        W = A @ A.T
+        x0, m0, L0 = weighted_projection_reference(phi, W, 8)
+        x1, m1, _ = weighted_projection(phi, W, 8)
+        assert m0 == m1
+        np.testing.assert_allclose(x1, x0, rtol=1e-9, atol=1e-12)
+        if m0:
+            moved += 1
+            xa, _, _ = weighted_projection_reference(phi, W, 3, L0)
+            xb, _, _ = weighted_projection(phi, W, 3, L0)
+            np.testing.assert_allclose(xb, xa, rtol=1e-9, atol=1e-12)
+    assert moved >= 5
