@@ -218,7 +218,8 @@ def weighted_projection_reference(phi, W, iterations: int = 8, start=None):
     moved). The cost reached, against Drake's
     SDP solution (tests/payload/test_experiment.py), on random hard instances
     (phi far off the cone): within 1 % with 30 iterations, up to 1.9x with the
-    default 8 (the online loop's, ~0.7 ms per projected sample; the Frobenius
+    default 8 (the online loop's; numpy ~0.7 ms per projected sample, the kernel
+    adds ~10-20 us to the update: benchmarks/payload_step.py; the Frobenius
     projection's cost is 1.5-4.5x). It is never worse than the start."""
     phi = np.asarray(phi, float)
     P = pseudo_inertia(phi)
