@@ -26,7 +26,7 @@ payloads:
   - {time: 5.5, mass: 0.0, com: [0.0, 0.0, 0.0], inertia: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]}
 estimator: !PayloadFiniteTime
   law: finite_time
-  forgetting: 12.0
+  forgetting: 6.0
   time_constant: 0.1
   consistent: true
   prior_radius: 0.1

@@ -100,10 +100,14 @@ class PayloadFiniteTime:
             or "natural" (the natural law's exponential step on the payload's
             pseudo-inertia, driven by the FT information U phi - b; P stays
             positive definite at every step).
-        forgetting: delta (1/s) > 0 of the FT information. Default 12: with
-            the shipped sensors (docs/payload.md) mass within 2 % 0.4-0.8 s and
-            the centre of mass within 5 mm 0.7-1.1 s after a pick-up; 4 and 6
-            were slower and tracked worse, their old payload forgotten later.
+        forgetting: delta (1/s) > 0 of the FT information. Default 6: the
+            change detection (``change_threshold``) forgets a swapped payload,
+            so delta only has to follow the excitation; with the shipped
+            sensors (docs/payload.md) mass within 2 % 0.08-0.23 s and the
+            centre of mass within 5 mm 0.16-0.41 s after a pick-up or swap
+            (delta 12: Panda's swap reached 5 mm only 2.5 s after, the
+            estimate's short memory losing the centre of mass's height on
+            parts of the excitation; delta 4 tracked worse on Baxter).
         time_constant: l (s) of the momentum filter, >= 2 time_step. Default
             0.1: velocity errors enter the filtered regressor as M dv / l.
         initial_information: eta > 0 of Q0 = eta 1.
@@ -121,7 +125,7 @@ class PayloadFiniteTime:
         change_threshold: kappa >= 0, (finite_time) detect a payload change
             when the residual of 5 successive samples against the current
             estimate exceeds kappa times the fit's residual RMS; then restart
-            the momentum filter and discount the FT information by 0.01
+            the momentum filter and discount the FT information by 1e-3
             (drakeft.payload.estimator.PayloadEstimator). 0: off. Default
             4: with the shipped sensors, in the four acceptance runs
             (benchmarks/payload_table.py), exactly one detection per pick-up,
@@ -130,7 +134,7 @@ class PayloadFiniteTime:
     """
 
     law: str = "finite_time"
-    forgetting: float = 12.0
+    forgetting: float = 6.0
     time_constant: float = 0.1
     initial_information: float = 1e-3
     consistent: bool = True

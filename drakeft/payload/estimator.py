@@ -37,7 +37,8 @@ Class defaults delta = 8/s, l = 5 ms (exact plant velocity): on Panda and
 Baxter with 0.05 N m torque noise, mass within 2 % 0.46-0.70 s and centre of
 mass within 5 mm 0.8-1.6 s after a pick-up or swap
 (tests/payload/test_payload.py asserts the 2-s bounds on Baxter). With encoder
-velocities the experiment's defaults are delta = 12/s, l = 100 ms
+velocities the experiment's defaults are delta = 6/s, l = 100 ms, with the prior
+and the change detection
 (drakeft.payload.config.PayloadFiniteTime; benchmarks/payload_table.py).
 
 ``natural``: the natural law driven by the same information, dP/dt =
@@ -312,7 +313,7 @@ class PayloadEstimator:
         prior_radius: float = 0.0,
         change_threshold: float = 0.0,
         change_samples: int = 5,
-        change_discount: float = 0.01,
+        change_discount: float = 1e-3,
     ):
         if law not in LAWS:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
