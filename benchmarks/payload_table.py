@@ -41,11 +41,22 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--law", default="finite_time")
     parser.add_argument("--frobenius", action="store_true")
+    parser.add_argument("--prior-radius", type=float, default=None)
+    parser.add_argument("--change-threshold", type=float, default=None)
+    parser.add_argument("--forgetting", type=float, default=None)
     args = parser.parse_args(argv)
     print(f"load average before: {os.getloadavg()}")
     for robot in args.robots:
         _, config = load_config(diagrams_dir() / f"payload_{robot}.yaml")
         estimator = dataclasses.replace(config.estimator, law=args.law)
+        if args.forgetting is not None:
+            estimator = dataclasses.replace(estimator, forgetting=args.forgetting)
+        if args.change_threshold is not None:
+            estimator = dataclasses.replace(
+                estimator, change_threshold=args.change_threshold
+            )
+        if args.prior_radius is not None:
+            estimator = dataclasses.replace(estimator, prior_radius=args.prior_radius)
         for trajectory in args.trajectories:
             cfg = dataclasses.replace(
                 config, trajectory=trajectory, estimator=estimator
@@ -61,7 +72,10 @@ def main(argv=None) -> int:
             m = run_payload_experiment(cfg)["metrics"]
             wall = time.perf_counter() - t0
             print(
-                f"\n{robot}, {trajectory}, law {args.law}: wall {wall:.0f} s (both "
+                f"\n{robot}, {trajectory}, law {args.law}, prior radius "
+                f"{estimator.prior_radius} m, change threshold "
+                f"{estimator.change_threshold}, forgetting {estimator.forgetting}: "
+                f"wall {wall:.0f} s (both "
                 f"runs), diverged {m['diverged']}"
             )
             print(
@@ -88,7 +102,8 @@ def main(argv=None) -> int:
                 f"{m['min_pseudo_inertia_eigenvalue']:.1e}; raw FT estimate off the "
                 f"cone on {m['raw_estimate_left_the_cone_steps']} steps); tracking "
                 f"RMSE overall {m['tracking_rmse_overall']:.2e} rad, without payload "
-                f"{m['tracking_rmse_overall_without_payload']:.2e} rad"
+                f"{m['tracking_rmse_overall_without_payload']:.2e} rad; detected "
+                f"changes at {m['detected_changes_s']} s"
             )
     print(f"\nload average after: {os.getloadavg()}")
     return 0

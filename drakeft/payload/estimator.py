@@ -27,13 +27,18 @@ The law (``PayloadEstimator``):
   (``project_to_cone_weighted``; a released payload, P = 0, is on the cone).
   The Frobenius projection (``project_to_cone``, negative eigenvalues set to
   0) biased the inertia along well informed directions, and the controller
-  carried that bias into the wrist (docs/payload.md).
+  carried that bias into the wrist (docs/payload.md). Options (on in the
+  experiment's defaults, off in this class's): ``prior_radius``, an inertia
+  prior weighed by the fit's own residual variance (drakeft.payload.prior),
+  and ``change_threshold``, payload-change detection that restarts the
+  momentum filter and discounts the old information.
 
 Class defaults delta = 8/s, l = 5 ms (exact plant velocity): on Panda and
 Baxter with 0.05 N m torque noise, mass within 2 % 0.46-0.70 s and centre of
 mass within 5 mm 0.8-1.6 s after a pick-up or swap
 (tests/payload/test_payload.py asserts the 2-s bounds on Baxter). With encoder
-velocities the experiment's defaults are delta = 12/s, l = 100 ms
+velocities the experiment's defaults are delta = 6/s, l = 100 ms, with the prior
+and the change detection
 (drakeft.payload.config.PayloadFiniteTime; benchmarks/payload_table.py).
 
 ``natural``: the natural law driven by the same information, dP/dt =
@@ -48,10 +53,12 @@ velocities the experiment's defaults are delta = 12/s, l = 100 ms
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
 from drakeft.dynamics import MomentumFilter
+from drakeft.kernels.payload_projection import weighted_projection_kernel
 from drakeft.online.estimators import FiniteTimeEstimator
 from drakeft.online.natural import (
     NaturalAdaptiveLaw,
@@ -59,6 +66,7 @@ from drakeft.online.natural import (
     pseudo_inertia,
     regressor_dual,
 )
+from drakeft.payload.prior import GATE, INERTIA, inertia_prior
 
 __all__ = [
     "LAWS",
@@ -70,6 +78,7 @@ __all__ = [
     "project_to_cone",
     "project_to_cone_weighted",
     "weighted_projection",
+    "weighted_projection_reference",
 ]
 
 LAWS = ("finite_time", "natural")
@@ -178,6 +187,21 @@ def project_to_cone_weighted(
 
 
 def weighted_projection(phi, W, iterations: int = 8, start=None):
+    """``weighted_projection_reference`` compiled
+    (drakeft.kernels.payload_projection; equal to ~1e-13,
+    tests/payload/test_inertia_prior.py): (x, moved, L or None)."""
+    phi = np.ascontiguousarray(phi, float)
+    W = np.ascontiguousarray(W, float)
+    use = start is not None
+    L0 = np.ascontiguousarray(start, float) if use else _NO_START
+    x, moved, L = weighted_projection_kernel(phi, W, int(iterations), L0, use)
+    return x, bool(moved), (L if moved else None)
+
+
+_NO_START = np.zeros((4, 4))
+
+
+def weighted_projection_reference(phi, W, iterations: int = 8, start=None):
     """(phi on {P >= 0}, whether it moved): the nearest point in the metric of
     W (10 x 10, symmetric positive semidefinite: the FT information U),
 
@@ -195,7 +219,8 @@ def weighted_projection(phi, W, iterations: int = 8, start=None):
     moved). The cost reached, against Drake's
     SDP solution (tests/payload/test_experiment.py), on random hard instances
     (phi far off the cone): within 1 % with 30 iterations, up to 1.9x with the
-    default 8 (the online loop's, ~0.7 ms per projected sample; the Frobenius
+    default 8 (the online loop's; numpy ~0.7 ms per projected sample, the kernel
+    adds ~10-20 us to the update: benchmarks/payload_step.py; the Frobenius
     projection's cost is 1.5-4.5x). It is never worse than the start."""
     phi = np.asarray(phi, float)
     P = pseudo_inertia(phi)
@@ -259,6 +284,16 @@ class PayloadEstimator:
         adaptation_gain: gamma > 0 of the natural law.
         initial_payload: phi_p(0) of the natural law (10), positive definite;
             default a 0.1-kg, 10-cm cube centred on the flange origin.
+        prior_radius: r (m) >= 0; > 0: the FT estimate's inertia about the
+            centre of mass is weighed against ``inertia_prior`` (a body within
+            r of its centre of mass) by the fit's residual variance
+            (``_with_prior``), and the cone projection uses that MAP's
+            information. 0: off.
+        change_threshold: kappa >= 0; > 0: a payload change is detected when
+            ``change_samples`` successive samples have a residual against the
+            current estimate above kappa times the fit's residual RMS of l
+            ago (``_detect``); the momentum filter then restarts and the FT
+            information is multiplied by ``change_discount``. 0: off.
     """
 
     def __init__(
@@ -275,6 +310,10 @@ class PayloadEstimator:
         adaptation_gain: float = 1.0,
         initial_payload=None,
         flange=None,
+        prior_radius: float = 0.0,
+        change_threshold: float = 0.0,
+        change_samples: int = 5,
+        change_discount: float = 1e-3,
     ):
         if law not in LAWS:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -301,6 +340,25 @@ class PayloadEstimator:
         #: from the previous sample's factor).
         self.projection_iterations = 8
         self._factor = None
+        self.prior_radius = float(prior_radius)
+        if not (math.isfinite(self.prior_radius) and self.prior_radius >= 0):
+            raise ValueError(f"prior_radius must be >= 0 m, got {prior_radius!r}")
+        self._l = float(time_constant)
+        #: [int e^-delta(t-r) |y|^2, int e^-delta(t-r) N]: with U and b, the
+        #: FT fit's weighted residual and its weight (``residual_variance``)
+        self._yy = np.zeros(2)
+        self._decay = math.exp(-float(forgetting) * self.h)
+        #: the prior's weight lambda of the last sample (0: no prior)
+        self.prior_weight = 0.0
+        self.change_threshold = float(change_threshold)
+        self.change_samples = int(change_samples)
+        self.change_discount = float(change_discount)
+        #: sample times (in samples since the start) of detected changes
+        self.changes: list[int] = []
+        self._count = 0
+        self._k = 0
+        self._last_change = -(10**9)
+        self._vars = deque(maxlen=max(1, int(round(time_constant / time_step))) + 1)
         self._natural = None
         if law == "natural":
             self._natural = NaturalAdaptiveLaw(1, adaptation_gain)
@@ -326,7 +384,12 @@ class PayloadEstimator:
         Sf = self._filter.regressor(self._fstate)
         self._S[:] = Sf[:, 10 * (self._n - 1) :]
         self._y[:] = self._filter.torque(self._fstate) - Sf @ self._arm
-        self._ft.step(self._ftstate, self.h, self._S, self._y)
+        self._k += 1
+        if self.change_threshold > 0 and self._detect():
+            return self._estimate
+        if self._ft.step(self._ftstate, self.h, self._S, self._y):
+            self._yy *= self._decay
+            self._yy += self.h * np.array([self._y @ self._y, self._n])
         if self._natural is not None:
             U = self._ft.information_matrix(self._ftstate)
             b = self._ft.information_vector(self._ftstate)
@@ -335,18 +398,109 @@ class PayloadEstimator:
             self._estimate[:] = phi_from_pseudo_inertia(self._P[0])
             return self._estimate
         raw = self._ft.estimate(self._ftstate)
+        U = self._ft.information_matrix(self._ftstate)
+        if self.prior_radius > 0:
+            raw, U = self._with_prior(raw, U)
         if self.consistent:
             out, moved, self._factor = weighted_projection(
-                raw,
-                self._ft.information_matrix(self._ftstate),
-                self.projection_iterations,
-                self._factor,
+                raw, U, self.projection_iterations, self._factor
             )
             self.projected += int(moved)
             self._estimate[:] = out
         else:
             self._estimate[:] = raw
         return self._estimate
+
+    def _detect(self) -> bool:
+        """A payload change: the sample's residual against the current FT
+        estimate, z = |y - S phi_hat|^2 / (N sigma_f^2), above kappa^2 for
+        ``change_samples`` samples in a row (not within l of the last
+        change). On a change the momentum filter restarts (its relation tau_f
+        = S_f Phi is exact from a restart, so no sample mixes the old payload
+        with the new) and the FT information U, b is discounted by
+        ``change_discount`` (the old payload stays as a weak prior, forgotten
+        at delta as before)."""
+        x = self._ft.estimate(self._ftstate)
+        r = self._y - self._S @ x
+        # the reference variance: the fit's l ago (the change's own residual
+        # soon raises sigma_f^2, and a reference that follows it hides the
+        # change: Baxter's pick-and-place pick-up was missed so)
+        self._vars.append(self.residual_variance())
+        var = self._vars[0]
+        z = float(r @ r) / (self._n * var) if var > 0 else 0.0
+        if (
+            z > self.change_threshold**2
+            and (self._k - self._last_change) * self.h >= 3 * self._l
+        ):
+            self._count += 1
+        else:
+            self._count = 0
+        if self._count < self.change_samples:
+            return False
+        self._count = 0
+        self._last_change = self._k
+        self.changes.append(self._k)
+        self._fstate[:] = self._filter.initial_state()
+        p = 10
+        self._ftstate[: p * p + p] *= self.change_discount
+        self._yy *= self.change_discount
+        return True
+
+    def residual_variance(self) -> float:
+        """sigma_f^2 (N^2 m^2): the FT fit's mean squared residual of the
+        filtered torque per joint, (int e^-delta(t-r) |y - S phi_hat|^2) /
+        (int e^-delta(t-r) N), from U, b and int e^-delta(t-r) |y|^2."""
+        U = self._ft.information_matrix(self._ftstate)
+        b = self._ft.information_vector(self._ftstate)
+        x = self._ft.estimate(self._ftstate)
+        if not self._yy[1] > 0:
+            return 0.0
+        rss = self._yy[0] - 2.0 * float(x @ b) + float(x @ U @ x)
+        return max(rss, 0.0) / self._yy[1]
+
+    def _with_prior(self, raw, U):
+        """The MAP estimate with the inertia prior (``inertia_prior``) and its
+        information: x = (U + Lambda)^-1 (U raw + Lambda phi_0), Lambda =
+        lambda diag(0 0 0 0 1 1 1 1 1 1), lambda = sigma_f^2 l / sigma^2.
+
+        Why lambda: the FT estimate's covariance is ~ sigma_f^2 tau_c U^-1
+        with U = int e^-delta(t-r) S^T S and tau_c the residual's correlation
+        time; the momentum filter's residual is white noise through a first-
+        order filter of time constant l, whose integrated autocorrelation is
+        2 l, and the forgetting's squared weights halve it (int w^2 S^T S ~
+        U / 2 for a stationary S): tau_c ~ l. So U / (sigma_f^2 l) is the
+        estimate's information and 1 / sigma^2 the prior's, per inertia
+        entry; their sum, scaled back by sigma_f^2 l, is U + Lambda. The
+        prior decides the inertia in the directions the data do not inform
+        (eigenvalues of U below lambda) and the data the rest; mass and first
+        moment are not weighed (their directions are well informed). Off
+        while the mass is not 3 standard deviations above 0."""
+        phi0, sigma = inertia_prior(raw, self.prior_radius)
+        var = self.residual_variance()
+        # the prior needs a mass: off (lambda = 0) unless m_hat is 3 standard
+        # deviations (sigma_f^2 l (U^-1)_00)^1/2 above 0 (before a pick-up,
+        # after a release: the parallel-axis term |h|^2 / m of noise is not a
+        # prior)
+        try:
+            shift = self._ft.initial_information * self._ft.status(self._ftstate)[1]
+            u00 = float(np.linalg.solve(U + shift * np.eye(10), np.eye(10)[0])[0])
+        except np.linalg.LinAlgError:
+            u00 = math.inf
+        std_m = math.sqrt(max(var * self._l * u00, 0.0))
+        lam = 0.0
+        if sigma > 0 and raw[0] > GATE * std_m:
+            lam = var * self._l / sigma**2
+        self.prior_weight = lam
+        if lam == 0.0:
+            return raw, U
+        # the FT estimate's own regularized normal equations, plus Lambda:
+        # (U + eta e^-delta t 1 + Lambda) x = b + Lambda phi_0
+        shift = self._ft.initial_information * self._ft.status(self._ftstate)[1]
+        A = U + shift * np.eye(10)
+        A[INERTIA, INERTIA] += lam
+        rhs = self._ft.information_vector(self._ftstate).copy()
+        rhs[INERTIA] += lam * phi0[INERTIA]
+        return np.linalg.solve(A, rhs), A
 
     def estimate(self) -> np.ndarray:
         """phi_p_hat (10,), the output (projected if ``consistent``)."""
