@@ -8,7 +8,12 @@ Two modes:
   the figures are the drive's metrics.json.
 - ``memq``: one process, the sim-driver and the drive stepped alternately on a
   ``memq://`` DrakeLcm (no transport, no real-time pacing): the drive's own
-  cost per status.
+  cost per status, beside two yardsticks measured in the same run: the
+  floor (a do-nothing drive: decode the status, encode and publish a zero
+  command, the same latency window) and one Python LeafSystem callback (a
+  one-period AdvanceTo of a diagram with one periodic update in Python plus
+  one Eval of a Python output port). The drive's p50 is reported as these
+  ratios, which a loaded machine moves far less than the microseconds.
 
 Latency is measured by the drive from the moment its LCM handler took the
 status to the moment the command was published (time.perf_counter); "late"
@@ -54,35 +59,157 @@ KEYS = (
 )
 
 
-def _memq(config_path: Path, duration: float) -> dict:
-    from pydrake.lcm import DrakeLcm
+class _Relay:
+    """The sim-driver on its own memq:// DrakeLcm, the drive on another, the
+    messages carried between them here: the sim-driver's step dispatches its
+    LCM handlers (so on one shared DrakeLcm the drive's handler ran inside
+    the driver's step and the plant's integration was counted in the
+    drive's latency, about 0.5 ms of it)."""
 
+    def __init__(self, config, protocol):
+        from pydrake.lcm import DrakeLcm
+
+        from drakeft.drive.sim_driver import SimDriver
+
+        self.driver_lcm = DrakeLcm("memq://")
+        self.lcm = DrakeLcm("memq://")
+        self.now = [0.0]
+        self.status, self.command = protocol.channels()
+        self.driver = SimDriver(
+            self.driver_lcm,
+            config.robot.name,
+            config,
+            clock_us=lambda: round(self.now[0] * 1e6),
+        )
+        self._statuses = []
+        self.driver_lcm.Subscribe(self.status, self._statuses.append)
+        self.lcm.Subscribe(
+            self.command, lambda data: self.driver_lcm.Publish(self.command, data)
+        )
+
+    def step(self) -> None:
+        """One driver tick, then its status handed to the drive's handler."""
+        self.driver.step()
+        self.now[0] += self.driver.period
+        self.driver_lcm.HandleSubscriptions(0)
+        for data in self._statuses:
+            self.lcm.Publish(self.status, data)
+        self._statuses.clear()
+        self.lcm.HandleSubscriptions(0)
+
+
+def _memq(config_path: Path, duration: float) -> dict:
     from drakeft.configs import load_config
     from drakeft.drive.loop import Drive
-    from drakeft.drive.sim_driver import SimDriver
+    from drakeft.drive.protocol import protocol_for_robot
 
     config = load_config(config_path)[1]
-    lcm = DrakeLcm("memq://")
-    now = [0.0]
-    driver = SimDriver(lcm, "panda", config, clock_us=lambda: round(now[0] * 1e6))
-    drive = Drive(config, lcm, clock=lambda: now[0], duration=duration)
-    driver.step()  # publishes the status at t = 0
-    now[0] += driver.period
-    lcm.HandleSubscriptions(0)
+    relay = _Relay(config, protocol_for_robot(config.robot.name))
+    drive = Drive(config, relay.lcm, clock=lambda: relay.now[0], duration=duration)
+    relay.step()  # the status at t = 0
     gc.collect()
     gc.freeze()
     gc.disable()  # as drakeft drive does
     try:
         drive.start(drive.pending_status())
+        relay.lcm.HandleSubscriptions(0)  # the command to the driver
         while not drive.done:
-            driver.step()
-            now[0] += driver.period
-            lcm.HandleSubscriptions(0)
+            relay.step()
             drive.poll()
+            relay.lcm.HandleSubscriptions(0)
     finally:
         gc.enable()
         gc.unfreeze()
     return drive.metrics()
+
+
+def _floor(config_path: Path, steps: int = 5000) -> dict:
+    """The do-nothing drive, on the same relay: the status decoded in the LCM
+    handler (the drive's latency starts there), then a zero torque command
+    encoded and published; latency percentiles (us)."""
+    import numpy as np
+
+    from drakeft.configs import load_config
+    from drakeft.drive.protocol import protocol_for_robot
+
+    config = load_config(config_path)[1]
+    protocol = protocol_for_robot(config.robot.name)
+    relay = _Relay(config, protocol)
+    pending = []
+
+    def on_status(data):
+        pending.append((protocol.decode_status(data), time.perf_counter()))
+
+    relay.lcm.Subscribe(relay.status, on_status)
+    zero = np.zeros(protocol.num_joints)
+    latency = []
+    gc.collect()
+    gc.disable()
+    try:
+        for _ in range(steps):
+            relay.step()
+            status, received = pending.pop()
+            relay.lcm.Publish(
+                relay.command, protocol.encode_command(status.utime, zero, status.q)
+            )
+            latency.append(time.perf_counter() - received)
+            relay.lcm.HandleSubscriptions(0)
+    finally:
+        gc.enable()
+    return _percentiles(latency)
+
+
+def _callback(steps: int = 5000) -> dict:
+    """One Python LeafSystem callback: the per-step time (us) of a one-period
+    AdvanceTo of a diagram holding one LeafSystem whose periodic discrete
+    update (7 states) is Python, plus one Eval of its Python output port."""
+    import numpy as np
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import BasicVector, LeafSystem
+
+    class One(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            state = self.DeclareDiscreteState(7)
+            self.DeclarePeriodicDiscreteUpdateEvent(1e-3, 0.0, self._update)
+            self.DeclareVectorOutputPort("y", 7, self._calc, {self.xd_ticket()})
+            self._state = state
+
+        def _update(self, context, discrete_state):
+            x = context.get_discrete_state_vector().get_value()
+            discrete_state.get_mutable_vector().set_value(x + 1.0)
+
+        def _calc(self, context, output: BasicVector):
+            output.SetFromVector(context.get_discrete_state_vector().get_value())
+
+    system = One()
+    simulator = Simulator(system)
+    context = simulator.get_mutable_context()
+    port = system.get_output_port()
+    simulator.Initialize()
+    times = []
+    gc.collect()
+    gc.disable()
+    try:
+        for k in range(steps):
+            t0 = time.perf_counter()
+            simulator.AdvanceTo((k + 1) * 1e-3)
+            np.asarray(port.Eval(context))
+            times.append(time.perf_counter() - t0)
+    finally:
+        gc.enable()
+    return _percentiles(times)
+
+
+def _percentiles(seconds) -> dict:
+    import numpy as np
+
+    us = np.array(seconds, float) * 1e6
+    return {
+        "p50": float(np.percentile(us, 50)),
+        "p99": float(np.percentile(us, 99)),
+        "max": float(us.max()),
+    }
 
 
 def _udpm(config_path: Path, duration: float, url: str, faults=()) -> dict:
@@ -148,6 +275,8 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         if args.mode == "memq":
             metrics = _memq(config, args.duration)
+            floor = _floor(config)
+            callback = _callback()
         else:
             faults = (
                 "--drop-status", str(args.drop_status),
@@ -182,6 +311,20 @@ def main(argv=None) -> int:
         f"final rel error {results['final_rel_error']}; stopped by "
         f"{results['stopped_by']}; load {load_before[0]:.2f} -> {load_after[0]:.2f}"
     )
+    if args.mode == "memq":
+        p50 = lat["p50"]
+        results.update(
+            floor_latency_us=floor,
+            callback_us=callback,
+            ratio_to_floor=p50 / floor["p50"],
+            ratio_to_callback=p50 / callback["p50"],
+        )
+        print(
+            f"yardsticks: floor (decode + publish) p50 {floor['p50']:.0f} us; "
+            f"one Python LeafSystem callback p50 {callback['p50']:.0f} us; drive "
+            f"p50 = {results['ratio_to_floor']:.1f} x floor = "
+            f"{results['ratio_to_callback']:.1f} x callback"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
     return 0
