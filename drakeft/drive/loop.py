@@ -157,6 +157,9 @@ class Drive:
         self.stop_reason: str | None = None
         self.log = DriveLog()
         self._last_q = np.zeros(n)
+        # The diagram's state inputs, filled in place each status.
+        self._x = np.empty(2 * n)
+        self._xd = np.empty(2 * n)
         self._started = False
         self._sub = lcm.Subscribe(self.status_channel, self._on_message)
 
@@ -198,6 +201,15 @@ class Drive:
         self.protocol.encode_command(0, np.zeros(n), q)
         self.excitation.evaluate(0.0)
         self.simulator, self.context, self.fixed = self._new_simulator()
+        self._fixed_inputs = tuple(
+            self.fixed[name]
+            for name in (
+                "estimated_state",
+                "measured_torque",
+                "desired_state",
+                "desired_acceleration",
+            )
+        )
         self._actuation = self.diagram.GetOutputPort("actuation")
         self._estimate = (
             self.diagram.GetOutputPort("estimate") if self.has_estimate else None
@@ -315,7 +327,7 @@ class Drive:
     def reference(self, t: float):
         """(q_d, v_d, a_d) at robot time t: the excitation plus the fading
         offset (1 - s(t / blend)) (q0 - q_exc(0))."""
-        qd, vd, ad = (np.asarray(x, float) for x in self.excitation.evaluate(t))
+        qd, vd, ad = self.excitation.evaluate(t)  # (float arrays)
         if self.blend > 0 and t < self.blend:  # (after it: the excitation)
             s, ds, dds = _smoothstep(t / self.blend)
             qd = qd + (1 - s) * self._offset
@@ -368,11 +380,17 @@ class Drive:
             self.stop("limit", reason)
             return
         qd, vd, ad = self.reference(t)
-        f = self.fixed
-        f["estimated_state"].SetFromVector(np.concatenate([q, v]))
-        f["measured_torque"].SetFromVector(status.tau)
-        f["desired_state"].SetFromVector(np.concatenate([qd, vd]))
-        f["desired_acceleration"].SetFromVector(ad)
+        n = self.num_joints
+        x, xd = self._x, self._xd
+        x[:n] = q
+        x[n:] = v
+        xd[:n] = qd
+        xd[n:] = vd
+        f = self._fixed_inputs
+        f[0].SetFromVector(x)
+        f[1].SetFromVector(status.tau)
+        f[2].SetFromVector(xd)
+        f[3].SetFromVector(ad)
         # The diagram's time follows the robot's: after a gap of m missing
         # periods its periodic updates run m + 1 times on this status, held
         # (the filters keep their time constants; no stale message is used).
@@ -417,9 +435,9 @@ class Drive:
     def _divergence(self, q, v, qd, raw) -> str | None:
         """drakeft run's divergence checks (drakeft.experiments.dynamic.run):
         finite state and torque, |q - q_d| and |tau| bounds."""
-        # One sum tells finite from not (a NaN or an inf propagates); the
-        # message then names which.
-        if not math.isfinite(float(q.sum() + v.sum() + raw.sum())):
+        # One sum tells finite from not (a NaN or an inf propagates), then
+        # one max per bound; the messages then name which.
+        if not math.isfinite(q.sum() + v.sum() + raw.sum()):
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
                 return "measured state is not finite"
             return "commanded torque is not finite"
@@ -429,7 +447,7 @@ class Drive:
             i = int(np.argmax(err))
             return f"|q - q_d|_{i + 1} = {err[i]:.3g} rad > {bound:.3g} rad"
         bound = self._divergence_torque
-        if np.any(np.abs(raw) > bound):
+        if (np.abs(raw) > bound).any():
             i = int(np.argmax(np.abs(raw) / bound))
             return f"|tau_{i + 1}| = {abs(raw[i]):.3g} N m > {bound[i]:.3g} N m"
         return None

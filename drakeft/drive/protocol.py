@@ -39,6 +39,8 @@ Layer: numerics (the lcmt_* message classes of the drake wheel; no systems).
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 
 from drakeft.drive.iiwa import IiwaProtocol
@@ -83,6 +85,12 @@ class PandaProtocol:
         self._command.num_joint_velocity = 0
         self._command.num_joint_torque = self.num_joints
         self._command.control_mode_expected = self._torque_mode
+        # The torque-mode command's bytes, packed in one call (what
+        # lcmt_panda_command.encode writes, field by field, through a BytesIO:
+        # a fifth of the drive's own Python time per status).
+        n = self.num_joints
+        self._command_struct = struct.Struct(f">8sqiii{n}db")
+        self._fingerprint = lcmt_panda_command._get_packed_fingerprint()
 
     @property
     def status_type(self):
@@ -111,10 +119,15 @@ class PandaProtocol:
     def encode_command(self, utime: int, torque, position=None) -> bytes:
         """A torque-mode lcmt_panda_command (torque in N m; ``position``, the
         answered status's q, is not sent in torque mode)."""
-        msg = self._command
-        msg.utime = int(utime)
-        msg.joint_torque = [float(x) for x in torque]
-        return msg.encode()
+        return self._command_struct.pack(
+            self._fingerprint,
+            int(utime),
+            0,  # num_joint_position
+            0,  # num_joint_velocity
+            self.num_joints,
+            *np.asarray(torque, dtype=float).tolist(),
+            self._torque_mode,
+        )
 
     def decode_command(self, data: bytes) -> Command:
         msg = self._command_type.decode(data)

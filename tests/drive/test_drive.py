@@ -775,3 +775,26 @@ def test_two_process_killed_drive_the_sim_driver_expires_and_holds(
     # The command expired (also any answer later than 50 ms on this loaded
     # machine) and the arm is held (gravity compensation + damping).
     assert " 0 expired" not in line and "holding at the end" in line, line
+
+
+def test_panda_command_bytes_are_the_lcm_type_encoding():
+    # The one-call struct packing of encode_command against the generated
+    # lcmt_panda_command.encode, on random torques and stamps.
+    from drake import lcmt_panda_command, lcmt_panda_status
+
+    from drakeft.drive.protocol import PandaProtocol
+
+    dut = PandaProtocol()
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        tau = rng.normal(scale=50.0, size=7)
+        utime = int(rng.integers(0, 2**62))
+        msg = lcmt_panda_command()
+        msg.utime = utime
+        msg.num_joint_position = 0
+        msg.num_joint_velocity = 0
+        msg.num_joint_torque = 7
+        msg.joint_torque = list(tau)
+        msg.control_mode_expected = lcmt_panda_status.CONTROL_MODE_TORQUE
+        assert dut.encode_command(utime, tau) == msg.encode()
+        assert dut.encode_command(utime, list(tau)) == msg.encode()
