@@ -435,8 +435,21 @@ class Drive:
     def _divergence(self, q, v, qd, raw) -> str | None:
         """drakeft run's divergence checks (drakeft.experiments.dynamic.run):
         finite state and torque, |q - q_d| and |tau| bounds."""
-        # One sum tells finite from not (a NaN or an inf propagates), then
-        # one max per bound; the messages then name which.
+        # One pass over Python floats (a NaN or an inf fails a comparison);
+        # only a failing status takes the numpy path that names what.
+        bound = self._divergence_tracking
+        for x, d, y, r, limit in zip(
+            q.tolist(),
+            qd.tolist(),
+            v.tolist(),
+            raw.tolist(),
+            self._divergence_torque.tolist(),
+            strict=True,
+        ):
+            if not (abs(x - d) <= bound and abs(r) <= limit and abs(y) < math.inf):
+                break
+        else:
+            return None
         if not math.isfinite(q.sum() + v.sum() + raw.sum()):
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
                 return "measured state is not finite"

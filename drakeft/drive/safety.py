@@ -101,13 +101,21 @@ class LimitGuard:
         self.velocity = np.array(velocity, float)
 
     def check(self, q, v) -> str | None:
-        """None, or one line naming the first joint out of its limits."""
-        # One vectorized test per status; the loop only names the joint.
-        if (
-            (q >= self.lower).all()
-            and (q <= self.upper).all()
-            and (np.abs(v) <= self.velocity).all()
+        """None, or one line naming the first joint out of its limits (a NaN
+        is outside)."""
+        # On Python floats: on 7 joints one pass over lists costs a third of
+        # six numpy calls (the limits are read each time: they may be edited).
+        for x, y, lo, up, vmax in zip(
+            q.tolist(),
+            v.tolist(),
+            self.lower.tolist(),
+            self.upper.tolist(),
+            self.velocity.tolist(),
+            strict=True,
         ):
+            if not (lo <= x <= up and abs(y) <= vmax):
+                break
+        else:
             return None
         for i in range(self.lower.size):
             if not self.lower[i] <= q[i] <= self.upper[i]:
