@@ -16,6 +16,7 @@ raise a one-line ValueError naming them.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
@@ -78,12 +79,21 @@ class DremConfig:
     min_reciprocal_condition: float = 1e-14
 
 
+def _default(cls: type, name: str):
+    """The default of keyword ``name`` of ``cls``'s constructor: the class is
+    the one source of its defaults."""
+    return inspect.signature(cls.__init__).parameters[name].default
+
+
 @dataclass
 class CompositeConfig:
-    """drakeft.online.estimators.CompositeEstimator (Slotine-Li, BGF)."""
+    """drakeft.online.estimators.CompositeEstimator (Slotine-Li, BGF); its
+    defaults are the class's own (0.5 1/s, 1e3). The composite *controller*'s
+    (5 1/s, 100) are drakeft.online.controllers.composite.COMPOSITE_*: there P
+    is also the tracking term's gain."""
 
-    forgetting: float = 0.5  # lambda_0 (1/s)
-    initial_gain: float = 1e3  # Gamma(0) = gamma_0 I
+    forgetting: float = _default(CompositeEstimator, "forgetting")  # lambda_0 (1/s)
+    initial_gain: float = _default(CompositeEstimator, "initial_gain")  # gamma_0
     max_trace: float = 0.0  # k_0; 0 = 10 P gamma_0
 
 

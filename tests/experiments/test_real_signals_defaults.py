@@ -231,9 +231,19 @@ def test_noisy_signals_choose_the_unset_fields_only(tmp_path):
         "estimator.filter_time_constant",
     }
     e = resolved.estimator
-    assert e.forgetting == pytest.approx(2 * 1.25**2 / 25.0)  # 30-s run
+    assert e.forgetting == pytest.approx(1.0 / 30.0)  # 30-s run: 1 / T
     assert 0.2 < e.filter_time_constant < 1.0  # 1/omega_rms of the reference
     assert 0 < e.initial_information < 1.0
+    # the prior does not depend on the forgetting: a set forgetting keeps it
+    _, fast = _dynamic(
+        tmp_path,
+        FRICTION_YAML
+        + NOISY_SENSORS
+        + "estimator: !DynamicFiniteTime {forgetting: 0.5}\n",
+    )
+    assert resolve_auto_settings(fast)[0].estimator.initial_information == (
+        e.initial_information
+    )
     assert all(a["reason"] and a["value"] > 0 for a in auto.values())
     # a field the user sets is never overridden
     _, config = _dynamic(
@@ -267,8 +277,72 @@ def test_run_prints_and_records_each_chosen_value(tmp_path, capsys):
         "estimator.initial_information",
         "estimator.filter_time_constant",
     }
-    # 0.5-s run: 2 r^2 / T_s = 12.5 1/s, capped at the paper's 2
+    # 0.5-s run: 1 / T = 2 1/s, the paper's cap
     assert m["auto_settings"]["estimator.forgetting"]["value"] == 2.0
+    _assert_dynamic_interface(m)
+
+
+INTERFACE = (
+    "final_rel_error",
+    "estimator_final_rel_error",
+    "batch_ls_settled_rel_error",
+    "tracking_rmse_overall",
+)
+
+
+def _assert_dynamic_interface(m: dict, keys=INTERFACE) -> None:
+    """Issue 20's interface: the names the checks read, each a finite number."""
+    assert isinstance(m["auto_settings"], dict)
+    for key in keys:
+        assert np.isfinite(m[key]) and m[key] >= 0, key
+    for field, chosen in m["auto_settings"].items():
+        assert set(chosen) == {"value", "reason"}, field
+
+
+def test_ideal_world_metrics_have_the_interface_and_nothing_chosen(tmp_path, capsys):
+    path, _ = _dynamic(tmp_path, "")
+    out = tmp_path / "out"
+    code = cli.main(["run", str(path), "--out", str(out), "--duration", "0.5"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "(unset;" not in captured.err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["auto_settings"] == {}
+    # The paper's fused estimator has no sample ports, so no batch floor (and
+    # the paper's metrics.json stays bitwise the same).
+    _assert_dynamic_interface(m, INTERFACE[:2] + INTERFACE[3:])
+    assert m["batch_ls_rel_error"] is None
+
+
+@pytest.mark.parametrize(
+    ("sensors", "field"),
+    [
+        # a velocity window shorter than two control periods (0.5 ms each)
+        (
+            "{velocity: savitzky_golay, velocity_window: 0.0005, "
+            "torque_noise_sigma: 0.05}",
+            "sensors.velocity_window",
+        ),
+        # an encoder coarser than the motion along the reference
+        (
+            "{encoder_resolution: 0.1, torque_noise_sigma: 0.05}",
+            "sensors.encoder_resolution",
+        ),
+    ],
+)
+def test_a_sensor_set_the_rule_cannot_serve_is_one_line(
+    tmp_path, capsys, sensors, field
+):
+    path, _ = _dynamic(tmp_path, FRICTION_YAML + f"sensors: {sensors}\n")
+    out = tmp_path / "out"
+    code = cli.main(["run", str(path), "--out", str(out), "--duration", "0.5"])
+    captured = capsys.readouterr()
+    assert code == 2
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1, err
+    assert field in err[0] and str(path) in err[0]
+    assert "Traceback" not in captured.err + captured.out
+    assert not out.exists()
 
 
 def test_encoder_coarser_than_the_motion_is_one_line(tmp_path, capsys):

@@ -15,20 +15,42 @@ with T_s the settled window of the metrics (duration - min(5 s, duration/2)):
 - declared measurement noise (torque noise, encoder quantization or an
   estimated velocity):
 
-  * forgetting delta = min(2, 2 r^2 / T_s), r = FLOOR_RATIO. For constant
-    parameters, forgetting buys nothing but costs samples: the exponentially
-    weighted least squares of memory 1/delta has the variance of 2/delta
-    seconds of samples, so its error is sqrt(delta T_s / 2) times the batch
-    floor on the T_s settled seconds, whatever the noise level (both scale
-    with sigma). The paper's delta = 2 over T_s = 25 s gives 5x (5.5x
-    measured in the benchmark); r = 1.25 gives delta = 0.125 1/s.
-  * initial_information eta = min(1, beta lambda_min(G) e^{delta T} / delta):
-    the prior eta e^{-delta T} I left at the end biases the estimate by about
-    eta e^{-delta T} / lambda_min(U), with U ~ G / delta, G the time average
-    of S^T S along the reference (computed here, on REFERENCE_SAMPLES samples of
-    one period, with the estimator's base columns, friction included, times the
-    filter's gain 1 / (1 + (omega l)^2) for the filtered form). beta =
-    PRIOR_BIAS keeps that bias at 1e-4, 1/100 of the 1 % acceptance.
+  * forgetting delta = min(2, 1 / T): a memory as long as the run. For
+    constant parameters, forgetting buys nothing but costs samples: the
+    exponentially weighted least squares over [0, T] has the variance of
+    N_eff = (2 / delta) tanh(delta T / 2) seconds of samples, so its error is
+    about sqrt(T_s / N_eff) times the batch floor on the T_s settled seconds,
+    whatever the noise level (both scale with sigma). All it must forget is
+    the prior eta I (and the start-up transient of the filters); delta T = 1
+    keeps N_eff = 0.92 T (0.95x the floor of a 30-s run) while the prior
+    still decays by e^-1. The paper's delta = 2 over T = 30 s gives N_eff =
+    1 s: 5x the floor (5.5x measured in the benchmark); the first rule,
+    delta = 2 r^2 / T_s (r = 1.25), gave 1.3x. A larger delta only pays when
+    the parameters change (a payload): the estimate then re-converges within
+    about 1/delta, so a user tracking a change sets ``forgetting``.
+  * initial_information eta = min(1, lambda_min(G) t_0), with
+    t_0 = PRIOR_TIME (sigma_e / PRIOR_SIGMA)^2 (at least MIN_PRIOR_TIME): the
+    prior weighs as much as t_0 seconds of the reference's information in its
+    weakest direction (G the time average of S^T S along the reference,
+    computed here on REFERENCE_SAMPLES samples of one period with the
+    estimator's base columns, friction included, times the filter's gain
+    1 / (1 + (omega l)^2) for the filtered form). The prior keeps the first
+    estimates Q B_c bounded while the data are few and noisy (the controller
+    reads them from t = 0): in the weakest direction the regularized estimate
+    errs by sigma_e sqrt(lambda t h_e) / (eta + lambda t) <= sigma_e
+    sqrt(h_e / eta) / 2 (h_e the estimator period), so the same bound needs
+    eta proportional to sigma_e^2. sigma_e^2 = sigma_tau^2 + mean_i (M_ii
+    sigma_v,i / l)^2 is the torque noise plus the velocity estimate's
+    quantization noise as the filtered regressor sees it (M dv / l; M_ii the
+    nominal mass matrix along the reference, sigma_v of the declared velocity
+    estimate on a uniform quantization of the encoder step). Calibrated on
+    the harshest cell (Baxter, 14-bit encoders, Savitzky-Golay, 0.2 N m:
+    t_0 = 5 ms diverged in 5 s, 34 ms and 50 ms did not): PRIOR_TIME = 50 ms
+    at PRIOR_SIGMA = 0.2 N m. What the prior leaves at T biases the estimate
+    by at most eta e^{-delta T} / lambda_min(U), U = G (1 - e^{-delta T}) /
+    delta, i.e. t_0 delta / (e^{delta T} - 1) (worst case: the whole parameter
+    vector along the weakest direction), printed with the choice. It falls
+    with the noise as the floor does.
   * filter_time_constant l = 1 / omega_rms, omega_rms^2 = E|qddot_d|^2 /
     E|qdot_d|^2 of the reference. A velocity error dv enters the filtered
     (momentum) regressor as M dv / l, unfiltered, while the excitation is
@@ -59,19 +81,26 @@ from drakeft.experiments.dynamic.paths import excitation_path
 from drakeft.experiments.dynamic.signals import real_signals, resolved_regressor
 
 __all__ = [
-    "FLOOR_RATIO",
+    "MEMORY_RUNS",
     "MOTION_RESOLUTION_FRACTION",
     "PAPER_ESTIMATOR",
-    "PRIOR_BIAS",
+    "MIN_PRIOR_TIME",
+    "PRIOR_SIGMA",
+    "PRIOR_TIME",
     "REFERENCE_SAMPLES",
     "auto_settings",
     "resolve_auto_settings",
 ]
 
-#: Accepted ratio of the online error to the settled batch floor (noise only).
-FLOOR_RATIO = 1.25
-#: Relative bias of the decayed prior at the end of the run.
-PRIOR_BIAS = 1e-4
+#: delta T of the forgetting under measurement noise (the memory 1/delta is
+#: the run's length T divided by this).
+MEMORY_RUNS = 1.0
+#: Seconds of the weakest direction's information the prior weighs (t_0) at
+#: the effective torque noise PRIOR_SIGMA (N m); t_0 scales with sigma_e^2.
+PRIOR_TIME = 0.05
+PRIOR_SIGMA = 0.2
+#: The least t_0 (s) (exact torques, the robot's velocity, fine encoders).
+MIN_PRIOR_TIME = 1e-4
 #: Samples of one reference period for omega_rms and G.
 REFERENCE_SAMPLES = 200
 #: An encoder step must be below this fraction of every joint's motion.
@@ -132,6 +161,53 @@ def _lambda_min_gram(config, q, v_, a) -> float:
         G = np.einsum("kni,knj->ij", Y, Y) / len(q)
         _GRAM_CACHE[key] = float(np.linalg.eigvalsh(0.5 * (G + G.T))[0])
     return _GRAM_CACHE[key]
+
+
+def _velocity_noise(sensors, time_step: float, n: int) -> np.ndarray:
+    """sigma_v (rad/s, per joint) of the declared velocity estimate on a
+    uniform quantization of the encoder step (0 for the robot's velocity)."""
+    step = np.broadcast_to(np.asarray(sensors.encoder_resolution, float), (n,))
+    sigma_q = step / math.sqrt(12.0)
+    h = time_step
+    if sensors.velocity is True:
+        return np.zeros(n)
+    if sensors.velocity == "difference":
+        tau = sensors.velocity_time_constant
+        a = math.exp(-h / tau) if tau > 0 else 0.0
+        return sigma_q * math.sqrt(2.0) / h * math.sqrt((1.0 - a) / (1.0 + a))
+    from drakeft.systems.sensors.delayed_velocity import derivative_stencil
+
+    m = sensors.half_window(h)
+    w = derivative_stencil(sensors.velocity, m, sensors.velocity_degree)
+    return sigma_q * float(np.linalg.norm(w)) / h
+
+
+def _mass_diagonal(config, q) -> np.ndarray:
+    """M_ii of the robot's nominal model, averaged along the reference."""
+    from drakeft.experiments.robot import experiment_robot
+
+    robot = experiment_robot(config.robot, config.base_samples, config.base_seed)
+    r = robot.model.regressor
+    zero = np.zeros_like(q)
+    g = r.regressor_batch(q, zero, zero) @ robot.phi
+    out = np.empty(q.shape[1])
+    for i in range(q.shape[1]):
+        e = np.zeros_like(q)
+        e[:, i] = 1.0
+        out[i] = float(
+            np.mean((r.regressor_batch(q, zero, e) @ robot.phi)[:, i] - g[:, i])
+        )
+    return out
+
+
+def effective_noise(config, q, filter_time_constant: float) -> float:
+    """sigma_e (N m): the torque noise and the velocity estimate's
+    quantization noise as the filtered regressor sees it, M dv / l."""
+    n = q.shape[1]
+    tau = np.broadcast_to(np.asarray(config.sensors.torque_noise_sigma, float), (n,))
+    dv = _velocity_noise(config.sensors, config.time_step, n)
+    mv = _mass_diagonal(config, q) * dv / filter_time_constant if np.any(dv) else 0.0
+    return math.sqrt(float(np.mean(tau**2 + np.square(mv))))
 
 
 def _check_encoder(config, q) -> None:
@@ -202,12 +278,14 @@ def resolve_auto_settings(config) -> tuple:
         else:
             l_f = e.filter_time_constant
         if e.forgetting is None:
-            delta = min(PAPER_ESTIMATOR["forgetting"], 2.0 * FLOOR_RATIO**2 / span)
+            delta = min(PAPER_ESTIMATOR["forgetting"], MEMORY_RUNS / config.duration)
+            n_eff = 2.0 / delta * math.tanh(0.5 * delta * config.duration)
             values["forgetting"] = delta
             auto["forgetting"] = (
-                f"measurement noise: 2 r^2 / T_s with r = {FLOOR_RATIO:g} (the "
-                f"online error about r x the batch floor of the T_s = {span:g} s "
-                "settled window)"
+                f"measurement noise: {MEMORY_RUNS:g} / duration, a memory as long "
+                f"as the run (constant parameters; {n_eff:.3g} s of effective "
+                f"samples, about {math.sqrt(span / n_eff):.2f}x the batch floor of "
+                f"the T_s = {span:g} s settled window)"
             )
         else:
             delta = e.forgetting
@@ -215,18 +293,17 @@ def resolve_auto_settings(config) -> tuple:
             lam = _lambda_min_gram(config, q, qd, qdd)
             if resolved_regressor(config) == "filtered":
                 lam /= 1.0 + (omega * l_f) ** 2
-            eta = min(
-                PAPER_ESTIMATOR["initial_information"],
-                PRIOR_BIAS
-                * lam
-                * math.exp(min(delta * config.duration, 700.0))
-                / delta,
-            )
+            sigma = effective_noise(config, q, l_f)
+            t_0 = max(MIN_PRIOR_TIME, PRIOR_TIME * (sigma / PRIOR_SIGMA) ** 2)
+            eta = min(PAPER_ESTIMATOR["initial_information"], t_0 * lam)
+            decay = math.expm1(min(delta * config.duration, 700.0))
             values["initial_information"] = eta
             auto["initial_information"] = (
-                f"measurement noise: the prior left at {config.duration:g} s "
-                f"biases the estimate by {PRIOR_BIAS:g} (lambda_min of the "
-                f"reference's information {lam:.3g} per second)"
+                f"measurement noise: {t_0:.3g} s of the reference's information "
+                f"in its weakest direction ({lam:.3g} per second; {PRIOR_TIME:g} s "
+                f"x (sigma_e / {PRIOR_SIGMA:g} N m)^2, sigma_e = {sigma:.3g} N m), "
+                f"to keep the first estimates bounded; at {config.duration:g} s "
+                f"its bias is at most {eta * delta / (lam * decay):.2g}"
             )
     resolved = dataclasses.replace(config, estimator=dataclasses.replace(e, **values))
     return resolved, {

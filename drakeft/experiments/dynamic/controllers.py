@@ -10,6 +10,12 @@ Layer: builders (plain dataclasses).
 import dataclasses
 from dataclasses import field
 
+from drakeft.online.controllers.composite import (
+    COMPOSITE_FORGETTING,
+    COMPOSITE_INITIAL_GAIN,
+    COMPOSITE_PREDICTION_WEIGHT,
+)
+
 __all__ = [
     "COMPOSITE_REGRESSORS",
     "DISCRETIZATIONS",
@@ -155,10 +161,10 @@ class Composite:
         filter_time_constant: l of the filtered regressor (s), >= 2 time_step.
     """
 
-    forgetting: float = 5.0
-    initial_gain: float = 100.0
+    forgetting: float = COMPOSITE_FORGETTING
+    initial_gain: float = COMPOSITE_INITIAL_GAIN
     max_trace: float | None = None
-    prediction_weight: float = 100.0
+    prediction_weight: float = COMPOSITE_PREDICTION_WEIGHT
     regressor: str = "filtered"
     filter_time_constant: float = 0.02
 

@@ -15,7 +15,23 @@ from drakeft.online.controllers.checks import check_regressor_and_base, check_sc
 from drakeft.online.controllers.regressor_law import RegressorLaw
 from drakeft.online.dynamic_estimators import CompositeEstimator
 
-__all__ = ["CompositeAdaptiveController"]
+__all__ = [
+    "COMPOSITE_FORGETTING",
+    "COMPOSITE_INITIAL_GAIN",
+    "COMPOSITE_PREDICTION_WEIGHT",
+    "CompositeAdaptiveController",
+]
+
+#: The composite controller's defaults, the one source for the online law, its
+#: LeafSystem (drakeft.systems.controllers.CompositeAdaptiveController) and the
+#: experiment's ``controller: !Composite`` (drakeft.experiments.dynamic): lambda_0
+#: (1/s), p_0 and r. They differ from the composite *estimator*'s (kind
+#: "composite" of drakeft.online.registry: CompositeEstimator's own 0.5 1/s and
+#: 1e3) on purpose: in the controller P is also the tracking term's gain, and
+#: p_0 = 1000 clipped Baxter's torque (see the LeafSystem's docstring).
+COMPOSITE_FORGETTING = 5.0
+COMPOSITE_INITIAL_GAIN = 100.0
+COMPOSITE_PREDICTION_WEIGHT = 100.0
 
 
 class CompositeAdaptiveController(RegressorLaw):
@@ -58,10 +74,10 @@ class CompositeAdaptiveController(RegressorLaw):
         K1,
         K2=0.0,
         lambda_: float,
-        forgetting: float = 5.0,
-        initial_gain: float = 100.0,
+        forgetting: float = COMPOSITE_FORGETTING,
+        initial_gain: float = COMPOSITE_INITIAL_GAIN,
         max_trace: float | None = None,
-        prediction_weight: float = 100.0,
+        prediction_weight: float = COMPOSITE_PREDICTION_WEIGHT,
         time_step: float = 1e-3,
         robust: str = "none",
         boundary_layer: float = 0.5,

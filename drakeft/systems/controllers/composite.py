@@ -11,6 +11,11 @@ import numpy as np
 from pydrake.systems.framework import BasicVector
 
 from drakeft.online.controllers.composite import (
+    COMPOSITE_FORGETTING,
+    COMPOSITE_INITIAL_GAIN,
+    COMPOSITE_PREDICTION_WEIGHT,
+)
+from drakeft.online.controllers.composite import (
     CompositeAdaptiveController as OnlineCompositeAdaptiveController,
 )
 from drakeft.systems.controllers.base import RegressorController
@@ -118,10 +123,10 @@ class CompositeAdaptiveController(RegressorController):
         K1,
         K2=0.0,
         lambda_: float,
-        forgetting: float = 5.0,
-        initial_gain: float = 100.0,
+        forgetting: float = COMPOSITE_FORGETTING,
+        initial_gain: float = COMPOSITE_INITIAL_GAIN,
         max_trace: float | None = None,
-        prediction_weight: float = 100.0,
+        prediction_weight: float = COMPOSITE_PREDICTION_WEIGHT,
         time_step: float = 1e-3,
         robust: str = "none",
         boundary_layer: float = 0.5,
