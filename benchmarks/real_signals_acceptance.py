@@ -174,6 +174,14 @@ def main(argv=None) -> int:
         choices=["own", "estimated"],
     )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
+    parser.add_argument(
+        "--cells",
+        nargs="+",
+        default=None,
+        metavar="BITS:SIGMA:VELOCITY",
+        help="sensor sets instead of the product of --bits, --sigmas and "
+        "--velocities, e.g. 20:0.02:own 14:0.2:estimated",
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default="rs_acceptance.jsonl")
     parser.add_argument(
@@ -187,13 +195,23 @@ def main(argv=None) -> int:
         (r["robot"], r["bits"], r["sigma"], r["velocity"], r["seed"])
         for r in read_rows(args.out)
     }
+    if args.cells:
+        sets = []
+        for text in args.cells:
+            bits, sigma, vel = text.split(":")
+            sets.append((int(bits), float(sigma), vel))
+    else:
+        sets = [
+            (bits, sigma, vel)
+            for bits in args.bits
+            for sigma in args.sigmas
+            for vel in args.velocities
+        ]
     cells = [
         (robot, bits, sigma, vel, seed)
         for seed in args.seeds
         for robot in args.robots
-        for bits in args.bits
-        for sigma in args.sigmas
-        for vel in args.velocities
+        for bits, sigma, vel in sets
         if (robot, bits, sigma, vel, seed) not in done
     ]
 

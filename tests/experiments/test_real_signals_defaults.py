@@ -333,7 +333,12 @@ def test_ideal_world_metrics_have_the_interface_and_nothing_chosen(tmp_path, cap
 def test_a_sensor_set_the_rule_cannot_serve_is_one_line(
     tmp_path, capsys, sensors, field
 ):
-    path, _ = _dynamic(tmp_path, FRICTION_YAML + f"sensors: {sensors}\n")
+    path = tmp_path / "dynamic.yaml"  # load_config itself refuses it
+    path.write_text(
+        "experiment: dynamic\nrobot: {name: baxter}\n"
+        + FRICTION_YAML
+        + f"sensors: {sensors}\n"
+    )
     out = tmp_path / "out"
     code = cli.main(["run", str(path), "--out", str(out), "--duration", "0.5"])
     captured = capsys.readouterr()
