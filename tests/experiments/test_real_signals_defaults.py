@@ -262,6 +262,26 @@ def test_noisy_signals_choose_the_unset_fields_only(tmp_path):
     assert resolved.estimator.filter_time_constant == 0.01
 
 
+def test_the_prior_scales_with_the_effective_noise(tmp_path):
+    """eta = lambda_min t_0, t_0 = 50 ms (sigma_e / 0.2 N m)^2: 100x less
+    torque noise (the robot's velocity) is 100x less prior; a velocity
+    estimated from 14-bit encoders adds its quantization (one step across the
+    5-ms window, M dv / l) and raises it."""
+    from drakeft.experiments.dynamic.auto import resolve_auto_settings
+
+    def eta(sensors: str) -> float:
+        _, config = _dynamic(tmp_path, FRICTION_YAML + f"sensors: {sensors}\n")
+        return resolve_auto_settings(config)[0].estimator.initial_information
+
+    fine = "encoder_resolution: 5.99e-06"  # 20 bits
+    coarse = "encoder_resolution: 3.835e-04"  # 14 bits
+    high = eta(f"{{{fine}, torque_noise_sigma: 0.2}}")
+    low = eta(f"{{{fine}, torque_noise_sigma: 0.02}}")
+    assert high / low == pytest.approx(100.0, rel=1e-9)
+    estimated = eta(f"{{{coarse}, torque_noise_sigma: 0.02, velocity: savitzky_golay}}")
+    assert estimated > 10 * eta(f"{{{coarse}, torque_noise_sigma: 0.02}}")
+
+
 def test_run_prints_and_records_each_chosen_value(tmp_path, capsys):
     path, _ = _dynamic(tmp_path, FRICTION_YAML + NOISY_SENSORS)
     out = tmp_path / "out"

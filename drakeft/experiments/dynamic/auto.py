@@ -41,12 +41,13 @@ with T_s the settled window of the metrics (duration - min(5 s, duration/2)):
     sqrt(h_e / eta) / 2 (h_e the estimator period), so the same bound needs
     eta proportional to sigma_e^2. sigma_e^2 = sigma_tau^2 + mean_i (M_ii
     sigma_v,i / l)^2 is the torque noise plus the velocity estimate's
-    quantization noise as the filtered regressor sees it (M dv / l; M_ii the
-    nominal mass matrix along the reference, sigma_v of the declared velocity
-    estimate on a uniform quantization of the encoder step). Calibrated on
+    quantization error as the filtered regressor sees it (M dv / l; M_ii the
+    nominal mass matrix along the reference, sigma_v one encoder step across
+    the velocity estimate's span, :func:`_velocity_noise`). Calibrated on
     the harshest cell (Baxter, 14-bit encoders, Savitzky-Golay, 0.2 N m:
-    t_0 = 5 ms diverged in 5 s, 34 ms and 50 ms did not): PRIOR_TIME = 50 ms
-    at PRIOR_SIGMA = 0.2 N m. What the prior leaves at T biases the estimate
+    t_0 = 5 ms diverged in 5 s, 34 ms and 50 ms did not; 14-bit encoders,
+    Savitzky-Golay, 0.02 N m: 5.9 ms diverged): PRIOR_TIME = 50 ms at
+    PRIOR_SIGMA = 0.2 N m. What the prior leaves at T biases the estimate
     by at most eta e^{-delta T} / lambda_min(U), U = G (1 - e^{-delta T}) /
     delta, i.e. t_0 delta / (e^{delta T} - 1) (worst case: the whole parameter
     vector along the weakest direction), printed with the choice. It falls
@@ -164,22 +165,21 @@ def _lambda_min_gram(config, q, v_, a) -> float:
 
 
 def _velocity_noise(sensors, time_step: float, n: int) -> np.ndarray:
-    """sigma_v (rad/s, per joint) of the declared velocity estimate on a
-    uniform quantization of the encoder step (0 for the robot's velocity)."""
+    """sigma_v (rad/s, per joint): the velocity resolution of the declared
+    estimate, one encoder step across its span (0 for the robot's velocity).
+
+    Not the white-noise figure step / sqrt(12) ||w|| / h: along a slow motion
+    the quantized position is a staircase, and an estimate over a window of
+    span w reads 0 or one step / w for a while (Baxter, 14-bit encoders, 5-ms
+    Savitzky-Golay: 0.077 rad/s against 0.021 rad/s; the white figure let the
+    prior fall to 5.9 ms of information, which diverged at 0.02 N m)."""
     step = np.broadcast_to(np.asarray(sensors.encoder_resolution, float), (n,))
-    sigma_q = step / math.sqrt(12.0)
     h = time_step
     if sensors.velocity is True:
         return np.zeros(n)
     if sensors.velocity == "difference":
-        tau = sensors.velocity_time_constant
-        a = math.exp(-h / tau) if tau > 0 else 0.0
-        return sigma_q * math.sqrt(2.0) / h * math.sqrt((1.0 - a) / (1.0 + a))
-    from drakeft.systems.sensors.delayed_velocity import derivative_stencil
-
-    m = sensors.half_window(h)
-    w = derivative_stencil(sensors.velocity, m, sensors.velocity_degree)
-    return sigma_q * float(np.linalg.norm(w)) / h
+        return step / max(h, sensors.velocity_time_constant)
+    return step / (2 * sensors.half_window(h) * h)
 
 
 def _mass_diagonal(config, q) -> np.ndarray:
@@ -202,7 +202,7 @@ def _mass_diagonal(config, q) -> np.ndarray:
 
 def effective_noise(config, q, filter_time_constant: float) -> float:
     """sigma_e (N m): the torque noise and the velocity estimate's
-    quantization noise as the filtered regressor sees it, M dv / l."""
+    quantization error as the filtered regressor sees it, M dv / l."""
     n = q.shape[1]
     tau = np.broadcast_to(np.asarray(config.sensors.torque_noise_sigma, float), (n,))
     dv = _velocity_noise(config.sensors, config.time_step, n)
