@@ -263,10 +263,9 @@ def test_noisy_signals_choose_the_unset_fields_only(tmp_path):
 
 
 def test_the_prior_scales_with_the_effective_noise(tmp_path):
-    """eta = lambda_min t_0, t_0 = 50 ms (sigma_e / 0.2 N m)^2: 100x less
-    torque noise (the robot's velocity) is 100x less prior; a velocity
-    estimated from 14-bit encoders adds its quantization (one step across the
-    5-ms window, M dv / l) and raises it."""
+    """eta = lambda_min t_0, t_0 = 50 ms (sigma_tau / 0.2 N m)^2 with the
+    robot's velocity: 100x less torque noise is 100x less prior; a velocity
+    estimated from the encoders keeps t_0 >= 50 ms."""
     from drakeft.experiments.dynamic.auto import resolve_auto_settings
 
     def eta(sensors: str) -> float:
@@ -279,7 +278,8 @@ def test_the_prior_scales_with_the_effective_noise(tmp_path):
     low = eta(f"{{{fine}, torque_noise_sigma: 0.02}}")
     assert high / low == pytest.approx(100.0, rel=1e-9)
     estimated = eta(f"{{{coarse}, torque_noise_sigma: 0.02, velocity: savitzky_golay}}")
-    assert estimated > 10 * eta(f"{{{coarse}, torque_noise_sigma: 0.02}}")
+    own = eta(f"{{{coarse}, torque_noise_sigma: 0.02}}")
+    assert estimated == pytest.approx(100.0 * own, rel=1e-9)
 
 
 def test_run_prints_and_records_each_chosen_value(tmp_path, capsys):

@@ -28,30 +28,30 @@ with T_s the settled window of the metrics (duration - min(5 s, duration/2)):
     delta = 2 r^2 / T_s (r = 1.25), gave 1.3x. A larger delta only pays when
     the parameters change (a payload): the estimate then re-converges within
     about 1/delta, so a user tracking a change sets ``forgetting``.
-  * initial_information eta = min(1, lambda_min(G) t_0), with
-    t_0 = PRIOR_TIME (sigma_e / PRIOR_SIGMA)^2 (at least MIN_PRIOR_TIME): the
-    prior weighs as much as t_0 seconds of the reference's information in its
-    weakest direction (G the time average of S^T S along the reference,
-    computed here on REFERENCE_SAMPLES samples of one period with the
-    estimator's base columns, friction included, times the filter's gain
-    1 / (1 + (omega l)^2) for the filtered form). The prior keeps the first
-    estimates Q B_c bounded while the data are few and noisy (the controller
-    reads them from t = 0): in the weakest direction the regularized estimate
-    errs by sigma_e sqrt(lambda t h_e) / (eta + lambda t) <= sigma_e
-    sqrt(h_e / eta) / 2 (h_e the estimator period), so the same bound needs
-    eta proportional to sigma_e^2. sigma_e^2 = sigma_tau^2 + mean_i (M_ii
-    sigma_v,i / l)^2 is the torque noise plus the velocity estimate's
-    quantization error as the filtered regressor sees it (M dv / l; M_ii the
-    nominal mass matrix along the reference, sigma_v one encoder step across
-    the velocity estimate's span, :func:`_velocity_noise`). Calibrated on
-    the harshest cell (Baxter, 14-bit encoders, Savitzky-Golay, 0.2 N m:
-    t_0 = 5 ms diverged in 5 s, 34 ms and 50 ms did not; 14-bit encoders,
-    Savitzky-Golay, 0.02 N m: 5.9 ms diverged): PRIOR_TIME = 50 ms at
-    PRIOR_SIGMA = 0.2 N m. What the prior leaves at T biases the estimate
-    by at most eta e^{-delta T} / lambda_min(U), U = G (1 - e^{-delta T}) /
-    delta, i.e. t_0 delta / (e^{delta T} - 1) (worst case: the whole parameter
-    vector along the weakest direction), printed with the choice. It falls
-    with the noise as the floor does.
+  * initial_information eta = min(1, lambda_min(G) t_0): the prior weighs as
+    much as t_0 seconds of the reference's information in its weakest
+    direction (G the time average of S^T S along the reference, computed here
+    on REFERENCE_SAMPLES samples of one period with the estimator's base
+    columns, friction included, times the filter's gain 1 / (1 + (omega l)^2)
+    for the filtered form). The prior keeps the first estimates Q B_c bounded
+    while the data are few (the controller reads them from t = 0), and a long
+    memory keeps whatever those first seconds did to the closed loop. For
+    white torque noise the regularized estimate errs, in the weakest
+    direction, by at most sigma_tau sqrt(h_e / eta) / 2 (h_e the estimator
+    period), so the same bound needs eta proportional to sigma_tau^2:
+    t_0 = PRIOR_TIME (sigma_tau / PRIOR_SIGMA)^2 (at least MIN_PRIOR_TIME)
+    with the robot's velocity. A velocity estimated from the encoders is not
+    white noise (along a slow motion the quantized position is a staircase,
+    and the window starts on an at-rest history): its t_0 is at least
+    PRIOR_TIME whatever sigma_tau. Measured (30-s runs): Baxter, 14-bit,
+    Savitzky-Golay, 0.2 N m: t_0 = 5 ms diverged in 5 s, 34 and 50 ms did not;
+    14 bits at 0.02 N m: 5.9 ms diverged, 50-72 ms did not; 17 bits at
+    0.05 N m: 4.2 ms ended at 5.5x the floor (the first seconds kept). With
+    the robot's velocity, 20 bits, 0.02 N m: 0.05-5 ms all within 1 % of each
+    other. What the prior leaves at T biases the estimate by at most
+    eta e^{-delta T} / lambda_min(U), U = G (1 - e^{-delta T}) / delta, i.e.
+    t_0 delta / (e^{delta T} - 1) (worst case: the whole parameter vector
+    along the weakest direction), printed with the choice.
   * filter_time_constant l = 1 / omega_rms, omega_rms^2 = E|qddot_d|^2 /
     E|qdot_d|^2 of the reference. A velocity error dv enters the filtered
     (momentum) regressor as M dv / l, unfiltered, while the excitation is
@@ -164,50 +164,10 @@ def _lambda_min_gram(config, q, v_, a) -> float:
     return _GRAM_CACHE[key]
 
 
-def _velocity_noise(sensors, time_step: float, n: int) -> np.ndarray:
-    """sigma_v (rad/s, per joint): the velocity resolution of the declared
-    estimate, one encoder step across its span (0 for the robot's velocity).
-
-    Not the white-noise figure step / sqrt(12) ||w|| / h: along a slow motion
-    the quantized position is a staircase, and an estimate over a window of
-    span w reads 0 or one step / w for a while (Baxter, 14-bit encoders, 5-ms
-    Savitzky-Golay: 0.077 rad/s against 0.021 rad/s; the white figure let the
-    prior fall to 5.9 ms of information, which diverged at 0.02 N m)."""
-    step = np.broadcast_to(np.asarray(sensors.encoder_resolution, float), (n,))
-    h = time_step
-    if sensors.velocity is True:
-        return np.zeros(n)
-    if sensors.velocity == "difference":
-        return step / max(h, sensors.velocity_time_constant)
-    return step / (2 * sensors.half_window(h) * h)
-
-
-def _mass_diagonal(config, q) -> np.ndarray:
-    """M_ii of the robot's nominal model, averaged along the reference."""
-    from drakeft.experiments.robot import experiment_robot
-
-    robot = experiment_robot(config.robot, config.base_samples, config.base_seed)
-    r = robot.model.regressor
-    zero = np.zeros_like(q)
-    g = r.regressor_batch(q, zero, zero) @ robot.phi
-    out = np.empty(q.shape[1])
-    for i in range(q.shape[1]):
-        e = np.zeros_like(q)
-        e[:, i] = 1.0
-        out[i] = float(
-            np.mean((r.regressor_batch(q, zero, e) @ robot.phi)[:, i] - g[:, i])
-        )
-    return out
-
-
-def effective_noise(config, q, filter_time_constant: float) -> float:
-    """sigma_e (N m): the torque noise and the velocity estimate's
-    quantization error as the filtered regressor sees it, M dv / l."""
-    n = q.shape[1]
+def torque_noise(config, n: int) -> float:
+    """sigma_tau (N m), the RMS over the joints of the declared torque noise."""
     tau = np.broadcast_to(np.asarray(config.sensors.torque_noise_sigma, float), (n,))
-    dv = _velocity_noise(config.sensors, config.time_step, n)
-    mv = _mass_diagonal(config, q) * dv / filter_time_constant if np.any(dv) else 0.0
-    return math.sqrt(float(np.mean(tau**2 + np.square(mv))))
+    return math.sqrt(float(np.mean(tau**2)))
 
 
 def _check_encoder(config, q) -> None:
@@ -293,15 +253,19 @@ def resolve_auto_settings(config) -> tuple:
             lam = _lambda_min_gram(config, q, qd, qdd)
             if resolved_regressor(config) == "filtered":
                 lam /= 1.0 + (omega * l_f) ** 2
-            sigma = effective_noise(config, q, l_f)
-            t_0 = max(MIN_PRIOR_TIME, PRIOR_TIME * (sigma / PRIOR_SIGMA) ** 2)
+            sigma = torque_noise(config, q.shape[1])
+            scale = (sigma / PRIOR_SIGMA) ** 2
+            if config.sensors.velocity is not True:  # an estimated velocity
+                scale = max(1.0, scale)
+            t_0 = max(MIN_PRIOR_TIME, PRIOR_TIME * scale)
             eta = min(PAPER_ESTIMATOR["initial_information"], t_0 * lam)
             decay = math.expm1(min(delta * config.duration, 700.0))
             values["initial_information"] = eta
             auto["initial_information"] = (
                 f"measurement noise: {t_0:.3g} s of the reference's information "
                 f"in its weakest direction ({lam:.3g} per second; {PRIOR_TIME:g} s "
-                f"x (sigma_e / {PRIOR_SIGMA:g} N m)^2, sigma_e = {sigma:.3g} N m), "
+                f"x max(1 if the velocity is estimated, (sigma_tau / {PRIOR_SIGMA:g} "
+                f"N m)^2), sigma_tau = {sigma:.3g} N m), "
                 f"to keep the first estimates bounded; at {config.duration:g} s "
                 f"its bias is at most {eta * delta / (lam * decay):.2g}"
             )
