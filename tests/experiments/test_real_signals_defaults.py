@@ -231,7 +231,11 @@ def test_noisy_signals_choose_the_unset_fields_only(tmp_path):
         "estimator.filter_time_constant",
     }
     e = resolved.estimator
-    assert e.forgetting == pytest.approx(1.0 / 30.0)  # 30-s run: 1 / T
+    # 30-s run, estimated velocity: 3 / T_s forgets the start-up transient
+    assert e.forgetting == pytest.approx(3.0 / 25.0)
+    _, own = _dynamic(tmp_path, FRICTION_YAML + "sensors: {torque_noise_sigma: 0.05}\n")
+    # the robot's velocity: a memory as long as the run, 1 / T
+    assert resolve_auto_settings(own)[0].estimator.forgetting == pytest.approx(1 / 30)
     assert 0.2 < e.filter_time_constant < 1.0  # 1/omega_rms of the reference
     assert 0 < e.initial_information < 1.0
     # the prior does not depend on the forgetting: a set forgetting keeps it
@@ -297,7 +301,7 @@ def test_run_prints_and_records_each_chosen_value(tmp_path, capsys):
         "estimator.initial_information",
         "estimator.filter_time_constant",
     }
-    # 0.5-s run: 1 / T = 2 1/s, the paper's cap
+    # 0.5-s run: 3 / T_s = 12 1/s, capped at the paper's 2
     assert m["auto_settings"]["estimator.forgetting"]["value"] == 2.0
     _assert_dynamic_interface(m)
 

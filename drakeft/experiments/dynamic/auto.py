@@ -28,6 +28,11 @@ with T_s the settled window of the metrics (duration - min(5 s, duration/2)):
     delta = 2 r^2 / T_s (r = 1.25), gave 1.3x. A larger delta only pays when
     the parameters change (a payload): the estimate then re-converges within
     about 1/delta, so a user tracking a change sets ``forgetting``.
+    With a velocity estimated from the encoders the start-up samples are
+    biased, not only noisy (the window's at-rest history; the large start-up
+    accelerations against its truncation): delta = min(2, 3 / T_s) forgets
+    them to e^-3 (Baxter, 17 bits, 0.05 N m: delta = 1/T kept them and
+    ended at 5.2-5.5x the floor; 0.125 1/s: 2.2x).
   * initial_information eta = min(1, lambda_min(G) t_0): the prior weighs as
     much as t_0 seconds of the reference's information in its weakest
     direction (G the time average of S^T S along the reference, computed here
@@ -88,6 +93,7 @@ __all__ = [
     "MIN_PRIOR_TIME",
     "PRIOR_SIGMA",
     "PRIOR_TIME",
+    "TRANSIENT_FORGETTING",
     "REFERENCE_SAMPLES",
     "auto_settings",
     "resolve_auto_settings",
@@ -96,6 +102,10 @@ __all__ = [
 #: delta T of the forgetting under measurement noise (the memory 1/delta is
 #: the run's length T divided by this).
 MEMORY_RUNS = 1.0
+#: delta T_s with an estimated velocity: the first T - T_s seconds (the
+#: window's at-rest history, the large start-up accelerations against its
+#: truncation) weigh e^-3 at the end.
+TRANSIENT_FORGETTING = 3.0
 #: Seconds of the weakest direction's information the prior weighs (t_0) at
 #: the effective torque noise PRIOR_SIGMA (N m); t_0 scales with sigma_e^2.
 PRIOR_TIME = 0.05
@@ -238,14 +248,27 @@ def resolve_auto_settings(config) -> tuple:
         else:
             l_f = e.filter_time_constant
         if e.forgetting is None:
-            delta = min(PAPER_ESTIMATOR["forgetting"], MEMORY_RUNS / config.duration)
+            estimated = config.sensors.velocity is not True
+            if estimated:  # forget the start-up transient's biased samples
+                delta = min(PAPER_ESTIMATOR["forgetting"], TRANSIENT_FORGETTING / span)
+            else:
+                delta = min(
+                    PAPER_ESTIMATOR["forgetting"], MEMORY_RUNS / config.duration
+                )
             n_eff = 2.0 / delta * math.tanh(0.5 * delta * config.duration)
             values["forgetting"] = delta
             auto["forgetting"] = (
-                f"measurement noise: {MEMORY_RUNS:g} / duration, a memory as long "
-                f"as the run (constant parameters; {n_eff:.3g} s of effective "
-                f"samples, about {math.sqrt(span / n_eff):.2f}x the batch floor of "
-                f"the T_s = {span:g} s settled window)"
+                (
+                    f"measurement noise, estimated velocity: {TRANSIENT_FORGETTING:g} "
+                    f"/ T_s, the start-up transient weighs e^-{TRANSIENT_FORGETTING:g} "
+                    "at the end"
+                    if estimated
+                    else f"measurement noise: {MEMORY_RUNS:g} / duration, a memory "
+                    "as long as the run"
+                )
+                + f" (constant parameters; {n_eff:.3g} s of effective samples, about "
+                f"{math.sqrt(span / n_eff):.2f}x the batch floor of the T_s = "
+                f"{span:g} s settled window)"
             )
         else:
             delta = e.forgetting
