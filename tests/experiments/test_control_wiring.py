@@ -101,7 +101,11 @@ def test_information_reader_without_information_is_a_drive_error(config):
     # Na2015 reads the information matrix; with joint terms it has their
     # columns too, which the controller cannot read.
     bad = dataclasses.replace(config, controller=Na2015())
-    with pytest.raises(DriveError, match="drive it with an FT estimator"):
+    # The config's own check refuses it first (issue 20: one line naming the
+    # controller and what to set), in the drive as in drakeft run.
+    from drakeft.schema import ConfigError
+
+    with pytest.raises((DriveError, ConfigError), match="compensates the declared"):
         build_drive_diagram(bad)
-    with pytest.raises(InformationError, match="joint-term columns"):
+    with pytest.raises((InformationError, ConfigError), match="compensates the"):
         make_dynamic_diagram(bad)
