@@ -15,20 +15,48 @@ with T_s the settled window of the metrics (duration - min(5 s, duration/2)):
 - declared measurement noise (torque noise, encoder quantization or an
   estimated velocity):
 
-  * forgetting delta = min(2, 2 r^2 / T_s), r = FLOOR_RATIO. For constant
-    parameters, forgetting buys nothing but costs samples: the exponentially
-    weighted least squares of memory 1/delta has the variance of 2/delta
-    seconds of samples, so its error is sqrt(delta T_s / 2) times the batch
-    floor on the T_s settled seconds, whatever the noise level (both scale
-    with sigma). The paper's delta = 2 over T_s = 25 s gives 5x (5.5x
-    measured in the benchmark); r = 1.25 gives delta = 0.125 1/s.
-  * initial_information eta = min(1, beta lambda_min(G) e^{delta T} / delta):
-    the prior eta e^{-delta T} I left at the end biases the estimate by about
-    eta e^{-delta T} / lambda_min(U), with U ~ G / delta, G the time average
-    of S^T S along the reference (computed here, on REFERENCE_SAMPLES samples of
-    one period, with the estimator's base columns, friction included, times the
-    filter's gain 1 / (1 + (omega l)^2) for the filtered form). beta =
-    PRIOR_BIAS keeps that bias at 1e-4, 1/100 of the 1 % acceptance.
+  * forgetting delta = min(2, 1 / T): a memory as long as the run. For
+    constant parameters, forgetting buys nothing but costs samples: the
+    exponentially weighted least squares over [0, T] has the variance of
+    N_eff = (2 / delta) tanh(delta T / 2) seconds of samples, so its error is
+    about sqrt(T_s / N_eff) times the batch floor on the T_s settled seconds,
+    whatever the noise level (both scale with sigma). All it must forget is
+    the prior eta I (and the start-up transient of the filters); delta T = 1
+    keeps N_eff = 0.92 T (0.95x the floor of a 30-s run) while the prior
+    still decays by e^-1. The paper's delta = 2 over T = 30 s gives N_eff =
+    1 s: 5x the floor (5.5x measured in the benchmark); the first rule,
+    delta = 2 r^2 / T_s (r = 1.25), gave 1.3x. A larger delta only pays when
+    the parameters change (a payload): the estimate then re-converges within
+    about 1/delta, so a user tracking a change sets ``forgetting``.
+    With a velocity estimated from the encoders the start-up samples are
+    biased, not only noisy (the window's at-rest history; the large start-up
+    accelerations against its truncation): delta = min(2, 3 / T_s) forgets
+    them to e^-3 (Baxter, 17 bits, 0.05 N m: delta = 1/T kept them and
+    ended at 5.2-5.5x the floor; 0.125 1/s: 2.2x).
+  * initial_information eta = min(1, lambda_min(G) t_0): the prior weighs as
+    much as t_0 seconds of the reference's information in its weakest
+    direction (G the time average of S^T S along the reference, computed here
+    on REFERENCE_SAMPLES samples of one period with the estimator's base
+    columns, friction included, times the filter's gain 1 / (1 + (omega l)^2)
+    for the filtered form). The prior keeps the first estimates Q B_c bounded
+    while the data are few (the controller reads them from t = 0), and a long
+    memory keeps whatever those first seconds did to the closed loop. For
+    white torque noise the regularized estimate errs, in the weakest
+    direction, by at most sigma_tau sqrt(h_e / eta) / 2 (h_e the estimator
+    period), so the same bound needs eta proportional to sigma_tau^2:
+    t_0 = PRIOR_TIME (sigma_tau / PRIOR_SIGMA)^2 (at least MIN_PRIOR_TIME)
+    with the robot's velocity. A velocity estimated from the encoders is not
+    white noise (along a slow motion the quantized position is a staircase,
+    and the window starts on an at-rest history): its t_0 is at least
+    PRIOR_TIME whatever sigma_tau. Measured (30-s runs): Baxter, 14-bit,
+    Savitzky-Golay, 0.2 N m: t_0 = 5 ms diverged in 5 s, 34 and 50 ms did not;
+    14 bits at 0.02 N m: 5.9 ms diverged, 50-72 ms did not; 17 bits at
+    0.05 N m: 4.2 ms ended at 5.5x the floor (the first seconds kept). With
+    the robot's velocity, 20 bits, 0.02 N m: 0.05-5 ms all within 1 % of each
+    other. What the prior leaves at T biases the estimate by at most
+    eta e^{-delta T} / lambda_min(U), U = G (1 - e^{-delta T}) / delta, i.e.
+    t_0 delta / (e^{delta T} - 1) (worst case: the whole parameter vector
+    along the weakest direction), printed with the choice.
   * filter_time_constant l = 1 / omega_rms, omega_rms^2 = E|qddot_d|^2 /
     E|qdot_d|^2 of the reference. A velocity error dv enters the filtered
     (momentum) regressor as M dv / l, unfiltered, while the excitation is
@@ -59,19 +87,31 @@ from drakeft.experiments.dynamic.paths import excitation_path
 from drakeft.experiments.dynamic.signals import real_signals, resolved_regressor
 
 __all__ = [
-    "FLOOR_RATIO",
+    "MEMORY_RUNS",
     "MOTION_RESOLUTION_FRACTION",
     "PAPER_ESTIMATOR",
-    "PRIOR_BIAS",
+    "MIN_PRIOR_TIME",
+    "PRIOR_SIGMA",
+    "PRIOR_TIME",
+    "TRANSIENT_FORGETTING",
     "REFERENCE_SAMPLES",
     "auto_settings",
     "resolve_auto_settings",
 ]
 
-#: Accepted ratio of the online error to the settled batch floor (noise only).
-FLOOR_RATIO = 1.25
-#: Relative bias of the decayed prior at the end of the run.
-PRIOR_BIAS = 1e-4
+#: delta T of the forgetting under measurement noise (the memory 1/delta is
+#: the run's length T divided by this).
+MEMORY_RUNS = 1.0
+#: delta T_s with an estimated velocity: the first T - T_s seconds (the
+#: window's at-rest history, the large start-up accelerations against its
+#: truncation) weigh e^-3 at the end.
+TRANSIENT_FORGETTING = 3.0
+#: Seconds of the weakest direction's information the prior weighs (t_0) at
+#: the effective torque noise PRIOR_SIGMA (N m); t_0 scales with sigma_e^2.
+PRIOR_TIME = 0.05
+PRIOR_SIGMA = 0.2
+#: The least t_0 (s) (exact torques, the robot's velocity, fine encoders).
+MIN_PRIOR_TIME = 1e-4
 #: Samples of one reference period for omega_rms and G.
 REFERENCE_SAMPLES = 200
 #: An encoder step must be below this fraction of every joint's motion.
@@ -132,6 +172,12 @@ def _lambda_min_gram(config, q, v_, a) -> float:
         G = np.einsum("kni,knj->ij", Y, Y) / len(q)
         _GRAM_CACHE[key] = float(np.linalg.eigvalsh(0.5 * (G + G.T))[0])
     return _GRAM_CACHE[key]
+
+
+def torque_noise(config, n: int) -> float:
+    """sigma_tau (N m), the RMS over the joints of the declared torque noise."""
+    tau = np.broadcast_to(np.asarray(config.sensors.torque_noise_sigma, float), (n,))
+    return math.sqrt(float(np.mean(tau**2)))
 
 
 def _check_encoder(config, q) -> None:
@@ -202,12 +248,27 @@ def resolve_auto_settings(config) -> tuple:
         else:
             l_f = e.filter_time_constant
         if e.forgetting is None:
-            delta = min(PAPER_ESTIMATOR["forgetting"], 2.0 * FLOOR_RATIO**2 / span)
+            estimated = config.sensors.velocity is not True
+            if estimated:  # forget the start-up transient's biased samples
+                delta = min(PAPER_ESTIMATOR["forgetting"], TRANSIENT_FORGETTING / span)
+            else:
+                delta = min(
+                    PAPER_ESTIMATOR["forgetting"], MEMORY_RUNS / config.duration
+                )
+            n_eff = 2.0 / delta * math.tanh(0.5 * delta * config.duration)
             values["forgetting"] = delta
             auto["forgetting"] = (
-                f"measurement noise: 2 r^2 / T_s with r = {FLOOR_RATIO:g} (the "
-                f"online error about r x the batch floor of the T_s = {span:g} s "
-                "settled window)"
+                (
+                    f"measurement noise, estimated velocity: {TRANSIENT_FORGETTING:g} "
+                    f"/ T_s, the start-up transient weighs e^-{TRANSIENT_FORGETTING:g} "
+                    "at the end"
+                    if estimated
+                    else f"measurement noise: {MEMORY_RUNS:g} / duration, a memory "
+                    "as long as the run"
+                )
+                + f" (constant parameters; {n_eff:.3g} s of effective samples, about "
+                f"{math.sqrt(span / n_eff):.2f}x the batch floor of the T_s = "
+                f"{span:g} s settled window)"
             )
         else:
             delta = e.forgetting
@@ -215,18 +276,21 @@ def resolve_auto_settings(config) -> tuple:
             lam = _lambda_min_gram(config, q, qd, qdd)
             if resolved_regressor(config) == "filtered":
                 lam /= 1.0 + (omega * l_f) ** 2
-            eta = min(
-                PAPER_ESTIMATOR["initial_information"],
-                PRIOR_BIAS
-                * lam
-                * math.exp(min(delta * config.duration, 700.0))
-                / delta,
-            )
+            sigma = torque_noise(config, q.shape[1])
+            scale = (sigma / PRIOR_SIGMA) ** 2
+            if config.sensors.velocity is not True:  # an estimated velocity
+                scale = max(1.0, scale)
+            t_0 = max(MIN_PRIOR_TIME, PRIOR_TIME * scale)
+            eta = min(PAPER_ESTIMATOR["initial_information"], t_0 * lam)
+            decay = math.expm1(min(delta * config.duration, 700.0))
             values["initial_information"] = eta
             auto["initial_information"] = (
-                f"measurement noise: the prior left at {config.duration:g} s "
-                f"biases the estimate by {PRIOR_BIAS:g} (lambda_min of the "
-                f"reference's information {lam:.3g} per second)"
+                f"measurement noise: {t_0:.3g} s of the reference's information "
+                f"in its weakest direction ({lam:.3g} per second; {PRIOR_TIME:g} s "
+                f"x max(1 if the velocity is estimated, (sigma_tau / {PRIOR_SIGMA:g} "
+                f"N m)^2), sigma_tau = {sigma:.3g} N m), "
+                f"to keep the first estimates bounded; at {config.duration:g} s "
+                f"its bias is at most {eta * delta / (lam * decay):.2g}"
             )
     resolved = dataclasses.replace(config, estimator=dataclasses.replace(e, **values))
     return resolved, {
