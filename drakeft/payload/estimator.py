@@ -58,13 +58,24 @@ from collections import deque
 import numpy as np
 
 from drakeft.dynamics import MomentumFilter
-from drakeft.kernels.payload_projection import weighted_projection_kernel
 from drakeft.online.estimators import FiniteTimeEstimator
 from drakeft.online.natural import (
     NaturalAdaptiveLaw,
     phi_from_pseudo_inertia,
-    pseudo_inertia,
     regressor_dual,
+)
+from drakeft.payload.cone import (
+    project_to_cone,
+    project_to_cone_weighted,
+    weighted_projection,
+    weighted_projection_reference,
+)
+from drakeft.payload.parameters import (
+    check_payload,
+    inertia_matrix,
+    numbers,
+    payload_from_parameters,
+    payload_parameters,
 )
 from drakeft.payload.prior import GATE, INERTIA, inertia_prior
 
@@ -82,186 +93,6 @@ __all__ = [
 ]
 
 LAWS = ("finite_time", "natural")
-
-
-def _numbers(key: str, value, n: int) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{key} must be {n} numbers, got {value!r}") from None
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{key} must be {n} finite numbers, got {value!r}")
-    return arr
-
-
-def inertia_matrix(six) -> np.ndarray:
-    """The symmetric 3 x 3 inertia (kg m^2) from its six entries in Drake's
-    order (ixx, iyy, izz, ixy, ixz, iyz)."""
-    ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in six)
-    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-
-
-def check_payload(mass, com, inertia, where: str = "payload"):
-    """(mass, com (3,), I_c (3, 3)) after checks; ValueError naming the key.
-
-    mass (kg) >= 0 (0: no payload), com (m, flange frame), inertia [ixx, iyy,
-    izz, ixy, ixz, iyz] (kg m^2) about the centre of mass in the flange frame:
-    zero for a point mass, else its principal moments >= 0 with the triangle
-    inequalities I_j + I_k >= I_l (the physical set)."""
-    try:
-        m = float(mass)
-    except (TypeError, ValueError):
-        raise ValueError(f"{where}: mass must be a number, got {mass!r}") from None
-    if not math.isfinite(m) or m < 0:
-        raise ValueError(f"{where}: mass must be finite and >= 0 kg, got {mass!r}")
-    c = _numbers(f"{where}: com", com, 3)
-    I = inertia_matrix(_numbers(f"{where}: inertia", inertia, 6))
-    moments = np.linalg.eigvalsh(I)
-    tol = 1e-12 * max(1.0, float(np.abs(moments).max()))
-    if moments[0] < -tol or moments.sum() - 2.0 * moments[-1] < -tol:
-        raise ValueError(
-            f"{where}: inertia {np.asarray(inertia, float).tolist()} is outside the "
-            "physical set (principal moments must be >= 0 and satisfy "
-            "I1 + I2 >= I3)"
-        )
-    if m == 0.0 and np.any(I != 0.0):
-        raise ValueError(f"{where}: inertia must be 0 when mass is 0 (a release)")
-    return m, c, I
-
-
-def _T(X_BF) -> np.ndarray:
-    R, p = X_BF
-    T = np.eye(4)
-    T[:3, :3] = np.asarray(R, float)
-    T[:3, 3] = np.asarray(p, float)
-    return T
-
-
-def payload_parameters(mass, com, inertia_c, X_BF) -> np.ndarray:
-    """phi_p (10) in the last link's frame B from (mass, com_F, I_c (3, 3) in F)
-    and X_BF = (R_BF (3, 3), p_BF (3,)), via P_B = T_BF P_F T_BF^T."""
-    m = float(mass)
-    c = np.asarray(com, float)
-    I_c = np.asarray(inertia_c, float)
-    S_c = 0.5 * np.trace(I_c) * np.eye(3) - I_c
-    P_F = np.zeros((4, 4))
-    P_F[:3, :3] = S_c + m * np.outer(c, c)
-    P_F[:3, 3] = P_F[3, :3] = m * c
-    P_F[3, 3] = m
-    T = _T(X_BF)
-    return phi_from_pseudo_inertia(T @ P_F @ T.T)
-
-
-def payload_from_parameters(phi_p, X_BF) -> tuple[float, np.ndarray, np.ndarray]:
-    """(mass (kg), com in F (m), I_c (3, 3) about the centre of mass in F,
-    kg m^2) from phi_p in B; com and I_c are NaN when the mass is not > 0."""
-    Tinv = np.linalg.inv(_T(X_BF))
-    P_F = Tinv @ pseudo_inertia(np.asarray(phi_p, float)) @ Tinv.T
-    m = float(P_F[3, 3])
-    if not m > 0:
-        return m, np.full(3, np.nan), np.full((3, 3), np.nan)
-    c = P_F[:3, 3] / m
-    S_c = P_F[:3, :3] - m * np.outer(c, c)
-    return m, c, np.trace(S_c) * np.eye(3) - S_c
-
-
-def project_to_cone(phi) -> tuple[np.ndarray, bool]:
-    """(phi on {P >= 0}, whether it moved): the negative eigenvalues of the
-    pseudo-inertia set to 0 (the nearest P >= 0 in the Frobenius norm)."""
-    P = pseudo_inertia(phi)
-    w, V = np.linalg.eigh(P)
-    if w[0] >= 0.0:
-        return np.asarray(phi, float), False
-    return phi_from_pseudo_inertia((V * np.maximum(w, 0.0)) @ V.T), True
-
-
-_TRIL = np.tril_indices(4)
-
-
-def project_to_cone_weighted(
-    phi, W, iterations: int = 8, start=None
-) -> tuple[np.ndarray, bool]:
-    """See :func:`weighted_projection`; returns (x, moved)."""
-    x, moved, _ = weighted_projection(phi, W, iterations, start)
-    return x, moved
-
-
-def weighted_projection(phi, W, iterations: int = 8, start=None):
-    """``weighted_projection_reference`` compiled
-    (drakeft.kernels.payload_projection; equal to ~1e-13,
-    tests/payload/test_inertia_prior.py): (x, moved, L or None)."""
-    phi = np.ascontiguousarray(phi, float)
-    W = np.ascontiguousarray(W, float)
-    use = start is not None
-    L0 = np.ascontiguousarray(start, float) if use else _NO_START
-    x, moved, L = weighted_projection_kernel(phi, W, int(iterations), L0, use)
-    return x, bool(moved), (L if moved else None)
-
-
-_NO_START = np.zeros((4, 4))
-
-
-def weighted_projection_reference(phi, W, iterations: int = 8, start=None):
-    """(phi on {P >= 0}, whether it moved): the nearest point in the metric of
-    W (10 x 10, symmetric positive semidefinite: the FT information U),
-
-        min (x - phi)^T W (x - phi)  subject to  P(x) >= 0,
-
-    the maximum-likelihood consistent estimate when phi's error is Gaussian
-    with information W: it moves phi along its poorly informed directions and
-    keeps the well informed ones (the Frobenius projection ``project_to_cone``
-    does not). Solved over P = L L^T (L lower triangular, 10 entries: every
-    iterate is on the cone) by damped Gauss-Newton from the Frobenius
-    projection (its zero eigenvalues lifted to 1e-6 x the largest), keeping an
-    iterate only when it lowers the cost. ``start``: a lower-triangular L0 to
-    start from instead when its cost is lower (the previous sample's: warm
-    start). Returns (x, moved, L) with L the factor reached (None if not
-    moved). The cost reached, against Drake's
-    SDP solution (tests/payload/test_experiment.py), on random hard instances
-    (phi far off the cone): within 1 % with 30 iterations, up to 1.9x with the
-    default 8 (the online loop's; numpy ~0.7 ms per projected sample, the kernel
-    adds ~10-20 us to the update: benchmarks/payload_step.py; the Frobenius
-    projection's cost is 1.5-4.5x). It is never worse than the start."""
-    phi = np.asarray(phi, float)
-    P = pseudo_inertia(phi)
-    w, V = np.linalg.eigh(P)
-    if w[0] >= 0.0:
-        return phi, False, None
-    top = max(float(w[-1]), 1e-12)
-    P0 = (V * np.maximum(w, 1e-6 * top)) @ V.T
-    L = np.linalg.cholesky(P0)
-    W = 0.5 * (np.asarray(W, float) + np.asarray(W, float).T)
-    W = W + 1e-12 * max(1.0, float(np.trace(W))) * np.eye(10)
-
-    def residual(L):
-        return phi_from_pseudo_inertia(L @ L.T) - phi
-
-    r = residual(L)
-    cost = float(r @ W @ r)
-    if start is not None:
-        r0 = residual(start)
-        c0 = float(r0 @ W @ r0)
-        if c0 < cost:
-            L, r, cost = np.array(start, float), r0, c0
-    mu = 1e-6 * float(np.trace(W))
-    E = np.zeros((10, 4, 4))
-    E[np.arange(10), _TRIL[0], _TRIL[1]] = 1.0
-    for _ in range(iterations):
-        dP = E @ L.T
-        dP = dP + np.swapaxes(dP, -1, -2)
-        J = phi_from_pseudo_inertia(dP).T  # (10 params, 10 entries of L)
-        A = J.T @ W @ J
-        g = J.T @ W @ r
-        step = np.linalg.solve(A + mu * np.eye(10), -g)
-        L_new = L.copy()
-        L_new[_TRIL] += step
-        r_new = residual(L_new)
-        c_new = float(r_new @ W @ r_new)
-        if c_new < cost:
-            L, r, cost, mu = L_new, r_new, c_new, mu * 0.3
-        else:
-            mu *= 10.0
-    return phi_from_pseudo_inertia(L @ L.T), True, L
 
 
 class PayloadEstimator:
@@ -319,7 +150,7 @@ class PayloadEstimator:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
         n = int(regressor.num_joints)
         self._n = n
-        self._arm = _numbers("arm_parameters", arm_parameters, 10 * n)
+        self._arm = numbers("arm_parameters", arm_parameters, 10 * n)
         self._filter = MomentumFilter(
             regressor, time_constant=time_constant, time_step=time_step
         )
