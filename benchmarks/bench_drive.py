@@ -98,14 +98,18 @@ class _Relay:
         self.lcm.HandleSubscriptions(0)
 
 
-def _memq(config_path: Path, duration: float) -> dict:
+def _memq(config_path: Path, duration: float, path: str = "fused") -> dict:
     from drakeft.configs import load_config
     from drakeft.drive.loop import Drive
     from drakeft.drive.protocol import protocol_for_robot
 
     config = load_config(config_path)[1]
     relay = _Relay(config, protocol_for_robot(config.robot.name))
-    drive = Drive(config, relay.lcm, clock=lambda: relay.now[0], duration=duration)
+    drive = Drive(
+        config, relay.lcm, clock=lambda: relay.now[0], duration=duration, path=path
+    )
+    if drive.path != path:
+        print(f"--path {path}: {drive.path_note}")
     relay.step()  # the status at t = 0
     gc.collect()
     gc.freeze()
@@ -120,7 +124,9 @@ def _memq(config_path: Path, duration: float) -> dict:
     finally:
         gc.enable()
         gc.unfreeze()
-    return drive.metrics()
+    metrics = drive.metrics()
+    metrics["path"] = drive.path
+    return metrics
 
 
 def _floor(config_path: Path, steps: int = 5000) -> dict:
@@ -212,7 +218,9 @@ def _percentiles(seconds) -> dict:
     }
 
 
-def _udpm(config_path: Path, duration: float, url: str, faults=()) -> dict:
+def _udpm(
+    config_path: Path, duration: float, url: str, faults=(), path: str = "fused"
+) -> dict:
     cmd = [sys.executable, "-m", "drakeft.cli"]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "drive"
@@ -233,7 +241,8 @@ def _udpm(config_path: Path, duration: float, url: str, faults=()) -> dict:
         try:
             drive = subprocess.run(
                 [*cmd, "drive", str(config_path), "--lcm", url, "--out", str(out),
-                 "--duration", str(duration), "--start-timeout", "120"],
+                 "--duration", str(duration), "--start-timeout", "120",
+                 "--path", path],
                 stderr=subprocess.PIPE,
                 text=True,
             )  # fmt: skip
@@ -248,6 +257,7 @@ def _udpm(config_path: Path, duration: float, url: str, faults=()) -> dict:
             )
         metrics = json.loads((out / "metrics.json").read_text())
         metrics["exit_status"] = drive.returncode
+        metrics["path"] = path
         metrics["sim_driver"] = sim_err.strip().splitlines()[-1] if sim_err else ""
         return metrics
 
@@ -265,7 +275,16 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--jitter-ms", type=float, default=0.0, help="sim-driver fault (udpm)"
     )
+    parser.add_argument(
+        "--path",
+        choices=("fused", "diagram", "both"),
+        default=None,
+        help="the drive's path (default: both in memq mode, fused in udpm)",
+    )
     args = parser.parse_args(argv)
+    if args.path is None:
+        args.path = "both" if args.mode == "memq" else "fused"
+    paths = ("fused", "diagram") if args.path == "both" else (args.path,)
     with tempfile.TemporaryDirectory() as tmp:
         config = args.config
         if config is None:
@@ -273,8 +292,10 @@ def main(argv=None) -> int:
             config.write_text(CONFIG)
         load_before = os.getloadavg()
         t0 = time.perf_counter()
+        runs = {}
         if args.mode == "memq":
-            metrics = _memq(config, args.duration)
+            for path in paths:
+                runs[path] = _memq(config, args.duration, path)
             floor = _floor(config)
             callback = _callback()
         else:
@@ -282,28 +303,78 @@ def main(argv=None) -> int:
                 "--drop-status", str(args.drop_status),
                 "--jitter-ms", str(args.jitter_ms),
             )  # fmt: skip
-            metrics = _udpm(config, args.duration, args.url, faults)
+            for path in paths:
+                runs[path] = _udpm(config, args.duration, args.url, faults, path)
         wall = time.perf_counter() - t0
         load_after = os.getloadavg()
-    results = {k: metrics.get(k) for k in KEYS}
+    per_path = {path: _summary(args.mode, m) for path, m in runs.items()}
+    results = dict(per_path[paths[0]])
     results.update(
-        mode=args.mode,
-        duration_s=metrics.get("duration_s"),
-        commands=metrics.get("commands"),
-        stopped_by=metrics.get("stopped_by"),
-        stop_reason=metrics.get("stop_reason"),
-        final_rel_error=metrics.get("final_rel_error"),
+        path=paths[0],
         wall_time_s=wall,
         load_average_before=load_before,
         load_average_after=load_after,
         cpus=os.cpu_count(),
     )
+    if len(paths) > 1:
+        results["paths"] = per_path
+    for path, r in per_path.items():
+        _print(f"{args.mode} --path {path}", r, load_before, load_after)
+    if args.mode == "memq":
+        for r in per_path.values():
+            p50 = r["latency_us"]["p50"]
+            r.update(
+                ratio_to_floor=p50 / floor["p50"],
+                ratio_to_callback=p50 / callback["p50"],
+            )
+        results.update(
+            floor_latency_us=floor,
+            callback_us=callback,
+            ratio_to_floor=per_path[paths[0]]["ratio_to_floor"],
+            ratio_to_callback=per_path[paths[0]]["ratio_to_callback"],
+        )
+        print(
+            f"yardsticks: floor (decode + publish) p50 {floor['p50']:.0f} us; "
+            f"one Python LeafSystem callback p50 {callback['p50']:.0f} us"
+        )
+        for path, r in per_path.items():
+            print(
+                f"  --path {path}: p50 = {r['ratio_to_floor']:.1f} x floor = "
+                f"{r['ratio_to_callback']:.1f} x callback"
+            )
+        if len(paths) > 1:
+            a, b = (per_path[p]["latency_us"] for p in paths)
+            results["fused_over_diagram"] = {k: a[k] / b[k] for k in ("p50", "p99")}
+            print(
+                f"  fused / diagram: p50 {a['p50'] / b['p50']:.2f}, "
+                f"p99 {a['p99'] / b['p99']:.2f}"
+            )
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+def _summary(mode: str, metrics: dict) -> dict:
+    results = {k: metrics.get(k) for k in KEYS}
+    results.update(
+        mode=mode,
+        duration_s=metrics.get("duration_s"),
+        commands=metrics.get("commands"),
+        stopped_by=metrics.get("stopped_by"),
+        stop_reason=metrics.get("stop_reason"),
+        final_rel_error=metrics.get("final_rel_error"),
+        path=metrics.get("path"),
+    )
+    return results
+
+
+def _print(label: str, results: dict, load_before, load_after) -> None:
     lat = {
         k: (v if v is not None else float("nan"))
         for k, v in (results["latency_us"] or {}).items()
     }
     print(
-        f"{args.mode}: {results['commands']} answers over {results['duration_s']} s; "
+        f"{label}: {results['commands']} answers over {results['duration_s']} s; "
         f"latency us p50 {lat['p50']:.0f} p99 {lat['p99']:.0f} p99.9 "
         f"{lat['p999']:.0f} max {lat['max']:.0f}; late {results['late_fraction']}, "
         f"dropped {results['dropped']}, stale {results['stale']}; status age us "
@@ -311,23 +382,6 @@ def main(argv=None) -> int:
         f"final rel error {results['final_rel_error']}; stopped by "
         f"{results['stopped_by']}; load {load_before[0]:.2f} -> {load_after[0]:.2f}"
     )
-    if args.mode == "memq":
-        p50 = lat["p50"]
-        results.update(
-            floor_latency_us=floor,
-            callback_us=callback,
-            ratio_to_floor=p50 / floor["p50"],
-            ratio_to_callback=p50 / callback["p50"],
-        )
-        print(
-            f"yardsticks: floor (decode + publish) p50 {floor['p50']:.0f} us; "
-            f"one Python LeafSystem callback p50 {callback['p50']:.0f} us; drive "
-            f"p50 = {results['ratio_to_floor']:.1f} x floor = "
-            f"{results['ratio_to_callback']:.1f} x callback"
-        )
-    if args.json:
-        Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
-    return 0
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@ handlers (registered by drakeft.cli).
 
 drakeft drive CONFIG --lcm URL --out DIR [--force] [--channels PREFIX]
     [--duration S] [--watchdog S] [--start-timeout S] [--gravity robot|command]
+    [--path fused|diagram]
     [--blend S] [--torque-rate NMS]
 drakeft sim-driver --robot panda --lcm URL [CONFIG] [--duration S]
     [--drop-status P] [--delay-ms D] [--jitter-ms J] [--stall-at T]
@@ -102,6 +103,14 @@ def add_parser(sub) -> None:
     )
     drive.add_argument(
         "--blend", type=nonnegative, default=2.0, help="reference blend (s)"
+    )
+    drive.add_argument(
+        "--path",
+        choices=("fused", "diagram"),
+        default="fused",
+        help="fused (default): the blocks' plain laws on preallocated buffers, "
+        "bitwise the diagram's (drakeft.drive.fused; the diagram where a config "
+        "is not covered, said in one line); diagram: Drake's Simulator",
     )
     drive.add_argument(
         "--torque-rate",
@@ -206,6 +215,7 @@ def _drive(args, prog: str) -> int:
             blend=args.blend,
             torque_rate=args.torque_rate,
             duration=args.duration,
+            path=args.path,
         )
     except DriveError as e:
         raise _BadInput(str(e)) from None
@@ -224,6 +234,8 @@ def _drive(args, prog: str) -> int:
     # them, on stdout: stderr keeps its one line per outcome (bad input, stop).
     for field, chosen in drive.auto_settings.items():
         print(f"{prog}: {field} = {chosen['value']:.4g} (unset; {chosen['reason']})")
+    if drive.path_note is not None:
+        print(f"{prog}: {drive.path_note}")
     if drive.gains.source != "config":
         print(f"{prog}: K1, K2, adaptation_gain unset: {drive.gains.note}")
     sys.stdout.flush()

@@ -34,13 +34,14 @@ import time
 
 import numpy as np
 
-from drakeft.drive.diagram import build_drive_diagram, new_simulator
+from drakeft.drive.diagram import build_drive_diagram
 from drakeft.drive.drivable import (
     DEFAULT_WATCHDOG_PERIODS,
     GRAVITY_MODES,
     DriveError,
     check_drivable,
 )
+from drakeft.drive.fused import PATHS, make_stepper
 from drakeft.drive.protocol import protocol_for_robot
 from drakeft.drive.record import DriveLog, drive_metrics, log_arrays
 from drakeft.drive.safety import LimitGuard, StampFilter, TorqueShaper, Watchdog
@@ -90,6 +91,9 @@ class Drive:
         duration: stop after this much robot time (s); None: until stopped.
         clock: seconds, monotonic (the watchdog's time base).
         protocol: the driver protocol (default: the one of the robot's name).
+        path: "fused" (default: the blocks' plain laws, drakeft.drive.fused;
+            the diagram where it does not cover the config, said in
+            ``path_note``) or "diagram" (Drake's Simulator).
     """
 
     def __init__(
@@ -105,10 +109,14 @@ class Drive:
         duration: float | None = None,
         clock=time.monotonic,
         protocol=None,
+        path: str = "fused",
     ):
         check_drivable(config, protocol)
         if gravity not in GRAVITY_MODES:
             raise DriveError(f"--gravity {gravity!r}: use one of {GRAVITY_MODES}")
+        if path not in PATHS:
+            raise DriveError(f"--path {path!r}: use one of {PATHS}")
+        self._path = path
         self.config = config
         self.protocol = protocol or protocol_for_robot(config.robot.name)
         self.lcm = lcm
@@ -157,9 +165,6 @@ class Drive:
         self.stop_reason: str | None = None
         self.log = DriveLog()
         self._last_q = np.zeros(n)
-        # The diagram's state inputs, filled in place each status.
-        self._x = np.empty(2 * n)
-        self._xd = np.empty(2 * n)
         self._started = False
         self._sub = lcm.Subscribe(self.status_channel, self._on_message)
 
@@ -180,40 +185,32 @@ class Drive:
         self.phi_r = built.phi_r
         self.estimator_phi_r = built.estimator_phi_r
 
-    def _new_simulator(self):
-        return new_simulator(self.diagram, self.num_joints)
+    def _new_stepper(self):
+        """(stepper, note) of the drive's path (drakeft.drive.fused)."""
+        return make_stepper(self, self._path)
 
     def _warm_up(self) -> None:
-        """Steps a throwaway copy past the estimator's first updates, so that
-        every numba kernel is compiled and called before the first command."""
-        simulator, context, fixed = self._new_simulator()
+        """Steps a throwaway stepper past the estimator's first updates, so
+        that every numba kernel is compiled and called before the first
+        command."""
+        stepper, _ = self._new_stepper()
         q = np.asarray(self.robot.model.q_ready, float)
         n = self.num_joints
         steps = 2 + round(0.02 / self.period)
         for k in range(steps):
-            fixed["estimated_state"].SetFromVector(np.concatenate([q, np.zeros(n)]))
-            fixed["measured_torque"].SetFromVector(np.zeros(n))
-            fixed["desired_state"].SetFromVector(np.concatenate([q, np.zeros(n)]))
-            fixed["desired_acceleration"].SetFromVector(np.zeros(n))
-            simulator.AdvanceTo((k + 1) * self.period)
-            self.diagram.GetOutputPort("actuation").Eval(context)
+            stepper.x[:n], stepper.x[n:] = q, 0.0
+            stepper.tau[:] = 0.0
+            stepper.xd[:] = stepper.x
+            stepper.ad[:] = 0.0
+            stepper.advance_to((k + 1) * self.period)
+            stepper.actuation()
+            if self.has_estimate:
+                stepper.estimate()
         self._gravity(q)
         self.protocol.encode_command(0, np.zeros(n), q)
         self.excitation.evaluate(0.0)
-        self.simulator, self.context, self.fixed = self._new_simulator()
-        self._fixed_inputs = tuple(
-            self.fixed[name]
-            for name in (
-                "estimated_state",
-                "measured_torque",
-                "desired_state",
-                "desired_acceleration",
-            )
-        )
-        self._actuation = self.diagram.GetOutputPort("actuation")
-        self._estimate = (
-            self.diagram.GetOutputPort("estimate") if self.has_estimate else None
-        )
+        self.stepper, self.path_note = self._new_stepper()
+        self.path = self.stepper.name
 
     def _gravity(self, q) -> np.ndarray:
         """g(q) = -tau_g(q): the torque that holds the arm (N m)."""
@@ -381,22 +378,20 @@ class Drive:
             return
         qd, vd, ad = self.reference(t)
         n = self.num_joints
-        x, xd = self._x, self._xd
+        stepper = self.stepper
+        x, xd = stepper.x, stepper.xd
         x[:n] = q
         x[n:] = v
         xd[:n] = qd
         xd[n:] = vd
-        f = self._fixed_inputs
-        f[0].SetFromVector(x)
-        f[1].SetFromVector(status.tau)
-        f[2].SetFromVector(xd)
-        f[3].SetFromVector(ad)
+        stepper.tau[:] = status.tau
+        stepper.ad[:] = ad
         # The diagram's time follows the robot's: after a gap of m missing
         # periods its periodic updates run m + 1 times on this status, held
         # (the filters keep their time constants; no stale message is used).
         self._step = max(self._step + 1, round(t / self.period) + 1)
-        self.simulator.AdvanceTo(self._step * self.period)
-        raw = self._actuation.Eval(self.context)
+        stepper.advance_to(self._step * self.period)
+        raw = stepper.actuation()
         reason = self._divergence(q, v, qd, raw)
         if reason is not None:
             self.stop("diverged", reason)
@@ -424,11 +419,11 @@ class Drive:
         log.q_d.append(qd)
         log.latency.append(latency)
         log.age_us.append(age)
-        if self._estimate is not None and (
+        if self.has_estimate and (
             self._step % max(1, round(self.config.log_period / self.period)) == 1
         ):
             log.t_estimate.append(t)
-            log.estimate.append(self._estimate.Eval(self.context).copy())
+            log.estimate.append(stepper.estimate().copy())
         if self.duration is not None and t >= self.duration:
             self.stop(None, None)
 
@@ -478,11 +473,10 @@ class Drive:
         """True once :meth:`start` took the first status."""
         return self._started
 
-    @property
-    def estimate_port(self):
-        """The diagram's ``estimate`` output port, or None without an
-        estimator."""
-        return self._estimate
+    def estimate(self):
+        """The controller's parameter target now (the diagram's ``estimate``
+        output), or None without an estimator."""
+        return self.stepper.estimate() if self.has_estimate else None
 
     @property
     def done(self) -> bool:

@@ -126,7 +126,7 @@ def drive_metrics(drive) -> dict:
             np.sqrt(np.mean((q[after] - qd[after]) ** 2))
         )
     if drive.has_estimate and drive.started:
-        qb = np.asarray(drive.estimate_port.Eval(drive.context), float)
+        qb = np.array(drive.estimate(), float)
         e = np.abs(qb - drive.phi_r)
         tol = np.maximum(0.01 * np.abs(drive.phi_r), 1e-4)
         m["final_rel_error"] = float(
@@ -136,7 +136,7 @@ def drive_metrics(drive) -> dict:
         m["num_base"] = int(drive.phi_r.size)
         m["final_estimate"] = qb
         if drive.terms.selection is not None:
-            own = drive.diagram.GetOutputPort("estimator_estimate").Eval(drive.context)
+            own = drive.stepper.estimator_estimate()
             m["estimator_final_rel_error"] = float(
                 np.linalg.norm(own - drive.estimator_phi_r)
                 / np.linalg.norm(drive.estimator_phi_r)

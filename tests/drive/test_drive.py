@@ -309,8 +309,8 @@ def test_stale_and_repeated_stamps_are_rejected_and_counted(config):
     lcm.Subscribe(dut.status_channel, seen.append)
     start_loop(lcm, clock, driver, dut)
     step_loop(lcm, clock, driver, dut, 0.05)
-    commands, t_diagram = dut.commands, dut.context.get_time()
-    estimate = dut._estimate.Eval(dut.context).copy()
+    commands, t_diagram = dut.commands, dut.stepper.time
+    estimate = dut.estimate().copy()
     lcm.Publish(dut.status_channel, seen[-1])  # repeated
     lcm.Publish(dut.status_channel, seen[-5])  # older
     lcm.HandleSubscriptions(0)
@@ -318,8 +318,8 @@ def test_stale_and_repeated_stamps_are_rejected_and_counted(config):
     assert dut.stamps.stale == 2
     # Nothing was stepped or commanded on them: the estimator never saw them.
     assert dut.commands == commands
-    assert dut.context.get_time() == t_diagram
-    np.testing.assert_array_equal(dut._estimate.Eval(dut.context), estimate)
+    assert dut.stepper.time == t_diagram
+    np.testing.assert_array_equal(dut.estimate(), estimate)
     step_loop(lcm, clock, driver, dut, 0.01)
     assert dut.commands == commands + 10
 
