@@ -80,8 +80,9 @@ FRICTION = (
         ("", None),
         ("", dict(drop_status=0.05, jitter_ms=2.0, seed=1)),
         (FRICTION, None),
+        ("online-rls", None),
     ],
-    ids=["plain", "drops-jitter", "friction-sensors"],
+    ids=["plain", "drops-jitter", "friction-sensors", "online-rls"],
 )
 def test_fused_path_equals_the_diagram_bitwise(tmp_path, extra, faults):
     """Dropped statuses make one status step several periods (the gap case of
@@ -91,7 +92,12 @@ def test_fused_path_equals_the_diagram_bitwise(tmp_path, extra, faults):
     selection are fused too."""
     from drakeft.drive.sim_driver import Faults
 
-    config = _config(tmp_path, PANDA_CONFIG + extra)
+    text = PANDA_CONFIG + extra
+    if extra == "online-rls":  # an estimator of drakeft.online.registry
+        text = PANDA_CONFIG.replace(
+            "!DynamicFiniteTime", "!OnlineEstimator\n  kind: rls"
+        )
+    config = _config(tmp_path, text)
     faults = Faults(**faults) if faults else None
     fused, fused_sent = _run(config, "fused", 1.2, faults)
     diagram, diagram_sent = _run(config, "diagram", 1.2, faults)
@@ -116,7 +122,7 @@ def test_fused_path_equals_the_diagram_bitwise(tmp_path, extra, faults):
     )
     a, b = fused.metrics(), diagram.metrics()
     assert a["final_rel_error"] == b["final_rel_error"]
-    if extra:
+    if extra == FRICTION:
         assert fused.terms.selection is not None
         assert a["estimator_final_rel_error"] == b["estimator_final_rel_error"]
 
