@@ -12,7 +12,11 @@ are replaced by four diagram inputs fed from each status message:
 The law steps on each new status message: every accepted status advances the
 diagram by exactly one control period (its periodic updates run once, with that
 status as input); a dropped status is a skipped period, never a repeated
-sample. The reference is evaluated at the robot's stamp (time since the first
+sample. The diagram is advanced by a stepper of drakeft.drive.fused: by
+default its blocks' plain laws on preallocated buffers (bitwise equal to
+Drake's Simulator); with ``path="diagram"``, or for a config the fused
+stepper does not cover, the Simulator itself.
+The reference is evaluated at the robot's stamp (time since the first
 status), blended from the measured first pose into the excitation with a
 quintic over ``blend`` seconds (position, velocity and acceleration are
 continuous, so the reference never steps). The estimator reads the driver's
