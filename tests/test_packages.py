@@ -71,3 +71,21 @@ def test_the_moved_kernels_are_in_drakeft_kernels():
         dh.frame_chain_kernel,
     ):
         assert type(kernel).__name__ == "CPUDispatcher", kernel
+
+
+def test_no_file_of_drakeft_is_over_500_lines():
+    root = Path(importlib.import_module("drakeft").__file__).parent
+    sizes = {
+        str(p.relative_to(root)): len(p.read_text().splitlines())
+        for p in root.rglob("*.py")
+    }
+    assert len(sizes) > 100
+    assert {k: n for k, n in sizes.items() if n > 500} == {}
+
+
+def test_every_test_file_has_its_own_basename():
+    """pytest (rootdir mode, no __init__.py) refuses to collect two test files
+    of the same name in different folders: the whole run stops at collection."""
+    names = [p.name for p in Path(__file__).parent.rglob("test_*.py")]
+    assert len(names) > 50
+    assert sorted({n for n in names if names.count(n) > 1}) == []

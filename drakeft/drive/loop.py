@@ -33,7 +33,6 @@ Layer: builders (a diagram of drakeft's systems, stepped from Python).
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -48,7 +47,13 @@ from drakeft.drive.drivable import (
 from drakeft.drive.fused import PATHS, make_stepper
 from drakeft.drive.protocol import protocol_for_robot
 from drakeft.drive.record import DriveLog, drive_metrics, log_arrays
-from drakeft.drive.safety import LimitGuard, StampFilter, TorqueShaper, Watchdog
+from drakeft.drive.safety import (
+    LimitGuard,
+    StampFilter,
+    TorqueShaper,
+    Watchdog,
+    divergence,
+)
 
 # check_drivable, DriveError and the defaults live in drakeft.drive.drivable,
 # the diagram in drakeft.drive.diagram, the log and metrics in
@@ -396,7 +401,9 @@ class Drive:
         self._step = max(self._step + 1, round(t / self.period) + 1)
         stepper.advance_to(self._step * self.period)
         raw = stepper.actuation()
-        reason = self._divergence(q, v, qd, raw)
+        reason = divergence(
+            q, v, qd, raw, self._divergence_tracking, self._divergence_torque
+        )
         if reason is not None:
             self.stop("diverged", reason)
             return
@@ -430,39 +437,6 @@ class Drive:
             log.estimate.append(stepper.estimate().copy())
         if self.duration is not None and t >= self.duration:
             self.stop(None, None)
-
-    def _divergence(self, q, v, qd, raw) -> str | None:
-        """drakeft run's divergence checks (drakeft.experiments.dynamic.run):
-        finite state and torque, |q - q_d| and |tau| bounds."""
-        # One pass over Python floats (a NaN or an inf fails a comparison);
-        # only a failing status takes the numpy path that names what.
-        bound = self._divergence_tracking
-        for x, d, y, r, limit in zip(
-            q.tolist(),
-            qd.tolist(),
-            v.tolist(),
-            raw.tolist(),
-            self._divergence_torque.tolist(),
-            strict=True,
-        ):
-            if not (abs(x - d) <= bound and abs(r) <= limit and abs(y) < math.inf):
-                break
-        else:
-            return None
-        if not math.isfinite(q.sum() + v.sum() + raw.sum()):
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-                return "measured state is not finite"
-            return "commanded torque is not finite"
-        err = np.abs(q - qd)
-        bound = self._divergence_tracking
-        if err.max() > bound:
-            i = int(np.argmax(err))
-            return f"|q - q_d|_{i + 1} = {err[i]:.3g} rad > {bound:.3g} rad"
-        bound = self._divergence_torque
-        if (np.abs(raw) > bound).any():
-            i = int(np.argmax(np.abs(raw) / bound))
-            return f"|tau_{i + 1}| = {abs(raw[i]):.3g} N m > {bound[i]:.3g} N m"
-        return None
 
     def stop(self, by: str | None, reason: str | None) -> None:
         """Ends the drive: ``by`` is None (duration reached), "watchdog",

@@ -18,7 +18,14 @@ import math
 
 import numpy as np
 
-__all__ = ["FixedVector", "LimitGuard", "StampFilter", "TorqueShaper", "Watchdog"]
+__all__ = [
+    "FixedVector",
+    "LimitGuard",
+    "StampFilter",
+    "TorqueShaper",
+    "Watchdog",
+    "divergence",
+]
 
 
 class StampFilter:
@@ -156,3 +163,30 @@ class FixedVector:
 
     def SetFromVector(self, value) -> None:
         self._fixed.GetMutableData().get_mutable_value().SetFromVector(value)
+
+
+def divergence(q, v, qd, raw, tracking: float, torque: np.ndarray) -> str | None:
+    """drakeft run's divergence checks (drakeft.experiments.dynamic.run) on one
+    status: finite state and torque, |q - q_d| <= ``tracking`` (rad) and
+    |tau| <= ``torque`` (N m, per joint); None, or what failed."""
+    # One pass over Python floats (a NaN or an inf fails a comparison);
+    # only a failing status takes the numpy path that names what.
+    for x, d, y, r, limit in zip(
+        q.tolist(), qd.tolist(), v.tolist(), raw.tolist(), torque.tolist(), strict=True
+    ):
+        if not (abs(x - d) <= tracking and abs(r) <= limit and abs(y) < math.inf):
+            break
+    else:
+        return None
+    if not math.isfinite(q.sum() + v.sum() + raw.sum()):
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            return "measured state is not finite"
+        return "commanded torque is not finite"
+    err = np.abs(q - qd)
+    if err.max() > tracking:
+        i = int(np.argmax(err))
+        return f"|q - q_d|_{i + 1} = {err[i]:.3g} rad > {tracking:.3g} rad"
+    if (np.abs(raw) > torque).any():
+        i = int(np.argmax(np.abs(raw) / torque))
+        return f"|tau_{i + 1}| = {abs(raw[i]):.3g} N m > {torque[i]:.3g} N m"
+    return None

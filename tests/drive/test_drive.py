@@ -26,6 +26,7 @@ pytest.importorskip("drake")
 from pydrake.lcm import DrakeLcm  # noqa: E402
 
 from drakeft import cli  # noqa: E402
+from drakeft.drive.safety import divergence  # noqa: E402
 
 PANDA_CONFIG = """\
 robot:
@@ -368,11 +369,14 @@ def test_divergence_monitor_stops_the_drive(config):
     start_loop(lcm, clock, driver, dut)
     step_loop(lcm, clock, driver, dut, 0.02)
     # A non-finite measurement is the monitor's first check.
-    reason = dut._divergence(np.full(7, np.nan), np.zeros(7), np.zeros(7), np.zeros(7))
+    bounds = dut._divergence_tracking, dut._divergence_torque
+    z = np.zeros(7)
+    assert divergence(z, z, z, z, *bounds) is None
+    reason = divergence(np.full(7, np.nan), z, z, z, *bounds)
     assert "not finite" in reason
     big = np.zeros(7)
     big[2] = 1e6
-    assert "tau_3" in dut._divergence(np.zeros(7), np.zeros(7), np.zeros(7), big)
+    assert "tau_3" in divergence(z, z, z, big, *bounds)
 
 
 def test_sim_driver_expires_the_command_and_holds(config):
