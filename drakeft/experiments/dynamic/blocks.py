@@ -11,6 +11,8 @@ Layer: builders.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from pydrake.systems.primitives import Multiplexer
 
@@ -117,6 +119,21 @@ register_controller(
     reads=None,
 )
 
+
+def _composite_compensates(c, ctx) -> bool:
+    return ctx.estimator_regressor is not None and c.compensate_joint_terms
+
+
+def _composite_wire(b, system, c, ctx, ports):
+    # With joint terms, the prediction-error samples are the estimator model's
+    # (its DynamicRegressor and base: the same columns and smoothing).
+    if _composite_compensates(c, ctx):
+        ctx = dataclasses.replace(
+            ctx, regressor=ctx.estimator_regressor, base=ctx.estimator_base
+        )
+    return wire_measurement(b, system, c.regressor, c.filter_time_constant, ctx, ports)
+
+
 register_controller(
     dyn.Composite,
     lambda c, ctx: CompositeAdaptiveController(
@@ -127,12 +144,12 @@ register_controller(
         max_trace=c.max_trace,
         prediction_weight=c.prediction_weight,
         initial_parameters=ctx.initial_parameters,
+        model=ctx.estimator_regressor if _composite_compensates(c, ctx) else None,
+        model_base=ctx.estimator_base if _composite_compensates(c, ctx) else None,
         **_feedback(ctx),
     ),
     reads=None,
-    wire=lambda b, system, c, ctx, ports: wire_measurement(
-        b, system, c.regressor, c.filter_time_constant, ctx, ports
-    ),
+    wire=_composite_wire,
 )
 
 

@@ -159,6 +159,12 @@ class Composite:
             through 1/(l s + 1), no acceleration) or "acceleration" (reads the
             plant's acceleration).
         filter_time_constant: l of the filtered regressor (s), >= 2 time_step.
+        compensate_joint_terms: with declared friction or armature, adapt
+            the estimator model's parameters [Phi_r; theta_f] (tracking
+            regressor [S_r, Y_f(qdot_r, qddot_r)], feedforward (27) + (27f)
+            with the controller's own theta_hat_f, prediction-error samples of
+            the model's own regressor); false: the inertial law alone, the
+            joint terms left uncompensated.
     """
 
     forgetting: float = COMPOSITE_FORGETTING
@@ -167,6 +173,7 @@ class Composite:
     prediction_weight: float = COMPOSITE_PREDICTION_WEIGHT
     regressor: str = "filtered"
     filter_time_constant: float = 0.02
+    compensate_joint_terms: bool = True
 
 
 #: Robust terms and leakage discretizations of AdaptiveFiniteTime.

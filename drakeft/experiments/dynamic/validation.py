@@ -258,15 +258,15 @@ def _joint_terms_on(config) -> bool:
 
 
 def _check_joint_term_controller(config) -> None:
-    """Composite and Na2015 identify (or read) the inertial base parameters
-    only: with declared friction or armature they would leave them
-    uncompensated (and their wiring cannot take the joint-term columns)."""
+    """Na2015 reads the inertial information only: with declared friction or
+    armature it would leave them uncompensated (and its wiring cannot take
+    the joint-term columns). Composite adapts them itself (issue 20)."""
     c = config.controller
-    if isinstance(c, Composite | Na2015) and _joint_terms_on(config):
+    if isinstance(c, Na2015) and _joint_terms_on(config):
         raise v.FieldError(
             "controller",
             "a controller that compensates the declared friction/armature "
-            "(!AdaptiveFiniteTime, the default; "
+            "(!AdaptiveFiniteTime, the default, or !Composite; "
             f"{controller_kind(config)} identifies the inertial base parameters "
             "only: drop friction and armature to run it)",
             controller_kind(config),

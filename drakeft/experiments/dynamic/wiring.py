@@ -87,6 +87,8 @@ def add_control(
         time_step=config.time_step,
         true_parameters=robot.phi,
         initial_parameters=controller_prior(config, robot),
+        estimator_regressor=terms.model,
+        estimator_base=terms.base,
     )
     controller, entry = add_controller(builder, config.controller, context)
     command = controller.get_output_port_actuation()
@@ -131,8 +133,6 @@ def add_estimation(
     Raises:
         InformationError: the controller reads an information matrix the
             estimator does not have (or one with joint-term columns).
-        ValueError: a controller that identifies the inertial base parameters
-            itself, with joint terms.
     """
     controller, entry = wiring.controller, wiring.entry
     est = None
@@ -181,11 +181,6 @@ def add_estimation(
             )
         builder.Connect(est.information(builder), controller.get_input_port_estimator())
     if entry.wire is not None:
-        if terms.model is not None:
-            raise ValueError(
-                f"controller {controller_kind(config)} identifies the inertial "
-                "base parameters only; run it without friction and armature"
-            )
         entry.wire(builder, controller, config.controller, wiring.context, ports)
 
 

@@ -11,7 +11,12 @@ from time import perf_counter
 import numpy as np
 
 from drakeft.kernels.controllers import robust_torque, sliding_errors
-from drakeft.online.controllers.checks import check_regressor_and_base, check_scalar
+from drakeft.online.controllers.checks import (
+    check_model_and_base,
+    check_regressor_and_base,
+    check_scalar,
+)
+from drakeft.online.controllers.joint_terms import JointTermFeedforward
 from drakeft.online.controllers.regressor_law import RegressorLaw
 from drakeft.online.dynamic_estimators import CompositeEstimator
 
@@ -63,7 +68,18 @@ class CompositeAdaptiveController(RegressorLaw):
         prediction_weight: r of the prediction-error weight R = r I, > 0: 100.
         time_step: h (s), > 0.
         robust, boundary_layer: the robust term; "none" (classical) by default.
-        initial_parameters: Phi_hat_r(0); zeros by default.
+        initial_parameters: Phi_hat_r(0) (P, the inertial coordinates);
+            zeros by default (and theta_hat_f(0) = 0 with ``model``).
+        model, model_base: the estimator's drakeft.dynamics.DynamicRegressor
+            with joint terms (friction, armature) and its BaseParameters (or
+            None): the law then runs on that model's parameters
+            Phi_e = [Phi_r; theta_f] (P_e, in ``model_base``'s order): the
+            tracking regressor is [S_r, Y_f(qdot_r, qddot_r)] (Y_f of
+            JointTermFeedforward, the model's own Coulomb smoothing), so
+            tau = (27) + (27f) with its own theta_hat_f, and S, y of ``step``
+            are the prediction-error samples of ``model`` (its
+            FilteredRegressor). ``model`` None: the inertial law above. See
+            docs/real_signals_defaults.md section 1 for the stability argument.
     """
 
     def __init__(
@@ -82,12 +98,30 @@ class CompositeAdaptiveController(RegressorLaw):
         robust: str = "none",
         boundary_layer: float = 0.5,
         initial_parameters=None,
+        model=None,
+        model_base=None,
     ):
         check_regressor_and_base(regressor, base_parameters)
         n = int(regressor.num_joints)
         p = int(base_parameters.num_base) if base_parameters is not None else 10 * n
         if initial_parameters is not None and np.iscomplexobj(initial_parameters):
             raise ValueError("initial_parameters must be real, got complex")
+        self._joint_terms = None
+        p_inertial = p
+        if model is not None:
+            extended = self._extend(regressor, base_parameters, model, model_base)
+            self._joint_terms = JointTermFeedforward(model, model_base, lambda_=lambda_)
+            (
+                self._inertial_position,
+                self._inertial_slot,
+                self._inertial_columns,
+                self._term_position,
+            ) = extended
+            p = int(model.num_parameters if model_base is None else model_base.num_base)
+            if initial_parameters is not None:
+                phi0 = np.zeros(p)
+                phi0[self._inertial_position] = np.asarray(initial_parameters, float)
+                initial_parameters = phi0
         self._weight = check_scalar("prediction_weight", prediction_weight)
         self._sqrt_weight = math.sqrt(self._weight)
         self._estimator_law = CompositeEstimator(
@@ -107,8 +141,18 @@ class CompositeAdaptiveController(RegressorLaw):
             time_step=time_step,
             robust=robust,
             boundary_layer=boundary_layer,
-            initial_parameters=initial_parameters,
+            initial_parameters=(
+                initial_parameters
+                if self._joint_terms is None or initial_parameters is None
+                else initial_parameters[self._inertial_position]
+            ),
         )
+        if self._joint_terms is not None:
+            self._p = p
+            self._phi0 = (
+                initial_parameters if initial_parameters is not None else np.zeros(p)
+            )
+        self._p_inertial = p_inertial
         self._buf = np.empty((3, n))
         self._S_r = np.empty((n, p))
         self._drive = np.empty(p)
@@ -120,6 +164,63 @@ class CompositeAdaptiveController(RegressorLaw):
         law.step_composite(
             law.initial_state(), self._h, np.zeros((n, p)), np.zeros(n), np.zeros(p)
         )
+
+    @staticmethod
+    def _extend(regressor, base_parameters, model, model_base):
+        """(positions in Phi_e of the controller's inertial parameters, Phi_e's
+        inertial positions and their columns, Phi_e's joint-term positions);
+        ValueError unless ``model`` extends ``regressor``."""
+        cols = check_model_and_base(model, model_base)
+        n = int(regressor.num_joints)
+        if int(model.num_joints) != n:
+            raise ValueError(f"model has {model.num_joints} joints, the regressor {n}")
+        inertial = np.flatnonzero(cols < 10 * n).astype(np.intp)
+        terms = np.flatnonzero(cols >= 10 * n).astype(np.intp)
+        where = {int(c): k for k, c in enumerate(cols)}
+        own = (
+            np.arange(10 * n)
+            if base_parameters is None
+            else np.asarray(base_parameters.column_indices)
+        )
+        missing = [int(c) for c in own if int(c) not in where]
+        if missing:
+            raise ValueError(
+                "model_base lacks the controller's inertial base columns "
+                f"{missing[:5]}; use the same base_samples"
+            )
+        position = np.asarray([where[int(c)] for c in own], dtype=np.intp)
+        return position, inertial, cols[inertial].astype(np.intp), terms
+
+    def _extended(self, S_full, v_r, vdot_r, out):
+        # [S_r, Y_f(qdot_r, qddot_r)] in the model's base order
+        out[:, self._inertial_slot] = S_full[:, self._inertial_columns]
+        out[:, self._term_position] = self._joint_terms.columns(v_r, vdot_r)
+        return out
+
+    def slotine_li_regressor(self, q, v, v_r, vdot_r) -> np.ndarray:
+        """The tracking regressor (N x P, a new array): S_r, or
+        [S_r, Y_f(qdot_r, qddot_r)] in the model's base order with ``model``."""
+        if self._joint_terms is None:
+            return super().slotine_li_regressor(q, v, v_r, vdot_r)
+        n = self._n
+        S_full = self._regressor.slotine_li_unchecked(
+            *(np.ascontiguousarray(a, dtype=float) for a in (q, v, v_r, vdot_r)),
+            np.empty((n, 10 * n)),
+        )
+        return self._extended(S_full, v_r, vdot_r, np.empty((n, self._p)))
+
+    @property
+    def joint_terms(self):
+        """The JointTermFeedforward of ``model`` (its Y_f), or None."""
+        return self._joint_terms
+
+    @property
+    def inertial_positions(self) -> np.ndarray:
+        """Positions in the parameter vector of the controller's inertial
+        (base) parameters, in their order (all of them without ``model``)."""
+        if self._joint_terms is None:
+            return np.arange(self._p)
+        return self._inertial_position.copy()
 
     @property
     def estimator(self):
@@ -151,7 +252,10 @@ class CompositeAdaptiveController(RegressorLaw):
         S_full = self._regressor.slotine_li_unchecked(
             x[:n], x[n:], v_r, vdot_r, self._S_full
         )
-        S_r = np.take(S_full, self._cols, axis=1, out=self._S_r)
+        if self._joint_terms is None:
+            S_r = np.take(S_full, self._cols, axis=1, out=self._S_r)
+        else:
+            S_r = self._extended(S_full, v_r, vdot_r, self._S_r)
         self.timing["regressor"] += perf_counter() - t1
         drive = np.dot(e_s, S_r, out=self._drive)  # S_r^T e_s
         if tracking_sign != 1.0:

@@ -94,6 +94,7 @@ class CompositeAdaptiveController(RegressorController):
         - actuation
         - estimated_parameters
         - rejected_count
+        - inertial_parameters (with joint terms only)
 
     Args:
         regressor: drakeft.dynamics.InertialRegressor (``slotine_li``).
@@ -113,6 +114,17 @@ class CompositeAdaptiveController(RegressorController):
         time_step: h (s), > 0.
         robust, boundary_layer: the robust term; "none" (classical) by default.
         initial_parameters: Phi_hat_r(0); zeros by default.
+        model, model_base: the estimator's DynamicRegressor with joint terms
+            and its BaseParameters (see the online law): the law then adapts
+            Phi_e = [Phi_r; theta_f] with the tracking regressor
+            [S_r, Y_f(qdot_r, qddot_r)] and commands (27) + (27f); the
+            ``regressor``/``torque`` inputs are then ``model``'s samples (N x
+            P_e). The state output ``estimated_parameters`` is Phi_e (also
+            ``get_output_port_full_parameters``), while
+            ``get_output_port_estimated_parameters`` returns the port
+            ``inertial_parameters``: Phi_hat_r in the controller's P
+            coordinates, what the experiment logs against Phi_r. None: the
+            inertial law (no extra port).
     """
 
     def __init__(
@@ -131,6 +143,8 @@ class CompositeAdaptiveController(RegressorController):
         robust: str = "none",
         boundary_layer: float = 0.5,
         initial_parameters=None,
+        model=None,
+        model_base=None,
     ):
         law = OnlineCompositeAdaptiveController(
             regressor,
@@ -146,6 +160,8 @@ class CompositeAdaptiveController(RegressorController):
             robust=robust,
             boundary_layer=boundary_layer,
             initial_parameters=initial_parameters,
+            model=model,
+            model_base=model_base,
         )
         super().__init__(law, initial_extra_state=law.initial_state())
         n, p = self._n, self._p
@@ -161,6 +177,20 @@ class CompositeAdaptiveController(RegressorController):
             ),
             prerequisites_of_calc={self.xd_ticket()},
         )
+        self._inertial = None
+        if law.joint_terms is not None:
+            slots = law.inertial_positions
+
+            def inertial(context, out):
+                phi = context.get_discrete_state(self._phi_index).get_value()
+                out.SetFromVector(phi[slots])
+
+            self._inertial = self.DeclareVectorOutputPort(
+                "inertial_parameters",
+                BasicVector(slots.size),
+                inertial,
+                prerequisites_of_calc={self.xd_ticket()},
+            )
 
     @property
     def law(self):
@@ -171,6 +201,17 @@ class CompositeAdaptiveController(RegressorController):
     def control_law(self):
         """The drakeft.online.controllers.CompositeAdaptiveController it runs."""
         return self._law
+
+    def get_output_port_estimated_parameters(self):
+        """Phi_hat_r (P): the state port ``estimated_parameters`` without
+        joint terms, else the port ``inertial_parameters``."""
+        if self._inertial is not None:
+            return self._inertial
+        return self._estimated_parameters
+
+    def get_output_port_full_parameters(self):
+        """The law's whole parameter estimate (Phi_e with joint terms)."""
+        return self._estimated_parameters
 
     def get_input_port_regressor(self):
         return self._measurement_regressor

@@ -1,0 +1,96 @@
+"""The composite controller with friction in the plant (issue 20, item 3).
+
+Baxter, ideal sensors, defaults (controller: !Composite, estimator: none):
+tracking RMSE after 5 s without friction, with friction compensated (the law
+on [Phi_r; theta_f]) and with friction uncompensated
+(compensate_joint_terms: false), and the controller's friction estimate at the
+end against the plant's true values (the oracle).
+
+    OPENBLAS_NUM_THREADS=1 PYTHONPATH=$PWD nice -n 5 \
+        python benchmarks/bench_composite_friction.py [--duration 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import numpy as np
+
+from drakeft.experiments.dynamic import DynamicExperimentConfig
+from drakeft.experiments.dynamic.build import robot_of
+from drakeft.experiments.dynamic.config import Composite, FrictionConfig, NoEstimator
+from drakeft.experiments.dynamic.joint_terms import joint_terms
+from drakeft.experiments.dynamic.run import run_dynamic_experiment
+
+VISCOUS = [1.0, 1.0, 0.5, 0.5, 0.2, 0.2, 0.05]
+COULOMB = [0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05]
+ARMATURE = [0.05, 0.05, 0.02, 0.02, 0.005, 0.005, 0.005]
+FRICTION = FrictionConfig(viscous=VISCOUS, coulomb=COULOMB, coulomb_velocity=0.05)
+
+
+def settled_rmse(result, start: float = 5.0) -> float:
+    k = result.t >= start
+    e = result.q[k] - result.q_d[k]
+    return float(np.sqrt(np.mean(e**2)))
+
+
+def run(duration: float, friction, compensate: bool, armature=()) -> dict:
+    """One run's figures: tracking RMSE after 5 s and, when compensated, the
+    controller's joint-term estimate against the plant's values."""
+    kwargs = {} if friction is None else {"friction": friction}
+    if armature:
+        kwargs["armature"] = list(armature)
+    config = DynamicExperimentConfig(
+        duration=duration,
+        controller=Composite(compensate_joint_terms=compensate),
+        estimator=NoEstimator(),
+        **kwargs,
+    )
+    held = {}
+    result = run_dynamic_experiment(config, monitor=lambda s: held.update(sim=s))
+    out = {"tracking_rmse_after_5s": settled_rmse(result)}
+    out["final_rel_error_inertial"] = result.metrics.get("final_rel_error")
+    sim = held["sim"]
+    ctrl = sim.get_system().GetSubsystemByName("controller")
+    law = ctrl.control_law
+    if law.joint_terms is not None:
+        phi = ctrl.get_output_port_full_parameters().Eval(
+            ctrl.GetMyContextFromRoot(sim.get_context())
+        )
+        terms = joint_terms(config, robot_of(config))
+        where = [i for i, c in enumerate(terms.base.column_indices) if c >= 70]
+        est, true = phi[where], terms.phi_r[where]
+        out["joint_term_names"] = [terms.base.names[i] for i in where]
+        out["friction_names"] = list(law.joint_terms.parameter_names)
+        out["friction_estimate"] = est.tolist()
+        out["friction_true"] = true.tolist()
+        out["friction_rel_error"] = float(
+            np.linalg.norm(est - true) / np.linalg.norm(true)
+        )
+        out["friction_max_abs_error"] = float(np.max(np.abs(est - true)))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--duration", type=float, default=10.0)
+    args = parser.parse_args()
+    rows = {
+        "no friction": run(args.duration, None, True),
+        "friction, compensated": run(args.duration, FRICTION, True),
+        "friction, compensate_joint_terms: false": run(args.duration, FRICTION, False),
+        "friction + armature, compensated": run(
+            args.duration, FRICTION, True, ARMATURE
+        ),
+    }
+    base = rows["no friction"]["tracking_rmse_after_5s"]
+    for r in rows.values():
+        r["ratio_to_frictionless"] = r["tracking_rmse_after_5s"] / base
+    rows["load_average"] = os.getloadavg()
+    print(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()
