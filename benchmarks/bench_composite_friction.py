@@ -1,13 +1,14 @@
 """The composite controller with friction in the plant (issue 20, item 3).
 
-Baxter, ideal sensors, defaults (controller: !Composite, estimator: none):
+Baxter (or ``--robot panda``), ideal sensors, defaults (controller: !Composite,
+estimator: none):
 tracking RMSE after 5 s without friction, with friction compensated (the law
 on [Phi_r; theta_f]) and with friction uncompensated
 (compensate_joint_terms: false), and the controller's friction estimate at the
 end against the plant's true values (the oracle).
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=$PWD nice -n 5 \
-        python benchmarks/bench_composite_friction.py [--duration 10]
+        python benchmarks/bench_composite_friction.py [--duration 10] [--robot panda]
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from drakeft.experiments.dynamic.build import robot_of
 from drakeft.experiments.dynamic.config import Composite, FrictionConfig, NoEstimator
 from drakeft.experiments.dynamic.joint_terms import joint_terms
 from drakeft.experiments.dynamic.run import run_dynamic_experiment
+from drakeft.experiments.robot import RobotConfig
 
 VISCOUS = [1.0, 1.0, 0.5, 0.5, 0.2, 0.2, 0.05]
 COULOMB = [0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05]
@@ -36,13 +38,16 @@ def settled_rmse(result, start: float = 5.0) -> float:
     return float(np.sqrt(np.mean(e**2)))
 
 
-def run(duration: float, friction, compensate: bool, armature=()) -> dict:
+def run(
+    duration: float, friction, compensate: bool, armature=(), robot="baxter"
+) -> dict:
     """One run's figures: tracking RMSE after 5 s and, when compensated, the
     controller's joint-term estimate against the plant's values."""
     kwargs = {} if friction is None else {"friction": friction}
     if armature:
         kwargs["armature"] = list(armature)
     config = DynamicExperimentConfig(
+        robot=RobotConfig(name=robot),
         duration=duration,
         controller=Composite(compensate_joint_terms=compensate),
         estimator=NoEstimator(),
@@ -60,7 +65,9 @@ def run(duration: float, friction, compensate: bool, armature=()) -> dict:
             ctrl.GetMyContextFromRoot(sim.get_context())
         )
         terms = joint_terms(config, robot_of(config))
-        where = [i for i, c in enumerate(terms.base.column_indices) if c >= 70]
+        n = terms.model.num_joints
+        cols = terms.base.column_indices
+        where = [i for i, c in enumerate(cols) if c >= 10 * n]
         est, true = phi[where], terms.phi_r[where]
         out["joint_term_names"] = [terms.base.names[i] for i in where]
         out["friction_names"] = list(law.joint_terms.parameter_names)
@@ -76,14 +83,14 @@ def run(duration: float, friction, compensate: bool, armature=()) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--robot", default="baxter", help="baxter or panda")
     args = parser.parse_args()
+    d, r = args.duration, args.robot
     rows = {
-        "no friction": run(args.duration, None, True),
-        "friction, compensated": run(args.duration, FRICTION, True),
-        "friction, compensate_joint_terms: false": run(args.duration, FRICTION, False),
-        "friction + armature, compensated": run(
-            args.duration, FRICTION, True, ARMATURE
-        ),
+        "no friction": run(d, None, True, robot=r),
+        "friction, compensated": run(d, FRICTION, True, robot=r),
+        "friction, compensate_joint_terms: false": run(d, FRICTION, False, robot=r),
+        "friction + armature, compensated": run(d, FRICTION, True, ARMATURE, r),
     }
     base = rows["no friction"]["tracking_rmse_after_5s"]
     for r in rows.values():
