@@ -9,6 +9,7 @@ end against the plant's true values (the oracle).
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=$PWD nice -n 5 \
         python benchmarks/bench_composite_friction.py [--duration 10] [--robot panda]
+            [--controller na2015]
 """
 
 from __future__ import annotations
@@ -21,7 +22,12 @@ import numpy as np
 
 from drakeft.experiments.dynamic import DynamicExperimentConfig
 from drakeft.experiments.dynamic.build import robot_of
-from drakeft.experiments.dynamic.config import Composite, FrictionConfig, NoEstimator
+from drakeft.experiments.dynamic.config import (
+    Composite,
+    FrictionConfig,
+    Na2015,
+    NoEstimator,
+)
 from drakeft.experiments.dynamic.joint_terms import joint_terms
 from drakeft.experiments.dynamic.run import run_dynamic_experiment
 from drakeft.experiments.robot import RobotConfig
@@ -39,19 +45,25 @@ def settled_rmse(result, start: float = 5.0) -> float:
 
 
 def run(
-    duration: float, friction, compensate: bool, armature=(), robot="baxter"
+    duration: float,
+    friction,
+    compensate: bool,
+    armature=(),
+    robot="baxter",
+    controller="composite",
 ) -> dict:
     """One run's figures: tracking RMSE after 5 s and, when compensated, the
     controller's joint-term estimate against the plant's values."""
     kwargs = {} if friction is None else {"friction": friction}
     if armature:
         kwargs["armature"] = list(armature)
+    if controller == "na2015":  # reads the default estimator's information
+        kwargs["controller"] = Na2015()
+    else:
+        kwargs["controller"] = Composite(compensate_joint_terms=compensate)
+        kwargs["estimator"] = NoEstimator()
     config = DynamicExperimentConfig(
-        robot=RobotConfig(name=robot),
-        duration=duration,
-        controller=Composite(compensate_joint_terms=compensate),
-        estimator=NoEstimator(),
-        **kwargs,
+        robot=RobotConfig(name=robot), duration=duration, **kwargs
     )
     held = {}
     result = run_dynamic_experiment(config, monitor=lambda s: held.update(sim=s))
@@ -59,7 +71,7 @@ def run(
     out["final_rel_error_inertial"] = result.metrics.get("final_rel_error")
     sim = held["sim"]
     ctrl = sim.get_system().GetSubsystemByName("controller")
-    law = ctrl.control_law
+    law = getattr(ctrl, "control_law", None) or ctrl.law
     if law.joint_terms is not None:
         phi = ctrl.get_output_port_full_parameters().Eval(
             ctrl.GetMyContextFromRoot(sim.get_context())
@@ -84,14 +96,18 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--robot", default="baxter", help="baxter or panda")
+    parser.add_argument("--controller", default="composite", help="or na2015")
     args = parser.parse_args()
-    d, r = args.duration, args.robot
+    d, r, c = args.duration, args.robot, args.controller
     rows = {
-        "no friction": run(d, None, True, robot=r),
-        "friction, compensated": run(d, FRICTION, True, robot=r),
-        "friction, compensate_joint_terms: false": run(d, FRICTION, False, robot=r),
-        "friction + armature, compensated": run(d, FRICTION, True, ARMATURE, r),
+        "no friction": run(d, None, True, robot=r, controller=c),
+        "friction, compensated": run(d, FRICTION, True, robot=r, controller=c),
     }
+    if c != "na2015":  # Na2015 reads the information: no opt-out
+        rows["friction, compensate_joint_terms: false"] = run(
+            d, FRICTION, False, robot=r
+        )
+    rows["friction + armature, compensated"] = run(d, FRICTION, True, ARMATURE, r, c)
     base = rows["no friction"]["tracking_rmse_after_5s"]
     for r in rows.values():
         r["ratio_to_frictionless"] = r["tracking_rmse_after_5s"] / base

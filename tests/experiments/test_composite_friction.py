@@ -2,18 +2,17 @@
 identifies. Baxter, friction in the plant, ideal sensors, 10 s, defaults
 (benchmarks/bench_composite_friction.py's runs): tracking RMSE after 5 s
 within 3x the frictionless run (uncompensated: several hundred times), and the
-controller's own friction estimate at the plant's true values (the oracle)."""
+controller's own friction estimate at the plant's true values (the oracle);
+the same for Na2015 on the estimator's information."""
 
 import importlib.util
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from drakeft.experiments.dynamic import DynamicExperimentConfig
 from drakeft.experiments.dynamic.config import Composite, Na2015
 from drakeft.experiments.dynamic.validation import validate
-from drakeft.schema import ConfigError
 
 _PATH = (
     Path(__file__).resolve().parents[2] / "benchmarks" / "bench_composite_friction.py"
@@ -38,8 +37,16 @@ def test_composite_compensates_friction_and_identifies_it():
     )
 
 
-def test_na2015_with_friction_is_still_a_config_error_composite_is_not():
-    bad = DynamicExperimentConfig(friction=bench.FRICTION, controller=Na2015())
-    with pytest.raises(ConfigError, match="compensates the declared"):
-        validate(bad)
-    validate(DynamicExperimentConfig(friction=bench.FRICTION, controller=Composite()))
+def test_na2015_compensates_friction_and_identifies_it():
+    free = bench.run(10.0, None, True, controller="na2015")
+    on = bench.run(10.0, bench.FRICTION, True, controller="na2015")
+    assert free["tracking_rmse_after_5s"] < 5e-5
+    assert on["tracking_rmse_after_5s"] <= 3 * free["tracking_rmse_after_5s"]
+    assert on["friction_rel_error"] < 1e-3
+
+
+def test_composite_and_na2015_with_friction_are_valid_configs():
+    for controller in (Composite(), Na2015()):
+        validate(
+            DynamicExperimentConfig(friction=bench.FRICTION, controller=controller)
+        )

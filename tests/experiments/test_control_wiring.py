@@ -103,16 +103,20 @@ def test_information_reader_without_information_is_a_drive_error(config):
     from drakeft.drive.drivable import DriveError
     from drakeft.experiments.dynamic.build import make_dynamic_diagram
     from drakeft.experiments.dynamic.config import Na2015
+    from drakeft.experiments.dynamic.estimators import OnlineEstimator
     from drakeft.experiments.dynamic.wiring import InformationError
 
-    # Na2015 reads the information matrix; with joint terms it has their
-    # columns too, which the controller cannot read.
-    bad = dataclasses.replace(config, controller=Na2015())
-    # The config's own check refuses it first (issue 20: one line naming the
-    # controller and what to set), in the drive as in drakeft run.
-    from drakeft.schema import ConfigError
-
-    with pytest.raises((DriveError, ConfigError), match="compensates the declared"):
+    # Na2015 reads the information matrix: an estimator without one (RLS) is
+    # refused, by the drive as by drakeft run.
+    bad = dataclasses.replace(
+        config, controller=Na2015(), estimator=OnlineEstimator(kind="rls")
+    )
+    with pytest.raises(DriveError, match="information matrix"):
         build_drive_diagram(bad)
-    with pytest.raises((InformationError, ConfigError), match="compensates the"):
+    with pytest.raises(InformationError, match="information matrix"):
         make_dynamic_diagram(bad)
+    # With joint terms the information has their columns, and Na2015 runs on
+    # the estimator model's [Phi_r; theta_f] (issue 20, item 3): it is wired.
+    good = dataclasses.replace(config, controller=Na2015())
+    law = make_dynamic_diagram(good)[1].controller.law
+    assert law.joint_terms is not None and law.joint_terms.parameter_names

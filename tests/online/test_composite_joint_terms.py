@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from drakeft.dynamics import BaseParameters, DynamicRegressor, JointModel
-from drakeft.online.controllers import CompositeAdaptiveController
+from drakeft.online.controllers import CompositeAdaptiveController, Na2015Controller
 
 K1 = np.array([320.0, 185.0, 40.0, 42.0, 5.0, 10.0, 0.38])
 H = 5e-4
@@ -112,3 +112,57 @@ def test_model_without_the_inertial_base_columns_raises(baxter_model):
         CompositeAdaptiveController(
             regressor, base, K1=K1, lambda_=LAMBDA, model=model, model_base=base
         )
+
+
+def test_na2015_without_joint_terms_is_the_inertial_law_bitwise(baxter_model):
+    regressor, base = baxter_model.regressor, baxter_model.base
+    kw = dict(
+        K1=K1, lambda_=LAMBDA, time_step=H, adaptation_gain=20.0, error_gain=100.0
+    )
+    old = Na2015Controller(regressor, base, **kw)
+    new = Na2015Controller(
+        regressor, base, model=DynamicRegressor(regressor), model_base=base, **kw
+    )
+    assert new.joint_terms is not None
+    n, p = 7, base.num_base
+    outs = []
+    for law in (old, new):
+        rng = np.random.default_rng(5)
+        phi, out = np.zeros(p), []
+        for _ in range(20):
+            x, xd, qdd = (
+                rng.uniform(-1, 1, 2 * n),
+                rng.uniform(-1, 1, 2 * n),
+                rng.uniform(-1, 1, n),
+            )
+            A = rng.normal(size=(p, p))
+            info = np.r_[(A @ A.T).ravel(), rng.normal(size=p)]
+            tau, phi = law.step(x[:n], x[n:], xd[:n], xd[n:], qdd, phi, info)
+            out.append(np.r_[tau, phi])
+        outs.append(np.array(out))
+    assert np.array_equal(outs[0], outs[1])
+
+
+def test_na2015_tracking_regressor_is_the_models(baxter_model, friction_model):
+    model, model_base = friction_model
+    law = Na2015Controller(
+        baxter_model.regressor,
+        baxter_model.base,
+        K1=K1,
+        lambda_=LAMBDA,
+        adaptation_gain=20.0,
+        error_gain=100.0,
+        model=model,
+        model_base=model_base,
+    )
+    p = model_base.num_base
+    assert law.num_parameters == p and law.information_size == p * (p + 1)
+    cols = np.asarray(model_base.column_indices)
+    rng = np.random.default_rng(2)
+    q, v, vdot = (rng.uniform(-1, 1, 7) for _ in range(3))
+    np.testing.assert_allclose(
+        law.slotine_li_regressor(q, v, v, vdot),
+        model.regressor(q, v, vdot)[:, cols],
+        rtol=1e-10,
+        atol=1e-10,
+    )

@@ -104,6 +104,10 @@ register_controller(
         adaptation_gain=c.adaptation_gain,
         error_gain=c.error_gain,
         initial_parameters=ctx.initial_parameters,
+        # with joint terms the estimator's information is on its model's
+        # [Phi_r; theta_f]: the law runs on those parameters too
+        model=ctx.estimator_regressor,
+        model_base=ctx.estimator_base,
         **_feedback(ctx),
     ),
     reads="information",
@@ -246,7 +250,10 @@ def _add_split_ft(builder, c, ctx, ports, estimator=None) -> EstimatorPorts:
 def _add_online(builder, c, ctx, ports) -> EstimatorPorts:
     from drakeft.online.registry import make_estimator
 
-    p = ctx.regressor.num_parameters if ctx.base is None else ctx.base.num_base
+    model, base = ctx.regressor, ctx.base
+    if ctx.estimator_regressor is not None:  # joint terms: the estimator's model
+        model, base = ctx.estimator_regressor, ctx.estimator_base
+    p = model.num_parameters if base is None else base.num_base
     estimator = make_estimator(
         {"kind": c.kind, **c.options}, p, ctx.regressor.num_joints
     )

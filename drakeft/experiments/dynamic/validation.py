@@ -207,7 +207,6 @@ def validate(config, num_joints: int | None = None) -> None:
     v.integer("base_samples", config.base_samples, low=MIN_BASE_SAMPLES)
     v.integer("base_seed", config.base_seed, low=0, high=2**32)
     _check_joint_terms(config, n)
-    _check_joint_term_controller(config)
     _check_excitation_file(config, n)
     _check_prior(config)
 
@@ -243,34 +242,6 @@ def _check_prior(config) -> None:
             expected,
             found=f"{v.short_repr(config.prior)} ({str(err).splitlines()[0]})",
         ) from err
-
-
-def _joint_terms_on(config) -> bool:
-    """Whether the estimator's model gets joint-term columns (the rule of
-    drakeft.experiments.dynamic.joint_model.estimator_model)."""
-    f = config.friction
-    own = load_robot(config.robot).config.coulomb_friction
-    coulomb = f.coulomb if len(f.coulomb) else own
-    return any(
-        any(float(x) != 0 for x in values)
-        for values in (f.viscous, coulomb, config.armature)
-    )
-
-
-def _check_joint_term_controller(config) -> None:
-    """Na2015 reads the inertial information only: with declared friction or
-    armature it would leave them uncompensated (and its wiring cannot take
-    the joint-term columns). Composite adapts them itself (issue 20)."""
-    c = config.controller
-    if isinstance(c, Na2015) and _joint_terms_on(config):
-        raise v.FieldError(
-            "controller",
-            "a controller that compensates the declared friction/armature "
-            "(!AdaptiveFiniteTime, the default, or !Composite; "
-            f"{controller_kind(config)} identifies the inertial base parameters "
-            "only: drop friction and armature to run it)",
-            controller_kind(config),
-        )
 
 
 def _check_joint_terms(config, n: int) -> None:

@@ -168,7 +168,7 @@ def add_estimation(
     if entry.reads == "parameter_target":
         builder.Connect(target, controller.get_input_port_estimator())
     elif entry.reads == "information":
-        if terms.selection is not None:
+        if terms.selection is not None and controller.law.joint_terms is None:
             raise InformationError(
                 f"controller {controller_kind(config)} reads the estimator's "
                 "information matrix, which has the joint-term columns too; run it "

@@ -25,6 +25,7 @@ __all__ = [
     "COMPOSITE_INITIAL_GAIN",
     "COMPOSITE_PREDICTION_WEIGHT",
     "CompositeAdaptiveController",
+    "ExtendedTrackingRegressor",
 ]
 
 #: The composite controller's defaults, the one source for the online law, its
@@ -37,6 +38,73 @@ __all__ = [
 COMPOSITE_FORGETTING = 5.0
 COMPOSITE_INITIAL_GAIN = 100.0
 COMPOSITE_PREDICTION_WEIGHT = 100.0
+
+
+class ExtendedTrackingRegressor:
+    """The tracking regressor on the estimator model's parameters
+    Phi_e = [Phi_r; theta_f]: [S_r(q, qdot, qdot_r, qddot_r), Y_f(qdot_r,
+    qddot_r)] in ``model_base``'s order (Y_f of JointTermFeedforward, the
+    model's own Coulomb smoothing), shared by the composite and the Na2015
+    laws. ValueError unless ``model`` (a DynamicRegressor) extends
+    ``regressor`` and its base keeps the controller's inertial base columns.
+
+    Attributes:
+        joint_terms: the JointTermFeedforward of (model, model_base).
+        num_parameters: P_e.
+        inertial_positions: positions in Phi_e of the controller's inertial
+            (base) parameters, in their order.
+    """
+
+    def __init__(self, regressor, base_parameters, model, model_base, lambda_):
+        cols = check_model_and_base(model, model_base)
+        n = int(regressor.num_joints)
+        if int(model.num_joints) != n:
+            raise ValueError(f"model has {model.num_joints} joints, the regressor {n}")
+        self.joint_terms = JointTermFeedforward(model, model_base, lambda_=lambda_)
+        self.num_parameters = int(cols.size)
+        self._slot = np.flatnonzero(cols < 10 * n).astype(np.intp)
+        self._columns = cols[self._slot].astype(np.intp)
+        self._terms = np.flatnonzero(cols >= 10 * n).astype(np.intp)
+        where = {int(c): k for k, c in enumerate(cols)}
+        own = (
+            np.arange(10 * n)
+            if base_parameters is None
+            else np.asarray(base_parameters.column_indices)
+        )
+        missing = [int(c) for c in own if int(c) not in where]
+        if missing:
+            raise ValueError(
+                "model_base lacks the controller's inertial base columns "
+                f"{missing[:5]}; use the same base_samples"
+            )
+        self.inertial_positions = np.asarray(
+            [where[int(c)] for c in own], dtype=np.intp
+        )
+
+    def embed(self, phi_r):
+        """Phi_e with ``phi_r`` in the inertial entries and theta_f = 0 (None
+        stays None)."""
+        if phi_r is None:
+            return None
+        phi = np.zeros(self.num_parameters)
+        phi[self.inertial_positions] = np.asarray(phi_r, dtype=float)
+        return phi
+
+    def assemble(self, S_full, v_r, vdot_r, out):
+        """[S_r, Y_f] into ``out`` (N x P_e) from the full inertial Slotine-Li
+        regressor ``S_full`` (N x 10 N); returns ``out``."""
+        out[:, self._slot] = S_full[:, self._columns]
+        out[:, self._terms] = self.joint_terms.columns(v_r, vdot_r)
+        return out
+
+    def regressor(self, inertial, q, v, v_r, vdot_r):
+        """[S_r, Y_f] (a new array) with the InertialRegressor ``inertial``."""
+        n = int(inertial.num_joints)
+        S_full = inertial.slotine_li_unchecked(
+            *(np.ascontiguousarray(a, dtype=float) for a in (q, v, v_r, vdot_r)),
+            np.empty((n, 10 * n)),
+        )
+        return self.assemble(S_full, v_r, vdot_r, np.empty((n, self.num_parameters)))
 
 
 class CompositeAdaptiveController(RegressorLaw):
@@ -106,22 +174,14 @@ class CompositeAdaptiveController(RegressorLaw):
         p = int(base_parameters.num_base) if base_parameters is not None else 10 * n
         if initial_parameters is not None and np.iscomplexobj(initial_parameters):
             raise ValueError("initial_parameters must be real, got complex")
-        self._joint_terms = None
-        p_inertial = p
+        self._ext = None
+        phi_r0 = initial_parameters
         if model is not None:
-            extended = self._extend(regressor, base_parameters, model, model_base)
-            self._joint_terms = JointTermFeedforward(model, model_base, lambda_=lambda_)
-            (
-                self._inertial_position,
-                self._inertial_slot,
-                self._inertial_columns,
-                self._term_position,
-            ) = extended
-            p = int(model.num_parameters if model_base is None else model_base.num_base)
-            if initial_parameters is not None:
-                phi0 = np.zeros(p)
-                phi0[self._inertial_position] = np.asarray(initial_parameters, float)
-                initial_parameters = phi0
+            self._ext = ExtendedTrackingRegressor(
+                regressor, base_parameters, model, model_base, lambda_
+            )
+            p = self._ext.num_parameters
+            initial_parameters = self._ext.embed(initial_parameters)
         self._weight = check_scalar("prediction_weight", prediction_weight)
         self._sqrt_weight = math.sqrt(self._weight)
         self._estimator_law = CompositeEstimator(
@@ -141,18 +201,13 @@ class CompositeAdaptiveController(RegressorLaw):
             time_step=time_step,
             robust=robust,
             boundary_layer=boundary_layer,
-            initial_parameters=(
-                initial_parameters
-                if self._joint_terms is None or initial_parameters is None
-                else initial_parameters[self._inertial_position]
-            ),
+            initial_parameters=phi_r0,
         )
-        if self._joint_terms is not None:
+        if self._ext is not None:
             self._p = p
             self._phi0 = (
                 initial_parameters if initial_parameters is not None else np.zeros(p)
             )
-        self._p_inertial = p_inertial
         self._buf = np.empty((3, n))
         self._S_r = np.empty((n, p))
         self._drive = np.empty(p)
@@ -165,62 +220,25 @@ class CompositeAdaptiveController(RegressorLaw):
             law.initial_state(), self._h, np.zeros((n, p)), np.zeros(n), np.zeros(p)
         )
 
-    @staticmethod
-    def _extend(regressor, base_parameters, model, model_base):
-        """(positions in Phi_e of the controller's inertial parameters, Phi_e's
-        inertial positions and their columns, Phi_e's joint-term positions);
-        ValueError unless ``model`` extends ``regressor``."""
-        cols = check_model_and_base(model, model_base)
-        n = int(regressor.num_joints)
-        if int(model.num_joints) != n:
-            raise ValueError(f"model has {model.num_joints} joints, the regressor {n}")
-        inertial = np.flatnonzero(cols < 10 * n).astype(np.intp)
-        terms = np.flatnonzero(cols >= 10 * n).astype(np.intp)
-        where = {int(c): k for k, c in enumerate(cols)}
-        own = (
-            np.arange(10 * n)
-            if base_parameters is None
-            else np.asarray(base_parameters.column_indices)
-        )
-        missing = [int(c) for c in own if int(c) not in where]
-        if missing:
-            raise ValueError(
-                "model_base lacks the controller's inertial base columns "
-                f"{missing[:5]}; use the same base_samples"
-            )
-        position = np.asarray([where[int(c)] for c in own], dtype=np.intp)
-        return position, inertial, cols[inertial].astype(np.intp), terms
-
-    def _extended(self, S_full, v_r, vdot_r, out):
-        # [S_r, Y_f(qdot_r, qddot_r)] in the model's base order
-        out[:, self._inertial_slot] = S_full[:, self._inertial_columns]
-        out[:, self._term_position] = self._joint_terms.columns(v_r, vdot_r)
-        return out
-
     def slotine_li_regressor(self, q, v, v_r, vdot_r) -> np.ndarray:
         """The tracking regressor (N x P, a new array): S_r, or
         [S_r, Y_f(qdot_r, qddot_r)] in the model's base order with ``model``."""
-        if self._joint_terms is None:
+        if self._ext is None:
             return super().slotine_li_regressor(q, v, v_r, vdot_r)
-        n = self._n
-        S_full = self._regressor.slotine_li_unchecked(
-            *(np.ascontiguousarray(a, dtype=float) for a in (q, v, v_r, vdot_r)),
-            np.empty((n, 10 * n)),
-        )
-        return self._extended(S_full, v_r, vdot_r, np.empty((n, self._p)))
+        return self._ext.regressor(self._regressor, q, v, v_r, vdot_r)
 
     @property
     def joint_terms(self):
         """The JointTermFeedforward of ``model`` (its Y_f), or None."""
-        return self._joint_terms
+        return None if self._ext is None else self._ext.joint_terms
 
     @property
     def inertial_positions(self) -> np.ndarray:
         """Positions in the parameter vector of the controller's inertial
         (base) parameters, in their order (all of them without ``model``)."""
-        if self._joint_terms is None:
+        if self._ext is None:
             return np.arange(self._p)
-        return self._inertial_position.copy()
+        return self._ext.inertial_positions.copy()
 
     @property
     def estimator(self):
@@ -252,10 +270,10 @@ class CompositeAdaptiveController(RegressorLaw):
         S_full = self._regressor.slotine_li_unchecked(
             x[:n], x[n:], v_r, vdot_r, self._S_full
         )
-        if self._joint_terms is None:
+        if self._ext is None:
             S_r = np.take(S_full, self._cols, axis=1, out=self._S_r)
         else:
-            S_r = self._extended(S_full, v_r, vdot_r, self._S_r)
+            S_r = self._ext.assemble(S_full, v_r, vdot_r, self._S_r)
         self.timing["regressor"] += perf_counter() - t1
         drive = np.dot(e_s, S_r, out=self._drive)  # S_r^T e_s
         if tracking_sign != 1.0:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from drakeft.online.controllers.checks import check_scalar
+from drakeft.online.controllers.composite import ExtendedTrackingRegressor
 from drakeft.online.controllers.regressor_law import RegressorLaw
 
 __all__ = ["Na2015Controller"]
@@ -40,6 +41,12 @@ class Na2015Controller(RegressorLaw):
         adaptation_gain: Gamma, > 0.
         error_gain: kappa (1/(units of U_c) per second / Gamma), > 0.
         initial_parameters: Phi_hat_r(0); zeros by default.
+        model, model_base: the estimator's DynamicRegressor with joint terms
+            and its BaseParameters: the law then runs on the model's
+            parameters Phi_e = [Phi_r; theta_f] with the tracking regressor
+            [S_r, Y_f(qdot_r, qddot_r)] (ExtendedTrackingRegressor), so tau is
+            (27) + (27f) with its own theta_hat_f, and ``information`` is the
+            estimator's on Phi_e (P_e (P_e + 1)). None: the inertial law.
     """
 
     def __init__(
@@ -56,7 +63,14 @@ class Na2015Controller(RegressorLaw):
         robust: str = "none",
         boundary_layer: float = 0.5,
         initial_parameters=None,
+        model=None,
+        model_base=None,
     ):
+        self._ext = None
+        if model is not None:
+            self._ext = ExtendedTrackingRegressor(
+                regressor, base_parameters, model, model_base, lambda_
+            )
         self._gamma = check_scalar("adaptation_gain (Gamma)", adaptation_gain)
         self._kappa = check_scalar("error_gain (kappa)", error_gain)
         super().__init__(
@@ -70,7 +84,29 @@ class Na2015Controller(RegressorLaw):
             boundary_layer=boundary_layer,
             initial_parameters=initial_parameters,
         )
+        if self._ext is not None:
+            self._p = self._ext.num_parameters
+            phi0 = self._ext.embed(initial_parameters)
+            self._phi0 = phi0 if phi0 is not None else np.zeros(self._p)
         self._eye = np.eye(self._p)
+
+    def slotine_li_regressor(self, q, v, v_r, vdot_r) -> np.ndarray:
+        """S_r, or [S_r, Y_f(qdot_r, qddot_r)] with ``model`` (N x P)."""
+        if self._ext is None:
+            return super().slotine_li_regressor(q, v, v_r, vdot_r)
+        return self._ext.regressor(self._regressor, q, v, v_r, vdot_r)
+
+    @property
+    def joint_terms(self):
+        """The JointTermFeedforward of ``model`` (its Y_f), or None."""
+        return None if self._ext is None else self._ext.joint_terms
+
+    @property
+    def inertial_positions(self) -> np.ndarray:
+        """Positions in Phi_hat of the controller's inertial parameters."""
+        if self._ext is None:
+            return np.arange(self._p)
+        return self._ext.inertial_positions.copy()
 
     @property
     def information_size(self) -> int:

@@ -5,6 +5,8 @@ Layer: systems. The law is drakeft.online.controllers.Na2015Controller.
 
 from __future__ import annotations
 
+from pydrake.systems.framework import BasicVector
+
 from drakeft.online.controllers.na2015 import (
     Na2015Controller as OnlineNa2015Controller,
 )
@@ -53,6 +55,11 @@ class Na2015Controller(RegressorController):
         adaptation_gain: Gamma, > 0.
         error_gain: kappa (1/(units of U_c) per second / Gamma), > 0.
         initial_parameters: Phi_hat_r(0); zeros by default.
+        model, model_base: the estimator's DynamicRegressor with joint terms
+            and its BaseParameters: the law on [Phi_r; theta_f] (see the
+            online law); ``get_output_port_estimated_parameters`` is then the
+            port ``inertial_parameters`` (Phi_hat_r) and
+            ``get_output_port_full_parameters`` the whole estimate.
     """
 
     def __init__(
@@ -69,6 +76,8 @@ class Na2015Controller(RegressorController):
         robust: str = "none",
         boundary_layer: float = 0.5,
         initial_parameters=None,
+        model=None,
+        model_base=None,
     ):
         law = OnlineNa2015Controller(
             regressor,
@@ -82,9 +91,36 @@ class Na2015Controller(RegressorController):
             robust=robust,
             boundary_layer=boundary_layer,
             initial_parameters=initial_parameters,
+            model=model,
+            model_base=model_base,
         )
         self._information_size = law.information_size
         super().__init__(law)
+        self._inertial = None
+        if law.joint_terms is not None:
+            slots = law.inertial_positions
+
+            def inertial(context, out):
+                phi = context.get_discrete_state(self._phi_index).get_value()
+                out.SetFromVector(phi[slots])
+
+            self._inertial = self.DeclareVectorOutputPort(
+                "inertial_parameters",
+                BasicVector(slots.size),
+                inertial,
+                prerequisites_of_calc={self.xd_ticket()},
+            )
+
+    def get_output_port_estimated_parameters(self):
+        """Phi_hat_r (P): the state port ``estimated_parameters`` without
+        joint terms, else the port ``inertial_parameters``."""
+        if self._inertial is not None:
+            return self._inertial
+        return self._estimated_parameters
+
+    def get_output_port_full_parameters(self):
+        """The law's whole parameter estimate (Phi_e with joint terms)."""
+        return self._estimated_parameters
 
     def _estimator_size(self) -> int:
         return self._information_size
