@@ -32,6 +32,8 @@ def test_composite_compensates_friction_and_identifies_it():
     assert off["tracking_rmse_after_5s"] > 100 * base  # friction matters here
     assert "friction_estimate" not in off
     assert on["friction_rel_error"] < 1e-3
+    # the logged inertial estimate (the block's inertial_parameters port)
+    assert on["final_rel_error_inertial"] < 1e-3 < off["final_rel_error_inertial"]
     np.testing.assert_allclose(
         on["friction_estimate"], on["friction_true"], rtol=1e-3, atol=1e-4
     )

@@ -106,7 +106,10 @@ class SlotineLi:
 @dataclasses.dataclass
 class Na2015:
     """The estimation-error law after [26] (Na et al. 2015); reads the
-    estimator's information [vec U_c; B_c].
+    estimator's information [vec U_c; B_c]. With declared friction or
+    armature that information is on the estimator model's [Phi_r; theta_f],
+    and the law runs on those parameters (tracking regressor
+    [S_r, Y_f(qdot_r, qddot_r)], feedforward (27) + (27f)).
 
     Attributes:
         adaptation_gain: Gamma (the same as Gamma_d): 20.

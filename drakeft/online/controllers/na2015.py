@@ -5,6 +5,8 @@ Layer: online. Imports numpy and drakeft.online only (no pydrake).
 
 from __future__ import annotations
 
+from time import perf_counter
+
 import numpy as np
 
 from drakeft.online.controllers.checks import check_scalar
@@ -94,7 +96,10 @@ class Na2015Controller(RegressorLaw):
         """S_r, or [S_r, Y_f(qdot_r, qddot_r)] with ``model`` (N x P)."""
         if self._ext is None:
             return super().slotine_li_regressor(q, v, v_r, vdot_r)
-        return self._ext.regressor(self._regressor, q, v, v_r, vdot_r)
+        t1 = perf_counter()
+        S = self._ext.regressor(self._regressor, q, v, v_r, vdot_r)
+        self.timing["regressor"] += perf_counter() - t1
+        return S
 
     @property
     def joint_terms(self):
