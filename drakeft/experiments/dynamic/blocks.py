@@ -11,6 +11,8 @@ Layer: builders.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from pydrake.systems.primitives import Multiplexer
 
@@ -102,6 +104,10 @@ register_controller(
         adaptation_gain=c.adaptation_gain,
         error_gain=c.error_gain,
         initial_parameters=ctx.initial_parameters,
+        # with joint terms the estimator's information is on its model's
+        # [Phi_r; theta_f]: the law runs on those parameters too
+        model=ctx.estimator_regressor,
+        model_base=ctx.estimator_base,
         **_feedback(ctx),
     ),
     reads="information",
@@ -117,6 +123,21 @@ register_controller(
     reads=None,
 )
 
+
+def _composite_compensates(c, ctx) -> bool:
+    return ctx.estimator_regressor is not None and c.compensate_joint_terms
+
+
+def _composite_wire(b, system, c, ctx, ports):
+    # With joint terms, the prediction-error samples are the estimator model's
+    # (its DynamicRegressor and base: the same columns and smoothing).
+    if _composite_compensates(c, ctx):
+        ctx = dataclasses.replace(
+            ctx, regressor=ctx.estimator_regressor, base=ctx.estimator_base
+        )
+    return wire_measurement(b, system, c.regressor, c.filter_time_constant, ctx, ports)
+
+
 register_controller(
     dyn.Composite,
     lambda c, ctx: CompositeAdaptiveController(
@@ -127,12 +148,12 @@ register_controller(
         max_trace=c.max_trace,
         prediction_weight=c.prediction_weight,
         initial_parameters=ctx.initial_parameters,
+        model=ctx.estimator_regressor if _composite_compensates(c, ctx) else None,
+        model_base=ctx.estimator_base if _composite_compensates(c, ctx) else None,
         **_feedback(ctx),
     ),
     reads=None,
-    wire=lambda b, system, c, ctx, ports: wire_measurement(
-        b, system, c.regressor, c.filter_time_constant, ctx, ports
-    ),
+    wire=_composite_wire,
 )
 
 
@@ -229,7 +250,10 @@ def _add_split_ft(builder, c, ctx, ports, estimator=None) -> EstimatorPorts:
 def _add_online(builder, c, ctx, ports) -> EstimatorPorts:
     from drakeft.online.registry import make_estimator
 
-    p = ctx.regressor.num_parameters if ctx.base is None else ctx.base.num_base
+    model, base = ctx.regressor, ctx.base
+    if ctx.estimator_regressor is not None:  # joint terms: the estimator's model
+        model, base = ctx.estimator_regressor, ctx.estimator_base
+    p = model.num_parameters if base is None else base.num_base
     estimator = make_estimator(
         {"kind": c.kind, **c.options}, p, ctx.regressor.num_joints
     )

@@ -106,7 +106,10 @@ class SlotineLi:
 @dataclasses.dataclass
 class Na2015:
     """The estimation-error law after [26] (Na et al. 2015); reads the
-    estimator's information [vec U_c; B_c].
+    estimator's information [vec U_c; B_c]. With declared friction or
+    armature that information is on the estimator model's [Phi_r; theta_f],
+    and the law runs on those parameters (tracking regressor
+    [S_r, Y_f(qdot_r, qddot_r)], feedforward (27) + (27f)).
 
     Attributes:
         adaptation_gain: Gamma (the same as Gamma_d): 20.
@@ -159,6 +162,12 @@ class Composite:
             through 1/(l s + 1), no acceleration) or "acceleration" (reads the
             plant's acceleration).
         filter_time_constant: l of the filtered regressor (s), >= 2 time_step.
+        compensate_joint_terms: with declared friction or armature, adapt
+            the estimator model's parameters [Phi_r; theta_f] (tracking
+            regressor [S_r, Y_f(qdot_r, qddot_r)], feedforward (27) + (27f)
+            with the controller's own theta_hat_f, prediction-error samples of
+            the model's own regressor); false: the inertial law alone, the
+            joint terms left uncompensated.
     """
 
     forgetting: float = COMPOSITE_FORGETTING
@@ -167,6 +176,7 @@ class Composite:
     prediction_weight: float = COMPOSITE_PREDICTION_WEIGHT
     regressor: str = "filtered"
     filter_time_constant: float = 0.02
+    compensate_joint_terms: bool = True
 
 
 #: Robust terms and leakage discretizations of AdaptiveFiniteTime.

@@ -11,7 +11,12 @@ from time import perf_counter
 import numpy as np
 
 from drakeft.kernels.controllers import robust_torque, sliding_errors
-from drakeft.online.controllers.checks import check_regressor_and_base, check_scalar
+from drakeft.online.controllers.checks import (
+    check_model_and_base,
+    check_regressor_and_base,
+    check_scalar,
+)
+from drakeft.online.controllers.joint_terms import JointTermFeedforward
 from drakeft.online.controllers.regressor_law import RegressorLaw
 from drakeft.online.dynamic_estimators import CompositeEstimator
 
@@ -20,6 +25,7 @@ __all__ = [
     "COMPOSITE_INITIAL_GAIN",
     "COMPOSITE_PREDICTION_WEIGHT",
     "CompositeAdaptiveController",
+    "ExtendedTrackingRegressor",
 ]
 
 #: The composite controller's defaults, the one source for the online law, its
@@ -32,6 +38,73 @@ __all__ = [
 COMPOSITE_FORGETTING = 5.0
 COMPOSITE_INITIAL_GAIN = 100.0
 COMPOSITE_PREDICTION_WEIGHT = 100.0
+
+
+class ExtendedTrackingRegressor:
+    """The tracking regressor on the estimator model's parameters
+    Phi_e = [Phi_r; theta_f]: [S_r(q, qdot, qdot_r, qddot_r), Y_f(qdot_r,
+    qddot_r)] in ``model_base``'s order (Y_f of JointTermFeedforward, the
+    model's own Coulomb smoothing), shared by the composite and the Na2015
+    laws. ValueError unless ``model`` (a DynamicRegressor) extends
+    ``regressor`` and its base keeps the controller's inertial base columns.
+
+    Attributes:
+        joint_terms: the JointTermFeedforward of (model, model_base).
+        num_parameters: P_e.
+        inertial_positions: positions in Phi_e of the controller's inertial
+            (base) parameters, in their order.
+    """
+
+    def __init__(self, regressor, base_parameters, model, model_base, lambda_):
+        cols = check_model_and_base(model, model_base)
+        n = int(regressor.num_joints)
+        if int(model.num_joints) != n:
+            raise ValueError(f"model has {model.num_joints} joints, the regressor {n}")
+        self.joint_terms = JointTermFeedforward(model, model_base, lambda_=lambda_)
+        self.num_parameters = int(cols.size)
+        self._slot = np.flatnonzero(cols < 10 * n).astype(np.intp)
+        self._columns = cols[self._slot].astype(np.intp)
+        self._terms = np.flatnonzero(cols >= 10 * n).astype(np.intp)
+        where = {int(c): k for k, c in enumerate(cols)}
+        own = (
+            np.arange(10 * n)
+            if base_parameters is None
+            else np.asarray(base_parameters.column_indices)
+        )
+        missing = [int(c) for c in own if int(c) not in where]
+        if missing:
+            raise ValueError(
+                "model_base lacks the controller's inertial base columns "
+                f"{missing[:5]}; use the same base_samples"
+            )
+        self.inertial_positions = np.asarray(
+            [where[int(c)] for c in own], dtype=np.intp
+        )
+
+    def embed(self, phi_r):
+        """Phi_e with ``phi_r`` in the inertial entries and theta_f = 0 (None
+        stays None)."""
+        if phi_r is None:
+            return None
+        phi = np.zeros(self.num_parameters)
+        phi[self.inertial_positions] = np.asarray(phi_r, dtype=float)
+        return phi
+
+    def assemble(self, S_full, v_r, vdot_r, out):
+        """[S_r, Y_f] into ``out`` (N x P_e) from the full inertial Slotine-Li
+        regressor ``S_full`` (N x 10 N); returns ``out``."""
+        out[:, self._slot] = S_full[:, self._columns]
+        out[:, self._terms] = self.joint_terms.columns(v_r, vdot_r)
+        return out
+
+    def regressor(self, inertial, q, v, v_r, vdot_r):
+        """[S_r, Y_f] (a new array) with the InertialRegressor ``inertial``."""
+        n = int(inertial.num_joints)
+        S_full = inertial.slotine_li_unchecked(
+            *(np.ascontiguousarray(a, dtype=float) for a in (q, v, v_r, vdot_r)),
+            np.empty((n, 10 * n)),
+        )
+        return self.assemble(S_full, v_r, vdot_r, np.empty((n, self.num_parameters)))
 
 
 class CompositeAdaptiveController(RegressorLaw):
@@ -63,7 +136,18 @@ class CompositeAdaptiveController(RegressorLaw):
         prediction_weight: r of the prediction-error weight R = r I, > 0: 100.
         time_step: h (s), > 0.
         robust, boundary_layer: the robust term; "none" (classical) by default.
-        initial_parameters: Phi_hat_r(0); zeros by default.
+        initial_parameters: Phi_hat_r(0) (P, the inertial coordinates);
+            zeros by default (and theta_hat_f(0) = 0 with ``model``).
+        model, model_base: the estimator's drakeft.dynamics.DynamicRegressor
+            with joint terms (friction, armature) and its BaseParameters (or
+            None): the law then runs on that model's parameters
+            Phi_e = [Phi_r; theta_f] (P_e, in ``model_base``'s order): the
+            tracking regressor is [S_r, Y_f(qdot_r, qddot_r)] (Y_f of
+            JointTermFeedforward, the model's own Coulomb smoothing), so
+            tau = (27) + (27f) with its own theta_hat_f, and S, y of ``step``
+            are the prediction-error samples of ``model`` (its
+            FilteredRegressor). ``model`` None: the inertial law above. See
+            docs/real_signals_defaults.md section 1 for the stability argument.
     """
 
     def __init__(
@@ -82,12 +166,22 @@ class CompositeAdaptiveController(RegressorLaw):
         robust: str = "none",
         boundary_layer: float = 0.5,
         initial_parameters=None,
+        model=None,
+        model_base=None,
     ):
         check_regressor_and_base(regressor, base_parameters)
         n = int(regressor.num_joints)
         p = int(base_parameters.num_base) if base_parameters is not None else 10 * n
         if initial_parameters is not None and np.iscomplexobj(initial_parameters):
             raise ValueError("initial_parameters must be real, got complex")
+        self._ext = None
+        phi_r0 = initial_parameters
+        if model is not None:
+            self._ext = ExtendedTrackingRegressor(
+                regressor, base_parameters, model, model_base, lambda_
+            )
+            p = self._ext.num_parameters
+            initial_parameters = self._ext.embed(initial_parameters)
         self._weight = check_scalar("prediction_weight", prediction_weight)
         self._sqrt_weight = math.sqrt(self._weight)
         self._estimator_law = CompositeEstimator(
@@ -107,8 +201,13 @@ class CompositeAdaptiveController(RegressorLaw):
             time_step=time_step,
             robust=robust,
             boundary_layer=boundary_layer,
-            initial_parameters=initial_parameters,
+            initial_parameters=phi_r0,
         )
+        if self._ext is not None:
+            self._p = p
+            self._phi0 = (
+                initial_parameters if initial_parameters is not None else np.zeros(p)
+            )
         self._buf = np.empty((3, n))
         self._S_r = np.empty((n, p))
         self._drive = np.empty(p)
@@ -120,6 +219,26 @@ class CompositeAdaptiveController(RegressorLaw):
         law.step_composite(
             law.initial_state(), self._h, np.zeros((n, p)), np.zeros(n), np.zeros(p)
         )
+
+    def slotine_li_regressor(self, q, v, v_r, vdot_r) -> np.ndarray:
+        """The tracking regressor (N x P, a new array): S_r, or
+        [S_r, Y_f(qdot_r, qddot_r)] in the model's base order with ``model``."""
+        if self._ext is None:
+            return super().slotine_li_regressor(q, v, v_r, vdot_r)
+        return self._ext.regressor(self._regressor, q, v, v_r, vdot_r)
+
+    @property
+    def joint_terms(self):
+        """The JointTermFeedforward of ``model`` (its Y_f), or None."""
+        return None if self._ext is None else self._ext.joint_terms
+
+    @property
+    def inertial_positions(self) -> np.ndarray:
+        """Positions in the parameter vector of the controller's inertial
+        (base) parameters, in their order (all of them without ``model``)."""
+        if self._ext is None:
+            return np.arange(self._p)
+        return self._ext.inertial_positions.copy()
 
     @property
     def estimator(self):
@@ -151,7 +270,10 @@ class CompositeAdaptiveController(RegressorLaw):
         S_full = self._regressor.slotine_li_unchecked(
             x[:n], x[n:], v_r, vdot_r, self._S_full
         )
-        S_r = np.take(S_full, self._cols, axis=1, out=self._S_r)
+        if self._ext is None:
+            S_r = np.take(S_full, self._cols, axis=1, out=self._S_r)
+        else:
+            S_r = self._ext.assemble(S_full, v_r, vdot_r, self._S_r)
         self.timing["regressor"] += perf_counter() - t1
         drive = np.dot(e_s, S_r, out=self._drive)  # S_r^T e_s
         if tracking_sign != 1.0:
