@@ -305,7 +305,10 @@ def test_19_a_line_with_the_wrong_number_of_fields_is_refused(copy, capsys):
     code, err = run_in_process(capsys, grid(copy.parent), "--out", copy, "--resume")
     assert code == 2
     line = one_line(err)
-    assert "results.csv line 2" in line and "21 fields" in line, line
+    from drakeft.campaigns.results import COLUMNS
+
+    fields = f"{len(COLUMNS) + 1} fields"
+    assert "results.csv line 2" in line and fields in line, line
     assert listing(copy) == before
 
 
@@ -519,13 +522,20 @@ def big_results(tmp_path_factory) -> tuple[bytes, bytes]:
         "update_cost_us": 80.0,
         "rejected_samples": 0.0,
         "excitation": 0.001,
+        "estimator_final_rel_error": 0.01,
+        "batch_ls_settled_rel_error": 0.001,
+        "floor_ratio": 10.0,
+        "num_parameters": 43.0,
+        "settings": "",
+        "cpu_time_s": 1.0,
         "wall_time_s": 1.0,
         "diverged": False,
         "error": "",
     }
     for cell in cells[:N_BIG]:
         row = {**cell.labels, **metrics, "cell": cell.key}
-        writer.writerow([repr(v) if type(v) is float else v for v in row.values()])
+        values = [row[c] for c in COLUMNS]  # KeyError: a column the rows lack
+        writer.writerow([repr(v) if type(v) is float else v for v in values])
     complete = buffer.getvalue().encode()
     return complete, complete + complete.splitlines(keepends=True)[-1][:-30]
 
