@@ -125,7 +125,8 @@ def choose_settings(spec: dict, config: DynamicExperimentConfig) -> ChosenSettin
         fields = {k: spec.get(k) for k in FT_FIELDS}
     if filtered:
         fields["filter_time_constant"] = given_l
-    estimator = dataclasses.replace(config.estimator, **fields)
+    # The campaign's estimators accumulate from t = 0 (no start_time).
+    estimator = dataclasses.replace(config.estimator, start_time=0.0, **fields)
     resolved, auto = resolve_auto_settings(
         dataclasses.replace(config, estimator=estimator)
     )

@@ -79,9 +79,12 @@ class EstimatorSystem(LeafSystem):
         estimator: an estimator object of the protocol above.
         time_step: h (s), > 0: the sampling period of the update; or None for
             measured steps.
+        start_time: periodic only: no accumulation before this time (s); the
+            state and the estimate stay at their initial values until then
+            (0, the default: from t = 0).
     """
 
-    def __init__(self, estimator, time_step: float | None):
+    def __init__(self, estimator, time_step: float | None, start_time: float = 0.0):
         super().__init__()
         missing = [a for a in _PROTOCOL if not hasattr(estimator, a)]
         if missing:
@@ -94,8 +97,17 @@ class EstimatorSystem(LeafSystem):
             and time_step > 0
         ):
             raise ValueError(f"time_step must be finite and > 0, got {time_step!r}")
+        if not (
+            isinstance(start_time, int | float)
+            and math.isfinite(start_time)
+            and start_time >= 0
+        ):
+            raise ValueError(f"start_time must be finite and >= 0, got {start_time!r}")
+        if start_time > 0 and time_step is None:
+            raise ValueError("start_time needs a periodic time_step")
         self._estimator = estimator
         self._h = None if time_step is None else float(time_step)
+        self._start = float(start_time)
         n = int(estimator.num_outputs)
         p = int(estimator.num_parameters)
         self._n, self._p = n, p
@@ -222,6 +234,8 @@ class EstimatorSystem(LeafSystem):
         return context.get_discrete_state(self._state_index).get_value()
 
     def _update(self, context, discrete_state):
+        if self._start > 0.0 and context.get_time() < self._start - 0.5 * self._h:
+            return  # before start_time: no accumulation (the estimate stays)
         t0 = time.perf_counter()
         S = self._regressor.Eval(context).reshape(self._n, self._p)
         y = self._torque.Eval(context)

@@ -95,6 +95,10 @@ def test_settings_come_from_the_dynamic_rule_and_a_set_field_stays(tmp_path):
             torque_noise_sigma=0.05,
         ),
     )
+    # the campaign's estimators accumulate from t = 0 (start_time 0)
+    dynamic = dataclasses.replace(
+        dynamic, estimator=dataclasses.replace(dynamic.estimator, start_time=0.0)
+    )
     resolved, auto = resolve_auto_settings(dynamic)
     assert set(auto) == {
         "estimator.forgetting",

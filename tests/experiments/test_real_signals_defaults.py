@@ -229,13 +229,27 @@ def test_noisy_signals_choose_the_unset_fields_only(tmp_path):
         "estimator.forgetting",
         "estimator.initial_information",
         "estimator.filter_time_constant",
+        "estimator.start_time",
     }
     e = resolved.estimator
-    # 30-s run, estimated velocity: 3 / T_s forgets the start-up transient
-    assert e.forgetting == pytest.approx(3.0 / 25.0)
+    # 30-s run, estimated velocity: the start-up transient (the first 5 s) is
+    # left out, and the memory is as long as the accumulation, 1 / (T - 5 s)
+    assert e.start_time == 5.0
+    assert e.forgetting == pytest.approx(1.0 / 25.0)
     _, own = _dynamic(tmp_path, FRICTION_YAML + "sensors: {torque_noise_sigma: 0.05}\n")
-    # the robot's velocity: a memory as long as the run, 1 / T
-    assert resolve_auto_settings(own)[0].estimator.forgetting == pytest.approx(1 / 30)
+    # the robot's velocity: from t = 0, a memory as long as the run, 1 / T
+    own_e = resolve_auto_settings(own)[0].estimator
+    assert own_e.forgetting == pytest.approx(1 / 30) and own_e.start_time == 0.0
+    # a set start_time is kept, and sets the memory
+    _, late = _dynamic(
+        tmp_path,
+        FRICTION_YAML
+        + NOISY_SENSORS
+        + "estimator: !DynamicFiniteTime {start_time: 10.0}\n",
+    )
+    resolved_late, auto_late = resolve_auto_settings(late)
+    assert "estimator.start_time" not in auto_late
+    assert resolved_late.estimator.forgetting == pytest.approx(1.0 / 20.0)
     assert 0.2 < e.filter_time_constant < 1.0  # 1/omega_rms of the reference
     assert 0 < e.initial_information < 1.0
     # the prior does not depend on the forgetting: a set forgetting keeps it
@@ -267,13 +281,15 @@ def test_noisy_signals_choose_the_unset_fields_only(tmp_path):
 
 
 def test_the_prior_scales_with_the_effective_noise(tmp_path):
-    """eta = lambda_min t_0, t_0 = 50 ms (sigma_tau / 0.2 N m)^2 with the
-    robot's velocity: 100x less torque noise is 100x less prior; a velocity
-    estimated from the encoders keeps t_0 >= 50 ms."""
+    """eta = lambda_min t_0, t_0 = 50 ms (sigma_tau / 0.2 N m)^2: 100x less
+    torque noise is 100x less prior; a velocity estimated from the encoders
+    and accumulated through the start-up keeps t_0 >= 50 ms."""
     from drakeft.experiments.dynamic.auto import resolve_auto_settings
 
-    def eta(sensors: str) -> float:
-        _, config = _dynamic(tmp_path, FRICTION_YAML + f"sensors: {sensors}\n")
+    def eta(sensors: str, estimator: str = "") -> float:
+        _, config = _dynamic(
+            tmp_path, FRICTION_YAML + f"sensors: {sensors}\n" + estimator
+        )
         return resolve_auto_settings(config)[0].estimator.initial_information
 
     fine = "encoder_resolution: 5.99e-06"  # 20 bits
@@ -281,9 +297,13 @@ def test_the_prior_scales_with_the_effective_noise(tmp_path):
     high = eta(f"{{{fine}, torque_noise_sigma: 0.2}}")
     low = eta(f"{{{fine}, torque_noise_sigma: 0.02}}")
     assert high / low == pytest.approx(100.0, rel=1e-9)
-    estimated = eta(f"{{{coarse}, torque_noise_sigma: 0.02, velocity: savitzky_golay}}")
+    sg = f"{{{coarse}, torque_noise_sigma: 0.02, velocity: savitzky_golay}}"
     own = eta(f"{{{coarse}, torque_noise_sigma: 0.02}}")
-    assert estimated == pytest.approx(100.0 * own, rel=1e-9)
+    # accumulated from t = 0, an estimated velocity keeps t_0 >= 50 ms
+    from_zero = eta(sg, "estimator: !DynamicFiniteTime {start_time: 0.0}\n")
+    assert from_zero == pytest.approx(100.0 * own, rel=1e-9)
+    # the default leaves the start-up out (start_time 5 s): the white-noise t_0
+    assert eta(sg) == pytest.approx(own, rel=1e-9)
 
 
 def test_run_prints_and_records_each_chosen_value(tmp_path, capsys):
@@ -293,15 +313,17 @@ def test_run_prints_and_records_each_chosen_value(tmp_path, capsys):
     captured = capsys.readouterr()
     assert code == 0, captured.err
     lines = [s for s in captured.err.splitlines() if "(unset;" in s]
-    assert len(lines) == 3
+    assert len(lines) == 4
     assert any(s.startswith("drakeft run: estimator.forgetting = ") for s in lines)
     m = json.loads((out / "metrics.json").read_text())
     assert set(m["auto_settings"]) == {
         "estimator.forgetting",
         "estimator.initial_information",
         "estimator.filter_time_constant",
+        "estimator.start_time",
     }
-    # 0.5-s run: 3 / T_s = 12 1/s, capped at the paper's 2
+    # 0.5-s run: start at T - T_s = 0.25 s, 1 / 0.25 s = 4 1/s capped at 2
+    assert m["auto_settings"]["estimator.start_time"]["value"] == 0.25
     assert m["auto_settings"]["estimator.forgetting"]["value"] == 2.0
     _assert_dynamic_interface(m)
 
@@ -389,3 +411,65 @@ def test_encoder_coarser_than_the_motion_is_one_line(tmp_path, capsys):
     assert "sensors.encoder_resolution" in err[0] and str(path) in err[0]
     assert "Traceback" not in captured.err + captured.out
     assert not out.exists()
+
+
+def test_estimator_start_time_leaves_the_first_samples_out():
+    """EstimatorSystem(start_time=t_s) accumulates exactly what a system
+    started at t = 0 accumulates from samples that begin at t_s: the same
+    number of information steps, the same U and B (the oracle is the plain
+    estimator stepped by hand on the samples after t_s)."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drakeft.online.estimators.finite_time import FiniteTimeEstimator
+    from drakeft.systems.estimators import EstimatorSystem
+
+    rng = np.random.default_rng(0)
+    n, p, h = 2, 3, 0.01
+    S = rng.standard_normal((n, p))
+    y = rng.standard_normal(n)
+
+    def run(start: float, until: float) -> np.ndarray:
+        b = DiagramBuilder()
+        est = FiniteTimeEstimator(p, n, forgetting=0.5, initial_information=0.1)
+        sys_ = b.AddSystem(EstimatorSystem(est, h, start_time=start))
+        s_src = b.AddSystem(ConstantVectorSource(S.ravel()))
+        y_src = b.AddSystem(ConstantVectorSource(y))
+        b.Connect(s_src.get_output_port(), sys_.get_input_port_regressor())
+        b.Connect(y_src.get_output_port(), sys_.get_input_port_torque())
+        d = b.Build()
+        sim = Simulator(d)
+        sim.AdvanceTo(until)
+        return sys_.estimator_state(d.GetSubsystemContext(sys_, sim.get_context()))
+
+    late = run(0.3, 0.505)
+    oracle = FiniteTimeEstimator(p, n, forgetting=0.5, initial_information=0.1)
+    x = oracle.initial_state()
+    for _ in range(round((0.5 - 0.3) / h) + 1):  # the updates at 0.3, ..., 0.5
+        oracle.step(x, h, S, y)
+    np.testing.assert_allclose(late, x, rtol=1e-12, atol=1e-14)
+    assert not np.allclose(late, run(0.0, 0.505))  # the first samples did count
+    with pytest.raises(ValueError, match="start_time"):
+        EstimatorSystem(FiniteTimeEstimator(p, n), h, start_time=-1.0)
+
+
+@pytest.mark.parametrize(
+    ("estimator", "why"),
+    [
+        ("{start_time: 30.0}", "in [0, duration"),
+        ("{start_time: 1.0, regressor: fused}", "fused"),
+    ],
+)
+def test_a_bad_start_time_is_one_line(tmp_path, capsys, estimator, why):
+    path, _ = _dynamic(
+        tmp_path,
+        FRICTION_YAML + NOISY_SENSORS + f"estimator: !DynamicFiniteTime {estimator}\n",
+    )
+    out = tmp_path / "out"
+    code = cli.main(["run", str(path), "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 2, captured.err
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and "estimator.start_time" in err[0] and why in err[0], err
+    assert "Traceback" not in captured.err + captured.out

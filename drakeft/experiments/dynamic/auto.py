@@ -15,24 +15,33 @@ with T_s the settled window of the metrics (duration - min(5 s, duration/2)):
 - declared measurement noise (torque noise, encoder quantization or an
   estimated velocity):
 
-  * forgetting delta = min(2, 1 / T): a memory as long as the run. For
-    constant parameters, forgetting buys nothing but costs samples: the
-    exponentially weighted least squares over [0, T] has the variance of
-    N_eff = (2 / delta) tanh(delta T / 2) seconds of samples, so its error is
-    about sqrt(T_s / N_eff) times the batch floor on the T_s settled seconds,
-    whatever the noise level (both scale with sigma). All it must forget is
-    the prior eta I (and the start-up transient of the filters); delta T = 1
-    keeps N_eff = 0.92 T (0.95x the floor of a 30-s run) while the prior
-    still decays by e^-1. The paper's delta = 2 over T = 30 s gives N_eff =
-    1 s: 5x the floor (5.5x measured in the benchmark); the first rule,
-    delta = 2 r^2 / T_s (r = 1.25), gave 1.3x. A larger delta only pays when
-    the parameters change (a payload): the estimate then re-converges within
-    about 1/delta, so a user tracking a change sets ``forgetting``.
-    With a velocity estimated from the encoders the start-up samples are
-    biased, not only noisy (the window's at-rest history; the large start-up
-    accelerations against its truncation): delta = min(2, 3 / T_s) forgets
-    them to e^-3 (Baxter, 17 bits, 0.05 N m: delta = 1/T kept them and
-    ended at 5.2-5.5x the floor; 0.125 1/s: 2.2x).
+  * start_time t_s: 0 with the robot's velocity; with a velocity estimated
+    from the encoders, T - T_s (the settled window's start, 5 s of a 30-s
+    run): the accumulation leaves the start-up out. Its samples are biased,
+    not only noisy: the velocity estimate lags the motion (a causal window),
+    and the lag times the start-up transient's large accelerations and
+    tracking errors is a regressor error no later sample averages away.
+    Measured (Baxter, 20 bits, Savitzky-Golay, 0.02 N m, 30 s): from t = 0
+    the estimate ended at 4.6x its settled floor whatever the prior (4.4x
+    with a 100x smaller one); from 5 s, 1.4x. The cost: the estimator (and
+    the controller's use of it) starts 5 s later, so the tracking error of
+    the first seconds after 5 s is larger (docs/real_signals_defaults.md).
+  * forgetting delta = min(2, 1 / (T - t_s)): a memory as long as the
+    accumulation (an estimated velocity accumulated from t = 0, i.e. a set
+    start_time 0: TRANSIENT_FORGETTING / T_s, which forgets the start-up to
+    e^-3, the previous rule: 4.6x the floor on that cell). For constant
+    parameters, forgetting buys nothing but costs samples: the exponentially
+    weighted least squares over [t_s, T] has the variance of
+    N_eff = (2 / delta) tanh(delta (T - t_s) / 2) seconds of samples, so its
+    error is about sqrt(T_s / N_eff) times the batch floor on the T_s
+    settled seconds, whatever the noise level (both scale with
+    sigma). All it must forget is the prior eta I (and the start-up transient
+    of the filters); delta (T - t_s) = 1 keeps N_eff = 0.92 (T - t_s) while
+    the prior still decays by e^-1. The paper's delta = 2 over T = 30 s gives
+    N_eff = 1 s: 5x the floor (5.5x measured in the benchmark). A larger
+    delta only pays when the parameters change (a payload): the estimate
+    then re-converges within about 1/delta, so a user tracking a change sets
+    ``forgetting``.
   * initial_information eta = min(1, lambda_min(G) t_0): the prior weighs as
     much as t_0 seconds of the reference's information in its weakest
     direction (G the time average of S^T S along the reference, computed here
@@ -45,18 +54,18 @@ with T_s the settled window of the metrics (duration - min(5 s, duration/2)):
     direction, by at most sigma_tau sqrt(h_e / eta) / 2 (h_e the estimator
     period), so the same bound needs eta proportional to sigma_tau^2:
     t_0 = PRIOR_TIME (sigma_tau / PRIOR_SIGMA)^2 (at least MIN_PRIOR_TIME)
-    with the robot's velocity. A velocity estimated from the encoders is not
-    white noise (along a slow motion the quantized position is a staircase,
-    and the window starts on an at-rest history): its t_0 is at least
-    PRIOR_TIME whatever sigma_tau. Measured (30-s runs): Baxter, 14-bit,
-    Savitzky-Golay, 0.2 N m: t_0 = 5 ms diverged in 5 s, 34 and 50 ms did not;
-    14 bits at 0.02 N m: 5.9 ms diverged, 50-72 ms did not; 17 bits at
-    0.05 N m: 4.2 ms ended at 5.5x the floor (the first seconds kept). With
-    the robot's velocity, 20 bits, 0.02 N m: 0.05-5 ms all within 1 % of each
-    other. What the prior leaves at T biases the estimate by at most
-    eta e^{-delta T} / lambda_min(U), U = G (1 - e^{-delta T}) / delta, i.e.
-    t_0 delta / (e^{delta T} - 1) (worst case: the whole parameter vector
-    along the weakest direction), printed with the choice.
+    (at least MIN_PRIOR_TIME). A velocity estimated from the encoders and
+    accumulated from t = 0 (a set start_time 0) is not white noise through
+    the start-up (the window starts on an at-rest history, then the
+    transient): its t_0 is at least PRIOR_TIME whatever sigma_tau. Measured
+    (30-s runs, accumulated from t = 0): Baxter, 14-bit, Savitzky-Golay,
+    0.2 N m: t_0 = 5 ms diverged in 5 s, 34 and 50 ms did not; 14 bits at
+    0.02 N m: 5.9 ms diverged, 50-72 ms did not. Accumulated from t_s = 5 s,
+    the same 14-bit, 0.02 N m cell with the white-noise t_0 = 0.5 ms ended
+    at 1.01x its floor. What the prior leaves at T biases the estimate by at
+    most eta e^{-delta m} / lambda_min(U), U = G (1 - e^{-delta m}) / delta,
+    m = T - t_s, i.e. t_0 delta / (e^{delta m} - 1) (worst case: the whole
+    parameter vector along the weakest direction), printed with the choice.
   * filter_time_constant l = 1 / omega_rms, omega_rms^2 = E|qddot_d|^2 /
     E|qdot_d|^2 of the reference. A velocity error dv enters the filtered
     (momentum) regressor as M dv / l, unfiltered, while the excitation is
@@ -102,9 +111,9 @@ __all__ = [
 #: delta T of the forgetting under measurement noise (the memory 1/delta is
 #: the run's length T divided by this).
 MEMORY_RUNS = 1.0
-#: delta T_s with an estimated velocity: the first T - T_s seconds (the
-#: window's at-rest history, the large start-up accelerations against its
-#: truncation) weigh e^-3 at the end.
+#: delta T_s with an estimated velocity accumulated from t = 0 (a set
+#: start_time 0, e.g. the campaign's estimators): the start-up's biased
+#: samples weigh e^-3 at the end.
 TRANSIENT_FORGETTING = 3.0
 #: Seconds of the weakest direction's information the prior weighs (t_0) at
 #: the effective torque noise PRIOR_SIGMA (N m); t_0 scales with sigma_e^2.
@@ -117,7 +126,7 @@ REFERENCE_SAMPLES = 200
 #: An encoder step must be below this fraction of every joint's motion.
 MOTION_RESOLUTION_FRACTION = 0.01
 
-_FIELDS = ("forgetting", "initial_information", "filter_time_constant")
+_FIELDS = ("forgetting", "initial_information", "filter_time_constant", "start_time")
 
 
 def _any(x) -> bool:
@@ -198,6 +207,30 @@ def _check_encoder(config, q) -> None:
         )
 
 
+def _check_start_time(config) -> None:
+    st = config.estimator.start_time
+    if st is None:
+        return
+    if not (
+        isinstance(st, int | float)
+        and not isinstance(st, bool)
+        and math.isfinite(st)
+        and 0 <= st < config.duration
+    ):
+        raise v.FieldError(
+            "estimator.start_time",
+            f"a time in [0, duration = {config.duration:g}) s",
+            st,
+        )
+    if st > 0 and resolved_regressor(config) == "fused":
+        raise v.FieldError(
+            "estimator.start_time",
+            "0 with the fused regressor (set estimator.regressor: filtered or "
+            "acceleration to start the accumulation later)",
+            st,
+        )
+
+
 def resolve_auto_settings(config) -> tuple:
     """(config with its unset estimator fields chosen, auto_settings).
 
@@ -213,10 +246,11 @@ def resolve_auto_settings(config) -> tuple:
     if not isinstance(e, DynamicFiniteTime):
         return config, {}
     unset = [f for f in _FIELDS if getattr(e, f) is None]
+    _check_start_time(config)
     if not real_signals(config):
         if not unset:
             return config, {}
-        chosen = {f: PAPER_ESTIMATOR[f] for f in unset}
+        chosen = {f: PAPER_ESTIMATOR[f] for f in unset if f in PAPER_ESTIMATOR}
         return dataclasses.replace(
             config, estimator=dataclasses.replace(e, **chosen)
         ), {}
@@ -229,6 +263,8 @@ def resolve_auto_settings(config) -> tuple:
     values, auto = {}, {}
     if not noisy:
         for f in unset:
+            if f not in PAPER_ESTIMATOR:
+                continue  # start_time: None is 0, the paper's
             values[f] = PAPER_ESTIMATOR[f]
             auto[f] = (
                 "exact measurements (no torque noise, no encoder quantization, "
@@ -247,25 +283,45 @@ def resolve_auto_settings(config) -> tuple:
             )
         else:
             l_f = e.filter_time_constant
+        estimated = config.sensors.velocity is not True
+        if e.start_time is None:
+            # An estimated velocity: leave the start-up transient out.
+            # (not with the fused regressor, which accumulates from t = 0)
+            split = resolved_regressor(config) != "fused"
+            start = config.duration - span if estimated and split else 0.0
+            values["start_time"] = start
+            auto["start_time"] = (
+                f"measurement noise, estimated velocity: the accumulation starts "
+                f"at the settled window, T - T_s = {start:g} s; the start-up "
+                "transient's samples are biased (the window's lag times its "
+                "large accelerations), not only noisy"
+                if start > 0.0
+                else "measurement noise: from t = 0 (the robot's velocity: the "
+                "start-up samples are as good as the others; the fused regressor "
+                "accumulates from t = 0)"
+            )
+        else:
+            start = e.start_time
+        memory = config.duration - start  # the accumulation's length
+        through_start_up = estimated and start == 0.0
         if e.forgetting is None:
-            estimated = config.sensors.velocity is not True
-            if estimated:  # forget the start-up transient's biased samples
+            if through_start_up:  # forget the start-up's biased samples
                 delta = min(PAPER_ESTIMATOR["forgetting"], TRANSIENT_FORGETTING / span)
-            else:
-                delta = min(
-                    PAPER_ESTIMATOR["forgetting"], MEMORY_RUNS / config.duration
+                why = (
+                    f"measurement noise, estimated velocity accumulated from t = 0: "
+                    f"{TRANSIENT_FORGETTING:g} / T_s, the start-up transient weighs "
+                    f"e^-{TRANSIENT_FORGETTING:g} at the end"
                 )
-            n_eff = 2.0 / delta * math.tanh(0.5 * delta * config.duration)
+            else:
+                delta = min(PAPER_ESTIMATOR["forgetting"], MEMORY_RUNS / memory)
+                why = (
+                    f"measurement noise: {MEMORY_RUNS:g} / (duration - start_time), "
+                    "a memory as long as the accumulation"
+                )
+            n_eff = 2.0 / delta * math.tanh(0.5 * delta * memory)
             values["forgetting"] = delta
             auto["forgetting"] = (
-                (
-                    f"measurement noise, estimated velocity: {TRANSIENT_FORGETTING:g} "
-                    f"/ T_s, the start-up transient weighs e^-{TRANSIENT_FORGETTING:g} "
-                    "at the end"
-                    if estimated
-                    else f"measurement noise: {MEMORY_RUNS:g} / duration, a memory "
-                    "as long as the run"
-                )
+                why
                 + f" (constant parameters; {n_eff:.3g} s of effective samples, about "
                 f"{math.sqrt(span / n_eff):.2f}x the batch floor of the T_s = "
                 f"{span:g} s settled window)"
@@ -278,17 +334,17 @@ def resolve_auto_settings(config) -> tuple:
                 lam /= 1.0 + (omega * l_f) ** 2
             sigma = torque_noise(config, q.shape[1])
             scale = (sigma / PRIOR_SIGMA) ** 2
-            if config.sensors.velocity is not True:  # an estimated velocity
+            if through_start_up:  # an estimated velocity, from t = 0
                 scale = max(1.0, scale)
             t_0 = max(MIN_PRIOR_TIME, PRIOR_TIME * scale)
             eta = min(PAPER_ESTIMATOR["initial_information"], t_0 * lam)
-            decay = math.expm1(min(delta * config.duration, 700.0))
+            decay = math.expm1(min(delta * memory, 700.0))
             values["initial_information"] = eta
             auto["initial_information"] = (
                 f"measurement noise: {t_0:.3g} s of the reference's information "
                 f"in its weakest direction ({lam:.3g} per second; {PRIOR_TIME:g} s "
-                f"x max(1 if the velocity is estimated, (sigma_tau / {PRIOR_SIGMA:g} "
-                f"N m)^2), sigma_tau = {sigma:.3g} N m), "
+                f"x max(1 if an estimated velocity is accumulated from t = 0, "
+                f"(sigma_tau / {PRIOR_SIGMA:g} N m)^2), sigma_tau = {sigma:.3g} N m), "
                 f"to keep the first estimates bounded; at {config.duration:g} s "
                 f"its bias is at most {eta * delta / (lam * decay):.2g}"
             )

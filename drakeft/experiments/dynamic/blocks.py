@@ -139,6 +139,8 @@ register_controller(
 def _add_dynamic_ft(builder, c, ctx, ports) -> EstimatorPorts:
     if c.regressor not in ("fused", ""):
         return _add_split_ft(builder, c, ctx, ports)
+    if c.start_time:
+        raise ValueError("estimator.start_time needs a split regressor, not 'fused'")
     # The fused fast path: regressor, accumulation and solve in one kernel
     # (the split chain pays a Python port evaluation per block).
     est = builder.AddNamedSystem(
@@ -205,7 +207,12 @@ def _add_split_ft(builder, c, ctx, ports, estimator=None) -> EstimatorPorts:
             forgetting=c.forgetting,
             initial_information=c.initial_information,
         )
-    est = builder.AddNamedSystem("estimator", EstimatorSystem(estimator, c.time_step))
+    est = builder.AddNamedSystem(
+        "estimator",
+        EstimatorSystem(
+            estimator, c.time_step, start_time=getattr(c, "start_time", None) or 0.0
+        ),
+    )
     builder.Connect(reg.get_output_port_regressor(), est.get_input_port_regressor())
     builder.Connect(reg.get_output_port_torque(), est.get_input_port_torque())
 

@@ -69,6 +69,11 @@ class DynamicFiniteTime:
             plant's acceleration unless its config says so.
         filter_time_constant: l of the "filtered" form (s), >= 2 control
             time_steps. None: chosen (0.01 s in the ideal world).
+        start_time: the accumulation starts at this time (s), >= 0; before it
+            U_c, B_c keep their initial values (eta I, 0). Not with the
+            "fused" regressor. None: chosen (0 in the ideal world; with a
+            velocity estimated from the encoders, the start-up transient is
+            left out: drakeft.experiments.dynamic.auto).
     """
 
     forgetting: float | None = None
@@ -76,6 +81,7 @@ class DynamicFiniteTime:
     time_step: float = 4e-3
     regressor: str = ""
     filter_time_constant: float | None = None
+    start_time: float | None = None
 
 
 @dataclasses.dataclass
