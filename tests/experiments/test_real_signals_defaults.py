@@ -250,19 +250,27 @@ def test_noisy_signals_choose_the_unset_fields_only(tmp_path):
     resolved_late, auto_late = resolve_auto_settings(late)
     assert "estimator.start_time" not in auto_late
     assert resolved_late.estimator.forgetting == pytest.approx(1.0 / 20.0)
+    # a set forgetting is a memory over [0, T]: the accumulation starts at 0
+    _, tuned = _dynamic(
+        tmp_path,
+        FRICTION_YAML
+        + NOISY_SENSORS
+        + "estimator: !DynamicFiniteTime {forgetting: 0.1}\n",
+    )
+    assert resolve_auto_settings(tuned)[0].estimator.start_time == 0.0
     assert 0.2 < e.filter_time_constant < 1.0  # 1/omega_rms of the reference
     assert 0 < e.initial_information < 1.0
-    # the prior does not depend on the forgetting: a set forgetting keeps it
+    # the prior does not depend on the forgetting, only on the start time
     _, fast = _dynamic(
         tmp_path,
         FRICTION_YAML
         + NOISY_SENSORS
-        + "estimator: !DynamicFiniteTime {forgetting: 0.5}\n",
+        + "estimator: !DynamicFiniteTime {forgetting: 0.5, start_time: 5.0}\n",
     )
     assert resolve_auto_settings(fast)[0].estimator.initial_information == (
         e.initial_information
     )
-    assert all(a["reason"] and a["value"] > 0 for a in auto.values())
+    assert all(a["reason"] and a["value"] >= 0 for a in auto.values())
     # a field the user sets is never overridden
     _, config = _dynamic(
         tmp_path,

@@ -286,9 +286,11 @@ def resolve_auto_settings(config) -> tuple:
         estimated = config.sensors.velocity is not True
         if e.start_time is None:
             # An estimated velocity: leave the start-up transient out.
-            # (not with the fused regressor, which accumulates from t = 0)
+            # Not with the fused regressor (it accumulates from t = 0), nor
+            # with a set forgetting (the user chose a memory over [0, T]).
             split = resolved_regressor(config) != "fused"
-            start = config.duration - span if estimated and split else 0.0
+            late = estimated and split and e.forgetting is None
+            start = config.duration - span if late else 0.0
             values["start_time"] = start
             auto["start_time"] = (
                 f"measurement noise, estimated velocity: the accumulation starts "
@@ -298,7 +300,7 @@ def resolve_auto_settings(config) -> tuple:
                 if start > 0.0
                 else "measurement noise: from t = 0 (the robot's velocity: the "
                 "start-up samples are as good as the others; the fused regressor "
-                "accumulates from t = 0)"
+                "and a set forgetting accumulate from t = 0)"
             )
         else:
             start = e.start_time
