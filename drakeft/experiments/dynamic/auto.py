@@ -17,10 +17,11 @@ with T_s the settled window of the metrics (duration - min(5 s, duration/2)):
 
   * start_time t_s: 0 with the robot's velocity; with a velocity estimated
     from the encoders, T - T_s (the settled window's start, 5 s of a 30-s
-    run): the accumulation leaves the start-up out. Its samples are biased,
-    not only noisy: the velocity estimate lags the motion (a causal window),
-    and the lag times the start-up transient's large accelerations and
-    tracking errors is a regressor error no later sample averages away.
+    run; 0 with the fused regressor or a set forgetting, whose memory is
+    over [0, T]): the accumulation leaves the start-up out. Its samples are biased,
+    not only noisy: the window's truncation error (about d^2 / 10 times the
+    jerk for degree 1) times the start-up transient's large jerk is a
+    regressor error no later sample averages away.
     Measured (Baxter, 20 bits, Savitzky-Golay, 0.02 N m, 30 s): from t = 0
     the estimate ended at 4.6x its settled floor whatever the prior (4.4x
     with a 100x smaller one); from 5 s, 1.4x. The cost: the estimator (and
@@ -295,8 +296,8 @@ def resolve_auto_settings(config) -> tuple:
             auto["start_time"] = (
                 f"measurement noise, estimated velocity: the accumulation starts "
                 f"at the settled window, T - T_s = {start:g} s; the start-up "
-                "transient's samples are biased (the window's lag times its "
-                "large accelerations), not only noisy"
+                "transient's samples are biased (the window's truncation times its "
+                "large jerk), not only noisy"
                 if start > 0.0
                 else "measurement noise: from t = 0 (the robot's velocity: the "
                 "start-up samples are as good as the others; the fused regressor "
