@@ -31,12 +31,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from drakeft.drive.messages import Command, Status
+from drakeft.drive.messages import Command, LcmProtocol, Status
 
 __all__ = ["IiwaProtocol"]
 
 
-class IiwaProtocol:
+class IiwaProtocol(LcmProtocol):
     """KUKA LBR iiwa through drake-iiwa-driver (position + torque commands)."""
 
     name = "iiwa"
@@ -64,19 +64,6 @@ class IiwaProtocol:
         self._command = lcmt_iiwa_command()
         self._command.num_joints = self.num_joints
         self._command.num_torques = self.num_joints
-
-    @property
-    def status_type(self):
-        return self._status_type
-
-    @property
-    def command_type(self):
-        return self._command_type
-
-    def channels(self, prefix: str | None = None) -> tuple[str, str]:
-        """(status channel, command channel) for ``prefix`` (default IIWA)."""
-        p = prefix or self.default_prefix
-        return f"{p}_STATUS", f"{p}_COMMAND"
 
     def decode_status(self, data: bytes) -> Status:
         """Raises ValueError on a message that does not decode."""

@@ -1,5 +1,6 @@
 """The decoded messages every driver protocol maps to: :class:`Status` and
-:class:`Command` (drakeft.drive.protocol, drakeft.drive.iiwa).
+:class:`Command`, and :class:`LcmProtocol`, what every protocol shares
+(drakeft.drive.protocol, drakeft.drive.iiwa).
 
 Layer: numerics.
 """
@@ -10,7 +11,7 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["Command", "Status"]
+__all__ = ["Command", "LcmProtocol", "Status"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,3 +34,25 @@ class Command:
     utime: int
     torque: np.ndarray
     valid: bool
+
+
+class LcmProtocol:
+    """What every driver protocol shares: its LCM message types (set by the
+    subclass as ``_status_type`` and ``_command_type``) and its channels
+    ``{prefix}_STATUS`` and ``{prefix}_COMMAND``."""
+
+    default_prefix = ""
+
+    @property
+    def status_type(self):
+        return self._status_type
+
+    @property
+    def command_type(self):
+        return self._command_type
+
+    def channels(self, prefix: str | None = None) -> tuple[str, str]:
+        """(status channel, command channel) for ``prefix`` (default:
+        the protocol's ``default_prefix``)."""
+        p = prefix or self.default_prefix
+        return f"{p}_STATUS", f"{p}_COMMAND"

@@ -44,7 +44,7 @@ import struct
 import numpy as np
 
 from drakeft.drive.iiwa import IiwaProtocol
-from drakeft.drive.messages import Command, Status
+from drakeft.drive.messages import Command, LcmProtocol, Status
 
 __all__ = [
     "Command",
@@ -56,7 +56,7 @@ __all__ = [
 ]
 
 
-class PandaProtocol:
+class PandaProtocol(LcmProtocol):
     """Franka Panda through drake-franka-driver (torque mode)."""
 
     name = "panda"
@@ -91,19 +91,6 @@ class PandaProtocol:
         n = self.num_joints
         self._command_struct = struct.Struct(f">8sqiii{n}db")
         self._fingerprint = lcmt_panda_command._get_packed_fingerprint()
-
-    @property
-    def status_type(self):
-        return self._status_type
-
-    @property
-    def command_type(self):
-        return self._command_type
-
-    def channels(self, prefix: str | None = None) -> tuple[str, str]:
-        """(status channel, command channel) for ``prefix`` (default PANDA)."""
-        p = prefix or self.default_prefix
-        return f"{p}_STATUS", f"{p}_COMMAND"
 
     def decode_status(self, data: bytes) -> Status:
         """Raises ValueError on a message that does not decode."""
