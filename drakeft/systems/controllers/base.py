@@ -136,6 +136,7 @@ class RegressorController(DiscreteJointController):
 
     def __init__(self, law, num_extra_state: int = 0, initial_extra_state=None):
         self._law = law
+        self._inertial = None  # see declare_inertial_port
         super().__init__(
             law.num_joints,
             law.num_parameters,
@@ -150,6 +151,37 @@ class RegressorController(DiscreteJointController):
     def law(self):
         """The drakeft.online.controllers law this block runs."""
         return self._law
+
+    def declare_inertial_port(self, law) -> None:
+        """For a law on [Phi_r; theta_f] (``law.joint_terms`` not None, the
+        composite and Na2015 laws with friction or armature): an output port
+        ``inertial_parameters`` with Phi_hat_r alone, which
+        get_output_port_estimated_parameters then returns."""
+        if law.joint_terms is None:
+            return
+        slots = law.inertial_positions
+
+        def inertial(context, out):
+            phi = context.get_discrete_state(self._phi_index).get_value()
+            out.SetFromVector(phi[slots])
+
+        self._inertial = self.DeclareVectorOutputPort(
+            "inertial_parameters",
+            BasicVector(slots.size),
+            inertial,
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+
+    def get_output_port_estimated_parameters(self):
+        """Phi_hat_r (P): the state port ``estimated_parameters`` without
+        joint terms, else the port ``inertial_parameters``."""
+        if self._inertial is not None:
+            return self._inertial
+        return self._estimated_parameters
+
+    def get_output_port_full_parameters(self):
+        """The law's whole parameter estimate (Phi_e with joint terms)."""
+        return self._estimated_parameters
 
     def errors(self, q, v, q_d, v_d, qdd_d):
         """Returns (e_q, qdot_r, qddot_r, e_s) of eq. (25), corrected sign."""

@@ -177,20 +177,7 @@ class CompositeAdaptiveController(RegressorController):
             ),
             prerequisites_of_calc={self.xd_ticket()},
         )
-        self._inertial = None
-        if law.joint_terms is not None:
-            slots = law.inertial_positions
-
-            def inertial(context, out):
-                phi = context.get_discrete_state(self._phi_index).get_value()
-                out.SetFromVector(phi[slots])
-
-            self._inertial = self.DeclareVectorOutputPort(
-                "inertial_parameters",
-                BasicVector(slots.size),
-                inertial,
-                prerequisites_of_calc={self.xd_ticket()},
-            )
+        self.declare_inertial_port(law)
 
     @property
     def law(self):
@@ -201,17 +188,6 @@ class CompositeAdaptiveController(RegressorController):
     def control_law(self):
         """The drakeft.online.controllers.CompositeAdaptiveController it runs."""
         return self._law
-
-    def get_output_port_estimated_parameters(self):
-        """Phi_hat_r (P): the state port ``estimated_parameters`` without
-        joint terms, else the port ``inertial_parameters``."""
-        if self._inertial is not None:
-            return self._inertial
-        return self._estimated_parameters
-
-    def get_output_port_full_parameters(self):
-        """The law's whole parameter estimate (Phi_e with joint terms)."""
-        return self._estimated_parameters
 
     def get_input_port_regressor(self):
         return self._measurement_regressor

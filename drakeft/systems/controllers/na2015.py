@@ -5,8 +5,6 @@ Layer: systems. The law is drakeft.online.controllers.Na2015Controller.
 
 from __future__ import annotations
 
-from pydrake.systems.framework import BasicVector
-
 from drakeft.online.controllers.na2015 import (
     Na2015Controller as OnlineNa2015Controller,
 )
@@ -96,31 +94,7 @@ class Na2015Controller(RegressorController):
         )
         self._information_size = law.information_size
         super().__init__(law)
-        self._inertial = None
-        if law.joint_terms is not None:
-            slots = law.inertial_positions
-
-            def inertial(context, out):
-                phi = context.get_discrete_state(self._phi_index).get_value()
-                out.SetFromVector(phi[slots])
-
-            self._inertial = self.DeclareVectorOutputPort(
-                "inertial_parameters",
-                BasicVector(slots.size),
-                inertial,
-                prerequisites_of_calc={self.xd_ticket()},
-            )
-
-    def get_output_port_estimated_parameters(self):
-        """Phi_hat_r (P): the state port ``estimated_parameters`` without
-        joint terms, else the port ``inertial_parameters``."""
-        if self._inertial is not None:
-            return self._inertial
-        return self._estimated_parameters
-
-    def get_output_port_full_parameters(self):
-        """The law's whole parameter estimate (Phi_e with joint terms)."""
-        return self._estimated_parameters
+        self.declare_inertial_port(law)
 
     def _estimator_size(self) -> int:
         return self._information_size
