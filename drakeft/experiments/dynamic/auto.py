@@ -95,6 +95,12 @@ from drakeft import schema as v
 from drakeft.experiments.dynamic.estimators import PAPER_ESTIMATOR, DynamicFiniteTime
 from drakeft.experiments.dynamic.paths import excitation_path
 from drakeft.experiments.dynamic.signals import real_signals, resolved_regressor
+from drakeft.experiments.dynamic.start_time import start_up_start_time
+from drakeft.experiments.dynamic.velocity_window import (
+    choose_velocity_window,
+    reference_jerk,
+)
+from drakeft.systems.sensors.delayed_velocity import STENCILS
 
 __all__ = [
     "MEMORY_RUNS",
@@ -259,8 +265,9 @@ def resolve_auto_settings(config) -> tuple:
     noisy = _noisy(config.sensors)
     if _any(config.sensors.encoder_resolution):
         _check_encoder(config, q)
+    config, sensor_auto = _resolve_window(config)
     if not unset:
-        return config, {}
+        return config, sensor_auto
     values, auto = {}, {}
     if not noisy:
         for f in unset:
@@ -291,18 +298,18 @@ def resolve_auto_settings(config) -> tuple:
             # with a set forgetting (the user chose a memory over [0, T]).
             split = resolved_regressor(config) != "fused"
             late = estimated and split and e.forgetting is None
-            start = config.duration - span if late else 0.0
+            if late:
+                rule = _start_time(config, config.duration - span)
+                start = rule.value
+                auto["start_time"] = rule.reason()
+            else:
+                start = 0.0
+                auto["start_time"] = (
+                    "measurement noise: from t = 0 (the robot's velocity: the "
+                    "start-up samples are as good as the others; the fused "
+                    "regressor and a set forgetting accumulate from t = 0)"
+                )
             values["start_time"] = start
-            auto["start_time"] = (
-                f"measurement noise, estimated velocity: the accumulation starts "
-                f"at the settled window, T - T_s = {start:g} s; the start-up "
-                "transient's samples are biased (the window's truncation times its "
-                "large jerk), not only noisy"
-                if start > 0.0
-                else "measurement noise: from t = 0 (the robot's velocity: the "
-                "start-up samples are as good as the others; the fused regressor "
-                "and a set forgetting accumulate from t = 0)"
-            )
         else:
             start = e.start_time
         memory = config.duration - start  # the accumulation's length
@@ -353,9 +360,74 @@ def resolve_auto_settings(config) -> tuple:
             )
     resolved = dataclasses.replace(config, estimator=dataclasses.replace(e, **values))
     return resolved, {
-        f"estimator.{f}": {"value": values[f], "reason": auto[f]}
-        for f in _FIELDS
-        if f in values
+        **sensor_auto,
+        **{
+            f"estimator.{f}": {"value": values[f], "reason": auto[f]}
+            for f in _FIELDS
+            if f in values
+        },
+    }
+
+
+def _start_time(config, cap: float):
+    """The start time of drakeft.experiments.dynamic.start_time for ``config``
+    (its window resolved), at most ``cap`` (s)."""
+    from drakeft.excitation import FourierExcitation
+    from drakeft.experiments.dynamic.gains import resolve_gains, robot_of
+    from drakeft.experiments.dynamic.prior import prior_robot
+
+    robot = robot_of(config)
+    ex = FourierExcitation.load(excitation_path(config))
+    q0 = ex.evaluate(0.0)[0]
+    n = q0.size
+    reg = robot.model.regressor
+    zero = np.zeros(n)
+    # M(q_d(0)) of the plant (rigid body + armature), from the regressor.
+    Y = reg.regressor_batch(np.tile(q0, (n + 1, 1)), np.zeros((n + 1, n)),
+                            np.vstack([np.eye(n), zero]))  # fmt: skip
+    tau = Y @ robot.phi
+    armature = np.zeros(n) + (
+        np.asarray(config.armature, float) if config.armature else 0.0
+    )
+    mass = (tau[:n] - tau[n]).T + np.diag(armature)
+    prior = prior_robot(config, robot.model)
+    missing = tau[n] - (0.0 if prior is None else Y[n] @ np.asarray(prior.phi))
+    gains = resolve_gains(config, robot)
+    return start_up_start_time(
+        mass,
+        gains.K1,
+        missing,
+        reference_jerk(ex),
+        config.lambda_,
+        0.5 * config.sensors.window(),
+        cap,
+    )
+
+
+def _resolve_window(config) -> tuple:
+    """(config with an unset ``sensors.velocity_window`` chosen, its
+    auto_settings entry): the rule of drakeft.experiments.dynamic.velocity_window
+    for a velocity estimated by a stencil; a set window is kept."""
+    s = config.sensors
+    if s.velocity not in STENCILS or s.velocity_window is not None:
+        return config, {}
+    from drakeft.excitation import FourierExcitation
+
+    path = excitation_path(config)
+    choice = choose_velocity_window(
+        FourierExcitation.load(path),
+        config.time_step,
+        s.encoder_resolution,
+        s.velocity,
+        s.velocity_degree,
+        key=str(path),
+    )
+    sensors = dataclasses.replace(s, velocity_window=choice.window)
+    return dataclasses.replace(config, sensors=sensors), {
+        "sensors.velocity_window": {
+            "value": choice.window,
+            "reason": choice.reason(s.velocity, s.velocity_degree),
+        }
     }
 
 

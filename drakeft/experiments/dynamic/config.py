@@ -337,6 +337,8 @@ def config_record(config: DynamicExperimentConfig) -> dict:
         del record["prior"]
     if not record["robot"].get("coulomb_friction"):
         record["robot"].pop("coulomb_friction", None)
+    # An unset velocity window (None) is recorded as the window the run uses.
+    record["sensors"]["velocity_window"] = config.sensors.window()
     if simulator is not None:
         record["simulator"] = {
             name: getattr(simulator, name)

@@ -18,10 +18,15 @@ from drakeft.systems.sensors.checks import (
 )
 from drakeft.systems.sensors.delayed_velocity import STENCILS
 
-__all__ = ["VELOCITY_SOURCES", "SensorsConfig"]
+__all__ = ["DEFAULT_VELOCITY_WINDOW", "VELOCITY_SOURCES", "SensorsConfig"]
 
 #: Values of SensorsConfig.velocity.
 VELOCITY_SOURCES = (True, "difference") + STENCILS
+#: The window (s) of an unset ``velocity_window`` where no rule chooses one
+#: (issue 11's value: the payload experiment, the benchmark campaigns, the
+#: driver). The dynamic experiment chooses it from the declared signals
+#: (drakeft.experiments.dynamic.auto, issue 20).
+DEFAULT_VELOCITY_WINDOW = 0.005
 
 
 @dataclass
@@ -49,7 +54,10 @@ class SensorsConfig:
     velocity_time_constant: float = 0.0
     #: Span 2d of the central / Savitzky-Golay window (s): an even number
     #: 2m >= 2 of sample periods (2m + 1 samples); the estimate is d late.
-    velocity_window: float = 0.005
+    #: None (unset): the dynamic experiment chooses it from the encoder
+    #: resolution, the period and the reference's motion
+    #: (drakeft.experiments.dynamic.auto); elsewhere DEFAULT_VELOCITY_WINDOW.
+    velocity_window: float | None = None
     #: Degree of the Savitzky-Golay polynomial (1 .. 2m); 1 (or 2): O(d^2)
     #: truncation, least noise; 3 (or 4): O(d^4).
     velocity_degree: int = 1
@@ -75,15 +83,22 @@ class SensorsConfig:
             and self.jitter_steps == 0
         )
 
+    def window(self) -> float:
+        """The window (s): ``velocity_window``, or DEFAULT_VELOCITY_WINDOW
+        when it is unset (None) and no rule has chosen it."""
+        w = self.velocity_window
+        return DEFAULT_VELOCITY_WINDOW if w is None else w
+
     def half_window(self, time_step: float) -> int:
-        """m = velocity_window / (2 time_step), the stencil's half-window in
+        """m = window() / (2 time_step), the stencil's half-window in
         samples; ValueError unless the window is 2m >= 2 periods."""
         h = check_time_step(time_step)
-        m = round(self.velocity_window / (2.0 * h))
-        if m < 1 or abs(self.velocity_window - 2.0 * m * h) > 1e-9 * h:
+        w = self.window()
+        m = round(w / (2.0 * h))
+        if m < 1 or abs(w - 2.0 * m * h) > 1e-9 * h:
             raise ValueError(
-                f"sensors.velocity_window = {self.velocity_window:g} s must be an "
-                f"even number >= 2 of time steps ({h:g} s)"
+                f"sensors.velocity_window = {w:g} s must be an even number >= 2 "
+                f"of time steps ({h:g} s)"
             )
         return int(m)
 
@@ -108,8 +123,11 @@ class SensorsConfig:
                 f"'savitzky_golay', got {self.velocity!r}"
             )
         window = self.velocity_window
-        if isinstance(window, bool) or not (
-            isinstance(window, int | float) and math.isfinite(window) and window > 0
+        if window is not None and (
+            isinstance(window, bool)
+            or not (
+                isinstance(window, int | float) and math.isfinite(window) and window > 0
+            )
         ):
             raise ValueError(
                 f"sensors.velocity_window must be finite and > 0 (s), got {window!r}"
@@ -124,7 +142,7 @@ class SensorsConfig:
             if self.velocity == "savitzky_golay" and degree > 2 * m:
                 raise ValueError(
                     f"sensors.velocity_degree = {degree} needs more than the "
-                    f"{2 * m + 1} samples of velocity_window = {window:g} s; "
+                    f"{2 * m + 1} samples of velocity_window = {self.window():g} s; "
                     f"at most {2 * m}"
                 )
         tau = self.velocity_time_constant
