@@ -1,9 +1,10 @@
 """Is the rule's choice near the best? (issue 20, item 1)
 
-For each arm and each noise level, one estimator setting of
+For each arm and each noise level, one setting of
 drakeft.experiments.dynamic.auto is multiplied by a factor while the others
-are left to the rule (``forgetting``, ``initial_information`` or
-``filter_time_constant``; the rule's initial_information depends on the
+are left to the rule (``forgetting``, ``initial_information``,
+``filter_time_constant``, ``start_time`` or ``sensors.velocity_window``, the
+last two on the estimated-velocity levels; the rule's initial_information depends on the
 filter time constant through the filter's gain, so a set l moves it: that is
 the rule at that l).
 Factor 1 is the rule itself (nothing set). Each cell is a 30-s ``drakeft run``
@@ -34,12 +35,32 @@ from real_signals_acceptance import cell_yaml, read_rows, run_cell  # noqa: E402
 
 #: The noise levels: (encoder bits, torque sigma N m, velocity source); the
 #: grid's two corners.
-LEVELS = {"low": (20, 0.02, "own"), "high": (14, 0.2, "estimated")}
+LEVELS = {
+    "low": (20, 0.02, "own"),
+    "high": (14, 0.2, "estimated"),
+    "fine-estimated": (20, 0.02, "estimated"),
+}
 FACTORS = {
     "forgetting": (0.25, 4.0),
     "filter_time_constant": (0.5, 2.0),
     "initial_information": (0.1, 10.0),
+    # sensors.velocity_window (an even number of periods nearest factor x the
+    # rule's) and estimator.start_time: the estimated-velocity levels only
+    "velocity_window": (0.33, 0.5, 2.0),
+    "start_time": (0.5, 2.0),
 }
+#: The control period of the cells (s), for an even window.
+TIME_STEP = 5e-4
+
+
+def swept_value(setting: str, factor: float, value: float) -> float:
+    """factor x the rule's value; a window rounded to 2m >= 2 periods."""
+    if setting != "velocity_window":
+        return factor * value
+    m = max(1, round(factor * value / (2 * TIME_STEP)))
+    return 2 * m * TIME_STEP
+
+
 NEAR = 1.3
 
 
@@ -57,7 +78,7 @@ def rule_values(robot: str, level: str) -> dict:
 
 def value_of(row: dict, setting: str) -> float:
     v = row["value"]
-    return v[setting] if isinstance(v, dict) else v
+    return v.get(setting, float("nan")) if isinstance(v, dict) else v
 
 
 def summary(rows: list) -> str:
@@ -73,6 +94,8 @@ def summary(rows: list) -> str:
     for (robot, level), rs in sorted(groups.items()):
         for setting in FACTORS:
             sweep = [r for r in rs if r["setting"] in (setting, "rule")]
+            if len(sweep) < 2:
+                continue
             errs = [
                 r["estimator_final_rel_error"]
                 for r in sweep
@@ -110,6 +133,9 @@ def main(argv=None) -> int:
     parser.add_argument("--robots", nargs="+", default=["baxter", "panda", "ur5"])
     parser.add_argument("--levels", nargs="+", default=list(LEVELS))
     parser.add_argument("--settings", nargs="+", default=list(FACTORS))
+    parser.add_argument(
+        "--factors", nargs="+", type=float, default=None, help="instead of FACTORS"
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default="auto_sweep.jsonl")
     parser.add_argument("--table", action="store_true")
@@ -127,12 +153,17 @@ def main(argv=None) -> int:
             if (robot, level, "rule", 1.0) not in done:
                 cells.append((robot, level, "rule", 1.0, rule, None))
     for setting in args.settings:  # every arm's rule first, then each setting
-        for factor in FACTORS[setting]:
+        for factor in args.factors or FACTORS[setting]:
             for robot in args.robots:
                 for level in args.levels:
                     if (robot, level, setting, factor) in done:
                         continue
-                    value = factor * rule_values(robot, level)[setting]
+                    rule = rule_values(robot, level)
+                    if setting not in rule or (
+                        setting == "start_time" and rule[setting] == 0.0
+                    ):
+                        continue  # the robot's velocity: no window, start 0
+                    value = swept_value(setting, factor, rule[setting])
                     cells.append(
                         (robot, level, setting, factor, value, {setting: value})
                     )
@@ -151,7 +182,11 @@ def main(argv=None) -> int:
             velocity=vel,
             seed=0,
         )
-        row = run_cell(cell_yaml(robot, bits, sigma, vel, 0, estimator=est), label)
+        extra = None
+        if est and "velocity_window" in est:
+            est, extra = None, est
+        text = cell_yaml(robot, bits, sigma, vel, 0, estimator=est, sensors_extra=extra)
+        row = run_cell(text, label)
         with open(args.out, "a") as f:
             f.write(json.dumps(row) + "\n")
         print(

@@ -56,9 +56,11 @@ def cell_yaml(
     seed: int,
     estimator: dict | None = None,
     duration: float | None = None,
+    sensors_extra: dict | None = None,
 ) -> str:
     """The YAML of one cell: robot, friction and sensors only (``estimator``:
-    the DynamicFiniteTime fields a sweep sets; ``duration``: a shorter run)."""
+    the DynamicFiniteTime fields a sweep sets; ``duration``: a shorter run;
+    ``sensors_extra``: sensors fields a sweep sets, e.g. velocity_window)."""
     n = JOINTS[robot]
     sensors = {
         "encoder_resolution": encoder_resolution(bits),
@@ -67,6 +69,7 @@ def cell_yaml(
     }
     if velocity == "estimated":
         sensors["velocity"] = "savitzky_golay"
+    sensors.update(sensors_extra or {})
     lines = [
         "experiment: dynamic",
         f"robot: {{name: {robot}}}",

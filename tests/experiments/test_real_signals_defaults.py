@@ -232,11 +232,10 @@ def test_noisy_signals_choose_the_unset_fields_only(tmp_path):
         "estimator.start_time",
     }
     e = resolved.estimator
-    # 30-s run, estimated velocity: the start-up transient (its jerk's decay,
-    # about 1.5 s on Baxter) is left out, and the memory is as long as the
-    # accumulation, 1 / (T - t_s)
-    assert 1.0 < e.start_time < 2.0
-    assert e.forgetting == pytest.approx(1.0 / (30.0 - e.start_time))
+    # 30-s run, estimated velocity: the start-up transient (the first 5 s) is
+    # left out, and the memory is as long as the accumulation, 1 / (T - 5 s)
+    assert e.start_time == 5.0
+    assert e.forgetting == pytest.approx(1.0 / 25.0)
     _, own = _dynamic(tmp_path, FRICTION_YAML + "sensors: {torque_noise_sigma: 0.05}\n")
     # the robot's velocity: from t = 0, a memory as long as the run, 1 / T
     own_e = resolve_auto_settings(own)[0].estimator
@@ -311,7 +310,7 @@ def test_the_prior_scales_with_the_effective_noise(tmp_path):
     # accumulated from t = 0, an estimated velocity keeps t_0 >= 50 ms
     from_zero = eta(sg, "estimator: !DynamicFiniteTime {start_time: 0.0}\n")
     assert from_zero == pytest.approx(100.0 * own, rel=1e-9)
-    # the default leaves the start-up out (start_time > 0): the white-noise t_0
+    # the default leaves the start-up out (start_time 5 s): the white-noise t_0
     assert eta(sg) == pytest.approx(own, rel=1e-9)
 
 
@@ -554,42 +553,3 @@ def test_an_unset_window_is_chosen_and_a_set_one_kept(tmp_path):
     # the robot's velocity: no window to choose
     _, own = _dynamic(tmp_path, FRICTION_YAML + "sensors: {torque_noise_sigma: 0.2}\n")
     assert "sensors.velocity_window" not in resolve_auto_settings(own)[1]
-
-
-# ------------------------------------------------------ the start-time rule
-
-
-def test_the_start_time_is_the_start_up_jerks_decay_to_the_references(tmp_path):
-    """t_s = 2d + ln(J_0 / J_ref) / lambda with J_0 = |M^-1 K1 M^-1 tau_g|
-    (prior 0, at rest), against MultibodyPlant's mass matrix and gravity at
-    q_d(0) (an independent oracle of the rule's regressor-based M and tau)."""
-    from drakeft.excitation import FourierExcitation
-    from drakeft.experiments.dynamic.auto import resolve_auto_settings
-    from drakeft.experiments.dynamic.config import excitation_path
-    from drakeft.experiments.dynamic.gains import resolve_gains
-    from drakeft.experiments.dynamic.velocity_window import reference_jerk
-
-    sensors = (
-        "sensors: {encoder_resolution: 5.99e-06, velocity: savitzky_golay, "
-        "torque_noise_sigma: 0.02}\n"
-    )
-    _, config = _dynamic(tmp_path, FRICTION_YAML + sensors)
-    resolved, auto = resolve_auto_settings(config)
-    robot = robot_of(config)
-    ex = FourierExcitation.load(excitation_path(config))
-    q0, v0, a0 = ex.evaluate(0.0)
-    assert np.allclose(v0, 0) and np.allclose(a0, 0)  # the arm starts at rest
-    plant = robot.model.plant
-    context = plant.CreateDefaultContext()
-    plant.SetPositions(context, q0)
-    M = plant.CalcMassMatrix(context)
-    tau_g = -plant.CalcGravityGeneralizedForces(context)
-    K1 = resolve_gains(config, robot).K1
-    j0 = np.linalg.norm(np.linalg.solve(M, K1 * np.linalg.solve(M, tau_g)))
-    d = 0.5 * resolved.sensors.velocity_window
-    expected = 2 * d + np.log(j0 / reference_jerk(ex)) / config.lambda_
-    assert resolved.estimator.start_time == pytest.approx(expected, rel=1e-6)
-    assert 0.5 < expected < 5.0  # shorter than T - T_s = 25 s
-    assert "J_0" in auto["estimator.start_time"]["reason"]
-    # the forgetting follows: a memory as long as the accumulation
-    assert resolved.estimator.forgetting == pytest.approx(1 / (30.0 - expected))

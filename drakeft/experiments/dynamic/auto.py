@@ -95,11 +95,7 @@ from drakeft import schema as v
 from drakeft.experiments.dynamic.estimators import PAPER_ESTIMATOR, DynamicFiniteTime
 from drakeft.experiments.dynamic.paths import excitation_path
 from drakeft.experiments.dynamic.signals import real_signals, resolved_regressor
-from drakeft.experiments.dynamic.start_time import start_up_start_time
-from drakeft.experiments.dynamic.velocity_window import (
-    choose_velocity_window,
-    reference_jerk,
-)
+from drakeft.experiments.dynamic.velocity_window import choose_velocity_window
 from drakeft.systems.sensors.delayed_velocity import STENCILS
 
 __all__ = [
@@ -299,9 +295,16 @@ def resolve_auto_settings(config) -> tuple:
             split = resolved_regressor(config) != "fused"
             late = estimated and split and e.forgetting is None
             if late:
-                rule = _start_time(config, config.duration - span)
-                start = rule.value
-                auto["start_time"] = rule.reason()
+                start = config.duration - span
+                auto["start_time"] = (
+                    "measurement noise, estimated velocity: the accumulation "
+                    f"starts at the settled window, T - T_s = {start:g} s; the "
+                    "start-up transient's samples are biased (the window's "
+                    "truncation times its large jerk), not only noisy, and an "
+                    "earlier start hands the estimate to a controller still in its "
+                    "own adaptation transient (docs/real_signals_defaults.md: "
+                    "Baxter, 20 bits, 0.02 N m, from 1.5 s: diverged at 1.65 s)"
+                )
             else:
                 start = 0.0
                 auto["start_time"] = (
@@ -367,41 +370,6 @@ def resolve_auto_settings(config) -> tuple:
             if f in values
         },
     }
-
-
-def _start_time(config, cap: float):
-    """The start time of drakeft.experiments.dynamic.start_time for ``config``
-    (its window resolved), at most ``cap`` (s)."""
-    from drakeft.excitation import FourierExcitation
-    from drakeft.experiments.dynamic.gains import resolve_gains, robot_of
-    from drakeft.experiments.dynamic.prior import prior_robot
-
-    robot = robot_of(config)
-    ex = FourierExcitation.load(excitation_path(config))
-    q0 = ex.evaluate(0.0)[0]
-    n = q0.size
-    reg = robot.model.regressor
-    zero = np.zeros(n)
-    # M(q_d(0)) of the plant (rigid body + armature), from the regressor.
-    Y = reg.regressor_batch(np.tile(q0, (n + 1, 1)), np.zeros((n + 1, n)),
-                            np.vstack([np.eye(n), zero]))  # fmt: skip
-    tau = Y @ robot.phi
-    armature = np.zeros(n) + (
-        np.asarray(config.armature, float) if config.armature else 0.0
-    )
-    mass = (tau[:n] - tau[n]).T + np.diag(armature)
-    prior = prior_robot(config, robot.model)
-    missing = tau[n] - (0.0 if prior is None else Y[n] @ np.asarray(prior.phi))
-    gains = resolve_gains(config, robot)
-    return start_up_start_time(
-        mass,
-        gains.K1,
-        missing,
-        reference_jerk(ex),
-        config.lambda_,
-        0.5 * config.sensors.window(),
-        cap,
-    )
 
 
 def _resolve_window(config) -> tuple:

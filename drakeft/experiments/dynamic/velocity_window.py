@@ -32,8 +32,8 @@ noise is absent from it: it is white, enters the regression linearly and
 averages away, so it does not trade against the window (it adds to the floor
 whatever the window). The degree is the user's (default 1: the least noise
 for a given truncation order). The closed loop's start-up moves faster than
-the reference (a larger jerk, a larger bias): that is the start time's part
-(drakeft.experiments.dynamic.start_time).
+the reference (a larger jerk, a larger bias): the start time leaves it out
+(drakeft.experiments.dynamic.auto).
 
 Layer: builders (numpy; the stencil from drakeft.systems.sensors).
 """
