@@ -158,6 +158,67 @@ def table(rows: list) -> str:
     return "\n".join(out)
 
 
+def _chosen(row: dict) -> str:
+    """The rule's window and start time of a row (auto_settings)."""
+    auto = row.get("auto_settings") or {}
+    out = []
+    for key, name, scale, unit in (
+        ("sensors.velocity_window", "window", 1e3, " ms"),
+        ("estimator.start_time", "t_s", 1.0, " s"),
+        ("estimator.forgetting", "delta", 1.0, ""),
+    ):
+        if key in auto:
+            out.append(f"{name} {auto[key]['value'] * scale:.3g}{unit}")
+    return ", ".join(out)
+
+
+def seed_of(row: dict) -> int:
+    return row["seed"]
+
+
+def summary(rows: list) -> str:
+    """One line per cell (robot x sensor set): the maxima over its seeds and
+    the worst verdict."""
+    head = (
+        "| robot | enc bits | torque sigma (N m) | velocity | seeds | inertial err "
+        "(max) | all-param err (max) | floor (max) | all / floor (max) | tracking "
+        "RMSE (max, rad) | chosen | verdict | load |"
+    )
+    out = [head, "|" + "---|" * 13]
+    groups: dict = {}
+    for r in rows:
+        key = (r["robot"], r["bits"], r["sigma"], r["velocity"])
+        groups.setdefault(key, []).append(r)
+    order = (
+        "FAIL (no result)",
+        "FAIL",
+        "BLOCKED-1% (2.5x FAIL)",
+        "BLOCKED-1% (2.5x ok)",
+    )
+    for key in sorted(groups, key=lambda k: tuple(map(str, k))):
+        rs = groups[key]
+
+        def mx(k, fmt=".2e", rs=rs):
+            xs = [r[k] for r in rs if r.get(k) is not None]
+            return format(max(xs), fmt) if xs else "-"
+
+        verdicts = [verdict(r) for r in rs]
+        worst = next((v for v in order if v in verdicts), "PASS")
+        loads = [r["load"] for r in rs]
+        robot, bits, sigma, vel = key
+        out.append(
+            f"| {robot} | {bits} | {sigma:g} | {vel} | "
+            f"{','.join(str(r['seed']) for r in sorted(rs, key=seed_of))} | "
+            f"{mx('final_rel_error')} | {mx('estimator_final_rel_error')} | "
+            f"{mx('batch_ls_settled_rel_error')} | "
+            f"{mx('online_to_batch_ls_settled_ratio', '.2f')} | "
+            f"{mx('tracking_rmse_overall')} | {_chosen(rs[0])} | {worst} "
+            f"({verdicts.count('PASS')}/{len(rs)} PASS) | "
+            f"{min(loads):.1f}-{max(loads):.1f} |"
+        )
+    return "\n".join(out)
+
+
 def read_rows(path) -> list:
     p = Path(path)
     if not p.exists():
@@ -190,9 +251,17 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--table", action="store_true", help="print the table of --out and exit"
     )
+    parser.add_argument(
+        "--summary",
+        action="store_true",
+        help="print one line per cell (maxima over the seeds) of --out and exit",
+    )
     args = parser.parse_args(argv)
     if args.table:
         print(table(read_rows(args.out)))
+        return 0
+    if args.summary:
+        print(summary(read_rows(args.out)))
         return 0
     done = {
         (r["robot"], r["bits"], r["sigma"], r["velocity"], r["seed"])
