@@ -534,6 +534,10 @@ def test_an_unset_window_is_chosen_and_a_set_one_kept(tmp_path):
     assert SensorsConfig().velocity_window is None  # unset, not 0.005
     assert SensorsConfig().window() == 0.005  # where no rule chooses it
     assert SensorsConfig(velocity="central").half_window(5e-4) == 5
+    SensorsConfig(velocity="savitzky_golay").validate(time_step=5e-4)  # None: ok
+    for bad in (0.0, -0.01, True, float("nan")):
+        with pytest.raises(ValueError, match="velocity_window must be"):
+            SensorsConfig(velocity_window=bad).validate()
     sensors = (
         "sensors: {encoder_resolution: 3.835e-04, velocity: savitzky_golay, "
         "torque_noise_sigma: 0.2%s}\n"
