@@ -15,6 +15,10 @@ with T_s the settled window of the metrics (duration - min(5 s, duration/2)):
 - declared measurement noise (torque noise, encoder quantization or an
   estimated velocity):
 
+  * sensors.velocity_window (a velocity estimated by a stencil, the window
+    unset): the window of least predicted mean square velocity error,
+    quantization noise + the stencil's truncation bias along the reference
+    (drakeft.experiments.dynamic.velocity_window); a set window is kept;
   * start_time t_s: 0 with the robot's velocity; with a velocity estimated
     from the encoders, T - T_s (the settled window's start, 5 s of a 30-s
     run; 0 with the fused regressor or a set forgetting, whose memory is
@@ -27,6 +31,10 @@ with T_s the settled window of the metrics (duration - min(5 s, duration/2)):
     with a 100x smaller one); from 5 s, 1.4x. The cost: the estimator (and
     the controller's use of it) starts 5 s later, so the tracking error of
     the first seconds after 5 s is larger (docs/real_signals_defaults.md).
+    A start derived from the start-up jerk's decay (2d + ln(J_0 / J_ref) /
+    lambda, 1.25-1.58 s on the three arms) was tried and is not used: it
+    hands the estimator's first estimates to a controller still in its own
+    adaptation transient (Baxter, 20 bits, 0.02 N m: diverged at 1.65 s).
   * forgetting delta = min(2, 1 / (T - t_s)): a memory as long as the
     accumulation (an estimated velocity accumulated from t = 0, i.e. a set
     start_time 0: TRANSIENT_FORGETTING / T_s, which forgets the start-up to
