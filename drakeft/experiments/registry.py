@@ -69,6 +69,9 @@ class DynamicBlockContext:
             for a nominal prior; None if not known.
         initial_parameters: the controller's Phi_hat(0) in its coordinates
             (the config's ``prior``); None: zeros (the paper).
+        prior_parameters: the ``prior`` robot's own standard parameters
+            (10 N, before any model reduction), for a controller on
+            physical parameters (NaturalAdaptive); None without a prior.
     """
 
     regressor: Any
@@ -83,6 +86,7 @@ class DynamicBlockContext:
     estimator_base: Any = None
     true_parameters: Any = None
     initial_parameters: Any = None
+    prior_parameters: Any = None
 
 
 @dataclasses.dataclass

@@ -84,6 +84,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from drakeft.kernels.controllers import sliding_errors
 from drakeft.kernels.natural import (
     dual_into,
     natural_step_kernel,
@@ -92,6 +93,7 @@ from drakeft.kernels.natural import (
 
 __all__ = [
     "NaturalAdaptiveLaw",
+    "NaturalSlotineLi",
     "STEPS",
     "euclidean_step",
     "is_physically_consistent",
@@ -100,6 +102,8 @@ __all__ = [
     "phi_from_pseudo_inertia",
     "pseudo_inertia",
     "regressor_dual",
+    "sliding_error",
+    "sphere_guess",
 ]
 
 STEPS = ("exponential", "mirror")
@@ -343,3 +347,96 @@ class NaturalAdaptiveLaw:
         P[:] = np.eye(4)
         self.update(P, np.zeros((1, 10 * n)), np.zeros(1), 1e-3)
         self.status[:] = 0
+
+
+# ---- the whole-arm sampled controller ---------------------------------------------
+
+
+def sliding_error(q, v, q_d, v_d, a_d, lambda_):
+    """(qdot_r, qddot_r, s): qdot_r = qdot_d - lambda e_q, qddot_r = qddot_d
+    - lambda (qdot - qdot_d), s = qdot - qdot_r (the kernel the other
+    controllers use, drakeft.kernels.controllers.sliding_errors)."""
+    args = [np.ascontiguousarray(x, dtype=float) for x in (q, v, q_d, v_d, a_d)]
+    v_r, a_r, s = (np.empty(args[0].shape[0]) for _ in range(3))
+    sliding_errors(*args, float(lambda_), v_r, a_r, s)
+    return v_r, a_r, s
+
+
+def sphere_guess(num_links: int, mass: float, radius: float) -> np.ndarray:
+    """The default initial guess without a prior: every link a uniform solid
+    sphere of ``mass`` (kg) and ``radius`` (m) centred on its body origin
+    (phi = [m, 0, 0, 0, I, 0, 0, I, 0, I], I = 2 m r^2 / 5; P = diag(m r^2/5,
+    m r^2/5, m r^2/5, m), positive definite for m, r > 0). 10 N entries."""
+    m = float(_gains("initial_mass", mass, 1)[0])
+    r = float(_gains("initial_radius", radius, 1)[0])
+    inertia = 0.4 * m * r * r
+    link = np.array([m, 0, 0, 0, inertia, 0, 0, inertia, 0, inertia], dtype=float)
+    return np.tile(link, int(num_links))
+
+
+class NaturalSlotineLi:
+    r"""Slotine-Li control with the natural law, sampled at h: the whole-arm
+    controller's numerics (no Drake; drakeft.systems.controllers.natural wraps
+    it). At t_k, with the measured (q, qdot) and the reference,
+
+        s_k = qdot - qdot_r,  S_k = S_r(q, qdot, qdot_r, qddot_r)  (N x 10 N),
+        P_i,k+1 = the natural step of P_i,k with B_i = dual(S_k,i^T s_k), c = h/gamma,
+        tau_k = S_k Phi(P_k+1) - K s_k
+
+    (the order of the Slotine-Li block: adapt, then the torque with the new
+    estimate). ``step`` works in place on P (N, 4, 4); every P_k+1 is positive
+    definite (checked by its Cholesky factorization inside the step, see
+    NaturalAdaptiveLaw), so every Phi_hat_k is physically consistent.
+
+    Args:
+        regressor: drakeft.dynamics.InertialRegressor (N joints, N links).
+        K: damping (N m s/rad), one or N, > 0.
+        lambda_: (1/s), > 0.
+        adaptation_gain: gamma (> 0), one or N.
+        time_step: h (s), > 0.
+        initial_parameters: Phi_hat(0) (10 N standard parameters),
+            physically consistent per link.
+        step, max_log_step: as for NaturalAdaptiveLaw.
+
+    Raises:
+        ValueError: one line naming the bad argument (a gamma that is not
+            positive, an inconsistent initial guess, ...).
+    """
+
+    def __init__(
+        self,
+        regressor,
+        *,
+        K,
+        lambda_,
+        adaptation_gain,
+        time_step,
+        initial_parameters,
+        step: str = "exponential",
+        max_log_step: float = 10.0,
+    ):
+        self.regressor = regressor
+        self.num_joints = n = int(regressor.num_joints)
+        self.law = NaturalAdaptiveLaw(
+            n, adaptation_gain, step=step, max_log_step=max_log_step
+        )
+        self.initial_pseudo_inertias = self.law.initial_state(initial_parameters)
+        self.K = _gains("K", K, n)
+        self.lambda_ = float(_gains("lambda_", lambda_, 1)[0])
+        self.time_step = float(_gains("time_step", time_step, 1)[0])
+        self._S = np.zeros((n, 10 * n))
+
+    def step(self, q, v, q_d, v_d, a_d, P):
+        """One control period: updates P (N, 4, 4, C-contiguous) in place;
+        returns (tau_k, s_k, the number of links held this step)."""
+        v_r, a_r, s = sliding_error(q, v, q_d, v_d, a_d, self.lambda_)
+        S = self.regressor.slotine_li_unchecked(
+            np.ascontiguousarray(q, dtype=float),
+            np.ascontiguousarray(v, dtype=float),
+            v_r,
+            a_r,
+            self._S,
+        )
+        held = self.law.update(P, S, s, self.time_step)
+        tau = S @ self.law.parameters(P) - self.K * s
+        return tau, s, held

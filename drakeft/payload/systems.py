@@ -11,9 +11,11 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drakeft.online.natural import (
     NaturalAdaptiveLaw,
+    natural_rate,
     phi_from_pseudo_inertia,
     pseudo_inertia,
     regressor_dual,
+    sliding_error,
 )
 
 __all__ = ["NaturalAdaptiveController"]
@@ -32,8 +34,9 @@ class NaturalAdaptiveController(LeafSystem):
     is [Phi_hat (10 N, the standard parameters of P_hat); W], with
     W = int s^T K s dt (J) the energy dissipated so far, for checking
     V(t) + W(t) = V(0). Phi_hat is integrated by the simulator's integrator:
-    it stays in the physical set to the integrator's accuracy (the discrete,
-    exactly positive definite steps are drakeft.online.natural's).
+    it stays in the physical set to the integrator's accuracy (the sampled,
+    exactly positive definite controller is
+    drakeft.systems.controllers.natural.NaturalAdaptiveController).
 
     .. pydrake_system::
 
@@ -99,10 +102,8 @@ class NaturalAdaptiveController(LeafSystem):
         return self._tau_out
 
     def sliding_error(self, q, v, q_d, v_d, a_d):
-        """(qdot_r, qddot_r, s)."""
-        v_r = v_d - self._lambda * (q - q_d)
-        a_r = a_d - self._lambda * (v - v_d)
-        return v_r, a_r, v - v_r
+        """(qdot_r, qddot_r, s) (drakeft.online.natural.sliding_error)."""
+        return sliding_error(q, v, q_d, v_d, a_d, self._lambda)
 
     def _terms(self, context):
         n = self._n
@@ -124,7 +125,7 @@ class NaturalAdaptiveController(LeafSystem):
         S, s, phi = self._terms(context)
         B = regressor_dual((S.T @ s).reshape(n, 10))
         P = pseudo_inertia(phi.reshape(n, 10))
-        dP = -(P @ B @ P) / self._gamma[:, None, None]
+        dP = natural_rate(P, B, self._gamma)
         rate = np.concatenate(
             [phi_from_pseudo_inertia(dP).reshape(-1), [float(s @ (self._K * s))]]
         )

@@ -33,6 +33,7 @@ from drakeft.systems.controllers import (
     PidBaseline,
     SlotineLiController,
 )
+from drakeft.systems.controllers.natural import NaturalAdaptiveController
 from drakeft.systems.dynamic_estimator import DynamicFiniteTimeEstimator
 from drakeft.systems.estimators import EstimatorSystem
 from drakeft.systems.regressors import AccelerationRegressor, FilteredRegressor
@@ -122,6 +123,45 @@ register_controller(
     ),
     reads=None,
 )
+
+
+def _natural_guess(c, ctx):
+    """(Phi_hat(0) as 10 N standard parameters, what it is): the prior's, else
+    the documented default (NaturalAdaptive.initial_mass, initial_radius)."""
+    from drakeft.online.natural import sphere_guess
+
+    if ctx.prior_parameters is not None:
+        return np.asarray(ctx.prior_parameters, float), "prior"
+    n = ctx.regressor.num_joints
+    return sphere_guess(n, c.initial_mass, c.initial_radius), (
+        f"default (no prior): every link a {c.initial_mass:g}-kg solid sphere of "
+        f"radius {c.initial_radius:g} m at its origin"
+    )
+
+
+def _make_natural(c, ctx):
+    import sys
+
+    phi0, source = _natural_guess(c, ctx)
+    if source != "prior":
+        print(f"controller initial guess = {source}", file=sys.stderr)
+    try:
+        block = NaturalAdaptiveController(
+            ctx.regressor,
+            ctx.base,
+            adaptation_gain=c.adaptation_gain,
+            step=c.step,
+            max_log_step=c.max_log_step,
+            initial_parameters=phi0,
+            **_feedback(ctx),
+        )
+    except ValueError as e:
+        raise ValueError(f"controller (initial guess: {source}): {e}") from None
+    block.initial_guess = source
+    return block
+
+
+register_controller(dyn.NaturalAdaptive, _make_natural, reads=None)
 
 
 def _composite_compensates(c, ctx) -> bool:

@@ -28,7 +28,9 @@ __all__ = [
     "AdaptiveFiniteTime",
     "Composite",
     "ControllerConfig",
+    "NATURAL_STEPS",
     "Na2015",
+    "NaturalAdaptive",
     "Pid",
     "SlotineLi",
 ]
@@ -179,6 +181,43 @@ class Composite:
     compensate_joint_terms: bool = True
 
 
+@dataclasses.dataclass
+class NaturalAdaptive:
+    """Slotine-Li control with the natural adaptive law on the links'
+    pseudo-inertias (Lee, Kwon and Park 2018; docs/natural.md): every estimate
+    physically consistent. It is its own estimator (``estimator: none``; an
+    estimator, if given, runs beside it and is logged, not read). K is the
+    experiment's ``K1``, lambda its ``lambda_``, the period its ``time_step``.
+
+    Attributes:
+        adaptation_gain: gamma > 0 (the step is h / gamma; smaller adapts
+            faster): 0.005, the best base-parameter error of a sweep on
+            Baxter (10 s, noise-free, default guess, K1 the paper's, h =
+            0.5 ms): gamma = 2e-4 diverged; 5e-4, 1e-3, 2e-3, 5e-3, 0.02,
+            0.2 ended at 0.059, 0.056, 0.048, 0.027, 0.040, 0.070
+            (docs/natural.md).
+        step: "exponential" (P+ = P^1/2 expm(-(h/gamma) P^1/2 B P^1/2) P^1/2,
+            default) or "mirror" (P+^-1 = P^-1 + (h/gamma) B, with the
+            exponential step where that is not positive definite).
+        max_log_step: the largest |log| of a pseudo-inertia eigenvalue change
+            in one step (a floating-point guard, never reached so far): 10.
+        initial_mass, initial_radius: the initial guess without ``prior:``
+            (the documented default): every link a uniform solid sphere of
+            this mass (kg) and radius (m) at its body origin. With ``prior:``
+            the prior robot's standard parameters are the guess (each link
+            must be physically consistent).
+    """
+
+    adaptation_gain: float = 0.005
+    step: str = "exponential"
+    max_log_step: float = 10.0
+    initial_mass: float = 1.0
+    initial_radius: float = 0.1
+
+
+#: Steps of NaturalAdaptive.step.
+NATURAL_STEPS = ("exponential", "mirror")
+
 #: Robust terms and leakage discretizations of AdaptiveFiniteTime.
 ROBUST_TERMS = ("boundary_layer", "sign", "none")
 LEAKAGES = ("implicit", "explicit")
@@ -189,4 +228,6 @@ NOMINAL_INERTIAS = ("none", "urdf", "prior")
 #: Measurement models of Composite.regressor.
 COMPOSITE_REGRESSORS = ("filtered", "acceleration")
 
-ControllerConfig = AdaptiveFiniteTime | SlotineLi | Na2015 | Pid | Composite
+ControllerConfig = (
+    AdaptiveFiniteTime | SlotineLi | Na2015 | Pid | Composite | NaturalAdaptive
+)

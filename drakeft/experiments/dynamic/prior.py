@@ -21,7 +21,13 @@ import numpy as np
 from drakeft.experiments.robot import load_robot
 from drakeft.robots import robot_config
 
-__all__ = ["PRIOR_SUFFIXES", "controller_prior", "prior_robot", "resolve_prior_path"]
+__all__ = [
+    "PRIOR_SUFFIXES",
+    "controller_prior",
+    "prior_robot",
+    "prior_standard_parameters",
+    "resolve_prior_path",
+]
 
 #: Spellings of ``prior:`` that are files (relative to the experiment YAML).
 PRIOR_SUFFIXES = (".yaml", ".yml", ".urdf")
@@ -67,3 +73,10 @@ def controller_prior(config, robot) -> np.ndarray | None:
         return None
     phi = np.asarray(model.phi, dtype=float)
     return robot.base.project(phi) if config.model_reduction else phi
+
+
+def prior_standard_parameters(config, robot) -> np.ndarray | None:
+    """The prior robot's standard inertial parameters (10 N, no reduction),
+    for a controller on physical parameters; None without a prior."""
+    model = prior_robot(config, robot.model)
+    return None if model is None else np.asarray(model.phi, dtype=float)

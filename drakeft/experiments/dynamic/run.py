@@ -376,5 +376,7 @@ def run_dynamic_experiment(
         timing["controller_regressor_s"] + timing["estimator_regressor_s"]
     )
     metrics.update(timing)
+    if hasattr(ctrl, "run_metrics"):  # a controller's own metrics (natural law)
+        metrics.update(ctrl.run_metrics(ctrl.GetMyContextFromRoot(context)))
     result.metrics = metrics
     return result

@@ -20,6 +20,7 @@ from drakeft.experiments.dynamic.controllers import (
     AdaptiveFiniteTime,
     Composite,
     Na2015,
+    NaturalAdaptive,
     Pid,
     SlotineLi,
 )
@@ -86,6 +87,7 @@ _KINDS = {
     Na2015: "na2015",
     Pid: "pid",
     Composite: "composite",
+    NaturalAdaptive: "natural",
 }
 
 

@@ -9,12 +9,14 @@ from drakeft.experiments.dynamic.controllers import (
     COMPOSITE_REGRESSORS,
     DISCRETIZATIONS,
     LEAKAGES,
+    NATURAL_STEPS,
     NOMINAL_INERTIAS,
     ROBUST_TERMS,
     AdaptiveFiniteTime,
     Composite,
     ControllerConfig,
     Na2015,
+    NaturalAdaptive,
     Pid,
     SlotineLi,
 )
@@ -130,6 +132,12 @@ def validate(config, num_joints: int | None = None) -> None:
         v.gains("controller.kp", c.kp, n, strict=True)
         v.gains("controller.ki", c.ki, n, strict=False)
         v.gains("controller.kd", c.kd, n, strict=True)
+    elif isinstance(c, NaturalAdaptive):
+        v.positive("controller.adaptation_gain", c.adaptation_gain)
+        v.choice("controller.step", c.step, NATURAL_STEPS)
+        v.positive("controller.max_log_step", c.max_log_step)
+        v.positive("controller.initial_mass", c.initial_mass)
+        v.positive("controller.initial_radius", c.initial_radius)
     elif isinstance(c, Composite):
         v.nonnegative("controller.forgetting", c.forgetting)
         v.positive("controller.initial_gain", c.initial_gain)

@@ -25,7 +25,10 @@ from drakeft.experiments.dynamic.config import (
     resolved_regressor,
 )
 from drakeft.experiments.dynamic.joint_terms import JointTerms
-from drakeft.experiments.dynamic.prior import controller_prior
+from drakeft.experiments.dynamic.prior import (
+    controller_prior,
+    prior_standard_parameters,
+)
 from drakeft.experiments.registry import (
     DynamicBlockContext,
     add_controller,
@@ -87,6 +90,7 @@ def add_control(
         time_step=config.time_step,
         true_parameters=robot.phi,
         initial_parameters=controller_prior(config, robot),
+        prior_parameters=prior_standard_parameters(config, robot),
         estimator_regressor=terms.model,
         estimator_base=terms.base,
     )

@@ -1,0 +1,179 @@
+"""The natural adaptive law as a whole-arm controller block (sampled).
+
+Layer: systems. The numerics are drakeft.online.natural.NaturalSlotineLi (the
+exponential-map or mirror step on the links' pseudo-inertias); this block
+holds its state and gives it the ports of every other controller here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drakeft.online.natural import NaturalSlotineLi
+from drakeft.systems.controllers.base import DiscreteJointController
+
+__all__ = ["NaturalAdaptiveController"]
+
+# Extra discrete state after the 16 N pseudo-inertia entries.
+_W, _MIN_EIG, _BAD_STEPS, _HELD = range(4)
+
+
+class NaturalAdaptiveController(DiscreteJointController):
+    r"""Slotine-Li control with the natural adaptive law (Lee, Kwon and Park,
+    IROS 2018), updated periodically at the control period h:
+
+        s = qdot - qdot_r,  B_i = dual(S_r,i^T s),
+        P_i+ = P_i^1/2 expm(-(h/gamma) P_i^1/2 B_i P_i^1/2) P_i^1/2
+               (or the mirror step P_i+^-1 = P_i^-1 + (h/gamma) B_i),
+        tau = S_r(q, qdot, qdot_r, qddot_r) Phi(P+) - K s
+
+    (drakeft.online.natural.NaturalSlotineLi). The state is discrete (Drake's
+    error-controlled integrator never touches it): every P_i,k is positive
+    definite, i.e. every estimate is physically consistent, for any h/gamma.
+
+    Discrete state: the torque; ``estimated_parameters`` = Phi_hat in the
+    controller's parameter coordinates (base.project(Phi(P)) with a base,
+    else the 10 N standard ones), which the experiment's metrics read; and
+    [vec P (16 N); W; lambda_min; bad; held] with W = sum_k h s_k^T K s_k (J),
+    the energy the damping dissipated (for V(t_k) + W_k <= V(0)), lambda_min
+    the smallest pseudo-inertia eigenvalue seen at any step (including
+    P(0)), ``bad`` the steps at which a P_i was not positive definite and
+    ``held`` the links the step held (both 0 in every run so far).
+
+    .. pydrake_system::
+
+        name: NaturalAdaptiveController
+        input_ports:
+        - estimated_state
+        - desired_state
+        - desired_acceleration
+        - estimator
+        output_ports:
+        - actuation
+        - estimated_parameters
+        - standard_parameters
+        - natural_status
+
+    The ``estimator`` input is present for port compatibility and unused (an
+    estimator configured beside this controller runs and is logged).
+
+    Args:
+        regressor: drakeft.dynamics.InertialRegressor of the arm.
+        base_parameters: drakeft.dynamics.BaseParameters for the
+            ``estimated_parameters`` output, or None (10 N standard ones).
+        K1: the damping K (N m s/rad), one or N, > 0.
+        lambda_: (1/s), > 0.
+        adaptation_gain: gamma (> 0).
+        time_step: h (s), > 0.
+        initial_parameters: Phi_hat(0), 10 N standard parameters, physically
+            consistent per link (ValueError naming the link otherwise).
+        step: "exponential" (default) or "mirror".
+        max_log_step: see drakeft.online.natural.NaturalAdaptiveLaw.
+    """
+
+    def __init__(
+        self,
+        regressor,
+        base_parameters=None,
+        *,
+        K1,
+        lambda_: float,
+        adaptation_gain,
+        time_step: float,
+        initial_parameters,
+        step: str = "exponential",
+        max_log_step: float = 10.0,
+    ):
+        self._numerics = ctl = NaturalSlotineLi(
+            regressor,
+            K=K1,
+            lambda_=lambda_,
+            adaptation_gain=adaptation_gain,
+            time_step=time_step,
+            initial_parameters=initial_parameters,
+            step=step,
+            max_log_step=max_log_step,
+        )
+        n = ctl.num_joints
+        self._base = base_parameters
+        #: What Phi_hat(0) is (the experiment's builder says: prior, default).
+        self.initial_guess = "given"
+        P0 = ctl.initial_pseudo_inertias
+        self._P = np.ascontiguousarray(P0.copy())
+        self._npd = 16 * n
+        status0 = [0.0, float(ctl.law.min_eigenvalues(P0).min()), 0.0, 0.0]
+        phi0 = self._coordinates(ctl.law.parameters(P0))
+        super().__init__(
+            n,
+            phi0.size,
+            ctl.time_step,
+            phi0,
+            initial_extra_state=np.concatenate([P0.reshape(-1), status0]),
+        )
+        self._standard = self.DeclareVectorOutputPort(
+            "standard_parameters",
+            10 * n,
+            self._calc_standard,
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+        self._status = self.DeclareVectorOutputPort(
+            "natural_status",
+            4,
+            lambda c, out: out.SetFromVector(self._extra(c)[self._npd :]),
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+
+    @property
+    def numerics(self) -> NaturalSlotineLi:
+        """The drakeft.online controller this block runs."""
+        return self._numerics
+
+    def get_output_port_standard_parameters(self):
+        """Phi(P_hat): the 10 N standard parameters, physically consistent."""
+        return self._standard
+
+    def get_output_port_natural_status(self):
+        """[W (J), smallest pseudo-inertia eigenvalue seen, non-positive-
+        definite steps, held links]."""
+        return self._status
+
+    def pseudo_inertias(self, context) -> np.ndarray:
+        """P_hat (N, 4, 4) in ``context``."""
+        return self._extra(context)[: self._npd].reshape(self._n, 4, 4).copy()
+
+    def run_metrics(self, context) -> dict:
+        """The metrics the dynamic experiment adds for this controller."""
+        w, lam, bad, held = self._extra(context)[self._npd :]
+        return {
+            "physically_consistent_every_step": bool(bad == 0 and held == 0),
+            "min_pseudo_inertia_eigenvalue": float(lam),
+            "non_positive_definite_steps": int(bad),
+            "natural_held_links": int(held),
+            "natural_dissipated_energy_J": float(w),
+            "natural_step": self._numerics.law.step_kind,
+            "natural_initial_guess": self.initial_guess,
+            "natural_step_status": self._numerics.law.status.tolist(),
+        }
+
+    def _extra(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._extra_index).get_value()
+
+    def _coordinates(self, phi: np.ndarray) -> np.ndarray:
+        return phi if self._base is None else self._base.project(phi)
+
+    def _calc_standard(self, context, out) -> None:
+        P = self._extra(context)[: self._npd].reshape(self._n, 4, 4)
+        out.SetFromVector(self._numerics.law.parameters(P))
+
+    def _step(self, context, q, v, q_d, v_d, qdd_d, phi, extra):
+        ctl, P, npd = self._numerics, self._P, self._npd
+        P.reshape(-1)[:] = extra[:npd]
+        tau, s, held = ctl.step(q, v, q_d, v_d, qdd_d, P)
+        lam = float(ctl.law.min_eigenvalues(P).min())
+        nxt = extra.copy()
+        nxt[:npd] = P.reshape(-1)
+        nxt[npd + _W] += ctl.time_step * float(s @ (ctl.K * s))
+        nxt[npd + _MIN_EIG] = min(nxt[npd + _MIN_EIG], lam)
+        nxt[npd + _BAD_STEPS] += float(not lam > 0.0)
+        nxt[npd + _HELD] += held
+        return tau, self._coordinates(ctl.law.parameters(P)), nxt
