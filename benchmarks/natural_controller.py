@@ -36,7 +36,7 @@ from pydrake.systems.analysis import Simulator
 
 from drakeft.configs import load_config
 from drakeft.experiments.dynamic.build import make_dynamic_diagram
-from drakeft.online.natural import log_det_divergence, pseudo_inertia
+from drakeft.online.natural import natural_lyapunov, pseudo_inertia
 
 
 def run(config, check_period: float) -> dict:
@@ -71,9 +71,7 @@ def run(config, check_period: float) -> dict:
         s = v - (v_d - lam * (q - q_d))
         num.SetPositions(nc, q)
         M = num.CalcMassMatrix(nc)
-        P_hat = ctrl.pseudo_inertias(cc)
-        d = log_det_divergence(P_true, P_hat)
-        V.append(0.5 * s @ M @ s + float(np.sum(gamma * d)))
+        V.append(natural_lyapunov(s, M, P_true, ctrl.pseudo_inertias(cc), gamma))
         W.append(float(ctrl.get_output_port_natural_status().Eval(cc)[0]))
         times.append(t)
         err.append(q - q_d)

@@ -98,6 +98,7 @@ __all__ = [
     "euclidean_step",
     "is_physically_consistent",
     "log_det_divergence",
+    "natural_lyapunov",
     "natural_rate",
     "phi_from_pseudo_inertia",
     "pseudo_inertia",
@@ -201,6 +202,15 @@ def log_det_divergence(P_true, P_hat) -> np.ndarray:
     _, ld_true = np.linalg.slogdet(P_true)
     tr = np.trace(np.linalg.solve(P_hat, P_true), axis1=-2, axis2=-1)
     return ld_hat - ld_true + tr - 4.0
+
+
+def natural_lyapunov(s, M, P_true, P_hat, gamma) -> float:
+    """V = s^T M s / 2 + sum_i gamma_i d(P_i || P_hat_i) (J), the Lyapunov
+    function of Slotine-Li control with the natural law; s (n,), M (n, n) the
+    true mass matrix, P_true, P_hat (N, 4, 4), gamma one or N."""
+    s = np.asarray(s, dtype=float)
+    d = log_det_divergence(P_true, P_hat)
+    return float(0.5 * s @ np.asarray(M, dtype=float) @ s + np.sum(gamma * d))
 
 
 def natural_rate(P, B, gamma) -> np.ndarray:

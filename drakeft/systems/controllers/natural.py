@@ -12,10 +12,25 @@ import numpy as np
 from drakeft.online.natural import NaturalSlotineLi
 from drakeft.systems.controllers.base import DiscreteJointController
 
-__all__ = ["NaturalAdaptiveController"]
+__all__ = ["NaturalAdaptiveController", "smallest_eigenvalue"]
 
 # Extra discrete state after the 16 N pseudo-inertia entries.
 _W, _MIN_EIG, _BAD_STEPS, _HELD = range(4)
+
+
+def smallest_eigenvalue(P) -> float:
+    """min_i lambda_min(P_i) of (N, 4, 4): 1 / lambda_max(P_i^-1) with P_i^-1
+    from the Cholesky factor when every P_i has one (positive then, however
+    ill-conditioned P_i is: numpy's eigvalsh of P_i itself can round a
+    positive eigenvalue below 0 at a condition number near 1/eps); the
+    eigvalsh minimum (<= 0) when a factorization fails."""
+    try:
+        L = np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        return float(np.linalg.eigvalsh(P)[..., 0].min())
+    Li = np.linalg.inv(L)
+    inv = np.swapaxes(Li, -1, -2) @ Li
+    return float((1.0 / np.linalg.eigvalsh(inv)[..., -1]).min())
 
 
 class NaturalAdaptiveController(DiscreteJointController):
@@ -37,7 +52,9 @@ class NaturalAdaptiveController(DiscreteJointController):
     [vec P (16 N); W; lambda_min; bad; held] with W = sum_k h s_k^T K s_k (J),
     the energy the damping dissipated (for V(t_k) + W_k <= V(0)), lambda_min
     the smallest pseudo-inertia eigenvalue seen at any step (including
-    P(0)), ``bad`` the steps at which a P_i was not positive definite and
+    P(0); ``smallest_eigenvalue``), ``bad`` the steps at which a P_i was
+    not positive definite (no Cholesky factor, an independent check of the
+    kernel's, which accepts a step only if its result has one) and
     ``held`` the links the step held (both 0 in every run so far).
 
     .. pydrake_system::
@@ -101,7 +118,7 @@ class NaturalAdaptiveController(DiscreteJointController):
         P0 = ctl.initial_pseudo_inertias
         self._P = np.ascontiguousarray(P0.copy())
         self._npd = 16 * n
-        status0 = [0.0, float(ctl.law.min_eigenvalues(P0).min()), 0.0, 0.0]
+        status0 = [0.0, smallest_eigenvalue(P0), 0.0, 0.0]
         phi0 = self._coordinates(ctl.law.parameters(P0))
         super().__init__(
             n,
@@ -169,7 +186,7 @@ class NaturalAdaptiveController(DiscreteJointController):
         ctl, P, npd = self._numerics, self._P, self._npd
         P.reshape(-1)[:] = extra[:npd]
         tau, s, held = ctl.step(q, v, q_d, v_d, qdd_d, P)
-        lam = float(ctl.law.min_eigenvalues(P).min())
+        lam = smallest_eigenvalue(P)
         nxt = extra.copy()
         nxt[:npd] = P.reshape(-1)
         nxt[npd + _W] += ctl.time_step * float(s @ (ctl.K * s))
