@@ -21,6 +21,8 @@ __all__ = [
     "link_duals",
     "natural_step_kernel",
     "natural_update_kernel",
+    "parameters_into",
+    "pseudo_inertia_check",
 ]
 
 HALVINGS = 30
@@ -223,3 +225,45 @@ def natural_update_kernel(
     natural_step_kernel. Returns the number of held links."""
     link_duals(S, s, 10, y, B)
     return natural_step_kernel(P, B, c, max_log, mirror, work, status)
+
+
+@njit(cache=True)
+def parameters_into(P, out):  # pragma: no cover
+    """out (N, 10) = the standard parameters of the pseudo-inertias P (N, 4, 4)
+    (drakeft.online.natural.phi_from_pseudo_inertia, symmetric P)."""
+    for i in range(P.shape[0]):
+        S = P[i]
+        tr = S[0, 0] + S[1, 1] + S[2, 2]
+        o = out[i]
+        o[0] = S[3, 3]
+        o[1] = S[0, 3]
+        o[2] = S[1, 3]
+        o[3] = S[2, 3]
+        o[4] = tr - S[0, 0]
+        o[5] = -S[0, 1]
+        o[6] = -S[0, 2]
+        o[7] = tr - S[1, 1]
+        o[8] = -S[1, 2]
+        o[9] = tr - S[2, 2]
+
+
+@njit(cache=True)
+def pseudo_inertia_check(P, work):  # pragma: no cover
+    """(the smallest eigenvalue of any P_i, the number of P_i without a
+    Cholesky factor) for P (N, 4, 4); work (4, 4, 4) scratch. The eigenvalues
+    by Jacobi rotations (relative accuracy on positive definite matrices,
+    however ill-conditioned)."""
+    L, A, V = work[0], work[1], work[2]
+    w = work[3, 0]
+    bad = 0
+    smallest = math.inf
+    for i in range(P.shape[0]):
+        if not cholesky4(P[i], L):
+            bad += 1
+        for a in range(4):
+            for b in range(4):
+                A[a, b] = P[i, a, b]
+        jacobi_eigh4(A, w, V)
+        for a in range(4):
+            smallest = min(smallest, w[a])
+    return smallest, bad

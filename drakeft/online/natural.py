@@ -89,6 +89,7 @@ from drakeft.kernels.natural import (
     dual_into,
     natural_step_kernel,
     natural_update_kernel,
+    parameters_into,
 )
 
 __all__ = [
@@ -435,10 +436,14 @@ class NaturalSlotineLi:
         self.lambda_ = float(_gains("lambda_", lambda_, 1)[0])
         self.time_step = float(_gains("time_step", time_step, 1)[0])
         self._S = np.zeros((n, 10 * n))
+        self._phi = np.zeros((n, 10))
+        #: Phi(P_k+1) (10 N) of the last step (a view, overwritten by the next).
+        self.parameters = self._phi.reshape(-1)
 
     def step(self, q, v, q_d, v_d, a_d, P):
         """One control period: updates P (N, 4, 4, C-contiguous) in place;
-        returns (tau_k, s_k, the number of links held this step)."""
+        returns (tau_k, s_k, the number of links held this step) and leaves
+        Phi(P_k+1) in ``parameters``."""
         v_r, a_r, s = sliding_error(q, v, q_d, v_d, a_d, self.lambda_)
         S = self.regressor.slotine_li_unchecked(
             np.ascontiguousarray(q, dtype=float),
@@ -448,5 +453,6 @@ class NaturalSlotineLi:
             self._S,
         )
         held = self.law.update(P, S, s, self.time_step)
-        tau = S @ self.law.parameters(P) - self.K * s
+        parameters_into(P, self._phi)
+        tau = S @ self.parameters - self.K * s
         return tau, s, held

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from drakeft.kernels.natural import parameters_into, pseudo_inertia_check
 from drakeft.online.natural import NaturalSlotineLi
 from drakeft.systems.controllers.base import DiscreteJointController
 
@@ -19,18 +20,10 @@ _W, _MIN_EIG, _BAD_STEPS, _HELD = range(4)
 
 
 def smallest_eigenvalue(P) -> float:
-    """min_i lambda_min(P_i) of (N, 4, 4): 1 / lambda_max(P_i^-1) with P_i^-1
-    from the Cholesky factor when every P_i has one (positive then, however
-    ill-conditioned P_i is: numpy's eigvalsh of P_i itself can round a
-    positive eigenvalue below 0 at a condition number near 1/eps); the
-    eigvalsh minimum (<= 0) when a factorization fails."""
-    try:
-        L = np.linalg.cholesky(P)
-    except np.linalg.LinAlgError:
-        return float(np.linalg.eigvalsh(P)[..., 0].min())
-    Li = np.linalg.inv(L)
-    inv = np.swapaxes(Li, -1, -2) @ Li
-    return float((1.0 / np.linalg.eigvalsh(inv)[..., -1]).min())
+    """min_i lambda_min(P_i) of P (N, 4, 4), by Jacobi rotations
+    (drakeft.kernels.natural.pseudo_inertia_check)."""
+    P = np.ascontiguousarray(P, dtype=float)
+    return float(pseudo_inertia_check(P, np.zeros((4, 4, 4)))[0])
 
 
 class NaturalAdaptiveController(DiscreteJointController):
@@ -52,9 +45,9 @@ class NaturalAdaptiveController(DiscreteJointController):
     [vec P (16 N); W; lambda_min; bad; held] with W = sum_k h s_k^T K s_k (J),
     the energy the damping dissipated (for V(t_k) + W_k <= V(0)), lambda_min
     the smallest pseudo-inertia eigenvalue seen at any step (including
-    P(0); ``smallest_eigenvalue``), ``bad`` the steps at which a P_i was
-    not positive definite (no Cholesky factor, an independent check of the
-    kernel's, which accepts a step only if its result has one) and
+    P(0); Jacobi eigenvalues, ``smallest_eigenvalue``), ``bad`` the steps
+    at which a P_i was not positive definite (an eigenvalue <= 0 or no
+    Cholesky factor) and
     ``held`` the links the step held (both 0 in every run so far).
 
     .. pydrake_system::
@@ -117,6 +110,7 @@ class NaturalAdaptiveController(DiscreteJointController):
         self.initial_guess = "given"
         P0 = ctl.initial_pseudo_inertias
         self._P = np.ascontiguousarray(P0.copy())
+        self._work = np.zeros((4, 4, 4))
         self._npd = 16 * n
         status0 = [0.0, smallest_eigenvalue(P0), 0.0, 0.0]
         phi0 = self._coordinates(ctl.law.parameters(P0))
@@ -186,11 +180,11 @@ class NaturalAdaptiveController(DiscreteJointController):
         ctl, P, npd = self._numerics, self._P, self._npd
         P.reshape(-1)[:] = extra[:npd]
         tau, s, held = ctl.step(q, v, q_d, v_d, qdd_d, P)
-        lam = smallest_eigenvalue(P)
+        lam, no_factor = pseudo_inertia_check(P, self._work)
         nxt = extra.copy()
         nxt[:npd] = P.reshape(-1)
         nxt[npd + _W] += ctl.time_step * float(s @ (ctl.K * s))
         nxt[npd + _MIN_EIG] = min(nxt[npd + _MIN_EIG], lam)
-        nxt[npd + _BAD_STEPS] += float(not lam > 0.0)
+        nxt[npd + _BAD_STEPS] += float(no_factor > 0 or not lam > 0.0)
         nxt[npd + _HELD] += held
-        return tau, self._coordinates(ctl.law.parameters(P)), nxt
+        return tau, self._coordinates(ctl.parameters), nxt
