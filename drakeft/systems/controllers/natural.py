@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drakeft.kernels.natural import parameters_into, pseudo_inertia_check
+from drakeft.kernels.natural import pseudo_inertia_check
 from drakeft.online.natural import NaturalSlotineLi
 from drakeft.systems.controllers.base import DiscreteJointController
 
