@@ -41,7 +41,7 @@ def test_shipped_configs_load_and_register(name):
     assert entry.reads is None and entry.wire is None
 
 
-def test_run_alone_and_beside_an_estimator_keeps_the_metrics_interface():
+def test_run_beside_an_estimator_keeps_the_metrics_interface():
     config = DynamicExperimentConfig(
         robot="panda",
         controller=NaturalAdaptive(),
