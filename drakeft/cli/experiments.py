@@ -222,7 +222,8 @@ def run_config(args) -> int:
 
 def _chosen_settings(name: str, config) -> list[str]:
     """One line per setting drakeft chose for a field left unset, then the
-    parameters the run cannot identify (printed before the run)."""
+    parameters the run cannot identify, and what becomes of the robot's
+    Stribeck term (printed before the run)."""
     hidden = ()
     if name == "kinematic":
         from drakeft.experiments.kinematic.build import (
@@ -237,12 +238,16 @@ def _chosen_settings(name: str, config) -> list[str]:
         estimator = resolved.estimator
     else:
         from drakeft.experiments.dynamic.auto import auto_settings
+        from drakeft.experiments.dynamic.gains import robot_of
+        from drakeft.experiments.dynamic.joint_model import stribeck_note
 
         auto = auto_settings(config)
     lines = [
         f"{field} = {chosen['value']} (unset; {chosen['reason']})"
         for field, chosen in auto.items()
     ]
+    if name != "kinematic" and config.robot.stribeck is not None:
+        lines.append(stribeck_note(config, robot_of(config)))
     if hidden:
         lines.append(
             f"estimator {estimator} cannot identify {', '.join(hidden)}; they are "

@@ -51,9 +51,15 @@ def write_identified_robot(result, path: Path, urdf: Path) -> None:
     RobotConfig field ``coulomb_friction`` (Drake's URDF has none; it is also
     in identification.json, methods.physical.friction). Negative identified
     Coulomb values (a fit can give them on a joint that hardly moves) are
-    written as 0, the field's floor."""
+    written as 0, the field's floor. A Stribeck term of the identification
+    (identification.json's smoothing.stribeck, when adopted) is the field
+    ``stribeck`` (drakeft.robots.StribeckFriction: excess_coulomb f_s,
+    velocity v_s and the identification's tanh velocity v_c), each f_s
+    raised to at least -coulomb_friction (the friction at v -> 0 opposes
+    the motion); without one the file has no ``stribeck``."""
     config = result.model.robot.config
     parts = result.model.split(result.methods["physical"].theta)
+    fc = np.maximum(parts["fc"], 0.0)
 
     def flow(values) -> str:
         return "[" + ", ".join(repr(float(x)) for x in values) + "]"
@@ -83,7 +89,18 @@ lock: {lock}
 ready: {ready}
 joint_damping: keep
 rotor_inertia: keep
-coulomb_friction: {flow(np.maximum(parts["fc"], 0.0))}
+coulomb_friction: {flow(fc)}
+"""
+    entry = (result.smoothing or {}).get("stribeck") or {}
+    if entry.get("velocity_rad_s") is not None:
+        fs = np.maximum(np.asarray(entry["excess_coulomb_nm"], dtype=float), -fc)
+        text += f"""\
+# stribeck: the identified stick-slip friction above the Coulomb level, per
+# joint f_s tanh(v / coulomb_velocity) exp(-(v / velocity)^2) (f_s N m, rad/s)
+stribeck:
+  excess_coulomb: {flow(fs)}
+  velocity: {float(entry["velocity_rad_s"])!r}
+  coulomb_velocity: {float(result.model.coulomb_velocity)!r}
 """
     path.write_text(text)
 
@@ -268,7 +285,8 @@ def _report(result, data: dict, figures: list[str]) -> str:
             "(pseudo-inertias positive definite), joint damping (viscous "
             "friction) and drake:rotor_inertia (armature); "
             "`identified_robot.yaml`: the robot config of it (with the Coulomb "
-            "friction as `coulomb_friction`).",
+            "friction as `coulomb_friction`, and the Stribeck term, if one was "
+            "identified, as `stribeck`).",
             "",
         ]
     for f in figures:

@@ -26,8 +26,10 @@ a small mismatch near v = 0 with nonsense fs up to 0.5 N m, and the
 stick-slip logs' drop is 69-70 %.) The identification
 then runs on the torque with the Stribeck torque removed (``corrected``),
 and every prediction adds it back (the held-out scores compare like with
-like). The term is recorded in identification.json (``smoothing.stribeck``);
-identified_robot.yaml and identified.urdf hold only the tanh Coulomb level.
+like). The term is recorded in identification.json (``smoothing.stribeck``) and,
+when adopted, in identified_robot.yaml (the RobotConfig field ``stribeck``,
+which ``drakeft run`` puts in the plant); identified.urdf holds no friction
+but the viscous (Drake's URDF has no Coulomb or Stribeck term).
 """
 
 from __future__ import annotations

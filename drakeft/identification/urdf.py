@@ -8,9 +8,9 @@ I_cm = I_o - m ((c.c) 1 - c c^T). Each chain joint gets
 ``<dynamics damping="fv"/>`` (Drake reads the damping as a force element) and a
 ``<transmission>`` whose actuator has ``drake:rotor_inertia`` = the armature and
 ``drake:gear_ratio`` = 1 (Drake's reflected inertia, rotor_inertia gear_ratio^2).
-Coulomb friction is not URDF physics in Drake (it warns that it ignores the
-joint ``friction`` attribute), so it is not written here: it is in
-identification.json and identified_robot.yaml. Relative mesh paths become
+Coulomb friction (and a Stribeck term) is not URDF physics in Drake (it warns
+that it ignores the joint ``friction`` attribute), so it is not written here:
+it is in identification.json and identified_robot.yaml. Relative mesh paths become
 absolute so the file loads from any folder; ``package://`` URIs are kept.
 """
 

@@ -49,9 +49,15 @@ raw mapping (e.g. the ``robot:`` entry of an experiment YAML), with ``ready`` a
 list or a mapping of joint name to value.
 """
 
-from drakeft.robots.config import INSTALL_HINT, RobotConfig, RobotError
+from drakeft.robots.config import (
+    INSTALL_HINT,
+    RobotConfig,
+    RobotError,
+    StribeckFriction,
+)
 from drakeft.robots.config_io import (
     check_coulomb_friction,
+    check_stribeck,
     config_key,
     read_robot_yaml,
     robot_config,
@@ -75,7 +81,9 @@ __all__ = [
     "RobotConfig",
     "RobotError",
     "RobotModel",
+    "StribeckFriction",
     "check_coulomb_friction",
+    "check_stribeck",
     "config_key",
     "example_robot_data_dir",
     "load_robot",

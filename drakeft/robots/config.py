@@ -8,7 +8,14 @@ import dataclasses
 
 from drakeft.schema import ConfigError
 
-__all__ = ["ERD_DIST", "ERD_PACKAGE", "INSTALL_HINT", "RobotConfig", "RobotError"]
+__all__ = [
+    "ERD_DIST",
+    "ERD_PACKAGE",
+    "INSTALL_HINT",
+    "RobotConfig",
+    "RobotError",
+    "StribeckFriction",
+]
 
 
 #: The pip command that installs the optional robot descriptions.
@@ -24,6 +31,30 @@ class RobotError(ConfigError):
 
     def __init__(self, message: str):
         super().__init__(None, None, message)
+
+
+@dataclasses.dataclass
+class StribeckFriction:
+    """Stick-slip friction above the Coulomb level (``drakeft identify``'s
+    Stribeck term, drakeft.identification.stribeck): per joint j,
+
+        tau_f,j = excess_coulomb_j tanh(v_j / coulomb_velocity)
+                  exp(-(v_j / velocity)^2),
+
+    opposing the motion as the Coulomb friction does (a plant with it
+    receives tau - tau_f, as drakeft.systems.friction.CoulombFriction's).
+
+    Attributes:
+        excess_coulomb: f_s per moving joint (N m, base to tip): the friction's
+            rise above the Coulomb level at v -> 0 (static minus Coulomb).
+        velocity: v_s, the Stribeck velocity (rad/s), > 0.
+        coulomb_velocity: v_c of the term's tanh (rad/s), > 0: the smoothing
+            the term was identified with.
+    """
+
+    excess_coulomb: list[float] = dataclasses.field(default_factory=list)
+    velocity: float = 0.0
+    coulomb_velocity: float = 0.0
 
 
 @dataclasses.dataclass
@@ -61,6 +92,12 @@ class RobotConfig:
             ``friction.coulomb_velocity``) and in the estimator's model when
             its own ``friction.coulomb`` is empty; an experiment's
             ``friction.coulomb``, when given, replaces it.
+        stribeck: a :class:`StribeckFriction` (stick-slip above the Coulomb
+            level), or None (default): none. ``drakeft identify`` writes the
+            term it identified; the dynamic experiment puts it in the plant
+            (the CoulombFriction block) with the robot's coulomb_friction, and
+            drops both when the experiment's ``friction.coulomb`` is given. The
+            estimator's joint-term model has no column for it (it says so).
     """
 
     name: str = ""
@@ -72,3 +109,4 @@ class RobotConfig:
     joint_damping: str = "remove"
     rotor_inertia: str = "remove"
     coulomb_friction: list[float] = dataclasses.field(default_factory=list)
+    stribeck: StribeckFriction | None = None

@@ -14,12 +14,18 @@ import yaml  # PyYAML: drakeft.schema's reader raises its errors
 from pydrake.common.yaml import yaml_load_typed
 
 from drakeft.models import baxter_urdf_path
-from drakeft.robots.config import INSTALL_HINT, RobotConfig, RobotError
+from drakeft.robots.config import (
+    INSTALL_HINT,
+    RobotConfig,
+    RobotError,
+    StribeckFriction,
+)
 from drakeft.robots.registry import ROBOTS, example_robot_data_dir, known_robots
 from drakeft.schema import load_yaml, yaml_error_line
 
 __all__ = [
     "check_coulomb_friction",
+    "check_stribeck",
     "config_key",
     "one_line",
     "read_robot_yaml",
@@ -44,7 +50,13 @@ def robot_config(spec, base_dir: str | Path | None = None) -> RobotConfig:
             missing files, or a missing example-robot-data.
     """
     if isinstance(spec, RobotConfig):
-        config = dataclasses.replace(spec, lock=dict(spec.lock))
+        config = dataclasses.replace(
+            spec,
+            lock=dict(spec.lock),
+            stribeck=(
+                None if spec.stribeck is None else dataclasses.replace(spec.stribeck)
+            ),
+        )
     elif isinstance(spec, dict):
         config = _config_from_mapping(spec, "robot")
     elif isinstance(spec, str | Path):
@@ -114,6 +126,7 @@ def _config_from_mapping(data: dict, where: str) -> RobotConfig:
     ready = data.pop("ready", [])
     try:
         coulomb = check_coulomb_friction(data.pop("coulomb_friction", []))
+        stribeck = check_stribeck(data.pop("stribeck", None), coulomb)
     except RobotError as err:
         raise RobotError(f"{where}: {err}") from None
     lock = data.get("lock", {})
@@ -128,6 +141,7 @@ def _config_from_mapping(data: dict, where: str) -> RobotConfig:
     except Exception as err:
         raise RobotError(f"{where}: {one_line(err)}") from None
     config.coulomb_friction = coulomb
+    config.stribeck = stribeck
     if isinstance(ready, dict):
         try:
             config.ready = {str(k): float(v) for k, v in ready.items()}
@@ -171,6 +185,7 @@ def _complete(config: RobotConfig, base_dir) -> RobotConfig:
     config = dataclasses.replace(
         config, coulomb_friction=check_coulomb_friction(config.coulomb_friction)
     )
+    config.stribeck = check_stribeck(config.stribeck, config.coulomb_friction)
     if config.urdf:
         path = Path(config.urdf).expanduser()
         if not path.is_absolute():
@@ -239,6 +254,79 @@ def check_coulomb_friction(values, num_joints: int | None = None) -> list[float]
     return out
 
 
+def check_stribeck(
+    stribeck, coulomb=(), num_joints: int | None = None
+) -> StribeckFriction | None:
+    """``stribeck`` (RobotConfig.stribeck: None, a StribeckFriction or its
+    mapping) as a checked StribeckFriction (floats): velocity and
+    coulomb_velocity finite and > 0, finite excess_coulomb values
+    (``num_joints`` of them when given), and coulomb + excess_coulomb >= 0 per
+    joint (``coulomb``: the
+    robot's coulomb_friction, [] = 0): the friction at v -> 0 opposes the
+    motion. None stays None.
+
+    Raises:
+        RobotError: one line naming the bad value (or the count).
+    """
+    if stribeck is None:
+        return None
+    if isinstance(stribeck, dict):
+        fields = [f.name for f in dataclasses.fields(StribeckFriction)]
+        unknown = sorted(set(map(str, stribeck)) - set(fields))
+        if unknown:
+            raise RobotError(
+                f"robot stribeck: unknown key {unknown[0]!r} (known keys: "
+                f"{', '.join(fields)})"
+            )
+        stribeck = StribeckFriction(**stribeck)
+    if not isinstance(stribeck, StribeckFriction):
+        raise RobotError(
+            "robot stribeck must be a mapping of excess_coulomb (N m), velocity "
+            f"and coulomb_velocity (rad/s), got {stribeck!r}"
+        )
+    speeds = {}
+    for name in ("velocity", "coulomb_velocity"):
+        x = getattr(stribeck, name)
+        if isinstance(x, bool) or not isinstance(x, int | float):
+            raise RobotError(
+                f"robot stribeck.{name} must be a number (rad/s), got {x!r}"
+            )
+        if not (math.isfinite(x) and x > 0):
+            raise RobotError(
+                f"robot stribeck.{name} must be finite and > 0 (rad/s), got {x!r}"
+            )
+        speeds[name] = float(x)
+    fs = stribeck.excess_coulomb
+    if isinstance(fs, str | bytes) or not isinstance(fs, list | tuple):
+        raise RobotError(
+            f"robot stribeck.excess_coulomb must be a list of numbers (N m), got {fs!r}"
+        )
+    fc = list(coulomb)
+    if not fs:
+        raise RobotError(
+            "robot stribeck.excess_coulomb is empty (one value per moving joint, N m)"
+        )
+    if num_joints is not None and len(fs) != num_joints:
+        raise RobotError(
+            f"robot stribeck.excess_coulomb has {len(fs)} values, the robot has "
+            f"{num_joints} moving joints"
+        )
+    out = []
+    for k, x in enumerate(fs):
+        if isinstance(x, bool) or not isinstance(x, int | float):
+            raise RobotError(
+                f"robot stribeck.excess_coulomb[{k}] must be a number (N m), got {x!r}"
+            )
+        floor = -fc[k] if k < len(fc) else 0.0
+        if not math.isfinite(x) or x < floor:
+            raise RobotError(
+                f"robot stribeck.excess_coulomb[{k}] must be finite and >= "
+                f"-coulomb_friction[{k}] = {floor!r} (N m), got {x!r}"
+            )
+        out.append(float(x))
+    return StribeckFriction(out, **speeds)
+
+
 def config_key(config: RobotConfig) -> tuple:
     ready = config.ready
     ready = tuple(sorted(ready.items())) if isinstance(ready, dict) else tuple(ready)
@@ -252,4 +340,11 @@ def config_key(config: RobotConfig) -> tuple:
         config.joint_damping,
         config.rotor_inertia,
         tuple(config.coulomb_friction),
+        None
+        if config.stribeck is None
+        else (
+            tuple(config.stribeck.excess_coulomb),
+            config.stribeck.velocity,
+            config.stribeck.coulomb_velocity,
+        ),
     )

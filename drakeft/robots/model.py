@@ -20,6 +20,7 @@ from drakeft.resources import excitations_dir
 from drakeft.robots.config import RobotConfig, RobotError
 from drakeft.robots.config_io import (
     check_coulomb_friction,
+    check_stribeck,
     config_key,
     one_line,
     robot_config,
@@ -91,6 +92,7 @@ class RobotModel:
             )
         self.num_joints = self.regressor.num_joints
         check_coulomb_friction(config.coulomb_friction, self.num_joints)
+        check_stribeck(config.stribeck, config.coulomb_friction, self.num_joints)
         self.joint_names = self.regressor.joint_names
         self.link_names = self.regressor.link_names
         self.base_frame = prep.base

@@ -121,6 +121,12 @@ class CoulombFriction(LeafSystem):
         offset: f_o per joint (N m) (default 0).
         num_positions: size of q in ``estimated_state`` (default N).
         velocity_indices: index in v of each actuated joint (default 0..N-1).
+        stribeck: optional stick-slip term above the Coulomb level, an object
+            with ``excess_coulomb`` (f_s per joint, N m), ``velocity`` (v_st,
+            rad/s, > 0) and ``coulomb_velocity`` (v_cs, rad/s, > 0), e.g. a
+            drakeft.robots.StribeckFriction: the block then also subtracts
+            f_s tanh(v / v_cs) exp(-(v / v_st)^2) (None: the output is the
+            expression above, to the bit).
     """
 
     def __init__(
@@ -132,6 +138,7 @@ class CoulombFriction(LeafSystem):
         num_positions: int | None = None,
         num_velocities: int | None = None,
         velocity_indices=None,
+        stribeck=None,
     ):
         super().__init__()
         fc = np.asarray(coulomb, dtype=float).ravel()
@@ -155,6 +162,20 @@ class CoulombFriction(LeafSystem):
                 f"{velocity_indices!r}"
             )
         self._fc, self._vs, self._fo = fc, vs, fo
+        self._stribeck = None
+        if stribeck is not None:
+            fs = np.asarray(stribeck.excess_coulomb, dtype=float).ravel()
+            v_st, v_cs = float(stribeck.velocity), float(stribeck.coulomb_velocity)
+            if fs.shape != (n,) or not np.all(np.isfinite(fs)):
+                raise ValueError(
+                    f"stribeck.excess_coulomb must be {n} finite values, got {fs!r}"
+                )
+            for name, x in (("velocity", v_st), ("coulomb_velocity", v_cs)):
+                if not (math.isfinite(x) and x > 0):
+                    raise ValueError(
+                        f"stribeck.{name} must be finite and > 0, got {x!r}"
+                    )
+            self._stribeck = (fs, v_st, v_cs)
         self._vidx = nq + idx.astype(np.intp)
         self._actuation_in = self.DeclareVectorInputPort("actuation", BasicVector(n))
         self._state = self.DeclareVectorInputPort("estimated_state", nq + nv)
@@ -183,11 +204,32 @@ class CoulombFriction(LeafSystem):
     def get_output_port_actuation(self):
         return self._actuation_out
 
+    @property
+    def stribeck(self) -> tuple | None:
+        """(f_s, v_st, v_cs) of the stick-slip term, or None."""
+        if self._stribeck is None:
+            return None
+        fs, v_st, v_cs = self._stribeck
+        return fs.copy(), v_st, v_cs
+
     def friction(self, v) -> np.ndarray:
-        """f_c tanh(v / v_s) + f_o for the joint velocities v (N,)."""
-        return self._fc * np.tanh(np.asarray(v, float) / self._vs) + self._fo
+        """f_c tanh(v / v_s) + f_o (+ the stick-slip term) for the joint
+        velocities v (N,)."""
+        v = np.asarray(v, float)
+        return self._fc * np.tanh(v / self._vs) + self._fo + self._stick(v)
+
+    def _stick(self, v) -> np.ndarray | float:
+        if self._stribeck is None:
+            return 0.0
+        fs, v_st, v_cs = self._stribeck
+        return fs * np.tanh(v / v_cs) * np.exp(-((v / v_st) ** 2))
 
     def _calc(self, context, output):
         tau = self._actuation_in.Eval(context)
         v = self._state.Eval(context)[self._vidx]
-        output.SetFromVector(tau - self._fc * np.tanh(v / self._vs) - self._fo)
+        if self._stribeck is None:
+            output.SetFromVector(tau - self._fc * np.tanh(v / self._vs) - self._fo)
+        else:
+            output.SetFromVector(
+                tau - self._fc * np.tanh(v / self._vs) - self._fo - self._stick(v)
+            )

@@ -173,16 +173,17 @@ def make_dynamic_diagram(
     else:
         saturation = None
         applied = command
-    if terms.coulomb is not None:
+    if terms.coulomb is not None or terms.stribeck is not None:
         from drakeft.systems.friction import CoulombFriction
 
         coulomb = builder.AddNamedSystem(
             "coulomb_friction",
             CoulombFriction(
-                terms.coulomb,
+                terms.coulomb if terms.coulomb is not None else np.zeros(n),
                 config.friction.coulomb_velocity,
                 num_positions=plant.num_positions(instance),
                 num_velocities=plant.num_velocities(instance),
+                stribeck=terms.stribeck,
             ),
         )
         builder.Connect(applied, coulomb.get_input_port_actuation())

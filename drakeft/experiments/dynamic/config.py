@@ -327,7 +327,8 @@ def config_record(config: DynamicExperimentConfig) -> dict:
     """``config`` as a JSON-ready dict (dataclasses.asdict), with ``simulator``
     as the mapping of its fields, and left out when it is the shorthand (null):
     the record of a config that does not set it is that of the first layout.
-    ``prior`` and ``robot.coulomb_friction`` are left out when empty."""
+    ``prior``, ``robot.coulomb_friction`` and ``robot.stribeck`` are left out
+    when empty."""
     simulator = config.simulator
     record = dataclasses.asdict(dataclasses.replace(config, simulator=None))
     del record["simulator"]
@@ -337,6 +338,8 @@ def config_record(config: DynamicExperimentConfig) -> dict:
         del record["prior"]
     if not record["robot"].get("coulomb_friction"):
         record["robot"].pop("coulomb_friction", None)
+    if record["robot"].get("stribeck") is None:
+        record["robot"].pop("stribeck", None)
     if simulator is not None:
         record["simulator"] = {
             name: getattr(simulator, name)

@@ -9,7 +9,7 @@ import numpy as np
 
 from drakeft.experiments.robot import robot_key
 
-__all__ = ["coulomb_friction", "estimator_model"]
+__all__ = ["coulomb_friction", "estimator_model", "stribeck_friction", "stribeck_note"]
 
 _MODELS: dict = {}
 
@@ -24,6 +24,39 @@ def coulomb_friction(config, robot) -> np.ndarray:
         return np.asarray(f.coulomb, float)
     own = robot.model.config.coulomb_friction
     return np.asarray(own, float) if len(own) else np.zeros(n)
+
+
+def stribeck_friction(config, robot):
+    """The plant's stick-slip term: the robot config's ``stribeck`` (a
+    drakeft.robots.StribeckFriction, e.g. of an identified_robot.yaml) when
+    the run takes the robot's Coulomb friction (``friction.coulomb`` empty),
+    else None (an experiment's own friction.coulomb replaces the robot's
+    friction, its Stribeck term with it)."""
+    if len(config.friction.coulomb):
+        return None
+    return robot.model.config.stribeck
+
+
+def stribeck_note(config, robot) -> str:
+    """The line ``drakeft run`` prints about the robot's Stribeck term ("" if
+    the robot has none): the plant models it, the estimator's joint-term
+    model (viscous, Coulomb, armature columns) cannot."""
+    own = robot.model.config.stribeck
+    if own is None:
+        return ""
+    if stribeck_friction(config, robot) is None:
+        return (
+            "robot.stribeck is not used: friction.coulomb is given, and it "
+            "replaces the robot's friction (Coulomb and Stribeck)"
+        )
+    fs = ", ".join(f"{x:.3g}" for x in own.excess_coulomb)
+    return (
+        f"robot.stribeck: the plant has the stick-slip friction f_s tanh(v / "
+        f"{own.coulomb_velocity:g}) exp(-(v / {own.velocity:g})^2), f_s = [{fs}] "
+        "N m; the estimator's joint-term model has no Stribeck column, so it "
+        "does not model it (an unmodelled torque of up to |f_s| per joint near "
+        "v = 0)"
+    )
 
 
 def estimator_model(config, robot) -> tuple:

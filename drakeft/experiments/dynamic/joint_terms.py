@@ -14,7 +14,11 @@ import numpy as np
 from drakeft.experiments.dynamic.config import (
     DynamicExperimentConfig,
 )
-from drakeft.experiments.dynamic.joint_model import coulomb_friction, estimator_model
+from drakeft.experiments.dynamic.joint_model import (
+    coulomb_friction,
+    estimator_model,
+    stribeck_friction,
+)
 from drakeft.experiments.robot import ExperimentRobot
 
 
@@ -33,6 +37,9 @@ class JointTerms:
             estimator's (the same greedy inertial columns; the joint-term
             columns come after them), or None when they are the same.
         coulomb: f_c per joint (N m) of the plant's CoulombFriction, or None.
+        stribeck: the plant's stick-slip term (drakeft.robots.StribeckFriction
+            of the robot config, in the CoulombFriction block; not in
+            ``model``), or None.
     """
 
     model: object
@@ -41,6 +48,7 @@ class JointTerms:
     phi_r: np.ndarray
     selection: np.ndarray | None
     coulomb: np.ndarray | None
+    stribeck: object = None
 
 
 def joint_terms(config: DynamicExperimentConfig, robot: ExperimentRobot) -> JointTerms:
@@ -49,8 +57,9 @@ def joint_terms(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Join
     cached there), with the true parameters of the config's joint terms."""
     n = robot.num_joints
     model, base = estimator_model(config, robot)
+    stribeck = stribeck_friction(config, robot)
     if model is None:
-        return JointTerms(None, None, robot.phi, robot.phi_r, None, None)
+        return JointTerms(None, None, robot.phi, robot.phi_r, None, None, stribeck)
     f = config.friction
     fv = np.asarray(f.viscous, float) if len(f.viscous) else np.zeros(n)
     fc = coulomb_friction(config, robot)
@@ -75,7 +84,7 @@ def joint_terms(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Join
                 )
             selection[k, where[int(c)]] = 1.0
     return JointTerms(
-        model, base, phi, phi_r, selection, fc.copy() if fc.any() else None
+        model, base, phi, phi_r, selection, fc.copy() if fc.any() else None, stribeck
     )
 
 
