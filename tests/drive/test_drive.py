@@ -10,6 +10,7 @@ No latency figure is asserted (benchmarks/bench_drive.py measures them).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -23,21 +24,19 @@ import pytest
 
 pytest.importorskip("drake")
 
+from drive_loops import (  # noqa: E402
+    PANDA_CONFIG,
+    load_text,
+    make_loop,
+    published_bytes,
+    run_loop,
+    start_loop,
+    step_loop,
+)
 from pydrake.lcm import DrakeLcm  # noqa: E402
 
 from drakeft import cli  # noqa: E402
 from drakeft.drive.safety import divergence  # noqa: E402
-
-PANDA_CONFIG = """\
-robot:
-  name: panda
-controller: !AdaptiveFiniteTime {}
-estimator: !DynamicFiniteTime
-  regressor: filtered
-  filter_time_constant: 0.02
-duration: 5.0
-time_step: 0.001
-"""
 
 UDPM = "udpm://239.255.76.67:{port}?ttl=0"
 
@@ -54,59 +53,6 @@ def config(config_file):
     from drakeft.configs import load_config
 
     return load_config(config_file)[1]
-
-
-class Clock:
-    def __init__(self):
-        self.t = 0.0
-
-    def s(self) -> float:
-        return self.t
-
-    def us(self) -> int:
-        return int(round(self.t * 1e6))
-
-
-def make_loop(config, faults=None, drive_options=None, driver_options=None):
-    from drakeft.drive.loop import Drive
-    from drakeft.drive.sim_driver import SimDriver
-
-    lcm = DrakeLcm("memq://")
-    clock = Clock()
-    driver = SimDriver(
-        lcm, "panda", config, faults=faults, clock_us=clock.us, **(driver_options or {})
-    )
-    dut = Drive(config, lcm, clock=clock.s, **(drive_options or {}))
-    return lcm, clock, driver, dut
-
-
-def start_loop(lcm, clock, driver, dut):
-    driver.start()
-    lcm.HandleSubscriptions(0)
-    status = dut.pending_status()
-    while status is None:
-        driver.step()
-        clock.t += driver.period
-        lcm.HandleSubscriptions(0)
-        status = dut.pending_status()
-    dut.start(status)
-
-
-def step_loop(lcm, clock, driver, dut, seconds: float) -> None:
-    for _ in range(round(seconds / driver.period)):
-        driver.step()
-        clock.t += driver.period
-        lcm.HandleSubscriptions(0)
-        dut.poll()
-        if dut.done:
-            return
-
-
-def run_loop(config, seconds, **kw):
-    lcm, clock, driver, dut = make_loop(config, **kw)
-    start_loop(lcm, clock, driver, dut)
-    step_loop(lcm, clock, driver, dut, seconds)
-    return lcm, clock, driver, dut
 
 
 def one_line(err: str) -> str:
@@ -211,10 +157,8 @@ def test_sim_driver_friction_and_sensors_from_the_config(tmp_path):
     """The sim-driver's plant has the config's friction and armature and its
     status goes through the config's sensors (17-bit encoders, torque noise);
     the drive's estimator (joint-term columns too) still converges."""
-    from drakeft.configs import load_config
-
-    path = tmp_path / "real.yaml"
-    path.write_text(
+    config = load_text(
+        tmp_path,
         PANDA_CONFIG.replace(
             "!AdaptiveFiniteTime {}",
             "!AdaptiveFiniteTime\n  discretization: sample_rate_aware\n"
@@ -224,9 +168,9 @@ def test_sim_driver_friction_and_sensors_from_the_config(tmp_path):
         "  coulomb: [0.3, 0.3, 0.3, 0.3, 0.1, 0.1, 0.05]\n"
         "  coulomb_velocity: 0.05\n"
         "sensors:\n  encoder_resolution: 4.7936899621426287e-05\n"
-        "  torque_noise_sigma: 0.05\n  seed: 0\n"
+        "  torque_noise_sigma: 0.05\n  seed: 0\n",
+        "real.yaml",
     )
-    config = load_config(path)[1]
     lcm, clock, driver, dut = run_loop(config, 3.0)
     q = np.array(dut.log.q)
     steps = q / 4.7936899621426287e-05
@@ -398,35 +342,19 @@ def test_command_bytes_equal_drakes_panda_command_sender():
     """drakeft's per-status mapping encodes exactly what Drake's
     PandaCommandSender (torque mode) publishes for the same utime."""
     from pydrake.manipulation import PandaCommandSender, PandaControlMode
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.lcm import LcmPublisherSystem
 
     from drakeft.drive.protocol import PandaProtocol
 
     dut = PandaProtocol()
-    lcm = DrakeLcm("memq://")
-    builder = DiagramBuilder()
-    sender = builder.AddSystem(PandaCommandSender(7, PandaControlMode.kTorque))
-    pub = builder.AddSystem(
-        LcmPublisherSystem.Make(
-            channel="C",
-            lcm_type=dut.command_type,
-            lcm=lcm,
-            publish_period=0.0,
-            use_cpp_serializer=True,
-        )
-    )
-    builder.Connect(sender.get_output_port(), pub.get_input_port())
-    builder.ExportInput(sender.GetInputPort("torque"), "torque")
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    context.SetTime(0.123456)
     tau = np.linspace(-3.0, 3.0, 7)
-    diagram.GetInputPort("torque").FixValue(context, tau)
-    got = []
-    lcm.Subscribe("C", got.append)
-    pub.ForcedPublish(pub.GetMyContextFromRoot(context))
-    lcm.HandleSubscriptions(0)
+    got = [
+        published_bytes(
+            PandaCommandSender(7, PandaControlMode.kTorque),
+            dut.command_type,
+            {"torque": tau},
+            time=0.123456,
+        )
+    ]
     assert got[0] == dut.encode_command(123456, tau)
     command = dut.decode_command(got[0])
     assert command.valid and command.utime == 123456
@@ -632,41 +560,41 @@ def _spawn(args, **kw):
     )
 
 
+@contextlib.contextmanager
+def _sim_driver_and_drive(url, config_file, out, watchdog, sim=(), drive=()):
+    """(sim, drive): ``drakeft sim-driver`` and ``drakeft drive`` (120-s start
+    timeout, 60-s duration) on ``url``, spawned; killed (if still running) and
+    reaped on leaving."""
+    procs = (
+        _spawn(["sim-driver", "--robot", "panda", "--lcm", url, str(config_file),
+                *sim]),
+        _spawn(["drive", str(config_file), "--lcm", url, "--out", str(out),
+                "--start-timeout", "120", "--watchdog", str(watchdog),
+                "--duration", "60", *drive]),
+    )  # fmt: skip
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+            p.wait()
+
+
 def test_two_process_watchdog_when_the_sim_driver_is_killed(
     multicast, config_file, tmp_path
 ):
     url = UDPM.format(port=7694)
     out = tmp_path / "run"
-    sim = _spawn(["sim-driver", "--robot", "panda", "--lcm", url, str(config_file)])
-    drive = _spawn(
-        [
-            "drive",
-            str(config_file),
-            "--lcm",
-            url,
-            "--out",
-            str(out),
-            "--start-timeout",
-            "120",
-            "--watchdog",
-            "0.2",
-            "--duration",
-            "60",
-            "--torque-rate",
-            "100",
-        ]
-    )
-    try:
+    with _sim_driver_and_drive(
+        url, config_file, out, 0.2, drive=("--torque-rate", "100")
+    ) as (sim, drive):
         # Killed as soon as the drive commands: on a loaded machine the loop
         # may not stay within the limits for long (README).
         _wait_for_commands(url, drive, settle=0.0)
         sim.kill()
         sim.wait()
         _, err = drive.communicate(timeout=60)
-    finally:
-        for p in (sim, drive):
-            if p.poll() is None:
-                p.kill()
     line = one_line(err)
     assert drive.returncode == 3, err
     assert "watchdog" in line and str(out) in line
@@ -677,7 +605,8 @@ def test_two_process_watchdog_when_the_sim_driver_is_killed(
 
 
 def _wait_for_commands(url, drive, timeout=120.0, settle=0.2):
-    """Blocks until a command is seen on PANDA_COMMAND (the drive is live)."""
+    """Blocks until a command is seen on PANDA_COMMAND (the drive is live);
+    (lcm, the commands received), the subscription still open."""
     lcm = DrakeLcm(url)
     got = []
     lcm.Subscribe("PANDA_COMMAND", got.append)
@@ -689,7 +618,7 @@ def _wait_for_commands(url, drive, timeout=120.0, settle=0.2):
     t_end = time.monotonic() + settle
     while time.monotonic() < t_end:
         lcm.HandleSubscriptions(10)
-    return got
+    return lcm, got
 
 
 @pytest.mark.parametrize(
@@ -700,42 +629,14 @@ def test_two_process_signal_sends_zero_torque_and_saves(
 ):
     url = UDPM.format(port=7700 + code % 10)
     out = tmp_path / "run"
-    sim = _spawn(["sim-driver", "--robot", "panda", "--lcm", url, str(config_file)])
-    drive = _spawn(
-        [
-            "drive",
-            str(config_file),
-            "--lcm",
-            url,
-            "--out",
-            str(out),
-            "--start-timeout",
-            "120",
-            "--watchdog",
-            "5",
-            "--duration",
-            "60",
-        ]
-    )
-    try:
-        lcm = DrakeLcm(url)
-        got = []
-        lcm.Subscribe("PANDA_COMMAND", got.append)
-        deadline = time.monotonic() + 120
-        while not got and time.monotonic() < deadline and drive.poll() is None:
-            lcm.HandleSubscriptions(50)
-        assert got, f"the drive sent no command: {drive.communicate()[1]}"
+    with _sim_driver_and_drive(url, config_file, out, 5) as (sim, drive):
+        lcm, got = _wait_for_commands(url, drive, settle=0.0)
         drive.send_signal(sig)
         end = time.monotonic() + 30
         while drive.poll() is None and time.monotonic() < end:
             lcm.HandleSubscriptions(10)
         _, err = drive.communicate(timeout=60)
         lcm.HandleSubscriptions(100)
-    finally:
-        for p in (sim, drive):
-            if p.poll() is None:
-                p.kill()
-            p.wait()
     assert drive.returncode == code, err
     line = one_line(err)
     assert "final command sent" in line
@@ -754,26 +655,15 @@ def test_two_process_killed_drive_the_sim_driver_expires_and_holds(
     multicast, config_file, tmp_path
 ):
     url = UDPM.format(port=7697)
-    sim = _spawn(
-        ["sim-driver", "--robot", "panda", "--lcm", url, str(config_file),
-         "--expire-sec", "0.05"]
-    )  # fmt: skip
-    drive = _spawn(
-        ["drive", str(config_file), "--lcm", url, "--out", str(tmp_path / "run"),
-         "--start-timeout", "120", "--watchdog", "5", "--duration", "60"]
-    )  # fmt: skip
-    try:
+    with _sim_driver_and_drive(
+        url, config_file, tmp_path / "run", 5, sim=("--expire-sec", "0.05")
+    ) as (sim, drive):
         _wait_for_commands(url, drive)
         drive.kill()
         drive.wait()
         time.sleep(0.5)
         sim.send_signal(signal.SIGINT)
         _, err = sim.communicate(timeout=60)
-    finally:
-        for p in (sim, drive):
-            if p.poll() is None:
-                p.kill()
-            p.wait()
     assert sim.returncode == 130, err
     line = one_line(err)
     # The command expired (also any answer later than 50 ms on this loaded

@@ -10,57 +10,27 @@ import pytest
 
 pytest.importorskip("drake")
 
+from drive_loops import (  # noqa: E402
+    PANDA_CONFIG,
+    load_text,
+    make_loop,
+    start_loop,
+    step_loop,
+)
 from pydrake.lcm import DrakeLcm  # noqa: E402
-
-PANDA_CONFIG = """\
-robot:
-  name: panda
-controller: !AdaptiveFiniteTime {}
-estimator: !DynamicFiniteTime
-  regressor: filtered
-  filter_time_constant: 0.02
-duration: 5.0
-time_step: 0.001
-"""
-
-
-def _config(tmp_path, text=PANDA_CONFIG):
-    from drakeft.configs import load_config
-
-    path = tmp_path / "panda.yaml"
-    path.write_text(text)
-    return load_config(path)[1]
 
 
 def _run(config, path: str, seconds: float, faults=None):
     """(drive, [command bytes]) of a deterministic memq:// loop on a fake
     clock (the sim-driver stepped, then the drive answers)."""
-    from drakeft.drive.loop import Drive
-    from drakeft.drive.sim_driver import SimDriver
-
-    lcm = DrakeLcm("memq://")
-    now = [0.0]
-    driver = SimDriver(
-        lcm, "panda", config, faults=faults, clock_us=lambda: round(now[0] * 1e6)
+    lcm, clock, driver, drive = make_loop(
+        config, faults=faults, drive_options=dict(path=path)
     )
-    drive = Drive(config, lcm, clock=lambda: now[0], path=path)
     sent = []
     lcm.Subscribe(drive.command_channel, sent.append)
-    driver.start()
-    lcm.HandleSubscriptions(0)
-    status = drive.pending_status()
-    while status is None:
-        driver.step()
-        now[0] += driver.period
-        lcm.HandleSubscriptions(0)
-        status = drive.pending_status()
-    drive.start(status)
-    for _ in range(round(seconds / driver.period)):
-        driver.step()
-        now[0] += driver.period
-        lcm.HandleSubscriptions(0)
-        drive.poll()
-        assert not drive.done, drive.stop_reason
+    start_loop(lcm, clock, driver, drive)
+    step_loop(lcm, clock, driver, drive, seconds)
+    assert not drive.done, drive.stop_reason
     lcm.HandleSubscriptions(0)
     return drive, sent
 
@@ -97,7 +67,7 @@ def test_fused_path_equals_the_diagram_bitwise(tmp_path, extra, faults):
         text = PANDA_CONFIG.replace(
             "!DynamicFiniteTime", "!OnlineEstimator\n  kind: rls"
         )
-    config = _config(tmp_path, text)
+    config = load_text(tmp_path, text)
     faults = Faults(**faults) if faults else None
     fused, fused_sent = _run(config, "fused", 1.2, faults)
     diagram, diagram_sent = _run(config, "diagram", 1.2, faults)
@@ -130,7 +100,7 @@ def test_fused_path_equals_the_diagram_bitwise(tmp_path, extra, faults):
 def test_uncovered_config_falls_back_to_the_diagram(tmp_path):
     """A controller the fused path does not run (Slotine-Li): the diagram
     runs, and path_note is the one line that says why."""
-    config = _config(
+    config = load_text(
         tmp_path, PANDA_CONFIG.replace("!AdaptiveFiniteTime {}", "!SlotineLi {}")
     )
     drive, sent = _run(config, "fused", 0.05)
@@ -145,4 +115,4 @@ def test_unknown_path_is_bad_input(tmp_path):
     from drakeft.drive.loop import Drive, DriveError
 
     with pytest.raises(DriveError, match="--path 'fast'"):
-        Drive(_config(tmp_path), DrakeLcm("memq://"), path="fast")
+        Drive(load_text(tmp_path), DrakeLcm("memq://"), path="fast")

@@ -8,16 +8,7 @@ import pytest
 
 pytest.importorskip("drake")
 
-PANDA = """\
-robot:
-  name: panda
-controller: !AdaptiveFiniteTime {}
-estimator: !DynamicFiniteTime
-  regressor: filtered
-  filter_time_constant: 0.02
-duration: 5.0
-time_step: 0.001
-"""
+from drive_loops import PANDA_CONFIG, load_text  # noqa: E402
 
 
 @pytest.mark.parametrize("d", [0, 1, 2, 3, 6])
@@ -41,13 +32,10 @@ def test_delay_limit_is_the_stability_boundary_of_the_delayed_loop(d):
 def test_delayed_radius_reduces_to_the_undelayed_loop(tmp_path):
     """With d = 0 the delayed loop is drakeft.stability's sampled loop (*)."""
     from drakeft import stability
-    from drakeft.configs import load_config
     from drakeft.drive.gains import delayed_spectral_radius
     from drakeft.experiments.dynamic.gains import robot_of
 
-    path = tmp_path / "p.yaml"
-    path.write_text(PANDA)
-    robot = robot_of(load_config(path)[1])
+    robot = robot_of(load_text(tmp_path, PANDA_CONFIG, "p.yaml"))
     model = robot.model
     g = stability.default_gains(model, 1e-3)
     rng = np.random.default_rng(0)
@@ -66,14 +54,11 @@ def test_delayed_radius_reduces_to_the_undelayed_loop(tmp_path):
 
 
 def test_drive_rule_derates_the_damping_and_keeps_the_configs_gains(tmp_path):
-    from drakeft.configs import load_config
     from drakeft.drive.diagram import build_drive_diagram
     from drakeft.drive.gains import DESIGN_DELAY_PERIODS, delay_limit
     from drakeft.experiments.dynamic.gains import resolve_gains, robot_of
 
-    path = tmp_path / "p.yaml"
-    path.write_text(PANDA)
-    config = load_config(path)[1]
+    config = load_text(tmp_path, PANDA_CONFIG, "p.yaml")
     built = build_drive_diagram(config)
     run = resolve_gains(config, robot_of(config))
     assert built.gains.source == "drive-rule" and run.source == "rule"
@@ -82,15 +67,12 @@ def test_drive_rule_derates_the_damping_and_keeps_the_configs_gains(tmp_path):
     assert 0 < built.gains.adaptation_gain <= run.adaptation_gain
     assert "loop delay of 2 periods" in built.gains.note
     # A gain the user sets is the one used (with the rest as drakeft run's).
-    mine = tmp_path / "mine.yaml"
-    mine.write_text(
-        PANDA.replace(
-            "controller: !AdaptiveFiniteTime {}",
-            "K1: [5, 5, 5, 5, 1, 1, 0.1]\ncontroller: !AdaptiveFiniteTime\n"
-            "  K2: [0.4, 0.4, 0.4, 0.4, 0.08, 0.08, 0.008]\n  adaptation_gain: 3.0",
-        )
+    mine = PANDA_CONFIG.replace(
+        "controller: !AdaptiveFiniteTime {}",
+        "K1: [5, 5, 5, 5, 1, 1, 0.1]\ncontroller: !AdaptiveFiniteTime\n"
+        "  K2: [0.4, 0.4, 0.4, 0.4, 0.08, 0.08, 0.008]\n  adaptation_gain: 3.0",
     )
-    built = build_drive_diagram(load_config(mine)[1])
+    built = build_drive_diagram(load_text(tmp_path, mine, "mine.yaml"))
     assert built.gains.source == "config"
     np.testing.assert_array_equal(built.gains.K1, [5, 5, 5, 5, 1, 1, 0.1])
     assert built.gains.adaptation_gain == 3.0

@@ -10,57 +10,29 @@ import pytest
 
 pytest.importorskip("drake")
 
+from drive_loops import PANDA_CONFIG, load_text, published_bytes  # noqa: E402
 from pydrake.lcm import DrakeLcm  # noqa: E402
 
 from drakeft import cli  # noqa: E402
 
-ARM_AT_200_HZ = """\
-robot:
-  name: panda
-controller: !AdaptiveFiniteTime {}
-estimator: !DynamicFiniteTime
-  regressor: filtered
-  filter_time_constant: 0.02
-duration: 5.0
-time_step: 0.005
-"""
+#: The Panda's model stands in for a 7-joint arm at the iiwa's 200 Hz.
+ARM_AT_200_HZ = PANDA_CONFIG.replace("time_step: 0.001", "time_step: 0.005")
 
 
 def test_command_bytes_equal_drakes_iiwa_command_sender():
     from pydrake.manipulation import IiwaCommandSender, IiwaControlMode
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.lcm import LcmPublisherSystem
 
     from drakeft.drive.iiwa import IiwaProtocol
 
     dut = IiwaProtocol()
-    lcm = DrakeLcm("memq://")
-    builder = DiagramBuilder()
-    sender = builder.AddSystem(
-        IiwaCommandSender(control_mode=IiwaControlMode.kPositionAndTorque)
-    )
-    pub = builder.AddSystem(
-        LcmPublisherSystem.Make(
-            channel="C",
-            lcm_type=dut.command_type,
-            lcm=lcm,
-            publish_period=0.0,
-            use_cpp_serializer=True,
-        )
-    )
-    builder.Connect(sender.get_output_port(), pub.get_input_port())
-    for name in ("position", "torque", "time"):
-        builder.ExportInput(sender.GetInputPort(name), name)
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
     q, tau = np.linspace(-1.0, 1.0, 7), np.linspace(-3.0, 3.0, 7)
-    diagram.GetInputPort("position").FixValue(context, q)
-    diagram.GetInputPort("torque").FixValue(context, tau)
-    diagram.GetInputPort("time").FixValue(context, [0.123455])
-    got = []
-    lcm.Subscribe("C", got.append)
-    pub.ForcedPublish(pub.GetMyContextFromRoot(context))
-    lcm.HandleSubscriptions(0)
+    got = [
+        published_bytes(
+            IiwaCommandSender(control_mode=IiwaControlMode.kPositionAndTorque),
+            dut.command_type,
+            {"position": q, "torque": tau, "time": [0.123455]},
+        )
+    ]
     assert got[0] == dut.encode_command(123455, tau, q)
     command = dut.decode_command(got[0])
     assert command.valid and command.utime == 123455
@@ -72,13 +44,10 @@ def test_drive_answers_an_iiwa_stream_after_the_start_guard(tmp_path):
     driver's 0.25-s start guard; then one command per status, echoing its
     utime, holding its measured position, within the effort limits; a
     repeated status is rejected and counted."""
-    from drakeft.configs import load_config
     from drakeft.drive.iiwa import IiwaProtocol
     from drakeft.drive.loop import Drive
 
-    path = tmp_path / "arm.yaml"
-    path.write_text(ARM_AT_200_HZ)
-    config = load_config(path)[1]
+    config = load_text(tmp_path, ARM_AT_200_HZ, "arm.yaml")
     protocol = IiwaProtocol()
     lcm = DrakeLcm("memq://")
     clock = [0.0]
