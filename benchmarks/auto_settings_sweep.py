@@ -22,14 +22,13 @@ summary is printed at the end (and by --table alone).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _rows import run_grid  # noqa: E402
 from real_signals_acceptance import cell_yaml, read_rows, run_cell  # noqa: E402
 
 #: The noise levels: (encoder bits, torque sigma N m, velocity source); the
@@ -151,30 +150,11 @@ def main(argv=None) -> int:
             velocity=vel,
             seed=0,
         )
-        row = run_cell(cell_yaml(robot, bits, sigma, vel, 0, estimator=est), label)
-        with open(args.out, "a") as f:
-            f.write(json.dumps(row) + "\n")
-        print(
-            json.dumps(
-                {
-                    k: row.get(k)
-                    for k in (
-                        "robot",
-                        "level",
-                        "setting",
-                        "factor",
-                        "estimator_final_rel_error",
-                        "batch_ls_settled_rel_error",
-                        "wall_s",
-                    )
-                }
-            ),
-            flush=True,
-        )
-        return row
+        return run_cell(cell_yaml(robot, bits, sigma, vel, 0, estimator=est), label)
 
-    with ThreadPoolExecutor(args.workers) as pool:
-        list(pool.map(one, cells))
+    run_grid(
+        one, cells, args.out, args.workers, ("robot", "level", "setting", "factor")
+    )
     print(summary(read_rows(args.out)))
     return 0
 

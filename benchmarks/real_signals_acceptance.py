@@ -32,8 +32,11 @@ import subprocess
 import sys
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _rows import run_grid  # noqa: E402
 
 #: The friction of diagrams/real_signals_baxter.yaml (7 joints); UR5 (6 joints)
 #: takes the first six.
@@ -41,6 +44,8 @@ VISCOUS = [1.0, 1.0, 0.5, 0.5, 0.2, 0.2, 0.05]
 COULOMB = [0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05]
 JOINTS = {"baxter": 7, "panda": 7, "ur5": 6}
 TOLERANCE = 0.01
+#: A cell's label (the keys of a row that name it).
+LABEL_KEYS = ("robot", "bits", "sigma", "velocity", "seed")
 FLOOR_FACTOR = 2.5
 
 
@@ -218,27 +223,9 @@ def main(argv=None) -> int:
     def one(c):
         robot, bits, sigma, vel, seed = c
         label = dict(robot=robot, bits=bits, sigma=sigma, velocity=vel, seed=seed)
-        row = run_cell(cell_yaml(robot, bits, sigma, vel, seed), label)
-        with open(args.out, "a") as f:
-            f.write(json.dumps(row) + "\n")
-        print(
-            json.dumps(
-                {
-                    k: row.get(k)
-                    for k in (
-                        *label,
-                        "estimator_final_rel_error",
-                        "batch_ls_settled_rel_error",
-                        "wall_s",
-                    )
-                }
-            ),
-            flush=True,
-        )
-        return row
+        return run_cell(cell_yaml(robot, bits, sigma, vel, seed), label)
 
-    with ThreadPoolExecutor(args.workers) as pool:
-        list(pool.map(one, cells))
+    run_grid(one, cells, args.out, args.workers, LABEL_KEYS)
     print(table(read_rows(args.out)))
     return 0
 
