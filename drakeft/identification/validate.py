@@ -14,7 +14,9 @@ MODEL is one of (by its suffix):
 - an ``identified.urdf`` (``.urdf``): its inertias, joint damping (viscous
   friction) and drake:rotor_inertia (armature);
 - a robot YAML (``.yaml``, e.g. ``identified_robot.yaml``): the same, plus its
-  ``coulomb_friction`` (the RobotConfig field; older files: a comment line).
+  ``coulomb_friction`` (the RobotConfig field; older files: a comment line)
+  and its ``stribeck`` term, if it has one (added to the prediction, as
+  identification.json's is).
 
 The log is read and checked as ``drakeft identify`` reads its log (joint names
 mapped, stamps, ranges) and smoothed the same way; without a smoothing of the
@@ -143,6 +145,7 @@ def _load(args):
             raise ModelError(f"{path}: no methods to validate")
         return model, predictors, data.get("smoothing"), kind
     model = IdentificationModel(args.robot)
+    stribeck = None
     try:
         if kind == "URDF":
             other = load_like(
@@ -152,8 +155,14 @@ def _load(args):
         else:
             other = load_robot(path)
             coulomb = read_coulomb_friction(path)
+            stribeck = other.config.stribeck
     except ValueError as err:  # drakeft.robots.RobotError
         raise ModelError(f"{path}: {str(err).splitlines()[0]}") from None
+    if stribeck is not None and stribeck.coulomb_velocity != model.coulomb_velocity:
+        # the term's tanh is the smoothing it was identified with: the model's
+        model = IdentificationModel(
+            args.robot, coulomb_velocity=stribeck.coulomb_velocity
+        )
     if tuple(other.regressor.joint_names) != tuple(model.joint_names):
         raise ModelError(
             f"{path}: its joints {list(other.regressor.joint_names)} are not "
@@ -171,7 +180,15 @@ def _load(args):
     }
     phi = other.regressor.parameters(other.plant.CreateDefaultContext())
     theta = np.concatenate([phi] + [values[t] for t in model.dynamic.joint_model.terms])
-    return model, {"model": (theta, True)}, None, kind
+    smoothing = None
+    if stribeck is not None:  # scored with the term (the smoothing is chosen later)
+        smoothing = {
+            "stribeck": {
+                "velocity_rad_s": stribeck.velocity,
+                "excess_coulomb_nm": list(stribeck.excess_coulomb),
+            }
+        }
+    return model, {"model": (theta, True)}, smoothing, kind
 
 
 def run(args) -> int:
@@ -195,11 +212,14 @@ def run(args) -> int:
             log = prepare_log(log, model, given)
             if args.cutoff is not None:
                 check_cutoff(log, args.cutoff)
-            if smoothing is not None and args.cutoff is None:
+            if smoothing is not None and "method" in smoothing and args.cutoff is None:
                 if smoothing.get("cutoff_hz") is not None:
                     check_cutoff(log, smoothing["cutoff_hz"])
-            else:
+            else:  # a robot YAML's Stribeck term is kept
+                term = (smoothing or {}).get("stribeck")
                 smoothing = choose_smoothing(model, log, args.cutoff, None)
+                if term is not None:
+                    smoothing["stribeck"] = term
         except LogError as err:
             raise LogError(named(err, args.log, log)) from None
         scores = score_log(model, log, smoothing, predictors)

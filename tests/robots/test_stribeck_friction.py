@@ -153,3 +153,19 @@ def test_identify_writes_stribeck_and_run_puts_it_in_the_plant(tmp_path, capsys)
     old.write_text(text.split("# stribeck:")[0])
     assert robot_config(old).stribeck is None
     assert robot_config(old).coulomb_friction == list(fc)
+
+    # drakeft validate on the identified robot adds the term to its prediction,
+    # as on identification.json; without it (the old file) the fit is worse
+    rmse = {}
+    for name, model_file in (("yaml", "identified_robot.yaml"),
+                             ("old", "old_robot.yaml"),
+                             ("json", "identification.json")):  # fmt: skip
+        args = ["validate", out / model_file, tmp_path / "log.npz", "--robot",
+                "baxter", "--out", tmp_path / f"val-{name}"]  # fmt: skip
+        assert main([str(a) for a in args]) == 0
+        data = json.loads((tmp_path / f"val-{name}" / "validation.json").read_text())
+        rmse[name] = data["methods"]["physical" if name == "json" else "model"]
+        rmse[name] = rmse[name]["torque_rmse_overall"]
+    assert data["smoothing"]["stribeck"]["velocity_rad_s"] == v_s
+    assert rmse["yaml"] < 0.8 * rmse["old"], rmse
+    assert abs(rmse["yaml"] - rmse["json"]) < 0.1 * rmse["json"], rmse
