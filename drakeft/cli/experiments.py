@@ -238,10 +238,10 @@ def _chosen_settings(name: str, config) -> list[str]:
         estimator = resolved.estimator
     else:
         from drakeft.experiments.dynamic.auto import auto_settings
-        from drakeft.experiments.dynamic.gains import robot_of
+        from drakeft.experiments.dynamic.gains import gain_settings, robot_of
         from drakeft.experiments.dynamic.joint_model import stribeck_note
 
-        auto = auto_settings(config)
+        auto = {**auto_settings(config), **gain_settings(config)}
     lines = [
         f"{field} = {chosen['value']} (unset; {chosen['reason']})"
         for field, chosen in auto.items()

@@ -41,15 +41,25 @@ A gain the config sets is never overridden (drakeft.experiments.dynamic.gains
 resolve_gains, as drakeft run). The rule is a function of the protocol's
 period (and of the model and the reference), not of a run.
 
+The delay margin, the delayed loop and the derated rule's core are shared
+with a run whose controller reads the declared sensors
+(drakeft.experiments.dynamic.delay_gains); this module keeps the drive's
+design delay and its note.
+
 Layer: builders (numpy on the robot model; no diagram).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
+
+from drakeft.experiments.dynamic.delay_gains import (
+    delay_derated_gains,
+    delay_limit,
+    delayed_spectral_radius,
+)
 
 __all__ = [
     "DESIGN_DELAY_PERIODS",
@@ -63,51 +73,6 @@ __all__ = [
 DESIGN_DELAY_PERIODS = 2
 #: Samples of one period of the reference along which Gamma_d is checked.
 SAMPLES = 100
-
-
-def delay_limit(d: int) -> float:
-    """L(d) = 2 sin(pi / (2 (2 d + 1))): the largest a = h K / M for which
-    e_k+1 = e_k - a e_k-d is stable (d >= 0 periods of delay)."""
-    if d < 0:
-        raise ValueError(f"delay must be >= 0 periods, got {d}")
-    return 2.0 * math.sin(math.pi / (2 * (2 * d + 1)))
-
-
-def _frozen(model, Q, V, A):
-    """(M^-1, S_r) at each sample (S_r with qdot_r = qdot, base columns)."""
-    plant = model.plant
-    context = plant.CreateDefaultContext()
-    S_all = model.regressor.slotine_li_batch(Q, V, V, A)
-    for q, S in zip(Q, S_all, strict=True):
-        plant.SetPositions(context, q)
-        yield np.linalg.inv(plant.CalcMassMatrix(context)), model.base.reduce(S)
-
-
-def delayed_spectral_radius(model, K, adaptation_gain, h, Q, V, A, delay) -> float:
-    """Largest spectral radius over the samples of the sampled FT loop with
-    the controller's output ``delay`` periods late:
-
-        e_k+1 = e_k + h M^-1 (-(K + h Gamma S S^T) e_k-d + S dPhi_k),
-        dPhi_k+1 = dPhi_k - h Gamma S^T e_k-d
-
-    (state [e_k, ..., e_k-d, dPhi_k]; delay 0 is drakeft.stability's (*))."""
-    K = np.asarray(K, float)
-    n, d, G = K.size, int(delay), float(adaptation_gain)
-    worst = 0.0
-    for Minv, S in _frozen(model, Q, V, A):
-        p = S.shape[1]
-        m = n * (d + 1) + p
-        T = np.zeros((m, m))
-        last = slice(n * d, n * (d + 1))
-        T[:n, :n] = np.eye(n)
-        T[:n, last] += -h * Minv * K[None, :] - h * h * G * Minv @ S @ S.T
-        T[:n, n * (d + 1) :] = h * Minv @ S
-        for j in range(d):  # shift register e_k-j -> e_k-j-1
-            T[n * (j + 1) : n * (j + 2), n * j : n * (j + 1)] = np.eye(n)
-        T[n * (d + 1) :, last] = -h * G * S.T
-        T[n * (d + 1) :, n * (d + 1) :] = np.eye(p)
-        worst = max(worst, float(np.abs(np.linalg.eigvals(T)).max()))
-    return worst
 
 
 def _config_sets_gains(config) -> bool:
@@ -135,36 +100,13 @@ def drive_gains(config, robot, period: float, excitation):
     model = robot.model
     D = DESIGN_DELAY_PERIODS
     ratio = stability.READY_DAMPING_STEP_RATIO * delay_limit(D) / delay_limit(0)
-    g = stability.default_gains(
-        model, period, trajectory=None, damping_step_ratio_at_ready=ratio
-    )
-    K1, K2 = np.asarray(g.K1, float), np.asarray(g.K2, float)
-    eps = config.controller.boundary_layer
-    K = K1 + K2 / eps
     t = np.linspace(0.0, excitation.period, SAMPLES, endpoint=False)
-    Q, V, A = excitation.evaluate_batch(t)
+    g, K1, K2, gamma, boundary = delay_derated_gains(
+        model, period, excitation.evaluate_batch(t),
+        config.controller.boundary_layer, D, ratio,
+    )  # fmt: skip
     cap = stability.MAX_ADAPTATION_GAIN
     margin = stability.ADAPTATION_MARGIN
-
-    def stable(G):
-        r = delayed_spectral_radius(model, K, G, period, Q, V, A, D)
-        return r <= 1.0 + stability.RADIUS_TOLERANCE
-
-    if stable(cap / margin):
-        boundary = cap / margin
-    else:
-        lo, hi = math.log(1e-6), math.log(cap / margin)
-        if not stable(1e-6):
-            raise ValueError(
-                f"robot {model.name}: the delayed sampled loop (d = {D} periods of "
-                f"{period:g} s) is unstable even with Gamma_d = 1e-6; set K1, K2 "
-                "and adaptation_gain"
-            )
-        for _ in range(16):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if stable(math.exp(mid)) else (lo, mid)
-        boundary = math.exp(lo)
-    gamma = min(cap, margin * boundary)
     note = (
         f"drive rule: {g.note.split(', Gamma_d')[0]}; damping step ratio at "
         f"ready {ratio:.3g} = {stability.READY_DAMPING_STEP_RATIO:g} L({D})/L(0) "

@@ -1,6 +1,9 @@
 """The gains a dynamic run uses (:class:`Gains`, :func:`resolve_gains`) and its
 robot (:func:`robot_of`): the config's, else the paper's for Baxter, else the
-default-gain rule of drakeft.stability.
+default-gain rule of drakeft.stability; when the controller reads the
+declared sensors (``controller_sensors``), the delay-aware rule at the delay
+those sensors imply (drakeft.experiments.dynamic.delay_gains, shared with the
+drive's rule).
 
 Layer: builders.
 """
@@ -23,6 +26,10 @@ from drakeft.experiments.dynamic.config import (
     excitation_path,
     validate,
 )
+from drakeft.experiments.dynamic.delay_gains import (
+    controller_reads_sensors,
+    sensed_gains,
+)
 from drakeft.experiments.robot import ExperimentRobot, experiment_robot, robot_key
 
 #: Reference samples (one period) along which the default-gain rule checks the
@@ -37,8 +44,9 @@ class Gains:
     Attributes:
         K1: damping (N m s/rad); K2: robust term (N m); kp, ki, kd: PID.
         adaptation_gain: Gamma_d of the FT controller.
-        source: "config", "paper" (Baxter) or "rule" (drakeft.stability) for
-            the defaults taken; note: the rule's note.
+        source: "config", "paper" (Baxter), "rule" (drakeft.stability) or
+            "sensor-rule" (the delay-aware rule for a controller that reads
+            the sensors) for the defaults taken; note: the rule's note.
     """
 
     K1: np.ndarray
@@ -100,8 +108,10 @@ def resolve_gains(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Ga
 
     Empty fields (None for Gamma_d) take the robot's defaults: the paper's for
     Baxter, else ``drakeft.stability.default_gains`` along the reference
-    (``RULE_SAMPLES`` samples of one period); PID kp = 200 K1 (1/s),
-    ki = 3000 K1 (1/s^2), kd = K1.
+    (``RULE_SAMPLES`` samples of one period); when the controller reads
+    non-ideal sensors, on any robot, the delay-aware rule at the delay they
+    imply (:func:`drakeft.experiments.dynamic.delay_gains.sensed_gains`);
+    PID kp = 200 K1 (1/s), ki = 3000 K1 (1/s^2), kd = K1.
     """
     n = robot.num_joints
     validate(config, n)
@@ -111,10 +121,11 @@ def resolve_gains(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Ga
     K2 = np.asarray(c.K2 if is_ft else [], float)
     gamma = c.adaptation_gain if is_ft else None
     source, note = "config", ""
+    sensed = controller_reads_sensors(config)
     if K1.size == 0 or (is_ft and (K2.size == 0 or gamma is None)):
         if (
             is_ft
-            and robot.model.name != "baxter"
+            and (sensed or robot.model.name != "baxter")
             and gamma is None
             and (K1.size or K2.size)
         ):
@@ -127,7 +138,10 @@ def resolve_gains(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Ga
                 "Gamma_d together)",
                 None,
             )
-        d1, d2, dg, source, note = _default_gains(robot, config)
+        if sensed:
+            d1, d2, dg, source, note = sensed_gains(config, robot)
+        else:
+            d1, d2, dg, source, note = _default_gains(robot, config)
         K1 = d1 if K1.size == 0 else K1
         K2 = d2 if K2.size == 0 else K2
         gamma = dg if gamma is None else gamma
@@ -144,3 +158,39 @@ def resolve_gains(config: DynamicExperimentConfig, robot: ExperimentRobot) -> Ga
     return Gains(
         K1, K2, kp, ki, kd, float(gamma or PAPER_ADAPTATION_GAIN), source, note
     )
+
+
+def gain_settings(config: DynamicExperimentConfig) -> dict:
+    """{field: {"value", "reason"}} of the gains the delay-aware rule chose
+    for a controller that reads the sensors (``K1``, ``controller.K2``,
+    ``controller.adaptation_gain``, the unset ones); {} otherwise (the run's
+    other defaults are the paper's or the undelayed rule's, as before).
+
+    Raises:
+        drakeft.schema.ConfigError: a declared sensor set no default gain
+            can serve (drakeft.experiments.dynamic.delay_gains).
+    """
+    if not controller_reads_sensors(config):
+        return {}
+    gains = resolve_gains(config, robot_of(config))
+    if gains.source != "sensor-rule":
+        return {}
+    c = config.controller
+    is_ft = isinstance(c, AdaptiveFiniteTime)
+    reason = f"the controller reads the declared sensors; {gains.note}"
+    chosen = {}
+    if not len(config.K1):
+        chosen["K1"] = gains.K1
+    if is_ft and not len(c.K2 or []):
+        chosen["controller.K2"] = gains.K2
+    if is_ft and c.adaptation_gain is None:
+        chosen["controller.adaptation_gain"] = gains.adaptation_gain
+    return {
+        field: {
+            "value": np.asarray(value, float).tolist()
+            if np.ndim(value)
+            else float(value),
+            "reason": reason,
+        }
+        for field, value in chosen.items()
+    }

@@ -26,6 +26,7 @@ from drakeft.experiments.dynamic.config import (
     DynamicExperimentConfig,
     simulator_config,
 )
+from drakeft.experiments.dynamic.gains import gain_settings
 from drakeft.experiments.dynamic.metrics import (
     compute_metrics,
     regressor_call_time,
@@ -310,7 +311,7 @@ def run_dynamic_experiment(
         None if guard.diverged is None else max(sim_time, config.time_step),
     )
     metrics.update(real_signal_metrics(diagram, parts, context, tracking_start))
-    metrics["auto_settings"] = auto_settings
+    metrics["auto_settings"] = {**auto_settings, **gain_settings(config)}
     metrics["tracking_start_s"] = tracking_start
     metrics["sim_time_s"] = sim_time
     if guard.diverged is not None:
