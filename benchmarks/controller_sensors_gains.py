@@ -6,7 +6,8 @@ Each cell: robot (Baxter, Panda, UR5) with joint friction, 17-bit encoders,
 a Savitzky-Golay velocity for the estimator (the controller reads the
 difference estimate), 0.05 N m torque noise; a controller; controller_sensors
 true or false. Printed per cell: finite (or the divergence time), tracking
-RMSE after min(5 s, T/2) (rad), final_rel_error, the gains' source and K1[0],
+RMSE after min(5 s, T/2) (rad), final_rel_error (the controller's estimate),
+estimator_final_rel_error (FT's estimator), the gains' source, K1[0] and
 Gamma_d. Run it from a checkout (PYTHONPATH picks the code: the same script
 with PYTHONPATH=<an older checkout> gives the figures before the rule).
 
@@ -82,6 +83,7 @@ def run_cell(arm, controller, reads, duration, tmp: Path, tau=0.0) -> dict:
         diverged_at=None if diverged is None else diverged.get("time"),
         tracking_rmse=m["tracking_rmse_overall"],
         final_rel_error=rel,
+        estimator_final_rel_error=m.get("estimator_final_rel_error"),
         source=gains.source,
         K1_0=float(gains.K1[0]),
         gamma=float(gains.adaptation_gain),
