@@ -237,8 +237,11 @@ def _chosen_settings(name: str, config) -> list[str]:
         estimator = resolved.estimator
     else:
         from drakeft.experiments.dynamic.auto import auto_settings
+        from drakeft.experiments.dynamic.composite_settings import (
+            composite_auto_settings,
+        )
 
-        auto = auto_settings(config)
+        auto = {**auto_settings(config), **composite_auto_settings(config)}
     lines = [
         f"{field} = {chosen['value']} (unset; {chosen['reason']})"
         for field, chosen in auto.items()

@@ -69,6 +69,10 @@ class DynamicBlockContext:
             for a nominal prior; None if not known.
         initial_parameters: the controller's Phi_hat(0) in its coordinates
             (the config's ``prior``); None: zeros (the paper).
+        estimator_initial_parameters: the prior in the estimator model's
+            coordinates (with joint terms: its friction and armature too;
+            drakeft.experiments.dynamic.prior.estimator_prior), the initial
+            estimate of the estimator and of a law on that model; None: zeros.
     """
 
     regressor: Any
@@ -83,6 +87,7 @@ class DynamicBlockContext:
     estimator_base: Any = None
     true_parameters: Any = None
     initial_parameters: Any = None
+    estimator_initial_parameters: Any = None
 
 
 @dataclasses.dataclass

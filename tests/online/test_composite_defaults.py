@@ -38,8 +38,20 @@ def test_composite_controller_defaults_have_one_source():
     for cls in (CompositeAdaptiveController, System):
         d = _defaults(cls)
         assert {k: d[k] for k in expected} == expected, cls
-    c = Composite()
+    from drakeft.experiments.dynamic import DynamicExperimentConfig
+    from drakeft.experiments.dynamic.composite_settings import (
+        resolve_composite_settings,
+    )
+
+    # unset in the config; chosen as the law's defaults with exact measurements
+    assert Composite().forgetting is None
+    config, auto = resolve_composite_settings(
+        DynamicExperimentConfig(controller=Composite())
+    )
+    assert auto == {}  # the ideal world: nothing to report
+    c = config.controller
     assert {k: getattr(c, k) for k in expected} == expected
+    assert c.filter_time_constant == 0.02
 
 
 def test_composite_estimator_defaults_are_the_classs():

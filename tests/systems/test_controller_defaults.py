@@ -17,8 +17,25 @@ from drakeft.systems import controllers as blocks
 def _config_default(cls, name):
     (field,) = [f for f in dataclasses.fields(cls) if f.name == name]
     if field.default is not dataclasses.MISSING:
-        return field.default
-    return field.default_factory()
+        default = field.default
+    else:
+        default = field.default_factory()
+    if default is None and cls is cfg.Composite and name in CHOSEN:
+        # left out: chosen by composite_settings; the ideal world's choice is
+        # the one default
+        from drakeft.experiments.dynamic.composite_settings import (
+            resolve_composite_settings,
+        )
+
+        config, _ = resolve_composite_settings(
+            cfg.DynamicExperimentConfig(controller=cfg.Composite())
+        )
+        return getattr(config.controller, name)
+    return default
+
+
+#: Composite fields whose None is "chosen from the declared signals".
+CHOSEN = ("forgetting", "filter_time_constant")
 
 
 def _constructor_default(cls, name):

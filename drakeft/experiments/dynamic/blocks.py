@@ -18,6 +18,7 @@ from pydrake.systems.primitives import Multiplexer
 
 from drakeft.experiments.dynamic import controllers as dyn
 from drakeft.experiments.dynamic.estimators import DynamicFiniteTime, OnlineEstimator
+from drakeft.experiments.dynamic.prior_estimate import with_prior
 from drakeft.experiments.registry import (
     DynamicBlockContext,
     EstimatorPorts,
@@ -103,9 +104,10 @@ register_controller(
         ctx.base,
         adaptation_gain=c.adaptation_gain,
         error_gain=c.error_gain,
-        initial_parameters=ctx.initial_parameters,
         # with joint terms the estimator's information is on its model's
-        # [Phi_r; theta_f]: the law runs on those parameters too
+        # [Phi_r; theta_f]: the law runs on those parameters too, from the
+        # prior's friction and armature as well
+        initial_parameters=_law_prior(ctx, ctx.estimator_regressor is not None),
         model=ctx.estimator_regressor,
         model_base=ctx.estimator_base,
         **_feedback(ctx),
@@ -128,6 +130,15 @@ def _composite_compensates(c, ctx) -> bool:
     return ctx.estimator_regressor is not None and c.compensate_joint_terms
 
 
+def _law_prior(ctx, on_estimator_model: bool):
+    """Phi_hat(0) of a law: the prior in the estimator model's coordinates
+    (friction and armature included) when the law runs on that model, else
+    the controller's."""
+    if on_estimator_model and ctx.estimator_initial_parameters is not None:
+        return ctx.estimator_initial_parameters
+    return ctx.initial_parameters
+
+
 def _composite_wire(b, system, c, ctx, ports):
     # With joint terms, the prediction-error samples are the estimator model's
     # (its DynamicRegressor and base: the same columns and smoothing).
@@ -147,7 +158,7 @@ register_controller(
         initial_gain=c.initial_gain,
         max_trace=c.max_trace,
         prediction_weight=c.prediction_weight,
-        initial_parameters=ctx.initial_parameters,
+        initial_parameters=_law_prior(ctx, _composite_compensates(c, ctx)),
         model=ctx.estimator_regressor if _composite_compensates(c, ctx) else None,
         model_base=ctx.estimator_base if _composite_compensates(c, ctx) else None,
         **_feedback(ctx),
@@ -159,6 +170,12 @@ register_controller(
 
 def _add_dynamic_ft(builder, c, ctx, ports) -> EstimatorPorts:
     if c.regressor not in ("fused", ""):
+        return _add_split_ft(builder, c, ctx, ports)
+    if ctx.estimator_initial_parameters is not None:
+        # A prior: the fused block's state starts at 0, so the same estimate
+        # (AccelerationRegressor -> FiniteTimeEstimator, bitwise the fused
+        # update) runs split, from the prior (prior_estimate).
+        c = dataclasses.replace(c, regressor="acceleration")
         return _add_split_ft(builder, c, ctx, ports)
     if c.start_time:
         raise ValueError("estimator.start_time needs a split regressor, not 'fused'")
@@ -222,11 +239,14 @@ def _add_split_ft(builder, c, ctx, ports, estimator=None) -> EstimatorPorts:
     builder.Connect(ports["applied"], reg.get_input_port_actuation())
     n = ctx.regressor.num_joints
     if estimator is None:
-        estimator = FiniteTimeEstimator(
-            reg.num_parameters,
-            n,
-            forgetting=c.forgetting,
-            initial_information=c.initial_information,
+        estimator = with_prior(
+            FiniteTimeEstimator(
+                reg.num_parameters,
+                n,
+                forgetting=c.forgetting,
+                initial_information=c.initial_information,
+            ),
+            ctx.estimator_initial_parameters,
         )
     est = builder.AddNamedSystem(
         "estimator",
@@ -261,9 +281,14 @@ def _add_online(builder, c, ctx, ports) -> EstimatorPorts:
     if ctx.estimator_regressor is not None:  # joint terms: the estimator's model
         model, base = ctx.estimator_regressor, ctx.estimator_base
     p = model.num_parameters if base is None else base.num_base
-    estimator = make_estimator(
-        {"kind": c.kind, **c.options}, p, ctx.regressor.num_joints
-    )
+    spec = {"kind": c.kind, **c.options}
+    prior = ctx.estimator_initial_parameters
+    if c.kind == "ft":  # its estimate is Q B_c: the prior goes into B_c(0)
+        estimator = with_prior(make_estimator(spec, p, ctx.regressor.num_joints), prior)
+    else:
+        estimator = make_estimator(
+            spec, p, ctx.regressor.num_joints, initial_estimate=prior
+        )
     return _add_split_ft(builder, c, ctx, ports, estimator)
 
 

@@ -11,7 +11,6 @@ import dataclasses
 from dataclasses import field
 
 from drakeft.online.controllers.composite import (
-    COMPOSITE_FORGETTING,
     COMPOSITE_INITIAL_GAIN,
     COMPOSITE_PREDICTION_WEIGHT,
 )
@@ -149,7 +148,10 @@ class Composite:
     none``; an estimator, if given, runs beside it and is logged).
 
     Attributes:
-        forgetting: lambda_0 of the bounded-gain forgetting (1/s): 5.
+        forgetting: lambda_0 of the bounded-gain forgetting (1/s). None
+            (left out): chosen (drakeft.experiments.dynamic.composite_settings):
+            5 with exact measurements, the estimator rule's forgetting with
+            noisy ones.
         initial_gain: p_0 of P(0) = p_0 I: 100.
         max_trace: k_0, the bound on trace(P); None: 10 P p_0.
         prediction_weight: r of the prediction-error weight R = r I: 100. The
@@ -161,7 +163,9 @@ class Composite:
         regressor: the prediction-error data: "filtered" (the momentum form
             through 1/(l s + 1), no acceleration) or "acceleration" (reads the
             plant's acceleration).
-        filter_time_constant: l of the filtered regressor (s), >= 2 time_step.
+        filter_time_constant: l of the filtered regressor (s), >= 2
+            time_step. None (left out): chosen: 0.02 s with exact
+            measurements, the estimator rule's 1/omega_rms with noisy ones.
         compensate_joint_terms: with declared friction or armature, adapt
             the estimator model's parameters [Phi_r; theta_f] (tracking
             regressor [S_r, Y_f(qdot_r, qddot_r)], feedforward (27) + (27f)
@@ -170,12 +174,12 @@ class Composite:
             joint terms left uncompensated.
     """
 
-    forgetting: float = COMPOSITE_FORGETTING
+    forgetting: float | None = None
     initial_gain: float = COMPOSITE_INITIAL_GAIN
     max_trace: float | None = None
     prediction_weight: float = COMPOSITE_PREDICTION_WEIGHT
     regressor: str = "filtered"
-    filter_time_constant: float = 0.02
+    filter_time_constant: float | None = None
     compensate_joint_terms: bool = True
 
 

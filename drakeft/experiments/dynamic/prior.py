@@ -9,6 +9,22 @@ the run's own are) are put in the controller's coordinates as the run's true
 parameters are: Phi_hat(0) = base.project(phi_p) with the run's base
 parameters (base_samples, base_seed), or phi_p without model reduction.
 
+With joint terms (``friction:``, ``armature:``) the estimator's model has
+friction and armature columns, and the prior gives those too
+(:func:`estimator_prior`): the prior robot's joint terms as a plant of it
+would have them, so its viscous friction is its URDF joint damping when its
+config keeps it (``joint_damping: keep``, as an identified_robot.yaml does),
+its Coulomb friction its ``coulomb_friction``, its armature its reflected
+rotor inertia when its config keeps it (``rotor_inertia: keep``), and 0
+otherwise. Phi_e(0) = base_e.project([phi_p; theta_p]) with the estimator
+model's base (an armature merged into an inertial base parameter, "Izz + Ia",
+is merged the same way), or [phi_p; theta_p] without model reduction; a term
+the run's model does not have is left out. It is the initial estimate of the
+controllers that adapt the joint terms themselves (composite, Na2015) and of
+the estimator (whose estimate the FT controller and its joint-term
+feedforward read), so that the controller and the estimator start from the
+same prior. Without joint terms, the estimator's prior is the controller's.
+
 Layer: builders.
 """
 
@@ -21,7 +37,14 @@ import numpy as np
 from drakeft.experiments.robot import load_robot
 from drakeft.robots import robot_config
 
-__all__ = ["PRIOR_SUFFIXES", "controller_prior", "prior_robot", "resolve_prior_path"]
+__all__ = [
+    "PRIOR_SUFFIXES",
+    "controller_prior",
+    "estimator_prior",
+    "prior_joint_terms",
+    "prior_robot",
+    "resolve_prior_path",
+]
 
 #: Spellings of ``prior:`` that are files (relative to the experiment YAML).
 PRIOR_SUFFIXES = (".yaml", ".yml", ".urdf")
@@ -67,3 +90,44 @@ def controller_prior(config, robot) -> np.ndarray | None:
         return None
     phi = np.asarray(model.phi, dtype=float)
     return robot.base.project(phi) if config.model_reduction else phi
+
+
+def prior_joint_terms(model) -> dict:
+    """The joint terms of the prior RobotModel ``model`` as a plant of it has
+    them (per joint; see the module docstring): {"viscous", "coulomb",
+    "armature"} -> array (N,)."""
+    n = model.num_joints
+    zero = np.zeros(n)
+    viscous = np.asarray(model.joint_damping, float) if model.damping_in_plant else zero
+    coulomb = model.config.coulomb_friction
+    armature = (
+        np.asarray(model.reflected_inertia, float)
+        if model.rotor_inertia_in_plant
+        else zero
+    )
+    return dict(
+        viscous=viscous.copy(),
+        coulomb=np.asarray(coulomb, float) if len(coulomb) else zero.copy(),
+        armature=armature.copy(),
+    )
+
+
+def estimator_prior(config, robot, terms) -> np.ndarray | None:
+    """Phi_e(0) of the estimator model of ``terms`` (a
+    drakeft.experiments.dynamic.joint_terms.JointTerms of ``config`` on
+    ``robot``) for ``config.prior``: the prior's inertial and joint-term
+    parameters in the estimator's coordinates (see the module docstring);
+    the controller's prior when the run has no joint terms; None without a
+    prior."""
+    model = prior_robot(config, robot.model)
+    if model is None:
+        return None
+    phi = np.asarray(model.phi, dtype=float)
+    if terms.model is None:
+        return robot.base.project(phi) if config.model_reduction else phi
+    values = prior_joint_terms(model)
+    unknown = [t for t in terms.model.joint_model.terms if t not in values]
+    if unknown:
+        raise ValueError(f"a prior has no value for the joint terms {unknown}")
+    full = np.concatenate([phi] + [values[t] for t in terms.model.joint_model.terms])
+    return full if terms.base is None else terms.base.project(full)

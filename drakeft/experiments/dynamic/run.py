@@ -22,6 +22,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from drakeft.experiments.dynamic.auto import resolve_auto_settings
 from drakeft.experiments.dynamic.build import make_dynamic_diagram, reads_acceleration
+from drakeft.experiments.dynamic.composite_settings import resolve_composite_settings
 from drakeft.experiments.dynamic.config import (
     DynamicExperimentConfig,
     simulator_config,
@@ -239,6 +240,8 @@ def run_dynamic_experiment(
     """
     # Unset estimator fields chosen from the declared signals (issue 20).
     config, auto_settings = resolve_auto_settings(config)
+    config, composite = resolve_composite_settings(config)  # !Composite's
+    auto_settings = {**auto_settings, **composite}
     t_build = time.perf_counter()
     diagram, parts = make_dynamic_diagram(config, meshcat=meshcat)
     build_time = time.perf_counter() - t_build

@@ -131,14 +131,17 @@ def validate(config, num_joints: int | None = None) -> None:
         v.gains("controller.ki", c.ki, n, strict=False)
         v.gains("controller.kd", c.kd, n, strict=True)
     elif isinstance(c, Composite):
-        v.nonnegative("controller.forgetting", c.forgetting)
+        if c.forgetting is not None:  # None: chosen (composite_settings)
+            v.nonnegative("controller.forgetting", c.forgetting)
         v.positive("controller.initial_gain", c.initial_gain)
         if c.max_trace is not None:
             v.positive("controller.max_trace", c.max_trace)
         v.positive("controller.prediction_weight", c.prediction_weight)
         v.choice("controller.regressor", c.regressor, COMPOSITE_REGRESSORS)
-        v.positive("controller.filter_time_constant", c.filter_time_constant)
-        if c.regressor == "filtered" and c.filter_time_constant < 2 * config.time_step:
+        l_f = c.filter_time_constant
+        if l_f is not None:
+            v.positive("controller.filter_time_constant", l_f)
+        if c.regressor == "filtered" and l_f is not None and l_f < 2 * config.time_step:
             raise v.FieldError(
                 "controller.filter_time_constant",
                 f"at least 2 time_step = {2 * config.time_step:g} s",

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from drakeft.experiments.dynamic.composite_settings import resolve_composite_settings
 from drakeft.experiments.dynamic.config import (
     DynamicExperimentConfig,
     NoEstimator,
@@ -25,7 +26,7 @@ from drakeft.experiments.dynamic.config import (
     resolved_regressor,
 )
 from drakeft.experiments.dynamic.joint_terms import JointTerms
-from drakeft.experiments.dynamic.prior import controller_prior
+from drakeft.experiments.dynamic.prior import controller_prior, estimator_prior
 from drakeft.experiments.registry import (
     DynamicBlockContext,
     add_controller,
@@ -60,6 +61,8 @@ class ControlWiring:
         estimator: the registry's EstimatorPorts, or None (no estimator).
         target: the controller's parameter target port (the estimator's
             estimate, after the joint-term selection), or None.
+        controller_config: the controller's config with its unset fields
+            chosen (composite_settings); None: ``config.controller``.
     """
 
     context: DynamicBlockContext
@@ -69,13 +72,27 @@ class ControlWiring:
     command: object
     estimator: object | None = None
     target: object | None = None
+    controller_config: object | None = None
 
 
 def add_control(
     builder, config: DynamicExperimentConfig, robot, gains, terms: JointTerms
 ) -> ControlWiring:
     """Adds the config's controller and, with estimated joint terms, the
-    JointTermFeedforward and their sum; nothing is connected to their inputs."""
+    JointTermFeedforward and their sum; nothing is connected to their inputs.
+
+    With a ``prior``, the controller starts from it and the estimator from
+    the same prior in its model's coordinates (with joint terms, its friction
+    and armature too: drakeft.experiments.dynamic.prior); the controller's
+    Phi_hat(0) is then the selection of the estimator's, as its target is, so
+    an armature merged into an inertial base parameter is in both. A
+    composite controller's unset forgetting and filter time constant are
+    chosen from the declared signals (composite_settings)."""
+    config, _ = resolve_composite_settings(config)
+    phi0 = controller_prior(config, robot)
+    phi0_e = estimator_prior(config, robot, terms)
+    if phi0_e is not None and terms.selection is not None:
+        phi0 = terms.selection @ phi0_e
     context = DynamicBlockContext(
         regressor=robot.model.regressor,
         base=robot.base if config.model_reduction else None,
@@ -86,7 +103,8 @@ def add_control(
         lambda_=config.lambda_,
         time_step=config.time_step,
         true_parameters=robot.phi,
-        initial_parameters=controller_prior(config, robot),
+        initial_parameters=phi0,
+        estimator_initial_parameters=phi0_e,
         estimator_regressor=terms.model,
         estimator_base=terms.base,
     )
@@ -95,7 +113,14 @@ def add_control(
     feedforward = add_joint_term_feedforward(builder, config, terms, entry, command)
     if feedforward is not None:
         feedforward, command = feedforward
-    return ControlWiring(context, controller, entry, feedforward, command)
+    return ControlWiring(
+        context,
+        controller,
+        entry,
+        feedforward,
+        command,
+        controller_config=config.controller,
+    )
 
 
 def connect_references(
@@ -149,7 +174,12 @@ def add_estimation(
                 estimator_regressor=terms.model,
                 estimator_base=terms.base,
             )
-        est = add_estimator(builder, e, wiring.context, ports)
+        context = wiring.context
+        if entry.reads == "information":
+            # Na2015's law needs B_c = U_c Phi: an estimator without the prior
+            # (prior_estimate); the prior is in the law's own Phi_hat(0).
+            context = dataclasses.replace(context, estimator_initial_parameters=None)
+        est = add_estimator(builder, e, context, ports)
         target = est.estimated_parameters
         if on_estimate is not None:
             on_estimate(target)
@@ -181,7 +211,8 @@ def add_estimation(
             )
         builder.Connect(est.information(builder), controller.get_input_port_estimator())
     if entry.wire is not None:
-        entry.wire(builder, controller, config.controller, wiring.context, ports)
+        c = wiring.controller_config or config.controller
+        entry.wire(builder, controller, c, wiring.context, ports)
 
 
 def add_joint_term_feedforward(builder, config, terms: JointTerms, entry, command):

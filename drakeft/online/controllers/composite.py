@@ -83,11 +83,25 @@ class ExtendedTrackingRegressor:
 
     def embed(self, phi_r):
         """Phi_e with ``phi_r`` in the inertial entries and theta_f = 0 (None
-        stays None)."""
+        stays None). A ``phi_r`` of size P_e is already a whole Phi_e (e.g. a
+        prior with its friction and armature) and is returned as a copy."""
         if phi_r is None:
             return None
+        phi_r = np.asarray(phi_r, dtype=float)
+        if phi_r.shape == (self.num_parameters,):
+            return phi_r.copy()
         phi = np.zeros(self.num_parameters)
-        phi[self.inertial_positions] = np.asarray(phi_r, dtype=float)
+        phi[self.inertial_positions] = phi_r
+        return phi
+
+    def inertial_part(self, phi):
+        """The controller's Phi_r of ``phi``: ``phi`` itself (P), or the
+        inertial entries of a whole Phi_e (P_e); None stays None."""
+        if phi is None:
+            return None
+        phi = np.asarray(phi, dtype=float)
+        if phi.shape == (self.num_parameters,):
+            return phi[self.inertial_positions]
         return phi
 
     def assemble(self, S_full, v_r, vdot_r, out):
@@ -137,7 +151,9 @@ class CompositeAdaptiveController(RegressorLaw):
         time_step: h (s), > 0.
         robust, boundary_layer: the robust term; "none" (classical) by default.
         initial_parameters: Phi_hat_r(0) (P, the inertial coordinates);
-            zeros by default (and theta_hat_f(0) = 0 with ``model``).
+            zeros by default (and theta_hat_f(0) = 0 with ``model``). With
+            ``model``, a vector of size P_e is the whole Phi_hat_e(0) (the
+            prior's friction and armature included).
         model, model_base: the estimator's drakeft.dynamics.DynamicRegressor
             with joint terms (friction, armature) and its BaseParameters (or
             None): the law then runs on that model's parameters
@@ -181,6 +197,7 @@ class CompositeAdaptiveController(RegressorLaw):
                 regressor, base_parameters, model, model_base, lambda_
             )
             p = self._ext.num_parameters
+            phi_r0 = self._ext.inertial_part(initial_parameters)
             initial_parameters = self._ext.embed(initial_parameters)
         self._weight = check_scalar("prediction_weight", prediction_weight)
         self._sqrt_weight = math.sqrt(self._weight)

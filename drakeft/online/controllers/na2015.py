@@ -42,7 +42,9 @@ class Na2015Controller(RegressorLaw):
             SlotineLiController ("none" robust term by default).
         adaptation_gain: Gamma, > 0.
         error_gain: kappa (1/(units of U_c) per second / Gamma), > 0.
-        initial_parameters: Phi_hat_r(0); zeros by default.
+        initial_parameters: Phi_hat_r(0); zeros by default. With ``model``,
+            a vector of size P_e is the whole Phi_hat_e(0) (the prior's
+            friction and armature included).
         model, model_base: the estimator's DynamicRegressor with joint terms
             and its BaseParameters: the law then runs on the model's
             parameters Phi_e = [Phi_r; theta_f] with the tracking regressor
@@ -84,7 +86,11 @@ class Na2015Controller(RegressorLaw):
             time_step=time_step,
             robust=robust,
             boundary_layer=boundary_layer,
-            initial_parameters=initial_parameters,
+            initial_parameters=(
+                initial_parameters
+                if self._ext is None
+                else self._ext.inertial_part(initial_parameters)
+            ),
         )
         if self._ext is not None:
             self._p = self._ext.num_parameters

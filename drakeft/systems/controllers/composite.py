@@ -113,7 +113,9 @@ class CompositeAdaptiveController(RegressorController):
         prediction_weight: r of the prediction-error weight R = r I, > 0: 100.
         time_step: h (s), > 0.
         robust, boundary_layer: the robust term; "none" (classical) by default.
-        initial_parameters: Phi_hat_r(0); zeros by default.
+        initial_parameters: Phi_hat_r(0); zeros by default. With ``model``, a
+            vector of size P_e is the whole Phi_hat_e(0), friction and armature
+            included (the config's ``prior``: drakeft.experiments.dynamic.prior).
         model, model_base: the estimator's DynamicRegressor with joint terms
             and its BaseParameters (see the online law): the law then adapts
             Phi_e = [Phi_r; theta_f] with the tracking regressor

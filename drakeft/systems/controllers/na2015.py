@@ -52,7 +52,9 @@ class Na2015Controller(RegressorController):
             AdaptiveFiniteTimeController ("none" robust term by default).
         adaptation_gain: Gamma, > 0.
         error_gain: kappa (1/(units of U_c) per second / Gamma), > 0.
-        initial_parameters: Phi_hat_r(0); zeros by default.
+        initial_parameters: Phi_hat_r(0); zeros by default. With ``model``, a
+            vector of size P_e is the whole Phi_hat_e(0), friction and armature
+            included (the config's ``prior``: drakeft.experiments.dynamic.prior).
         model, model_base: the estimator's DynamicRegressor with joint terms
             and its BaseParameters: the law on [Phi_r; theta_f] (see the
             online law); ``get_output_port_estimated_parameters`` is then the

@@ -1,0 +1,89 @@
+"""The composite controller's unset forgetting and filter time constant are
+chosen from the declared signals (drakeft.experiments.dynamic.composite_settings):
+the law's defaults with exact measurements, the estimator rule's choice for
+samples from t = 0 with noisy ones; a set field is never overridden."""
+
+import dataclasses
+import math
+
+import pytest
+
+from drakeft.configs import load_config
+from drakeft.experiments.dynamic import DynamicExperimentConfig
+from drakeft.experiments.dynamic.auto import resolve_auto_settings
+from drakeft.experiments.dynamic.composite_settings import (
+    resolve_composite_settings,
+)
+from drakeft.experiments.dynamic.config import (
+    Composite,
+    DynamicFiniteTime,
+    FrictionConfig,
+)
+from drakeft.schema import ConfigError
+from drakeft.systems.sensors import SensorsConfig
+
+NOISY = SensorsConfig(
+    encoder_resolution=2 * math.pi / 2**17,
+    velocity="savitzky_golay",
+    velocity_window=0.004,
+    torque_noise_sigma=0.05,
+)
+
+
+def _config(controller, **kwargs):
+    return DynamicExperimentConfig(controller=controller, duration=10.0, **kwargs)
+
+
+def test_noisy_signals_take_the_estimator_rules_choice():
+    config, auto = resolve_composite_settings(_config(Composite(), sensors=NOISY))
+    # the oracle: the estimator rule itself, on samples from t = 0
+    probe = dataclasses.replace(
+        config, estimator=DynamicFiniteTime(regressor="filtered", start_time=0.0)
+    )
+    e = resolve_auto_settings(probe)[0].estimator
+    c = config.controller
+    assert c.filter_time_constant == e.filter_time_constant > 0.1  # 1/omega_rms
+    assert c.forgetting == e.forgetting < 1.0  # not the ideal world's 5
+    assert set(auto) == {"controller.forgetting", "controller.filter_time_constant"}
+    assert auto["controller.forgetting"]["value"] == c.forgetting
+    assert "measurement noise" in auto["controller.forgetting"]["reason"]
+
+
+def test_a_set_field_is_kept():
+    config, auto = resolve_composite_settings(
+        _config(Composite(forgetting=5.0), sensors=NOISY)
+    )
+    assert config.controller.forgetting == 5.0
+    assert set(auto) == {"controller.filter_time_constant"}
+    config, auto = resolve_composite_settings(
+        _config(Composite(forgetting=2.0, filter_time_constant=0.05), sensors=NOISY)
+    )
+    assert (config.controller.forgetting, config.controller.filter_time_constant) == (
+        2.0,
+        0.05,
+    )
+    assert auto == {}
+
+
+def test_exact_measurements_keep_the_laws_defaults():
+    friction = FrictionConfig(viscous=[0.5] * 7, coulomb=[0.3] * 7)
+    config, auto = resolve_composite_settings(_config(Composite(), friction=friction))
+    c = config.controller
+    assert (c.forgetting, c.filter_time_constant) == (5.0, 0.02)
+    assert auto["controller.forgetting"]["reason"].startswith("exact measurements")
+
+
+def test_yaml_leaves_them_unset(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text(
+        "experiment: dynamic\ncontroller: !Composite {}\nduration: 1.0\n"
+        "sensors: {torque_noise_sigma: 0.05}\n"
+    )
+    _, config = load_config(path)
+    assert config.controller.forgetting is None
+    assert config.controller.filter_time_constant is None
+    path.write_text(
+        "experiment: dynamic\ncontroller: !Composite {filter_time_constant: 0.0001}\n"
+    )
+    with pytest.raises(ConfigError, match="filter_time_constant"):
+        load_config(path)
