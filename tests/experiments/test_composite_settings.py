@@ -1,7 +1,7 @@
 """The composite controller's unset forgetting and filter time constant are
 chosen from the declared signals (drakeft.experiments.dynamic.composite_settings):
 the law's defaults with exact measurements, the estimator rule's choice for
-samples from t = 0 with noisy ones; a set field is never overridden."""
+same config with noisy ones; a set field is never overridden."""
 
 import dataclasses
 import math
@@ -36,14 +36,12 @@ def _config(controller, **kwargs):
 
 def test_noisy_signals_take_the_estimator_rules_choice():
     config, auto = resolve_composite_settings(_config(Composite(), sensors=NOISY))
-    # the oracle: the estimator rule itself, on samples from t = 0
-    probe = dataclasses.replace(
-        config, estimator=DynamicFiniteTime(regressor="filtered", start_time=0.0)
-    )
+    # the oracle: the estimator rule itself
+    probe = dataclasses.replace(config, estimator=DynamicFiniteTime())
     e = resolve_auto_settings(probe)[0].estimator
     c = config.controller
     assert c.filter_time_constant == e.filter_time_constant > 0.1  # 1/omega_rms
-    assert c.forgetting == e.forgetting < 1.0  # not the ideal world's 5
+    assert c.forgetting == e.forgetting == 0.2  # 1 / (T - t_s), t_s = T - 5 s
     assert set(auto) == {"controller.forgetting", "controller.filter_time_constant"}
     assert auto["controller.forgetting"]["value"] == c.forgetting
     assert "measurement noise" in auto["controller.forgetting"]["reason"]

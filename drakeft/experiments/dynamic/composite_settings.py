@@ -12,17 +12,24 @@ off against the velocity and torque noise as the estimator's do
   velocity; friction and armature allowed): the law's defaults, l = 0.02 s
   and lambda_0 = 5 1/s (measured: 1.05x the frictionless tracking with
   friction on Baxter, docs/real_signals_defaults.md section 1);
-- noisy measurements: the estimator rule's choice for the same config, for
-  samples accumulated from t = 0 (the composite law has no start time):
-  l = 1 / omega_rms of the reference, lambda_0 = the rule's forgetting delta
-  (drakeft.experiments.dynamic.auto.resolve_auto_settings on this config with
-  a DynamicFiniteTime estimator of the composite's regressor and
-  ``start_time: 0``). Measured on Baxter (17-bit encoders, Savitzky-Golay
-  velocity over 4 ms, 0.05 N m, no friction, 10 s, filtered regressor): the
-  defaults ended at a relative inertial error of 1.33 (tracking RMSE after 5 s
-  1.0e-2 rad); l = 1 / omega_rms = 0.44 s alone at 0.14; l with lambda_0 =
-  0.2 1/s at 2.6e-3 (the settled batch floor of the estimator beside it:
-  3.3e-3), 2.2e-3 rad.
+- noisy measurements: the estimator rule's choice for the same config
+  (drakeft.experiments.dynamic.auto.resolve_auto_settings on this config
+  with a DynamicFiniteTime estimator of the composite's regressor):
+  l = 1 / omega_rms of the reference and lambda_0 = the rule's forgetting
+  delta = min(2, 1 / (T - t_s)), the memory of the settled window (t_s = T -
+  5 s with an estimated velocity, 0 with the robot's). The composite law
+  accumulates from t = 0 (it has no start time), but its lambda_0 is also the
+  growth rate of P, the tracking term's gain: a faster forgetting destabilizes
+  the sampled loop before it shortens the memory usefully. Measured on Baxter
+  (17-bit encoders, Savitzky-Golay velocity over 4 ms, 0.05 N m, no
+  friction, 10 s, filtered regressor; relative inertial error at 10 s,
+  tracking RMSE after 5 s): the defaults (l = 0.02 s, lambda_0 = 5) 1.33 and
+  1.0e-2 rad; l = 1 / omega_rms = 0.44 s with lambda_0 = 5: 0.14 and
+  1.4e-3 rad; with lambda_0 = 2: diverged; 0.6 (the rule's 3 / T_s for
+  samples from t = 0): 1.4e-3 and 1.0e-2 rad; 0.2 (this rule): 2.6e-3 (the
+  settled batch floor of the estimator beside it: 3.3e-3) and 2.2e-3 rad.
+  Panda, friction, lambda_0 = 0.2 / 0.1: 7.4e-4 / 1.4e-3 and 1.1e-4 /
+  1.3e-4 rad (load 7.9-9.0).
 
 A field the user sets is used as is. ``drakeft run`` prints each chosen
 value and metrics.json records it under ``auto_settings``
@@ -93,7 +100,7 @@ def resolve_composite_settings(config) -> tuple:
     else:
         regressor = "acceleration" if c.regressor == "acceleration" else "filtered"
         probe = dataclasses.replace(
-            config, estimator=DynamicFiniteTime(regressor=regressor, start_time=0.0)
+            config, estimator=DynamicFiniteTime(regressor=regressor)
         )
         e = resolve_auto_settings(probe)[0].estimator
         chosen = dict(forgetting=e.forgetting, filter_time_constant=None)
@@ -104,8 +111,8 @@ def resolve_composite_settings(config) -> tuple:
         )
         values = {f: float(chosen[f]) for f in unset}
         reasons = dict(
-            forgetting="measurement noise: the estimator rule's forgetting for "
-            "samples from t = 0 (the prediction-error least squares' memory)",
+            forgetting="measurement noise: the estimator rule's forgetting, the "
+            "memory of the settled window (the prediction-error least squares')",
             filter_time_constant="measurement noise: the estimator rule's filter "
             "time constant, 1/omega_rms of the reference",
         )
