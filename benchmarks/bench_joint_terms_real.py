@@ -135,11 +135,14 @@ def consistency(sim, result) -> dict:
     if ff is not None:
         fed = ff.get_input_port_estimator().Eval(ff.GetMyContextFromRoot(root))
         out["fed_back_mismatch"] = float(np.max(np.abs(fed - value)))
-    logs = [s for s in diagram.GetSystems() if s.get_name() == "estimator_log"]
-    if logs:
-        data = logs[0].FindLog(logs[0].GetMyContextFromRoot(root)).data()
-        if data.shape[0] == value.size:
-            out["reported_mismatch"] = float(np.max(np.abs(data[:, -1] - value)))
+    # the logs of that port: what metrics.json's estimator_final_rel_error
+    # reads (its last sample)
+    index = port.get_index()
+    for (sink, _), (source, k) in diagram.connection_map().items():
+        if source is est and k == index and hasattr(sink, "FindLog"):
+            data = sink.FindLog(root).data()  # FindLog takes the root context
+            mismatch = float(np.max(np.abs(data[:, -1] - value)))
+            out["reported_mismatch"] = max(out["reported_mismatch"] or 0.0, mismatch)
     return out
 
 

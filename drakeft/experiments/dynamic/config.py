@@ -232,9 +232,14 @@ class DynamicExperimentConfig:
             ``robot``: ``robot: true_arm.yaml`` with ``prior: identified_robot.yaml``
             controls the true arm starting from what was identified, and
             ``prior: panda`` from the nominal URDF. ``controller.nominal_inertia:
-            prior`` takes the sample-rate-aware law's M_hat from it too. The
-            estimator is unchanged (its Q B_c starts at 0), and so is the
-            joint-term feedforward, which reads the estimator's estimate.
+            prior`` takes the sample-rate-aware law's M_hat from it too. With
+            ``friction:`` or ``armature:``, the prior's joint terms (its kept
+            URDF damping and rotor inertia, its ``coulomb_friction``) start
+            the laws on the joint terms (Composite, Na2015) and the
+            estimator, whose estimate the FT controller's joint-term
+            feedforward reads; the estimator starts from the prior in any
+            case (B_c(0) = eta Phi_0), except beside Na2015, which reads its
+            information (drakeft.experiments.dynamic.prior).
     """
 
     robot: RobotConfig = field(default_factory=_baxter)

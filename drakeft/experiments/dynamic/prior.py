@@ -24,6 +24,13 @@ controllers that adapt the joint terms themselves (composite, Na2015) and of
 the estimator (whose estimate the FT controller and its joint-term
 feedforward read), so that the controller and the estimator start from the
 same prior. Without joint terms, the estimator's prior is the controller's.
+The FT estimator takes it as B_c(0) = eta Phi_0 (the least squares with its
+prior eta I centred at Phi_0: drakeft.experiments.dynamic.prior_estimate);
+the fused estimator block's state cannot start there, so with a prior the
+same update runs split (AccelerationRegressor -> FiniteTimeEstimator, bitwise
+the fused update). Beside Na2015, which reads the estimator's information and
+needs B_c = U_c Phi, the estimator keeps no prior: Na2015's own Phi_hat(0) is
+the prior.
 
 Layer: builders.
 """
