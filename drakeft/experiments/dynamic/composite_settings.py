@@ -23,11 +23,11 @@ off against the velocity and torque noise as the estimator's do
   the sampled loop before it shortens the memory usefully. Measured on Baxter
   (17-bit encoders, Savitzky-Golay velocity over 4 ms, 0.05 N m, no
   friction, 10 s, filtered regressor; relative inertial error at 10 s,
-  tracking RMSE after 5 s): the defaults (l = 0.02 s, lambda_0 = 5) 1.33 and
+  tracking RMSE after 5 s): the defaults (l = 0.02 s, lambda_0 = 5) 0.77 and
   1.0e-2 rad; l = 1 / omega_rms = 0.44 s with lambda_0 = 5: 0.14 and
   1.4e-3 rad; with lambda_0 = 2: diverged; 0.6 (the rule's 3 / T_s for
-  samples from t = 0): 1.4e-3 and 1.0e-2 rad; 0.2 (this rule): 2.6e-3 (the
-  settled batch floor of the estimator beside it: 3.3e-3) and 2.2e-3 rad.
+  samples from t = 0): 1.4e-3 and 1.0e-2 rad; 0.2 (this rule): 2.6e-3 and
+  2.2e-3 rad (the estimator beside it: 8.3e-4, its settled floor 6.3e-4).
   Panda, friction, lambda_0 = 0.2 / 0.1: 7.4e-4 / 1.4e-3 and 1.1e-4 /
   1.3e-4 rad (load 7.9-9.0).
 
