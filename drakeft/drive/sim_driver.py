@@ -190,12 +190,17 @@ class SimDriver:
         # The plant's Coulomb friction, as drakeft run's: the config's
         # friction.coulomb, else the robot config's coulomb_friction (an
         # identified_robot.yaml's), else none.
-        fc = None
+        # The robot's Stribeck term (an identified_robot.yaml's) goes with it.
+        fc = stribeck = None
         if config is not None:
-            from drakeft.experiments.dynamic.joint_model import coulomb_friction
+            from drakeft.experiments.dynamic.joint_model import (
+                coulomb_friction,
+                stribeck_friction,
+            )
 
             fc = coulomb_friction(config, self._robot)
-        if fc is not None and np.any(fc > 0):
+            stribeck = stribeck_friction(config, self._robot)
+        if fc is not None and (np.any(fc > 0) or stribeck is not None):
             from drakeft.systems.friction import CoulombFriction
 
             coulomb = builder.AddNamedSystem(
@@ -205,6 +210,7 @@ class SimDriver:
                     config.friction.coulomb_velocity,
                     num_positions=n,
                     num_velocities=n,
+                    stribeck=stribeck,
                 ),
             )
             builder.Connect(applied, coulomb.get_input_port_actuation())

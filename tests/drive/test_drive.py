@@ -205,6 +205,37 @@ def test_sim_driver_plant_has_the_robot_configs_coulomb_friction(config):
     ]
 
 
+def test_sim_driver_plant_has_the_robot_configs_stribeck_term(config):
+    """A robot config's Stribeck term (an identified_robot.yaml's) is in the
+    sim-driver's friction block, as in drakeft run's."""
+    import dataclasses
+
+    from pydrake.lcm import DrakeLcm
+
+    from drakeft.drive.sim_driver import SimDriver
+    from drakeft.robots import robot_config
+
+    fs = [0.2, 0.1, 0.1, 0.05, 0.05, 0.02, 0.01]
+    term = robot_config(
+        {
+            "name": "panda",
+            "stribeck": {
+                "excess_coulomb": fs,
+                "velocity": 0.05,
+                "coulomb_velocity": 0.01,
+            },
+        }
+    ).stribeck
+    robot = dataclasses.replace(config.robot, stribeck=term)
+    driver = SimDriver(
+        DrakeLcm("memq://"), "panda", dataclasses.replace(config, robot=robot)
+    )
+    friction = driver.diagram.GetSubsystemByName("coulomb_friction")
+    got_fs, v_s, v_c = friction.stribeck
+    np.testing.assert_array_equal(got_fs, fs)
+    assert (v_s, v_c) == (0.05, 0.01)
+
+
 def test_kernels_warm_before_the_first_command(config):
     """The first answer does not compile anything (a numba compile is
     seconds; the bound is loose on purpose: no latency is asserted)."""
