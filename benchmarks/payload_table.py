@@ -44,6 +44,8 @@ def main(argv=None) -> int:
     parser.add_argument("--prior-radius", type=float, default=None)
     parser.add_argument("--change-threshold", type=float, default=None)
     parser.add_argument("--forgetting", type=float, default=None)
+    parser.add_argument("--time-constant", type=float, default=None)
+    parser.add_argument("--seed", type=int, default=None)
     args = parser.parse_args(argv)
     print(f"load average before: {os.getloadavg()}")
     for robot in args.robots:
@@ -54,6 +56,12 @@ def main(argv=None) -> int:
         if args.change_threshold is not None:
             estimator = dataclasses.replace(
                 estimator, change_threshold=args.change_threshold
+            )
+        if args.time_constant is not None:
+            estimator = dataclasses.replace(estimator, time_constant=args.time_constant)
+        if args.seed is not None:
+            config = dataclasses.replace(
+                config, sensors=dataclasses.replace(config.sensors, seed=args.seed)
             )
         if args.prior_radius is not None:
             estimator = dataclasses.replace(estimator, prior_radius=args.prior_radius)
@@ -74,7 +82,8 @@ def main(argv=None) -> int:
             print(
                 f"\n{robot}, {trajectory}, law {args.law}, prior radius "
                 f"{estimator.prior_radius} m, change threshold "
-                f"{estimator.change_threshold}, forgetting {estimator.forgetting}: "
+                f"{estimator.change_threshold}, forgetting {estimator.forgetting}, "
+                f"l {estimator.time_constant} s, seed {config.sensors.seed}: "
                 f"wall {wall:.0f} s (both "
                 f"runs), diverged {m['diverged']}"
             )

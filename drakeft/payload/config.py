@@ -61,6 +61,8 @@ __all__ = [
 TRAJECTORIES = ("excitation", "pick_and_place")
 #: Values of PayloadFiniteTime.law.
 PAYLOAD_LAWS = ("finite_time", "natural")
+#: the natural law's step rules (drakeft.payload.estimator.NATURAL_STEPS)
+NATURAL_STEP_RULES = ("steepest", "fixed")
 _BOX_I = 2.0 * (0.1**2 + 0.1**2) / 12.0  # 2-kg, 10-cm cube about its centre
 
 
@@ -112,7 +114,13 @@ class PayloadFiniteTime:
             0.1: velocity errors enter the filtered regressor as M dv / l.
         initial_information: eta > 0 of Q0 = eta 1.
         consistent: (finite_time) project on the pseudo-inertia cone.
-        adaptation_gain: (natural) gamma > 0.
+        adaptation_gain: (natural, ``natural_step: fixed``) gamma > 0, the
+            step c = h / gamma.
+        natural_step: (natural) "steepest" (default): the step length that
+            minimizes the cost along the natural direction, capped at a
+            factor e^0.1 on any eigenvalue of P, two steps per sample
+            (``adaptation_gain`` is not used); "fixed": c = h / gamma
+            (drakeft.payload.estimator.PayloadEstimator, docs/payload.md).
         prior_radius: r (m) >= 0, (finite_time) the payload lies within r of
             its centre of mass; its inertia about the centre of mass gets the
             prior of drakeft.payload.estimator.inertia_prior (the uniform cube
@@ -139,6 +147,7 @@ class PayloadFiniteTime:
     initial_information: float = 1e-3
     consistent: bool = True
     adaptation_gain: float = 1.0
+    natural_step: str = "steepest"
     prior_radius: float = 0.1
     change_threshold: float = 4.0
 
@@ -191,8 +200,9 @@ class PayloadExperimentConfig:
         excitation_file: the Fourier excitation YAML; "" = the robot's shipped
             one (diagrams/excitations/NAME.yaml, Baxter's the paper's).
         trajectory: "excitation" (the Fourier excitation) or "pick_and_place"
-            (drakeft.payload.simulate.PickAndPlace from the excitation's start
-            pose: every joint swings to a place pose and back every 2 s).
+            (drakeft.payload.motion.PickAndPlace from the excitation's start
+            pose: minimum-jerk moves to a place pose and back, ~2 s a cycle,
+            at rest for 0.3 s around every payload event, as a grasp needs).
         accuracy: target accuracy of the plant's integrator.
         tracking_window: the tracking RMSE after re-convergence is measured
             from ``tracking_window`` s after each event to the next (s, > 0).
@@ -282,6 +292,7 @@ def validate(config: PayloadExperimentConfig, num_joints: int | None = None) -> 
     positive("estimator.forgetting", e.forgetting)
     positive("estimator.initial_information", e.initial_information)
     positive("estimator.adaptation_gain", e.adaptation_gain)
+    choice("estimator.natural_step", e.natural_step, NATURAL_STEP_RULES)
     nonnegative("estimator.prior_radius", e.prior_radius)
     nonnegative("estimator.change_threshold", e.change_threshold)
     tc = positive("estimator.time_constant", e.time_constant)

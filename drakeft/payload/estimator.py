@@ -41,13 +41,25 @@ velocities the experiment's defaults are delta = 6/s, l = 100 ms, with the prior
 and the change detection
 (drakeft.payload.config.PayloadFiniteTime; benchmarks/payload_table.py).
 
-``natural``: the natural law driven by the same information, dP/dt =
-  -(1/gamma) P dual(U phi_hat - b) P (exponential-map step, P_hat positive
-  definite at every step by construction). It converges slowly: in ad-hoc
-  runs (Panda, no noise) 2.5 s after the pick-up of the 2-kg box the mass was
-  9 % and the centre of mass 5 cm off, for gamma 0.3 and 3: its rate in the
-  centre-of-mass directions scales with the small second moments of the
-  guess. Kept as the option that is consistent without a projection.
+``natural``: the natural law driven by the same information: the gradient
+  of J = (phi - x)^T A (phi - x) / 2, with x, A the FT fit's estimate and
+  information (the MAP's with the inertia prior), taken in the log-det metric
+  of the pseudo-inertia: B = dual(A (phi_hat - x)), P_hat+ = the exponential
+  step of dP/dt = -c P B P, positive definite at every step by construction.
+  Step rules (``natural_step``): "fixed", c = h / gamma (the first version);
+  "steepest", c the minimizer of J along the tangent, c = <B, P B P> / d^T A
+  d (d the parameters of P B P), capped so that no eigenvalue of P changes by
+  more than a factor e^``natural_max_log`` (0.1), ``natural_iterations``
+  steps per sample (the experiment: 2). On a detected change P restarts from
+  ``natural_guess``. Why the fixed gain was slow (docs/payload.md): the
+  rate is P B P, quadratic in P, so (1) the first guess, 0.1 kg in a 10-cm
+  cube at the link origin, moved its centre of mass at the rate of its own
+  small second moment (Panda: the centre of mass still 26 cm off 2.5 s after
+  the pick-up); (2) the FT fit's minimizer is off the cone on most samples
+  (its Sigma_c is below the noise), so without the prior the flow drove P
+  towards the boundary, where its rate vanishes; (3) one gamma cannot suit
+  the mass (rate ~ m^2 A) and the inertia (rate ~ lambda(Sigma)^2 A, 1e-6
+  of it), while the line-search step adapts c to the current P and A.
 """
 
 from __future__ import annotations
@@ -93,6 +105,23 @@ __all__ = [
 ]
 
 LAWS = ("finite_time", "natural")
+NATURAL_STEPS = ("fixed", "steepest")
+#: the natural law's default initial mass (kg)
+NATURAL_MASS = 0.5
+
+
+def natural_guess(flange=None, radius: float = 0.0, mass: float = NATURAL_MASS):
+    """The natural law's default initial (and reset) guess: ``mass`` kg at the
+    flange origin with the inertia of the inertia prior's body
+    (``inertia_prior``: the uniform cube inscribed in the ball of ``radius``
+    about the centre of mass; ``radius`` 0: of 0.1 m). Its rate in the
+    log-det metric scales with P^2, so the guess's extent sets how fast the
+    centre of mass can move: a small body far from the payload's centre of
+    mass (the first default, a 10-cm cube of 0.1 kg at the link origin)
+    left the centre of mass where it was (docs/payload.md)."""
+    X = flange if flange is not None else (np.eye(3), np.zeros(3))
+    r = float(radius) if radius > 0 else 0.1
+    return payload_parameters(mass, np.zeros(3), (2 * mass * r * r / 9) * np.eye(3), X)
 
 
 class PayloadEstimator:
@@ -107,14 +136,18 @@ class PayloadEstimator:
         forgetting: delta (1/s) of the FT estimator, > 0.
         initial_information: eta of Q0 = eta 1, > 0.
         law: "finite_time", or "natural": the natural law's exponential step
-            on the payload's pseudo-inertia P, dP/dt = -(1/gamma) P B P with
-            B = dual(U phi_hat - b) (the FT information's gradient); P stays
-            positive definite at every step.
+            on the payload's pseudo-inertia P, dP/dt = -c P B P with B =
+            dual(A (phi_hat - x)) (the FT fit's gradient, the prior's with
+            ``prior_radius``); P stays positive definite at every step.
         consistent: project the FT estimate on the pseudo-inertia cone, in the
             metric of the FT information U (``project_to_cone_weighted``).
         adaptation_gain: gamma > 0 of the natural law.
-        initial_payload: phi_p(0) of the natural law (10), positive definite;
-            default a 0.1-kg, 10-cm cube centred on the flange origin.
+        initial_payload: phi_p(0) of the natural law (10), positive definite,
+            also its restart after a detected change; default
+            ``natural_guess(flange, prior_radius)``.
+        natural_step: "fixed" (c = h / gamma) or "steepest" (see the module
+            docstring), with ``natural_iterations`` steps per sample and the
+            eigenvalue cap ``natural_max_log``.
         prior_radius: r (m) >= 0; > 0: the FT estimate's inertia about the
             centre of mass is weighed against ``inertia_prior`` (a body within
             r of its centre of mass) by the fit's residual variance
@@ -145,6 +178,9 @@ class PayloadEstimator:
         change_threshold: float = 0.0,
         change_samples: int = 5,
         change_discount: float = 1e-3,
+        natural_step: str = "fixed",
+        natural_iterations: int = 1,
+        natural_max_log: float = 0.1,
     ):
         if law not in LAWS:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -188,18 +224,25 @@ class PayloadEstimator:
         self.changes: list[int] = []
         self._count = 0
         self._k = 0
-        self._last_change = -(10**9)
+        # the start counts as a change: the fit's residual variance needs 3 l of
+        # data before it is a reference (a detection at 0.126 s, the arm at
+        # rest with no payload, on both pick-and-place runs otherwise)
+        self._last_change = 0
         self._vars = deque(maxlen=max(1, int(round(time_constant / time_step))) + 1)
         self._natural = None
+        self.natural_step = natural_step
+        self.natural_iterations = int(natural_iterations)
+        self.natural_max_log = float(natural_max_log)
+        if natural_step not in NATURAL_STEPS:
+            raise ValueError(
+                f"natural_step must be one of {NATURAL_STEPS}, got {natural_step!r}"
+            )
         if law == "natural":
             self._natural = NaturalAdaptiveLaw(1, adaptation_gain)
             if initial_payload is None:
-                m0 = 0.1
-                X = flange if flange is not None else (np.eye(3), np.zeros(3))
-                initial_payload = payload_parameters(
-                    m0, np.zeros(3), (m0 * 0.02 / 12) * np.eye(3), X
-                )
+                initial_payload = natural_guess(flange, self.prior_radius)
             self._P = self._natural.initial_state(initial_payload)
+            self._P0 = self._P.copy()
             self._estimate[:] = phi_from_pseudo_inertia(self._P[0])
             self._grad = np.zeros(10)
 
@@ -222,11 +265,7 @@ class PayloadEstimator:
             self._yy *= self._decay
             self._yy += self.h * np.array([self._y @ self._y, self._n])
         if self._natural is not None:
-            U = self._ft.information_matrix(self._ftstate)
-            b = self._ft.information_vector(self._ftstate)
-            grad = U @ self._estimate - b
-            self._natural.step_duals(self._P, regressor_dual(grad)[None], self.h)
-            self._estimate[:] = phi_from_pseudo_inertia(self._P[0])
+            self._natural_update()
             return self._estimate
         raw = self._ft.estimate(self._ftstate)
         U = self._ft.information_matrix(self._ftstate)
@@ -241,6 +280,57 @@ class PayloadEstimator:
         else:
             self._estimate[:] = raw
         return self._estimate
+
+    def _target(self):
+        """(x, A): the minimizer and Hessian of the cost the natural law
+        descends, J = (phi - x)^T A (phi - x) / 2: the FT fit's (A = U + eta
+        e^-delta t 1, x its estimate), with the inertia prior when
+        ``prior_radius`` > 0 (``_with_prior``: the MAP)."""
+        raw = self._ft.estimate(self._ftstate)
+        U = self._ft.information_matrix(self._ftstate)
+        if self.prior_radius > 0:
+            x, A = self._with_prior(raw, U)
+            if A is not U:
+                return x, A
+        shift = self._ft.initial_information * self._ft.status(self._ftstate)[1]
+        return raw, U + shift * np.eye(10)
+
+    def _natural_update(self) -> None:
+        x, A = self._target()
+        if self.natural_step == "fixed":
+            grad = A @ (self._estimate - x)
+            self._natural.step_duals(self._P, regressor_dual(grad)[None], self.h)
+            self._estimate[:] = phi_from_pseudo_inertia(self._P[0])
+            return
+        for _ in range(self.natural_iterations):
+            self._steepest(A, A @ x)
+
+    def _steepest(self, U, b) -> None:
+        """One natural-gradient step with the step length that minimizes
+        the FT cost J = phi^T U phi / 2 - b^T phi along its tangent: B =
+        dual(U phi - b), the natural direction D = -P B P (phi-coordinates
+        d), c* = <B, P B P> / d^T U d, then the exponential-map step of
+        length c* (P stays positive definite)."""
+        phi = self._estimate
+        B = regressor_dual(U @ phi - b)
+        P = self._P[0]
+        d = phi_from_pseudo_inertia(P @ B @ P)
+        num = float(np.sum(B * (P @ B @ P)))
+        den = float(d @ U @ d)
+        if not (num > 0 and den > 0):
+            return
+        c = num / den
+        # at most a factor e^natural_max_log on any eigenvalue of P per step (the
+        # eigenvalues of L^T B L, P = L L^T, are those of P B): the tangent's
+        # optimum is not the geodesic's, and an eigenvalue driven to ~0 stalls
+        # the law (its rate scales with P^2)
+        lam = float(np.max(np.abs(np.linalg.eigvals(P @ B).real)))
+        if lam > 0:
+            c = min(c, self.natural_max_log / lam)
+        # step_duals takes c = h / gamma: scale B so that the step is c
+        scale = c * self._natural.gamma[0] / self.h
+        self._natural.step_duals(self._P, (scale * B)[None], self.h)
+        self._estimate[:] = phi_from_pseudo_inertia(self._P[0])
 
     def _detect(self) -> bool:
         """A payload change: the sample's residual against the current FT
@@ -275,6 +365,12 @@ class PayloadEstimator:
         p = 10
         self._ftstate[: p * p + p] *= self.change_discount
         self._yy *= self.change_discount
+        if self._natural is not None:
+            # the natural law restarts from its initial guess: its rate
+            # scales with P^2, and a P driven towards the boundary (a
+            # released payload, P = 0, is only approached) would stall it
+            self._P[:] = self._P0
+            self._estimate[:] = phi_from_pseudo_inertia(self._P[0])
         return True
 
     def residual_variance(self) -> float:

@@ -100,9 +100,11 @@ def _simulate(config: PayloadExperimentConfig, events, K=None) -> PayloadRun:
     model = load_robot(config.robot)
     trajectory, _ = _excitation(config, model)
     if config.trajectory == "pick_and_place":
-        from drakeft.payload.simulate import PickAndPlace
+        from drakeft.payload.motion import PickAndPlace
 
-        trajectory = PickAndPlace(trajectory.evaluate(0.0)[0])
+        trajectory = PickAndPlace(
+            trajectory.evaluate(0.0)[0], stops=[p.time for p in config.payloads]
+        )
     s, e, f = config.sensors, config.estimator, config.friction
     use_estimate = isinstance(e, PayloadFiniteTime)
     if not use_estimate:
@@ -130,14 +132,10 @@ def _simulate(config: PayloadExperimentConfig, events, K=None) -> PayloadRun:
             "initial_information": e.initial_information,
             "consistent": e.consistent,
             "adaptation_gain": e.adaptation_gain,
-            **(
-                {
-                    "prior_radius": e.prior_radius,
-                    "change_threshold": e.change_threshold,
-                }
-                if e.law == "finite_time"
-                else {}
-            ),
+            "natural_step": e.natural_step,
+            "natural_iterations": 2,
+            "prior_radius": e.prior_radius,
+            "change_threshold": e.change_threshold,
         },
         accuracy=config.accuracy,
         use_estimate=use_estimate,

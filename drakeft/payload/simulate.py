@@ -59,6 +59,7 @@ from drakeft.payload.estimator import (
     payload_from_parameters,
     payload_parameters,
 )
+from drakeft.payload.motion import PickAndPlace
 from drakeft.robots import load_robot
 from drakeft.systems.friction import CoulombFriction, set_joint_terms
 from drakeft.systems.sensors import STENCILS, derivative_stencil, seeded_normal
@@ -83,32 +84,6 @@ DEFAULT_PAYLOAD = PayloadEvent(
     time=0.5, mass=2.0, com=[0.0, 0.0, 0.05],
     inertia=[2.0 * 0.02 / 12] * 3 + [0.0, 0.0, 0.0],
 )  # fmt: skip
-
-
-class PickAndPlace:
-    """A pick-and-place-like motion: from the excitation's start pose q0, each
-    joint swings q0 + A_i (1 - cos(2 pi t / T)) / 2 (to the place pose and
-    back every T s) with A = ``amplitude`` x [1, 0.5, 1, 0.6, 1.5, 1.2, 2]
-    (the wrist turns the most, as when a part is re-oriented); for N != 7 the
-    first N factors (cycled)."""
-
-    FACTORS = (1.0, 0.5, 1.0, 0.6, 1.5, 1.2, 2.0)
-
-    def __init__(self, q0, period: float = 2.0, amplitude: float = 0.4):
-        q0 = np.asarray(q0, float)
-        n = q0.size
-        self.q0 = q0.copy()
-        self.A = amplitude * np.array([self.FACTORS[i % 7] for i in range(n)])
-        self.w = 2.0 * math.pi / float(period)
-
-    def evaluate(self, t: float):
-        c, s = math.cos(self.w * t), math.sin(self.w * t)
-        half = 0.5 * self.A
-        return (
-            self.q0 + half * (1.0 - c),
-            half * self.w * s,
-            half * self.w**2 * c,
-        )
 
 
 @dataclasses.dataclass
@@ -284,8 +259,9 @@ def simulate_payload(
     else:
         Kv = np.asarray(K, float) * np.ones(n)
     est = PayloadEstimator(
-        regressor, phi_arm, time_step=time_step, law=law, **(estimator_options or {})
-    )
+        regressor, phi_arm, time_step=time_step, law=law, flange=X_BF,
+        **(estimator_options or {}),
+    )  # fmt: skip
     res = np.asarray(encoder_resolution, float) * np.ones(n)
     inv_res = np.where(res > 0, 1.0 / np.where(res > 0, res, 1.0), 0.0)
     sigma = np.asarray(torque_noise, float) * np.ones(n)

@@ -66,6 +66,10 @@ def test_shipped_configs_load():
         ),
         ("estimator: !PayloadFiniteTime {law: euclid}\n", "estimator.law"),
         (
+            "estimator: !PayloadFiniteTime {law: natural, natural_step: big}\n",
+            "estimator.natural_step",
+        ),
+        (
             "estimator: !PayloadFiniteTime {prior_radius: -0.1}\n",
             "estimator.prior_radius",
         ),
@@ -184,6 +188,41 @@ def test_natural_payload_law_stays_positive_definite():
     )
     assert run.min_eigenvalue.min() > 0
     assert run.phi_hat[-1, 0] > run.phi_hat[0, 0]  # the mass estimate moved up
+
+
+def test_natural_payload_law_reconverges():
+    """law: natural with the shipped step rule (steepest, two steps per
+    sample, the prior-driven target, restart on a detected change): Panda,
+    torque noise 0.05 N m, the box picked up at 0.1 s: mass within 2 % and
+    centre of mass within 5 mm by 0.9 s after, positive definite at every
+    sample. (The fixed gain gamma = 1 left the centre of mass ~5 cm off
+    2.5 s after; docs/payload.md.)"""
+    from drakeft.payload.simulate import (
+        PayloadEvent,
+        payload_metrics,
+        simulate_payload,
+    )
+
+    run = simulate_payload(
+        "panda",
+        [PayloadEvent(0.1, 2.0, [0, 0, 0.05], [0.0033] * 3 + [0, 0, 0])],
+        duration=1.0,
+        law="natural",
+        torque_noise=0.05,
+        estimator_options={
+            "time_constant": 0.02,
+            "forgetting": 6.0,
+            "natural_step": "steepest",
+            "natural_iterations": 2,
+            "prior_radius": 0.1,
+            "change_threshold": 4.0,
+        },
+    )
+    assert run.min_eigenvalue.min() > 0
+    (m,) = payload_metrics(run)
+    assert m["time_to_mass_2pct_s"] is not None, m
+    assert m["time_to_mass_2pct_s"] <= 0.9 and m["time_to_com_5mm_s"] <= 0.9, m
+    assert m["final_mass_rel_error"] < 0.02 and m["final_com_error_m"] < 0.005, m
 
 
 def test_natural_gamma_must_be_positive():
