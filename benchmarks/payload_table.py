@@ -15,6 +15,8 @@ information-metric one (the comparison of docs/payload.md).
 
 Run: python benchmarks/payload_table.py [--robots panda baxter]
      [--trajectories excitation pick_and_place] [--law finite_time]
+     [--seed S] [--forgetting D] [--prior-radius R] [--time-constant L]
+     [--diagnose]  (windowed RMSE and the FT fit's covariance, docs/payload.md)
 """
 
 from __future__ import annotations
@@ -33,6 +35,86 @@ def _fmt(x, scale=1.0, digits=2):
     return "never" if x is None else f"{scale * x:.{digits}f}"
 
 
+def _diagnose(config, name) -> None:
+    """Windowed RMSE (estimate / truth / no payload in the loop) and the FT
+    fit's covariance sigma_f^2 l U^-1 (data alone, and with the prior's
+    Lambda) every 250 ms: what the measurements say about the payload."""
+    import math
+
+    import numpy as np
+
+    import drakeft.payload.estimator as pe
+    import drakeft.payload.experiment as ex
+
+    rows = []
+    update = pe.PayloadEstimator.update
+
+    def logged(self, q, v, tau):
+        out = update(self, q, v, tau)
+        if self._k > 0 and self._k % 250 == 0:
+            U = self._ft.information_matrix(self._ftstate)
+            shift = self._ft.initial_information * self._ft.status(self._ftstate)[1]
+            A = U + shift * np.eye(10)
+            var = self.residual_variance()
+            Ap = A.copy()
+            Ap[pe.INERTIA, pe.INERTIA] += self.prior_weight
+            sd = np.sqrt(np.diag(var * self._l * np.linalg.inv(A)))
+            sdp = np.sqrt(np.diag(var * self._l * np.linalg.inv(Ap)))
+            rows.append((self._k, math.sqrt(var), sd, sdp, out.copy()))
+        return out
+
+    simulate = ex.simulate_payload
+    runs = {}
+    try:
+        for mode in (True, "truth"):
+            pe.PayloadEstimator.update = logged if mode is True else update
+
+            def patched(*a, _mode=mode, **k):
+                if k.get("use_estimate") and a[1]:
+                    k["use_estimate"] = _mode
+                return simulate(*a, **k)
+
+            ex.simulate_payload = patched
+            runs[mode] = ex._simulate(config, config.payloads)
+        ex.simulate_payload = simulate
+        base = ex._simulate(config, [], K=runs[True].K)
+    finally:
+        pe.PayloadEstimator.update = update
+        ex.simulate_payload = simulate
+
+    def rmse(run, a, b):
+        sel = (run.t >= a) & (run.t < b)
+        return float(np.sqrt(np.mean((run.q[sel] - run.q_d[sel]) ** 2)))
+
+    print(f"\n{name}: windowed RMSE (rad)")
+    print("| window s | estimate | truth | no payload |\n|---|---|---|---|")
+    for a in np.arange(0.0, config.duration - 1e-9, 0.25):
+        print(
+            f"| {a:.2f} | {rmse(runs[True], a, a + 0.25):.2e} | "
+            f"{rmse(runs['truth'], a, a + 0.25):.2e} | {rmse(base, a, a + 0.25):.2e} |"
+        )
+    h = config.time_step
+    lag = int(round(config.sensors.velocity_window / (2 * h)))
+    truth = runs[True].phi_true
+    print(
+        f"\n{name}: the FT fit's standard deviations (sigma_f^2 l U^-1; I about "
+        "the link origin, kg m^2: ixx ixy ixz iyy iyz izz)"
+    )
+    print(
+        "| t s | sigma_f N m | m kg | I, data alone | I, with prior | izz est "
+        "| izz true |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for k, sf, sd, sdp, phi in rows:
+        i = min(k + lag, len(truth) - 1)
+        print(
+            f"| {(k + lag) * h:.2f} | {sf:.1e} | {sd[0]:.1e} | "
+            f"{' '.join(f'{x:.1e}' for x in sd[4:])} | "
+            f"{' '.join(f'{x:.1e}' for x in sdp[4:])} | {phi[9]:.2e} | "
+            f"{truth[i, 9]:.2e} |"
+        )
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=["panda", "baxter"])
@@ -46,6 +128,13 @@ def main(argv=None) -> int:
     parser.add_argument("--forgetting", type=float, default=None)
     parser.add_argument("--time-constant", type=float, default=None)
     parser.add_argument("--seed", type=int, default=None)
+    parser.add_argument(
+        "--diagnose",
+        action="store_true",
+        help="instead of the table: windowed (0.25 s) RMSE with the estimate, "
+        "the true payload and no payload in the controller, and the FT fit's "
+        "own standard deviations of the payload parameters every 250 ms",
+    )
     args = parser.parse_args(argv)
     print(f"load average before: {os.getloadavg()}")
     for robot in args.robots:
@@ -69,6 +158,9 @@ def main(argv=None) -> int:
             cfg = dataclasses.replace(
                 config, trajectory=trajectory, estimator=estimator
             )
+            if args.diagnose:
+                _diagnose(cfg, f"{robot}, {trajectory}")
+                continue
             t0 = time.perf_counter()
             if args.frobenius:
                 import drakeft.payload.estimator as est
