@@ -73,6 +73,9 @@ class DynamicBlockContext:
             coordinates (with joint terms: its friction and armature too;
             drakeft.experiments.dynamic.prior.estimator_prior), the initial
             estimate of the estimator and of a law on that model; None: zeros.
+        prior_parameters: the ``prior`` robot's own standard parameters
+            (10 N, before any model reduction), for a controller on
+            physical parameters (NaturalAdaptive); None without a prior.
     """
 
     regressor: Any
@@ -88,6 +91,7 @@ class DynamicBlockContext:
     true_parameters: Any = None
     initial_parameters: Any = None
     estimator_initial_parameters: Any = None
+    prior_parameters: Any = None
 
 
 @dataclasses.dataclass

@@ -52,6 +52,7 @@ from drakeft.experiments.dynamic.controllers import (
     COMPOSITE_REGRESSORS,
     DISCRETIZATIONS,
     LEAKAGES,
+    NATURAL_STEPS,
     NOMINAL_INERTIAS,
     PAPER_ADAPTATION_GAIN,
     PAPER_K1,
@@ -61,6 +62,7 @@ from drakeft.experiments.dynamic.controllers import (
     Composite,
     ControllerConfig,
     Na2015,
+    NaturalAdaptive,
     Pid,
     SlotineLi,
 )
@@ -125,7 +127,9 @@ __all__ = [
     "DynamicFiniteTime",
     "EstimatorConfig",
     "FrictionConfig",
+    "NATURAL_STEPS",
     "Na2015",
+    "NaturalAdaptive",
     "NoEstimator",
     "OnlineEstimator",
     "Pid",
@@ -332,7 +336,8 @@ def config_record(config: DynamicExperimentConfig) -> dict:
     """``config`` as a JSON-ready dict (dataclasses.asdict), with ``simulator``
     as the mapping of its fields, and left out when it is the shorthand (null):
     the record of a config that does not set it is that of the first layout.
-    ``prior`` and ``robot.coulomb_friction`` are left out when empty."""
+    ``prior``, ``robot.coulomb_friction`` and ``robot.stribeck`` are left out
+    when empty."""
     simulator = config.simulator
     record = dataclasses.asdict(dataclasses.replace(config, simulator=None))
     del record["simulator"]
@@ -342,6 +347,8 @@ def config_record(config: DynamicExperimentConfig) -> dict:
         del record["prior"]
     if not record["robot"].get("coulomb_friction"):
         record["robot"].pop("coulomb_friction", None)
+    if record["robot"].get("stribeck") is None:
+        record["robot"].pop("stribeck", None)
     if simulator is not None:
         record["simulator"] = {
             name: getattr(simulator, name)

@@ -50,6 +50,7 @@ __all__ = [
     "estimator_prior",
     "prior_joint_terms",
     "prior_robot",
+    "prior_standard_parameters",
     "resolve_prior_path",
 ]
 
@@ -138,3 +139,10 @@ def estimator_prior(config, robot, terms) -> np.ndarray | None:
         raise ValueError(f"a prior has no value for the joint terms {unknown}")
     full = np.concatenate([phi] + [values[t] for t in terms.model.joint_model.terms])
     return full if terms.base is None else terms.base.project(full)
+
+
+def prior_standard_parameters(config, robot) -> np.ndarray | None:
+    """The prior robot's standard inertial parameters (10 N, no reduction),
+    for a controller on physical parameters; None without a prior."""
+    model = prior_robot(config, robot.model)
+    return None if model is None else np.asarray(model.phi, dtype=float)

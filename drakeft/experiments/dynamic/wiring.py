@@ -26,7 +26,11 @@ from drakeft.experiments.dynamic.config import (
     resolved_regressor,
 )
 from drakeft.experiments.dynamic.joint_terms import JointTerms
-from drakeft.experiments.dynamic.prior import controller_prior, estimator_prior
+from drakeft.experiments.dynamic.prior import (
+    controller_prior,
+    estimator_prior,
+    prior_standard_parameters,
+)
 from drakeft.experiments.registry import (
     DynamicBlockContext,
     add_controller,
@@ -105,6 +109,7 @@ def add_control(
         true_parameters=robot.phi,
         initial_parameters=phi0,
         estimator_initial_parameters=phi0_e,
+        prior_parameters=prior_standard_parameters(config, robot),
         estimator_regressor=terms.model,
         estimator_base=terms.base,
     )
