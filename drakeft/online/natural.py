@@ -408,6 +408,10 @@ class NaturalSlotineLi:
         initial_parameters: Phi_hat(0) (10 N standard parameters),
             physically consistent per link.
         step, max_log_step: as for NaturalAdaptiveLaw.
+        joint_terms: a drakeft.online.natural_joint_terms.NaturalJointTerms
+            (friction, armature), or None (inertial only). With it, ``step``
+            takes theta_hat (F) too: adapted after P with the same s_k, and
+            tau_k += Y_f(qdot_r, qddot_r) theta_hat_k+1.
 
     Raises:
         ValueError: one line naming the bad argument (a gamma that is not
@@ -425,8 +429,10 @@ class NaturalSlotineLi:
         initial_parameters,
         step: str = "exponential",
         max_log_step: float = 10.0,
+        joint_terms=None,
     ):
         self.regressor = regressor
+        self.joint_terms = joint_terms
         self.num_joints = n = int(regressor.num_joints)
         self.law = NaturalAdaptiveLaw(
             n, adaptation_gain, step=step, max_log_step=max_log_step
@@ -440,10 +446,11 @@ class NaturalSlotineLi:
         #: Phi(P_k+1) (10 N) of the last step (a view, overwritten by the next).
         self.parameters = self._phi.reshape(-1)
 
-    def step(self, q, v, q_d, v_d, a_d, P):
-        """One control period: updates P (N, 4, 4, C-contiguous) in place;
-        returns (tau_k, s_k, the number of links held this step) and leaves
-        Phi(P_k+1) in ``parameters``."""
+    def step(self, q, v, q_d, v_d, a_d, P, theta=None):
+        """One control period: updates P (N, 4, 4, C-contiguous) in place
+        (and theta, the joint terms' estimate, when given); returns (tau_k,
+        s_k, the number of links held this step) and leaves Phi(P_k+1) in
+        ``parameters``."""
         v_r, a_r, s = sliding_error(q, v, q_d, v_d, a_d, self.lambda_)
         S = self.regressor.slotine_li_unchecked(
             np.ascontiguousarray(q, dtype=float),
@@ -455,4 +462,8 @@ class NaturalSlotineLi:
         held = self.law.update(P, S, s, self.time_step)
         parameters_into(P, self._phi)
         tau = S @ self.parameters - self.K * s
+        if theta is not None:
+            jt = self.joint_terms
+            jt.update(theta, v_r, a_r, s, self.time_step)
+            tau = tau + jt.torque(theta, v_r, a_r)
         return tau, s, held

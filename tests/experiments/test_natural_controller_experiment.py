@@ -181,3 +181,91 @@ def test_inconsistent_prior_is_one_line_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "panda_link3" in err and "triangle inequality" in err
     assert len(err.splitlines()) == 1
+
+
+# ---- joint terms (friction, armature) -------------------------------------------
+
+_FRICTION = dict(
+    viscous=[1.0, 1.0, 0.5, 0.5, 0.2, 0.2, 0.05],
+    coulomb=[0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05],
+)
+_ARMATURE = [0.05, 0.05, 0.02, 0.02, 0.005, 0.005, 0.005]
+
+
+def _friction_config(duration, **kw):
+    from drakeft.experiments.dynamic.signals import FrictionConfig
+
+    return DynamicExperimentConfig(
+        robot="panda",
+        controller=NaturalAdaptive(),
+        estimator=NoEstimator(),
+        duration=duration,
+        time_step=5e-4,
+        friction=FrictionConfig(**_FRICTION),
+        **kw,
+    )
+
+
+def test_friction_is_compensated_and_tracks_better_than_without(monkeypatch):
+    """Panda with viscous and Coulomb friction in the plant, 1 s: the natural
+    controller with its adapted joint terms tracks better than the same
+    controller without them (the joint-term builder replaced by "none"), and
+    every joint-term estimate stayed > 0."""
+    from drakeft.experiments.dynamic import blocks
+
+    m = run_dynamic_experiment(_friction_config(1.0)).metrics
+    assert m["physically_consistent_every_step"] is True
+    assert m["natural_min_joint_term"] > 0
+    joints = robot_of(_friction_config(1.0)).model.regressor.joint_names
+    names = {f"{p}({j})" for p in ("fv", "fc") for j in joints}
+    assert set(m["natural_joint_terms"]) == names
+    monkeypatch.setattr(blocks, "_natural_joint_terms", lambda c, ctx: {})
+    bare = run_dynamic_experiment(_friction_config(1.0)).metrics
+    assert "natural_joint_terms" not in bare
+    assert m["tracking_rmse_overall"] < 0.7 * bare["tracking_rmse_overall"]
+
+
+def test_lyapunov_with_friction_and_armature_is_non_increasing():
+    """Noise-free, friction and armature in the plant and adapted (0.3 s):
+    V = s^T (M + I_a) s / 2 + gamma sum d(P || P_hat) + gamma_f sum d(theta ||
+    theta_hat) is non-increasing and V_k + W_k <= V_0 (the friction's own
+    dissipation only adds to W)."""
+    from drakeft.online.natural_joint_terms import NaturalJointTerms
+
+    gamma = 0.005
+    config = _friction_config(0.3, armature=_ARMATURE)
+    diagram, parts = make_dynamic_diagram(config)
+    sim = Simulator(diagram)
+    root = sim.get_mutable_context()
+    q0, v0, _ = parts.excitation.evaluate(0.0)
+    pc = parts.plant.GetMyMutableContextFromRoot(root)
+    parts.plant.SetPositions(pc, parts.instance, q0)
+    parts.plant.SetVelocities(pc, parts.instance, v0)
+    ctl = parts.controller
+    jt = ctl.numerics.joint_terms
+    assert jt.terms == ("viscous", "coulomb", "armature")
+    theta = np.concatenate([_FRICTION["viscous"], _FRICTION["coulomb"], _ARMATURE])
+    num = parts.numerics_plant
+    nc = num.CreateDefaultContext()
+    P_true = nt.pseudo_inertia(np.asarray(parts.phi).reshape(-1, 10))
+    V, W = [], []
+    for t in np.arange(0.0, 0.3 + 1e-9, 0.02):
+        sim.AdvanceTo(t)
+        q = parts.plant.GetPositions(pc, parts.instance)
+        v = parts.plant.GetVelocities(pc, parts.instance)
+        q_d, v_d, _ = parts.excitation.evaluate(t)
+        s = v - v_d + config.lambda_ * (q - q_d)
+        num.SetPositions(nc, q)
+        cc = ctl.GetMyContextFromRoot(root)
+        M = num.CalcMassMatrix(nc) + np.diag(_ARMATURE)
+        theta_hat = ctl.get_output_port_joint_term_estimates().Eval(cc)
+        V.append(
+            nt.natural_lyapunov(s, M, P_true, ctl.pseudo_inertias(cc), gamma)
+            + float(jt.gamma @ NaturalJointTerms.divergence(theta, theta_hat))
+        )
+        W.append(ctl.get_output_port_natural_status().Eval(cc)[0])
+    V, W = np.array(V), np.array(W)
+    assert np.all(np.diff(V) <= 1e-9 * V[0])
+    assert V[-1] < V[0] and W[-1] > 0
+    assert np.all(V + W <= V[0] * (1 + 1e-3))
+    assert ctl.run_metrics(cc)["natural_min_joint_term"] > 0

@@ -139,12 +139,60 @@ def _natural_guess(c, ctx):
     )
 
 
+#: gamma_f / gamma of the natural controller's joint terms (the rule for their
+#: gain; docs/natural.md has the sweep that chose it).
+NATURAL_JOINT_GAIN_RATIO = 0.01
+
+
+def _natural_joint_terms(c, ctx) -> dict:
+    """The natural controller's joint terms (the run's declared friction and
+    armature: the estimator model's viscous, Coulomb, armature columns), with
+    the documented default guess and the controller's gamma; {} without."""
+    import sys
+
+    model = ctx.estimator_regressor
+    if model is None:
+        return {}
+    from drakeft.dynamics.joint_model import JOINT_PARAMETER_LABELS
+    from drakeft.online.natural_joint_terms import (
+        DEFAULT_GUESS,
+        NaturalJointTerms,
+        default_joint_guess,
+    )
+
+    jm = model.joint_model
+    terms = jm.terms
+    n = ctx.regressor.num_joints
+    gain = NATURAL_JOINT_GAIN_RATIO * c.adaptation_gain
+    block = NaturalJointTerms(
+        terms,
+        n,
+        coulomb_velocity=jm.coulomb_velocity,
+        adaptation_gain=gain,
+        initial_estimate=default_joint_guess(terms, n),
+        step=c.step,
+        max_log_step=c.max_log_step,
+    )
+    names = [
+        f"{JOINT_PARAMETER_LABELS[t]}({j})" for t in terms for j in model.joint_names
+    ]
+    guess = ", ".join(f"{t} {DEFAULT_GUESS[t]:g}" for t in terms)
+    print(
+        f"controller joint terms = {', '.join(terms)} (declared), adapted with "
+        f"gamma_f = {NATURAL_JOINT_GAIN_RATIO:g} gamma = {gain:g}; initial guess "
+        f"= default: {guess} per joint",
+        file=sys.stderr,
+    )
+    return {"joint_terms": block, "joint_term_names": names}
+
+
 def _make_natural(c, ctx):
     import sys
 
     phi0, source = _natural_guess(c, ctx)
     if source != "prior":
         print(f"controller initial guess = {source}", file=sys.stderr)
+    joint = _natural_joint_terms(c, ctx)
     try:
         block = NaturalAdaptiveController(
             ctx.regressor,
@@ -153,6 +201,7 @@ def _make_natural(c, ctx):
             step=c.step,
             max_log_step=c.max_log_step,
             initial_parameters=phi0,
+            **joint,
             **_feedback(ctx),
         )
     except ValueError as e:

@@ -79,6 +79,15 @@ class NaturalAdaptiveController(DiscreteJointController):
             consistent per link (ValueError naming the link otherwise).
         step: "exponential" (default) or "mirror".
         max_log_step: see drakeft.online.natural.NaturalAdaptiveLaw.
+        joint_terms: a drakeft.online.natural_joint_terms.NaturalJointTerms
+            (the positive friction and armature terms, adapted by the 1-D
+            exponential-map step, docs/natural.md), or None: inertial only
+            (the block is then exactly the one without this argument). With
+            it the extra state has [theta_hat (F); min theta_hat] after the
+            status, a non-positive theta_hat counts as a bad step, and the
+            ``joint_term_estimates`` output gives theta_hat.
+        joint_term_names: F labels of theta_hat for run_metrics (e.g.
+            "fv(joint)"), default "theta[k]".
     """
 
     def __init__(
@@ -93,6 +102,8 @@ class NaturalAdaptiveController(DiscreteJointController):
         initial_parameters,
         step: str = "exponential",
         max_log_step: float = 10.0,
+        joint_terms=None,
+        joint_term_names=None,
     ):
         self._numerics = ctl = NaturalSlotineLi(
             regressor,
@@ -103,8 +114,22 @@ class NaturalAdaptiveController(DiscreteJointController):
             initial_parameters=initial_parameters,
             step=step,
             max_log_step=max_log_step,
+            joint_terms=joint_terms,
         )
         n = ctl.num_joints
+        F = 0 if joint_terms is None else joint_terms.num_parameters
+        self._F = F
+        if F:
+            theta0 = joint_terms.initial_estimate
+            self._theta = theta0.copy()
+            self._joint_term_names = tuple(
+                joint_term_names
+                if joint_term_names is not None
+                else (f"theta[{k}]" for k in range(F))
+            )
+            tail = [np.concatenate([theta0, [theta0.min()]])]
+        else:
+            tail = []
         self._base = base_parameters
         #: What Phi_hat(0) is (the experiment's builder says: prior, default).
         self.initial_guess = "given"
@@ -119,7 +144,7 @@ class NaturalAdaptiveController(DiscreteJointController):
             phi0.size,
             ctl.time_step,
             phi0,
-            initial_extra_state=np.concatenate([P0.reshape(-1), status0]),
+            initial_extra_state=np.concatenate([P0.reshape(-1), status0, *tail]),
         )
         self._standard = self.DeclareVectorOutputPort(
             "standard_parameters",
@@ -130,9 +155,17 @@ class NaturalAdaptiveController(DiscreteJointController):
         self._status = self.DeclareVectorOutputPort(
             "natural_status",
             4,
-            lambda c, out: out.SetFromVector(self._extra(c)[self._npd :]),
+            lambda c, out: out.SetFromVector(self._extra(c)[self._npd : self._npd + 4]),
             prerequisites_of_calc={self.xd_ticket()},
         )
+        if F:
+            a = self._npd + 4
+            self._joint_out = self.DeclareVectorOutputPort(
+                "joint_term_estimates",
+                F,
+                lambda c, out: out.SetFromVector(self._extra(c)[a : a + F]),
+                prerequisites_of_calc={self.xd_ticket()},
+            )
 
     @property
     def numerics(self) -> NaturalSlotineLi:
@@ -142,6 +175,17 @@ class NaturalAdaptiveController(DiscreteJointController):
     def get_output_port_standard_parameters(self):
         """Phi(P_hat): the 10 N standard parameters, physically consistent."""
         return self._standard
+
+    def get_output_port_joint_term_estimates(self):
+        """theta_hat (F): the joint terms' estimates (only with joint_terms)."""
+        if not self._F:
+            raise RuntimeError("this controller has no joint terms")
+        return self._joint_out
+
+    @property
+    def joint_term_names(self) -> tuple:
+        """The labels of theta_hat (() without joint terms)."""
+        return self._joint_term_names if self._F else ()
 
     def get_output_port_natural_status(self):
         """[W (J), smallest pseudo-inertia eigenvalue seen, non-positive-
@@ -154,8 +198,9 @@ class NaturalAdaptiveController(DiscreteJointController):
 
     def run_metrics(self, context) -> dict:
         """The metrics the dynamic experiment adds for this controller."""
-        w, lam, bad, held = self._extra(context)[self._npd :]
-        return {
+        extra = self._extra(context)
+        w, lam, bad, held = extra[self._npd : self._npd + 4]
+        out = {
             "physically_consistent_every_step": bool(bad == 0 and held == 0),
             "min_pseudo_inertia_eigenvalue": float(lam),
             "non_positive_definite_steps": int(bad),
@@ -165,6 +210,17 @@ class NaturalAdaptiveController(DiscreteJointController):
             "natural_initial_guess": self.initial_guess,
             "natural_step_status": self._numerics.law.status.tolist(),
         }
+        if self._F:
+            a = self._npd + 4
+            theta = extra[a : a + self._F]
+            out["natural_joint_terms"] = dict(
+                zip(self._joint_term_names, theta.tolist(), strict=True)
+            )
+            out["natural_min_joint_term"] = float(extra[a + self._F])
+            out["natural_joint_term_status"] = (
+                self._numerics.joint_terms.status.tolist()
+            )
+        return out
 
     def _extra(self, context) -> np.ndarray:
         return context.get_discrete_state(self._extra_index).get_value()
@@ -179,9 +235,20 @@ class NaturalAdaptiveController(DiscreteJointController):
     def _step(self, context, q, v, q_d, v_d, qdd_d, phi, extra):
         ctl, P, npd = self._numerics, self._P, self._npd
         P.reshape(-1)[:] = extra[:npd]
-        tau, s, held = ctl.step(q, v, q_d, v_d, qdd_d, P)
+        if self._F:
+            a = npd + 4
+            theta = self._theta
+            theta[:] = extra[a : a + self._F]
+            tau, s, held = ctl.step(q, v, q_d, v_d, qdd_d, P, theta)
+        else:
+            tau, s, held = ctl.step(q, v, q_d, v_d, qdd_d, P)
         lam, no_factor = pseudo_inertia_check(P, self._work)
         nxt = extra.copy()
+        if self._F:
+            nxt[a : a + self._F] = theta
+            low = float(theta.min())
+            nxt[a + self._F] = min(nxt[a + self._F], low)
+            no_factor += int(not low > 0.0)
         nxt[:npd] = P.reshape(-1)
         nxt[npd + _W] += ctl.time_step * float(s @ (ctl.K * s))
         nxt[npd + _MIN_EIG] = min(nxt[npd + _MIN_EIG], lam)
