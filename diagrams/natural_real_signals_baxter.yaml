@@ -1,8 +1,8 @@
 # The natural adaptive law as the whole-arm controller with realistic signals
 # (issue 23 item 2), in the setting of diagrams/real_signals_baxter.yaml:
 # 17-bit encoders, white torque noise of 0.05 N m, viscous and Coulomb
-# friction in the plant (not in the controller's model: the natural law adapts
-# the 70 inertial parameters only, friction is a disturbance to it). The FT
+# friction in the plant, adapted by the controller as positive scalars beside
+# the 70 inertial parameters (the 1-D exponential-map step). The FT
 # estimator of real_signals_baxter.yaml runs beside the controller and is
 # logged (estimator_final_rel_error), not read. The controller reads the
 # plant's state (controller_sensors: false) as in real_signals_baxter.yaml:

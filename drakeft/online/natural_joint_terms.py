@@ -11,30 +11,40 @@ Slotine-Li feedforward as
 
 the model's own smoothing (drakeft.online.controllers.JointTermFeedforward's
 columns, evaluated at the reference as there). Each theta_j is a positive
-scalar: a 1 x 1 positive definite matrix. The law on it is the 1-D analogue of
-the pseudo-inertias' (drakeft.online.natural), with the Bregman divergence of
--log x (the 1 x 1 log-det):
+scalar, adapted in the metric of the positive half-line given by the Bregman
+divergence of the entropy x log x (the generalized Kullback-Leibler term)
 
-    d(theta || theta_hat) = theta / theta_hat - log(theta / theta_hat) - 1  (>= 0),
-    d(1/theta_hat_j)/dt = y_j / gamma,  y = Y_f^T s,
-    i.e. dtheta_hat_j/dt = -(1/gamma) theta_hat_j y_j theta_hat_j,
+    d(theta || theta_hat) = theta log(theta / theta_hat) - theta + theta_hat  (>= 0),
 
-so gamma d/dt d(theta_j || theta_hat_j) = -y_j (theta_hat_j - theta_j): the
-cross term of the tracking error cancels exactly as for each P_i. The
-exponential-map step (the 1 x 1 case of P^1/2 expm(-c P^1/2 B P^1/2) P^1/2) is
+with the law
 
-    theta_hat_j+ = theta_hat_j exp(-c theta_hat_j y_j),  c = h / gamma,
+    d(log theta_hat_j)/dt = -y_j / gamma_f,  y = Y_f^T s
+    (dtheta_hat_j/dt = -(1/gamma_f) theta_hat_j y_j),
 
-positive for every c (a multiplicative update; |c theta_hat y| is capped at
-``max_log_step`` as the pseudo-inertias' eigenvalue change is); the mirror step
-1/theta_hat+ = 1/theta_hat + c y is used when it stays positive (else the
-exponential one). Both are invariant under a change of unit theta' = k theta
-(y' = y / k), as the pseudo-inertia steps are under P' = T P T^T. The gain
-gamma (gamma_f below) has the pseudo-inertias' unit (J: both divergences are
-dimensionless); the dynamic experiment takes gamma_f = 0.01 gamma
-(drakeft.experiments.dynamic.blocks.NATURAL_JOINT_GAIN_RATIO, docs/natural.md):
-the relative step c theta y is proportional to theta, and the default guess
-theta_hat(0) = 0.1 is below most plants' friction.
+so gamma_f d/dt d(theta_j || theta_hat_j) = gamma_f (1 - theta_j / theta_hat_j)
+dtheta_hat_j/dt = -y_j (theta_hat_j - theta_j): the cross term of the tracking
+error cancels exactly as for each pseudo-inertia P_i (drakeft.online.natural).
+Its exact step for y constant over the period (the exponential map of the
+half-line, which is also the mirror step of the entropy: log theta_hat is the
+mirror coordinate) is the multiplicative update
+
+    theta_hat_j+ = theta_hat_j exp(-c y_j),  c = h / gamma_f,
+
+positive for every c (|c y_j| is capped at ``max_log_step`` as the
+pseudo-inertias' eigenvalue change is; a capped step is counted).
+
+Why the entropy and not -log x (the 1 x 1 log-det, whose law
+dtheta/dt = -theta^2 y / gamma is the pseudo-inertias' P B P): with -log x,
+d(1/theta_hat)/dt = y / gamma reaches 1/theta_hat = 0 in finite time under a
+persistent sign of y, and the bound from V on theta_hat is exponential in
+V(0)/gamma; on Baxter with friction and armature (diagrams/
+natural_friction_baxter.yaml) that law diverged for gamma_f <= 5e-5 (the
+armature's estimate escaping, then the sampled loop). The entropy's law is
+linear in log theta_hat (no finite escape) and V bounds theta_hat linearly
+(gamma_f theta_hat <= V(0) + gamma_f theta). gamma_f is in J per unit of
+theta (N m s/rad, N m, kg m^2); the dynamic experiment takes gamma_f =
+NATURAL_JOINT_GAIN_RATIO gamma (drakeft.experiments.dynamic.blocks,
+docs/natural.md).
 
 With the plant M(q) qddot + C qdot + g + f_v qdot + f_c phi(qdot) + I_a qddot
 = tau (I_a on the mass matrix's diagonal), the controller tau = S_r Phi_hat +
@@ -45,9 +55,8 @@ Y_f theta_hat - K s gives, with M_a = M + I_a and
 
 dV/dt = -s^T K s - s^T f_v s - sum_j f_c,j (phi(qdot_j) - phi(qdot_r,j)) s_j
 <= -s^T K s (phi non-decreasing, f_v, f_c >= 0): V + W <= V(0) with
-W = int s^T K s dt, equality without friction in the plant. theta_j = 0 in the
-plant makes d infinite (the law is unchanged; theta_hat_j -> 0 is then its
-only possible limit).
+W = int s^T K s dt, equality without friction in the plant. A theta_j = 0
+in the plant is allowed (d = theta_hat_j).
 """
 
 from __future__ import annotations
@@ -75,7 +84,7 @@ def default_joint_guess(terms, num_joints: int) -> np.ndarray:
 
 class NaturalJointTerms:
     r"""The positive joint terms theta (F = N x number of terms) of the
-    natural law: ``update`` the exponential-map (or mirror) step on each,
+    natural law: ``update`` the multiplicative step on each,
     ``torque`` Y_f(qdot_r, qddot_r) theta (see the module docstring).
 
     Args:
@@ -85,7 +94,8 @@ class NaturalJointTerms:
         coulomb_velocity: v_s of phi (>= 0; 0: sign).
         adaptation_gain: gamma (> 0), one or F.
         initial_estimate: theta_hat(0) (F), every entry > 0.
-        step: "exponential" or "mirror".
+        step: "exponential" or "mirror" (the same multiplicative step: for the
+            entropy the two coincide; accepted so one ``step`` serves both).
         max_log_step: the largest |log| change of one entry in one step (> 0).
 
     Raises:
@@ -138,15 +148,14 @@ class NaturalJointTerms:
         self.initial_estimate = theta0.copy()
         if step not in ("exponential", "mirror"):
             raise ValueError(f"step must be exponential or mirror, got {step!r}")
-        self._mirror = step == "mirror"
         self.max_log_step = float(max_log_step)
         if not (math.isfinite(self.max_log_step) and self.max_log_step > 0):
             raise ValueError(f"max_log_step must be > 0, got {max_log_step!r}")
         self._code = np.repeat([_CODE[t] for t in terms], n)
         self._joint = np.tile(np.arange(n), len(terms))
         self._col = np.zeros(F)
-        #: [shortened steps, mirror fallbacks] so far.
-        self.status = np.zeros(2, dtype=np.int64)
+        #: [capped steps] so far (entries whose |c y| exceeded max_log_step).
+        self.status = np.zeros(1, dtype=np.int64)
 
     def columns(self, v_r, a_r) -> np.ndarray:
         """The F nonzero entries of Y_f (entry k on joint ``joint[k]``) at
@@ -165,24 +174,15 @@ class NaturalJointTerms:
         return self._joint
 
     def update(self, theta, v_r, a_r, s, h: float) -> None:
-        """One step in place on theta (F) with y = Y_f^T s, c = h / gamma."""
+        """One step in place on theta (F): theta *= exp(-c y), y = Y_f^T s,
+        c = h / gamma_f (the exponent capped at max_log_step, counted)."""
         y = self.columns(v_r, a_r) * np.asarray(s, dtype=float)[self._joint]
-        c = h / self.gamma
-        x = c * theta * y  # the exponent's magnitude
+        x = (h / self.gamma) * y
         big = np.abs(x) > self.max_log_step
         if big.any():
             self.status[0] += int(big.sum())
             x = np.clip(x, -self.max_log_step, self.max_log_step)
-        if self._mirror:
-            inv = 1.0 / theta + c * y
-            ok = inv > 0
-            if not ok.all():
-                self.status[1] += int((~ok).sum())
-            theta[:] = np.where(
-                ok & ~big, 1.0 / np.where(ok, inv, 1.0), theta * np.exp(-x)
-            )
-        else:
-            theta *= np.exp(-x)
+        theta *= np.exp(-x)
 
     def torque(self, theta, v_r, a_r) -> np.ndarray:
         """Y_f(qdot_r, qddot_r) theta (N,)."""
@@ -194,6 +194,10 @@ class NaturalJointTerms:
 
     @staticmethod
     def divergence(theta_true, theta_hat) -> np.ndarray:
-        """d(theta || theta_hat) per entry (theta_true > 0)."""
-        r = np.asarray(theta_true, dtype=float) / np.asarray(theta_hat, dtype=float)
-        return r - np.log(r) - 1.0
+        """d(theta || theta_hat) = theta log(theta / theta_hat) - theta +
+        theta_hat per entry (theta_true >= 0, theta_hat > 0)."""
+        t = np.asarray(theta_true, dtype=float)
+        th = np.asarray(theta_hat, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xlogx = np.where(t > 0, t * np.log(t / th), 0.0)
+        return xlogx - t + th

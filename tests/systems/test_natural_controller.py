@@ -165,7 +165,7 @@ def _joint_block(model, phi0, theta0, gamma_f, step="exponential", vs=0.05):
 
 
 def test_joint_terms_one_update_is_the_closed_form_step(panda):
-    """theta+ = theta exp(-(h/gamma_f) theta y), y = Y_f(qdot_r, qddot_r)^T s
+    """theta+ = theta exp(-(h/gamma_f) y), y = Y_f(qdot_r, qddot_r)^T s
     with Y_f's columns (qdot_r, tanh(qdot_r / v_s), qddot_r) written out here;
     the torque adds Y_f theta+ to the inertial block's."""
     n = panda.num_joints
@@ -186,7 +186,7 @@ def test_joint_terms_one_update_is_the_closed_form_step(panda):
     s = v - v_r
     cols = np.concatenate([v_r, np.tanh(v_r / vs), a_r])
     y = cols * np.tile(s, 3)
-    theta1 = theta0 * np.exp(-(h / gamma_f) * theta0 * y)
+    theta1 = theta0 * np.exp(-(h / gamma_f) * y)
     got = ctl.get_output_port_joint_term_estimates().Eval(cc)
     np.testing.assert_allclose(got, theta1, rtol=1e-12)
     tau_f = (cols * theta1).reshape(3, n).sum(axis=0)

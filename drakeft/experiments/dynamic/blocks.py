@@ -140,8 +140,10 @@ def _natural_guess(c, ctx):
 
 
 #: gamma_f / gamma of the natural controller's joint terms (the rule for their
-#: gain; docs/natural.md has the sweep that chose it).
-NATURAL_JOINT_GAIN_RATIO = 0.01
+#: gain: the controller's own gamma; docs/natural.md has the sweep that chose
+#: it: 0.01 diverged with realistic signals, 0.1 and 10 left a larger
+#: base-parameter error).
+NATURAL_JOINT_GAIN_RATIO = 1.0
 
 
 def _natural_joint_terms(c, ctx) -> dict:

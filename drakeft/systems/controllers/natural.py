@@ -80,8 +80,9 @@ class NaturalAdaptiveController(DiscreteJointController):
         step: "exponential" (default) or "mirror".
         max_log_step: see drakeft.online.natural.NaturalAdaptiveLaw.
         joint_terms: a drakeft.online.natural_joint_terms.NaturalJointTerms
-            (the positive friction and armature terms, adapted by the 1-D
-            exponential-map step, docs/natural.md), or None: inertial only
+            (the positive friction and armature terms, adapted by the
+            multiplicative step of the entropy metric, docs/natural.md), or
+            None: inertial only
             (the block is then exactly the one without this argument). With
             it the extra state has [theta_hat (F); min theta_hat] after the
             status, a non-positive theta_hat counts as a bad step, and the
