@@ -269,3 +269,27 @@ def test_lyapunov_with_friction_and_armature_is_non_increasing():
     assert V[-1] < V[0] and W[-1] > 0
     assert np.all(V + W <= V[0] * (1 + 1e-3))
     assert ctl.run_metrics(cc)["natural_min_joint_term"] > 0
+
+
+@pytest.mark.parametrize(
+    "name, terms",
+    [
+        ("natural_real_signals_baxter.yaml", ("viscous", "coulomb")),
+        ("natural_real_signals_panda.yaml", ("viscous", "coulomb")),
+        ("natural_friction_baxter.yaml", ("viscous", "coulomb", "armature")),
+    ],
+)
+def test_shipped_friction_configs_build_the_joint_terms(name, terms, capsys):
+    """The shipped configs with friction give the controller those joint
+    terms, with the documented defaults (printed): gamma_f = gamma and
+    theta_hat(0) = 0.1, 0.1, 0.01."""
+    _, config = load_config(repo_root() / "diagrams" / name)
+    _, parts = make_dynamic_diagram(config)
+    jt = parts.controller.numerics.joint_terms
+    assert jt.terms == terms
+    np.testing.assert_array_equal(jt.gamma, config.controller.adaptation_gain)
+    guess = {"viscous": 0.1, "coulomb": 0.1, "armature": 0.01}
+    np.testing.assert_array_equal(
+        jt.initial_estimate, np.repeat([guess[t] for t in terms], 7)
+    )
+    assert "controller joint terms = " + ", ".join(terms) in capsys.readouterr().err
