@@ -206,8 +206,9 @@ def test_joint_terms_one_update_is_the_closed_form_step(panda):
 @pytest.mark.parametrize("step", ["exponential", "mirror"])
 def test_joint_terms_stay_positive_for_huge_steps(panda, step):
     """h/gamma_f = 1e6: the Euclidean step theta - (h/gamma_f) y goes negative
-    on most entries; the natural step keeps every entry > 0 (20 random states,
-    several updates each)."""
+    on every entry with y > 0 (random states make s and qdot_r mostly
+    opposite, so mainly the armature entries); the natural step keeps every
+    entry > 0 and finite (20 random states, three updates each)."""
     n = panda.num_joints
     rng = np.random.default_rng(9)
     phi0 = nt.sphere_guess(n, 1.0, 0.1)
