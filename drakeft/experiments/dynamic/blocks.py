@@ -18,6 +18,7 @@ from pydrake.systems.primitives import Multiplexer
 
 from drakeft.experiments.dynamic import controllers as dyn
 from drakeft.experiments.dynamic.estimators import DynamicFiniteTime, OnlineEstimator
+from drakeft.experiments.dynamic.prior_estimate import with_prior
 from drakeft.experiments.registry import (
     DynamicBlockContext,
     EstimatorPorts,
@@ -104,9 +105,10 @@ register_controller(
         ctx.base,
         adaptation_gain=c.adaptation_gain,
         error_gain=c.error_gain,
-        initial_parameters=ctx.initial_parameters,
         # with joint terms the estimator's information is on its model's
-        # [Phi_r; theta_f]: the law runs on those parameters too
+        # [Phi_r; theta_f]: the law runs on those parameters too, from the
+        # prior's friction and armature as well
+        initial_parameters=_law_prior(ctx, ctx.estimator_regressor is not None),
         model=ctx.estimator_regressor,
         model_base=ctx.estimator_base,
         **_feedback(ctx),
@@ -139,12 +141,62 @@ def _natural_guess(c, ctx):
     )
 
 
+#: gamma_f / gamma of the natural controller's joint terms (the rule for their
+#: gain: the controller's own gamma; docs/natural.md has the sweep that chose
+#: it: 0.01 diverged with realistic signals, 0.1 and 10 left a larger
+#: base-parameter error).
+NATURAL_JOINT_GAIN_RATIO = 1.0
+
+
+def _natural_joint_terms(c, ctx) -> dict:
+    """The natural controller's joint terms (the run's declared friction and
+    armature: the estimator model's viscous, Coulomb, armature columns), with
+    the documented default guess and the controller's gamma; {} without."""
+    import sys
+
+    model = ctx.estimator_regressor
+    if model is None:
+        return {}
+    from drakeft.dynamics.joint_model import JOINT_PARAMETER_LABELS
+    from drakeft.online.natural_joint_terms import (
+        DEFAULT_GUESS,
+        NaturalJointTerms,
+        default_joint_guess,
+    )
+
+    jm = model.joint_model
+    terms = jm.terms
+    n = ctx.regressor.num_joints
+    gain = NATURAL_JOINT_GAIN_RATIO * c.adaptation_gain
+    block = NaturalJointTerms(
+        terms,
+        n,
+        coulomb_velocity=jm.coulomb_velocity,
+        adaptation_gain=gain,
+        initial_estimate=default_joint_guess(terms, n),
+        step=c.step,
+        max_log_step=c.max_log_step,
+    )
+    names = [
+        f"{JOINT_PARAMETER_LABELS[t]}({j})" for t in terms for j in model.joint_names
+    ]
+    guess = ", ".join(f"{t} {DEFAULT_GUESS[t]:g}" for t in terms)
+    print(
+        f"controller joint terms = {', '.join(terms)} (declared), adapted with "
+        f"gamma_f = {NATURAL_JOINT_GAIN_RATIO:g} gamma = {gain:g}; initial guess "
+        f"= default: {guess} per joint",
+        file=sys.stderr,
+    )
+    return {"joint_terms": block, "joint_term_names": names}
+
+
 def _make_natural(c, ctx):
     import sys
 
     phi0, source = _natural_guess(c, ctx)
     if source != "prior":
         print(f"controller initial guess = {source}", file=sys.stderr)
+    joint = _natural_joint_terms(c, ctx)
     try:
         block = NaturalAdaptiveController(
             ctx.regressor,
@@ -153,6 +205,7 @@ def _make_natural(c, ctx):
             step=c.step,
             max_log_step=c.max_log_step,
             initial_parameters=phi0,
+            **joint,
             **_feedback(ctx),
         )
     except ValueError as e:
@@ -166,6 +219,15 @@ register_controller(dyn.NaturalAdaptive, _make_natural, reads=None)
 
 def _composite_compensates(c, ctx) -> bool:
     return ctx.estimator_regressor is not None and c.compensate_joint_terms
+
+
+def _law_prior(ctx, on_estimator_model: bool):
+    """Phi_hat(0) of a law: the prior in the estimator model's coordinates
+    (friction and armature included) when the law runs on that model, else
+    the controller's."""
+    if on_estimator_model and ctx.estimator_initial_parameters is not None:
+        return ctx.estimator_initial_parameters
+    return ctx.initial_parameters
 
 
 def _composite_wire(b, system, c, ctx, ports):
@@ -187,7 +249,7 @@ register_controller(
         initial_gain=c.initial_gain,
         max_trace=c.max_trace,
         prediction_weight=c.prediction_weight,
-        initial_parameters=ctx.initial_parameters,
+        initial_parameters=_law_prior(ctx, _composite_compensates(c, ctx)),
         model=ctx.estimator_regressor if _composite_compensates(c, ctx) else None,
         model_base=ctx.estimator_base if _composite_compensates(c, ctx) else None,
         **_feedback(ctx),
@@ -199,6 +261,12 @@ register_controller(
 
 def _add_dynamic_ft(builder, c, ctx, ports) -> EstimatorPorts:
     if c.regressor not in ("fused", ""):
+        return _add_split_ft(builder, c, ctx, ports)
+    if ctx.estimator_initial_parameters is not None:
+        # A prior: the fused block's state starts at 0, so the same estimate
+        # (AccelerationRegressor -> FiniteTimeEstimator, bitwise the fused
+        # update) runs split, from the prior (prior_estimate).
+        c = dataclasses.replace(c, regressor="acceleration")
         return _add_split_ft(builder, c, ctx, ports)
     if c.start_time:
         raise ValueError("estimator.start_time needs a split regressor, not 'fused'")
@@ -262,11 +330,14 @@ def _add_split_ft(builder, c, ctx, ports, estimator=None) -> EstimatorPorts:
     builder.Connect(ports["applied"], reg.get_input_port_actuation())
     n = ctx.regressor.num_joints
     if estimator is None:
-        estimator = FiniteTimeEstimator(
-            reg.num_parameters,
-            n,
-            forgetting=c.forgetting,
-            initial_information=c.initial_information,
+        estimator = with_prior(
+            FiniteTimeEstimator(
+                reg.num_parameters,
+                n,
+                forgetting=c.forgetting,
+                initial_information=c.initial_information,
+            ),
+            ctx.estimator_initial_parameters,
         )
     est = builder.AddNamedSystem(
         "estimator",
@@ -301,9 +372,14 @@ def _add_online(builder, c, ctx, ports) -> EstimatorPorts:
     if ctx.estimator_regressor is not None:  # joint terms: the estimator's model
         model, base = ctx.estimator_regressor, ctx.estimator_base
     p = model.num_parameters if base is None else base.num_base
-    estimator = make_estimator(
-        {"kind": c.kind, **c.options}, p, ctx.regressor.num_joints
-    )
+    spec = {"kind": c.kind, **c.options}
+    prior = ctx.estimator_initial_parameters
+    if c.kind == "ft":  # its estimate is Q B_c: the prior goes into B_c(0)
+        estimator = with_prior(make_estimator(spec, p, ctx.regressor.num_joints), prior)
+    else:
+        estimator = make_estimator(
+            spec, p, ctx.regressor.num_joints, initial_estimate=prior
+        )
     return _add_split_ft(builder, c, ctx, ports, estimator)
 
 
