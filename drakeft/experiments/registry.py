@@ -69,6 +69,13 @@ class DynamicBlockContext:
             for a nominal prior; None if not known.
         initial_parameters: the controller's Phi_hat(0) in its coordinates
             (the config's ``prior``); None: zeros (the paper).
+        estimator_initial_parameters: the prior in the estimator model's
+            coordinates (with joint terms: its friction and armature too;
+            drakeft.experiments.dynamic.prior.estimator_prior), the initial
+            estimate of the estimator and of a law on that model; None: zeros.
+        prior_parameters: the ``prior`` robot's own standard parameters
+            (10 N, before any model reduction), for a controller on
+            physical parameters (NaturalAdaptive); None without a prior.
     """
 
     regressor: Any
@@ -83,6 +90,8 @@ class DynamicBlockContext:
     estimator_base: Any = None
     true_parameters: Any = None
     initial_parameters: Any = None
+    estimator_initial_parameters: Any = None
+    prior_parameters: Any = None
 
 
 @dataclasses.dataclass

@@ -52,6 +52,7 @@ from drakeft.experiments.dynamic.controllers import (
     COMPOSITE_REGRESSORS,
     DISCRETIZATIONS,
     LEAKAGES,
+    NATURAL_STEPS,
     NOMINAL_INERTIAS,
     PAPER_ADAPTATION_GAIN,
     PAPER_K1,
@@ -61,6 +62,7 @@ from drakeft.experiments.dynamic.controllers import (
     Composite,
     ControllerConfig,
     Na2015,
+    NaturalAdaptive,
     Pid,
     SlotineLi,
 )
@@ -125,7 +127,9 @@ __all__ = [
     "DynamicFiniteTime",
     "EstimatorConfig",
     "FrictionConfig",
+    "NATURAL_STEPS",
     "Na2015",
+    "NaturalAdaptive",
     "NoEstimator",
     "OnlineEstimator",
     "Pid",
@@ -232,9 +236,14 @@ class DynamicExperimentConfig:
             ``robot``: ``robot: true_arm.yaml`` with ``prior: identified_robot.yaml``
             controls the true arm starting from what was identified, and
             ``prior: panda`` from the nominal URDF. ``controller.nominal_inertia:
-            prior`` takes the sample-rate-aware law's M_hat from it too. The
-            estimator is unchanged (its Q B_c starts at 0), and so is the
-            joint-term feedforward, which reads the estimator's estimate.
+            prior`` takes the sample-rate-aware law's M_hat from it too. With
+            ``friction:`` or ``armature:``, the prior's joint terms (its kept
+            URDF damping and rotor inertia, its ``coulomb_friction``) start
+            the laws on the joint terms (Composite, Na2015) and the
+            estimator, whose estimate the FT controller's joint-term
+            feedforward reads; the estimator starts from the prior in any
+            case (B_c(0) = eta Phi_0), except beside Na2015, which reads its
+            information (drakeft.experiments.dynamic.prior).
     """
 
     robot: RobotConfig = field(default_factory=_baxter)
@@ -327,7 +336,8 @@ def config_record(config: DynamicExperimentConfig) -> dict:
     """``config`` as a JSON-ready dict (dataclasses.asdict), with ``simulator``
     as the mapping of its fields, and left out when it is the shorthand (null):
     the record of a config that does not set it is that of the first layout.
-    ``prior`` and ``robot.coulomb_friction`` are left out when empty."""
+    ``prior``, ``robot.coulomb_friction`` and ``robot.stribeck`` are left out
+    when empty."""
     simulator = config.simulator
     record = dataclasses.asdict(dataclasses.replace(config, simulator=None))
     del record["simulator"]
@@ -337,6 +347,8 @@ def config_record(config: DynamicExperimentConfig) -> dict:
         del record["prior"]
     if not record["robot"].get("coulomb_friction"):
         record["robot"].pop("coulomb_friction", None)
+    if record["robot"].get("stribeck") is None:
+        record["robot"].pop("stribeck", None)
     # An unset velocity window (None) is recorded as the window the run uses.
     record["sensors"]["velocity_window"] = config.sensors.window()
     if simulator is not None:

@@ -22,10 +22,12 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from drakeft.experiments.dynamic.auto import resolve_auto_settings
 from drakeft.experiments.dynamic.build import make_dynamic_diagram, reads_acceleration
+from drakeft.experiments.dynamic.composite_settings import resolve_composite_settings
 from drakeft.experiments.dynamic.config import (
     DynamicExperimentConfig,
     simulator_config,
 )
+from drakeft.experiments.dynamic.gains import gain_settings
 from drakeft.experiments.dynamic.metrics import (
     compute_metrics,
     regressor_call_time,
@@ -239,6 +241,8 @@ def run_dynamic_experiment(
     """
     # Unset estimator fields chosen from the declared signals (issue 20).
     config, auto_settings = resolve_auto_settings(config)
+    config, composite = resolve_composite_settings(config)  # !Composite's
+    auto_settings = {**auto_settings, **composite}
     t_build = time.perf_counter()
     diagram, parts = make_dynamic_diagram(config, meshcat=meshcat)
     build_time = time.perf_counter() - t_build
@@ -310,7 +314,7 @@ def run_dynamic_experiment(
         None if guard.diverged is None else max(sim_time, config.time_step),
     )
     metrics.update(real_signal_metrics(diagram, parts, context, tracking_start))
-    metrics["auto_settings"] = auto_settings
+    metrics["auto_settings"] = {**auto_settings, **gain_settings(config)}
     metrics["tracking_start_s"] = tracking_start
     metrics["sim_time_s"] = sim_time
     if guard.diverged is not None:
@@ -376,5 +380,7 @@ def run_dynamic_experiment(
         timing["controller_regressor_s"] + timing["estimator_regressor_s"]
     )
     metrics.update(timing)
+    if hasattr(ctrl, "run_metrics"):  # a controller's own metrics (natural law)
+        metrics.update(ctrl.run_metrics(ctrl.GetMyContextFromRoot(context)))
     result.metrics = metrics
     return result
