@@ -128,8 +128,10 @@ def main() -> int:
                                  error=str(e).splitlines()[0])  # fmt: skip
                     rows.append(r)
                     print(json.dumps(r), flush=True)
-                    if args.json:
-                        args.json.write_text(json.dumps(rows, indent=1))
+                    if args.json:  # whole file or none: a temporary, renamed
+                        tmp = args.json.with_name(f".{args.json.name}.partial")
+                        tmp.write_text(json.dumps(rows, indent=1))
+                        os.replace(tmp, args.json)
     print(
         "| arm | controller | controller_sensors | finite | tracking RMSE (rad) "
         "| final_rel_error | gains |"

@@ -199,6 +199,7 @@ def summary(rows: list) -> str:
         "FAIL",
         "BLOCKED-1% (2.5x FAIL)",
         "BLOCKED-1% (2.5x ok)",
+        "PASS",
     )
     for key in sorted(groups, key=lambda k: tuple(map(str, k))):
         rs = groups[key]
@@ -208,7 +209,7 @@ def summary(rows: list) -> str:
             return format(max(xs), fmt) if xs else "-"
 
         verdicts = [verdict(r) for r in rs]
-        worst = next((v for v in order if v in verdicts), "PASS")
+        worst = next((v for v in order if v in verdicts), "FAIL (unknown verdict)")
         loads = [r["load"] for r in rs]
         robot, bits, sigma, vel = key
         out.append(

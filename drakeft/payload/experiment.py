@@ -39,6 +39,7 @@ from drakeft.online.natural import pseudo_inertia
 from drakeft.payload.config import PayloadExperimentConfig, PayloadFiniteTime
 from drakeft.payload.simulate import PayloadRun, simulate_payload
 from drakeft.robots import load_robot
+from drakeft.systems.sensors.delayed_velocity import STENCILS
 
 __all__ = [
     "CONE_TOLERANCE",
@@ -93,6 +94,13 @@ def chosen_settings(config: PayloadExperimentConfig) -> list[str]:
     fc, source = _coulomb(config, model)
     if fc and source != "friction.coulomb":
         lines.append(f"friction.coulomb = {fc} (unset; {source})")
+    s = config.sensors
+    if s.velocity in STENCILS and s.velocity_window is None:
+        lines.append(
+            f"sensors.velocity_window = {s.window(config.time_step):g} (unset; "
+            "the even number of periods nearest DEFAULT_VELOCITY_WINDOW, 5 ms: "
+            "the payload experiment has no window rule)"
+        )
     return lines
 
 
@@ -121,7 +129,7 @@ def _simulate(config: PayloadExperimentConfig, events, K=None) -> PayloadRun:
         encoder_resolution=s.encoder_resolution,
         velocity="true" if s.velocity is True else s.velocity,
         velocity_time_constant=s.velocity_time_constant,
-        velocity_window=s.window(),
+        velocity_window=s.window(config.time_step),
         velocity_degree=s.velocity_degree,
         seed=s.seed,
         K=(list(config.K) or None) if K is None else K,

@@ -6,9 +6,11 @@ same config with noisy ones; a set field is never overridden."""
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 from drakeft.configs import load_config
+from drakeft.excitation import FourierExcitation
 from drakeft.experiments.dynamic import DynamicExperimentConfig
 from drakeft.experiments.dynamic.auto import resolve_auto_settings
 from drakeft.experiments.dynamic.composite_settings import (
@@ -19,6 +21,7 @@ from drakeft.experiments.dynamic.config import (
     DynamicFiniteTime,
     FrictionConfig,
 )
+from drakeft.experiments.dynamic.paths import excitation_path
 from drakeft.schema import ConfigError
 from drakeft.systems.sensors import SensorsConfig
 
@@ -40,7 +43,18 @@ def test_noisy_signals_take_the_estimator_rules_choice():
     probe = dataclasses.replace(config, estimator=DynamicFiniteTime())
     e = resolve_auto_settings(probe)[0].estimator
     c = config.controller
-    assert c.filter_time_constant == e.filter_time_constant > 0.1  # 1/omega_rms
+    assert c.filter_time_constant == e.filter_time_constant
+    # ... and that choice is 1 / omega_rms of the reference, omega_rms^2 =
+    # E|qddot_d|^2 / E|qdot_d|^2, here from finite differences of q_d over one
+    # period (the rule uses the excitation's analytic derivatives)
+    ex = FourierExcitation.load(excitation_path(config))
+    t = np.linspace(0.0, ex.period, 20001)
+    q = np.array([ex.evaluate(ti)[0] for ti in t[::10]])
+    dt = t[10] - t[0]
+    qd = np.gradient(q, dt, axis=0)
+    qdd = np.gradient(qd, dt, axis=0)
+    omega = math.sqrt(np.sum(qdd[2:-2] ** 2) / np.sum(qd[2:-2] ** 2))
+    assert c.filter_time_constant == pytest.approx(1.0 / omega, rel=1e-3)
     assert c.forgetting == e.forgetting == 0.2  # 1 / (T - t_s), t_s = T - 5 s
     assert set(auto) == {"controller.forgetting", "controller.filter_time_constant"}
     assert auto["controller.forgetting"]["value"] == c.forgetting

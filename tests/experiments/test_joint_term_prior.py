@@ -20,6 +20,7 @@ from drakeft.experiments.dynamic.build import make_dynamic_diagram
 from drakeft.experiments.dynamic.config import (
     AdaptiveFiniteTime,
     Composite,
+    DynamicFiniteTime,
     FrictionConfig,
     Na2015,
 )
@@ -154,3 +155,21 @@ def test_prior_finite_time_estimator_is_the_regularized_least_squares():
         oracle = np.linalg.solve(c * np.eye(p) + U, B + c * phi0)
         np.testing.assert_allclose(est.estimate(state), oracle, rtol=1e-9)
     assert np.linalg.norm(plain.estimate(plain_state) - oracle) > 1e-3
+
+
+def test_a_prior_with_the_fused_regressor_says_it_runs_split(prior, capsys):
+    """The fused kernel cannot start from a prior: the same acceleration-form
+    update runs in split blocks, and the run says so (the regressor the user
+    set, or the unset default, is not silently replaced)."""
+    for regressor in ("", "fused"):
+        config = DynamicExperimentConfig(
+            robot="panda",
+            duration=0.1,
+            prior=prior,
+            estimator=DynamicFiniteTime(regressor=regressor),
+        )
+        diagram, parts = make_dynamic_diagram(config)
+        err = capsys.readouterr().err
+        assert "estimator.regressor = 'fused' runs as the same acceleration-form" in err
+        estimator = diagram.GetSubsystemByName("estimator")
+        assert isinstance(estimator.estimator, PriorFiniteTimeEstimator)

@@ -246,3 +246,21 @@ def test_identify_payload_refuses_flags_it_would_ignore(tmp_path, capsys, flag, 
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and f"{flag} does not apply to --payload" in err
+
+
+def test_an_unset_velocity_window_is_printed_as_chosen(tmp_path):
+    """No window rule runs in the payload experiment: an unset window with a
+    stencil velocity is the even number of periods nearest 5 ms (4 ms at the
+    payload's 1-ms period: 5 ms, odd, was refused), and the run says so; a set
+    one is not listed."""
+    from drakeft.payload.experiment import chosen_settings
+
+    text = (
+        f"robot: panda\nduration: 1.0\npayloads: [{BOX}]\n"
+        "sensors: {velocity: savitzky_golay, encoder_resolution: 4.79e-05}\n"
+    )
+    lines = chosen_settings(load_config(_write(tmp_path, text))[1])
+    assert "sensors.velocity_window = 0.004 (unset;" in "\n".join(lines)
+    text = text.replace("savitzky_golay,", "savitzky_golay, velocity_window: 0.02,")
+    lines = chosen_settings(load_config(_write(tmp_path, text))[1])
+    assert "velocity_window" not in "\n".join(lines)

@@ -116,6 +116,7 @@ __all__ = [
     "TRANSIENT_FORGETTING",
     "REFERENCE_SAMPLES",
     "auto_settings",
+    "noisy_signals",
     "resolve_auto_settings",
 ]
 
@@ -144,7 +145,10 @@ def _any(x) -> bool:
     return bool(np.any(np.asarray(x, float) != 0))
 
 
-def _noisy(sensors) -> bool:
+def noisy_signals(sensors) -> bool:
+    """True when a sensors block declares a model that is not the ideal
+    world's: torque noise, encoder quantization, or a velocity not the
+    robot's own."""
     return (
         _any(sensors.torque_noise_sigma)
         or _any(sensors.encoder_resolution)
@@ -266,7 +270,7 @@ def resolve_auto_settings(config) -> tuple:
             config, estimator=dataclasses.replace(e, **chosen)
         ), {}
     q, qd, qdd = _reference(config)
-    noisy = _noisy(config.sensors)
+    noisy = noisy_signals(config.sensors)
     if _any(config.sensors.encoder_resolution):
         _check_encoder(config, q)
     config, sensor_auto = _resolve_window(config)

@@ -12,6 +12,7 @@ Layer: builders.
 from __future__ import annotations
 
 import dataclasses
+import sys
 
 import numpy as np
 from pydrake.systems.primitives import Multiplexer
@@ -265,7 +266,15 @@ def _add_dynamic_ft(builder, c, ctx, ports) -> EstimatorPorts:
     if ctx.estimator_initial_parameters is not None:
         # A prior: the fused block's state starts at 0, so the same estimate
         # (AccelerationRegressor -> FiniteTimeEstimator, bitwise the fused
-        # update) runs split, from the prior (prior_estimate).
+        # update) runs split, from the prior (prior_estimate). The measurement
+        # model is the one asked for; only its implementation changes.
+        print(
+            f"estimator.regressor = {c.regressor or 'fused'!r} runs as the "
+            "same acceleration-form update in split blocks "
+            "(AccelerationRegressor -> FiniteTimeEstimator), which can start "
+            "from the prior; the fused kernel starts at 0",
+            file=sys.stderr,
+        )
         c = dataclasses.replace(c, regressor="acceleration")
         return _add_split_ft(builder, c, ctx, ports)
     if c.start_time:

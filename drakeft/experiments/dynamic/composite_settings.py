@@ -43,8 +43,7 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-
+from drakeft.experiments.dynamic.auto import noisy_signals
 from drakeft.experiments.dynamic.controllers import Composite
 from drakeft.experiments.dynamic.estimators import DynamicFiniteTime
 from drakeft.experiments.dynamic.signals import real_signals
@@ -65,17 +64,6 @@ _IDEAL = {
 }
 
 
-def _noisy(sensors) -> bool:
-    def nonzero(x):
-        return bool(np.any(np.asarray(x, float) != 0))
-
-    return (
-        nonzero(sensors.torque_noise_sigma)
-        or nonzero(sensors.encoder_resolution)
-        or sensors.velocity is not True
-    )
-
-
 def resolve_composite_settings(config) -> tuple:
     """(config with the composite controller's unset fields chosen,
     auto_settings {"controller.FIELD": {"value", "reason"}}); ``config``
@@ -89,7 +77,7 @@ def resolve_composite_settings(config) -> tuple:
     if not unset:
         return config, {}
     auto = {}
-    if not _noisy(config.sensors):
+    if not noisy_signals(config.sensors):
         values = {f: _IDEAL[f] for f in unset}
         if real_signals(config):
             for f in unset:

@@ -349,7 +349,9 @@ def config_record(config: DynamicExperimentConfig) -> dict:
         record["robot"].pop("coulomb_friction", None)
     if record["robot"].get("stribeck") is None:
         record["robot"].pop("stribeck", None)
-    # An unset velocity window (None) is recorded as the window the run uses.
+    # An unset velocity window (None) is recorded as DEFAULT_VELOCITY_WINDOW,
+    # its value where no rule chooses it (the paper's record stays bitwise); a
+    # window the rule chose is in metrics.json's auto_settings.
     record["sensors"]["velocity_window"] = config.sensors.window()
     if simulator is not None:
         record["simulator"] = {

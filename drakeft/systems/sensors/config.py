@@ -83,17 +83,25 @@ class SensorsConfig:
             and self.jitter_steps == 0
         )
 
-    def window(self) -> float:
+    def window(self, time_step: float | None = None) -> float:
         """The window (s): ``velocity_window``, or DEFAULT_VELOCITY_WINDOW
-        when it is unset (None) and no rule has chosen it."""
+        when it is unset (None) and no rule has chosen it; with the sample
+        period ``time_step``, an unset window is the even number of periods
+        nearest DEFAULT_VELOCITY_WINDOW (at least two: 5 ms at 0.5 ms, 4 ms at
+        1 ms), so that a default is never refused for its own period."""
         w = self.velocity_window
-        return DEFAULT_VELOCITY_WINDOW if w is None else w
+        if w is not None:
+            return w
+        if time_step is None:
+            return DEFAULT_VELOCITY_WINDOW
+        h = check_time_step(time_step)
+        return 2.0 * max(1, round(DEFAULT_VELOCITY_WINDOW / (2.0 * h))) * h
 
     def half_window(self, time_step: float) -> int:
         """m = window() / (2 time_step), the stencil's half-window in
         samples; ValueError unless the window is 2m >= 2 periods."""
         h = check_time_step(time_step)
-        w = self.window()
+        w = self.window(h)
         m = round(w / (2.0 * h))
         if m < 1 or abs(w - 2.0 * m * h) > 1e-9 * h:
             raise ValueError(
@@ -140,9 +148,10 @@ class SensorsConfig:
         if time_step is not None and self.velocity in STENCILS:
             m = self.half_window(time_step)
             if self.velocity == "savitzky_golay" and degree > 2 * m:
+                w = self.window(time_step)
                 raise ValueError(
                     f"sensors.velocity_degree = {degree} needs more than the "
-                    f"{2 * m + 1} samples of velocity_window = {self.window():g} s; "
+                    f"{2 * m + 1} samples of velocity_window = {w:g} s; "
                     f"at most {2 * m}"
                 )
         tau = self.velocity_time_constant
