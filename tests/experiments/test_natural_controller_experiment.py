@@ -96,34 +96,10 @@ def test_noise_free_closed_loop_lyapunov_and_dissipated_energy():
         duration=0.3,
         time_step=5e-4,
     )
-    diagram, parts = make_dynamic_diagram(config)
-    sim = Simulator(diagram)
-    root = sim.get_mutable_context()
-    q0, v0, _ = parts.excitation.evaluate(0.0)
-    pc = parts.plant.GetMyMutableContextFromRoot(root)
-    parts.plant.SetPositions(pc, parts.instance, q0)
-    parts.plant.SetVelocities(pc, parts.instance, v0)
-    ctl = parts.controller
-    num = parts.numerics_plant
-    nc = num.CreateDefaultContext()
-    P_true = nt.pseudo_inertia(np.asarray(parts.phi).reshape(-1, 10))
-    V, W = [], []
-    for t in np.arange(0.0, 0.3 + 1e-9, 0.02):
-        sim.AdvanceTo(t)
-        q = parts.plant.GetPositions(pc, parts.instance)
-        v = parts.plant.GetVelocities(pc, parts.instance)
-        q_d, v_d, _ = parts.excitation.evaluate(t)
-        s = v - v_d + config.lambda_ * (q - q_d)
-        num.SetPositions(nc, q)
-        cc = ctl.GetMyContextFromRoot(root)
-        M = num.CalcMassMatrix(nc)
-        V.append(nt.natural_lyapunov(s, M, P_true, ctl.pseudo_inertias(cc), gamma))
-        W.append(ctl.get_output_port_natural_status().Eval(cc)[0])
-    V, W = np.array(V), np.array(W)
+    V, W, metrics = _lyapunov_trace(config, gamma)
     assert np.all(np.diff(V) <= 1e-9 * V[0])
     assert V[-1] < V[0] and W[-1] > 0
     assert np.max(np.abs(V + W - V[0])) < 1e-3 * V[0]
-    metrics = ctl.run_metrics(ctl.GetMyContextFromRoot(root))
     assert metrics["physically_consistent_every_step"] is True
 
 
@@ -230,45 +206,14 @@ def test_lyapunov_with_friction_and_armature_is_non_increasing():
     V = s^T (M + I_a) s / 2 + gamma sum d(P || P_hat) + gamma_f sum d(theta ||
     theta_hat) is non-increasing and V_k + W_k <= V_0 (the friction's own
     dissipation only adds to W)."""
-    from drakeft.online.natural_joint_terms import NaturalJointTerms
-
     gamma = 0.005
     config = _friction_config(0.3, armature=_ARMATURE)
-    diagram, parts = make_dynamic_diagram(config)
-    sim = Simulator(diagram)
-    root = sim.get_mutable_context()
-    q0, v0, _ = parts.excitation.evaluate(0.0)
-    pc = parts.plant.GetMyMutableContextFromRoot(root)
-    parts.plant.SetPositions(pc, parts.instance, q0)
-    parts.plant.SetVelocities(pc, parts.instance, v0)
-    ctl = parts.controller
-    jt = ctl.numerics.joint_terms
-    assert jt.terms == ("viscous", "coulomb", "armature")
     theta = np.concatenate([_FRICTION["viscous"], _FRICTION["coulomb"], _ARMATURE])
-    num = parts.numerics_plant
-    nc = num.CreateDefaultContext()
-    P_true = nt.pseudo_inertia(np.asarray(parts.phi).reshape(-1, 10))
-    V, W = [], []
-    for t in np.arange(0.0, 0.3 + 1e-9, 0.02):
-        sim.AdvanceTo(t)
-        q = parts.plant.GetPositions(pc, parts.instance)
-        v = parts.plant.GetVelocities(pc, parts.instance)
-        q_d, v_d, _ = parts.excitation.evaluate(t)
-        s = v - v_d + config.lambda_ * (q - q_d)
-        num.SetPositions(nc, q)
-        cc = ctl.GetMyContextFromRoot(root)
-        M = num.CalcMassMatrix(nc) + np.diag(_ARMATURE)
-        theta_hat = ctl.get_output_port_joint_term_estimates().Eval(cc)
-        V.append(
-            nt.natural_lyapunov(s, M, P_true, ctl.pseudo_inertias(cc), gamma)
-            + float(jt.gamma @ NaturalJointTerms.divergence(theta, theta_hat))
-        )
-        W.append(ctl.get_output_port_natural_status().Eval(cc)[0])
-    V, W = np.array(V), np.array(W)
+    V, W, metrics = _lyapunov_trace(config, gamma, armature=_ARMATURE, theta=theta)
     assert np.all(np.diff(V) <= 1e-9 * V[0])
     assert V[-1] < V[0] and W[-1] > 0
     assert np.all(V + W <= V[0] * (1 + 1e-3))
-    assert ctl.run_metrics(cc)["natural_min_joint_term"] > 0
+    assert metrics["natural_min_joint_term"] > 0
 
 
 @pytest.mark.parametrize(
@@ -293,3 +238,46 @@ def test_shipped_friction_configs_build_the_joint_terms(name, terms, capsys):
         jt.initial_estimate, np.repeat([guess[t] for t in terms], 7)
     )
     assert "controller joint terms = " + ", ".join(terms) in capsys.readouterr().err
+
+
+def _lyapunov_trace(config, gamma, armature=None, theta=None):
+    """(V, W) every 20 ms of a run of ``config`` from the reference's start:
+    V the natural law's Lyapunov function with the true pseudo-inertias and
+    MultibodyPlant's mass matrix (plus ``armature``), plus with ``theta`` (the
+    plant's joint terms) the joint terms' divergence; W the dissipated energy;
+    and the controller's run metrics at the end."""
+    from drakeft.online.natural_joint_terms import NaturalJointTerms
+
+    diagram, parts = make_dynamic_diagram(config)
+    sim = Simulator(diagram)
+    root = sim.get_mutable_context()
+    q0, v0, _ = parts.excitation.evaluate(0.0)
+    pc = parts.plant.GetMyMutableContextFromRoot(root)
+    parts.plant.SetPositions(pc, parts.instance, q0)
+    parts.plant.SetVelocities(pc, parts.instance, v0)
+    ctl = parts.controller
+    if theta is not None:
+        jt = ctl.numerics.joint_terms
+        assert jt.terms == ("viscous", "coulomb", "armature")
+    num = parts.numerics_plant
+    nc = num.CreateDefaultContext()
+    P_true = nt.pseudo_inertia(np.asarray(parts.phi).reshape(-1, 10))
+    V, W = [], []
+    for t in np.arange(0.0, 0.3 + 1e-9, 0.02):
+        sim.AdvanceTo(t)
+        q = parts.plant.GetPositions(pc, parts.instance)
+        v = parts.plant.GetVelocities(pc, parts.instance)
+        q_d, v_d, _ = parts.excitation.evaluate(t)
+        s = v - v_d + config.lambda_ * (q - q_d)
+        num.SetPositions(nc, q)
+        cc = ctl.GetMyContextFromRoot(root)
+        M = num.CalcMassMatrix(nc)
+        if armature is not None:
+            M = M + np.diag(armature)
+        value = nt.natural_lyapunov(s, M, P_true, ctl.pseudo_inertias(cc), gamma)
+        if theta is not None:
+            theta_hat = ctl.get_output_port_joint_term_estimates().Eval(cc)
+            value += float(jt.gamma @ NaturalJointTerms.divergence(theta, theta_hat))
+        V.append(value)
+        W.append(ctl.get_output_port_natural_status().Eval(cc)[0])
+    return np.array(V), np.array(W), ctl.run_metrics(cc)

@@ -63,6 +63,7 @@ class NaturalAdaptiveController(DiscreteJointController):
         - estimated_parameters
         - standard_parameters
         - natural_status
+        - joint_term_estimates (with joint_terms only)
 
     The ``estimator`` input is present for port compatibility and unused (an
     estimator configured beside this controller runs and is logged).
